@@ -1,0 +1,468 @@
+//! Scene files: TOML → typed configuration, with errors that name the key.
+//!
+//! Every section rejects unknown keys; every value is checked against its allowed
+//! range by [`Config::validate`]. Keys carry their units in their names
+//! (`softening_kpc`, `end_myr`). `--set a.b=value` overrides edit the parsed table
+//! before it is typed, so they are checked exactly like the file.
+
+use crate::core::gravity::{GravityModel, GravityParams};
+use crate::core::particles::Particles;
+use crate::core::scene::kepler::{kepler, KeplerParams};
+use crate::core::scene::plummer::{plummer, PlummerParams};
+use crate::core::scene::Module;
+use crate::core::sim::{Simulation, TimeParams};
+use crate::core::tree::walk::Opening;
+use crate::core::tree::TreeShape;
+use crate::core::units::myr_to_internal;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A configuration problem, naming the key, the value and what is allowed.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed.
+    #[error("{0}")]
+    Syntax(String),
+    /// A key is unknown, missing or of the wrong type.
+    #[error("{key}: {message}")]
+    Schema {
+        /// Dotted key path.
+        key: String,
+        /// What serde said.
+        message: String,
+    },
+    /// A value is outside its allowed range.
+    #[error("{key} = {value} is not allowed: expected {allowed}")]
+    Invalid {
+        /// Dotted key path.
+        key: String,
+        /// The value given.
+        value: String,
+        /// The allowed values.
+        allowed: String,
+    },
+    /// A `--set` override is not of the form key=value.
+    #[error("--set {0}: expected key=value, e.g. gravity.opening_angle=0.5")]
+    Override(String),
+}
+
+/// A whole scene file.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Name, seed and physics modules of the scene.
+    pub scene: SceneConfig,
+    /// Initial conditions.
+    pub ic: IcConfig,
+    /// Gravity solver settings.
+    #[serde(default)]
+    pub gravity: GravityConfig,
+    /// Time integration and run length.
+    #[serde(default)]
+    pub time: TimeConfig,
+    /// Output files.
+    #[serde(default)]
+    pub output: OutputConfig,
+}
+
+/// `[scene]`: what is simulated.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SceneConfig {
+    /// Scene name, used for the default output folder.
+    pub name: String,
+    /// Seed of every random draw of the run (default 1).
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Physics modules switched on, e.g. `["gravity"]`; modules not listed cost nothing.
+    #[serde(default)]
+    pub modules: Vec<String>,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+/// `[ic]`: the initial conditions, chosen by `kind`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum IcConfig {
+    /// A Plummer sphere in equilibrium.
+    Plummer {
+        /// Number of particles.
+        n: usize,
+        /// Total mass [1e10 M☉].
+        mass_1e10msun: f64,
+        /// Scale radius a [kpc].
+        scale_radius_kpc: f64,
+        /// Truncation radius in scale radii (default 30).
+        #[serde(default = "default_truncation")]
+        truncation_radii: f64,
+    },
+    /// Two bodies on a Kepler orbit, started at apocentre.
+    Kepler {
+        /// Mass of body 1 [1e10 M☉].
+        mass_1_1e10msun: f64,
+        /// Mass of body 2 [1e10 M☉].
+        mass_2_1e10msun: f64,
+        /// Semi-major axis [kpc].
+        semi_major_axis_kpc: f64,
+        /// Eccentricity in [0, 1).
+        eccentricity: f64,
+    },
+}
+
+fn default_truncation() -> f64 {
+    30.0
+}
+
+/// `[gravity]`: solver and accuracy knobs.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct GravityConfig {
+    /// `"tree"` (default) or `"direct"`.
+    pub solver: String,
+    /// `"geometric"` (default, l/d < θ) or `"relative"` (GADGET's criterion).
+    pub opening: String,
+    /// Opening angle θ of the geometric criterion (default 0.7), in (0, 1.2].
+    pub opening_angle: f64,
+    /// Tolerance α of the relative criterion (default 0.0025), in (0, 0.1].
+    pub relative_tolerance: f64,
+    /// Plummer-equivalent softening ε [kpc] (default 0.01); the spline support is 2.8 ε.
+    pub softening_kpc: f64,
+    /// Largest number of particles in a tree leaf (default 8).
+    pub leaf_size: usize,
+    /// Largest number of particles sharing one walk (default 48).
+    pub group_size: usize,
+}
+
+impl Default for GravityConfig {
+    fn default() -> Self {
+        Self {
+            solver: "tree".into(),
+            opening: "geometric".into(),
+            opening_angle: 0.7,
+            relative_tolerance: 0.0025,
+            softening_kpc: 0.01,
+            leaf_size: 8,
+            group_size: 48,
+        }
+    }
+}
+
+/// `[time]`: integration accuracy and run length.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct TimeConfig {
+    /// Simulated time at which the run stops [Myr] (default 100).
+    pub end_myr: f64,
+    /// Longest time step [Myr] (default 1).
+    pub max_dt_myr: f64,
+    /// η of Δt = sqrt(2 η ε / |a|) (default 0.025, GADGET's).
+    pub eta: f64,
+    /// Reorder particles along the Morton curve every this many steps (default 64; 0 never).
+    pub reorder_every: u64,
+}
+
+impl Default for TimeConfig {
+    fn default() -> Self {
+        Self {
+            end_myr: 100.0,
+            max_dt_myr: 1.0,
+            eta: 0.025,
+            reorder_every: 64,
+        }
+    }
+}
+
+/// `[output]`: where and how often files are written.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Output folder (default `out/<scene name>`).
+    pub dir: Option<PathBuf>,
+    /// Write a stats.csv row every this many steps, and at every synchronised step (default 1).
+    pub stats_every: u64,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self {
+            dir: None,
+            stats_every: 1,
+        }
+    }
+}
+
+fn invalid(key: &str, value: impl std::fmt::Display, allowed: &str) -> ConfigError {
+    ConfigError::Invalid {
+        key: key.into(),
+        value: value.to_string(),
+        allowed: allowed.into(),
+    }
+}
+
+fn check(ok: bool, key: &str, value: impl std::fmt::Display, allowed: &str) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(invalid(key, value, allowed))
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<(), ConfigError> {
+    check(v.is_finite() && v > 0.0, key, v, "a finite number > 0")
+}
+
+impl Config {
+    /// Reads, overrides and validates a scene file.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml(&text, overrides)
+    }
+
+    /// Parses, overrides and validates scene-file text.
+    pub fn from_toml(text: &str, overrides: &[String]) -> Result<Config, ConfigError> {
+        let mut table: toml::Table =
+            toml::from_str(text).map_err(|e| ConfigError::Syntax(e.to_string()))?;
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        let cfg: Config = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+            let key = e.path().to_string();
+            ConfigError::Schema {
+                key: if key == "." { "(top level)".into() } else { key },
+                message: e.into_inner().to_string().trim().to_string(),
+            }
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Checks every value against its allowed range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(!self.scene.name.is_empty(), "scene.name", "\"\"", "a non-empty name")?;
+        for m in &self.scene.modules {
+            if Module::from_name(m).is_none() {
+                let names: Vec<&str> = Module::ALL.iter().map(|m| m.name()).collect();
+                return Err(invalid("scene.modules", format!("\"{m}\""), &format!("one of {names:?}")));
+            }
+        }
+        match &self.ic {
+            IcConfig::Plummer {
+                n,
+                mass_1e10msun,
+                scale_radius_kpc,
+                truncation_radii,
+            } => {
+                check(*n >= 1 && *n <= 1 << 28, "ic.n", n, "an integer in [1, 2^28]")?;
+                positive("ic.mass_1e10msun", *mass_1e10msun)?;
+                positive("ic.scale_radius_kpc", *scale_radius_kpc)?;
+                check(
+                    truncation_radii.is_finite() && *truncation_radii >= 1.0,
+                    "ic.truncation_radii",
+                    truncation_radii,
+                    "a number >= 1",
+                )?;
+            }
+            IcConfig::Kepler {
+                mass_1_1e10msun,
+                mass_2_1e10msun,
+                semi_major_axis_kpc,
+                eccentricity,
+            } => {
+                positive("ic.mass_1_1e10msun", *mass_1_1e10msun)?;
+                positive("ic.mass_2_1e10msun", *mass_2_1e10msun)?;
+                positive("ic.semi_major_axis_kpc", *semi_major_axis_kpc)?;
+                check(
+                    (0.0..1.0).contains(eccentricity),
+                    "ic.eccentricity",
+                    eccentricity,
+                    "a number in [0, 1)",
+                )?;
+            }
+        }
+        let g = &self.gravity;
+        check(
+            ["tree", "direct"].contains(&g.solver.as_str()),
+            "gravity.solver",
+            format!("\"{}\"", g.solver),
+            "\"tree\" or \"direct\"",
+        )?;
+        check(
+            ["geometric", "relative"].contains(&g.opening.as_str()),
+            "gravity.opening",
+            format!("\"{}\"", g.opening),
+            "\"geometric\" or \"relative\"",
+        )?;
+        check(
+            g.opening_angle > 0.0 && g.opening_angle <= 1.2,
+            "gravity.opening_angle",
+            g.opening_angle,
+            "a number in (0, 1.2]",
+        )?;
+        check(
+            g.relative_tolerance > 0.0 && g.relative_tolerance <= 0.1,
+            "gravity.relative_tolerance",
+            g.relative_tolerance,
+            "a number in (0, 0.1]",
+        )?;
+        positive("gravity.softening_kpc", g.softening_kpc)?;
+        check(
+            (1..=64).contains(&g.leaf_size),
+            "gravity.leaf_size",
+            g.leaf_size,
+            "an integer in [1, 64]",
+        )?;
+        check(
+            g.group_size >= g.leaf_size && g.group_size <= 4096,
+            "gravity.group_size",
+            g.group_size,
+            "an integer in [gravity.leaf_size, 4096]",
+        )?;
+        let t = &self.time;
+        positive("time.end_myr", t.end_myr)?;
+        positive("time.max_dt_myr", t.max_dt_myr)?;
+        check(
+            t.eta > 0.0 && t.eta <= 10.0,
+            "time.eta",
+            t.eta,
+            "a number in (0, 10]",
+        )?;
+        check(self.output.stats_every >= 1, "output.stats_every", self.output.stats_every, "an integer >= 1")?;
+        Ok(())
+    }
+
+    /// True when the scene lists `m` among its modules.
+    pub fn has(&self, m: Module) -> bool {
+        self.scene.modules.iter().any(|s| s == m.name())
+    }
+
+    /// The output folder: `output.dir`, or `out/<scene name>`.
+    pub fn output_dir(&self) -> PathBuf {
+        self.output
+            .dir
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("out").join(&self.scene.name))
+    }
+
+    /// The gravity model and parameters of the scene (model `None` when the
+    /// scene does not list `gravity`).
+    pub fn gravity(&self) -> (GravityModel, GravityParams) {
+        let g = &self.gravity;
+        let model = if !self.has(Module::Gravity) {
+            GravityModel::None
+        } else if g.solver == "direct" {
+            GravityModel::Direct
+        } else {
+            GravityModel::Tree
+        };
+        let opening = if g.opening == "relative" {
+            Opening::Relative {
+                alpha: g.relative_tolerance,
+                theta_fallback: g.opening_angle,
+            }
+        } else {
+            Opening::Geometric {
+                theta: g.opening_angle,
+            }
+        };
+        (
+            model,
+            GravityParams {
+                softening: g.softening_kpc,
+                opening,
+                shape: TreeShape {
+                    leaf_size: g.leaf_size,
+                    group_size: g.group_size,
+                },
+            },
+        )
+    }
+
+    /// Time-integration parameters in internal units.
+    pub fn time_params(&self) -> TimeParams {
+        TimeParams {
+            eta: self.time.eta,
+            dt_max: myr_to_internal(self.time.max_dt_myr),
+            reorder_every: self.time.reorder_every,
+        }
+    }
+
+    /// Samples the initial conditions.
+    pub fn initial_conditions(&self) -> Particles {
+        match &self.ic {
+            IcConfig::Plummer {
+                n,
+                mass_1e10msun,
+                scale_radius_kpc,
+                truncation_radii,
+            } => plummer(
+                &PlummerParams {
+                    n: *n,
+                    mass: *mass_1e10msun,
+                    scale_radius: *scale_radius_kpc,
+                    truncation: *truncation_radii,
+                },
+                self.scene.seed,
+            ),
+            IcConfig::Kepler {
+                mass_1_1e10msun,
+                mass_2_1e10msun,
+                semi_major_axis_kpc,
+                eccentricity,
+            } => kepler(&KeplerParams {
+                mass_1: *mass_1_1e10msun,
+                mass_2: *mass_2_1e10msun,
+                semi_major_axis: *semi_major_axis_kpc,
+                eccentricity: *eccentricity,
+            }),
+        }
+    }
+
+    /// The simulation at its start.
+    pub fn simulation(&self) -> Simulation {
+        let (model, params) = self.gravity();
+        Simulation::new(self.initial_conditions(), model, params, self.time_params(), 0.0)
+    }
+}
+
+/// Sets `a.b.c = value` in a TOML table; the value is parsed as TOML, or taken
+/// as a string when it does not parse.
+fn apply_override(table: &mut toml::Table, spec: &str) -> Result<(), ConfigError> {
+    let (key, value) = spec
+        .split_once('=')
+        .ok_or_else(|| ConfigError::Override(spec.into()))?;
+    let key = key.trim();
+    if key.is_empty() {
+        return Err(ConfigError::Override(spec.into()));
+    }
+    let value: toml::Value = toml::from_str::<toml::Table>(&format!("v = {}", value.trim()))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.trim().to_string()));
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut t = table;
+    for p in &parts[..parts.len() - 1] {
+        let entry = t
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        t = entry.as_table_mut().ok_or_else(|| ConfigError::Schema {
+            key: key.into(),
+            message: format!("`{p}` is not a table"),
+        })?;
+    }
+    t.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}

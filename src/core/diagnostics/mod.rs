@@ -1,0 +1,57 @@
+//! Global diagnostics of a particle state: energies, momentum, Lagrangian radii.
+
+use glam::DVec3;
+
+/// Energies and momentum of a state, in internal units.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Energies {
+    /// Kinetic energy Σ ½ m v² [1e10 M☉ (km/s)²].
+    pub kinetic: f64,
+    /// Gravitational potential energy ½ Σ m φ [1e10 M☉ (km/s)²].
+    pub potential: f64,
+    /// Linear momentum Σ m v [1e10 M☉ km/s].
+    pub momentum: DVec3,
+}
+
+impl Energies {
+    /// Sums over particles with masses, velocities and potentials (sequentially, in
+    /// index order, so the result does not depend on thread count).
+    pub fn of(mass: &[f64], vel: &[DVec3], pot: &[f64]) -> Self {
+        let mut e = Energies::default();
+        for i in 0..mass.len() {
+            e.kinetic += 0.5 * mass[i] * vel[i].length_squared();
+            e.potential += 0.5 * mass[i] * pot[i];
+            e.momentum += vel[i] * mass[i];
+        }
+        e
+    }
+
+    /// Total energy [1e10 M☉ (km/s)²].
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.potential
+    }
+}
+
+/// Radii [kpc] about `centre` enclosing the given mass fractions (each in (0, 1]).
+pub fn lagrangian_radii(pos: &[DVec3], mass: &[f64], centre: DVec3, fractions: &[f64]) -> Vec<f64> {
+    let mut rm: Vec<(f64, f64)> = pos
+        .iter()
+        .zip(mass)
+        .map(|(p, &m)| ((*p - centre).length(), m))
+        .collect();
+    rm.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f64 = mass.iter().sum();
+    fractions
+        .iter()
+        .map(|&f| {
+            let mut cum = 0.0;
+            for &(r, m) in &rm {
+                cum += m;
+                if cum >= f * total {
+                    return r;
+                }
+            }
+            rm.last().map_or(0.0, |x| x.0)
+        })
+        .collect()
+}

@@ -1,0 +1,10 @@
+//! The simulation core: pure numerics, no I/O, no middleware.
+
+pub mod diagnostics;
+pub mod gravity;
+pub mod integrator;
+pub mod particles;
+pub mod scene;
+pub mod sim;
+pub mod tree;
+pub mod units;

@@ -1,0 +1,217 @@
+//! Particle storage: one struct of arrays, species stored as contiguous blocks.
+//!
+//! As in GADGET-2 (seed fig. 4.3) the particles are kept by type — gas, dark matter,
+//! disc stars, bulge stars, new stars — each type a contiguous block of every array,
+//! and inside each block in space-filling-curve (Morton) order, so that the tree
+//! build and the walks read memory almost sequentially. New stars go to the end,
+//! which is their block. Fields carry internal units (see [`crate::core::units`]).
+
+use glam::DVec3;
+
+/// The particle types, in storage order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Species {
+    /// SPH gas particles.
+    Gas = 0,
+    /// Dark-matter halo particles.
+    DarkMatter = 1,
+    /// Stellar disc particles present in the initial conditions.
+    Disc = 2,
+    /// Stellar bulge particles present in the initial conditions.
+    Bulge = 3,
+    /// Stars formed during the run.
+    NewStars = 4,
+}
+
+impl Species {
+    /// Every species, in storage order.
+    pub const ALL: [Species; 5] = [
+        Species::Gas,
+        Species::DarkMatter,
+        Species::Disc,
+        Species::Bulge,
+        Species::NewStars,
+    ];
+
+    /// Lower-case name used in configs and output files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Species::Gas => "gas",
+            Species::DarkMatter => "dark_matter",
+            Species::Disc => "disc",
+            Species::Bulge => "bulge",
+            Species::NewStars => "new_stars",
+        }
+    }
+}
+
+/// All particles of a run, as a struct of arrays with species in contiguous blocks.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Particles {
+    /// Number of particles of each species, indexed by `Species as usize`.
+    counts: [usize; 5],
+    /// Unique particle identifier (kept through reordering and restarts).
+    pub id: Vec<u64>,
+    /// Mass [1e10 M☉].
+    pub mass: Vec<f64>,
+    /// Position [kpc].
+    pub pos: Vec<DVec3>,
+    /// Velocity [km/s]; between kicks this is the half-step velocity of the KDK scheme.
+    pub vel: Vec<DVec3>,
+    /// Acceleration from the last force computation of the particle [km/s per internal time unit].
+    pub acc: Vec<DVec3>,
+    /// Gravitational potential per unit mass at the last force computation [(km/s)²].
+    pub pot: Vec<f64>,
+    /// Power-of-two time bin: the step lasts 2^bin integer ticks.
+    pub time_bin: Vec<u8>,
+    /// Integer time at which the particle's current step began [ticks].
+    pub ti_begin: Vec<u64>,
+}
+
+impl Particles {
+    /// An empty set.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Total number of particles.
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+
+    /// True when there are no particles at all.
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+
+    /// Number of particles of one species.
+    pub fn count(&self, s: Species) -> usize {
+        self.counts[s as usize]
+    }
+
+    /// Index range of one species' block.
+    pub fn range(&self, s: Species) -> std::ops::Range<usize> {
+        let start: usize = self.counts[..s as usize].iter().sum();
+        start..start + self.counts[s as usize]
+    }
+
+    /// Species of the particle at `index`.
+    pub fn species_of(&self, index: usize) -> Species {
+        let mut end = 0;
+        for s in Species::ALL {
+            end += self.counts[s as usize];
+            if index < end {
+                return s;
+            }
+        }
+        panic!("particle index {index} out of range {}", self.len());
+    }
+
+    /// Appends one particle to the block of its species, keeping blocks contiguous.
+    ///
+    /// Appending to the last non-empty block (the usual case while building
+    /// initial conditions species by species, or adding new stars) is O(1).
+    pub fn push(&mut self, s: Species, id: u64, mass: f64, pos: DVec3, vel: DVec3) {
+        let at = self.range(s).end;
+        self.id.insert(at, id);
+        self.mass.insert(at, mass);
+        self.pos.insert(at, pos);
+        self.vel.insert(at, vel);
+        self.acc.insert(at, DVec3::ZERO);
+        self.pot.insert(at, 0.0);
+        self.time_bin.insert(at, 0);
+        self.ti_begin.insert(at, 0);
+        self.counts[s as usize] += 1;
+    }
+
+    /// Total mass [1e10 M☉].
+    pub fn total_mass(&self) -> f64 {
+        self.mass.iter().sum()
+    }
+
+    /// Reorders the particles of each species block by the given keys (ties by
+    /// current position in the block), keeping the blocks where they are.
+    pub fn sort_blocks_by_key(&mut self, keys: &[u64]) {
+        assert_eq!(keys.len(), self.len());
+        let mut perm: Vec<usize> = (0..self.len()).collect();
+        for s in Species::ALL {
+            let r = self.range(s);
+            perm[r].sort_unstable_by_key(|&i| (keys[i], i));
+        }
+        self.apply_permutation(&perm);
+    }
+
+    /// Rearranges every array so that new element `k` is old element `perm[k]`.
+    pub fn apply_permutation(&mut self, perm: &[usize]) {
+        fn gather<T: Copy>(v: &mut Vec<T>, perm: &[usize]) {
+            let out: Vec<T> = perm.iter().map(|&i| v[i]).collect();
+            *v = out;
+        }
+        gather(&mut self.id, perm);
+        gather(&mut self.mass, perm);
+        gather(&mut self.pos, perm);
+        gather(&mut self.vel, perm);
+        gather(&mut self.acc, perm);
+        gather(&mut self.pot, perm);
+        gather(&mut self.time_bin, perm);
+        gather(&mut self.ti_begin, perm);
+    }
+
+    /// Centre of mass [kpc].
+    pub fn centre_of_mass(&self) -> DVec3 {
+        let m = self.total_mass();
+        if m == 0.0 {
+            return DVec3::ZERO;
+        }
+        self.pos
+            .iter()
+            .zip(&self.mass)
+            .fold(DVec3::ZERO, |acc, (p, &mi)| acc + *p * mi)
+            / m
+    }
+
+    /// Moves the centre of mass to the origin and removes its velocity.
+    pub fn to_centre_of_mass_frame(&mut self) {
+        let m = self.total_mass();
+        if m == 0.0 {
+            return;
+        }
+        let com = self.centre_of_mass();
+        let vcom = self
+            .vel
+            .iter()
+            .zip(&self.mass)
+            .fold(DVec3::ZERO, |acc, (v, &mi)| acc + *v * mi)
+            / m;
+        for p in &mut self.pos {
+            *p -= com;
+        }
+        for v in &mut self.vel {
+            *v -= vcom;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Pushing species out of order still yields contiguous blocks in storage order.
+    #[test]
+    fn blocks_stay_contiguous() {
+        let mut p = Particles::new();
+        p.push(Species::Disc, 1, 1.0, DVec3::X, DVec3::ZERO);
+        p.push(Species::Gas, 2, 2.0, DVec3::Y, DVec3::ZERO);
+        p.push(Species::NewStars, 3, 3.0, DVec3::Z, DVec3::ZERO);
+        p.push(Species::Gas, 4, 4.0, DVec3::ONE, DVec3::ZERO);
+        assert_eq!(p.range(Species::Gas), 0..2);
+        assert_eq!(p.range(Species::Disc), 2..3);
+        assert_eq!(p.range(Species::NewStars), 3..4);
+        assert_eq!(p.id, vec![2, 4, 1, 3]);
+        assert_eq!(p.species_of(3), Species::NewStars);
+        let keys = vec![9, 1, 0, 0];
+        p.sort_blocks_by_key(&keys);
+        assert_eq!(p.id, vec![4, 2, 1, 3]);
+        assert_eq!(p.mass, vec![4.0, 2.0, 1.0, 3.0]);
+    }
+}

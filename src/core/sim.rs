@@ -1,0 +1,224 @@
+//! The state of a run and its step: drift to the next kick time, forces for the
+//! active particles, kick with new time bins (seed ch. 4 §2.2).
+
+use crate::core::diagnostics::Energies;
+use crate::core::gravity::{Gravity, GravityModel, GravityParams};
+use crate::core::integrator::{allowed_bin, gravity_dt, ticks, TimeLine, MAX_BIN};
+use crate::core::particles::Particles;
+use crate::core::tree::morton;
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Time-integration parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TimeParams {
+    /// Accuracy parameter η of the criterion Δt = sqrt(2 η ε / |a|) (eq. 4.1); GADGET's 0.025.
+    pub eta: f64,
+    /// Longest allowed step [internal time units].
+    pub dt_max: f64,
+    /// Reorder each species block along the Morton curve every this many steps.
+    pub reorder_every: u64,
+}
+
+impl Default for TimeParams {
+    fn default() -> Self {
+        Self {
+            eta: 0.025,
+            dt_max: 1e-3,
+            reorder_every: 64,
+        }
+    }
+}
+
+/// What one step did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepReport {
+    /// Step number (1 for the first step after the start).
+    pub step: u64,
+    /// Simulated time after the step [internal time units].
+    pub time: f64,
+    /// Shortest step length in use after the step [internal time units].
+    pub dt_min: f64,
+    /// Particles kicked in this step.
+    pub n_active: usize,
+    /// True when every particle was active (all bins synchronised).
+    pub synchronised: bool,
+    /// Interactions evaluated by the gravity walk.
+    pub interactions: u64,
+}
+
+/// A run: particles, solvers, and the integer clock.
+#[derive(Clone, Debug)]
+pub struct Simulation {
+    /// All particles.
+    pub particles: Particles,
+    /// The gravity solver.
+    pub gravity: Gravity,
+    /// Time-integration parameters.
+    pub time_params: TimeParams,
+    /// Mapping between integer ticks and simulated time.
+    pub timeline: TimeLine,
+    /// Current integer time [ticks].
+    pub ti_current: u64,
+    /// Steps taken.
+    pub step: u64,
+    /// Which particles were active in the last step.
+    active: Vec<bool>,
+}
+
+impl Simulation {
+    /// Starts a run at time `t_begin` [internal]: orders particles along the curve,
+    /// computes every force, assigns bins and applies the opening half kick.
+    pub fn new(
+        mut particles: Particles,
+        model: GravityModel,
+        gravity: GravityParams,
+        time_params: TimeParams,
+        t_begin: f64,
+    ) -> Self {
+        reorder_along_curve(&mut particles);
+        let n = particles.len();
+        let mut sim = Self {
+            particles,
+            gravity: Gravity::new(model, gravity),
+            time_params,
+            timeline: TimeLine {
+                t_begin,
+                dt_max: time_params.dt_max,
+            },
+            ti_current: 0,
+            step: 0,
+            active: vec![true; n],
+        };
+        sim.compute_forces();
+        let p = &mut sim.particles;
+        for i in 0..n {
+            let dt = gravity_dt(
+                time_params.eta,
+                sim.gravity.params.softening,
+                p.acc[i].length(),
+            );
+            p.time_bin[i] = sim.timeline.bin_for(dt);
+            p.ti_begin[i] = 0;
+            p.vel[i] += p.acc[i] * (0.5 * sim.timeline.dt(p.time_bin[i]));
+        }
+        sim
+    }
+
+    /// Current simulated time [internal time units].
+    pub fn time(&self) -> f64 {
+        self.timeline.time(self.ti_current)
+    }
+
+    /// Which particles were kicked in the last step.
+    pub fn active(&self) -> &[bool] {
+        &self.active
+    }
+
+    /// Integer time at which the next particles end their step.
+    pub fn ti_next_kick(&self) -> u64 {
+        let p = &self.particles;
+        (0..p.len())
+            .map(|i| p.ti_begin[i] + ticks(p.time_bin[i]))
+            .min()
+            .unwrap_or(self.ti_current + ticks(MAX_BIN))
+    }
+
+    /// Advances to the next kick time and kicks the particles whose step ends there.
+    pub fn step(&mut self) -> StepReport {
+        let ti_next = self.ti_next_kick();
+        let dt_drift = self.timeline.time(ti_next) - self.time();
+        self.step += 1;
+        if self.time_params.reorder_every > 0 && self.step % self.time_params.reorder_every == 0 {
+            reorder_along_curve(&mut self.particles);
+        }
+        let p = &mut self.particles;
+        p.pos
+            .par_iter_mut()
+            .zip(p.vel.par_iter())
+            .for_each(|(x, v)| *x += *v * dt_drift);
+        self.ti_current = ti_next;
+        let ti = ti_next;
+        let n = p.len();
+        self.active = (0..n)
+            .map(|i| p.ti_begin[i] + ticks(p.time_bin[i]) == ti)
+            .collect();
+        let n_active = self.active.iter().filter(|&&a| a).count();
+        self.compute_forces();
+        let eta = self.time_params.eta;
+        let eps = self.gravity.params.softening;
+        let tl = self.timeline;
+        let p = &mut self.particles;
+        for i in 0..n {
+            if !self.active[i] {
+                continue;
+            }
+            let old = p.time_bin[i];
+            let wanted = tl.bin_for(gravity_dt(eta, eps, p.acc[i].length()));
+            let new = allowed_bin(old, wanted, ti);
+            p.vel[i] += p.acc[i] * (0.5 * (tl.dt(old) + tl.dt(new)));
+            p.time_bin[i] = new;
+            p.ti_begin[i] = ti;
+        }
+        let min_bin = p.time_bin.iter().copied().min().unwrap_or(MAX_BIN);
+        StepReport {
+            step: self.step,
+            time: self.time(),
+            dt_min: tl.dt(min_bin),
+            n_active,
+            synchronised: n_active == n,
+            interactions: self.gravity.last_walk.interactions(),
+        }
+    }
+
+    /// Forces on the particles flagged active, on the current positions.
+    fn compute_forces(&mut self) {
+        let p = &mut self.particles;
+        self.gravity.prepare(p);
+        let old: Vec<f64> = p.acc.iter().map(|a| a.length()).collect();
+        let mut acc = std::mem::take(&mut p.acc);
+        let mut pot = std::mem::take(&mut p.pot);
+        self.gravity
+            .accelerations(p, Some(&self.active), Some(&old), &mut acc, &mut pot);
+        p.acc = acc;
+        p.pot = pot;
+    }
+
+    /// Velocities at the current time: the half-step velocity moved back (or on) to
+    /// now with the particle's last acceleration; exact for particles just kicked.
+    pub fn synchronous_velocities(&self) -> Vec<DVec3> {
+        let p = &self.particles;
+        let t = self.time();
+        (0..p.len())
+            .map(|i| {
+                let t_mid = self
+                    .timeline
+                    .time(p.ti_begin[i] + ticks(p.time_bin[i]) / 2);
+                p.vel[i] - p.acc[i] * (t_mid - t)
+            })
+            .collect()
+    }
+
+    /// Kinetic, potential and total energy and total momentum at the current time;
+    /// potentials of particles not active in the last step are recomputed on the
+    /// current positions.
+    pub fn energies(&mut self) -> Energies {
+        let n = self.particles.len();
+        let stale: Vec<bool> = self.active.iter().map(|a| !a).collect();
+        let mut pot = self.particles.pot.clone();
+        if stale.iter().any(|&s| s) {
+            let mut acc = vec![DVec3::ZERO; n];
+            self.gravity
+                .accelerations(&self.particles, Some(&stale), None, &mut acc, &mut pot);
+        }
+        let vel = self.synchronous_velocities();
+        Energies::of(&self.particles.mass, &vel, &pot)
+    }
+}
+
+/// Sorts each species block of `p` along the Morton curve of the whole set.
+pub fn reorder_along_curve(p: &mut Particles) {
+    let (lo, side) = morton::bounding_cube(&p.pos);
+    let keys: Vec<u64> = p.pos.iter().map(|x| morton::key(*x, lo, side)).collect();
+    p.sort_blocks_by_key(&keys);
+}

@@ -1,0 +1,325 @@
+//! Barnes–Hut octree (seed ch. 3 §2.2.2) built from Morton-ordered particles.
+//!
+//! Build: keys on a bounding cube, one parallel sort, then a depth-first split of
+//! the sorted key array (each cell a contiguous range of it), so the build is
+//! O(N log N) and the node array is in depth-first order with a skip pointer
+//! (`next`) that makes the walks stackless. Nodes carry the monopole and the
+//! quadrupole (eqs. 3.9–3.11) about their centre of mass and the bounding box of
+//! their particles. Cells whose particle count first falls below `group_size`
+//! are the *groups* that share one walk and one interaction list.
+
+pub mod morton;
+pub mod walk;
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Marks "no node" in `child`.
+pub const NONE: u32 = u32::MAX;
+
+/// Shape parameters of the tree.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TreeShape {
+    /// A cell with at most this many particles is not split (a leaf).
+    pub leaf_size: usize,
+    /// A cell with at most this many particles whose parent has more is a group.
+    pub group_size: usize,
+}
+
+impl Default for TreeShape {
+    fn default() -> Self {
+        Self {
+            leaf_size: 8,
+            group_size: 48,
+        }
+    }
+}
+
+/// One tree cell.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Node {
+    /// Centre of mass [kpc].
+    pub com: DVec3,
+    /// Mass [1e10 M☉].
+    pub mass: f64,
+    /// Quadrupole tensor about the centre of mass (eq. 3.11), as xx, yy, zz, xy, xz, yz
+    /// [1e10 M☉ kpc²].
+    pub quad: [f64; 6],
+    /// Lower corner of the particles' bounding box [kpc].
+    pub lo: DVec3,
+    /// Upper corner of the particles' bounding box [kpc].
+    pub hi: DVec3,
+    /// Largest side of the bounding box [kpc]: the `l` of the opening angle l/d.
+    pub size: f64,
+    /// Largest distance from the centre of mass to a bounding-box corner [kpc].
+    pub rmax: f64,
+    /// First particle (tree order).
+    pub first: u32,
+    /// Number of particles.
+    pub count: u32,
+    /// Index of the first child (the next node in depth-first order), or [`NONE`] for a leaf.
+    pub child: u32,
+    /// Index of the node after this one's subtree (skip pointer); `nodes.len()` at the end.
+    pub next: u32,
+}
+
+impl Node {
+    /// True for a cell without children.
+    pub fn is_leaf(&self) -> bool {
+        self.child == NONE
+    }
+}
+
+/// The tree over one set of particle positions and masses.
+#[derive(Clone, Debug, Default)]
+pub struct Tree {
+    /// Tree position k holds particle `order[k]`.
+    pub order: Vec<u32>,
+    /// Positions in tree order [kpc].
+    pub pos: Vec<DVec3>,
+    /// Masses in tree order [1e10 M☉].
+    pub mass: Vec<f64>,
+    /// Cells in depth-first order; node 0 is the root.
+    pub nodes: Vec<Node>,
+    /// Group cells, in depth-first order; their particle ranges tile 0..N in order.
+    pub groups: Vec<u32>,
+    /// Morton keys in tree order.
+    pub keys: Vec<u64>,
+}
+
+impl Tree {
+    /// Builds the tree of the given particles.
+    pub fn build(pos: &[DVec3], mass: &[f64], shape: TreeShape) -> Tree {
+        assert_eq!(pos.len(), mass.len());
+        let n = pos.len();
+        let mut tree = Tree::default();
+        if n == 0 {
+            return tree;
+        }
+        let (lo, side) = morton::bounding_cube(pos);
+        let mut keyed: Vec<(u64, u32)> = pos
+            .par_iter()
+            .enumerate()
+            .map(|(i, p)| (morton::key(*p, lo, side), i as u32))
+            .collect();
+        // Keys with the index as tie-break are unique, so the order is deterministic.
+        keyed.par_sort_unstable();
+        tree.order = keyed.iter().map(|&(_, i)| i).collect();
+        tree.keys = keyed.iter().map(|&(k, _)| k).collect();
+        tree.pos = tree.order.iter().map(|&i| pos[i as usize]).collect();
+        tree.mass = tree.order.iter().map(|&i| mass[i as usize]).collect();
+        tree.nodes.reserve(2 * n / shape.leaf_size.max(1) + 16);
+        tree.split(0, n, 0, shape, false);
+        tree.compute_moments();
+        tree
+    }
+
+    /// Appends the cell of tree range lo..hi at Morton `level` and its subtree.
+    fn split(&mut self, lo: usize, hi: usize, level: u32, shape: TreeShape, in_group: bool) {
+        let count = hi - lo;
+        let me = self.nodes.len();
+        let is_group = !in_group && (count <= shape.group_size);
+        // Find the level at which the range first splits into several octants
+        // (cells with a single non-empty child are collapsed into their child).
+        let mut level = level;
+        let mut bounds: Vec<usize> = Vec::new();
+        let leaf = count <= shape.leaf_size || level >= morton::BITS;
+        if !leaf {
+            loop {
+                if level >= morton::BITS {
+                    break;
+                }
+                let shift = 3 * (morton::BITS - 1 - level);
+                bounds.clear();
+                bounds.push(lo);
+                let keys = &self.keys[lo..hi];
+                for oct in 1..8u64 {
+                    let prefix_hi = (keys[0] >> (shift + 3) << 3) | oct;
+                    let at = keys.partition_point(|&k| (k >> shift) < prefix_hi);
+                    bounds.push(lo + at);
+                }
+                bounds.push(hi);
+                bounds.dedup();
+                level += 1;
+                if bounds.len() > 2 {
+                    break;
+                }
+            }
+        }
+        let leaf = leaf || bounds.len() <= 2;
+        self.nodes.push(Node {
+            first: lo as u32,
+            count: count as u32,
+            child: if leaf { NONE } else { (me + 1) as u32 },
+            next: 0,
+            ..Default::default()
+        });
+        if is_group || (leaf && !in_group) {
+            self.groups.push(me as u32);
+        }
+        if !leaf {
+            for w in bounds.windows(2) {
+                self.split(w[0], w[1], level, shape, in_group || is_group);
+            }
+        }
+        let end = self.nodes.len() as u32;
+        self.nodes[me].next = end;
+    }
+
+    /// Mass, centre of mass, quadrupole and bounding box of every cell: leaves
+    /// from their particles in parallel, then parents from children, bottom-up.
+    fn compute_moments(&mut self) {
+        let pos = &self.pos;
+        let mass = &self.mass;
+        self.nodes.par_iter_mut().for_each(|node| {
+            if node.child == NONE {
+                let r = node.first as usize..(node.first + node.count) as usize;
+                let mut m = 0.0;
+                let mut mx = DVec3::ZERO;
+                let mut lo = DVec3::splat(f64::INFINITY);
+                let mut hi = DVec3::splat(f64::NEG_INFINITY);
+                for k in r.clone() {
+                    m += mass[k];
+                    mx += pos[k] * mass[k];
+                    lo = lo.min(pos[k]);
+                    hi = hi.max(pos[k]);
+                }
+                let com = if m > 0.0 { mx / m } else { 0.5 * (lo + hi) };
+                let mut q = [0.0; 6];
+                for k in r {
+                    add_point_quadrupole(&mut q, pos[k] - com, mass[k]);
+                }
+                node.mass = m;
+                node.com = com;
+                node.quad = q;
+                node.lo = lo;
+                node.hi = hi;
+            }
+        });
+        for i in (0..self.nodes.len()).rev() {
+            if self.nodes[i].child == NONE {
+                continue;
+            }
+            let mut m = 0.0;
+            let mut mx = DVec3::ZERO;
+            let mut lo = DVec3::splat(f64::INFINITY);
+            let mut hi = DVec3::splat(f64::NEG_INFINITY);
+            let mut c = self.nodes[i].child as usize;
+            let end = self.nodes[i].next as usize;
+            while c < end {
+                let ch = &self.nodes[c];
+                m += ch.mass;
+                mx += ch.com * ch.mass;
+                lo = lo.min(ch.lo);
+                hi = hi.max(ch.hi);
+                c = ch.next as usize;
+            }
+            let com = if m > 0.0 { mx / m } else { 0.5 * (lo + hi) };
+            let mut q = [0.0; 6];
+            let mut c = self.nodes[i].child as usize;
+            while c < end {
+                let ch = &self.nodes[c];
+                for (a, b) in q.iter_mut().zip(ch.quad) {
+                    *a += b;
+                }
+                add_point_quadrupole(&mut q, ch.com - com, ch.mass);
+                c = ch.next as usize;
+            }
+            let node = &mut self.nodes[i];
+            node.mass = m;
+            node.com = com;
+            node.quad = q;
+            node.lo = lo;
+            node.hi = hi;
+        }
+        for node in &mut self.nodes {
+            node.size = (node.hi - node.lo).max_element();
+            let far = DVec3::new(
+                (node.com.x - node.lo.x).max(node.hi.x - node.com.x),
+                (node.com.y - node.lo.y).max(node.hi.y - node.com.y),
+                (node.com.z - node.lo.z).max(node.hi.z - node.com.z),
+            );
+            node.rmax = far.length();
+        }
+    }
+
+    /// Number of particles in the tree.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// True for a tree without particles.
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+}
+
+/// Adds the quadrupole m (3 d dᵀ − |d|² I) of a point mass at offset `d` (eq. 3.11).
+#[inline]
+pub fn add_point_quadrupole(q: &mut [f64; 6], d: DVec3, m: f64) {
+    let d2 = d.length_squared();
+    q[0] += m * (3.0 * d.x * d.x - d2);
+    q[1] += m * (3.0 * d.y * d.y - d2);
+    q[2] += m * (3.0 * d.z * d.z - d2);
+    q[3] += m * 3.0 * d.x * d.y;
+    q[4] += m * 3.0 * d.x * d.z;
+    q[5] += m * 3.0 * d.y * d.z;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn cloud(n: usize, seed: u64) -> (Vec<DVec3>, Vec<f64>) {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        let pos = (0..n)
+            .map(|_| DVec3::new(rng.random(), rng.random(), rng.random()))
+            .collect();
+        let mass = (0..n).map(|_| rng.random_range(0.5..1.5)).collect();
+        (pos, mass)
+    }
+
+    /// Every node's moments equal those summed directly over its particles, groups
+    /// tile the particle range in order, and skip pointers close every subtree.
+    #[test]
+    fn moments_match_direct_sums_over_cells() {
+        let (pos, mass) = cloud(3000, 1);
+        let tree = Tree::build(&pos, &mass, TreeShape::default());
+        for node in &tree.nodes {
+            let r = node.first as usize..(node.first + node.count) as usize;
+            let m: f64 = tree.mass[r.clone()].iter().sum();
+            let com = r.clone().map(|k| tree.pos[k] * tree.mass[k]).sum::<DVec3>() / m;
+            let mut q = [0.0; 6];
+            for k in r.clone() {
+                add_point_quadrupole(&mut q, tree.pos[k] - com, tree.mass[k]);
+            }
+            assert!((node.mass - m).abs() < 1e-12 * m);
+            assert!((node.com - com).length() < 1e-12);
+            for (a, b) in node.quad.iter().zip(q) {
+                assert!((a - b).abs() < 1e-10 * m, "{a} {b}");
+            }
+            for k in r {
+                assert!(tree.pos[k].cmpge(node.lo).all() && tree.pos[k].cmple(node.hi).all());
+            }
+        }
+        let mut expect = 0;
+        for &g in &tree.groups {
+            let node = &tree.nodes[g as usize];
+            assert_eq!(node.first as usize, expect);
+            expect += node.count as usize;
+        }
+        assert_eq!(expect, 3000);
+        assert_eq!(tree.nodes[0].next as usize, tree.nodes.len());
+    }
+
+    /// Identical positions (which no octree level can separate) end in one leaf.
+    #[test]
+    fn coincident_particles_build() {
+        let pos = vec![DVec3::ONE; 100];
+        let mass = vec![1.0; 100];
+        let tree = Tree::build(&pos, &mass, TreeShape::default());
+        assert_eq!(tree.nodes[0].count, 100);
+        assert_eq!(tree.groups.len(), 1);
+    }
+}

@@ -1,0 +1,77 @@
+//! Internal unit system and physical constants, in one place.
+//!
+//! Internal units are GADGET's galactic ones: length in kpc, mass in 1e10 M☉,
+//! velocity in km/s. Time then comes out in kpc/(km/s) ≈ 0.978 Gyr, and
+//! G = 43007.1 kpc (km/s)² / (1e10 M☉). Every quantity inside the core is in these
+//! units unless its name says otherwise (`*_myr`, `*_cgs`, `*_msun`, ...).
+
+/// Gravitational constant [kpc (km/s)² / 1e10 M☉] (GADGET-2's value).
+pub const G: f64 = 43007.1;
+
+/// One kiloparsec [cm].
+pub const KPC_CM: f64 = 3.085678e21;
+/// One kilometre per second [cm/s].
+pub const KMS_CM_S: f64 = 1.0e5;
+/// One solar mass [g].
+pub const MSUN_G: f64 = 1.989e33;
+/// Internal mass unit, 1e10 M☉ [g].
+pub const MASS_UNIT_G: f64 = 1.0e10 * MSUN_G;
+/// Internal time unit, kpc/(km/s) [s].
+pub const TIME_UNIT_S: f64 = KPC_CM / KMS_CM_S;
+/// One year [s] (Julian).
+pub const YEAR_S: f64 = 3.15576e7;
+/// One megayear [s].
+pub const MYR_S: f64 = 1.0e6 * YEAR_S;
+/// Internal time unit [Myr] (≈ 977.8).
+pub const TIME_UNIT_MYR: f64 = TIME_UNIT_S / MYR_S;
+/// Internal density unit, 1e10 M☉/kpc³ [g/cm³].
+pub const DENSITY_UNIT_CGS: f64 = MASS_UNIT_G / (KPC_CM * KPC_CM * KPC_CM);
+/// Internal specific energy unit, (km/s)² [erg/g].
+pub const ENERGY_PER_MASS_UNIT_CGS: f64 = KMS_CM_S * KMS_CM_S;
+/// Internal energy unit, 1e10 M☉ (km/s)² [erg].
+pub const ENERGY_UNIT_ERG: f64 = MASS_UNIT_G * ENERGY_PER_MASS_UNIT_CGS;
+
+/// Boltzmann constant [erg/K].
+pub const BOLTZMANN_CGS: f64 = 1.380_649e-16;
+/// Proton mass [g].
+pub const PROTON_MASS_G: f64 = 1.672_621_92e-24;
+/// Gravitational constant [cm³ g⁻¹ s⁻²].
+pub const G_CGS: f64 = 6.674_30e-8;
+
+/// Converts a time in Myr to internal units.
+#[inline]
+pub fn myr_to_internal(t_myr: f64) -> f64 {
+    t_myr / TIME_UNIT_MYR
+}
+
+/// Converts an internal time to Myr.
+#[inline]
+pub fn internal_to_myr(t: f64) -> f64 {
+    t * TIME_UNIT_MYR
+}
+
+/// Converts a mass in M☉ to internal units (1e10 M☉).
+#[inline]
+pub fn msun_to_internal(m_msun: f64) -> f64 {
+    m_msun * 1.0e-10
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// G in internal units must equal G_cgs expressed in kpc, km/s, 1e10 M☉ to 1e-4
+    /// (GADGET rounds it to six figures).
+    #[test]
+    fn internal_g_matches_cgs_value() {
+        let g_internal = G_CGS * MASS_UNIT_G / (KPC_CM * KMS_CM_S * KMS_CM_S);
+        assert!((g_internal / G - 1.0).abs() < 1e-4, "{g_internal}");
+    }
+
+    /// The time unit is 0.9778 Gyr to four figures.
+    #[test]
+    fn time_unit_is_about_978_myr() {
+        assert!((TIME_UNIT_MYR - 977.8).abs() < 0.2, "{TIME_UNIT_MYR}");
+        assert!((internal_to_myr(myr_to_internal(12.5)) - 12.5).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,188 @@
+//! The `baryon` command line: run a scene, run benchmarks.
+
+use anyhow::Context;
+use baryon::bench;
+use baryon::config::Config;
+use baryon::core::tree::TreeShape;
+use baryon::core::units::{internal_to_myr, myr_to_internal};
+use baryon::runner::{Runner, StatsCsv};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "baryon", version, about = "A live simulation node for isolated disc galaxies")]
+struct Cli {
+    /// Worker threads (default: all cores).
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene file.
+    Run {
+        /// Scene file, e.g. config/plummer.toml.
+        config: PathBuf,
+        /// Override a key, e.g. --set gravity.opening_angle=0.5 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Output folder (default: output.dir, or out/<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Report error against run time for an accuracy knob.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Tree gravity: force error against direct summation and time, per opening criterion.
+    Gravity {
+        /// Particle numbers (repeatable; default 1e4, 1e5, 1e6).
+        #[arg(long = "n")]
+        n: Vec<usize>,
+        /// Particles in the direct-summation error sample.
+        #[arg(long, default_value_t = 1000)]
+        sample: usize,
+        /// Output folder for gravity.csv and the plot.
+        #[arg(long, default_value = "out/bench")]
+        out: PathBuf,
+    },
+}
+
+fn main() {
+    let cli = Cli::parse();
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    if let Some(t) = cli.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global()
+            .expect("thread pool");
+    }
+    let result = match cli.command {
+        Command::Run {
+            config,
+            set,
+            out,
+            quiet,
+        } => run(config, set, out, quiet),
+        Command::Bench(BenchCommand::Gravity { n, sample, out }) => bench_gravity(n, sample, out),
+    };
+    if let Err(e) = result {
+        match e.downcast_ref::<baryon::config::ConfigError>() {
+            Some(ce) => {
+                eprintln!("error: configuration: {ce}");
+                std::process::exit(2);
+            }
+            None => {
+                eprintln!("error: {e:#}");
+                std::process::exit(1);
+            }
+        }
+    }
+}
+
+fn run(path: PathBuf, set: Vec<String>, out: Option<PathBuf>, quiet: bool) -> anyhow::Result<()> {
+    let cfg = Config::load(&path, &set)?;
+    let dir = out.unwrap_or_else(|| cfg.output_dir());
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating output folder {}", dir.display()))?;
+    std::fs::write(dir.join("config.toml"), toml::to_string(&cfg)?)
+        .with_context(|| format!("writing {}", dir.join("config.toml").display()))?;
+    let t_end = myr_to_internal(cfg.time.end_myr);
+    let mut runner = Runner::new(cfg.simulation(), cfg.output.stats_every);
+    runner
+        .observers
+        .push(Box::new(StatsCsv::create(&dir).with_context(|| format!("creating {}/stats.csv", dir.display()))?));
+    runner.start()?;
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(1000)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:30} {msg} ETA {eta}")
+            .expect("template")
+            .progress_chars("=> "),
+    );
+    let started = Instant::now();
+    let end_myr = cfg.time.end_myr;
+    runner.run_until(t_end, |r| {
+        let t = internal_to_myr(r.time);
+        bar.set_position((1000.0 * t / end_myr).min(1000.0) as u64);
+        let rate = r.step as f64 / started.elapsed().as_secs_f64();
+        bar.set_message(format!(
+            "t = {t:.3} / {end_myr} Myr, step {}, {rate:.1} steps/s, {} active",
+            r.step, r.n_active
+        ));
+    })?;
+    bar.finish();
+    eprintln!(
+        "done: {} steps to t = {:.3} Myr in {:.2} s; output in {}",
+        runner.sim.step,
+        internal_to_myr(runner.sim.time()),
+        started.elapsed().as_secs_f64(),
+        dir.display()
+    );
+    Ok(())
+}
+
+fn bench_gravity(ns: Vec<usize>, sample: usize, out: PathBuf) -> anyhow::Result<()> {
+    let ns = if ns.is_empty() {
+        vec![10_000, 100_000, 1_000_000]
+    } else {
+        ns
+    };
+    std::fs::create_dir_all(&out)?;
+    let csv_path = out.join("gravity.csv");
+    let mut csv = std::fs::File::create(&csv_path)?;
+    writeln!(csv, "{}", bench::GRAVITY_HEADER)?;
+    println!("threads: {}", rayon::current_num_threads());
+    println!("{}", bench::GRAVITY_HEADER);
+    let mut rows = Vec::new();
+    for n in ns {
+        for r in bench::gravity_bench(n, sample, &bench::standard_openings(), TreeShape::default()) {
+            println!("{}", r.csv());
+            writeln!(csv, "{}", r.csv())?;
+            rows.push(r);
+        }
+    }
+    for line in bench::verdict(&rows) {
+        println!("{line}");
+    }
+    println!("wrote {}", csv_path.display());
+    let png = out.join("gravity.png");
+    let py = if std::path::Path::new(".venv/bin/python").exists() {
+        ".venv/bin/python"
+    } else {
+        "python3"
+    };
+    match std::process::Command::new(py)
+        .args(["scripts/plot_bench.py"])
+        .arg(&csv_path)
+        .arg(&png)
+        .status()
+    {
+        Ok(s) if s.success() => println!("wrote {}", png.display()),
+        _ => println!(
+            "no plot: run `{py} scripts/plot_bench.py {} {}` with matplotlib installed",
+            csv_path.display(),
+            png.display()
+        ),
+    }
+    Ok(())
+}

@@ -1,0 +1,155 @@
+//! Drives a run: one tick applies pending commands, steps the core, and hands a
+//! read-only frame to every observer (stats file now; live adapters later).
+
+use crate::core::diagnostics::Energies;
+use crate::core::sim::{Simulation, StepReport};
+use crate::core::units::internal_to_myr;
+use std::io::Write;
+use std::path::Path;
+use std::time::Instant;
+
+/// What observers see after a step.
+pub struct Frame<'a> {
+    /// The run's state (read only).
+    pub sim: &'a Simulation,
+    /// What the step did.
+    pub report: StepReport,
+    /// Energies and momentum, on the steps where they were computed.
+    pub energies: Option<Energies>,
+    /// Wall-clock time since the run started [s].
+    pub wall_s: f64,
+}
+
+/// Something that watches a run; called after every step.
+pub trait Observer {
+    /// Called with each frame.
+    fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()>;
+    /// Called once when the run ends (flush files).
+    fn finish(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// Header of `stats.csv`.
+pub const STATS_HEADER: &str =
+    "step,t_myr,dt_min_myr,n_active,e_kin,e_pot,e_tot,momentum_x,momentum_y,momentum_z,wall_s";
+
+/// Writes `stats.csv`: one row per frame that carries energies.
+pub struct StatsCsv {
+    out: std::io::BufWriter<std::fs::File>,
+}
+
+impl StatsCsv {
+    /// Creates (truncates) `dir/stats.csv` and writes the header.
+    pub fn create(dir: &Path) -> std::io::Result<Self> {
+        let mut out = std::io::BufWriter::new(std::fs::File::create(dir.join("stats.csv"))?);
+        writeln!(out, "{STATS_HEADER}")?;
+        Ok(Self { out })
+    }
+}
+
+impl Observer for StatsCsv {
+    fn on_frame(&mut self, f: &Frame) -> std::io::Result<()> {
+        let Some(e) = f.energies else { return Ok(()) };
+        writeln!(
+            self.out,
+            "{},{:.9e},{:.6e},{},{:.12e},{:.12e},{:.12e},{:.6e},{:.6e},{:.6e},{:.4}",
+            f.report.step,
+            internal_to_myr(f.report.time),
+            internal_to_myr(f.report.dt_min),
+            f.report.n_active,
+            e.kinetic,
+            e.potential,
+            e.total(),
+            e.momentum.x,
+            e.momentum.y,
+            e.momentum.z,
+            f.wall_s
+        )
+    }
+
+    fn finish(&mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+}
+
+/// A run with its observers.
+pub struct Runner {
+    /// The simulation being run.
+    pub sim: Simulation,
+    /// Everything watching it.
+    pub observers: Vec<Box<dyn Observer>>,
+    /// Energies are computed every this many steps, and at synchronised steps.
+    pub stats_every: u64,
+    started: Instant,
+}
+
+impl Runner {
+    /// Wraps a simulation.
+    pub fn new(sim: Simulation, stats_every: u64) -> Self {
+        Self {
+            sim,
+            observers: Vec::new(),
+            stats_every: stats_every.max(1),
+            started: Instant::now(),
+        }
+    }
+
+    /// Shows the initial state to the observers (as step 0).
+    pub fn start(&mut self) -> std::io::Result<()> {
+        let energies = Some(self.sim.energies());
+        let report = StepReport {
+            step: 0,
+            time: self.sim.time(),
+            dt_min: self
+                .sim
+                .particles
+                .time_bin
+                .iter()
+                .map(|&b| self.sim.timeline.dt(b))
+                .fold(f64::INFINITY, f64::min),
+            n_active: self.sim.particles.len(),
+            synchronised: true,
+            interactions: self.sim.gravity.last_walk.interactions(),
+        };
+        self.emit(report, energies)
+    }
+
+    /// One tick: a step of the core, then the frame to every observer.
+    pub fn tick(&mut self) -> std::io::Result<StepReport> {
+        let report = self.sim.step();
+        let energies = (report.synchronised || report.step % self.stats_every == 0)
+            .then(|| self.sim.energies());
+        self.emit(report, energies)?;
+        Ok(report)
+    }
+
+    fn emit(&mut self, report: StepReport, energies: Option<Energies>) -> std::io::Result<()> {
+        let frame = Frame {
+            sim: &self.sim,
+            report,
+            energies,
+            wall_s: self.started.elapsed().as_secs_f64(),
+        };
+        for o in &mut self.observers {
+            o.on_frame(&frame)?;
+        }
+        Ok(())
+    }
+
+    /// Runs until simulated time `t_end` [internal], calling `progress` after each step.
+    pub fn run_until(
+        &mut self,
+        t_end: f64,
+        mut progress: impl FnMut(&StepReport),
+    ) -> std::io::Result<()> {
+        while self.sim.time() < t_end * (1.0 - 1e-12) {
+            let r = self.tick()?;
+            progress(&r);
+        }
+        for o in &mut self.observers {
+            o.finish()?;
+        }
+        Ok(())
+    }
+}

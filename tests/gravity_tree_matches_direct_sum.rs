@@ -1,0 +1,78 @@
+//! The tree force converges to the direct sum as the opening angle shrinks.
+//!
+//! Reference: O(N²) direct summation with the same spline softening, on a Plummer
+//! sphere of 20 000 particles. With quadrupoles and the rmax + h acceptance rule the p99 relative error of a
+//! walk measured here is 1.7e-4 at θ = 0.3, 1.2e-3 at 0.5, 4e-3 at 0.7, 1.3e-2 at 1 (cf. Hernquist
+//! 1987; GADGET-2 paper fig. 4); the bounds below leave a factor 2–3 of
+//! margin, and the error must fall monotonically as θ falls. The relative
+//! criterion at α = 0.0025 must give a p99 below 1%.
+
+use baryon::core::gravity::direct::direct_sum;
+use baryon::core::gravity::softening::support_for_epsilon;
+use baryon::core::scene::plummer::{plummer, PlummerParams};
+use baryon::core::tree::walk::{tree_gravity, Opening};
+use baryon::core::tree::{Tree, TreeShape};
+use glam::DVec3;
+
+fn percentile(mut v: Vec<f64>, q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+#[test]
+fn gravity_tree_matches_direct_sum() {
+    let p = plummer(
+        &PlummerParams {
+            n: 20_000,
+            mass: 1.0,
+            scale_radius: 1.0,
+            truncation: 30.0,
+        },
+        7,
+    );
+    let h = support_for_epsilon(0.01);
+    let sample: Vec<usize> = (0..p.len()).step_by(17).collect();
+    let reference = direct_sum(&p.pos, &p.mass, &sample, h);
+    let tree = Tree::build(&p.pos, &p.mass, TreeShape::default());
+    let n = p.len();
+    let errors = |opening: Opening, old: Option<&[f64]>| {
+        let mut acc = vec![DVec3::ZERO; n];
+        let mut pot = vec![0.0; n];
+        tree_gravity(&tree, opening, h, None, old, &mut acc, &mut pot);
+        let e: Vec<f64> = sample
+            .iter()
+            .zip(&reference)
+            .map(|(&i, (a, _))| (acc[i] - *a).length() / a.length())
+            .collect();
+        let pe: Vec<f64> = sample
+            .iter()
+            .zip(&reference)
+            .map(|(&i, (_, ph))| ((pot[i] - ph) / ph).abs())
+            .collect();
+        (percentile(e, 0.99), percentile(pe, 0.99))
+    };
+    let mut last = f64::INFINITY;
+    for (theta, bound) in [(1.0, 0.03), (0.7, 0.01), (0.5, 0.003), (0.3, 5e-4)] {
+        let (p99, pot99) = errors(Opening::Geometric { theta }, None);
+        println!("theta {theta}: force err p99 {p99:.2e}, potential err p99 {pot99:.2e}");
+        assert!(p99 < bound, "theta {theta}: p99 {p99} >= {bound}");
+        assert!(pot99 < bound, "theta {theta}: potential p99 {pot99} >= {bound}");
+        assert!(p99 < last, "error did not fall with theta");
+        last = p99;
+    }
+    let old: Vec<f64> = {
+        let mut acc = vec![DVec3::ZERO; n];
+        let mut pot = vec![0.0; n];
+        tree_gravity(&tree, Opening::Geometric { theta: 0.5 }, h, None, None, &mut acc, &mut pot);
+        acc.iter().map(|a| a.length()).collect()
+    };
+    let (p99, _) = errors(
+        Opening::Relative {
+            alpha: 0.0025,
+            theta_fallback: 0.5,
+        },
+        Some(&old),
+    );
+    println!("relative 0.0025: p99 {p99:.2e}");
+    assert!(p99 < 0.01, "relative criterion p99 {p99}");
+}
