@@ -1,10 +1,28 @@
+//! Splits one single-threaded tree-gravity pass into list building and list
+//! evaluation, to see which half to optimise:
+//! `cargo run --release --example profile_walk [N] [theta]`.
+
 use baryon::core::scene::plummer::{plummer, PlummerParams};
 use baryon::core::tree::walk::{profile_split, Opening};
 use baryon::core::tree::{Tree, TreeShape};
+
 fn main() {
-    let p = plummer(&PlummerParams { n: 100_000, mass: 1.0, scale_radius: 1.0, truncation: 30.0 }, 1);
+    let mut args = std::env::args().skip(1);
+    let n: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(100_000);
+    let theta: f64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(0.7);
+    let p = plummer(
+        &PlummerParams {
+            n,
+            mass: 1.0,
+            scale_radius: 1.0,
+            truncation: 30.0,
+        },
+        1,
+    );
     let tree = Tree::build(&p.pos, &p.mass, TreeShape::default());
-    let (w, e, n) = profile_split(&tree, Opening::Geometric { theta: 0.7 }, 0.056);
-    println!("walk {w:.3} s eval {e:.3} s, {n} interactions (incl padding), eval rate {:.3e}/s", n as f64 / e);
-    let (w, e, n) = profile_split(&tree, Opening::Geometric { theta: 0.7 }, 0.056);
+    let (w, e, k) = profile_split(&tree, Opening::Geometric { theta }, 0.056);
+    println!(
+        "N = {n}, theta = {theta}: walk {w:.3} s, evaluation {e:.3} s, {k} interactions (with padding), {:.3e} evaluated/s",
+        k as f64 / e
+    );
 }

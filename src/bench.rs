@@ -68,7 +68,12 @@ fn percentiles(mut v: Vec<f64>) -> [f64; 4] {
 /// Runs the bench for one N on a Plummer sphere (a = 1 kpc, M = 1e10 M☉, ε scaled
 /// as N^{-1/3} from 20 pc at N = 1e5), every particle active, errors on `sample`
 /// random particles. `openings` lists the criteria to time.
-pub fn gravity_bench(n: usize, sample: usize, openings: &[Opening], shape: TreeShape) -> Vec<GravityRow> {
+pub fn gravity_bench(
+    n: usize,
+    sample: usize,
+    openings: &[Opening],
+    shape: TreeShape,
+) -> Vec<GravityRow> {
     let p = plummer(
         &PlummerParams {
             n,
@@ -90,7 +95,15 @@ pub fn gravity_bench(n: usize, sample: usize, openings: &[Opening], shape: TreeS
     let mut pot = vec![0.0; n];
     // Warm up the thread pool and the caches once.
     let tree = Tree::build(&p.pos, &p.mass, shape);
-    tree_gravity(&tree, Opening::Geometric { theta: 0.7 }, h, None, None, &mut acc, &mut pot);
+    tree_gravity(
+        &tree,
+        Opening::Geometric { theta: 0.7 },
+        h,
+        None,
+        None,
+        &mut acc,
+        &mut pot,
+    );
     let old: Vec<f64> = acc.iter().map(|a| a.length()).collect();
     let mut rows = Vec::new();
     for &opening in openings {

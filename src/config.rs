@@ -210,7 +210,12 @@ fn invalid(key: &str, value: impl std::fmt::Display, allowed: &str) -> ConfigErr
     }
 }
 
-fn check(ok: bool, key: &str, value: impl std::fmt::Display, allowed: &str) -> Result<(), ConfigError> {
+fn check(
+    ok: bool,
+    key: &str,
+    value: impl std::fmt::Display,
+    allowed: &str,
+) -> Result<(), ConfigError> {
     if ok {
         Ok(())
     } else {
@@ -239,24 +244,38 @@ impl Config {
         for o in overrides {
             apply_override(&mut table, o)?;
         }
-        let cfg: Config = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
-            let key = e.path().to_string();
-            ConfigError::Schema {
-                key: if key == "." { "(top level)".into() } else { key },
-                message: e.into_inner().to_string().trim().to_string(),
-            }
-        })?;
+        let cfg: Config =
+            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+                let key = e.path().to_string();
+                ConfigError::Schema {
+                    key: if key == "." {
+                        "(top level)".into()
+                    } else {
+                        key
+                    },
+                    message: e.into_inner().to_string().trim().to_string(),
+                }
+            })?;
         cfg.validate()?;
         Ok(cfg)
     }
 
     /// Checks every value against its allowed range.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check(!self.scene.name.is_empty(), "scene.name", "\"\"", "a non-empty name")?;
+        check(
+            !self.scene.name.is_empty(),
+            "scene.name",
+            "\"\"",
+            "a non-empty name",
+        )?;
         for m in &self.scene.modules {
             if Module::from_name(m).is_none() {
                 let names: Vec<&str> = Module::ALL.iter().map(|m| m.name()).collect();
-                return Err(invalid("scene.modules", format!("\"{m}\""), &format!("one of {names:?}")));
+                return Err(invalid(
+                    "scene.modules",
+                    format!("\"{m}\""),
+                    &format!("one of {names:?}"),
+                ));
             }
         }
         match &self.ic {
@@ -266,7 +285,12 @@ impl Config {
                 scale_radius_kpc,
                 truncation_radii,
             } => {
-                check(*n >= 1 && *n <= 1 << 28, "ic.n", n, "an integer in [1, 2^28]")?;
+                check(
+                    *n >= 1 && *n <= 1 << 28,
+                    "ic.n",
+                    n,
+                    "an integer in [1, 2^28]",
+                )?;
                 positive("ic.mass_1e10msun", *mass_1e10msun)?;
                 positive("ic.scale_radius_kpc", *scale_radius_kpc)?;
                 check(
@@ -340,7 +364,12 @@ impl Config {
             t.eta,
             "a number in (0, 10]",
         )?;
-        check(self.output.stats_every >= 1, "output.stats_every", self.output.stats_every, "an integer >= 1")?;
+        check(
+            self.output.stats_every >= 1,
+            "output.stats_every",
+            self.output.stats_every,
+            "an integer >= 1",
+        )?;
         Ok(())
     }
 
@@ -434,7 +463,13 @@ impl Config {
     /// The simulation at its start.
     pub fn simulation(&self) -> Simulation {
         let (model, params) = self.gravity();
-        Simulation::new(self.initial_conditions(), model, params, self.time_params(), 0.0)
+        Simulation::new(
+            self.initial_conditions(),
+            model,
+            params,
+            self.time_params(),
+            0.0,
+        )
     }
 }
 

@@ -13,7 +13,11 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(name = "baryon", version, about = "A live simulation node for isolated disc galaxies")]
+#[command(
+    name = "baryon",
+    version,
+    about = "A live simulation node for isolated disc galaxies"
+)]
 struct Cli {
     /// Worker threads (default: all cores).
     #[arg(long, global = true)]
@@ -100,14 +104,15 @@ fn main() {
 fn run(path: PathBuf, set: Vec<String>, out: Option<PathBuf>, quiet: bool) -> anyhow::Result<()> {
     let cfg = Config::load(&path, &set)?;
     let dir = out.unwrap_or_else(|| cfg.output_dir());
-    std::fs::create_dir_all(&dir).with_context(|| format!("creating output folder {}", dir.display()))?;
+    std::fs::create_dir_all(&dir)
+        .with_context(|| format!("creating output folder {}", dir.display()))?;
     std::fs::write(dir.join("config.toml"), toml::to_string(&cfg)?)
         .with_context(|| format!("writing {}", dir.join("config.toml").display()))?;
     let t_end = myr_to_internal(cfg.time.end_myr);
     let mut runner = Runner::new(cfg.simulation(), cfg.output.stats_every);
-    runner
-        .observers
-        .push(Box::new(StatsCsv::create(&dir).with_context(|| format!("creating {}/stats.csv", dir.display()))?));
+    runner.observers.push(Box::new(
+        StatsCsv::create(&dir).with_context(|| format!("creating {}/stats.csv", dir.display()))?,
+    ));
     runner.start()?;
     let bar = if quiet {
         ProgressBar::hidden()
@@ -155,7 +160,8 @@ fn bench_gravity(ns: Vec<usize>, sample: usize, out: PathBuf) -> anyhow::Result<
     println!("{}", bench::GRAVITY_HEADER);
     let mut rows = Vec::new();
     for n in ns {
-        for r in bench::gravity_bench(n, sample, &bench::standard_openings(), TreeShape::default()) {
+        for r in bench::gravity_bench(n, sample, &bench::standard_openings(), TreeShape::default())
+        {
             println!("{}", r.csv());
             writeln!(csv, "{}", r.csv())?;
             rows.push(r);

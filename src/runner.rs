@@ -118,7 +118,7 @@ impl Runner {
     /// One tick: a step of the core, then the frame to every observer.
     pub fn tick(&mut self) -> std::io::Result<StepReport> {
         let report = self.sim.step();
-        let energies = (report.synchronised || report.step % self.stats_every == 0)
+        let energies = (report.synchronised || report.step.is_multiple_of(self.stats_every))
             .then(|| self.sim.energies());
         self.emit(report, energies)?;
         Ok(report)

@@ -56,14 +56,25 @@ fn gravity_tree_matches_direct_sum() {
         let (p99, pot99) = errors(Opening::Geometric { theta }, None);
         println!("theta {theta}: force err p99 {p99:.2e}, potential err p99 {pot99:.2e}");
         assert!(p99 < bound, "theta {theta}: p99 {p99} >= {bound}");
-        assert!(pot99 < bound, "theta {theta}: potential p99 {pot99} >= {bound}");
+        assert!(
+            pot99 < bound,
+            "theta {theta}: potential p99 {pot99} >= {bound}"
+        );
         assert!(p99 < last, "error did not fall with theta");
         last = p99;
     }
     let old: Vec<f64> = {
         let mut acc = vec![DVec3::ZERO; n];
         let mut pot = vec![0.0; n];
-        tree_gravity(&tree, Opening::Geometric { theta: 0.5 }, h, None, None, &mut acc, &mut pot);
+        tree_gravity(
+            &tree,
+            Opening::Geometric { theta: 0.5 },
+            h,
+            None,
+            None,
+            &mut acc,
+            &mut pot,
+        );
         acc.iter().map(|a| a.length()).collect()
     };
     let (p99, _) = errors(

@@ -48,7 +48,7 @@ impl TimeLine {
     /// The longest bin whose step does not exceed `dt` (bin 0 when `dt` is shorter
     /// than every bin, [`MAX_BIN`] when longer or not finite).
     pub fn bin_for(&self, dt: f64) -> u8 {
-        if !(dt < self.dt_max) {
+        if dt.is_nan() || dt >= self.dt_max {
             return MAX_BIN;
         }
         let ratio = dt / self.dt_max;
@@ -74,7 +74,7 @@ pub fn allowed_bin(old: u8, wanted: u8, ti: u64) -> u8 {
         return wanted;
     }
     let mut b = wanted;
-    while b > old && ti % ticks(b) != 0 {
+    while b > old && !ti.is_multiple_of(ticks(b)) {
         b -= 1;
     }
     b

@@ -129,7 +129,9 @@ impl Simulation {
         let ti_next = self.ti_next_kick();
         let dt_drift = self.timeline.time(ti_next) - self.time();
         self.step += 1;
-        if self.time_params.reorder_every > 0 && self.step % self.time_params.reorder_every == 0 {
+        if self.time_params.reorder_every > 0
+            && self.step.is_multiple_of(self.time_params.reorder_every)
+        {
             reorder_along_curve(&mut self.particles);
         }
         let p = &mut self.particles;
@@ -191,9 +193,7 @@ impl Simulation {
         let t = self.time();
         (0..p.len())
             .map(|i| {
-                let t_mid = self
-                    .timeline
-                    .time(p.ti_begin[i] + ticks(p.time_bin[i]) / 2);
+                let t_mid = self.timeline.time(p.ti_begin[i] + ticks(p.time_bin[i]) / 2);
                 p.vel[i] - p.acc[i] * (t_mid - t)
             })
             .collect()

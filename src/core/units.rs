@@ -60,12 +60,21 @@ pub fn msun_to_internal(m_msun: f64) -> f64 {
 mod tests {
     use super::*;
 
-    /// G in internal units must equal G_cgs expressed in kpc, km/s, 1e10 M☉ to 1e-4
-    /// (GADGET rounds it to six figures).
+    /// G in internal units is GADGET's: its G_cgs = 6.672e-8 converted to kpc, km/s,
+    /// 1e10 M☉ to 1e-5; CODATA's 6.6743e-8 differs by 3.4e-4, below 5e-4.
     #[test]
     fn internal_g_matches_cgs_value() {
-        let g_internal = G_CGS * MASS_UNIT_G / (KPC_CM * KMS_CM_S * KMS_CM_S);
-        assert!((g_internal / G - 1.0).abs() < 1e-4, "{g_internal}");
+        let convert = |g_cgs: f64| g_cgs * MASS_UNIT_G / (KPC_CM * KMS_CM_S * KMS_CM_S);
+        assert!(
+            (convert(6.672e-8) / G - 1.0).abs() < 1e-5,
+            "{}",
+            convert(6.672e-8)
+        );
+        assert!(
+            (convert(G_CGS) / G - 1.0).abs() < 5e-4,
+            "{}",
+            convert(G_CGS)
+        );
     }
 
     /// The time unit is 0.9778 Gyr to four figures.

@@ -40,7 +40,7 @@ pub fn bounding_cube(pos: &[DVec3]) -> (DVec3, f64) {
     );
     let centre = 0.5 * (lo + hi);
     let mut side = (hi - lo).max_element();
-    if !(side > 0.0) {
+    if side.is_nan() || side <= 0.0 {
         side = 1.0;
     }
     side *= 1.0 + 1e-6;

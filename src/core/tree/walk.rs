@@ -88,7 +88,7 @@ impl Lists {
 
     fn pad(&mut self) {
         fn pad_list(v: &mut [Vec<f32>]) {
-            while v[0].len() % LANES != 0 {
+            while !v[0].len().is_multiple_of(LANES) {
                 v[0].push(PAD_COORD);
                 for c in v[1..].iter_mut() {
                     c.push(0.0);
@@ -463,7 +463,11 @@ pub fn profile_split(tree: &Tree, opening: Opening, support_h: f64) -> (f64, f64
         let _ftz = FlushDenormals::new();
         for k in node.first as usize..(node.first + node.count) as usize {
             let t = tree.pos[k] - centre;
-            let r = eval_target([t.x as f32, t.y as f32, t.z as f32], &lists, support_h as f32);
+            let r = eval_target(
+                [t.x as f32, t.y as f32, t.z as f32],
+                &lists,
+                support_h as f32,
+            );
             out[(k - node.first as usize) % 4096] = r;
         }
         te += t1.elapsed().as_secs_f64();

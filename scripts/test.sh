@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The whole test suite, from a fresh clone: installs what it needs (a Python venv
+# with the pinned packages), builds the core alone and the full node, runs every
+# Rust test and every Python test. Used by .ci/run.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/baryon-target}"
+export CARGO_TERM_COLOR=never
+
+echo "== python venv (.venv, scripts/requirements.txt)"
+if [ ! -x .venv/bin/python ]; then
+  python3 -m venv .venv
+fi
+.venv/bin/python -m pip install -q --disable-pip-version-check -r scripts/requirements.txt
+
+echo "== the core builds alone (no default features)"
+cargo build --release --no-default-features --lib
+
+echo "== rust tests"
+cargo build --release --bins
+cargo test --release
+
+echo "== python tests"
+.venv/bin/python -m pytest -q scripts/tests

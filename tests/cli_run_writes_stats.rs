@@ -1,0 +1,50 @@
+//! `baryon run` on the Kepler scene writes a stats.csv whose columns are those
+//! documented and whose energy is conserved to the leapfrog's accuracy.
+//!
+//! Reference: the two-body energy E = −G m1 m2 / (2a) of the analytic orbit; at
+//! η = 0.025 with individual steps the measured |ΔE/E| over ten orbits is ~1e-5,
+//! so 1e-3 bounds it with margin, and E at step 0 must equal the analytic value to
+//! 1e-9 (only the softening, 2.8 pc at ≥ 500 pc, differs).
+
+use std::process::Command;
+
+#[test]
+fn cli_run_writes_stats() {
+    let out = std::env::temp_dir().join(format!("baryon-kepler-{}", std::process::id()));
+    let o = Command::new(env!("CARGO_BIN_EXE_baryon"))
+        .args([
+            "run",
+            "config/kepler.toml",
+            "--quiet",
+            "--set",
+            "time.end_myr=100",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("stats.csv")).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "step,t_myr,dt_min_myr,n_active,e_kin,e_pot,e_tot,momentum_x,momentum_y,momentum_z,wall_s"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert!(rows.len() > 100);
+    let e_exact = -baryon::core::units::G * 0.75 * 0.25 / 2.0;
+    let e0 = rows[0][6];
+    assert!((e0 / e_exact - 1.0).abs() < 1e-9, "{e0} vs {e_exact}");
+    for r in &rows {
+        assert!(
+            ((r[6] - e0) / e0).abs() < 1e-3,
+            "energy drift at step {}",
+            r[0]
+        );
+    }
+    let last = rows.last().unwrap();
+    assert!((last[1] - 100.0).abs() < 1e-6, "ends at the end time");
+    std::fs::remove_dir_all(&out).ok();
+}

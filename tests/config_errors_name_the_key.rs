@@ -1,0 +1,76 @@
+//! Bad scene files are refused with a message naming the key, the value and what
+//! is allowed, and `baryon run` exits with code 2 without writing output.
+
+use baryon::config::Config;
+use std::path::Path;
+use std::process::Command;
+
+fn err(overrides: &[&str]) -> String {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    Config::load(Path::new("config/plummer.toml"), &o)
+        .expect_err("must be refused")
+        .to_string()
+}
+
+#[test]
+fn config_errors_name_the_key() {
+    let e = err(&["gravity.opening_angel=0.5"]);
+    assert!(
+        e.contains("gravity") && e.contains("opening_angel") && e.contains("opening_angle"),
+        "{e}"
+    );
+    let e = err(&["gravity.opening_angle=3.0"]);
+    assert!(
+        e.contains("gravity.opening_angle") && e.contains('3') && e.contains("(0, 1.2]"),
+        "{e}"
+    );
+    let e = err(&["gravity.opening_angle=\"wide\""]);
+    assert!(
+        e.contains("gravity.opening_angle") && e.contains("string"),
+        "{e}"
+    );
+    let e = err(&["scene.modules=[\"gravity\", \"magic\"]"]);
+    assert!(
+        e.contains("scene.modules") && e.contains("magic") && e.contains("gravity"),
+        "{e}"
+    );
+    let e = err(&["ic.kind=\"galaxy\""]);
+    assert!(
+        e.contains("ic") && e.contains("galaxy") && e.contains("plummer"),
+        "{e}"
+    );
+    let e = err(&["ic.radius=3"]);
+    assert!(e.contains("radius"), "{e}");
+    let e = err(&["time.max_dt_myr=-1"]);
+    assert!(e.contains("time.max_dt_myr") && e.contains("> 0"), "{e}");
+    let e = Config::from_toml("[scene]\nname = \"x\"\n", &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("ic"), "missing section named: {e}");
+    let e = err(&["no_equals_sign"]);
+    assert!(e.contains("key=value"), "{e}");
+}
+
+#[test]
+fn cli_exits_2_on_a_bad_config_and_writes_nothing() {
+    let out = std::env::temp_dir().join(format!("baryon-bad-config-{}", std::process::id()));
+    let o = Command::new(env!("CARGO_BIN_EXE_baryon"))
+        .args([
+            "run",
+            "config/plummer.toml",
+            "--quiet",
+            "--set",
+            "time.eta=-3",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("time.eta") && stderr.contains("(0, 10]"),
+        "{stderr}"
+    );
+    assert!(!out.exists(), "nothing may be written for a refused config");
+}
