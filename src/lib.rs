@@ -12,4 +12,5 @@
 pub mod bench;
 pub mod config;
 pub mod core;
+pub mod interfaces;
 pub mod runner;

@@ -45,6 +45,22 @@ enum Command {
     /// Report error against run time for an accuracy knob.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// The ROS 2 message types baryon publishes: hashes, schemas, sample encodings.
+    #[command(subcommand)]
+    Interfaces(InterfacesCommand),
+}
+
+#[derive(Subcommand)]
+enum InterfacesCommand {
+    /// `TYPE RIHS01_…` for every message type.
+    Hashes,
+    /// `TYPE HEX` of a sample CDR encoding of every published type.
+    Samples,
+    /// The rosbag2 `ros2msg` schema text of one type, e.g. sensor_msgs/msg/PointCloud2.
+    Schema {
+        /// Full type name.
+        name: String,
+    },
 }
 
 #[derive(Subcommand)]
@@ -86,6 +102,7 @@ fn main() {
             quiet,
         } => run(config, set, out, quiet),
         Command::Bench(BenchCommand::Gravity { n, sample, out }) => bench_gravity(n, sample, out),
+        Command::Interfaces(c) => interfaces(c),
     };
     if let Err(e) = result {
         match e.downcast_ref::<baryon::config::ConfigError>() {
@@ -143,6 +160,34 @@ fn run(path: PathBuf, set: Vec<String>, out: Option<PathBuf>, quiet: bool) -> an
         started.elapsed().as_secs_f64(),
         dir.display()
     );
+    Ok(())
+}
+
+fn interfaces(c: InterfacesCommand) -> anyhow::Result<()> {
+    use baryon::interfaces;
+    match c {
+        InterfacesCommand::Hashes => {
+            for d in interfaces::DEFINITIONS {
+                println!(
+                    "{} {}",
+                    d.name,
+                    interfaces::type_hash(d.name).map_err(anyhow::Error::msg)?
+                );
+            }
+        }
+        InterfacesCommand::Samples => {
+            for (ty, bytes) in interfaces::messages::samples() {
+                let hex: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+                println!("{ty} {hex}");
+            }
+        }
+        InterfacesCommand::Schema { name } => {
+            print!(
+                "{}",
+                interfaces::mcap_schema(&name).map_err(anyhow::Error::msg)?
+            );
+        }
+    }
     Ok(())
 }
 

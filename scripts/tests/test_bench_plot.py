@@ -5,22 +5,15 @@ Reference: the direct sum inside the bench; the tree's p99 error at theta = 0.2
 must be below that at theta = 1.0 by at least 10x (measured ~200x at N = 1e5).
 """
 import csv
-import os
 import subprocess
 import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def baryon():
-    target = os.environ.get("CARGO_TARGET_DIR", str(Path.home() / ".cache/baryon-target"))
-    return str(Path(target) / "release" / "baryon")
+from conftest import ROOT
 
 
-def test_bench_csv_and_plot(tmp_path):
+def test_bench_csv_and_plot(tmp_path, baryon):
     subprocess.run(
-        [baryon(), "bench", "gravity", "--n", "3000", "--sample", "200", "--out", str(tmp_path)],
+        [baryon, "bench", "gravity", "--n", "3000", "--sample", "200", "--out", str(tmp_path)],
         cwd=ROOT, check=True, timeout=300, capture_output=True,
     )
     rows = list(csv.DictReader(open(tmp_path / "gravity.csv")))

@@ -1,0 +1,441 @@
+//! The messages baryon publishes, with their CDR encoding and decoding.
+
+use super::cdr::{CdrError, CdrReader, CdrWriter};
+
+/// A message type with a known ROS 2 definition.
+pub trait RosMessage: Sized {
+    /// Full ROS 2 type name, e.g. `std_msgs/msg/Float64`.
+    const TYPE: &'static str;
+    /// Writes the fields (the header is the writer's).
+    fn write(&self, w: &mut CdrWriter);
+    /// Reads the fields.
+    fn read(r: &mut CdrReader) -> Result<Self, CdrError>;
+    /// The CDR bytes of the message, encapsulation header included.
+    fn to_cdr(&self) -> Vec<u8> {
+        let mut w = CdrWriter::new();
+        self.write(&mut w);
+        w.finish()
+    }
+    /// Decodes CDR bytes (header included).
+    fn from_cdr(b: &[u8]) -> Result<Self, CdrError> {
+        Self::read(&mut CdrReader::new(b)?)
+    }
+}
+
+/// `builtin_interfaces/msg/Time`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Time {
+    /// Seconds.
+    pub sec: i32,
+    /// Nanoseconds, in [0, 1e9).
+    pub nanosec: u32,
+}
+
+impl Time {
+    /// The time of `seconds` (≥ 0).
+    pub fn from_secs_f64(seconds: f64) -> Self {
+        let s = seconds.max(0.0);
+        let sec = s.floor();
+        let nanosec = ((s - sec) * 1e9).round().min(999_999_999.0) as u32;
+        Time {
+            sec: sec.min(i32::MAX as f64) as i32,
+            nanosec,
+        }
+    }
+    /// Seconds as f64.
+    pub fn as_secs_f64(&self) -> f64 {
+        self.sec as f64 + self.nanosec as f64 * 1e-9
+    }
+}
+
+impl RosMessage for Time {
+    const TYPE: &'static str = "builtin_interfaces/msg/Time";
+    fn write(&self, w: &mut CdrWriter) {
+        w.i32(self.sec);
+        w.u32(self.nanosec);
+    }
+    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
+        Ok(Time {
+            sec: r.i32()?,
+            nanosec: r.u32()?,
+        })
+    }
+}
+
+/// `std_msgs/msg/Header`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Header {
+    /// Time stamp.
+    pub stamp: Time,
+    /// Frame of the data.
+    pub frame_id: String,
+}
+
+impl RosMessage for Header {
+    const TYPE: &'static str = "std_msgs/msg/Header";
+    fn write(&self, w: &mut CdrWriter) {
+        self.stamp.write(w);
+        w.string(&self.frame_id);
+    }
+    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
+        Ok(Header {
+            stamp: Time::read(r)?,
+            frame_id: r.string()?,
+        })
+    }
+}
+
+/// `std_msgs/msg/Float64`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Float64 {
+    /// The value.
+    pub data: f64,
+}
+
+impl RosMessage for Float64 {
+    const TYPE: &'static str = "std_msgs/msg/Float64";
+    fn write(&self, w: &mut CdrWriter) {
+        w.f64(self.data);
+    }
+    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
+        Ok(Float64 { data: r.f64()? })
+    }
+}
+
+/// `rosgraph_msgs/msg/Clock`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Clock {
+    /// The simulated time.
+    pub clock: Time,
+}
+
+impl RosMessage for Clock {
+    const TYPE: &'static str = "rosgraph_msgs/msg/Clock";
+    fn write(&self, w: &mut CdrWriter) {
+        self.clock.write(w);
+    }
+    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
+        Ok(Clock {
+            clock: Time::read(r)?,
+        })
+    }
+}
+
+/// `sensor_msgs/msg/PointField`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct PointField {
+    /// Field name, e.g. `x`.
+    pub name: String,
+    /// Byte offset in the point.
+    pub offset: u32,
+    /// Datatype constant (7 = FLOAT32).
+    pub datatype: u8,
+    /// Elements in the field.
+    pub count: u32,
+}
+
+/// PointField datatype FLOAT32.
+pub const FLOAT32: u8 = 7;
+
+impl RosMessage for PointField {
+    const TYPE: &'static str = "sensor_msgs/msg/PointField";
+    fn write(&self, w: &mut CdrWriter) {
+        w.string(&self.name);
+        w.u32(self.offset);
+        w.u8(self.datatype);
+        w.u32(self.count);
+    }
+    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
+        Ok(PointField {
+            name: r.string()?,
+            offset: r.u32()?,
+            datatype: r.u8()?,
+            count: r.u32()?,
+        })
+    }
+}
+
+/// `sensor_msgs/msg/PointCloud2`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct PointCloud2 {
+    /// Stamp and frame.
+    pub header: Header,
+    /// 1 for an unordered cloud.
+    pub height: u32,
+    /// Number of points.
+    pub width: u32,
+    /// Layout of one point.
+    pub fields: Vec<PointField>,
+    /// Always false here (little-endian data).
+    pub is_bigendian: bool,
+    /// Bytes per point.
+    pub point_step: u32,
+    /// Bytes per row (= width × point_step).
+    pub row_step: u32,
+    /// The points.
+    pub data: Vec<u8>,
+    /// True: no invalid points.
+    pub is_dense: bool,
+}
+
+impl PointCloud2 {
+    /// An unordered cloud of little-endian float32 fields named `names`, from
+    /// `values` holding `names.len()` floats per point.
+    pub fn from_f32(header: Header, names: &[&str], values: &[f32]) -> Self {
+        let k = names.len();
+        assert!(k > 0 && values.len() % k == 0);
+        let n = values.len() / k;
+        let fields = names
+            .iter()
+            .enumerate()
+            .map(|(i, nm)| PointField {
+                name: nm.to_string(),
+                offset: 4 * i as u32,
+                datatype: FLOAT32,
+                count: 1,
+            })
+            .collect();
+        let mut data = Vec::with_capacity(values.len() * 4);
+        for v in values {
+            data.extend_from_slice(&v.to_le_bytes());
+        }
+        PointCloud2 {
+            header,
+            height: 1,
+            width: n as u32,
+            fields,
+            is_bigendian: false,
+            point_step: 4 * k as u32,
+            row_step: 4 * (k * n) as u32,
+            data,
+            is_dense: true,
+        }
+    }
+
+    /// The float32 values of field `name`, one per point.
+    pub fn field_f32(&self, name: &str) -> Option<Vec<f32>> {
+        let f = self.fields.iter().find(|f| f.name == name)?;
+        let step = self.point_step as usize;
+        Some(
+            (0..self.width as usize * self.height as usize)
+                .map(|i| {
+                    let o = i * step + f.offset as usize;
+                    f32::from_le_bytes(self.data[o..o + 4].try_into().expect("4 bytes"))
+                })
+                .collect(),
+        )
+    }
+}
+
+impl RosMessage for PointCloud2 {
+    const TYPE: &'static str = "sensor_msgs/msg/PointCloud2";
+    fn write(&self, w: &mut CdrWriter) {
+        self.header.write(w);
+        w.u32(self.height);
+        w.u32(self.width);
+        w.seq_len(self.fields.len());
+        for f in &self.fields {
+            f.write(w);
+        }
+        w.bool(self.is_bigendian);
+        w.u32(self.point_step);
+        w.u32(self.row_step);
+        w.bytes(&self.data);
+        w.bool(self.is_dense);
+    }
+    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
+        let header = Header::read(r)?;
+        let height = r.u32()?;
+        let width = r.u32()?;
+        let nf = r.u32()? as usize;
+        let fields = (0..nf)
+            .map(|_| PointField::read(r))
+            .collect::<Result<_, _>>()?;
+        Ok(PointCloud2 {
+            header,
+            height,
+            width,
+            fields,
+            is_bigendian: r.bool()?,
+            point_step: r.u32()?,
+            row_step: r.u32()?,
+            data: r.bytes()?,
+            is_dense: r.bool()?,
+        })
+    }
+}
+
+/// `baryon_msgs/msg/GalaxyStats` (see `msgs/GalaxyStats.msg` for units).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct GalaxyStats {
+    /// Simulated time [Myr].
+    pub t_myr: f64,
+    /// Steps taken.
+    pub step: u64,
+    /// Particles of every species.
+    pub n_particles: u64,
+    /// Particles kicked in the last step.
+    pub n_active: u64,
+    /// Shortest time step in use [Myr].
+    pub dt_min_myr: f64,
+    /// Gas mass [M☉].
+    pub gas_mass_msun: f64,
+    /// Mass of all stars [M☉].
+    pub star_mass_msun: f64,
+    /// Mass of stars formed in the run [M☉].
+    pub new_star_mass_msun: f64,
+    /// Star formation rate over 10 Myr [M☉/yr].
+    pub sfr_msun_per_yr: f64,
+    /// H2 mass fraction of gas hydrogen.
+    pub h2_fraction: f64,
+    /// Gas mass fraction below 1000 K.
+    pub cold_fraction: f64,
+    /// Kinetic energy [1e10 M☉ (km/s)²].
+    pub e_kin: f64,
+    /// Potential energy [1e10 M☉ (km/s)²].
+    pub e_pot: f64,
+    /// Total energy [1e10 M☉ (km/s)²].
+    pub e_tot: f64,
+    /// Wall-clock time since the start [s].
+    pub wall_s: f64,
+    /// Run-time parameter names.
+    pub parameter_names: Vec<String>,
+    /// Their values.
+    pub parameter_values: Vec<f64>,
+}
+
+impl RosMessage for GalaxyStats {
+    const TYPE: &'static str = "baryon_msgs/msg/GalaxyStats";
+    fn write(&self, w: &mut CdrWriter) {
+        w.f64(self.t_myr);
+        w.u64(self.step);
+        w.u64(self.n_particles);
+        w.u64(self.n_active);
+        for v in [
+            self.dt_min_myr,
+            self.gas_mass_msun,
+            self.star_mass_msun,
+            self.new_star_mass_msun,
+            self.sfr_msun_per_yr,
+            self.h2_fraction,
+            self.cold_fraction,
+            self.e_kin,
+            self.e_pot,
+            self.e_tot,
+            self.wall_s,
+        ] {
+            w.f64(v);
+        }
+        w.string_seq(&self.parameter_names);
+        w.f64_seq(&self.parameter_values);
+    }
+    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
+        Ok(GalaxyStats {
+            t_myr: r.f64()?,
+            step: r.u64()?,
+            n_particles: r.u64()?,
+            n_active: r.u64()?,
+            dt_min_myr: r.f64()?,
+            gas_mass_msun: r.f64()?,
+            star_mass_msun: r.f64()?,
+            new_star_mass_msun: r.f64()?,
+            sfr_msun_per_yr: r.f64()?,
+            h2_fraction: r.f64()?,
+            cold_fraction: r.f64()?,
+            e_kin: r.f64()?,
+            e_pot: r.f64()?,
+            e_tot: r.f64()?,
+            wall_s: r.f64()?,
+            parameter_names: r.string_seq()?,
+            parameter_values: r.f64_seq()?,
+        })
+    }
+}
+
+/// Sample messages with every field set, for the interop tests
+/// (`baryon interfaces samples`).
+pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
+    let header = Header {
+        stamp: Time {
+            sec: 12,
+            nanosec: 345_678_901,
+        },
+        frame_id: "galaxy".into(),
+    };
+    vec![
+        (Float64::TYPE, Float64 { data: 1.25e-3 }.to_cdr()),
+        (
+            Clock::TYPE,
+            Clock {
+                clock: Time {
+                    sec: 300,
+                    nanosec: 5,
+                },
+            }
+            .to_cdr(),
+        ),
+        (
+            PointCloud2::TYPE,
+            PointCloud2::from_f32(
+                header,
+                &["x", "y", "z", "mass"],
+                &[1.0, 2.0, 3.0, 0.5, -1.0, -2.5, 0.25, 2.0],
+            )
+            .to_cdr(),
+        ),
+        (
+            GalaxyStats::TYPE,
+            GalaxyStats {
+                t_myr: 12.5,
+                step: 77,
+                n_particles: 120_000,
+                n_active: 3_000,
+                dt_min_myr: 0.0625,
+                gas_mass_msun: 8.6e9,
+                star_mass_msun: 4.2e10,
+                new_star_mass_msun: 1.5e8,
+                sfr_msun_per_yr: 2.75,
+                h2_fraction: 0.125,
+                cold_fraction: 0.5,
+                e_kin: 1.0e5,
+                e_pot: -2.0e5,
+                e_tot: -1.0e5,
+                wall_s: 33.0,
+                parameter_names: vec!["gravity.opening_angle".into(), "live.publish_every".into()],
+                parameter_values: vec![0.7, 1.0],
+            }
+            .to_cdr(),
+        ),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every sample decodes back to what was encoded.
+    #[test]
+    fn samples_round_trip() {
+        let cloud = PointCloud2::from_f32(Header::default(), &["x", "y"], &[1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(PointCloud2::from_cdr(&cloud.to_cdr()).unwrap(), cloud);
+        assert_eq!(cloud.field_f32("y").unwrap(), vec![2.0, 4.0]);
+        for (ty, bytes) in samples() {
+            let again = match ty {
+                "std_msgs/msg/Float64" => Float64::from_cdr(&bytes).unwrap().to_cdr(),
+                "rosgraph_msgs/msg/Clock" => Clock::from_cdr(&bytes).unwrap().to_cdr(),
+                "sensor_msgs/msg/PointCloud2" => PointCloud2::from_cdr(&bytes).unwrap().to_cdr(),
+                "baryon_msgs/msg/GalaxyStats" => GalaxyStats::from_cdr(&bytes).unwrap().to_cdr(),
+                _ => unreachable!(),
+            };
+            assert_eq!(again, bytes, "{ty}");
+        }
+        assert!(Float64::from_cdr(&[0, 1, 0, 0, 1]).is_err());
+    }
+
+    /// Time conversion keeps nanoseconds.
+    #[test]
+    fn time_from_seconds() {
+        let t = Time::from_secs_f64(12.5);
+        assert_eq!((t.sec, t.nanosec), (12, 500_000_000));
+    }
+}
