@@ -20,5 +20,6 @@ echo "== rust tests"
 cargo build --release --bins
 cargo test --release
 
-echo "== python tests"
+echo "== python tests (loopback only; Rerun analytics off)"
+.venv/bin/rerun analytics disable >/dev/null
 .venv/bin/python -m pytest -q scripts/tests

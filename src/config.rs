@@ -71,6 +71,56 @@ pub struct Config {
     /// Output files.
     #[serde(default)]
     pub output: OutputConfig,
+    /// The live node: topics, endpoints, rates.
+    #[serde(default)]
+    pub live: LiveConfig,
+}
+
+/// `[live]`: what the node publishes, where, and how often.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct LiveConfig {
+    /// Publish over ROS 2 / Zenoh (default true).
+    pub enabled: bool,
+    /// Zenoh mode: `"peer"` (default, listens on `zenoh_listen`, no router needed)
+    /// or `"client"` (connects to a router at `zenoh_connect`).
+    pub zenoh_mode: String,
+    /// Endpoints a peer listens on (default `["tcp/127.0.0.1:7447"]`; loopback only by default).
+    pub zenoh_listen: Vec<String>,
+    /// Endpoints to connect to (a `zenohd` router in client mode; default none).
+    pub zenoh_connect: Vec<String>,
+    /// ROS domain id, the first chunk of every key expression (default 0), in [0, 232].
+    pub domain_id: u16,
+    /// Node name (default `baryon`).
+    pub node_name: String,
+    /// Prefix of the topics (default `/baryon`: `/baryon/gas`, `/baryon/sfr`, ...).
+    pub topic_prefix: String,
+    /// Publish every this many steps (default 1).
+    pub publish_every: u64,
+    /// Most points in each published cloud (default 50 000), chosen reproducibly by id.
+    pub cloud_max_points: usize,
+    /// Simulated Myr per ROS second on `/clock` and in message stamps (default 1).
+    pub clock_myr_per_second: f64,
+    /// Frame id of the clouds (default `galaxy`; positions in kpc).
+    pub frame_id: String,
+}
+
+impl Default for LiveConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            zenoh_mode: "peer".into(),
+            zenoh_listen: vec!["tcp/127.0.0.1:7447".into()],
+            zenoh_connect: vec![],
+            domain_id: 0,
+            node_name: "baryon".into(),
+            topic_prefix: "/baryon".into(),
+            publish_every: 1,
+            cloud_max_points: 50_000,
+            clock_myr_per_second: 1.0,
+            frame_id: "galaxy".into(),
+        }
+    }
 }
 
 /// `[scene]`: what is simulated.
@@ -191,6 +241,12 @@ pub struct OutputConfig {
     pub dir: Option<PathBuf>,
     /// Write a stats.csv row every this many steps, and at every synchronised step (default 1).
     pub stats_every: u64,
+    /// Record the published topics to `run.mcap` (default true).
+    pub mcap: bool,
+    /// Record particles and time series to `run.rrd` for the Rerun viewer (default true).
+    pub rerun: bool,
+    /// Record every this many steps to the MCAP and Rerun recordings (default 1).
+    pub record_every: u64,
 }
 
 impl Default for OutputConfig {
@@ -198,6 +254,9 @@ impl Default for OutputConfig {
         Self {
             dir: None,
             stats_every: 1,
+            mcap: true,
+            rerun: true,
+            record_every: 1,
         }
     }
 }

@@ -9,8 +9,10 @@
 //! files into typed parameters; [`runner`] drives a run and hands each step to
 //! observers (the stats file, and later the live adapters).
 
+pub mod adapters;
 pub mod bench;
 pub mod config;
 pub mod core;
 pub mod interfaces;
 pub mod runner;
+pub mod snapshot;

@@ -41,6 +41,9 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Also stream the Rerun recording to a viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
+        #[arg(long, value_name = "URL")]
+        rerun_connect: Option<String>,
     },
     /// Report error against run time for an accuracy knob.
     #[command(subcommand)]
@@ -100,7 +103,8 @@ fn main() {
             set,
             out,
             quiet,
-        } => run(config, set, out, quiet),
+            rerun_connect,
+        } => run(config, set, out, quiet, rerun_connect),
         Command::Bench(BenchCommand::Gravity { n, sample, out }) => bench_gravity(n, sample, out),
         Command::Interfaces(c) => interfaces(c),
     };
@@ -118,7 +122,13 @@ fn main() {
     }
 }
 
-fn run(path: PathBuf, set: Vec<String>, out: Option<PathBuf>, quiet: bool) -> anyhow::Result<()> {
+fn run(
+    path: PathBuf,
+    set: Vec<String>,
+    out: Option<PathBuf>,
+    quiet: bool,
+    rerun_connect: Option<String>,
+) -> anyhow::Result<()> {
     let cfg = Config::load(&path, &set)?;
     let dir = out.unwrap_or_else(|| cfg.output_dir());
     std::fs::create_dir_all(&dir)
@@ -130,6 +140,55 @@ fn run(path: PathBuf, set: Vec<String>, out: Option<PathBuf>, quiet: bool) -> an
     runner.observers.push(Box::new(
         StatsCsv::create(&dir).with_context(|| format!("creating {}/stats.csv", dir.display()))?,
     ));
+    if cfg.output.mcap {
+        #[cfg(feature = "mcap")]
+        runner.observers.push(Box::new(
+            baryon::adapters::mcap_rec::McapRecorder::create(
+                &dir.join("run.mcap"),
+                cfg.output.record_every,
+                &cfg.live,
+            )
+            .with_context(|| format!("creating {}/run.mcap", dir.display()))?,
+        ));
+        #[cfg(not(feature = "mcap"))]
+        eprintln!("output: this build has no `mcap` feature; no run.mcap is written");
+    }
+    if cfg.output.rerun {
+        #[cfg(feature = "rerun")]
+        runner.observers.push(Box::new(
+            baryon::adapters::rerun_log::RerunLogger::create(
+                &dir.join("run.rrd"),
+                rerun_connect.as_deref(),
+                cfg.output.record_every,
+                &cfg.live,
+            )
+            .with_context(|| format!("creating {}/run.rrd", dir.display()))?,
+        ));
+        #[cfg(not(feature = "rerun"))]
+        eprintln!("output: this build has no `rerun` feature; no run.rrd is written");
+    }
+    #[cfg(not(feature = "rerun"))]
+    let _ = rerun_connect;
+    if cfg.live.enabled {
+        #[cfg(feature = "ros2")]
+        {
+            let node = baryon::adapters::zenoh_node::ZenohNode::start(&cfg.live)?;
+            eprintln!(
+                "live: node /{} publishing {}/{{gas,stars,dark_matter,sfr,h2_fraction,stats}} and /clock over zenoh ({} {})",
+                cfg.live.node_name,
+                cfg.live.topic_prefix,
+                cfg.live.zenoh_mode,
+                if cfg.live.zenoh_mode == "peer" {
+                    cfg.live.zenoh_listen.join(", ")
+                } else {
+                    cfg.live.zenoh_connect.join(", ")
+                }
+            );
+            runner.observers.push(Box::new(node));
+        }
+        #[cfg(not(feature = "ros2"))]
+        eprintln!("live: this build has no `ros2` feature; nothing is published");
+    }
     runner.start()?;
     let bar = if quiet {
         ProgressBar::hidden()

@@ -18,6 +18,8 @@ fn cli_run_writes_stats() {
             "--quiet",
             "--set",
             "time.end_myr=100",
+            "--set",
+            "live.enabled=false",
             "--out",
         ])
         .arg(&out)

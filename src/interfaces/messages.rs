@@ -183,7 +183,7 @@ impl PointCloud2 {
     /// `values` holding `names.len()` floats per point.
     pub fn from_f32(header: Header, names: &[&str], values: &[f32]) -> Self {
         let k = names.len();
-        assert!(k > 0 && values.len() % k == 0);
+        assert!(k > 0 && values.len().is_multiple_of(k));
         let n = values.len() / k;
         let fields = names
             .iter()

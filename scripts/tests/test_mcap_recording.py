@@ -1,0 +1,73 @@
+"""`run.mcap` is a rosbag2-style MCAP that mcap-ros2-support and rosbags read
+with every message decoded, and its stats match the run's stats.csv.
+
+References: the MCAP Python reader (profile, summary statistics, chunk
+compression, channel metadata as rosbag2 writes it), two independent ROS 2 CDR
+decoders (mcap-ros2-support from the ros2msg schema in the file, rosbags from
+its own Jazzy type store), and stats.csv for the values.
+"""
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from baryon_ros import typestore  # noqa: E402
+from conftest import ROOT  # noqa: E402
+
+TOPICS = {"/clock", "/baryon/stats", "/baryon/sfr", "/baryon/h2_fraction",
+          "/baryon/gas", "/baryon/stars", "/baryon/dark_matter"}
+
+
+def record(baryon, out):
+    subprocess.run(
+        [baryon, "run", "config/plummer.toml", "--quiet", "--out", str(out),
+         "--set", "ic.n=2000", "--set", "time.end_myr=10", "--set", "live.enabled=false"],
+        cwd=ROOT, check=True, timeout=300, capture_output=True)
+    return out / "run.mcap"
+
+
+def test_mcap_is_read_by_mcap_ros2_and_rosbags(baryon, tmp_path):
+    path = record(baryon, tmp_path)
+    rows = {int(r["step"]): r for r in csv.DictReader(open(tmp_path / "stats.csv"))}
+    with open(path, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert {c.topic for c in summary.channels.values()} == TOPICS
+        for c in summary.channels.values():
+            assert c.message_encoding == "cdr"
+            assert c.metadata["topic_type_hash"].startswith("RIHS01_")
+            assert "reliability" in c.metadata["offered_qos_profiles"]
+            assert summary.schemas[c.schema_id].encoding == "ros2msg"
+        assert summary.chunk_indexes and all(ci.compression == "zstd" for ci in summary.chunk_indexes)
+        decoded = 0
+        for _schema, channel, _msg, m in reader.iter_decoded_messages():
+            decoded += 1
+            if channel.topic == "/baryon/stats":
+                row = rows[m.step]
+                assert abs(m.e_tot / float(row["e_tot"]) - 1) < 1e-10
+            if channel.topic == "/baryon/dark_matter":
+                assert m.width == 2000 and m.point_step == 16
+        assert decoded == summary.statistics.message_count
+        assert summary.statistics.message_count == 7 * len(rows)
+
+    from rosbags.rosbag2 import Reader
+
+    ts = typestore()
+    n = 0
+    with Reader(path) as bag:
+        assert {c.topic for c in bag.connections} == TOPICS
+        for conn, _t, raw in bag.messages():
+            msg = ts.deserialize_cdr(raw, conn.msgtype)
+            n += 1
+            if conn.topic == "/clock":
+                assert msg.clock.sec >= 0
+    assert n == decoded
+
+    out = subprocess.run([sys.executable, str(ROOT / "scripts/mcap_summary.py"), str(path)],
+                         check=True, capture_output=True, text=True, timeout=60).stdout
+    assert "profile 'ros2'" in out and "/baryon/dark_matter" in out

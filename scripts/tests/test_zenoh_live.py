@@ -1,0 +1,91 @@
+"""A Python eclipse-zenoh client receives baryon's topics from a running
+`baryon run` and the values match the run's stats.csv.
+
+Reference: the run's own stats.csv, written independently of the publishing
+path; /clock must equal t_myr at the documented scale (1 ROS s = 1 Myr); the
+decoded dark-matter cloud must hold every particle (N below the point budget)
+with the total mass of the scene (f32 sum, 1e-5); the liveliness tokens must
+carry the same RIHS01 hash as the data keys. Loopback only, bounded in time.
+"""
+import csv
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from baryon_ros import cloud_to_numpy, parse_key, typestore, zenoh_client  # noqa: E402
+from conftest import ROOT  # noqa: E402
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_python_subscriber_receives_topics(baryon, tmp_path):
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    proc = subprocess.Popen(
+        [baryon, "run", "config/plummer.toml", "--quiet", "--out", str(tmp_path),
+         "--set", "ic.n=3000", "--set", "time.end_myr=400",
+         "--set", f'live.zenoh_listen=["{endpoint}"]'],
+        cwd=ROOT, stderr=subprocess.PIPE, text=True,
+    )
+    ts = typestore()
+    got = []
+    try:
+        deadline = time.time() + 30
+        while not (tmp_path / "stats.csv").exists() and time.time() < deadline:
+            time.sleep(0.05)
+        session = zenoh_client(endpoint)
+        sub = session.declare_subscriber(
+            "0/**", lambda s: got.append((str(s.key_expr), s.payload.to_bytes())))
+        tokens = []
+        while proc.poll() is None and time.time() < deadline:
+            if not tokens:
+                tokens = [str(r.ok.key_expr) for r in session.liveliness().get("@ros2_lv/0/**", timeout=2) if r.ok]
+            time.sleep(0.05)
+        sub.undeclare()
+        session.close()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        err = proc.communicate(timeout=30)[1]
+    assert proc.returncode == 0, err
+
+    by_topic = {}
+    for key, payload in got:
+        _, topic, ros_type, rihs = parse_key(key)
+        by_topic.setdefault(topic, []).append((ros_type, rihs, ts.deserialize_cdr(payload, ros_type)))
+    for topic in ["/baryon/stats", "/baryon/sfr", "/baryon/h2_fraction", "/baryon/dark_matter",
+                  "/baryon/gas", "/baryon/stars", "/clock"]:
+        assert len(by_topic.get(topic, [])) >= 3, (topic, {k: len(v) for k, v in by_topic.items()})
+
+    rows = {int(r["step"]): r for r in csv.DictReader(open(tmp_path / "stats.csv"))}
+    stats = [m for _, _, m in by_topic["/baryon/stats"]]
+    for m in stats:
+        row = rows[m.step]
+        assert abs(m.t_myr - float(row["t_myr"])) < 1e-6 * max(1.0, m.t_myr)
+        assert abs(m.e_tot / float(row["e_tot"]) - 1) < 1e-10
+        assert m.n_particles == 3000 and m.sfr_msun_per_yr == 0.0
+    clocks = [m.clock.sec + m.clock.nanosec * 1e-9 for _, _, m in by_topic["/clock"]]
+    assert all(b >= a for a, b in zip(clocks, clocks[1:])), "clock runs forward"
+    assert abs(max(clocks) - max(m.t_myr for m in stats)) < 5.0
+
+    cloud = by_topic["/baryon/dark_matter"][-1][2]
+    pts = cloud_to_numpy(cloud)
+    assert cloud.header.frame_id == "galaxy"
+    assert set(pts) == {"x", "y", "z", "mass_msun"} and len(pts["x"]) == 3000
+    assert abs(pts["mass_msun"].astype(float).sum() / 1e10 - 1.0) < 1e-5
+    assert by_topic["/baryon/gas"][-1][2].width == 0
+
+    hashes = {t: v[0][1] for t, v in by_topic.items()}
+    for t in tokens:
+        parts = t.split("/")
+        if len(parts) > 10 and parts[5] == "MP":
+            topic = parts[9].replace("%", "/")
+            assert hashes.get(topic, parts[11]) == parts[11], t
+    assert any("%baryon%dark_matter" in t for t in tokens), tokens

@@ -1,0 +1,195 @@
+//! The MCAP recording (`run.mcap`): the published topics in rosbag2's ros2
+//! profile — `ros2msg` schemas with their dependencies concatenated, `cdr`
+//! message encoding, zstd chunks, rosbag2's channel metadata (offered QoS,
+//! type hash), and a summary with statistics. Foxglove, `ros2 bag`, rosbags,
+//! mcap-ros2-support and Rerun's MCAP importer read it.
+
+use crate::interfaces::messages::{Clock, Float64, Header, RosMessage, Time};
+use crate::interfaces::{mcap_schema, type_hash};
+use crate::runner::{Frame, Observer};
+use crate::snapshot::{snapshot, Parameters, Snapshot};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::Path;
+
+/// rosbag2's YAML for a reliable, volatile, keep-last publisher.
+const OFFERED_QOS: &str = "- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false";
+
+/// Records the run to MCAP.
+pub struct McapRecorder {
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    channels: BTreeMap<&'static str, u16>,
+    sequence: u32,
+    every: u64,
+    max_points: usize,
+    clock_myr_per_second: f64,
+    frame_id: String,
+    /// Current run-time parameters, reported in the stats.
+    pub parameters: Parameters,
+}
+
+fn to_io(e: mcap::McapError) -> std::io::Error {
+    std::io::Error::other(e.to_string())
+}
+
+/// The topics recorded and their types.
+pub fn recorded_topics(prefix: &str) -> Vec<(String, &'static str)> {
+    vec![
+        ("/clock".to_string(), Clock::TYPE),
+        (format!("{prefix}/stats"), "baryon_msgs/msg/GalaxyStats"),
+        (format!("{prefix}/sfr"), Float64::TYPE),
+        (format!("{prefix}/h2_fraction"), Float64::TYPE),
+        (format!("{prefix}/gas"), "sensor_msgs/msg/PointCloud2"),
+        (format!("{prefix}/stars"), "sensor_msgs/msg/PointCloud2"),
+        (
+            format!("{prefix}/dark_matter"),
+            "sensor_msgs/msg/PointCloud2",
+        ),
+    ]
+}
+
+impl McapRecorder {
+    /// Creates `path` and declares the schemas and channels.
+    pub fn create(
+        path: &Path,
+        every: u64,
+        live: &crate::config::LiveConfig,
+    ) -> std::io::Result<Self> {
+        let file = BufWriter::new(File::create(path)?);
+        let mut w = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(concat!("baryon ", env!("CARGO_PKG_VERSION")))
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(4 << 20))
+            .create(file)
+            .map_err(to_io)?;
+        let mut schemas: BTreeMap<&'static str, u16> = BTreeMap::new();
+        let mut channels = BTreeMap::new();
+        for (topic, ty) in recorded_topics(&live.topic_prefix) {
+            let sid = match schemas.get(ty) {
+                Some(&id) => id,
+                None => {
+                    let text = mcap_schema(ty).map_err(std::io::Error::other)?;
+                    let id = w
+                        .add_schema(ty, "ros2msg", text.as_bytes())
+                        .map_err(to_io)?;
+                    schemas.insert(ty, id);
+                    id
+                }
+            };
+            let mut meta = BTreeMap::new();
+            meta.insert("offered_qos_profiles".to_string(), OFFERED_QOS.to_string());
+            meta.insert(
+                "topic_type_hash".to_string(),
+                type_hash(ty).map_err(std::io::Error::other)?,
+            );
+            let cid = w.add_channel(sid, &topic, "cdr", &meta).map_err(to_io)?;
+            channels.insert(topic_key(&topic, &live.topic_prefix), cid);
+        }
+        Ok(Self {
+            writer: Some(w),
+            channels,
+            sequence: 0,
+            every: every.max(1),
+            max_points: live.cloud_max_points,
+            clock_myr_per_second: live.clock_myr_per_second,
+            frame_id: live.frame_id.clone(),
+            parameters: Vec::new(),
+        })
+    }
+
+    fn write(&mut self, key: &'static str, log_time: u64, data: &[u8]) -> std::io::Result<()> {
+        let cid = self.channels[key];
+        self.sequence += 1;
+        let w = self.writer.as_mut().expect("writer open");
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: cid,
+                sequence: self.sequence,
+                log_time,
+                publish_time: log_time,
+            },
+            data,
+        )
+        .map_err(to_io)
+    }
+
+    /// Writes one snapshot; log time is the simulated time at the clock scale [ns].
+    pub fn record(&mut self, s: &Snapshot) -> std::io::Result<()> {
+        let stamp = Time::from_secs_f64(s.t_myr / self.clock_myr_per_second);
+        let t = stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64;
+        self.write("clock", t, &Clock { clock: stamp }.to_cdr())?;
+        self.write("stats", t, &s.stats.to_cdr())?;
+        self.write(
+            "sfr",
+            t,
+            &Float64 {
+                data: s.stats.sfr_msun_per_yr,
+            }
+            .to_cdr(),
+        )?;
+        self.write(
+            "h2_fraction",
+            t,
+            &Float64 {
+                data: s.stats.h2_fraction,
+            }
+            .to_cdr(),
+        )?;
+        let header = Header {
+            stamp,
+            frame_id: self.frame_id.clone(),
+        };
+        for (key, cloud) in [
+            ("gas", &s.gas),
+            ("stars", &s.stars),
+            ("dark_matter", &s.dark_matter),
+        ] {
+            let msg = crate::interfaces::messages::PointCloud2::from_f32(
+                header.clone(),
+                &cloud.names,
+                &cloud.values,
+            );
+            self.write(key, t, &msg.to_cdr())?;
+        }
+        Ok(())
+    }
+}
+
+/// The short key of a recorded topic (`/baryon/gas` → `gas`, `/clock` → `clock`).
+fn topic_key(topic: &str, prefix: &str) -> &'static str {
+    let short = topic
+        .strip_prefix(prefix)
+        .unwrap_or(topic)
+        .trim_start_matches('/');
+    [
+        "clock",
+        "stats",
+        "sfr",
+        "h2_fraction",
+        "gas",
+        "stars",
+        "dark_matter",
+    ]
+    .into_iter()
+    .find(|k| *k == short)
+    .expect("a recorded topic")
+}
+
+impl Observer for McapRecorder {
+    fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
+        if frame.report.step.is_multiple_of(self.every) {
+            let s = snapshot(frame, self.max_points, &self.parameters);
+            self.record(&s)?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> std::io::Result<()> {
+        if let Some(mut w) = self.writer.take() {
+            w.finish().map_err(to_io)?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,9 @@
+//! Observers that carry a run outward, each behind its cargo feature.
+
+#[cfg(feature = "mcap")]
+pub mod mcap_rec;
+pub mod queue;
+#[cfg(feature = "rerun")]
+pub mod rerun_log;
+#[cfg(feature = "ros2")]
+pub mod zenoh_node;

@@ -1,0 +1,163 @@
+//! The Rerun recording (`run.rrd`): particles as `Points3D` per species, the
+//! global time series as `Scalars`, parameter changes as `TextLog` entries, on a
+//! `step` sequence timeline and a `sim_time` duration timeline (1 s = the clock
+//! scale, 1 Myr by default), with a blueprint that opens on the 3D view and the
+//! plots. Logged from the simulation thread, the one that sets the time.
+
+use crate::runner::{Frame, Observer};
+use crate::snapshot::{snapshot, Cloud, Parameters};
+use std::path::Path;
+
+/// Records the run to a Rerun `.rrd` file (and optionally a live viewer).
+pub struct RerunLogger {
+    rec: rerun::RecordingStream,
+    every: u64,
+    max_points: usize,
+    clock_myr_per_second: f64,
+    /// Current run-time parameters, reported in the stats.
+    pub parameters: Parameters,
+}
+
+fn to_io(e: impl std::fmt::Display) -> std::io::Error {
+    std::io::Error::other(e.to_string())
+}
+
+/// Species entities, their colours (RGBA) and point radii [kpc].
+const SPECIES: [(&str, [u8; 4], f32); 3] = [
+    ("particles/gas", [90, 170, 255, 200], 0.03),
+    ("particles/stars", [255, 225, 150, 200], 0.02),
+    ("particles/dark_matter", [170, 120, 210, 90], 0.03),
+];
+
+impl RerunLogger {
+    /// Creates `path` (and connects to a viewer at `connect`, a `rerun+http://…/proxy`
+    /// URL, when given) and sends the blueprint.
+    pub fn create(
+        path: &Path,
+        connect: Option<&str>,
+        every: u64,
+        live: &crate::config::LiveConfig,
+    ) -> std::io::Result<Self> {
+        let builder = rerun::RecordingStreamBuilder::new("baryon");
+        let rec = match connect {
+            None => builder.save(path).map_err(to_io)?,
+            Some(url) => {
+                let rec = builder.connect_grpc_opts(url.to_string()).map_err(to_io)?;
+                let file = rerun::sink::FileSink::new(path).map_err(to_io)?;
+                let grpc = rerun::sink::GrpcSink::new(url.parse().map_err(to_io)?);
+                rec.set_sinks((file, grpc));
+                rec
+            }
+        };
+        use rerun::blueprint::{
+            Blueprint, BlueprintActivation, Horizontal, Spatial3DView, TimeSeriesView, Vertical,
+        };
+        let bp = Blueprint::new(Horizontal::new([
+            Spatial3DView::new("galaxy")
+                .with_origin("/particles")
+                .into(),
+            Vertical::new([
+                TimeSeriesView::new("energy [1e10 Msun (km/s)^2]")
+                    .with_origin("/stats/energy")
+                    .into(),
+                TimeSeriesView::new("star formation rate [Msun/yr]")
+                    .with_origin("/stats/sfr")
+                    .into(),
+                TimeSeriesView::new("fractions")
+                    .with_origin("/stats/fraction")
+                    .into(),
+                TimeSeriesView::new("masses [Msun]")
+                    .with_origin("/stats/mass")
+                    .into(),
+            ])
+            .into(),
+        ]));
+        bp.send(
+            &rec,
+            BlueprintActivation {
+                make_active: true,
+                make_default: true,
+            },
+        )
+        .map_err(to_io)?;
+        Ok(Self {
+            rec,
+            every: every.max(1),
+            max_points: live.cloud_max_points,
+            clock_myr_per_second: live.clock_myr_per_second,
+            parameters: Vec::new(),
+        })
+    }
+
+    fn points(
+        &self,
+        entity: &str,
+        cloud: &Cloud,
+        color: [u8; 4],
+        radius: f32,
+    ) -> std::io::Result<()> {
+        let k = cloud.names.len();
+        let pos: Vec<[f32; 3]> = cloud
+            .values
+            .chunks_exact(k)
+            .map(|c| [c[0], c[1], c[2]])
+            .collect();
+        let pts = rerun::Points3D::new(pos)
+            .with_colors([rerun::Color::from_unmultiplied_rgba(
+                color[0], color[1], color[2], color[3],
+            )])
+            .with_radii([radius]);
+        self.rec.log(entity, &pts).map_err(to_io)
+    }
+
+    /// Logs a text entry (e.g. a parameter change) at the current time.
+    pub fn note(&self, text: &str) -> std::io::Result<()> {
+        self.rec
+            .log("events", &rerun::TextLog::new(text))
+            .map_err(to_io)
+    }
+}
+
+impl Observer for RerunLogger {
+    fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
+        if !frame.report.step.is_multiple_of(self.every) {
+            return Ok(());
+        }
+        let s = snapshot(frame, self.max_points, &self.parameters);
+        self.rec.set_time_sequence("step", s.step as i64);
+        self.rec
+            .set_duration_secs("sim_time", s.t_myr / self.clock_myr_per_second);
+        for ((entity, color, radius), cloud) in
+            SPECIES.iter().zip([&s.gas, &s.stars, &s.dark_matter])
+        {
+            if !cloud.is_empty() {
+                self.points(entity, cloud, *color, *radius)?;
+            }
+        }
+        let st = &s.stats;
+        let mut series = vec![
+            ("stats/sfr/sfr_msun_per_yr", st.sfr_msun_per_yr),
+            ("stats/fraction/h2", st.h2_fraction),
+            ("stats/fraction/cold", st.cold_fraction),
+            ("stats/mass/gas_msun", st.gas_mass_msun),
+            ("stats/mass/new_stars_msun", st.new_star_mass_msun),
+        ];
+        if frame.energies.is_some() {
+            series.extend([
+                ("stats/energy/kinetic", st.e_kin),
+                ("stats/energy/potential", st.e_pot),
+                ("stats/energy/total", st.e_tot),
+            ]);
+        }
+        for (entity, v) in series {
+            self.rec
+                .log(entity, &rerun::Scalars::single(v))
+                .map_err(to_io)?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> std::io::Result<()> {
+        self.rec.flush_blocking().map_err(to_io)
+    }
+}

@@ -1,0 +1,335 @@
+//! The live ROS 2 node over Zenoh, compatible with rmw_zenoh (Jazzy).
+//!
+//! ros2-client's Zenoh backend opens the session and declares the node (its
+//! liveliness token and parameter services); the topics are declared here because
+//! ros2-client only knows the RIHS01 hash of a few types and would publish the
+//! others under a zero hash that rmw_zenoh subscribers never match. Each topic is
+//! a Zenoh publisher on `<domain>/<topic>/<dds type>/<RIHS01 hash>`, a liveliness
+//! token `@ros2_lv/<domain>/<zid>/<node id>/<entity id>/MP/%/<ns>/<node>/<topic>/
+//! <type>/<hash>/<qos>` and, on every sample, the rmw_zenoh attachment (sequence
+//! number, source timestamp, source GID).
+//!
+//! Encoding and sending run on their own thread, fed through a
+//! [`DropOldest`] queue of two snapshots: a slow network or subscriber drops old
+//! frames and never stalls a step.
+
+use super::queue::DropOldest;
+use crate::config::LiveConfig;
+use crate::interfaces::messages::{Clock, Float64, Header, PointCloud2, RosMessage, Time};
+use crate::interfaces::{dds_type_name, type_hash};
+use crate::runner::{Frame, Observer};
+use crate::snapshot::{snapshot, Cloud, Parameters, Snapshot};
+use ros2_client::zenoh::{Context, ContextOptions, Node};
+use ros2_client::{NodeName, NodeOptions};
+use sha2::{Digest, Sha256};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+use zenoh::Wait;
+
+/// Why the live node could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    /// The Zenoh configuration was refused.
+    #[error("zenoh configuration: {0}")]
+    Config(String),
+    /// The session could not be opened (e.g. the listen port is taken).
+    #[error("cannot open the zenoh session (listen {listen:?}, connect {connect:?}): {reason}; set live.zenoh_listen to a free endpoint or live.enabled = false")]
+    Open {
+        /// Listen endpoints.
+        listen: Vec<String>,
+        /// Connect endpoints.
+        connect: Vec<String>,
+        /// What zenoh said.
+        reason: String,
+    },
+    /// A publisher or token could not be declared.
+    #[error("declaring {what}: {reason}")]
+    Declare {
+        /// Which entity.
+        what: String,
+        /// What zenoh said.
+        reason: String,
+    },
+}
+
+/// QoS of every publisher in rmw_zenoh's compact form: reliable, volatile, keep last 10.
+pub const QOS_RELIABLE_KEEP_LAST_10: &str = "::,10:,:,:,,";
+
+/// Entity ids of the topics start here, far above those ros2-client gives the
+/// node's own entities (parameter services), so they never collide.
+const FIRST_TOPIC_ENTITY_ID: u64 = 1000;
+
+/// The Zenoh session configuration of a `[live]` section: peer or client mode,
+/// its endpoints, multicast scouting off (nothing leaves the configured endpoints).
+pub fn zenoh_config(cfg: &LiveConfig) -> Result<zenoh::Config, LiveError> {
+    let mut c = zenoh::Config::default();
+    let list = |v: &[String]| {
+        let quoted: Vec<String> = v.iter().map(|e| format!("\"{e}\"")).collect();
+        format!("[{}]", quoted.join(", "))
+    };
+    let set = |c: &mut zenoh::Config, k: &str, v: &str| {
+        c.insert_json5(k, v)
+            .map_err(|e| LiveError::Config(format!("{k} = {v}: {e}")))
+    };
+    set(&mut c, "mode", &format!("\"{}\"", cfg.zenoh_mode))?;
+    if cfg.zenoh_mode == "peer" {
+        set(&mut c, "listen/endpoints", &list(&cfg.zenoh_listen))?;
+    }
+    set(&mut c, "connect/endpoints", &list(&cfg.zenoh_connect))?;
+    set(&mut c, "scouting/multicast/enabled", "false")?;
+    Ok(c)
+}
+
+/// One topic: publisher, liveliness token, GID and sequence number.
+struct Topic {
+    publisher: zenoh::pubsub::Publisher<'static>,
+    _token: zenoh::liveliness::LivelinessToken,
+    gid: [u8; 16],
+    seq: AtomicU64,
+}
+
+impl Topic {
+    /// rmw_zenoh's attachment: i64 sequence, i64 source time [ns], then the 16-byte
+    /// GID behind its length varint (zenoh-ext serialisation).
+    fn attachment(&self) -> Vec<u8> {
+        let seq = self.seq.fetch_add(1, Ordering::Relaxed) as i64 + 1;
+        let now = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as i64);
+        let mut a = Vec::with_capacity(33);
+        a.extend_from_slice(&seq.to_le_bytes());
+        a.extend_from_slice(&now.to_le_bytes());
+        a.push(16);
+        a.extend_from_slice(&self.gid);
+        a
+    }
+
+    fn put(&self, payload: Vec<u8>) {
+        if let Err(e) = self
+            .publisher
+            .put(payload)
+            .attachment(self.attachment())
+            .wait()
+        {
+            tracing::warn!("zenoh put failed: {e}");
+        }
+    }
+}
+
+/// The topics of the node.
+struct Topics {
+    clock: Topic,
+    stats: Topic,
+    sfr: Topic,
+    h2: Topic,
+    gas: Topic,
+    stars: Topic,
+    dark_matter: Topic,
+}
+
+fn mangle(name: &str) -> String {
+    if name.is_empty() {
+        "%".into()
+    } else {
+        name.replace('/', "%")
+    }
+}
+
+fn declare(
+    node: &Node,
+    session: &zenoh::Session,
+    cfg: &LiveConfig,
+    entity_id: u64,
+    topic: &str,
+    ros_type: &str,
+) -> Result<Topic, LiveError> {
+    let err = |reason: String| LiveError::Declare {
+        what: format!("{topic} ({ros_type})"),
+        reason,
+    };
+    let hash = type_hash(ros_type).map_err(err)?;
+    let dds = dds_type_name(ros_type);
+    let key = format!("{}/{}/{dds}/{hash}", cfg.domain_id, topic.trim_matches('/'));
+    let publisher = session
+        .declare_publisher(key)
+        .wait()
+        .map_err(|e| err(e.to_string()))?;
+    let name = node.name();
+    let token_key = format!(
+        "@ros2_lv/{}/{}/0/{entity_id}/MP/%/{}/{}/{}/{dds}/{hash}/{QOS_RELIABLE_KEEP_LAST_10}",
+        cfg.domain_id,
+        session.zid(),
+        mangle(name.namespace()),
+        mangle(name.base_name()),
+        mangle(topic),
+    );
+    let token = session
+        .liveliness()
+        .declare_token(token_key.clone())
+        .wait()
+        .map_err(|e| err(e.to_string()))?;
+    let digest = Sha256::digest(token_key.as_bytes());
+    let mut gid = [0u8; 16];
+    gid.copy_from_slice(&digest[..16]);
+    Ok(Topic {
+        publisher,
+        _token: token,
+        gid,
+        seq: AtomicU64::new(0),
+    })
+}
+
+/// Everything the sender thread owns.
+struct Sender {
+    _context: Context,
+    _node: Node,
+    topics: Topics,
+    cfg: LiveConfig,
+}
+
+impl Sender {
+    fn open(cfg: &LiveConfig) -> Result<Sender, LiveError> {
+        let zc = zenoh_config(cfg)?;
+        let context = Context::with_options(
+            ContextOptions::new()
+                .domain_id(cfg.domain_id)
+                .zenoh_config(zc),
+        )
+        .map_err(|e| LiveError::Open {
+            listen: cfg.zenoh_listen.clone(),
+            connect: cfg.zenoh_connect.clone(),
+            reason: e.to_string(),
+        })?;
+        let node_name =
+            NodeName::new("/", &cfg.node_name).map_err(|e| LiveError::Config(e.to_string()))?;
+        let node = context
+            .new_node(node_name, NodeOptions::new().enable_rosout(false))
+            .map_err(|e| LiveError::Declare {
+                what: format!("node /{}", cfg.node_name),
+                reason: e.to_string(),
+            })?;
+        let session = context.session();
+        let p = &cfg.topic_prefix;
+        let mut id = FIRST_TOPIC_ENTITY_ID;
+        let mut next = |topic: String, ty: &str| {
+            id += 1;
+            declare(&node, session, cfg, id, &topic, ty)
+        };
+        let topics = Topics {
+            clock: next("/clock".into(), Clock::TYPE)?,
+            stats: next(format!("{p}/stats"), "baryon_msgs/msg/GalaxyStats")?,
+            sfr: next(format!("{p}/sfr"), Float64::TYPE)?,
+            h2: next(format!("{p}/h2_fraction"), Float64::TYPE)?,
+            gas: next(format!("{p}/gas"), PointCloud2::TYPE)?,
+            stars: next(format!("{p}/stars"), PointCloud2::TYPE)?,
+            dark_matter: next(format!("{p}/dark_matter"), PointCloud2::TYPE)?,
+        };
+        Ok(Sender {
+            _context: context,
+            _node: node,
+            topics,
+            cfg: cfg.clone(),
+        })
+    }
+
+    fn send(&self, s: &Snapshot) {
+        let stamp = Time::from_secs_f64(s.t_myr / self.cfg.clock_myr_per_second);
+        let t = &self.topics;
+        t.clock.put(Clock { clock: stamp }.to_cdr());
+        t.stats.put(s.stats.to_cdr());
+        t.sfr.put(
+            Float64 {
+                data: s.stats.sfr_msun_per_yr,
+            }
+            .to_cdr(),
+        );
+        t.h2.put(
+            Float64 {
+                data: s.stats.h2_fraction,
+            }
+            .to_cdr(),
+        );
+        let header = Header {
+            stamp,
+            frame_id: self.cfg.frame_id.clone(),
+        };
+        for (topic, cloud) in [
+            (&t.gas, &s.gas),
+            (&t.stars, &s.stars),
+            (&t.dark_matter, &s.dark_matter),
+        ] {
+            topic.put(cloud_message(header.clone(), cloud).to_cdr());
+        }
+    }
+}
+
+/// The PointCloud2 of a cloud.
+pub fn cloud_message(header: Header, cloud: &Cloud) -> PointCloud2 {
+    PointCloud2::from_f32(header, &cloud.names, &cloud.values)
+}
+
+/// The live node as an observer of the run.
+pub struct ZenohNode {
+    queue: Arc<DropOldest<Snapshot>>,
+    worker: Option<JoinHandle<()>>,
+    cfg: LiveConfig,
+    /// Current run-time parameters, reported in the stats.
+    pub parameters: Parameters,
+}
+
+impl ZenohNode {
+    /// Opens the session and declares the node and its topics (errors surface
+    /// here, at start), then starts the sender thread.
+    pub fn start(cfg: &LiveConfig) -> Result<ZenohNode, LiveError> {
+        let sender = Sender::open(cfg)?;
+        let queue = Arc::new(DropOldest::new(2));
+        let q = queue.clone();
+        let worker = std::thread::Builder::new()
+            .name("baryon-zenoh".into())
+            .spawn(move || loop {
+                match q.pop(Duration::from_millis(100)) {
+                    Some(s) => sender.send(&s),
+                    None if q.is_closed() => break,
+                    None => {}
+                }
+            })
+            .expect("spawn the zenoh sender thread");
+        Ok(ZenohNode {
+            queue,
+            worker: Some(worker),
+            cfg: cfg.clone(),
+            parameters: Vec::new(),
+        })
+    }
+
+    /// Snapshots dropped because the sender fell behind.
+    pub fn dropped(&self) -> u64 {
+        self.queue.dropped()
+    }
+}
+
+impl Observer for ZenohNode {
+    fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
+        if frame.report.step.is_multiple_of(self.cfg.publish_every) {
+            self.queue
+                .push(snapshot(frame, self.cfg.cloud_max_points, &self.parameters));
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> std::io::Result<()> {
+        self.queue.close();
+        if let Some(w) = self.worker.take() {
+            let _ = w.join();
+        }
+        Ok(())
+    }
+}
+
+impl Drop for ZenohNode {
+    fn drop(&mut self) {
+        let _ = self.finish();
+    }
+}

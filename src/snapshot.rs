@@ -1,0 +1,185 @@
+//! What the live adapters send out after a step: global stats and decimated
+//! particle clouds, built on the simulation thread from a [`Frame`] (cheap copies),
+//! encoded and sent elsewhere.
+
+use crate::core::particles::{Particles, Species};
+use crate::core::units::internal_to_myr;
+use crate::interfaces::messages::GalaxyStats;
+use crate::runner::Frame;
+
+/// One particle cloud: float32 fields, `names.len()` values per point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cloud {
+    /// Field names in point order, e.g. x, y, z, mass_msun.
+    pub names: Vec<&'static str>,
+    /// Values, point after point.
+    pub values: Vec<f32>,
+}
+
+impl Cloud {
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.values.len() / self.names.len().max(1)
+    }
+
+    /// True for a cloud without points.
+    pub fn is_empty(&self) -> bool {
+        self.values.is_empty()
+    }
+}
+
+/// Everything published for one step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Snapshot {
+    /// Step number.
+    pub step: u64,
+    /// Simulated time [Myr].
+    pub t_myr: f64,
+    /// Global statistics.
+    pub stats: GalaxyStats,
+    /// Gas particles (empty without gas).
+    pub gas: Cloud,
+    /// Stars: disc, bulge and new stars.
+    pub stars: Cloud,
+    /// Dark-matter particles.
+    pub dark_matter: Cloud,
+}
+
+/// Mixes a particle id into 64 well-spread bits (splitmix64), so that decimation
+/// picks the same particles in every frame whatever their storage order.
+#[inline]
+pub fn id_hash(id: u64) -> u64 {
+    let mut z = id.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Indices of at most `max` particles among `candidates`: those with the smallest
+/// id hashes (all of them when there are few enough), in storage order.
+pub fn decimate(p: &Particles, candidates: Vec<usize>, max: usize) -> Vec<usize> {
+    if candidates.len() <= max {
+        return candidates;
+    }
+    let mut keyed: Vec<(u64, usize)> = candidates.iter().map(|&i| (id_hash(p.id[i]), i)).collect();
+    keyed.select_nth_unstable(max);
+    let mut out: Vec<usize> = keyed[..max].iter().map(|&(_, i)| i).collect();
+    out.sort_unstable();
+    out
+}
+
+fn cloud(p: &Particles, species: &[Species], max: usize) -> Cloud {
+    let candidates: Vec<usize> = species.iter().flat_map(|&s| p.range(s)).collect();
+    let idx = decimate(p, candidates, max);
+    let mut values = Vec::with_capacity(idx.len() * 4);
+    for i in idx {
+        let x = p.pos[i];
+        values.extend_from_slice(&[
+            x.x as f32,
+            x.y as f32,
+            x.z as f32,
+            (p.mass[i] * 1e10) as f32,
+        ]);
+    }
+    Cloud {
+        names: vec!["x", "y", "z", "mass_msun"],
+        values,
+    }
+}
+
+/// Names and values of the run-time parameters reported in the stats.
+pub type Parameters = Vec<(String, f64)>;
+
+/// Builds the snapshot of a frame; clouds keep at most `max_points` points each.
+pub fn snapshot(frame: &Frame, max_points: usize, parameters: &Parameters) -> Snapshot {
+    let sim = frame.sim;
+    let p = &sim.particles;
+    let mass_of = |ss: &[Species]| -> f64 {
+        ss.iter()
+            .flat_map(|&s| p.range(s))
+            .map(|i| p.mass[i])
+            .sum::<f64>()
+            * 1e10
+    };
+    let e = frame.energies.unwrap_or_default();
+    let stats = GalaxyStats {
+        t_myr: internal_to_myr(frame.report.time),
+        step: frame.report.step,
+        n_particles: p.len() as u64,
+        n_active: frame.report.n_active as u64,
+        dt_min_myr: internal_to_myr(frame.report.dt_min),
+        gas_mass_msun: mass_of(&[Species::Gas]),
+        star_mass_msun: mass_of(&[Species::Disc, Species::Bulge, Species::NewStars]),
+        new_star_mass_msun: mass_of(&[Species::NewStars]),
+        // No star formation or H2 module exists yet: these are truly zero.
+        sfr_msun_per_yr: 0.0,
+        h2_fraction: 0.0,
+        cold_fraction: 0.0,
+        e_kin: if frame.energies.is_some() {
+            e.kinetic
+        } else {
+            f64::NAN
+        },
+        e_pot: if frame.energies.is_some() {
+            e.potential
+        } else {
+            f64::NAN
+        },
+        e_tot: if frame.energies.is_some() {
+            e.total()
+        } else {
+            f64::NAN
+        },
+        wall_s: frame.wall_s,
+        parameter_names: parameters.iter().map(|(n, _)| n.clone()).collect(),
+        parameter_values: parameters.iter().map(|(_, v)| *v).collect(),
+    };
+    Snapshot {
+        step: frame.report.step,
+        t_myr: stats.t_myr,
+        stats,
+        gas: cloud(p, &[Species::Gas], max_points),
+        stars: cloud(
+            p,
+            &[Species::Disc, Species::Bulge, Species::NewStars],
+            max_points,
+        ),
+        dark_matter: cloud(p, &[Species::DarkMatter], max_points),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec3;
+
+    /// Decimation keeps exactly `max` particles, the same ids whatever the order.
+    #[test]
+    fn decimation_is_reproducible() {
+        let mut p = Particles::new();
+        for i in 0..1000u64 {
+            p.push(
+                Species::DarkMatter,
+                i,
+                1.0,
+                DVec3::splat(i as f64),
+                DVec3::ZERO,
+            );
+        }
+        let a: Vec<u64> = decimate(&p, (0..1000).collect(), 100)
+            .iter()
+            .map(|&i| p.id[i])
+            .collect();
+        let perm: Vec<usize> = (0..1000).rev().collect();
+        p.apply_permutation(&perm);
+        let mut b: Vec<u64> = decimate(&p, (0..1000).collect(), 100)
+            .iter()
+            .map(|&i| p.id[i])
+            .collect();
+        let mut a2 = a.clone();
+        a2.sort();
+        b.sort();
+        assert_eq!(a.len(), 100);
+        assert_eq!(a2, b);
+    }
+}
