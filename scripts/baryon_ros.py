@@ -17,15 +17,25 @@ def typestore():
     return ts
 
 
-def zenoh_client(connect="tcp/127.0.0.1:7447"):
-    """A Zenoh session in client mode on one endpoint, multicast scouting off."""
+def zenoh_client(connect="tcp/127.0.0.1:7447", wait_s=10.0):
+    """A Zenoh session in client mode on one endpoint, multicast scouting off;
+    retries for up to `wait_s` seconds while the node is starting."""
+    import time
+
     import zenoh
 
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", json.dumps([connect]))
     conf.insert_json5("scouting/multicast/enabled", "false")
-    return zenoh.open(conf)
+    deadline = time.time() + wait_s
+    while True:
+        try:
+            return zenoh.open(conf)
+        except zenoh.ZError:
+            if time.time() > deadline:
+                raise
+            time.sleep(0.1)
 
 
 def parse_key(key):
@@ -45,5 +55,80 @@ def cloud_to_numpy(msg):
     for f in msg.fields:
         if f.datatype != 7:
             raise ValueError(f"field {f.name}: only FLOAT32 handled")
+        if n == 0:
+            out[f.name] = np.zeros(0, dtype="<f4")
+            continue
         out[f.name] = np.ndarray((n,), dtype="<f4", buffer=raw, offset=f.offset, strides=(msg.point_step,))
     return out
+
+
+SERVICE_TYPES = {
+    "rcl_interfaces/msg/SetParameters_Request": "rcl_interfaces/msg/Parameter[] parameters",
+    "rcl_interfaces/msg/SetParameters_Response": "rcl_interfaces/msg/SetParametersResult[] results",
+    "rcl_interfaces/msg/GetParameters_Request": "string[] names",
+    "rcl_interfaces/msg/GetParameters_Response": "rcl_interfaces/msg/ParameterValue[] values",
+    "rcl_interfaces/msg/ListParameters_Request": "string[] prefixes\nuint64 depth",
+    "rcl_interfaces/msg/ListParameters_Response": "rcl_interfaces/msg/ListParametersResult result",
+}
+
+
+def service_typestore():
+    """The typestore with the rcl_interfaces parameter service halves registered."""
+    ts = typestore()
+    for name, text in SERVICE_TYPES.items():
+        ts.register(get_types_from_msg(text, name))
+    return ts
+
+
+_SEQ = [0]
+
+
+def _attachment():
+    """rmw_zenoh's request attachment: i64 sequence, i64 time [ns], 16-byte GID."""
+    import os
+    import struct
+    import time
+
+    _SEQ[0] += 1
+    return struct.pack("<qq", _SEQ[0], time.time_ns()) + b"\x10" + os.urandom(16)
+
+
+def call_service(session, ts, domain, service, srv_type, request, timeout=5.0):
+    """Calls a ROS 2 service over rmw_zenoh; returns the decoded response or raises."""
+    pkg, _, name = srv_type.split("/")
+    key = f"{domain}/{service.strip('/')}/{pkg}::srv::dds_::{name}_/*"
+    # rosbags keeps the service halves as messages named pkg/msg/<Srv>_Request.
+    payload = bytes(ts.serialize_cdr(request, f"{pkg}/msg/{name}_Request"))
+    for reply in session.get(key, payload=payload, attachment=_attachment(), timeout=timeout):
+        if reply.ok is not None:
+            return ts.deserialize_cdr(reply.ok.payload.to_bytes(), f"{pkg}/msg/{name}_Response")
+        raise RuntimeError(f"service {service} replied with an error: {reply.err}")
+    raise TimeoutError(f"no reply from {service} within {timeout} s")
+
+
+def parameter_value(ts, value):
+    """A Python bool, int or float as rcl_interfaces/msg/ParameterValue."""
+    PV = ts.types["rcl_interfaces/msg/ParameterValue"]
+    kw = dict(type=0, bool_value=False, integer_value=0, double_value=0.0, string_value="",
+              byte_array_value=np.zeros(0, np.uint8), bool_array_value=np.zeros(0, np.bool_),
+              integer_array_value=np.zeros(0, np.int64), double_array_value=np.zeros(0, np.float64),
+              string_array_value=[])
+    if isinstance(value, bool):
+        kw.update(type=1, bool_value=value)
+    elif isinstance(value, int):
+        kw.update(type=2, integer_value=value)
+    elif isinstance(value, float):
+        kw.update(type=3, double_value=value)
+    else:
+        raise TypeError(f"unsupported parameter value {value!r}")
+    return PV(**kw)
+
+
+def set_parameter(session, ts, name, value, node="/baryon", domain=0):
+    """Sets one parameter; returns (successful, reason)."""
+    Param = ts.types["rcl_interfaces/msg/Parameter"]
+    Req = ts.types["rcl_interfaces/msg/SetParameters_Request"]
+    resp = call_service(session, ts, domain, f"{node}/set_parameters", "rcl_interfaces/srv/SetParameters",
+                        Req(parameters=[Param(name=name, value=parameter_value(ts, value))]))
+    r = resp.results[0]
+    return bool(r.successful), r.reason

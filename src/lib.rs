@@ -14,5 +14,6 @@ pub mod bench;
 pub mod config;
 pub mod core;
 pub mod interfaces;
+pub mod params;
 pub mod runner;
 pub mod snapshot;

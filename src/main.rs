@@ -131,12 +131,37 @@ fn run(
 ) -> anyhow::Result<()> {
     let cfg = Config::load(&path, &set)?;
     let dir = out.unwrap_or_else(|| cfg.output_dir());
+    let t_end = myr_to_internal(cfg.time.end_myr);
+    let mut runner = Runner::new(cfg.simulation(), cfg.output.stats_every);
+    runner.parameters = baryon::params::initial_values(&cfg)
+        .into_iter()
+        .map(|(n, v)| (n.to_string(), v.as_f64()))
+        .collect();
+    // The live node first: a taken port is refused before any file is written.
+    if cfg.live.enabled {
+        #[cfg(feature = "ros2")]
+        {
+            let node = baryon::adapters::zenoh_node::ZenohNode::start(&cfg, runner.commands())?;
+            eprintln!(
+                "live: node /{} publishing {}/{{gas,stars,dark_matter,sfr,h2_fraction,stats}} and /clock over zenoh ({} {})",
+                cfg.live.node_name,
+                cfg.live.topic_prefix,
+                cfg.live.zenoh_mode,
+                if cfg.live.zenoh_mode == "peer" {
+                    cfg.live.zenoh_listen.join(", ")
+                } else {
+                    cfg.live.zenoh_connect.join(", ")
+                }
+            );
+            runner.observers.push(Box::new(node));
+        }
+        #[cfg(not(feature = "ros2"))]
+        eprintln!("live: this build has no `ros2` feature; nothing is published");
+    }
     std::fs::create_dir_all(&dir)
         .with_context(|| format!("creating output folder {}", dir.display()))?;
     std::fs::write(dir.join("config.toml"), toml::to_string(&cfg)?)
         .with_context(|| format!("writing {}", dir.join("config.toml").display()))?;
-    let t_end = myr_to_internal(cfg.time.end_myr);
-    let mut runner = Runner::new(cfg.simulation(), cfg.output.stats_every);
     runner.observers.push(Box::new(
         StatsCsv::create(&dir).with_context(|| format!("creating {}/stats.csv", dir.display()))?,
     ));
@@ -169,26 +194,6 @@ fn run(
     }
     #[cfg(not(feature = "rerun"))]
     let _ = rerun_connect;
-    if cfg.live.enabled {
-        #[cfg(feature = "ros2")]
-        {
-            let node = baryon::adapters::zenoh_node::ZenohNode::start(&cfg.live)?;
-            eprintln!(
-                "live: node /{} publishing {}/{{gas,stars,dark_matter,sfr,h2_fraction,stats}} and /clock over zenoh ({} {})",
-                cfg.live.node_name,
-                cfg.live.topic_prefix,
-                cfg.live.zenoh_mode,
-                if cfg.live.zenoh_mode == "peer" {
-                    cfg.live.zenoh_listen.join(", ")
-                } else {
-                    cfg.live.zenoh_connect.join(", ")
-                }
-            );
-            runner.observers.push(Box::new(node));
-        }
-        #[cfg(not(feature = "ros2"))]
-        eprintln!("live: this build has no `ros2` feature; nothing is published");
-    }
     runner.start()?;
     let bar = if quiet {
         ProgressBar::hidden()

@@ -3,10 +3,13 @@
 
 use crate::core::diagnostics::Energies;
 use crate::core::sim::{Simulation, StepReport};
+use crate::core::tree::walk::Opening;
 use crate::core::units::internal_to_myr;
+use crate::params::{Change, Value};
 use std::io::Write;
 use std::path::Path;
-use std::time::Instant;
+use std::sync::mpsc::{channel, Receiver, Sender};
+use std::time::{Duration, Instant};
 
 /// What observers see after a step.
 pub struct Frame<'a> {
@@ -18,6 +21,10 @@ pub struct Frame<'a> {
     pub energies: Option<Energies>,
     /// Wall-clock time since the run started [s].
     pub wall_s: f64,
+    /// Parameter changes applied just before this step.
+    pub changes: &'a [Change],
+    /// Current value of every run-time parameter.
+    pub parameters: &'a [(String, f64)],
 }
 
 /// Something that watches a run; called after every step.
@@ -28,11 +35,15 @@ pub trait Observer {
     fn finish(&mut self) -> std::io::Result<()> {
         Ok(())
     }
+    /// Called when a parameter change is applied, before the next step.
+    fn on_parameter(&mut self, _change: &Change) -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 /// Header of `stats.csv`.
 pub const STATS_HEADER: &str =
-    "step,t_myr,dt_min_myr,n_active,e_kin,e_pot,e_tot,momentum_x,momentum_y,momentum_z,wall_s";
+    "step,t_myr,dt_min_myr,n_active,e_kin,e_pot,e_tot,momentum_x,momentum_y,momentum_z,wall_s,param_changes";
 
 /// Writes `stats.csv`: one row per frame that carries energies.
 pub struct StatsCsv {
@@ -51,9 +62,14 @@ impl StatsCsv {
 impl Observer for StatsCsv {
     fn on_frame(&mut self, f: &Frame) -> std::io::Result<()> {
         let Some(e) = f.energies else { return Ok(()) };
+        let changes: Vec<String> = f
+            .changes
+            .iter()
+            .map(|c| format!("{}={}", c.name, c.value))
+            .collect();
         writeln!(
             self.out,
-            "{},{:.9e},{:.6e},{},{:.12e},{:.12e},{:.12e},{:.6e},{:.6e},{:.6e},{:.4}",
+            "{},{:.9e},{:.6e},{},{:.12e},{:.12e},{:.12e},{:.6e},{:.6e},{:.6e},{:.4},{}",
             f.report.step,
             internal_to_myr(f.report.time),
             internal_to_myr(f.report.dt_min),
@@ -64,7 +80,8 @@ impl Observer for StatsCsv {
             e.momentum.x,
             e.momentum.y,
             e.momentum.z,
-            f.wall_s
+            f.wall_s,
+            changes.join(";")
         )
     }
 
@@ -81,18 +98,69 @@ pub struct Runner {
     pub observers: Vec<Box<dyn Observer>>,
     /// Energies are computed every this many steps, and at synchronised steps.
     pub stats_every: u64,
+    /// True while `run.paused` holds the run between steps.
+    pub paused: bool,
+    /// Current value of every run-time parameter.
+    pub parameters: Vec<(String, f64)>,
     started: Instant,
+    commands: Receiver<Change>,
+    sender: Sender<Change>,
 }
 
 impl Runner {
     /// Wraps a simulation.
     pub fn new(sim: Simulation, stats_every: u64) -> Self {
+        let (sender, commands) = channel();
         Self {
             sim,
             observers: Vec::new(),
             stats_every: stats_every.max(1),
+            paused: false,
+            parameters: Vec::new(),
             started: Instant::now(),
+            commands,
+            sender,
         }
+    }
+
+    /// Where validated parameter changes are sent; they apply before the next step.
+    pub fn commands(&self) -> Sender<Change> {
+        self.sender.clone()
+    }
+
+    /// Applies the pending changes (already validated) and tells the observers.
+    fn apply_pending(&mut self) -> std::io::Result<Vec<Change>> {
+        let changes: Vec<Change> = self.commands.try_iter().collect();
+        for c in &changes {
+            match (c.name.as_str(), c.value) {
+                ("gravity.opening_angle", Value::Double(theta)) => {
+                    let o = &mut self.sim.gravity.params.opening;
+                    *o = match *o {
+                        Opening::Geometric { .. } => Opening::Geometric { theta },
+                        Opening::Relative { alpha, .. } => Opening::Relative {
+                            alpha,
+                            theta_fallback: theta,
+                        },
+                    };
+                }
+                ("run.paused", Value::Bool(p)) => self.paused = p,
+                _ => {}
+            }
+            match self.parameters.iter_mut().find(|(n, _)| *n == c.name) {
+                Some(p) => p.1 = c.value.as_f64(),
+                None => self.parameters.push((c.name.clone(), c.value.as_f64())),
+            }
+            tracing::info!(
+                "parameter {} = {} (step {})",
+                c.name,
+                c.value,
+                self.sim.step
+            );
+            for o in &mut self.observers {
+                o.on_parameter(c)?;
+            }
+        }
+        Ok(changes)
     }
 
     /// Shows the initial state to the observers (as step 0).
@@ -112,24 +180,39 @@ impl Runner {
             synchronised: true,
             interactions: self.sim.gravity.last_walk.interactions(),
         };
-        self.emit(report, energies)
+        self.emit(report, energies, &[])
     }
 
-    /// One tick: a step of the core, then the frame to every observer.
-    pub fn tick(&mut self) -> std::io::Result<StepReport> {
+    /// One tick: apply pending parameter changes, step the core (unless paused),
+    /// then hand the frame to every observer. `None` when paused.
+    pub fn tick(&mut self) -> std::io::Result<Option<StepReport>> {
+        let changes = self.apply_pending()?;
+        if self.paused {
+            std::thread::sleep(Duration::from_millis(20));
+            return Ok(None);
+        }
         let report = self.sim.step();
-        let energies = (report.synchronised || report.step.is_multiple_of(self.stats_every))
-            .then(|| self.sim.energies());
-        self.emit(report, energies)?;
-        Ok(report)
+        let energies = (report.synchronised
+            || report.step.is_multiple_of(self.stats_every)
+            || !changes.is_empty())
+        .then(|| self.sim.energies());
+        self.emit(report, energies, &changes)?;
+        Ok(Some(report))
     }
 
-    fn emit(&mut self, report: StepReport, energies: Option<Energies>) -> std::io::Result<()> {
+    fn emit(
+        &mut self,
+        report: StepReport,
+        energies: Option<Energies>,
+        changes: &[Change],
+    ) -> std::io::Result<()> {
         let frame = Frame {
             sim: &self.sim,
             report,
             energies,
             wall_s: self.started.elapsed().as_secs_f64(),
+            changes,
+            parameters: &self.parameters,
         };
         for o in &mut self.observers {
             o.on_frame(&frame)?;
@@ -144,8 +227,9 @@ impl Runner {
         mut progress: impl FnMut(&StepReport),
     ) -> std::io::Result<()> {
         while self.sim.time() < t_end * (1.0 - 1e-12) {
-            let r = self.tick()?;
-            progress(&r);
+            if let Some(r) = self.tick()? {
+                progress(&r);
+            }
         }
         for o in &mut self.observers {
             o.finish()?;

@@ -87,11 +87,9 @@ fn cloud(p: &Particles, species: &[Species], max: usize) -> Cloud {
     }
 }
 
-/// Names and values of the run-time parameters reported in the stats.
-pub type Parameters = Vec<(String, f64)>;
-
 /// Builds the snapshot of a frame; clouds keep at most `max_points` points each.
-pub fn snapshot(frame: &Frame, max_points: usize, parameters: &Parameters) -> Snapshot {
+pub fn snapshot(frame: &Frame, max_points: usize) -> Snapshot {
+    let parameters = frame.parameters;
     let sim = frame.sim;
     let p = &sim.particles;
     let mass_of = |ss: &[Species]| -> f64 {

@@ -30,10 +30,10 @@ fn cli_run_writes_stats() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "step,t_myr,dt_min_myr,n_active,e_kin,e_pot,e_tot,momentum_x,momentum_y,momentum_z,wall_s"
+        "step,t_myr,dt_min_myr,n_active,e_kin,e_pot,e_tot,momentum_x,momentum_y,momentum_z,wall_s,param_changes"
     );
     let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .map(|l| l.split(',').take(11).map(|x| x.parse().unwrap()).collect())
         .collect();
     assert!(rows.len() > 100);
     let e_exact = -baryon::core::units::G * 0.75 * 0.25 / 2.0;

@@ -19,7 +19,7 @@ from baryon_ros import typestore  # noqa: E402
 from conftest import ROOT  # noqa: E402
 
 TOPICS = {"/clock", "/baryon/stats", "/baryon/sfr", "/baryon/h2_fraction",
-          "/baryon/gas", "/baryon/stars", "/baryon/dark_matter"}
+          "/baryon/gas", "/baryon/stars", "/baryon/dark_matter", "/baryon/parameter_changes"}
 
 
 def record(baryon, out):

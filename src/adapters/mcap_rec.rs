@@ -4,10 +4,10 @@
 //! type hash), and a summary with statistics. Foxglove, `ros2 bag`, rosbags,
 //! mcap-ros2-support and Rerun's MCAP importer read it.
 
-use crate::interfaces::messages::{Clock, Float64, Header, RosMessage, Time};
+use crate::interfaces::messages::{Clock, Float64, Header, RosMessage, StringMsg, Time};
 use crate::interfaces::{mcap_schema, type_hash};
 use crate::runner::{Frame, Observer};
-use crate::snapshot::{snapshot, Parameters, Snapshot};
+use crate::snapshot::{snapshot, Snapshot};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -21,30 +21,40 @@ pub struct McapRecorder {
     writer: Option<mcap::Writer<BufWriter<File>>>,
     channels: BTreeMap<&'static str, u16>,
     sequence: u32,
+    last_time: u64,
     every: u64,
     max_points: usize,
     clock_myr_per_second: f64,
     frame_id: String,
-    /// Current run-time parameters, reported in the stats.
-    pub parameters: Parameters,
 }
 
 fn to_io(e: mcap::McapError) -> std::io::Error {
     std::io::Error::other(e.to_string())
 }
 
-/// The topics recorded and their types.
-pub fn recorded_topics(prefix: &str) -> Vec<(String, &'static str)> {
+/// The topics recorded: short key, full topic name, message type.
+pub fn recorded_topics(prefix: &str) -> Vec<(&'static str, String, &'static str)> {
+    let cloud = "sensor_msgs/msg/PointCloud2";
     vec![
-        ("/clock".to_string(), Clock::TYPE),
-        (format!("{prefix}/stats"), "baryon_msgs/msg/GalaxyStats"),
-        (format!("{prefix}/sfr"), Float64::TYPE),
-        (format!("{prefix}/h2_fraction"), Float64::TYPE),
-        (format!("{prefix}/gas"), "sensor_msgs/msg/PointCloud2"),
-        (format!("{prefix}/stars"), "sensor_msgs/msg/PointCloud2"),
+        ("clock", "/clock".to_string(), Clock::TYPE),
         (
-            format!("{prefix}/dark_matter"),
-            "sensor_msgs/msg/PointCloud2",
+            "stats",
+            format!("{prefix}/stats"),
+            "baryon_msgs/msg/GalaxyStats",
+        ),
+        ("sfr", format!("{prefix}/sfr"), Float64::TYPE),
+        (
+            "h2_fraction",
+            format!("{prefix}/h2_fraction"),
+            Float64::TYPE,
+        ),
+        ("gas", format!("{prefix}/gas"), cloud),
+        ("stars", format!("{prefix}/stars"), cloud),
+        ("dark_matter", format!("{prefix}/dark_matter"), cloud),
+        (
+            "parameter_changes",
+            format!("{prefix}/parameter_changes"),
+            StringMsg::TYPE,
         ),
     ]
 }
@@ -66,7 +76,7 @@ impl McapRecorder {
             .map_err(to_io)?;
         let mut schemas: BTreeMap<&'static str, u16> = BTreeMap::new();
         let mut channels = BTreeMap::new();
-        for (topic, ty) in recorded_topics(&live.topic_prefix) {
+        for (key, topic, ty) in recorded_topics(&live.topic_prefix) {
             let sid = match schemas.get(ty) {
                 Some(&id) => id,
                 None => {
@@ -85,17 +95,17 @@ impl McapRecorder {
                 type_hash(ty).map_err(std::io::Error::other)?,
             );
             let cid = w.add_channel(sid, &topic, "cdr", &meta).map_err(to_io)?;
-            channels.insert(topic_key(&topic, &live.topic_prefix), cid);
+            channels.insert(key, cid);
         }
         Ok(Self {
             writer: Some(w),
             channels,
             sequence: 0,
+            last_time: 0,
             every: every.max(1),
             max_points: live.cloud_max_points,
             clock_myr_per_second: live.clock_myr_per_second,
             frame_id: live.frame_id.clone(),
-            parameters: Vec::new(),
         })
     }
 
@@ -119,6 +129,7 @@ impl McapRecorder {
     pub fn record(&mut self, s: &Snapshot) -> std::io::Result<()> {
         let stamp = Time::from_secs_f64(s.t_myr / self.clock_myr_per_second);
         let t = stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64;
+        self.last_time = t;
         self.write("clock", t, &Clock { clock: stamp }.to_cdr())?;
         self.write("stats", t, &s.stats.to_cdr())?;
         self.write(
@@ -157,33 +168,25 @@ impl McapRecorder {
     }
 }
 
-/// The short key of a recorded topic (`/baryon/gas` → `gas`, `/clock` → `clock`).
-fn topic_key(topic: &str, prefix: &str) -> &'static str {
-    let short = topic
-        .strip_prefix(prefix)
-        .unwrap_or(topic)
-        .trim_start_matches('/');
-    [
-        "clock",
-        "stats",
-        "sfr",
-        "h2_fraction",
-        "gas",
-        "stars",
-        "dark_matter",
-    ]
-    .into_iter()
-    .find(|k| *k == short)
-    .expect("a recorded topic")
-}
-
 impl Observer for McapRecorder {
     fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
         if frame.report.step.is_multiple_of(self.every) {
-            let s = snapshot(frame, self.max_points, &self.parameters);
+            let s = snapshot(frame, self.max_points);
             self.record(&s)?;
         }
         Ok(())
+    }
+
+    fn on_parameter(&mut self, c: &crate::params::Change) -> std::io::Result<()> {
+        if let ("live.cloud_max_points", crate::params::Value::Integer(k)) =
+            (c.name.as_str(), c.value)
+        {
+            self.max_points = k.max(1) as usize;
+        }
+        let text = StringMsg {
+            data: format!("{}={}", c.name, c.value),
+        };
+        self.write("parameter_changes", self.last_time, &text.to_cdr())
     }
 
     fn finish(&mut self) -> std::io::Result<()> {

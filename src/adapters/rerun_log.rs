@@ -5,7 +5,7 @@
 //! plots. Logged from the simulation thread, the one that sets the time.
 
 use crate::runner::{Frame, Observer};
-use crate::snapshot::{snapshot, Cloud, Parameters};
+use crate::snapshot::{snapshot, Cloud};
 use std::path::Path;
 
 /// Records the run to a Rerun `.rrd` file (and optionally a live viewer).
@@ -14,8 +14,6 @@ pub struct RerunLogger {
     every: u64,
     max_points: usize,
     clock_myr_per_second: f64,
-    /// Current run-time parameters, reported in the stats.
-    pub parameters: Parameters,
 }
 
 fn to_io(e: impl std::fmt::Display) -> std::io::Error {
@@ -85,7 +83,6 @@ impl RerunLogger {
             every: every.max(1),
             max_points: live.cloud_max_points,
             clock_myr_per_second: live.clock_myr_per_second,
-            parameters: Vec::new(),
         })
     }
 
@@ -123,7 +120,7 @@ impl Observer for RerunLogger {
         if !frame.report.step.is_multiple_of(self.every) {
             return Ok(());
         }
-        let s = snapshot(frame, self.max_points, &self.parameters);
+        let s = snapshot(frame, self.max_points);
         self.rec.set_time_sequence("step", s.step as i64);
         self.rec
             .set_duration_secs("sim_time", s.t_myr / self.clock_myr_per_second);
@@ -155,6 +152,16 @@ impl Observer for RerunLogger {
                 .map_err(to_io)?;
         }
         Ok(())
+    }
+
+    fn on_parameter(&mut self, c: &crate::params::Change) -> std::io::Result<()> {
+        match (c.name.as_str(), c.value) {
+            ("live.cloud_max_points", crate::params::Value::Integer(k)) => {
+                self.max_points = k.max(1) as usize
+            }
+            _ => {}
+        }
+        self.note(&format!("parameter {} = {}", c.name, c.value))
     }
 
     fn finish(&mut self) -> std::io::Result<()> {

@@ -14,15 +14,17 @@
 //! frames and never stalls a step.
 
 use super::queue::DropOldest;
-use crate::config::LiveConfig;
+use crate::config::{Config, LiveConfig};
 use crate::interfaces::messages::{Clock, Float64, Header, PointCloud2, RosMessage, Time};
 use crate::interfaces::{dds_type_name, type_hash};
+use crate::params::{self, Change, Value};
 use crate::runner::{Frame, Observer};
-use crate::snapshot::{snapshot, Cloud, Parameters, Snapshot};
+use crate::snapshot::{snapshot, Cloud, Snapshot};
 use ros2_client::zenoh::{Context, ContextOptions, Node};
-use ros2_client::{NodeName, NodeOptions};
+use ros2_client::{NodeName, NodeOptions, ParameterValue};
 use sha2::{Digest, Sha256};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc;
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -189,8 +191,72 @@ struct Sender {
     cfg: LiveConfig,
 }
 
+/// A ROS parameter value as a baryon one (`None` for types baryon never takes).
+fn from_ros(v: &ParameterValue) -> Option<Value> {
+    match v {
+        ParameterValue::Double(x) => Some(Value::Double(*x)),
+        ParameterValue::Integer(i) => Some(Value::Integer(*i)),
+        ParameterValue::Boolean(b) => Some(Value::Bool(*b)),
+        _ => None,
+    }
+}
+
+fn to_ros(v: Value) -> ParameterValue {
+    match v {
+        Value::Double(x) => ParameterValue::Double(x),
+        Value::Integer(i) => ParameterValue::Integer(i),
+        Value::Bool(b) => ParameterValue::Boolean(b),
+    }
+}
+
+/// Node options: rosout off, parameter services on, every run-time parameter
+/// declared with its current value; the validator refuses a change with baryon's
+/// reason, the set action queues it for the runner (applied between steps).
+/// ros2-client runs both on the declared values too, while the node is built:
+/// until `armed` is set they accept those without queueing anything.
+fn node_options(
+    scene: &Config,
+    commands: mpsc::Sender<Change>,
+    armed: Arc<AtomicBool>,
+) -> NodeOptions {
+    let mut o = NodeOptions::new().enable_rosout(false);
+    for (name, v) in params::declared_values(scene) {
+        o = o.declare_parameter(name, to_ros(v));
+    }
+    let check = {
+        let cfg = scene.clone();
+        let armed = armed.clone();
+        move |name: &str, v: &ParameterValue| -> Result<Option<Value>, String> {
+            if !armed.load(Ordering::Acquire) {
+                return Ok(None);
+            }
+            let value =
+                from_ros(v).ok_or_else(|| format!("{name}: unsupported parameter type {v:?}"))?;
+            params::validate(&cfg, name, value).map(Some)
+        }
+    };
+    let validate = check.clone();
+    let commands = std::sync::Mutex::new(commands);
+    let action = move |name: &str, v: &ParameterValue| -> Result<(), String> {
+        let Some(value) = check(name, v)? else {
+            return Ok(());
+        };
+        commands
+            .lock()
+            .map_err(|_| "the run has ended".to_string())?
+            .send(Change {
+                name: name.to_string(),
+                value,
+            })
+            .map_err(|_| "the run has ended".to_string())
+    };
+    o.parameter_validator(Box::new(move |n, v| validate(n, v).map(|_| ())))
+        .parameter_set_action(Box::new(action))
+}
+
 impl Sender {
-    fn open(cfg: &LiveConfig) -> Result<Sender, LiveError> {
+    fn open(scene: &Config, commands: mpsc::Sender<Change>) -> Result<Sender, LiveError> {
+        let cfg = &scene.live;
         let zc = zenoh_config(cfg)?;
         let context = Context::with_options(
             ContextOptions::new()
@@ -204,12 +270,14 @@ impl Sender {
         })?;
         let node_name =
             NodeName::new("/", &cfg.node_name).map_err(|e| LiveError::Config(e.to_string()))?;
+        let armed = Arc::new(AtomicBool::new(false));
         let node = context
-            .new_node(node_name, NodeOptions::new().enable_rosout(false))
+            .new_node(node_name, node_options(scene, commands, armed.clone()))
             .map_err(|e| LiveError::Declare {
                 what: format!("node /{}", cfg.node_name),
                 reason: e.to_string(),
             })?;
+        armed.store(true, Ordering::Release);
         let session = context.session();
         let p = &cfg.topic_prefix;
         let mut id = FIRST_TOPIC_ENTITY_ID;
@@ -232,6 +300,13 @@ impl Sender {
             topics,
             cfg: cfg.clone(),
         })
+    }
+
+    /// Answers pending parameter requests.
+    fn spin(&self) {
+        if let Some(p) = self._node.parameter_server() {
+            p.spin_once();
+        }
     }
 
     fn send(&self, s: &Snapshot) {
@@ -275,21 +350,22 @@ pub struct ZenohNode {
     queue: Arc<DropOldest<Snapshot>>,
     worker: Option<JoinHandle<()>>,
     cfg: LiveConfig,
-    /// Current run-time parameters, reported in the stats.
-    pub parameters: Parameters,
 }
 
 impl ZenohNode {
-    /// Opens the session and declares the node and its topics (errors surface
-    /// here, at start), then starts the sender thread.
-    pub fn start(cfg: &LiveConfig) -> Result<ZenohNode, LiveError> {
-        let sender = Sender::open(cfg)?;
+    /// Opens the session and declares the node, its parameters and its topics
+    /// (errors surface here, at start), then starts the sender thread, which also
+    /// answers parameter requests; accepted changes go to `commands`.
+    pub fn start(scene: &Config, commands: mpsc::Sender<Change>) -> Result<ZenohNode, LiveError> {
+        let cfg = &scene.live;
+        let sender = Sender::open(scene, commands)?;
         let queue = Arc::new(DropOldest::new(2));
         let q = queue.clone();
         let worker = std::thread::Builder::new()
             .name("baryon-zenoh".into())
             .spawn(move || loop {
-                match q.pop(Duration::from_millis(100)) {
+                sender.spin();
+                match q.pop(Duration::from_millis(10)) {
                     Some(s) => sender.send(&s),
                     None if q.is_closed() => break,
                     None => {}
@@ -300,7 +376,6 @@ impl ZenohNode {
             queue,
             worker: Some(worker),
             cfg: cfg.clone(),
-            parameters: Vec::new(),
         })
     }
 
@@ -313,8 +388,18 @@ impl ZenohNode {
 impl Observer for ZenohNode {
     fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
         if frame.report.step.is_multiple_of(self.cfg.publish_every) {
-            self.queue
-                .push(snapshot(frame, self.cfg.cloud_max_points, &self.parameters));
+            self.queue.push(snapshot(frame, self.cfg.cloud_max_points));
+        }
+        Ok(())
+    }
+
+    fn on_parameter(&mut self, c: &Change) -> std::io::Result<()> {
+        match (c.name.as_str(), c.value) {
+            ("live.publish_every", Value::Integer(k)) => self.cfg.publish_every = k.max(1) as u64,
+            ("live.cloud_max_points", Value::Integer(k)) => {
+                self.cfg.cloud_max_points = k.max(1) as usize
+            }
+            _ => {}
         }
         Ok(())
     }

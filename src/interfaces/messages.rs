@@ -102,6 +102,23 @@ impl RosMessage for Float64 {
     }
 }
 
+/// `std_msgs/msg/String`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct StringMsg {
+    /// The text.
+    pub data: String,
+}
+
+impl RosMessage for StringMsg {
+    const TYPE: &'static str = "std_msgs/msg/String";
+    fn write(&self, w: &mut CdrWriter) {
+        w.string(&self.data);
+    }
+    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
+        Ok(StringMsg { data: r.string()? })
+    }
+}
+
 /// `rosgraph_msgs/msg/Clock`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Clock {

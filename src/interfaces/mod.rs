@@ -36,6 +36,10 @@ pub const DEFINITIONS: &[MsgDef] = &[
         text: "float64 data\n",
     },
     MsgDef {
+        name: "std_msgs/msg/String",
+        text: "string data\n",
+    },
+    MsgDef {
         name: "sensor_msgs/msg/PointField",
         text: "uint8 INT8    = 1\nuint8 UINT8   = 2\nuint8 INT16   = 3\nuint8 UINT16  = 4\nuint8 INT32   = 5\nuint8 UINT32  = 6\nuint8 FLOAT32 = 7\nuint8 FLOAT64 = 8\nstring name\nuint32 offset\nuint8  datatype\nuint32 count\n",
     },

@@ -1,0 +1,90 @@
+"""Run-time parameters through the standard rcl_interfaces `set_parameters`
+service over Zenoh: a valid change is accepted, applied between steps and shows
+in stats.csv, in the stats topic and in the MCAP recording; out-of-range, unknown
+and module-less changes are refused with a reason and the run goes on unchanged.
+
+Reference: the run's own outputs (stats.csv, /baryon/stats, run.mcap) after the
+calls; loopback only, every loop bounded in time.
+"""
+import csv
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from baryon_ros import parse_key, service_typestore, set_parameter, zenoh_client  # noqa: E402
+from conftest import ROOT  # noqa: E402
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_set_parameters_over_zenoh(baryon, tmp_path):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    proc = subprocess.Popen(
+        [baryon, "run", "config/plummer.toml", "--quiet", "--out", str(tmp_path),
+         "--set", "ic.n=3000", "--set", "time.end_myr=300",
+         "--set", f'live.zenoh_listen=["{endpoint}"]'],
+        cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    ts = service_typestore()
+    stats = []
+    answers = {}
+    try:
+        deadline = time.time() + 60
+        while not (tmp_path / "stats.csv").exists() and time.time() < deadline:
+            time.sleep(0.05)
+        session = zenoh_client(endpoint)
+        sub = session.declare_subscriber("0/baryon/stats/**", lambda s: stats.append(
+            ts.deserialize_cdr(s.payload.to_bytes(), parse_key(s.key_expr)[2])))
+        for name, value in [("gravity.opening_angle", 0.5), ("gravity.opening_angle", 3.0),
+                            ("feedback.efficiency", 0.1), ("no.such_parameter", 1.0),
+                            ("gravity.opening_angle", True), ("live.publish_every", 2)]:
+            while time.time() < deadline:
+                try:
+                    answers[(name, value)] = set_parameter(session, ts, name, value)
+                    break
+                except TimeoutError:
+                    time.sleep(0.2)
+        while proc.poll() is None and time.time() < deadline:
+            time.sleep(0.05)
+        sub.undeclare()
+        session.close()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        err = proc.communicate(timeout=30)[1]
+    assert proc.returncode == 0, err
+
+    assert answers[("gravity.opening_angle", 0.5)] == (True, "")
+    ok, reason = answers[("gravity.opening_angle", 3.0)]
+    assert not ok and "out of range [0.05, 1.2]" in reason
+    ok, reason = answers[("feedback.efficiency", 0.1)]
+    assert not ok and "needs the feedback module" in reason
+    ok, reason = answers[("no.such_parameter", 1.0)]
+    assert not ok
+    ok, reason = answers[("gravity.opening_angle", True)]
+    assert not ok
+    assert answers[("live.publish_every", 2)][0]
+
+    rows = list(csv.DictReader(open(tmp_path / "stats.csv")))
+    changed = [r for r in rows if r["param_changes"]]
+    assert [r["param_changes"] for r in changed] == ["gravity.opening_angle=0.5", "live.publish_every=2"]
+    assert all("3" not in r["param_changes"] and "feedback" not in r["param_changes"] for r in rows)
+    theta = [dict(zip(m.parameter_names, m.parameter_values))["gravity.opening_angle"] for m in stats]
+    assert theta[0] == 0.7 and theta[-1] == 0.5
+    # After publish_every = 2, only even steps are published.
+    step_of_change = int(changed[-1]["step"])
+    later = [m.step for m in stats if m.step > step_of_change + 2]
+    assert later and all(s % 2 == 0 for s in later)
+
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(tmp_path / "run.mcap", "rb") as f:
+        texts = [m.data for _s, c, _m, m in make_reader(f, decoder_factories=[DecoderFactory()])
+                 .iter_decoded_messages(topics=["/baryon/parameter_changes"])]
+    assert texts == ["gravity.opening_angle=0.5", "live.publish_every=2"]
