@@ -220,3 +220,29 @@ pub fn verdict(rows: &[GravityRow]) -> Vec<String> {
     }
     out
 }
+
+/// The stand-in for the live galaxy of `live_bench`: a Plummer sphere of `3n`
+/// particles split into n gas, n disc stars and n dark matter (collisionless
+/// here; only the publishing cost is measured).
+pub fn three_species_sphere(n: usize) -> crate::core::particles::Particles {
+    use crate::core::particles::{Particles, Species};
+    let p = plummer(
+        &PlummerParams {
+            n: 3 * n,
+            mass: 1.0,
+            scale_radius: 1.0,
+            truncation: 30.0,
+        },
+        4242,
+    );
+    let mut out = Particles::new();
+    for (k, s) in [Species::Gas, Species::Disc, Species::DarkMatter]
+        .into_iter()
+        .enumerate()
+    {
+        for i in k * n..(k + 1) * n {
+            out.push(s, p.id[i], p.mass[i], p.pos[i], p.vel[i]);
+        }
+    }
+    out
+}

@@ -45,6 +45,23 @@ enum Command {
         #[arg(long, value_name = "URL")]
         rerun_connect: Option<String>,
     },
+    /// Republish a recorded run.mcap over Zenoh with its recorded timing.
+    Replay {
+        /// The recording.
+        mcap: PathBuf,
+        /// Playback speed: recorded intervals are divided by this.
+        #[arg(long, default_value_t = 1.0)]
+        rate: f64,
+        /// Start again from the beginning when the end is reached.
+        #[arg(long = "loop")]
+        looping: bool,
+        /// Peer endpoint to listen on.
+        #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+        listen: String,
+        /// Seconds to wait before the first message, so subscribers can connect.
+        #[arg(long, default_value_t = 1.0)]
+        delay: f64,
+    },
     /// Report error against run time for an accuracy knob.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -80,6 +97,24 @@ enum BenchCommand {
         #[arg(long, default_value = "out/bench")]
         out: PathBuf,
     },
+    /// Cost of publishing and recording per step (needs the ros2, mcap and rerun features).
+    Live {
+        /// Particles per species (gas, stars, dark matter).
+        #[arg(long, default_value_t = 40_000)]
+        n: usize,
+        /// Steps per configuration.
+        #[arg(long, default_value_t = 40)]
+        steps: u64,
+        /// Most points per published cloud.
+        #[arg(long, default_value_t = 50_000)]
+        points: usize,
+        /// Zenoh endpoint of the benchmark node.
+        #[arg(long, default_value = "tcp/127.0.0.1:7450")]
+        endpoint: String,
+        /// Output folder for live.csv and the scratch recordings.
+        #[arg(long, default_value = "out/bench")]
+        out: PathBuf,
+    },
 }
 
 fn main() {
@@ -106,7 +141,21 @@ fn main() {
             rerun_connect,
         } => run(config, set, out, quiet, rerun_connect),
         Command::Bench(BenchCommand::Gravity { n, sample, out }) => bench_gravity(n, sample, out),
+        Command::Bench(BenchCommand::Live {
+            n,
+            steps,
+            points,
+            endpoint,
+            out,
+        }) => bench_live(n, steps, points, &endpoint, out),
         Command::Interfaces(c) => interfaces(c),
+        Command::Replay {
+            mcap,
+            rate,
+            looping,
+            listen,
+            delay,
+        } => replay(mcap, rate, looping, listen, delay),
     };
     if let Err(e) = result {
         match e.downcast_ref::<baryon::config::ConfigError>() {
@@ -225,6 +274,128 @@ fn run(
         dir.display()
     );
     Ok(())
+}
+
+fn bench_live(
+    n: usize,
+    steps: u64,
+    points: usize,
+    endpoint: &str,
+    out: PathBuf,
+) -> anyhow::Result<()> {
+    #[cfg(all(feature = "ros2", feature = "mcap", feature = "rerun"))]
+    {
+        std::fs::create_dir_all(&out)?;
+        println!(
+            "threads: {}; {n} particles per species ({} in all), clouds of at most {points} points, {steps} steps per row",
+            rayon::current_num_threads(),
+            3 * n
+        );
+        let rows = baryon::adapters::bench_live::live_bench(n, steps, points, endpoint, &out);
+        let mut csv = std::fs::File::create(out.join("live.csv"))?;
+        writeln!(csv, "configuration,step_s,overhead,bytes_received")?;
+        for r in &rows {
+            println!(
+                "{:55} {:.4} s/step  overhead {:+.1}%{}",
+                r.name,
+                r.step_s,
+                100.0 * r.overhead,
+                if r.bytes_received > 0 {
+                    format!("  ({:.1} MB received)", r.bytes_received as f64 / 1e6)
+                } else {
+                    String::new()
+                }
+            );
+            writeln!(
+                csv,
+                "\"{}\",{},{},{}",
+                r.name, r.step_s, r.overhead, r.bytes_received
+            )?;
+        }
+        println!(
+            "target: zenoh overhead < 5% -> {}",
+            if rows[1].overhead < 0.05 {
+                "met"
+            } else {
+                "NOT met"
+            }
+        );
+        for f in ["bench.mcap", "bench.rrd"] {
+            let _ = std::fs::remove_file(out.join(f));
+        }
+        Ok(())
+    }
+    #[cfg(not(all(feature = "ros2", feature = "mcap", feature = "rerun")))]
+    {
+        let _ = (n, steps, points, endpoint, out);
+        anyhow::bail!("bench live needs the ros2, mcap and rerun features")
+    }
+}
+
+fn replay(
+    path: PathBuf,
+    rate: f64,
+    looping: bool,
+    listen: String,
+    delay: f64,
+) -> anyhow::Result<()> {
+    #[cfg(all(feature = "ros2", feature = "mcap"))]
+    {
+        anyhow::ensure!(
+            rate.is_finite() && rate > 0.0,
+            "--rate {rate}: expected a number > 0"
+        );
+        let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+        let cfg = baryon::config::LiveConfig {
+            zenoh_listen: vec![listen.clone()],
+            ..Default::default()
+        };
+        let mut publisher = baryon::adapters::zenoh_node::RawPublisher::open(&cfg)?;
+        eprintln!(
+            "replay: {} on {listen} at {rate}x{}",
+            path.display(),
+            if looping { ", looping" } else { "" }
+        );
+        std::thread::sleep(std::time::Duration::from_secs_f64(delay.max(0.0)));
+        loop {
+            let start = Instant::now();
+            let mut t0 = None;
+            let mut count = 0u64;
+            for m in mcap::MessageStream::new(&bytes)
+                .with_context(|| format!("reading {}", path.display()))?
+            {
+                let m = m.with_context(|| format!("reading {}", path.display()))?;
+                let first = *t0.get_or_insert(m.log_time);
+                let due = (m.log_time.saturating_sub(first)) as f64 * 1e-9 / rate;
+                let wait = due - start.elapsed().as_secs_f64();
+                if wait > 0.0 {
+                    std::thread::sleep(std::time::Duration::from_secs_f64(wait));
+                }
+                let ty = m
+                    .channel
+                    .schema
+                    .as_ref()
+                    .map(|s| s.name.clone())
+                    .with_context(|| format!("channel {} has no schema", m.channel.topic))?;
+                publisher.publish(&m.channel.topic, &ty, m.data.into_owned())?;
+                count += 1;
+            }
+            eprintln!(
+                "replay: {count} messages in {:.2} s",
+                start.elapsed().as_secs_f64()
+            );
+            if !looping {
+                break;
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        Ok(())
+    }
+    #[cfg(not(all(feature = "ros2", feature = "mcap")))]
+    {
+        let _ = (path, rate, looping, listen, delay);
+        anyhow::bail!("replay needs the ros2 and mcap features")
+    }
 }
 
 fn interfaces(c: InterfacesCommand) -> anyhow::Result<()> {

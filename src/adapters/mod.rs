@@ -1,5 +1,7 @@
 //! Observers that carry a run outward, each behind its cargo feature.
 
+#[cfg(all(feature = "ros2", feature = "mcap", feature = "rerun"))]
+pub mod bench_live;
 #[cfg(feature = "mcap")]
 pub mod mcap_rec;
 pub mod queue;

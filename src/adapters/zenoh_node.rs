@@ -183,6 +183,79 @@ fn declare(
     })
 }
 
+/// Opens the ros2-client Zenoh context of a `[live]` section.
+fn open_context(cfg: &LiveConfig) -> Result<Context, LiveError> {
+    let zc = zenoh_config(cfg)?;
+    Context::with_options(
+        ContextOptions::new()
+            .domain_id(cfg.domain_id)
+            .zenoh_config(zc),
+    )
+    .map_err(|e| LiveError::Open {
+        listen: cfg.zenoh_listen.clone(),
+        connect: cfg.zenoh_connect.clone(),
+        reason: e.to_string(),
+    })
+}
+
+/// Republishes raw CDR messages under their recorded topics and types (for
+/// `baryon replay`): a node without parameters, topics declared on first use.
+pub struct RawPublisher {
+    _context: Context,
+    node: Node,
+    cfg: LiveConfig,
+    topics: std::collections::HashMap<String, Topic>,
+}
+
+impl RawPublisher {
+    /// Opens the session and declares the node.
+    pub fn open(cfg: &LiveConfig) -> Result<Self, LiveError> {
+        let context = open_context(cfg)?;
+        let node_name =
+            NodeName::new("/", &cfg.node_name).map_err(|e| LiveError::Config(e.to_string()))?;
+        let node = context
+            .new_node(
+                node_name,
+                NodeOptions::new()
+                    .enable_rosout(false)
+                    .start_parameter_services(false),
+            )
+            .map_err(|e| LiveError::Declare {
+                what: format!("node /{}", cfg.node_name),
+                reason: e.to_string(),
+            })?;
+        Ok(Self {
+            _context: context,
+            node,
+            cfg: cfg.clone(),
+            topics: Default::default(),
+        })
+    }
+
+    /// Publishes `payload` (CDR, header included) on `topic` as `ros_type`.
+    pub fn publish(
+        &mut self,
+        topic: &str,
+        ros_type: &str,
+        payload: Vec<u8>,
+    ) -> Result<(), LiveError> {
+        if !self.topics.contains_key(topic) {
+            let id = FIRST_TOPIC_ENTITY_ID + 1 + self.topics.len() as u64;
+            let t = declare(
+                &self.node,
+                self._context.session(),
+                &self.cfg,
+                id,
+                topic,
+                ros_type,
+            )?;
+            self.topics.insert(topic.to_string(), t);
+        }
+        self.topics[topic].put(payload);
+        Ok(())
+    }
+}
+
 /// Everything the sender thread owns.
 struct Sender {
     _context: Context,
@@ -257,17 +330,7 @@ fn node_options(
 impl Sender {
     fn open(scene: &Config, commands: mpsc::Sender<Change>) -> Result<Sender, LiveError> {
         let cfg = &scene.live;
-        let zc = zenoh_config(cfg)?;
-        let context = Context::with_options(
-            ContextOptions::new()
-                .domain_id(cfg.domain_id)
-                .zenoh_config(zc),
-        )
-        .map_err(|e| LiveError::Open {
-            listen: cfg.zenoh_listen.clone(),
-            connect: cfg.zenoh_connect.clone(),
-            reason: e.to_string(),
-        })?;
+        let context = open_context(cfg)?;
         let node_name =
             NodeName::new("/", &cfg.node_name).map_err(|e| LiveError::Config(e.to_string()))?;
         let armed = Arc::new(AtomicBool::new(false));
