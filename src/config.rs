@@ -82,6 +82,9 @@ pub struct Config {
 pub struct LiveConfig {
     /// Publish over ROS 2 / Zenoh (default true).
     pub enabled: bool,
+    /// Also publish over DDS, for stock ROS 2 nodes (default false: DDS discovery
+    /// multicasts on every interface).
+    pub dds: bool,
     /// Zenoh mode: `"peer"` (default, listens on `zenoh_listen`, no router needed)
     /// or `"client"` (connects to a router at `zenoh_connect`).
     pub zenoh_mode: String,
@@ -109,6 +112,7 @@ impl Default for LiveConfig {
     fn default() -> Self {
         Self {
             enabled: true,
+            dds: false,
             zenoh_mode: "peer".into(),
             zenoh_listen: vec!["tcp/127.0.0.1:7447".into()],
             zenoh_connect: vec![],

@@ -41,6 +41,9 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Also publish over DDS (same as --set live.dds=true).
+        #[arg(long)]
+        dds: bool,
         /// Also stream the Rerun recording to a viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
         #[arg(long, value_name = "URL")]
         rerun_connect: Option<String>,
@@ -138,8 +141,15 @@ fn main() {
             set,
             out,
             quiet,
+            dds,
             rerun_connect,
-        } => run(config, set, out, quiet, rerun_connect),
+        } => {
+            let mut set = set;
+            if dds {
+                set.push("live.dds=true".into());
+            }
+            run(config, set, out, quiet, rerun_connect)
+        }
         Command::Bench(BenchCommand::Gravity { n, sample, out }) => bench_gravity(n, sample, out),
         Command::Bench(BenchCommand::Live {
             n,
@@ -190,7 +200,7 @@ fn run(
     if cfg.live.enabled {
         #[cfg(feature = "ros2")]
         {
-            let node = baryon::adapters::zenoh_node::ZenohNode::start(&cfg, runner.commands())?;
+            let node = baryon::adapters::zenoh_node::start(&cfg, runner.commands())?;
             eprintln!(
                 "live: node /{} publishing {}/{{gas,stars,dark_matter,sfr,h2_fraction,stats}} and /clock over zenoh ({} {})",
                 cfg.live.node_name,
@@ -203,6 +213,11 @@ fn run(
                 }
             );
             runner.observers.push(Box::new(node));
+            if cfg.live.dds {
+                let node = baryon::adapters::dds_node::start(&cfg, runner.commands())?;
+                eprintln!("live: also on DDS, domain {}", cfg.live.domain_id);
+                runner.observers.push(Box::new(node));
+            }
         }
         #[cfg(not(feature = "ros2"))]
         eprintln!("live: this build has no `ros2` feature; nothing is published");

@@ -69,8 +69,8 @@ pub fn live_bench(
     cfg.time.max_dt_myr = 0.5;
     let base1 = run(&cfg, n, steps, None);
 
-    let node = crate::adapters::zenoh_node::ZenohNode::start(&cfg, std::sync::mpsc::channel().0)
-        .expect("zenoh node");
+    let node =
+        crate::adapters::zenoh_node::start(&cfg, std::sync::mpsc::channel().0).expect("zenoh node");
     let received = Arc::new(AtomicU64::new(0));
     let mut sub_cfg = zenoh::Config::default();
     sub_cfg.insert_json5("mode", "\"client\"").expect("mode");

@@ -2,6 +2,10 @@
 
 #[cfg(all(feature = "ros2", feature = "mcap", feature = "rerun"))]
 pub mod bench_live;
+#[cfg(feature = "ros2")]
+pub mod dds_node;
+#[cfg(feature = "ros2")]
+pub mod live;
 #[cfg(feature = "mcap")]
 pub mod mcap_rec;
 pub mod queue;

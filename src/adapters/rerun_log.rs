@@ -155,11 +155,10 @@ impl Observer for RerunLogger {
     }
 
     fn on_parameter(&mut self, c: &crate::params::Change) -> std::io::Result<()> {
-        match (c.name.as_str(), c.value) {
-            ("live.cloud_max_points", crate::params::Value::Integer(k)) => {
-                self.max_points = k.max(1) as usize
-            }
-            _ => {}
+        if let ("live.cloud_max_points", crate::params::Value::Integer(k)) =
+            (c.name.as_str(), c.value)
+        {
+            self.max_points = k.max(1) as usize
         }
         self.note(&format!("parameter {} = {}", c.name, c.value))
     }

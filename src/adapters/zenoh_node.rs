@@ -9,52 +9,23 @@
 //! <type>/<hash>/<qos>` and, on every sample, the rmw_zenoh attachment (sequence
 //! number, source timestamp, source GID).
 //!
-//! Encoding and sending run on their own thread, fed through a
-//! [`DropOldest`] queue of two snapshots: a slow network or subscriber drops old
+//! Encoding and sending run on the sender thread of a [`LiveNode`], fed through
+//! a queue of two snapshots: a slow network or subscriber drops old
 //! frames and never stalls a step.
 
-use super::queue::DropOldest;
+use super::live::{node_options, LiveError, LiveNode, Transport};
 use crate::config::{Config, LiveConfig};
 use crate::interfaces::messages::{Clock, Float64, Header, PointCloud2, RosMessage, Time};
 use crate::interfaces::{dds_type_name, type_hash};
-use crate::params::{self, Change, Value};
-use crate::runner::{Frame, Observer};
-use crate::snapshot::{snapshot, Cloud, Snapshot};
+use crate::params::Change;
+use crate::snapshot::{Cloud, Snapshot};
 use ros2_client::zenoh::{Context, ContextOptions, Node};
-use ros2_client::{NodeName, NodeOptions, ParameterValue};
+use ros2_client::{NodeName, NodeOptions};
 use sha2::{Digest, Sha256};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc;
 use std::sync::Arc;
-use std::thread::JoinHandle;
-use std::time::Duration;
 use zenoh::Wait;
-
-/// Why the live node could not start.
-#[derive(Debug, thiserror::Error)]
-pub enum LiveError {
-    /// The Zenoh configuration was refused.
-    #[error("zenoh configuration: {0}")]
-    Config(String),
-    /// The session could not be opened (e.g. the listen port is taken).
-    #[error("cannot open the zenoh session (listen {listen:?}, connect {connect:?}): {reason}; set live.zenoh_listen to a free endpoint or live.enabled = false")]
-    Open {
-        /// Listen endpoints.
-        listen: Vec<String>,
-        /// Connect endpoints.
-        connect: Vec<String>,
-        /// What zenoh said.
-        reason: String,
-    },
-    /// A publisher or token could not be declared.
-    #[error("declaring {what}: {reason}")]
-    Declare {
-        /// Which entity.
-        what: String,
-        /// What zenoh said.
-        reason: String,
-    },
-}
 
 /// QoS of every publisher in rmw_zenoh's compact form: reliable, volatile, keep last 10.
 pub const QOS_RELIABLE_KEEP_LAST_10: &str = "::,10:,:,:,,";
@@ -264,69 +235,6 @@ struct Sender {
     cfg: LiveConfig,
 }
 
-/// A ROS parameter value as a baryon one (`None` for types baryon never takes).
-fn from_ros(v: &ParameterValue) -> Option<Value> {
-    match v {
-        ParameterValue::Double(x) => Some(Value::Double(*x)),
-        ParameterValue::Integer(i) => Some(Value::Integer(*i)),
-        ParameterValue::Boolean(b) => Some(Value::Bool(*b)),
-        _ => None,
-    }
-}
-
-fn to_ros(v: Value) -> ParameterValue {
-    match v {
-        Value::Double(x) => ParameterValue::Double(x),
-        Value::Integer(i) => ParameterValue::Integer(i),
-        Value::Bool(b) => ParameterValue::Boolean(b),
-    }
-}
-
-/// Node options: rosout off, parameter services on, every run-time parameter
-/// declared with its current value; the validator refuses a change with baryon's
-/// reason, the set action queues it for the runner (applied between steps).
-/// ros2-client runs both on the declared values too, while the node is built:
-/// until `armed` is set they accept those without queueing anything.
-fn node_options(
-    scene: &Config,
-    commands: mpsc::Sender<Change>,
-    armed: Arc<AtomicBool>,
-) -> NodeOptions {
-    let mut o = NodeOptions::new().enable_rosout(false);
-    for (name, v) in params::declared_values(scene) {
-        o = o.declare_parameter(name, to_ros(v));
-    }
-    let check = {
-        let cfg = scene.clone();
-        let armed = armed.clone();
-        move |name: &str, v: &ParameterValue| -> Result<Option<Value>, String> {
-            if !armed.load(Ordering::Acquire) {
-                return Ok(None);
-            }
-            let value =
-                from_ros(v).ok_or_else(|| format!("{name}: unsupported parameter type {v:?}"))?;
-            params::validate(&cfg, name, value).map(Some)
-        }
-    };
-    let validate = check.clone();
-    let commands = std::sync::Mutex::new(commands);
-    let action = move |name: &str, v: &ParameterValue| -> Result<(), String> {
-        let Some(value) = check(name, v)? else {
-            return Ok(());
-        };
-        commands
-            .lock()
-            .map_err(|_| "the run has ended".to_string())?
-            .send(Change {
-                name: name.to_string(),
-                value,
-            })
-            .map_err(|_| "the run has ended".to_string())
-    };
-    o.parameter_validator(Box::new(move |n, v| validate(n, v).map(|_| ())))
-        .parameter_set_action(Box::new(action))
-}
-
 impl Sender {
     fn open(scene: &Config, commands: mpsc::Sender<Change>) -> Result<Sender, LiveError> {
         let cfg = &scene.live;
@@ -364,8 +272,9 @@ impl Sender {
             cfg: cfg.clone(),
         })
     }
+}
 
-    /// Answers pending parameter requests.
+impl Transport for Sender {
     fn spin(&self) {
         if let Some(p) = self._node.parameter_server() {
             p.spin_once();
@@ -408,76 +317,10 @@ pub fn cloud_message(header: Header, cloud: &Cloud) -> PointCloud2 {
     PointCloud2::from_f32(header, &cloud.names, &cloud.values)
 }
 
-/// The live node as an observer of the run.
-pub struct ZenohNode {
-    queue: Arc<DropOldest<Snapshot>>,
-    worker: Option<JoinHandle<()>>,
-    cfg: LiveConfig,
-}
-
-impl ZenohNode {
-    /// Opens the session and declares the node, its parameters and its topics
-    /// (errors surface here, at start), then starts the sender thread, which also
-    /// answers parameter requests; accepted changes go to `commands`.
-    pub fn start(scene: &Config, commands: mpsc::Sender<Change>) -> Result<ZenohNode, LiveError> {
-        let cfg = &scene.live;
-        let sender = Sender::open(scene, commands)?;
-        let queue = Arc::new(DropOldest::new(2));
-        let q = queue.clone();
-        let worker = std::thread::Builder::new()
-            .name("baryon-zenoh".into())
-            .spawn(move || loop {
-                sender.spin();
-                match q.pop(Duration::from_millis(10)) {
-                    Some(s) => sender.send(&s),
-                    None if q.is_closed() => break,
-                    None => {}
-                }
-            })
-            .expect("spawn the zenoh sender thread");
-        Ok(ZenohNode {
-            queue,
-            worker: Some(worker),
-            cfg: cfg.clone(),
-        })
-    }
-
-    /// Snapshots dropped because the sender fell behind.
-    pub fn dropped(&self) -> u64 {
-        self.queue.dropped()
-    }
-}
-
-impl Observer for ZenohNode {
-    fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
-        if frame.report.step.is_multiple_of(self.cfg.publish_every) {
-            self.queue.push(snapshot(frame, self.cfg.cloud_max_points));
-        }
-        Ok(())
-    }
-
-    fn on_parameter(&mut self, c: &Change) -> std::io::Result<()> {
-        match (c.name.as_str(), c.value) {
-            ("live.publish_every", Value::Integer(k)) => self.cfg.publish_every = k.max(1) as u64,
-            ("live.cloud_max_points", Value::Integer(k)) => {
-                self.cfg.cloud_max_points = k.max(1) as usize
-            }
-            _ => {}
-        }
-        Ok(())
-    }
-
-    fn finish(&mut self) -> std::io::Result<()> {
-        self.queue.close();
-        if let Some(w) = self.worker.take() {
-            let _ = w.join();
-        }
-        Ok(())
-    }
-}
-
-impl Drop for ZenohNode {
-    fn drop(&mut self) {
-        let _ = self.finish();
-    }
+/// Opens the Zenoh session, declares the node (with its parameter services) and
+/// its topics — errors surface here, at start — and starts the sender thread;
+/// accepted parameter changes go to `commands`.
+pub fn start(scene: &Config, commands: mpsc::Sender<Change>) -> Result<LiveNode, LiveError> {
+    let sender = Sender::open(scene, commands)?;
+    Ok(LiveNode::start("baryon-zenoh", sender, &scene.live))
 }

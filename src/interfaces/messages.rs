@@ -1,4 +1,6 @@
-//! The messages baryon publishes, with their CDR encoding and decoding.
+//! The messages baryon publishes, with their CDR encoding and decoding. They
+//! also derive `Serialize` in field order, for middleware (RustDDS) that
+//! serialises through serde.
 
 use super::cdr::{CdrError, CdrReader, CdrWriter};
 
@@ -23,7 +25,7 @@ pub trait RosMessage: Sized {
 }
 
 /// `builtin_interfaces/msg/Time`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct Time {
     /// Seconds.
     pub sec: i32,
@@ -63,7 +65,7 @@ impl RosMessage for Time {
 }
 
 /// `std_msgs/msg/Header`.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct Header {
     /// Time stamp.
     pub stamp: Time,
@@ -86,7 +88,7 @@ impl RosMessage for Header {
 }
 
 /// `std_msgs/msg/Float64`.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Float64 {
     /// The value.
     pub data: f64,
@@ -103,7 +105,7 @@ impl RosMessage for Float64 {
 }
 
 /// `std_msgs/msg/String`.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct StringMsg {
     /// The text.
     pub data: String,
@@ -120,7 +122,7 @@ impl RosMessage for StringMsg {
 }
 
 /// `rosgraph_msgs/msg/Clock`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct Clock {
     /// The simulated time.
     pub clock: Time,
@@ -139,7 +141,7 @@ impl RosMessage for Clock {
 }
 
 /// `sensor_msgs/msg/PointField`.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct PointField {
     /// Field name, e.g. `x`.
     pub name: String,
@@ -173,7 +175,7 @@ impl RosMessage for PointField {
 }
 
 /// `sensor_msgs/msg/PointCloud2`.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct PointCloud2 {
     /// Stamp and frame.
     pub header: Header,
@@ -190,6 +192,7 @@ pub struct PointCloud2 {
     /// Bytes per row (= width × point_step).
     pub row_step: u32,
     /// The points.
+    #[serde(with = "serde_bytes")]
     pub data: Vec<u8>,
     /// True: no invalid points.
     pub is_dense: bool,
@@ -283,7 +286,7 @@ impl RosMessage for PointCloud2 {
 }
 
 /// `baryon_msgs/msg/GalaxyStats` (see `msgs/GalaxyStats.msg` for units).
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct GalaxyStats {
     /// Simulated time [Myr].
     pub t_myr: f64,

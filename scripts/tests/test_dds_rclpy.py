@@ -1,0 +1,53 @@
+"""A stock rclpy node (PyPI ros-jazzy-rclpy on Fast DDS) receives baryon's
+topics over DDS and sets its parameters through the standard service; every
+DDS packet stays inside a network namespace that has only loopback
+(`unshare -n`, lo up with multicast and a 224.0.0.0/4 route).
+
+Reference: rclpy's own decoding of the messages, and the run's stats.csv for the
+parameter change (accepted: applied before a later step; refused: the reason
+names the rule, nothing changes).
+"""
+import csv
+import json
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT
+
+pytestmark = pytest.mark.skipif(shutil.which("unshare") is None or shutil.which("ip") is None,
+                                reason="needs unshare and ip (util-linux, iproute2)")
+
+
+def test_rclpy_node_sees_topics_and_sets_parameters(baryon, tmp_path):
+    script = f"""
+set -e
+ip link set lo up
+ip link set lo multicast on
+ip route add 224.0.0.0/4 dev lo
+"{baryon}" run config/plummer.toml --quiet --dds --out "{tmp_path}" \\
+    --set ic.n=2000 --set time.end_myr=400 --set 'live.zenoh_listen=["tcp/127.0.0.1:7447"]' &
+B=$!
+timeout 90 "{sys.executable}" scripts/dds_peer.py --timeout 60 \\
+    --set gravity.opening_angle=0.55 --set gravity.opening_angle=5.0 \\
+    --set feedback.efficiency=0.2 > "{tmp_path}/peer.json"
+wait $B
+"""
+    r = subprocess.run(["unshare", "-n", "bash", "-c", script], cwd=ROOT, capture_output=True,
+                       text=True, timeout=180)
+    assert r.returncode == 0, r.stderr[-3000:]
+    seen = json.loads((tmp_path / "peer.json").read_text())
+    assert len(seen["sfr"]) >= 3 and all(v == 0.0 for v in seen["sfr"])
+    assert seen["cloud_width"] and seen["cloud_width"][-1] == 2000
+    assert seen["cloud_fields"] == ["x", "y", "z", "mass_msun"]
+    assert seen["clock"] == sorted(seen["clock"])
+    res = {(n, v): (ok, why) for n, v, ok, why in seen["results"]}
+    assert res[("gravity.opening_angle", "0.55")] == (True, "")
+    ok, why = res[("gravity.opening_angle", "5.0")]
+    assert ok is False and "out of range" in why
+    ok, why = res[("feedback.efficiency", "0.2")]
+    assert ok is False and "needs the feedback module" in why
+    rows = list(csv.DictReader(open(tmp_path / "stats.csv")))
+    assert [row["param_changes"] for row in rows if row["param_changes"]] == ["gravity.opening_angle=0.55"]

@@ -1,0 +1,156 @@
+//! The live ROS 2 node over DDS (ros2-client on RustDDS), so that a stock ROS 2
+//! node (rclpy or rclcpp on Fast DDS) sees the topics and the parameter services.
+//! Opt-in (`live.dds = true` or `--dds`): DDS discovery multicasts on every
+//! interface. Writers are RELIABLE, volatile, keep last 10 — a stock rclpy
+//! subscription is reliable and refuses a best-effort writer.
+
+use super::live::{node_options, LiveError, LiveNode, Transport};
+use crate::config::Config;
+use crate::interfaces::messages::{Clock, Float64, GalaxyStats, Header, PointCloud2, Time};
+use crate::params::Change;
+use crate::snapshot::Snapshot;
+use ros2_client::dds::{Context, ContextOptions, Node, Publisher};
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{MessageTypeName, Name, NodeName, QosProfile};
+use std::sync::mpsc;
+
+/// The DDS writers' QoS: reliable, volatile, keep last 10.
+fn qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability_reliable(WhenFull::DEFAULT)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 })
+}
+
+struct DdsSender {
+    _node: Node,
+    clock: Publisher<Clock>,
+    stats: Publisher<GalaxyStats>,
+    sfr: Publisher<Float64>,
+    h2: Publisher<Float64>,
+    clouds: [Publisher<PointCloud2>; 3],
+    frame_id: String,
+    clock_myr_per_second: f64,
+}
+
+fn err(what: &str, e: impl std::fmt::Display) -> LiveError {
+    LiveError::Declare {
+        what: what.into(),
+        reason: e.to_string(),
+    }
+}
+
+fn publisher<M: serde::Serialize>(
+    node: &mut Node,
+    topic: &str,
+    pkg: &str,
+    ty: &str,
+) -> Result<Publisher<M>, LiveError> {
+    let (ns, base) = topic.rsplit_once('/').expect("absolute topic name");
+    let name = Name::new(if ns.is_empty() { "/" } else { ns }, base).map_err(|e| err(topic, e))?;
+    let t = node
+        .create_topic(&name, MessageTypeName::new(pkg, ty), &qos())
+        .map_err(|e| err(topic, e))?;
+    node.create_publisher::<M>(&t, None)
+        .map_err(|e| err(topic, e))
+}
+
+/// Creates the DDS participant, the node with its parameter services (spun on
+/// their own thread) and the writers, then starts the sender thread.
+pub fn start(scene: &Config, commands: mpsc::Sender<Change>) -> Result<LiveNode, LiveError> {
+    let cfg = &scene.live;
+    let context = Context::with_options(ContextOptions::new().domain_id(cfg.domain_id))
+        .map_err(|e| err("DDS participant", e))?;
+    let armed = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let mut node = context
+        .new_node(
+            NodeName::new("/", &cfg.node_name).map_err(|e| LiveError::Config(e.to_string()))?,
+            node_options(scene, commands, armed.clone()),
+        )
+        .map_err(|e| err("DDS node", e))?;
+    armed.store(true, std::sync::atomic::Ordering::Release);
+    let spinner = node.spinner().map_err(|e| err("DDS spinner", e))?;
+    std::thread::Builder::new()
+        .name("baryon-dds-spin".into())
+        .spawn(move || {
+            if let Err(e) = futures::executor::block_on(spinner.spin()) {
+                tracing::warn!("DDS spinner stopped: {e}");
+            }
+        })
+        .expect("spawn the DDS spinner thread");
+    let p = &cfg.topic_prefix;
+    let sender = DdsSender {
+        clock: publisher(&mut node, "/clock", "rosgraph_msgs", "Clock")?,
+        stats: publisher(
+            &mut node,
+            &format!("{p}/stats"),
+            "baryon_msgs",
+            "GalaxyStats",
+        )?,
+        sfr: publisher(&mut node, &format!("{p}/sfr"), "std_msgs", "Float64")?,
+        h2: publisher(
+            &mut node,
+            &format!("{p}/h2_fraction"),
+            "std_msgs",
+            "Float64",
+        )?,
+        clouds: [
+            publisher(&mut node, &format!("{p}/gas"), "sensor_msgs", "PointCloud2")?,
+            publisher(
+                &mut node,
+                &format!("{p}/stars"),
+                "sensor_msgs",
+                "PointCloud2",
+            )?,
+            publisher(
+                &mut node,
+                &format!("{p}/dark_matter"),
+                "sensor_msgs",
+                "PointCloud2",
+            )?,
+        ],
+        _node: node,
+        frame_id: cfg.frame_id.clone(),
+        clock_myr_per_second: cfg.clock_myr_per_second,
+    };
+    Ok(LiveNode::start("baryon-dds", sender, cfg))
+}
+
+impl Transport for DdsSender {
+    fn spin(&self) {}
+
+    fn send(&self, s: &Snapshot) {
+        let stamp = Time::from_secs_f64(s.t_myr / self.clock_myr_per_second);
+        let warn = |what: &str, ok: bool| {
+            if !ok {
+                tracing::warn!("DDS publish of {what} failed");
+            }
+        };
+        warn("clock", self.clock.publish(Clock { clock: stamp }).is_ok());
+        warn("stats", self.stats.publish(s.stats.clone()).is_ok());
+        warn(
+            "sfr",
+            self.sfr
+                .publish(Float64 {
+                    data: s.stats.sfr_msun_per_yr,
+                })
+                .is_ok(),
+        );
+        warn(
+            "h2",
+            self.h2
+                .publish(Float64 {
+                    data: s.stats.h2_fraction,
+                })
+                .is_ok(),
+        );
+        let header = Header {
+            stamp,
+            frame_id: self.frame_id.clone(),
+        };
+        for (p, c) in self.clouds.iter().zip([&s.gas, &s.stars, &s.dark_matter]) {
+            let msg = PointCloud2::from_f32(header.clone(), &c.names, &c.values);
+            warn("cloud", p.publish(msg).is_ok());
+        }
+    }
+}

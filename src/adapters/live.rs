@@ -1,0 +1,183 @@
+//! What the Zenoh and DDS nodes share: the observer that snapshots a frame and
+//! hands it to a sender thread through a [`DropOldest`] queue (a slow network
+//! or subscriber drops old frames and never stalls a step), and the ROS 2
+//! parameter declarations with baryon's validation.
+
+use super::queue::DropOldest;
+use crate::config::{Config, LiveConfig};
+use crate::params::{self, Change, Value};
+use crate::runner::{Frame, Observer};
+use crate::snapshot::{snapshot, Snapshot};
+use ros2_client::{NodeOptions, ParameterValue};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// Why the live node could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    /// The Zenoh configuration was refused.
+    #[error("zenoh configuration: {0}")]
+    Config(String),
+    /// The session could not be opened (e.g. the listen port is taken).
+    #[error("cannot open the zenoh session (listen {listen:?}, connect {connect:?}): {reason}; set live.zenoh_listen to a free endpoint or live.enabled = false")]
+    Open {
+        /// Listen endpoints.
+        listen: Vec<String>,
+        /// Connect endpoints.
+        connect: Vec<String>,
+        /// What zenoh said.
+        reason: String,
+    },
+    /// A publisher or token could not be declared.
+    #[error("declaring {what}: {reason}")]
+    Declare {
+        /// Which entity.
+        what: String,
+        /// What zenoh said.
+        reason: String,
+    },
+}
+
+/// A middleware that publishes snapshots from the sender thread.
+pub trait Transport: Send + 'static {
+    /// Answers pending requests (parameter services); called between sends.
+    fn spin(&self);
+    /// Encodes and publishes one snapshot.
+    fn send(&self, s: &Snapshot);
+}
+
+/// A ROS parameter value as a baryon one (`None` for types baryon never takes).
+fn from_ros(v: &ParameterValue) -> Option<Value> {
+    match v {
+        ParameterValue::Double(x) => Some(Value::Double(*x)),
+        ParameterValue::Integer(i) => Some(Value::Integer(*i)),
+        ParameterValue::Boolean(b) => Some(Value::Bool(*b)),
+        _ => None,
+    }
+}
+
+fn to_ros(v: Value) -> ParameterValue {
+    match v {
+        Value::Double(x) => ParameterValue::Double(x),
+        Value::Integer(i) => ParameterValue::Integer(i),
+        Value::Bool(b) => ParameterValue::Boolean(b),
+    }
+}
+
+/// Node options: rosout off, parameter services on, every run-time parameter
+/// declared with its current value; the validator refuses a change with baryon's
+/// reason, the set action queues it for the runner (applied between steps).
+/// ros2-client runs both on the declared values too, while the node is built:
+/// until `armed` is set they accept those without queueing anything.
+pub fn node_options(
+    scene: &Config,
+    commands: mpsc::Sender<Change>,
+    armed: Arc<AtomicBool>,
+) -> NodeOptions {
+    let mut o = NodeOptions::new().enable_rosout(false);
+    for (name, v) in params::declared_values(scene) {
+        o = o.declare_parameter(name, to_ros(v));
+    }
+    let check = {
+        let cfg = scene.clone();
+        let armed = armed.clone();
+        move |name: &str, v: &ParameterValue| -> Result<Option<Value>, String> {
+            if !armed.load(Ordering::Acquire) {
+                return Ok(None);
+            }
+            let value =
+                from_ros(v).ok_or_else(|| format!("{name}: unsupported parameter type {v:?}"))?;
+            params::validate(&cfg, name, value).map(Some)
+        }
+    };
+    let validate = check.clone();
+    let commands = std::sync::Mutex::new(commands);
+    let action = move |name: &str, v: &ParameterValue| -> Result<(), String> {
+        let Some(value) = check(name, v)? else {
+            return Ok(());
+        };
+        commands
+            .lock()
+            .map_err(|_| "the run has ended".to_string())?
+            .send(Change {
+                name: name.to_string(),
+                value,
+            })
+            .map_err(|_| "the run has ended".to_string())
+    };
+    o.parameter_validator(Box::new(move |n, v| validate(n, v).map(|_| ())))
+        .parameter_set_action(Box::new(action))
+}
+
+/// A live node as an observer of the run.
+pub struct LiveNode {
+    queue: Arc<DropOldest<Snapshot>>,
+    worker: Option<JoinHandle<()>>,
+    cfg: LiveConfig,
+}
+
+impl LiveNode {
+    /// Starts the sender thread `name` around an opened transport.
+    pub fn start(name: &str, transport: impl Transport, cfg: &LiveConfig) -> LiveNode {
+        let queue = Arc::new(DropOldest::new(2));
+        let q = queue.clone();
+        let worker = std::thread::Builder::new()
+            .name(name.into())
+            .spawn(move || loop {
+                transport.spin();
+                match q.pop(Duration::from_millis(10)) {
+                    Some(s) => transport.send(&s),
+                    None if q.is_closed() => break,
+                    None => {}
+                }
+            })
+            .expect("spawn a sender thread");
+        LiveNode {
+            queue,
+            worker: Some(worker),
+            cfg: cfg.clone(),
+        }
+    }
+
+    /// Snapshots dropped because the sender fell behind.
+    pub fn dropped(&self) -> u64 {
+        self.queue.dropped()
+    }
+}
+
+impl Observer for LiveNode {
+    fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
+        if frame.report.step.is_multiple_of(self.cfg.publish_every) {
+            self.queue.push(snapshot(frame, self.cfg.cloud_max_points));
+        }
+        Ok(())
+    }
+
+    fn on_parameter(&mut self, c: &Change) -> std::io::Result<()> {
+        match (c.name.as_str(), c.value) {
+            ("live.publish_every", Value::Integer(k)) => self.cfg.publish_every = k.max(1) as u64,
+            ("live.cloud_max_points", Value::Integer(k)) => {
+                self.cfg.cloud_max_points = k.max(1) as usize
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> std::io::Result<()> {
+        self.queue.close();
+        if let Some(w) = self.worker.take() {
+            let _ = w.join();
+        }
+        Ok(())
+    }
+}
+
+impl Drop for LiveNode {
+    fn drop(&mut self) {
+        let _ = self.finish();
+    }
+}
