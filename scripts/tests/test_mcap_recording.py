@@ -76,36 +76,22 @@ def test_mcap_is_read_by_mcap_ros2_and_rosbags(baryon, tmp_path):
 def test_replay_is_received_by_the_zenoh_subscriber(baryon, tmp_path):
     """`baryon replay` republishes every recorded message; a Zenoh client gets
     the stats with the recorded values, in order."""
-    import socket
-    import time
-
     from baryon_ros import parse_key, zenoh_client
+    from conftest import Node, free_endpoint
 
     path = record(baryon, tmp_path)
     with open(path, "rb") as f:
         recorded = [m for _s, _c, _m, m in make_reader(f, decoder_factories=[DecoderFactory()])
                     .iter_decoded_messages(topics=["/baryon/stats"])]
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    endpoint = f"tcp/127.0.0.1:{port}"
-    proc = subprocess.Popen([baryon, "replay", str(path), "--rate", "20", "--listen", endpoint,
-                             "--delay", "2"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    endpoint = free_endpoint()
+    node = Node([baryon, "replay", str(path), "--rate", "20", "--listen", endpoint, "--delay", "2"])
     ts = typestore()
     got = []
-    try:
-        session = zenoh_client(endpoint)
-        sub = session.declare_subscriber("0/baryon/stats/**", lambda s: got.append(
-            ts.deserialize_cdr(s.payload.to_bytes(), parse_key(s.key_expr)[2])))
-        deadline = time.time() + 60
-        while proc.poll() is None and time.time() < deadline:
-            time.sleep(0.05)
-        sub.undeclare()
-        session.close()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        err = proc.communicate(timeout=30)[1]
-    assert proc.returncode == 0, err
+    session = zenoh_client(endpoint)
+    sub = session.declare_subscriber("0/baryon/stats/**", lambda s: got.append(
+        ts.deserialize_cdr(s.payload.to_bytes(), parse_key(s.key_expr)[2])))
+    node.wait()
+    sub.undeclare()
+    session.close()
     assert [m.step for m in got] == [m.step for m in recorded]
     assert [m.e_tot for m in got] == [m.e_tot for m in recorded]

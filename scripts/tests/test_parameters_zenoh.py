@@ -7,37 +7,25 @@ Reference: the run's own outputs (stats.csv, /baryon/stats, run.mcap) after the
 calls; loopback only, every loop bounded in time.
 """
 import csv
-import socket
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from baryon_ros import parse_key, service_typestore, set_parameter, zenoh_client  # noqa: E402
-from conftest import ROOT  # noqa: E402
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from conftest import Node, free_endpoint  # noqa: E402
 
 
 def test_set_parameters_over_zenoh(baryon, tmp_path):
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    proc = subprocess.Popen(
-        [baryon, "run", "config/plummer.toml", "--quiet", "--out", str(tmp_path),
-         "--set", "ic.n=3000", "--set", "time.end_myr=300",
-         "--set", f'live.zenoh_listen=["{endpoint}"]'],
-        cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    endpoint = free_endpoint()
+    node = Node([baryon, "run", "config/plummer.toml", "--quiet", "--out", str(tmp_path),
+                 "--set", "ic.n=3000", "--set", "time.end_myr=300",
+                 "--set", f'live.zenoh_listen=["{endpoint}"]'])
     ts = service_typestore()
     stats = []
     answers = {}
     try:
-        deadline = time.time() + 60
-        while not (tmp_path / "stats.csv").exists() and time.time() < deadline:
-            time.sleep(0.05)
+        deadline = node.deadline
         session = zenoh_client(endpoint)
         sub = session.declare_subscriber("0/baryon/stats/**", lambda s: stats.append(
             ts.deserialize_cdr(s.payload.to_bytes(), parse_key(s.key_expr)[2])))
@@ -50,15 +38,11 @@ def test_set_parameters_over_zenoh(baryon, tmp_path):
                     break
                 except TimeoutError:
                     time.sleep(0.2)
-        while proc.poll() is None and time.time() < deadline:
-            time.sleep(0.05)
+        node.wait()
         sub.undeclare()
         session.close()
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        err = proc.communicate(timeout=30)[1]
-    assert proc.returncode == 0, err
+        node.kill()
 
     assert answers[("gravity.opening_angle", 0.5)] == (True, "")
     ok, reason = answers[("gravity.opening_angle", 3.0)]

@@ -8,53 +8,32 @@ with the total mass of the scene (f32 sum, 1e-5); the liveliness tokens must
 carry the same RIHS01 hash as the data keys. Loopback only, bounded in time.
 """
 import csv
-import socket
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from baryon_ros import cloud_to_numpy, parse_key, typestore, zenoh_client  # noqa: E402
-from conftest import ROOT  # noqa: E402
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from conftest import Node, free_endpoint  # noqa: E402
 
 
 def test_python_subscriber_receives_topics(baryon, tmp_path):
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    proc = subprocess.Popen(
-        [baryon, "run", "config/plummer.toml", "--quiet", "--out", str(tmp_path),
-         "--set", "ic.n=3000", "--set", "time.end_myr=400",
-         "--set", f'live.zenoh_listen=["{endpoint}"]'],
-        cwd=ROOT, stderr=subprocess.PIPE, text=True,
-    )
+    endpoint = free_endpoint()
+    node = Node([baryon, "run", "config/plummer.toml", "--quiet", "--out", str(tmp_path),
+                 "--set", "ic.n=3000", "--set", "time.end_myr=400",
+                 "--set", f'live.zenoh_listen=["{endpoint}"]'])
     ts = typestore()
     got = []
     try:
-        deadline = time.time() + 30
-        while not (tmp_path / "stats.csv").exists() and time.time() < deadline:
-            time.sleep(0.05)
         session = zenoh_client(endpoint)
         sub = session.declare_subscriber(
             "0/**", lambda s: got.append((str(s.key_expr), s.payload.to_bytes())))
-        tokens = []
-        while proc.poll() is None and time.time() < deadline:
-            if not tokens:
-                tokens = [str(r.ok.key_expr) for r in session.liveliness().get("@ros2_lv/0/**", timeout=2) if r.ok]
-            time.sleep(0.05)
+        tokens = [str(r.ok.key_expr) for r in session.liveliness().get("@ros2_lv/0/**", timeout=2) if r.ok]
+        node.wait()
         sub.undeclare()
         session.close()
     finally:
-        if proc.poll() is None:
-            proc.kill()
-        err = proc.communicate(timeout=30)[1]
-    assert proc.returncode == 0, err
+        node.kill()
 
     by_topic = {}
     for key, payload in got:
