@@ -271,7 +271,15 @@ fn run(
     );
     let started = Instant::now();
     let end_myr = cfg.time.end_myr;
-    runner.run_until(t_end, |r| {
+    // SIGINT / SIGTERM end the run between steps; the recordings are then closed
+    // properly (MCAP summary, flushed .rrd) and the exit code is 0.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::Relaxed))
+            .context("installing the SIGINT/SIGTERM handler")?;
+    }
+    runner.run_until(t_end, &stop, |r| {
         let t = internal_to_myr(r.time);
         bar.set_position((1000.0 * t / end_myr).min(1000.0) as u64);
         let rate = r.step as f64 / started.elapsed().as_secs_f64();
@@ -281,6 +289,9 @@ fn run(
         ));
     })?;
     bar.finish();
+    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+        eprintln!("interrupted: recordings closed");
+    }
     eprintln!(
         "done: {} steps to t = {:.3} Myr in {:.2} s; output in {}",
         runner.sim.step,

@@ -220,13 +220,18 @@ impl Runner {
         Ok(())
     }
 
-    /// Runs until simulated time `t_end` [internal], calling `progress` after each step.
+    /// Runs until simulated time `t_end` [internal] or until `stop` is set (Ctrl-C),
+    /// calling `progress` after each step; the observers are finished either way
+    /// (recordings closed, files flushed).
     pub fn run_until(
         &mut self,
         t_end: f64,
+        stop: &std::sync::atomic::AtomicBool,
         mut progress: impl FnMut(&StepReport),
     ) -> std::io::Result<()> {
-        while self.sim.time() < t_end * (1.0 - 1e-12) {
+        while self.sim.time() < t_end * (1.0 - 1e-12)
+            && !stop.load(std::sync::atomic::Ordering::Relaxed)
+        {
             if let Some(r) = self.tick()? {
                 progress(&r);
             }
