@@ -1,6 +1,7 @@
 """Run-time parameters through the standard rcl_interfaces `set_parameters`
-service over Zenoh: a valid change is accepted, applied between steps and shows
-in stats.csv, in the stats topic and in the MCAP recording; out-of-range, unknown
+service over Zenoh: a valid change is accepted, echoed on /parameter_events,
+applied between steps and shows in stats.csv, in the stats topic and in the MCAP
+recording; out-of-range, unknown
 and module-less changes are refused with a reason and the run goes on unchanged.
 
 Reference: the run's own outputs (stats.csv, /baryon/stats, run.mcap) after the
@@ -29,6 +30,9 @@ def test_set_parameters_over_zenoh(baryon, tmp_path):
         session = zenoh_client(endpoint)
         sub = session.declare_subscriber("0/baryon/stats/**", lambda s: stats.append(
             ts.deserialize_cdr(s.payload.to_bytes(), parse_key(s.key_expr)[2])))
+        events = []
+        ev_sub = session.declare_subscriber("0/parameter_events/**", lambda s: events.append(
+            ts.deserialize_cdr(s.payload.to_bytes(), "rcl_interfaces/msg/ParameterEvent")))
         for name, value in [("gravity.opening_angle", 0.5), ("gravity.opening_angle", 3.0),
                             ("feedback.efficiency", 0.1), ("no.such_parameter", 1.0),
                             ("gravity.opening_angle", True), ("live.publish_every", 2)]:
@@ -40,6 +44,7 @@ def test_set_parameters_over_zenoh(baryon, tmp_path):
                     time.sleep(0.2)
         node.wait()
         sub.undeclare()
+        ev_sub.undeclare()
         session.close()
     finally:
         node.kill()
@@ -54,6 +59,9 @@ def test_set_parameters_over_zenoh(baryon, tmp_path):
     ok, reason = answers[("gravity.opening_angle", True)]
     assert not ok
     assert answers[("live.publish_every", 2)][0]
+    changed_events = [(p.name, p.value.double_value) for e in events for p in e.changed_parameters]
+    assert ("gravity.opening_angle", 0.5) in changed_events, changed_events
+    assert all(e.node == "/baryon" for e in events)
 
     rows = list(csv.DictReader(open(tmp_path / "stats.csv")))
     changed = [r for r in rows if r["param_changes"]]
