@@ -2,6 +2,7 @@
 
 pub mod diagnostics;
 pub mod gravity;
+pub mod hydro;
 pub mod integrator;
 pub mod particles;
 pub mod scene;

@@ -9,6 +9,7 @@
 //! are the *groups* that share one walk and one interaction list.
 
 pub mod morton;
+pub mod neighbours;
 pub mod walk;
 
 use glam::DVec3;

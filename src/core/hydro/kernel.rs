@@ -1,0 +1,44 @@
+//! The cubic-spline SPH kernel (seed eq. 3.13 normalised in 3D), GADGET-2's
+//! convention: support radius h, W(r, h) = 8/(π h³) w(r/h) with
+//! w(u) = 1 − 6u² + 6u³ for u < ½, 2(1 − u)³ for ½ ≤ u < 1, 0 beyond.
+
+use std::f64::consts::PI;
+
+/// Kernel normalisation 8/π (so that ∫ W dV = 1).
+pub const NORM: f64 = 8.0 / PI;
+
+/// W(r, h) [1/kpc³ for h in kpc].
+#[inline]
+pub fn w(r: f64, h: f64) -> f64 {
+    let u = r / h;
+    let h3 = h * h * h;
+    if u < 0.5 {
+        NORM / h3 * (1.0 - 6.0 * u * u + 6.0 * u * u * u)
+    } else if u < 1.0 {
+        let v = 1.0 - u;
+        NORM / h3 * 2.0 * v * v * v
+    } else {
+        0.0
+    }
+}
+
+/// ∂W/∂r at (r, h) [1/kpc⁴].
+#[inline]
+pub fn dw_dr(r: f64, h: f64) -> f64 {
+    let u = r / h;
+    let h4 = h * h * h * h;
+    if u < 0.5 {
+        NORM / h4 * (-12.0 * u + 18.0 * u * u)
+    } else if u < 1.0 {
+        let v = 1.0 - u;
+        NORM / h4 * (-6.0 * v * v)
+    } else {
+        0.0
+    }
+}
+
+/// ∂W/∂h at (r, h) [1/kpc⁴]: −(3 W + r ∂W/∂r) / h, from W = h⁻³ f(r/h).
+#[inline]
+pub fn dw_dh(r: f64, h: f64) -> f64 {
+    -(3.0 * w(r, h) + r * dw_dr(r, h)) / h
+}
