@@ -2,4 +2,5 @@
 //! smoothing length. Forces, viscosity and the Courant step come next.
 
 pub mod density;
+pub mod forces;
 pub mod kernel;

@@ -1,0 +1,207 @@
+//! SPH velocity gradients and forces (seed ch. 3 §3.2.2): the conservative
+//! grad-h force of eq. 3.39, Monaghan viscosity with the signal velocity
+//! (eq. 3.31) and the Balsara switch, the entropy change of eq. 3.34, the
+//! maximal signal velocity for the Courant step (eq. 4.2), and the density
+//! gradient of eq. 4.39 (for the H2 column density).
+//!
+//! Every pair (i, j) closer than max(h_i, h_j) is found from both sides (the walk
+//! uses each cell's largest h), and its terms are antisymmetric, so the total
+//! momentum change vanishes to round-off. All slices are in tree order.
+
+use super::kernel;
+use crate::core::tree::{Tree, NONE};
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// Per-particle inputs of the force loop, in tree order.
+#[derive(Clone, Copy, Debug)]
+pub struct GasView<'a> {
+    /// Velocities (predicted, at the force time) [km/s].
+    pub vel: &'a [DVec3],
+    /// Smoothing lengths [kpc].
+    pub h: &'a [f64],
+    /// Densities [1e10 M☉/kpc³].
+    pub rho: &'a [f64],
+    /// grad-h terms f (eq. 3.40).
+    pub f_grad: &'a [f64],
+    /// Pressures P = A ρ^γ [1e10 M☉/kpc³ (km/s)²].
+    pub pressure: &'a [f64],
+    /// Sound speeds sqrt(γ P / ρ) [km/s].
+    pub sound_speed: &'a [f64],
+}
+
+/// Velocity divergence and curl and density gradient of one particle.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Gradients {
+    /// ∇·v [km/s/kpc].
+    pub div_v: f64,
+    /// ∇×v [km/s/kpc].
+    pub curl_v: DVec3,
+    /// ∇ρ (eq. 4.39) [1e10 M☉/kpc⁴].
+    pub grad_rho: DVec3,
+}
+
+/// Hydrodynamic acceleration and entropy change of one particle.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HydroForce {
+    /// Acceleration [km/s per internal time unit].
+    pub acc: DVec3,
+    /// dA/dt from viscosity (eq. 3.34) [entropy units per internal time].
+    pub da_dt: f64,
+    /// Largest signal velocity c_i + c_j − 3 w_ij over the neighbours [km/s].
+    pub v_sig_max: f64,
+}
+
+/// Viscosity parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Viscosity {
+    /// Monaghan α (GADGET-2 default 0.8 in its signal-velocity form; Springel 2005).
+    pub alpha: f64,
+    /// Adiabatic index γ.
+    pub gamma: f64,
+    /// Apply the Balsara switch.
+    pub balsara: bool,
+}
+
+/// The largest smoothing length in each cell of `tree` (tree-order `h`).
+pub fn cell_h_max(tree: &Tree, h: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; tree.nodes.len()];
+    for i in (0..tree.nodes.len()).rev() {
+        let node = &tree.nodes[i];
+        out[i] = if node.child == NONE {
+            h[node.first as usize..(node.first + node.count) as usize]
+                .iter()
+                .copied()
+                .fold(0.0, f64::max)
+        } else {
+            let mut m: f64 = 0.0;
+            let mut c = node.child as usize;
+            while c < node.next as usize {
+                m = m.max(out[c]);
+                c = tree.nodes[c].next as usize;
+            }
+            m
+        };
+    }
+    out
+}
+
+/// Calls `f(j, r_ij, r)` for every j ≠ i with r < max(h_i, h_j).
+fn for_each_pair(
+    tree: &Tree,
+    hmax: &[f64],
+    h: &[f64],
+    i: usize,
+    mut f: impl FnMut(usize, DVec3, f64),
+) {
+    let x = tree.pos[i];
+    let hi = h[i];
+    let mut n = 0usize;
+    while n < tree.nodes.len() {
+        let node = &tree.nodes[n];
+        let reach = hi.max(hmax[n]);
+        let d = (node.lo - x).max(DVec3::ZERO).max(x - node.hi);
+        if d.length_squared() >= reach * reach {
+            n = node.next as usize;
+        } else if node.child == NONE {
+            for j in node.first as usize..(node.first + node.count) as usize {
+                if j == i {
+                    continue;
+                }
+                let rij = x - tree.pos[j];
+                let r2 = rij.length_squared();
+                let hij = hi.max(h[j]);
+                if r2 < hij * hij && r2 > 0.0 {
+                    f(j, rij, r2.sqrt());
+                }
+            }
+            n = node.next as usize;
+        } else {
+            n = node.child as usize;
+        }
+    }
+}
+
+/// ∇·v, ∇×v and ∇ρ of the particles in `targets`, with each particle's own kernel.
+pub fn gradients(tree: &Tree, hmax: &[f64], g: &GasView, targets: &[usize]) -> Vec<Gradients> {
+    targets
+        .par_iter()
+        .map(|&i| {
+            let mut out = Gradients::default();
+            let hi = g.h[i];
+            for_each_pair(tree, hmax, g.h, i, |j, rij, r| {
+                if r >= hi {
+                    return;
+                }
+                let grad = rij * (kernel::dw_dr(r, hi) / r);
+                let m = tree.mass[j];
+                let dv = g.vel[j] - g.vel[i];
+                out.div_v += m * dv.dot(grad);
+                out.curl_v += m * grad.cross(dv);
+                out.grad_rho += m * grad;
+            });
+            let inv = 1.0 / g.rho[i];
+            out.div_v *= inv;
+            out.curl_v *= inv;
+            out
+        })
+        .collect()
+}
+
+/// The Balsara factor |∇·v| / (|∇·v| + |∇×v| + 1e-4 c/h) (1 in pure compression,
+/// 0 in pure shear).
+pub fn balsara(grad: &Gradients, c: f64, h: f64) -> f64 {
+    let d = grad.div_v.abs();
+    d / (d + grad.curl_v.length() + 1e-4 * c / h)
+}
+
+/// Hydro accelerations, viscous entropy changes and signal velocities of the
+/// particles in `targets`; `balsara_f` holds each particle's switch (1 without it).
+pub fn hydro_forces(
+    tree: &Tree,
+    hmax: &[f64],
+    g: &GasView,
+    balsara_f: &[f64],
+    visc: &Viscosity,
+    targets: &[usize],
+) -> Vec<HydroForce> {
+    targets
+        .par_iter()
+        .map(|&i| {
+            let mut out = HydroForce {
+                v_sig_max: 2.0 * g.sound_speed[i],
+                ..Default::default()
+            };
+            let (hi, rhoi) = (g.h[i], g.rho[i]);
+            let pi_term = g.f_grad[i] * g.pressure[i] / (rhoi * rhoi);
+            let mut visc_heat = 0.0;
+            for_each_pair(tree, hmax, g.h, i, |j, rij, r| {
+                let hj = g.h[j];
+                let dwi = kernel::dw_dr(r, hi) / r;
+                let dwj = kernel::dw_dr(r, hj) / r;
+                let pj_term = g.f_grad[j] * g.pressure[j] / (g.rho[j] * g.rho[j]);
+                let m = tree.mass[j];
+                let vij = g.vel[i] - g.vel[j];
+                let vr = vij.dot(rij);
+                let w = (vr / r).min(0.0);
+                let v_sig = g.sound_speed[i] + g.sound_speed[j] - 3.0 * w;
+                out.v_sig_max = out.v_sig_max.max(v_sig);
+                let mut pi_ij = 0.0;
+                if w < 0.0 {
+                    let rho_ij = 0.5 * (rhoi + g.rho[j]);
+                    let f = if visc.balsara {
+                        0.5 * (balsara_f[i] + balsara_f[j])
+                    } else {
+                        1.0
+                    };
+                    pi_ij = -0.5 * visc.alpha * v_sig * w / rho_ij * f;
+                }
+                let dw_mean = 0.5 * (dwi + dwj);
+                out.acc -= rij * (m * (pi_term * dwi + pj_term * dwj + pi_ij * dw_mean));
+                visc_heat += m * pi_ij * vr * dw_mean;
+            });
+            out.da_dt = 0.5 * (visc.gamma - 1.0) / rhoi.powf(visc.gamma - 1.0) * visc_heat;
+            out
+        })
+        .collect()
+}
