@@ -104,13 +104,18 @@ fn for_each_pair(
         if d.length_squared() >= reach * reach {
             n = node.next as usize;
         } else if node.child == NONE {
-            for j in node.first as usize..(node.first + node.count) as usize {
+            let range = node.first as usize..(node.first + node.count) as usize;
+            for (j, (xj, hj)) in range
+                .clone()
+                .zip(tree.pos[range.clone()].iter().zip(&h[range]))
+            {
                 if j == i {
                     continue;
                 }
-                let rij = x - tree.pos[j];
+                let rij = x - *xj;
                 let r2 = rij.length_squared();
-                let hij = hi.max(h[j]);
+                let hij = hi.max(*hj);
+                // Coincident particles exert no pair force (the kernel gradient is zero there).
                 if r2 < hij * hij && r2 > 0.0 {
                     f(j, rij, r2.sqrt());
                 }
