@@ -25,6 +25,24 @@ pub struct Frame<'a> {
     pub changes: &'a [Change],
     /// Current value of every run-time parameter.
     pub parameters: &'a [(String, f64)],
+    /// The snapshot of this frame, built once for all observers that ask.
+    cache: std::cell::OnceCell<(usize, std::sync::Arc<crate::snapshot::Snapshot>)>,
+}
+
+impl Frame<'_> {
+    /// The published form of this frame (stats and clouds of at most
+    /// `max_points` points), built once and shared by the observers asking for
+    /// the same budget.
+    pub fn snapshot(&self, max_points: usize) -> std::sync::Arc<crate::snapshot::Snapshot> {
+        if let Some((m, s)) = self.cache.get() {
+            if *m == max_points {
+                return s.clone();
+            }
+        }
+        let s = std::sync::Arc::new(crate::snapshot::snapshot(self, max_points));
+        let _ = self.cache.set((max_points, s.clone()));
+        s
+    }
 }
 
 /// Something that watches a run; called after every step.
@@ -213,6 +231,7 @@ impl Runner {
             wall_s: self.started.elapsed().as_secs_f64(),
             changes,
             parameters: &self.parameters,
+            cache: Default::default(),
         };
         for o in &mut self.observers {
             o.on_frame(&frame)?;

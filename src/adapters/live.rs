@@ -7,7 +7,7 @@ use super::queue::DropOldest;
 use crate::config::{Config, LiveConfig};
 use crate::params::{self, Change, Value};
 use crate::runner::{Frame, Observer};
-use crate::snapshot::{snapshot, Snapshot};
+use crate::snapshot::Snapshot;
 use ros2_client::{NodeOptions, ParameterValue};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
@@ -114,7 +114,7 @@ pub fn node_options(
 
 /// A live node as an observer of the run.
 pub struct LiveNode {
-    queue: Arc<DropOldest<Snapshot>>,
+    queue: Arc<DropOldest<Arc<Snapshot>>>,
     worker: Option<JoinHandle<()>>,
     cfg: LiveConfig,
 }
@@ -122,7 +122,7 @@ pub struct LiveNode {
 impl LiveNode {
     /// Starts the sender thread `name` around an opened transport.
     pub fn start(name: &str, transport: impl Transport, cfg: &LiveConfig) -> LiveNode {
-        let queue = Arc::new(DropOldest::new(2));
+        let queue: Arc<DropOldest<Arc<Snapshot>>> = Arc::new(DropOldest::new(2));
         let q = queue.clone();
         let worker = std::thread::Builder::new()
             .name(name.into())
@@ -151,7 +151,7 @@ impl LiveNode {
 impl Observer for LiveNode {
     fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
         if frame.report.step.is_multiple_of(self.cfg.publish_every) {
-            self.queue.push(snapshot(frame, self.cfg.cloud_max_points));
+            self.queue.push(frame.snapshot(self.cfg.cloud_max_points));
         }
         Ok(())
     }

@@ -3,11 +3,15 @@
 //! message encoding, zstd chunks, rosbag2's channel metadata (offered QoS,
 //! type hash), and a summary with statistics. Foxglove, `ros2 bag`, rosbags,
 //! mcap-ros2-support and Rerun's MCAP importer read it.
+//!
+//! Encoding and zstd compression run on a writer thread fed by a bounded
+//! channel: a recording must be complete, so a slow disk slows the run (back
+//! pressure) rather than losing messages.
 
 use crate::interfaces::messages::{Clock, Float64, Header, RosMessage, StringMsg, Time};
 use crate::interfaces::{mcap_schema, type_hash};
 use crate::runner::{Frame, Observer};
-use crate::snapshot::{snapshot, Snapshot};
+use crate::snapshot::Snapshot;
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -16,16 +20,28 @@ use std::path::Path;
 /// rosbag2's YAML for a reliable, volatile, keep-last publisher.
 const OFFERED_QOS: &str = "- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n  deadline:\n    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false";
 
-/// Records the run to MCAP.
-pub struct McapRecorder {
+/// The MCAP file being written (owned by the writer thread).
+struct McapWriter {
     writer: Option<mcap::Writer<BufWriter<File>>>,
     channels: BTreeMap<&'static str, u16>,
     sequence: u32,
     last_time: u64,
-    every: u64,
-    max_points: usize,
     clock_myr_per_second: f64,
     frame_id: String,
+}
+
+/// What the writer thread is asked to write.
+enum Job {
+    Snapshot(std::sync::Arc<Snapshot>),
+    Parameter(String),
+}
+
+/// Records the run to MCAP, as an observer.
+pub struct McapRecorder {
+    jobs: Option<std::sync::mpsc::SyncSender<Job>>,
+    worker: Option<std::thread::JoinHandle<std::io::Result<()>>>,
+    every: u64,
+    max_points: usize,
 }
 
 fn to_io(e: mcap::McapError) -> std::io::Error {
@@ -60,12 +76,51 @@ pub fn recorded_topics(prefix: &str) -> Vec<(&'static str, String, &'static str)
 }
 
 impl McapRecorder {
-    /// Creates `path` and declares the schemas and channels.
+    /// Creates `path`, declares the schemas and channels, and starts the writer
+    /// thread; `every` steps are recorded.
     pub fn create(
         path: &Path,
         every: u64,
         live: &crate::config::LiveConfig,
     ) -> std::io::Result<Self> {
+        let mut w = McapWriter::create(path, live)?;
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Job>(4);
+        let worker = std::thread::Builder::new()
+            .name("baryon-mcap".into())
+            .spawn(move || {
+                for job in rx {
+                    match job {
+                        Job::Snapshot(s) => w.record(&s)?,
+                        Job::Parameter(text) => w.parameter(&text)?,
+                    }
+                }
+                w.finish()
+            })?;
+        Ok(Self {
+            jobs: Some(tx),
+            worker: Some(worker),
+            every: every.max(1),
+            max_points: live.cloud_max_points,
+        })
+    }
+
+    /// Hands a job to the writer thread; if it has stopped, returns its error.
+    fn send(&mut self, job: Job) -> std::io::Result<()> {
+        let sent = self.jobs.as_ref().is_some_and(|t| t.send(job).is_ok());
+        if sent {
+            Ok(())
+        } else {
+            self.jobs = None;
+            match self.worker.take().map(|w| w.join()) {
+                Some(Ok(Err(e))) => Err(e),
+                _ => Err(std::io::Error::other("the MCAP writer thread has stopped")),
+            }
+        }
+    }
+}
+
+impl McapWriter {
+    fn create(path: &Path, live: &crate::config::LiveConfig) -> std::io::Result<Self> {
         let file = BufWriter::new(File::create(path)?);
         let mut w = mcap::WriteOptions::new()
             .profile("ros2")
@@ -102,8 +157,6 @@ impl McapRecorder {
             channels,
             sequence: 0,
             last_time: 0,
-            every: every.max(1),
-            max_points: live.cloud_max_points,
             clock_myr_per_second: live.clock_myr_per_second,
             frame_id: live.frame_id.clone(),
         })
@@ -126,7 +179,7 @@ impl McapRecorder {
     }
 
     /// Writes one snapshot; log time is the simulated time at the clock scale [ns].
-    pub fn record(&mut self, s: &Snapshot) -> std::io::Result<()> {
+    fn record(&mut self, s: &Snapshot) -> std::io::Result<()> {
         let stamp = Time::from_secs_f64(s.t_myr / self.clock_myr_per_second);
         let t = stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64;
         self.last_time = t;
@@ -168,11 +221,26 @@ impl McapRecorder {
     }
 }
 
+impl McapWriter {
+    /// Records a parameter change at the time of the last snapshot.
+    fn parameter(&mut self, text: &str) -> std::io::Result<()> {
+        let msg = StringMsg { data: text.into() };
+        self.write("parameter_changes", self.last_time, &msg.to_cdr())
+    }
+
+    /// Writes the summary and closes the file.
+    fn finish(&mut self) -> std::io::Result<()> {
+        if let Some(mut w) = self.writer.take() {
+            w.finish().map_err(to_io)?;
+        }
+        Ok(())
+    }
+}
+
 impl Observer for McapRecorder {
     fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
         if frame.report.step.is_multiple_of(self.every) {
-            let s = snapshot(frame, self.max_points);
-            self.record(&s)?;
+            self.send(Job::Snapshot(frame.snapshot(self.max_points)))?;
         }
         Ok(())
     }
@@ -183,16 +251,21 @@ impl Observer for McapRecorder {
         {
             self.max_points = k.max(1) as usize;
         }
-        let text = StringMsg {
-            data: format!("{}={}", c.name, c.value),
-        };
-        self.write("parameter_changes", self.last_time, &text.to_cdr())
+        self.send(Job::Parameter(format!("{}={}", c.name, c.value)))
     }
 
     fn finish(&mut self) -> std::io::Result<()> {
-        if let Some(mut w) = self.writer.take() {
-            w.finish().map_err(to_io)?;
+        self.jobs = None;
+        match self.worker.take().map(|w| w.join()) {
+            Some(Ok(r)) => r,
+            Some(Err(_)) => Err(std::io::Error::other("the MCAP writer thread panicked")),
+            None => Ok(()),
         }
-        Ok(())
+    }
+}
+
+impl Drop for McapRecorder {
+    fn drop(&mut self) {
+        let _ = Observer::finish(self);
     }
 }

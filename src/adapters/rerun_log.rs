@@ -5,7 +5,7 @@
 //! plots. Logged from the simulation thread, the one that sets the time.
 
 use crate::runner::{Frame, Observer};
-use crate::snapshot::{snapshot, Cloud};
+use crate::snapshot::Cloud;
 use std::path::Path;
 
 /// Records the run to a Rerun `.rrd` file (and optionally a live viewer).
@@ -120,7 +120,7 @@ impl Observer for RerunLogger {
         if !frame.report.step.is_multiple_of(self.every) {
             return Ok(());
         }
-        let s = snapshot(frame, self.max_points);
+        let s = frame.snapshot(self.max_points);
         self.rec.set_time_sequence("step", s.step as i64);
         self.rec
             .set_duration_secs("sim_time", s.t_myr / self.clock_myr_per_second);
