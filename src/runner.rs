@@ -210,6 +210,8 @@ impl Runner {
             return Ok(None);
         }
         let report = self.sim.step();
+        // A non-finite state is never handed to the observers.
+        self.sim.check_finite().map_err(std::io::Error::other)?;
         let energies = (report.synchronised
             || report.step.is_multiple_of(self.stats_every)
             || !changes.is_empty())
@@ -248,16 +250,26 @@ impl Runner {
         stop: &std::sync::atomic::AtomicBool,
         mut progress: impl FnMut(&StepReport),
     ) -> std::io::Result<()> {
+        let mut result = Ok(());
         while self.sim.time() < t_end * (1.0 - 1e-12)
             && !stop.load(std::sync::atomic::Ordering::Relaxed)
         {
-            if let Some(r) = self.tick()? {
-                progress(&r);
+            match self.tick() {
+                Ok(Some(r)) => progress(&r),
+                Ok(None) => {}
+                Err(e) => {
+                    result = Err(e);
+                    break;
+                }
             }
         }
+        // The recordings are closed whatever stopped the loop.
         for o in &mut self.observers {
-            o.finish()?;
+            let finished = o.finish();
+            if result.is_ok() {
+                result = finished;
+            }
         }
-        Ok(())
+        result
     }
 }

@@ -47,6 +47,24 @@ pub struct StepReport {
     pub interactions: u64,
 }
 
+/// A non-finite value found in the particle state after a step.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("non-finite {quantity} of particle id {id} ({species}) after step {step}, from the {module} module ({count} particle(s) affected); the run stops")]
+pub struct NonFinite {
+    /// Step at which it appeared.
+    pub step: u64,
+    /// Id of the first particle (lowest id) with a non-finite value.
+    pub id: u64,
+    /// Its species.
+    pub species: &'static str,
+    /// Which quantity (`acceleration`, `potential`, `velocity`, `position`).
+    pub quantity: &'static str,
+    /// The module that computes it (`gravity` or `integrator`).
+    pub module: &'static str,
+    /// How many particles have a non-finite value of that quantity.
+    pub count: usize,
+}
+
 /// A run: particles, solvers, and the integer clock.
 #[derive(Clone, Debug)]
 pub struct Simulation {
@@ -171,6 +189,47 @@ impl Simulation {
             synchronised: n_active == n,
             interactions: self.gravity.last_walk.interactions(),
         }
+    }
+
+    /// Checks every particle's position, acceleration, potential and velocity, in
+    /// the order a step computes them (drift, forces, kick), so that the first
+    /// quantity found bad names the module where the value went wrong: a bad
+    /// velocity shows first in its own particle's drifted position, a bad force
+    /// in the accelerations before the kick spreads it to velocities.
+    pub fn check_finite(&self) -> Result<(), NonFinite> {
+        let p = &self.particles;
+        let checks: [(&'static str, &'static str, Box<dyn Fn(usize) -> bool + '_>); 4] = [
+            (
+                "position",
+                "integrator (drift)",
+                Box::new(|i| p.pos[i].is_finite()),
+            ),
+            (
+                "acceleration",
+                "gravity",
+                Box::new(|i| p.acc[i].is_finite()),
+            ),
+            ("potential", "gravity", Box::new(|i| p.pot[i].is_finite())),
+            (
+                "velocity",
+                "integrator (kick)",
+                Box::new(|i| p.vel[i].is_finite()),
+            ),
+        ];
+        for (quantity, module, ok) in checks {
+            let bad: Vec<usize> = (0..p.len()).filter(|&i| !ok(i)).collect();
+            if let Some(&first) = bad.iter().min_by_key(|&&i| p.id[i]) {
+                return Err(NonFinite {
+                    step: self.step,
+                    id: p.id[first],
+                    species: p.species_of(first).name(),
+                    quantity,
+                    module,
+                    count: bad.len(),
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Forces on the particles flagged active, on the current positions.
