@@ -198,26 +198,17 @@ impl Simulation {
     /// in the accelerations before the kick spreads it to velocities.
     pub fn check_finite(&self) -> Result<(), NonFinite> {
         let p = &self.particles;
-        let checks: [(&'static str, &'static str, Box<dyn Fn(usize) -> bool + '_>); 4] = [
-            (
-                "position",
-                "integrator (drift)",
-                Box::new(|i| p.pos[i].is_finite()),
-            ),
-            (
-                "acceleration",
-                "gravity",
-                Box::new(|i| p.acc[i].is_finite()),
-            ),
-            ("potential", "gravity", Box::new(|i| p.pot[i].is_finite())),
-            (
-                "velocity",
-                "integrator (kick)",
-                Box::new(|i| p.vel[i].is_finite()),
-            ),
+        type Check = (&'static str, &'static str, fn(&Particles, usize) -> bool);
+        let checks: [Check; 4] = [
+            ("position", "integrator (drift)", |p, i| {
+                p.pos[i].is_finite()
+            }),
+            ("acceleration", "gravity", |p, i| p.acc[i].is_finite()),
+            ("potential", "gravity", |p, i| p.pot[i].is_finite()),
+            ("velocity", "integrator (kick)", |p, i| p.vel[i].is_finite()),
         ];
         for (quantity, module, ok) in checks {
-            let bad: Vec<usize> = (0..p.len()).filter(|&i| !ok(i)).collect();
+            let bad: Vec<usize> = (0..p.len()).filter(|&i| !ok(p, i)).collect();
             if let Some(&first) = bad.iter().min_by_key(|&&i| p.id[i]) {
                 return Err(NonFinite {
                     step: self.step,
