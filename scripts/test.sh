@@ -7,6 +7,11 @@ cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/baryon-target}"
 export CARGO_TERM_COLOR=never
 
+echo "== system tools for the DDS test's loopback-only namespace (unshare, ip)"
+if ! command -v ip >/dev/null || ! command -v unshare >/dev/null; then
+  apt-get update -qq && apt-get install -y -qq iproute2 util-linux
+fi
+
 echo "== python venv (.venv, scripts/requirements.txt)"
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv

@@ -13,6 +13,8 @@ use baryon::core::hydro::forces::{
 };
 use baryon::core::tree::{Tree, TreeShape};
 use glam::DVec3;
+
+mod common;
 use rand::{Rng, SeedableRng};
 
 struct Gas {
@@ -125,14 +127,7 @@ fn hydro_pair_forces_are_antisymmetric() {
 fn balsara_switch_separates_compression_from_shear() {
     let side = 20;
     let dx = 0.05;
-    let mut pos = Vec::new();
-    for i in 0..side {
-        for j in 0..side {
-            for k in 0..side {
-                pos.push(DVec3::new(i as f64, j as f64, k as f64) * dx);
-            }
-        }
-    }
+    let pos = common::cubic_lattice(side, dx);
     let n = pos.len();
     let g = gas(pos, 1e-5);
     let hmax = cell_h_max(&g.tree, &g.h);

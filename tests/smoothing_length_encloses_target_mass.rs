@@ -15,6 +15,8 @@ use baryon::core::hydro::density::{density_all, DensityParams};
 use baryon::core::hydro::kernel;
 use baryon::core::tree::{Tree, TreeShape};
 use glam::DVec3;
+
+mod common;
 use rand::{Rng, SeedableRng};
 
 #[test]
@@ -77,14 +79,7 @@ fn lattice_density_is_recovered() {
     let side = 28;
     let dx = 1.0 / side as f64;
     let m = 1e-5;
-    let mut pos = Vec::new();
-    for i in 0..side {
-        for j in 0..side {
-            for k in 0..side {
-                pos.push(DVec3::new(i as f64, j as f64, k as f64) * dx);
-            }
-        }
-    }
+    let pos = common::cubic_lattice(side, dx);
     let n = pos.len();
     let mass = vec![m; n];
     let tree = Tree::build(&pos, &mass, TreeShape::default());

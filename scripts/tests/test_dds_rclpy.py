@@ -9,16 +9,10 @@ names the rule, nothing changes).
 """
 import csv
 import json
-import shutil
 import subprocess
 import sys
 
-import pytest
-
 from conftest import ROOT
-
-pytestmark = pytest.mark.skipif(shutil.which("unshare") is None or shutil.which("ip") is None,
-                                reason="needs unshare and ip (util-linux, iproute2)")
 
 
 def test_rclpy_node_sees_topics_and_sets_parameters(baryon, tmp_path):
