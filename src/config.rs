@@ -194,7 +194,7 @@ pub struct GravityConfig {
     pub softening_kpc: f64,
     /// Largest number of particles in a tree leaf (default 8).
     pub leaf_size: usize,
-    /// Largest number of particles sharing one walk (default 48).
+    /// Largest number of particles sharing one walk (default 64).
     pub group_size: usize,
 }
 
@@ -207,7 +207,7 @@ impl Default for GravityConfig {
             relative_tolerance: 0.0025,
             softening_kpc: 0.01,
             leaf_size: 8,
-            group_size: 48,
+            group_size: 64,
         }
     }
 }

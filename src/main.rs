@@ -99,6 +99,12 @@ enum BenchCommand {
         /// Output folder for gravity.csv and the plot.
         #[arg(long, default_value = "out/bench")]
         out: PathBuf,
+        /// Tree leaf size (particles per leaf at most).
+        #[arg(long, default_value_t = TreeShape::default().leaf_size)]
+        leaf_size: usize,
+        /// Tree group size (particles sharing one walk at most).
+        #[arg(long, default_value_t = TreeShape::default().group_size)]
+        group_size: usize,
     },
     /// Cost of publishing and recording per step (needs the ros2, mcap and rerun features).
     Live {
@@ -150,7 +156,21 @@ fn main() {
             }
             run(config, set, out, quiet, rerun_connect)
         }
-        Command::Bench(BenchCommand::Gravity { n, sample, out }) => bench_gravity(n, sample, out),
+        Command::Bench(BenchCommand::Gravity {
+            n,
+            sample,
+            out,
+            leaf_size,
+            group_size,
+        }) => bench_gravity(
+            n,
+            sample,
+            out,
+            TreeShape {
+                leaf_size,
+                group_size,
+            },
+        ),
         Command::Bench(BenchCommand::Live {
             n,
             steps,
@@ -452,7 +472,18 @@ fn interfaces(c: InterfacesCommand) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn bench_gravity(ns: Vec<usize>, sample: usize, out: PathBuf) -> anyhow::Result<()> {
+fn bench_gravity(
+    ns: Vec<usize>,
+    sample: usize,
+    out: PathBuf,
+    shape: TreeShape,
+) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        shape.leaf_size >= 1 && shape.group_size >= shape.leaf_size,
+        "--leaf-size {} --group-size {}: expected 1 <= leaf size <= group size",
+        shape.leaf_size,
+        shape.group_size
+    );
     let ns = if ns.is_empty() {
         vec![10_000, 100_000, 1_000_000]
     } else {
@@ -462,12 +493,16 @@ fn bench_gravity(ns: Vec<usize>, sample: usize, out: PathBuf) -> anyhow::Result<
     let csv_path = out.join("gravity.csv");
     let mut csv = std::fs::File::create(&csv_path)?;
     writeln!(csv, "{}", bench::GRAVITY_HEADER)?;
-    println!("threads: {}", rayon::current_num_threads());
+    println!(
+        "threads: {}, leaf size {}, group size {}",
+        rayon::current_num_threads(),
+        shape.leaf_size,
+        shape.group_size
+    );
     println!("{}", bench::GRAVITY_HEADER);
     let mut rows = Vec::new();
     for n in ns {
-        for r in bench::gravity_bench(n, sample, &bench::standard_openings(), TreeShape::default())
-        {
+        for r in bench::gravity_bench(n, sample, &bench::standard_openings(), shape) {
             println!("{}", r.csv());
             writeln!(csv, "{}", r.csv())?;
             rows.push(r);

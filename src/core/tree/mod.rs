@@ -31,7 +31,7 @@ impl Default for TreeShape {
     fn default() -> Self {
         Self {
             leaf_size: 8,
-            group_size: 48,
+            group_size: 64,
         }
     }
 }
