@@ -2,7 +2,7 @@
 //!
 //! Reference: O(N²) direct summation with the same spline softening, on a Plummer
 //! sphere of 20 000 particles. With quadrupoles and the rmax + h acceptance rule the p99 relative error of a
-//! walk measured here is 1.7e-4 at θ = 0.3, 1.2e-3 at 0.5, 4e-3 at 0.7, 1.3e-2 at 1 (cf. Hernquist
+//! walk measured here is 1.7e-4 at θ = 0.3, 1.2e-3 at 0.5, 4e-3 at 0.7, 1.2e-2 at 1 (cf. Hernquist
 //! 1987; GADGET-2 paper fig. 4); the bounds below leave a factor 2–3 of
 //! margin, and the error must fall monotonically as θ falls. The relative
 //! criterion at α = 0.0025 must give a p99 below 1%.

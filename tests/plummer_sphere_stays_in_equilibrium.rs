@@ -11,7 +11,7 @@
 //! coming). The bounds:
 //! - the 10%, 50% and 90% Lagrangian radii stay within 5% of their start (the
 //!   sampling noise of the 10% radius at this N is ~2%);
-//! - |ΔE/E| < 1e-3 at the end (the bound; this seed measures 2.4e-4);
+//! - |ΔE/E| < 1e-3 at the end (the bound; this seed measures 1.3e-4);
 //! - the total momentum stays below 1e-3 of Σ m|v| (the tree force is not exactly
 //!   antisymmetric: quadrupole-truncation errors of ~3e-3 average out over particles).
 
