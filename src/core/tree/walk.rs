@@ -193,12 +193,9 @@ fn walk_group(
             .fold(f64::INFINITY, f64::min),
         None => 0.0,
     };
+    // Without an old acceleration the relative criterion has no scale: use θ.
     let opening = match opening {
-        Opening::Relative {
-            theta_fallback,
-            alpha,
-        } if !(amin > 0.0 && amin.is_finite()) => {
-            let _ = alpha;
+        Opening::Relative { theta_fallback, .. } if !(amin > 0.0 && amin.is_finite()) => {
             Opening::Geometric {
                 theta: theta_fallback,
             }
