@@ -4,7 +4,9 @@
 
 use crate::core::particles::{Particles, Species};
 use crate::core::units::internal_to_myr;
-use crate::interfaces::messages::GalaxyStats;
+use crate::interfaces::messages::{
+    Clock, Float64, GalaxyStats, Header, PointCloud2, RosMessage, Time,
+};
 use crate::runner::Frame;
 
 /// One particle cloud: float32 fields, `names.len()` values per point.
@@ -43,6 +45,59 @@ pub struct Snapshot {
     pub stars: Cloud,
     /// Dark-matter particles.
     pub dark_matter: Cloud,
+}
+
+/// The topics a snapshot is published and recorded on, in the order of
+/// [`Snapshot::encode`]: short key, name (absolute, or relative to the topic
+/// prefix) and message type.
+pub const TOPICS: [(&str, &str, &str); 7] = [
+    ("clock", "/clock", Clock::TYPE),
+    ("stats", "stats", GalaxyStats::TYPE),
+    ("sfr", "sfr", Float64::TYPE),
+    ("h2_fraction", "h2_fraction", Float64::TYPE),
+    ("gas", "gas", PointCloud2::TYPE),
+    ("stars", "stars", PointCloud2::TYPE),
+    ("dark_matter", "dark_matter", PointCloud2::TYPE),
+];
+
+/// The full name of a topic of [`TOPICS`] under `prefix` (e.g. `/baryon`).
+pub fn topic_name(prefix: &str, name: &str) -> String {
+    if name.starts_with('/') {
+        name.to_string()
+    } else {
+        format!("{prefix}/{name}")
+    }
+}
+
+impl Snapshot {
+    /// The stamp of this snapshot at the clock scale (simulated Myr per ROS second).
+    pub fn stamp(&self, clock_myr_per_second: f64) -> Time {
+        Time::from_secs_f64(self.t_myr / clock_myr_per_second)
+    }
+
+    /// The CDR bytes of every topic of [`TOPICS`], in that order.
+    pub fn encode(&self, stamp: Time, frame_id: &str) -> [Vec<u8>; 7] {
+        let header = Header {
+            stamp,
+            frame_id: frame_id.to_string(),
+        };
+        let cloud = |c: &Cloud| PointCloud2::from_f32(header.clone(), &c.names, &c.values).to_cdr();
+        [
+            Clock { clock: stamp }.to_cdr(),
+            self.stats.to_cdr(),
+            Float64 {
+                data: self.stats.sfr_msun_per_yr,
+            }
+            .to_cdr(),
+            Float64 {
+                data: self.stats.h2_fraction,
+            }
+            .to_cdr(),
+            cloud(&self.gas),
+            cloud(&self.stars),
+            cloud(&self.dark_matter),
+        ]
+    }
 }
 
 /// Mixes a particle id into 64 well-spread bits (splitmix64), so that decimation

@@ -6,9 +6,9 @@
 
 use super::live::{node_options, LiveError, LiveNode, Transport};
 use crate::config::Config;
-use crate::interfaces::messages::{Clock, Float64, GalaxyStats, Header, PointCloud2, Time};
+use crate::interfaces::messages::{Clock, Float64, GalaxyStats, Header, PointCloud2};
 use crate::params::Change;
-use crate::snapshot::Snapshot;
+use crate::snapshot::{topic_name, Snapshot, TOPICS};
 use ros2_client::dds::{Context, ContextOptions, Node, Publisher};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{MessageTypeName, Name, NodeName, QosProfile};
@@ -40,19 +40,22 @@ fn err(what: &str, e: impl std::fmt::Display) -> LiveError {
     }
 }
 
+/// The writer of topic `k` of [`TOPICS`] under `prefix`.
 fn publisher<M: serde::Serialize>(
     node: &mut Node,
-    topic: &str,
-    pkg: &str,
-    ty: &str,
+    prefix: &str,
+    k: usize,
 ) -> Result<Publisher<M>, LiveError> {
+    let (_, rel, ty) = TOPICS[k];
+    let topic = topic_name(prefix, rel);
+    let (pkg, ty) = ty.split_once("/msg/").expect("a pkg/msg/Name type");
     let (ns, base) = topic.rsplit_once('/').expect("absolute topic name");
-    let name = Name::new(if ns.is_empty() { "/" } else { ns }, base).map_err(|e| err(topic, e))?;
+    let name = Name::new(if ns.is_empty() { "/" } else { ns }, base).map_err(|e| err(&topic, e))?;
     let t = node
         .create_topic(&name, MessageTypeName::new(pkg, ty), &qos())
-        .map_err(|e| err(topic, e))?;
+        .map_err(|e| err(&topic, e))?;
     node.create_publisher::<M>(&t, None)
-        .map_err(|e| err(topic, e))
+        .map_err(|e| err(&topic, e))
 }
 
 /// Creates the DDS participant, the node with its parameter services (spun on
@@ -80,34 +83,14 @@ pub fn start(scene: &Config, commands: mpsc::Sender<Change>) -> Result<LiveNode,
         .expect("spawn the DDS spinner thread");
     let p = &cfg.topic_prefix;
     let sender = DdsSender {
-        clock: publisher(&mut node, "/clock", "rosgraph_msgs", "Clock")?,
-        stats: publisher(
-            &mut node,
-            &format!("{p}/stats"),
-            "baryon_msgs",
-            "GalaxyStats",
-        )?,
-        sfr: publisher(&mut node, &format!("{p}/sfr"), "std_msgs", "Float64")?,
-        h2: publisher(
-            &mut node,
-            &format!("{p}/h2_fraction"),
-            "std_msgs",
-            "Float64",
-        )?,
+        clock: publisher(&mut node, p, 0)?,
+        stats: publisher(&mut node, p, 1)?,
+        sfr: publisher(&mut node, p, 2)?,
+        h2: publisher(&mut node, p, 3)?,
         clouds: [
-            publisher(&mut node, &format!("{p}/gas"), "sensor_msgs", "PointCloud2")?,
-            publisher(
-                &mut node,
-                &format!("{p}/stars"),
-                "sensor_msgs",
-                "PointCloud2",
-            )?,
-            publisher(
-                &mut node,
-                &format!("{p}/dark_matter"),
-                "sensor_msgs",
-                "PointCloud2",
-            )?,
+            publisher(&mut node, p, 4)?,
+            publisher(&mut node, p, 5)?,
+            publisher(&mut node, p, 6)?,
         ],
         _node: node,
         frame_id: cfg.frame_id.clone(),
@@ -120,7 +103,7 @@ impl Transport for DdsSender {
     fn spin(&self) {}
 
     fn send(&self, s: &Snapshot) {
-        let stamp = Time::from_secs_f64(s.t_myr / self.clock_myr_per_second);
+        let stamp = s.stamp(self.clock_myr_per_second);
         let warn = |what: &str, ok: bool| {
             if !ok {
                 tracing::warn!("DDS publish of {what} failed");

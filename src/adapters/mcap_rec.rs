@@ -8,10 +8,10 @@
 //! channel: a recording must be complete, so a slow disk slows the run (back
 //! pressure) rather than losing messages.
 
-use crate::interfaces::messages::{Clock, Float64, Header, RosMessage, StringMsg, Time};
+use crate::interfaces::messages::{RosMessage, StringMsg};
 use crate::interfaces::{mcap_schema, type_hash};
 use crate::runner::{Frame, Observer};
-use crate::snapshot::Snapshot;
+use crate::snapshot::{topic_name, Snapshot, TOPICS};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::BufWriter;
@@ -50,29 +50,15 @@ fn to_io(e: mcap::McapError) -> std::io::Error {
 
 /// The topics recorded: short key, full topic name, message type.
 pub fn recorded_topics(prefix: &str) -> Vec<(&'static str, String, &'static str)> {
-    let cloud = "sensor_msgs/msg/PointCloud2";
-    vec![
-        ("clock", "/clock".to_string(), Clock::TYPE),
-        (
-            "stats",
-            format!("{prefix}/stats"),
-            "baryon_msgs/msg/GalaxyStats",
-        ),
-        ("sfr", format!("{prefix}/sfr"), Float64::TYPE),
-        (
-            "h2_fraction",
-            format!("{prefix}/h2_fraction"),
-            Float64::TYPE,
-        ),
-        ("gas", format!("{prefix}/gas"), cloud),
-        ("stars", format!("{prefix}/stars"), cloud),
-        ("dark_matter", format!("{prefix}/dark_matter"), cloud),
-        (
+    TOPICS
+        .iter()
+        .map(|&(key, name, ty)| (key, topic_name(prefix, name), ty))
+        .chain([(
             "parameter_changes",
             format!("{prefix}/parameter_changes"),
             StringMsg::TYPE,
-        ),
-    ]
+        )])
+        .collect()
 }
 
 impl McapRecorder {
@@ -180,42 +166,11 @@ impl McapWriter {
 
     /// Writes one snapshot; log time is the simulated time at the clock scale [ns].
     fn record(&mut self, s: &Snapshot) -> std::io::Result<()> {
-        let stamp = Time::from_secs_f64(s.t_myr / self.clock_myr_per_second);
+        let stamp = s.stamp(self.clock_myr_per_second);
         let t = stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64;
         self.last_time = t;
-        self.write("clock", t, &Clock { clock: stamp }.to_cdr())?;
-        self.write("stats", t, &s.stats.to_cdr())?;
-        self.write(
-            "sfr",
-            t,
-            &Float64 {
-                data: s.stats.sfr_msun_per_yr,
-            }
-            .to_cdr(),
-        )?;
-        self.write(
-            "h2_fraction",
-            t,
-            &Float64 {
-                data: s.stats.h2_fraction,
-            }
-            .to_cdr(),
-        )?;
-        let header = Header {
-            stamp,
-            frame_id: self.frame_id.clone(),
-        };
-        for (key, cloud) in [
-            ("gas", &s.gas),
-            ("stars", &s.stars),
-            ("dark_matter", &s.dark_matter),
-        ] {
-            let msg = crate::interfaces::messages::PointCloud2::from_f32(
-                header.clone(),
-                &cloud.names,
-                &cloud.values,
-            );
-            self.write(key, t, &msg.to_cdr())?;
+        for ((key, _, _), bytes) in TOPICS.iter().zip(s.encode(stamp, &self.frame_id)) {
+            self.write(key, t, &bytes)?;
         }
         Ok(())
     }

@@ -15,10 +15,9 @@
 
 use super::live::{node_options, LiveError, LiveNode, Transport};
 use crate::config::{Config, LiveConfig};
-use crate::interfaces::messages::{Clock, Float64, Header, PointCloud2, RosMessage, Time};
 use crate::interfaces::{dds_type_name, type_hash};
 use crate::params::Change;
-use crate::snapshot::{Cloud, Snapshot};
+use crate::snapshot::{topic_name, Snapshot, TOPICS};
 use ros2_client::zenoh::{Context, ContextOptions, Node};
 use ros2_client::{NodeName, NodeOptions};
 use sha2::{Digest, Sha256};
@@ -89,17 +88,6 @@ impl Topic {
             tracing::warn!("zenoh put failed: {e}");
         }
     }
-}
-
-/// The topics of the node.
-struct Topics {
-    clock: Topic,
-    stats: Topic,
-    sfr: Topic,
-    h2: Topic,
-    gas: Topic,
-    stars: Topic,
-    dark_matter: Topic,
 }
 
 fn mangle(name: &str) -> String {
@@ -231,7 +219,7 @@ impl RawPublisher {
 struct Sender {
     _context: Context,
     _node: Node,
-    topics: Topics,
+    topics: Vec<Topic>,
     cfg: LiveConfig,
 }
 
@@ -250,21 +238,21 @@ impl Sender {
             })?;
         armed.store(true, Ordering::Release);
         let session = context.session();
-        let p = &cfg.topic_prefix;
-        let mut id = FIRST_TOPIC_ENTITY_ID;
-        let mut next = |topic: String, ty: &str| {
-            id += 1;
-            declare(&node, session, cfg, id, &topic, ty)
-        };
-        let topics = Topics {
-            clock: next("/clock".into(), Clock::TYPE)?,
-            stats: next(format!("{p}/stats"), "baryon_msgs/msg/GalaxyStats")?,
-            sfr: next(format!("{p}/sfr"), Float64::TYPE)?,
-            h2: next(format!("{p}/h2_fraction"), Float64::TYPE)?,
-            gas: next(format!("{p}/gas"), PointCloud2::TYPE)?,
-            stars: next(format!("{p}/stars"), PointCloud2::TYPE)?,
-            dark_matter: next(format!("{p}/dark_matter"), PointCloud2::TYPE)?,
-        };
+        let topics = TOPICS
+            .iter()
+            .enumerate()
+            .map(|(k, (_, name, ty))| {
+                let topic = topic_name(&cfg.topic_prefix, name);
+                declare(
+                    &node,
+                    session,
+                    cfg,
+                    FIRST_TOPIC_ENTITY_ID + 1 + k as u64,
+                    &topic,
+                    ty,
+                )
+            })
+            .collect::<Result<Vec<Topic>, LiveError>>()?;
         Ok(Sender {
             _context: context,
             _node: node,
@@ -282,39 +270,11 @@ impl Transport for Sender {
     }
 
     fn send(&self, s: &Snapshot) {
-        let stamp = Time::from_secs_f64(s.t_myr / self.cfg.clock_myr_per_second);
-        let t = &self.topics;
-        t.clock.put(Clock { clock: stamp }.to_cdr());
-        t.stats.put(s.stats.to_cdr());
-        t.sfr.put(
-            Float64 {
-                data: s.stats.sfr_msun_per_yr,
-            }
-            .to_cdr(),
-        );
-        t.h2.put(
-            Float64 {
-                data: s.stats.h2_fraction,
-            }
-            .to_cdr(),
-        );
-        let header = Header {
-            stamp,
-            frame_id: self.cfg.frame_id.clone(),
-        };
-        for (topic, cloud) in [
-            (&t.gas, &s.gas),
-            (&t.stars, &s.stars),
-            (&t.dark_matter, &s.dark_matter),
-        ] {
-            topic.put(cloud_message(header.clone(), cloud).to_cdr());
+        let stamp = s.stamp(self.cfg.clock_myr_per_second);
+        for (topic, bytes) in self.topics.iter().zip(s.encode(stamp, &self.cfg.frame_id)) {
+            topic.put(bytes);
         }
     }
-}
-
-/// The PointCloud2 of a cloud.
-pub fn cloud_message(header: Header, cloud: &Cloud) -> PointCloud2 {
-    PointCloud2::from_f32(header, &cloud.names, &cloud.values)
 }
 
 /// Opens the Zenoh session, declares the node (with its parameter services) and
