@@ -6,6 +6,13 @@
 //! before it is typed, so they are checked exactly like the file.
 
 use crate::core::gravity::{GravityModel, GravityParams};
+use crate::core::hydro::sph::HydroParams;
+use crate::core::scene::gas::{
+    evrard, gas_box, sedov, sod, EvrardParams, GasBoxParams, SedovParams, SodParams,
+};
+use crate::core::sim::Physics;
+use crate::core::space::Boundary;
+use glam::DVec3;
 use crate::core::particles::Particles;
 use crate::core::scene::kepler::{kepler, KeplerParams};
 use crate::core::scene::plummer::{plummer, PlummerParams};
@@ -65,6 +72,9 @@ pub struct Config {
     /// Gravity solver settings.
     #[serde(default)]
     pub gravity: GravityConfig,
+    /// SPH settings (used when the scene lists `hydro`).
+    #[serde(default)]
+    pub hydro: HydroConfig,
     /// Time integration and run length.
     #[serde(default)]
     pub time: TimeConfig,
@@ -172,10 +182,119 @@ pub enum IcConfig {
         /// Eccentricity in [0, 1).
         eccentricity: f64,
     },
+    /// A uniform periodic gas box (at rest, or moving as a whole).
+    GasBox {
+        /// Particles per side.
+        n_side: usize,
+        /// Box side [kpc] (default 1).
+        #[serde(default = "one")]
+        size_kpc: f64,
+        /// Density [1e10 M☉/kpc³] (default 1).
+        #[serde(default = "one")]
+        density: f64,
+        /// Pressure [1e10 M☉/kpc³ (km/s)²] (default 1).
+        #[serde(default = "one")]
+        pressure: f64,
+        /// Bulk velocity [km/s] (default [0, 0, 0]).
+        #[serde(default)]
+        velocity_km_s: [f64; 3],
+    },
+    /// The Sod shock tube along x in a periodic [0, 2) × w × w box (internal units),
+    /// w = 1 / tiles_per_length, each side tiled with a glass.
+    Sod {
+        /// Glass tiles per unit length (3: ≈ 32 particles per unit length on the dense side).
+        tiles_per_length: usize,
+        /// Particles in a dense-side glass tile (default 1216; the thin side has 1/8).
+        #[serde(default = "default_glass")]
+        glass_particles: usize,
+    },
+    /// The Sedov–Taylor point explosion in a periodic box of density 1.
+    Sedov {
+        /// Particles per side.
+        n_side: usize,
+        /// Box side [kpc] (default 1).
+        #[serde(default = "one")]
+        size_kpc: f64,
+        /// Explosion energy [1e10 M☉ (km/s)²] (default 1).
+        #[serde(default = "one")]
+        energy: f64,
+        /// Ambient thermal energy over the explosion energy (default 1e-6).
+        #[serde(default = "default_ambient")]
+        ambient_fraction: f64,
+    },
+    /// The Evrard collapse of a cold ρ ∝ 1/r gas sphere (needs gravity).
+    Evrard {
+        /// Approximate number of particles.
+        n: usize,
+        /// Mass [1e10 M☉] (default 1).
+        #[serde(default = "one")]
+        mass_1e10msun: f64,
+        /// Radius [kpc] (default 1).
+        #[serde(default = "one")]
+        radius_kpc: f64,
+        /// Initial specific energy in units of G M / R (default 0.05).
+        #[serde(default = "default_evrard_u")]
+        u_over_gm_r: f64,
+    },
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn default_glass() -> usize {
+    1216
+}
+
+fn default_ambient() -> f64 {
+    1e-6
+}
+
+fn default_evrard_u() -> f64 {
+    0.05
 }
 
 fn default_truncation() -> f64 {
     30.0
+}
+
+/// `[hydro]`: SPH accuracy knobs (seed ch. 3 §3.2.2).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct HydroConfig {
+    /// Neighbour number: the kernel holds N_ngb initial gas-particle masses (default 50), in [8, 500].
+    pub neighbours: f64,
+    /// Adiabatic index γ (default 5/3), in (1, 3].
+    pub gamma: f64,
+    /// Monaghan viscosity α (default 0.8), in [0, 5].
+    pub viscosity_alpha: f64,
+    /// Balsara switch against shear viscosity (default true).
+    pub balsara: bool,
+    /// Courant factor C of Δt = C h / max v_sig, h the kernel support (default 0.3), in (0, 1].
+    pub courant: f64,
+    /// Relative tolerance on the kernel mass of the h iteration (default 1e-4), in [1e-10, 0.1].
+    pub h_tolerance: f64,
+    /// Largest smoothing length [kpc] (default 100).
+    pub h_max_kpc: f64,
+    /// Time-step limiter: neighbour bins differ by at most this many (default 2, a factor 4;
+    /// Saitoh & Makino 2009); 0 switches the limiter off.
+    pub limiter_bins: u8,
+}
+
+impl Default for HydroConfig {
+    fn default() -> Self {
+        let d = HydroParams::default();
+        Self {
+            neighbours: d.n_ngb,
+            gamma: d.gamma,
+            viscosity_alpha: d.alpha,
+            balsara: d.balsara,
+            courant: d.courant,
+            h_tolerance: d.h_tolerance,
+            h_max_kpc: 100.0,
+            limiter_bins: 2,
+        }
+    }
 }
 
 /// `[gravity]`: solver and accuracy knobs.
@@ -379,6 +498,133 @@ impl Config {
                     "a number in [0, 1)",
                 )?;
             }
+            IcConfig::GasBox {
+                n_side,
+                size_kpc,
+                density,
+                pressure,
+                velocity_km_s,
+            } => {
+                check(
+                    (4..=512).contains(n_side),
+                    "ic.n_side",
+                    n_side,
+                    "an integer in [4, 512]",
+                )?;
+                positive("ic.size_kpc", *size_kpc)?;
+                positive("ic.density", *density)?;
+                check(
+                    pressure.is_finite() && *pressure >= 0.0,
+                    "ic.pressure",
+                    pressure,
+                    "a finite number >= 0",
+                )?;
+                check(
+                    velocity_km_s.iter().all(|v| v.is_finite()),
+                    "ic.velocity_km_s",
+                    format!("{velocity_km_s:?}"),
+                    "three finite numbers",
+                )?;
+            }
+            IcConfig::Sod {
+                tiles_per_length,
+                glass_particles,
+            } => {
+                check(
+                    (1..=64).contains(tiles_per_length),
+                    "ic.tiles_per_length",
+                    tiles_per_length,
+                    "an integer in [1, 64]",
+                )?;
+                check(
+                    (800..=100_000).contains(glass_particles),
+                    "ic.glass_particles",
+                    glass_particles,
+                    "an integer in [800, 100000] (the thin-side tile, 1/8 of it, must be wider than two of its smoothing lengths)",
+                )?;
+            }
+            IcConfig::Sedov {
+                n_side,
+                size_kpc,
+                energy,
+                ambient_fraction,
+            } => {
+                check(
+                    (8..=512).contains(n_side),
+                    "ic.n_side",
+                    n_side,
+                    "an integer in [8, 512]",
+                )?;
+                positive("ic.size_kpc", *size_kpc)?;
+                positive("ic.energy", *energy)?;
+                check(
+                    *ambient_fraction > 0.0 && *ambient_fraction <= 1.0,
+                    "ic.ambient_fraction",
+                    ambient_fraction,
+                    "a number in (0, 1]",
+                )?;
+            }
+            IcConfig::Evrard {
+                n,
+                mass_1e10msun,
+                radius_kpc,
+                u_over_gm_r,
+            } => {
+                check(
+                    *n >= 100 && *n <= 1 << 26,
+                    "ic.n",
+                    n,
+                    "an integer in [100, 2^26]",
+                )?;
+                positive("ic.mass_1e10msun", *mass_1e10msun)?;
+                positive("ic.radius_kpc", *radius_kpc)?;
+                positive("ic.u_over_gm_r", *u_over_gm_r)?;
+            }
+        }
+        let h = &self.hydro;
+        check(
+            (8.0..=500.0).contains(&h.neighbours),
+            "hydro.neighbours",
+            h.neighbours,
+            "a number in [8, 500]",
+        )?;
+        check(
+            h.gamma > 1.0 && h.gamma <= 3.0,
+            "hydro.gamma",
+            h.gamma,
+            "a number in (1, 3]",
+        )?;
+        check(
+            (0.0..=5.0).contains(&h.viscosity_alpha),
+            "hydro.viscosity_alpha",
+            h.viscosity_alpha,
+            "a number in [0, 5]",
+        )?;
+        check(
+            h.courant > 0.0 && h.courant <= 1.0,
+            "hydro.courant",
+            h.courant,
+            "a number in (0, 1]",
+        )?;
+        check(
+            (1e-10..=0.1).contains(&h.h_tolerance),
+            "hydro.h_tolerance",
+            h.h_tolerance,
+            "a number in [1e-10, 0.1]",
+        )?;
+        positive("hydro.h_max_kpc", h.h_max_kpc)?;
+        check(
+            h.limiter_bins <= 20,
+            "hydro.limiter_bins",
+            h.limiter_bins,
+            "an integer in [0, 20] (0: off)",
+        )?;
+        if self.has(Module::Gravity) && self.boundary() != Boundary::Open {
+            return Err(invalid(
+                "scene.modules",
+                "[\"gravity\", ...]",
+                "no \"gravity\" with a periodic box (sod, sedov, gas_box): periodic gravity needs Ewald sums, which baryon does not have",
+            ));
         }
         let g = &self.gravity;
         check(
@@ -520,16 +766,118 @@ impl Config {
                 semi_major_axis: *semi_major_axis_kpc,
                 eccentricity: *eccentricity,
             }),
+            IcConfig::GasBox {
+                n_side,
+                size_kpc,
+                density,
+                pressure,
+                velocity_km_s,
+            } => {
+                gas_box(&GasBoxParams {
+                    n_side: *n_side,
+                    size: *size_kpc,
+                    density: *density,
+                    pressure: *pressure,
+                    velocity: DVec3::from_array(*velocity_km_s),
+                    gamma: self.hydro.gamma,
+                })
+                .0
+            }
+            IcConfig::Sod {
+                tiles_per_length,
+                glass_particles,
+            } => {
+                sod(&SodParams {
+                    tiles_per_length: *tiles_per_length,
+                    glass_particles: *glass_particles,
+                    gamma: self.hydro.gamma,
+                    ..Default::default()
+                })
+                .0
+            }
+            IcConfig::Sedov {
+                n_side,
+                size_kpc,
+                energy,
+                ambient_fraction,
+            } => {
+                sedov(&SedovParams {
+                    n_side: *n_side,
+                    size: *size_kpc,
+                    energy: *energy,
+                    ambient_fraction: *ambient_fraction,
+                    gamma: self.hydro.gamma,
+                    ..Default::default()
+                })
+                .0
+            }
+            IcConfig::Evrard {
+                n,
+                mass_1e10msun,
+                radius_kpc,
+                u_over_gm_r,
+            } => evrard(&EvrardParams {
+                n: *n,
+                mass: *mass_1e10msun,
+                radius: *radius_kpc,
+                u_over_gm_r: *u_over_gm_r,
+                gamma: self.hydro.gamma,
+            }),
+        }
+    }
+
+    /// The boundary conditions of the scene: periodic for the test boxes, open otherwise.
+    pub fn boundary(&self) -> Boundary {
+        match &self.ic {
+            IcConfig::GasBox { size_kpc, .. } | IcConfig::Sedov { size_kpc, .. } => {
+                Boundary::Periodic {
+                    size: DVec3::splat(*size_kpc),
+                }
+            }
+            IcConfig::Sod {
+                tiles_per_length, ..
+            } => {
+                let w = 1.0 / *tiles_per_length as f64;
+                Boundary::Periodic {
+                    size: DVec3::new(2.0, w, w),
+                }
+            }
+            _ => Boundary::Open,
+        }
+    }
+
+    /// SPH parameters in internal units (`None` when the scene has no `hydro`).
+    pub fn hydro_params(&self) -> Option<HydroParams> {
+        let h = &self.hydro;
+        self.has(Module::Hydro).then(|| HydroParams {
+            n_ngb: h.neighbours,
+            gamma: h.gamma,
+            alpha: h.viscosity_alpha,
+            balsara: h.balsara,
+            courant: h.courant,
+            h_tolerance: h.h_tolerance,
+            h_max: h.h_max_kpc,
+            limiter_bins: (h.limiter_bins > 0).then_some(h.limiter_bins),
+            ..Default::default()
+        })
+    }
+
+    /// Everything the core needs to know of the scene's physics.
+    pub fn physics(&self) -> Physics {
+        let (gravity_model, gravity) = self.gravity();
+        Physics {
+            gravity_model,
+            gravity,
+            hydro: self.hydro_params(),
+            boundary: self.boundary(),
         }
     }
 
     /// The simulation at its start.
     pub fn simulation(&self) -> Simulation {
-        let (model, params) = self.gravity();
-        Simulation::new(
+        Simulation::with_physics(
             self.initial_conditions(),
-            model,
-            params,
+            self.physics(),
             self.time_params(),
             0.0,
         )

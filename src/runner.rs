@@ -2,6 +2,7 @@
 //! read-only frame to every observer (stats file now; live adapters later).
 
 use crate::core::diagnostics::Energies;
+use crate::core::particles::Species;
 use crate::core::sim::{Simulation, StepReport};
 use crate::core::tree::walk::Opening;
 use crate::core::units::internal_to_myr;
@@ -197,6 +198,8 @@ impl Runner {
             n_active: self.sim.particles.len(),
             synchronised: true,
             interactions: self.sim.gravity.last_walk.interactions(),
+            n_active_gas: self.sim.particles.count(Species::Gas),
+            woken: 0,
         };
         self.emit(report, energies, &[])
     }

@@ -7,5 +7,6 @@ pub mod integrator;
 pub mod particles;
 pub mod scene;
 pub mod sim;
+pub mod space;
 pub mod tree;
 pub mod units;

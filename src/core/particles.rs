@@ -66,6 +66,75 @@ pub struct Particles {
     pub time_bin: Vec<u8>,
     /// Integer time at which the particle's current step began [ticks].
     pub ti_begin: Vec<u64>,
+    /// Integer time at which the current step ends [ticks]: `ti_begin + 2^time_bin`,
+    /// or earlier when the time-step limiter woke the particle up.
+    pub ti_end: Vec<u64>,
+    /// The SPH state of the gas block (index i is particle i, for i < the gas count).
+    pub gas: GasFields,
+}
+
+/// SPH state of the gas particles, one entry per particle of the gas block.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct GasFields {
+    /// Entropic function A = P / ρ^γ at the middle of the current step, like the
+    /// velocity [(km/s)² (1e10 M☉/kpc³)^(1−γ)].
+    pub entropy: Vec<f64>,
+    /// dA/dt from the last force computation [entropy units per internal time unit].
+    pub da_dt: Vec<f64>,
+    /// Density at the start of the current step [1e10 M☉/kpc³].
+    pub rho: Vec<f64>,
+    /// Smoothing length (kernel support) at the start of the current step [kpc].
+    pub h: Vec<f64>,
+    /// grad-h correction f (eq. 3.40).
+    pub f_grad: Vec<f64>,
+    /// Velocity divergence ∇·v [km/s/kpc].
+    pub div_v: Vec<f64>,
+    /// Magnitude of the velocity curl |∇×v| [km/s/kpc].
+    pub curl_v: Vec<f64>,
+    /// Density gradient ∇ρ (eq. 4.39) [1e10 M☉/kpc⁴].
+    pub grad_rho: Vec<DVec3>,
+    /// Balsara factor in [0, 1].
+    pub balsara: Vec<f64>,
+    /// Largest signal velocity with a neighbour [km/s].
+    pub v_sig_max: Vec<f64>,
+    /// Number of neighbours inside h (itself included).
+    pub n_ngb: Vec<u32>,
+}
+
+impl GasFields {
+    fn insert(&mut self, at: usize, entropy: f64, h: f64) {
+        self.entropy.insert(at, entropy);
+        self.da_dt.insert(at, 0.0);
+        self.rho.insert(at, 0.0);
+        self.h.insert(at, h);
+        self.f_grad.insert(at, 1.0);
+        self.div_v.insert(at, 0.0);
+        self.curl_v.insert(at, 0.0);
+        self.grad_rho.insert(at, DVec3::ZERO);
+        self.balsara.insert(at, 1.0);
+        self.v_sig_max.insert(at, 0.0);
+        self.n_ngb.insert(at, 0);
+    }
+
+    fn permute(&mut self, perm: &[usize]) {
+        gather(&mut self.entropy, perm);
+        gather(&mut self.da_dt, perm);
+        gather(&mut self.rho, perm);
+        gather(&mut self.h, perm);
+        gather(&mut self.f_grad, perm);
+        gather(&mut self.div_v, perm);
+        gather(&mut self.curl_v, perm);
+        gather(&mut self.grad_rho, perm);
+        gather(&mut self.balsara, perm);
+        gather(&mut self.v_sig_max, perm);
+        gather(&mut self.n_ngb, perm);
+    }
+}
+
+/// Rearranges `v` so that new element k is old element `perm[k]`.
+fn gather<T: Copy>(v: &mut Vec<T>, perm: &[usize]) {
+    let out: Vec<T> = perm.iter().map(|&i| v[i]).collect();
+    *v = out;
 }
 
 impl Particles {
@@ -112,6 +181,19 @@ impl Particles {
     /// Appending to the last non-empty block (the usual case while building
     /// initial conditions species by species, or adding new stars) is O(1).
     pub fn push(&mut self, s: Species, id: u64, mass: f64, pos: DVec3, vel: DVec3) {
+        assert!(s != Species::Gas, "gas particles are added with push_gas");
+        self.insert(s, id, mass, pos, vel);
+    }
+
+    /// Appends one gas particle with entropy A and a first guess of its smoothing
+    /// length [kpc].
+    pub fn push_gas(&mut self, id: u64, mass: f64, pos: DVec3, vel: DVec3, entropy: f64, h: f64) {
+        let at = self.count(Species::Gas);
+        self.gas.insert(at, entropy, h);
+        self.insert(Species::Gas, id, mass, pos, vel);
+    }
+
+    fn insert(&mut self, s: Species, id: u64, mass: f64, pos: DVec3, vel: DVec3) {
         let at = self.range(s).end;
         self.id.insert(at, id);
         self.mass.insert(at, mass);
@@ -121,6 +203,7 @@ impl Particles {
         self.pot.insert(at, 0.0);
         self.time_bin.insert(at, 0);
         self.ti_begin.insert(at, 0);
+        self.ti_end.insert(at, 0);
         self.counts[s as usize] += 1;
     }
 
@@ -142,11 +225,11 @@ impl Particles {
     }
 
     /// Rearranges every array so that new element `k` is old element `perm[k]`.
+    /// The gas block must map onto itself (as [`Particles::sort_blocks_by_key`] does).
     pub fn apply_permutation(&mut self, perm: &[usize]) {
-        fn gather<T: Copy>(v: &mut Vec<T>, perm: &[usize]) {
-            let out: Vec<T> = perm.iter().map(|&i| v[i]).collect();
-            *v = out;
-        }
+        let ng = self.count(Species::Gas);
+        debug_assert!(perm[..ng].iter().all(|&i| i < ng));
+        self.gas.permute(&perm[..ng]);
         gather(&mut self.id, perm);
         gather(&mut self.mass, perm);
         gather(&mut self.pos, perm);
@@ -155,6 +238,7 @@ impl Particles {
         gather(&mut self.pot, perm);
         gather(&mut self.time_bin, perm);
         gather(&mut self.ti_begin, perm);
+        gather(&mut self.ti_end, perm);
     }
 
     /// Centre of mass [kpc].
@@ -201,9 +285,9 @@ mod tests {
     fn blocks_stay_contiguous() {
         let mut p = Particles::new();
         p.push(Species::Disc, 1, 1.0, DVec3::X, DVec3::ZERO);
-        p.push(Species::Gas, 2, 2.0, DVec3::Y, DVec3::ZERO);
+        p.push_gas(2, 2.0, DVec3::Y, DVec3::ZERO, 20.0, 0.1);
         p.push(Species::NewStars, 3, 3.0, DVec3::Z, DVec3::ZERO);
-        p.push(Species::Gas, 4, 4.0, DVec3::ONE, DVec3::ZERO);
+        p.push_gas(4, 4.0, DVec3::ONE, DVec3::ZERO, 40.0, 0.1);
         assert_eq!(p.range(Species::Gas), 0..2);
         assert_eq!(p.range(Species::Disc), 2..3);
         assert_eq!(p.range(Species::NewStars), 3..4);
@@ -213,5 +297,6 @@ mod tests {
         p.sort_blocks_by_key(&keys);
         assert_eq!(p.id, vec![4, 2, 1, 3]);
         assert_eq!(p.mass, vec![4.0, 2.0, 1.0, 3.0]);
+        assert_eq!(p.gas.entropy, vec![40.0, 20.0]);
     }
 }

@@ -3,8 +3,10 @@
 
 use crate::core::diagnostics::Energies;
 use crate::core::gravity::{Gravity, GravityModel, GravityParams};
+use crate::core::hydro::sph::{Hydro, HydroParams};
 use crate::core::integrator::{allowed_bin, gravity_dt, ticks, TimeLine, MAX_BIN};
-use crate::core::particles::Particles;
+use crate::core::particles::{Particles, Species};
+use crate::core::space::Boundary;
 use crate::core::tree::morton;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -45,6 +47,35 @@ pub struct StepReport {
     pub synchronised: bool,
     /// Interactions evaluated by the gravity walk.
     pub interactions: u64,
+    /// Gas particles kicked in this step.
+    pub n_active_gas: usize,
+    /// Gas particles whose step the limiter shortened in this step.
+    pub woken: usize,
+}
+
+/// The physics of a run besides time integration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Physics {
+    /// Gravity model.
+    pub gravity_model: GravityModel,
+    /// Gravity parameters.
+    pub gravity: GravityParams,
+    /// SPH parameters, `None` when the scene has no hydro (gas then moves ballistically).
+    pub hydro: Option<HydroParams>,
+    /// Boundary conditions.
+    pub boundary: Boundary,
+}
+
+impl Physics {
+    /// Gravity alone, in an open volume.
+    pub fn gravity_only(model: GravityModel, params: GravityParams) -> Self {
+        Self {
+            gravity_model: model,
+            gravity: params,
+            hydro: None,
+            boundary: Boundary::Open,
+        }
+    }
 }
 
 /// A non-finite value found in the particle state after a step.
@@ -72,6 +103,10 @@ pub struct Simulation {
     pub particles: Particles,
     /// The gravity solver.
     pub gravity: Gravity,
+    /// The SPH solver (`None` without hydro).
+    pub hydro: Option<Hydro>,
+    /// Boundary conditions.
+    pub boundary: Boundary,
     /// Time-integration parameters.
     pub time_params: TimeParams,
     /// Mapping between integer ticks and simulated time.
@@ -85,20 +120,43 @@ pub struct Simulation {
 }
 
 impl Simulation {
-    /// Starts a run at time `t_begin` [internal]: orders particles along the curve,
-    /// computes every force, assigns bins and applies the opening half kick.
+    /// Starts a gravity-only run in an open volume (see [`Simulation::with_physics`]).
     pub fn new(
-        mut particles: Particles,
+        particles: Particles,
         model: GravityModel,
         gravity: GravityParams,
         time_params: TimeParams,
         t_begin: f64,
     ) -> Self {
+        Self::with_physics(
+            particles,
+            Physics::gravity_only(model, gravity),
+            time_params,
+            t_begin,
+        )
+    }
+
+    /// Starts a run at time `t_begin` [internal]: orders particles along the curve,
+    /// computes every force, assigns bins and applies the opening half kick.
+    pub fn with_physics(
+        mut particles: Particles,
+        physics: Physics,
+        time_params: TimeParams,
+        t_begin: f64,
+    ) -> Self {
+        for x in &mut particles.pos {
+            *x = physics.boundary.wrap(*x);
+        }
         reorder_along_curve(&mut particles);
         let n = particles.len();
+        let hydro = physics
+            .hydro
+            .map(|h| Hydro::new(h, physics.boundary, &particles));
         let mut sim = Self {
             particles,
-            gravity: Gravity::new(model, gravity),
+            gravity: Gravity::new(physics.gravity_model, physics.gravity),
+            hydro,
+            boundary: physics.boundary,
             time_params,
             timeline: TimeLine {
                 t_begin,
@@ -108,19 +166,53 @@ impl Simulation {
             step: 0,
             active: vec![true; n],
         };
+        sim.particles.time_bin.fill(MAX_BIN);
+        sim.particles.ti_begin.fill(0);
+        sim.particles.ti_end.fill(0);
         sim.compute_forces();
+        let mut bins: Vec<u8> = (0..n)
+            .map(|i| sim.timeline.bin_for(sim.wanted_dt(i)))
+            .collect();
+        let ng = sim.particles.count(Species::Gas);
+        if let Some(h) = &sim.hydro {
+            h.limit_bins(&mut bins[..ng]);
+        }
+        let tl = sim.timeline;
         let p = &mut sim.particles;
         for i in 0..n {
-            let dt = gravity_dt(
-                time_params.eta,
-                sim.gravity.params.softening,
-                p.acc[i].length(),
-            );
-            p.time_bin[i] = sim.timeline.bin_for(dt);
+            let b = bins[i];
+            p.time_bin[i] = b;
             p.ti_begin[i] = 0;
-            p.vel[i] += p.acc[i] * (0.5 * sim.timeline.dt(p.time_bin[i]));
+            p.ti_end[i] = ticks(b);
+            let half = 0.5 * tl.dt(b);
+            p.vel[i] += p.acc[i] * half;
+            if i < ng {
+                p.gas.entropy[i] += p.gas.da_dt[i] * half;
+            }
         }
         sim
+    }
+
+    /// The step particle i asks for after its force computation: the gravity
+    /// criterion (eq. 4.1, with gravity on) and, for gas, the Courant one (eq. 4.2)
+    /// [internal time units].
+    fn wanted_dt(&self, i: usize) -> f64 {
+        let p = &self.particles;
+        let mut dt = if self.gravity.model == GravityModel::None {
+            f64::INFINITY
+        } else {
+            gravity_dt(
+                self.time_params.eta,
+                self.gravity.params.softening,
+                p.acc[i].length(),
+            )
+        };
+        if let Some(h) = &self.hydro {
+            if i < p.count(Species::Gas) {
+                dt = dt.min(h.courant_dt(p, i));
+            }
+        }
+        dt
     }
 
     /// Current simulated time [internal time units].
@@ -137,7 +229,7 @@ impl Simulation {
     pub fn ti_next_kick(&self) -> u64 {
         let p = &self.particles;
         (0..p.len())
-            .map(|i| p.ti_begin[i] + ticks(p.time_bin[i]))
+            .map(|i| p.ti_end[i])
             .min()
             .unwrap_or(self.ti_current + ticks(MAX_BIN))
     }
@@ -152,35 +244,71 @@ impl Simulation {
         {
             reorder_along_curve(&mut self.particles);
         }
+        let boundary = self.boundary;
         let p = &mut self.particles;
         p.pos
             .par_iter_mut()
             .zip(p.vel.par_iter())
-            .for_each(|(x, v)| *x += *v * dt_drift);
+            .for_each(|(x, v)| *x = boundary.wrap(*x + *v * dt_drift));
         self.ti_current = ti_next;
         let ti = ti_next;
         let n = p.len();
-        self.active = (0..n)
-            .map(|i| p.ti_begin[i] + ticks(p.time_bin[i]) == ti)
-            .collect();
+        self.active = (0..n).map(|i| p.ti_end[i] == ti).collect();
         let n_active = self.active.iter().filter(|&&a| a).count();
-        self.compute_forces();
-        let eta = self.time_params.eta;
-        let eps = self.gravity.params.softening;
+        let min_ngb = self.compute_forces();
+        let ng = self.particles.count(Species::Gas);
+        let limiter = self.hydro.as_ref().and_then(|h| h.params.limiter_bins);
+        let wanted: Vec<u8> = (0..n)
+            .map(|i| {
+                if !self.active[i] {
+                    return 0;
+                }
+                let mut b = self.timeline.bin_for(self.wanted_dt(i));
+                if let (Some(d), true) = (limiter, i < ng) {
+                    b = b.min(min_ngb[i].saturating_add(d));
+                }
+                b
+            })
+            .collect();
         let tl = self.timeline;
         let p = &mut self.particles;
         for i in 0..n {
             if !self.active[i] {
                 continue;
             }
-            let old = p.time_bin[i];
-            let wanted = tl.bin_for(gravity_dt(eta, eps, p.acc[i].length()));
-            let new = allowed_bin(old, wanted, ti);
-            p.vel[i] += p.acc[i] * (0.5 * (tl.dt(old) + tl.dt(new)));
+            let dt_old = tl.time(ti) - tl.time(p.ti_begin[i]);
+            let new = allowed_bin(p.time_bin[i], wanted[i], ti);
+            let kick = 0.5 * (dt_old + tl.dt(new));
+            p.vel[i] += p.acc[i] * kick;
+            if i < ng && self.hydro.is_some() {
+                p.gas.entropy[i] += p.gas.da_dt[i] * kick;
+            }
             p.time_bin[i] = new;
             p.ti_begin[i] = ti;
+            p.ti_end[i] = ti + ticks(new);
         }
+        let mut woken = 0;
+        if let Some(h) = &mut self.hydro {
+            let wake = h.wake_ups(&self.particles, &self.active, ti);
+            woken = wake.len();
+            h.stats.woken = woken;
+            let p = &mut self.particles;
+            for (j, ti_w) in wake {
+                // The opening half kick assumed the planned step; redo it for the shorter one.
+                let t_beg = tl.time(p.ti_begin[j]);
+                let dt_planned = tl.time(p.ti_end[j]) - t_beg;
+                let dt_new = tl.time(ti_w) - t_beg;
+                let undo = 0.5 * (dt_planned - dt_new);
+                p.vel[j] -= p.acc[j] * undo;
+                p.gas.entropy[j] -= p.gas.da_dt[j] * undo;
+                p.ti_end[j] = ti_w;
+                // ti_w is a multiple of 2^bin for this bin, so later bins nest.
+                p.time_bin[j] = ti_w.trailing_zeros().min(p.time_bin[j] as u32) as u8;
+            }
+        }
+        let p = &self.particles;
         let min_bin = p.time_bin.iter().copied().min().unwrap_or(MAX_BIN);
+        let n_active_gas = self.active[..ng].iter().filter(|&&a| a).count();
         StepReport {
             step: self.step,
             time: self.time(),
@@ -188,6 +316,8 @@ impl Simulation {
             n_active,
             synchronised: n_active == n,
             interactions: self.gravity.last_walk.interactions(),
+            n_active_gas,
+            woken,
         }
     }
 
@@ -199,13 +329,24 @@ impl Simulation {
     pub fn check_finite(&self) -> Result<(), NonFinite> {
         let p = &self.particles;
         type Check = (&'static str, &'static str, fn(&Particles, usize) -> bool);
-        let checks: [Check; 4] = [
+        let checks: [Check; 7] = [
             ("position", "integrator (drift)", |p, i| {
                 p.pos[i].is_finite()
             }),
-            ("acceleration", "gravity", |p, i| p.acc[i].is_finite()),
+            ("acceleration", "gravity or hydro forces", |p, i| {
+                p.acc[i].is_finite()
+            }),
             ("potential", "gravity", |p, i| p.pot[i].is_finite()),
+            ("density", "hydro (density)", |p, i| {
+                i >= p.count(Species::Gas) || p.gas.rho[i].is_finite()
+            }),
+            ("smoothing length", "hydro (density)", |p, i| {
+                i >= p.count(Species::Gas) || p.gas.h[i].is_finite()
+            }),
             ("velocity", "integrator (kick)", |p, i| p.vel[i].is_finite()),
+            ("entropy", "hydro (entropy kick)", |p, i| {
+                i >= p.count(Species::Gas) || p.gas.entropy[i].is_finite()
+            }),
         ];
         for (quantity, module, ok) in checks {
             let bad: Vec<usize> = (0..p.len()).filter(|&i| !ok(p, i)).collect();
@@ -223,17 +364,32 @@ impl Simulation {
         Ok(())
     }
 
-    /// Forces on the particles flagged active, on the current positions.
-    fn compute_forces(&mut self) {
+    /// Forces on the particles flagged active, on the current positions: gravity
+    /// for every species, plus pressure and viscosity for the gas. Returns the
+    /// shortest neighbour bin of each gas particle.
+    fn compute_forces(&mut self) -> Vec<u8> {
         let p = &mut self.particles;
         self.gravity.prepare(p);
         let old: Vec<f64> = p.acc.iter().map(|a| a.length()).collect();
-        let mut acc = std::mem::take(&mut p.acc);
+        // Inactive particles keep their accelerations; the gas prediction below
+        // still reads the old ones from `p.acc`.
+        let mut acc = p.acc.clone();
         let mut pot = std::mem::take(&mut p.pot);
         self.gravity
             .accelerations(p, Some(&self.active), Some(&old), &mut acc, &mut pot);
-        p.acc = acc;
         p.pot = pot;
+        let mut min_ngb = Vec::new();
+        if let Some(h) = &mut self.hydro {
+            let (hydro_acc, bins) = h.forces(p, &self.timeline, self.ti_current, &self.active);
+            for (i, a) in hydro_acc.iter().enumerate() {
+                if self.active[i] {
+                    acc[i] += *a;
+                }
+            }
+            min_ngb = bins;
+        }
+        p.acc = acc;
+        min_ngb
     }
 
     /// Velocities at the current time: the half-step velocity moved back (or on) to
@@ -243,7 +399,7 @@ impl Simulation {
         let t = self.time();
         (0..p.len())
             .map(|i| {
-                let t_mid = self.timeline.time(p.ti_begin[i] + ticks(p.time_bin[i]) / 2);
+                let t_mid = self.timeline.time(p.ti_begin[i] + (p.ti_end[i] - p.ti_begin[i]) / 2);
                 p.vel[i] - p.acc[i] * (t_mid - t)
             })
             .collect()
@@ -262,7 +418,11 @@ impl Simulation {
                 .accelerations(&self.particles, Some(&stale), None, &mut acc, &mut pot);
         }
         let vel = self.synchronous_velocities();
-        Energies::of(&self.particles.mass, &vel, &pot)
+        let mut e = Energies::of(&self.particles.mass, &vel, &pot);
+        if let Some(h) = &self.hydro {
+            e.thermal = h.thermal_energy(&self.particles, &self.timeline, self.ti_current);
+        }
+        e
     }
 }
 

@@ -9,6 +9,8 @@ pub struct Energies {
     pub kinetic: f64,
     /// Gravitational potential energy ½ Σ m φ [1e10 M☉ (km/s)²].
     pub potential: f64,
+    /// Thermal energy of the gas Σ m u [1e10 M☉ (km/s)²].
+    pub thermal: f64,
     /// Linear momentum Σ m v [1e10 M☉ km/s].
     pub momentum: DVec3,
 }
@@ -28,7 +30,7 @@ impl Energies {
 
     /// Total energy [1e10 M☉ (km/s)²].
     pub fn total(&self) -> f64 {
-        self.kinetic + self.potential
+        self.kinetic + self.potential + self.thermal
     }
 }
 

@@ -4,7 +4,8 @@
 //! formation) the constraint stays on mass, not on neighbour number (seed ch. 4 §5).
 
 use super::kernel;
-use crate::core::tree::neighbours::for_each_within;
+use crate::core::space::Boundary;
+use crate::core::tree::neighbours::for_each_within_in;
 use crate::core::tree::Tree;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -34,14 +35,15 @@ pub struct DensityParams {
     pub kernel_mass: f64,
     /// Tolerance on |ln((4π/3) h³ ρ / M_SPH)| (≈ the relative error of the enclosed mass).
     pub tolerance: f64,
-    /// Largest allowed smoothing length [kpc] (a lone particle stops here).
+    /// Largest allowed smoothing length [kpc] (a lone particle stops here; below
+    /// half the box side in a periodic box).
     pub h_max: f64,
 }
 
 /// ρ and ∂ρ/∂h at `x` for support `h`, summing over the tree's particles.
-fn sum_at(tree: &Tree, x: DVec3, h: f64) -> (f64, f64, u32) {
+fn sum_at(tree: &Tree, boundary: &Boundary, x: DVec3, h: f64) -> (f64, f64, u32) {
     let (mut rho, mut drho, mut n) = (0.0, 0.0, 0u32);
-    for_each_within(tree, x, h, |k, r2| {
+    for_each_within_in(tree, boundary, x, h, |k, _, r2| {
         let r = r2.sqrt();
         rho += tree.mass[k] * kernel::w(r, h);
         drho += tree.mass[k] * kernel::dw_dh(r, h);
@@ -54,24 +56,28 @@ fn sum_at(tree: &Tree, x: DVec3, h: f64) -> (f64, f64, u32) {
 /// ln M(h) against ln h (d ln M / d ln h = 3 + h ρ'/ρ = 3/f), each step at most a
 /// factor 2 in h, kept inside a bracket that log-bisection narrows when Newton
 /// leaves it. The enclosed mass grows monotonically with h, so the root is unique.
-pub fn solve_h(tree: &Tree, x: DVec3, h0: f64, p: &DensityParams) -> DensityResult {
+pub fn solve_h(
+    tree: &Tree,
+    boundary: &Boundary,
+    x: DVec3,
+    h0: f64,
+    p: &DensityParams,
+) -> DensityResult {
     let target = p.kernel_mass;
     let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
     let mut h = h0.clamp(1e-12, p.h_max);
     let mut it = 0;
     loop {
         it += 1;
-        let (rho, drho, n) = sum_at(tree, x, h);
+        let (rho, drho, n) = sum_at(tree, boundary, x, h);
         let mass = 4.0 / 3.0 * PI * h * h * h * rho;
         let g = (mass / target).ln();
         let converged = g.abs() < p.tolerance;
         let capped = h >= p.h_max && g < 0.0;
         if converged || capped || it >= 100 {
-            let f_grad = if rho > 0.0 {
-                1.0 / (1.0 + h / (3.0 * rho) * drho)
-            } else {
-                1.0
-            };
+            // GADGET-2's guard: a lone particle (or a pathological h) gets no correction.
+            let x = if rho > 0.0 { h / (3.0 * rho) * drho } else { 0.0 };
+            let f_grad = if x > -0.9 { 1.0 / (1.0 + x) } else { 1.0 };
             return DensityResult {
                 rho,
                 h,
@@ -108,6 +114,7 @@ pub fn solve_h(tree: &Tree, x: DVec3, h0: f64, p: &DensityParams) -> DensityResu
 /// in parallel, each starting from its guess.
 pub fn density_all(
     tree: &Tree,
+    boundary: &Boundary,
     targets: &[usize],
     guesses: &[f64],
     p: &DensityParams,
@@ -115,6 +122,6 @@ pub fn density_all(
     targets
         .par_iter()
         .zip(guesses)
-        .map(|(&k, &h0)| solve_h(tree, tree.pos[k], h0, p))
+        .map(|(&k, &h0)| solve_h(tree, boundary, tree.pos[k], h0, p))
         .collect()
 }

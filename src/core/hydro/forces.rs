@@ -9,6 +9,8 @@
 //! momentum change vanishes to round-off. All slices are in tree order.
 
 use super::kernel;
+use crate::core::space::Boundary;
+use crate::core::tree::neighbours::for_each_pair;
 use crate::core::tree::{Tree, NONE};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -28,6 +30,10 @@ pub struct GasView<'a> {
     pub pressure: &'a [f64],
     /// Sound speeds sqrt(γ P / ρ) [km/s].
     pub sound_speed: &'a [f64],
+    /// Time bins at the start of the kick (for the neighbour-bin limiter).
+    pub time_bin: &'a [u8],
+    /// Boundary conditions.
+    pub boundary: Boundary,
 }
 
 /// Velocity divergence and curl and density gradient of one particle.
@@ -50,6 +56,8 @@ pub struct HydroForce {
     pub da_dt: f64,
     /// Largest signal velocity c_i + c_j − 3 w_ij over the neighbours [km/s].
     pub v_sig_max: f64,
+    /// Shortest time bin among the neighbours (the particle's own if it has none).
+    pub min_ngb_bin: u8,
 }
 
 /// Viscosity parameters.
@@ -86,47 +94,6 @@ pub fn cell_h_max(tree: &Tree, h: &[f64]) -> Vec<f64> {
     out
 }
 
-/// Calls `f(j, r_ij, r)` for every j ≠ i with r < max(h_i, h_j).
-fn for_each_pair(
-    tree: &Tree,
-    hmax: &[f64],
-    h: &[f64],
-    i: usize,
-    mut f: impl FnMut(usize, DVec3, f64),
-) {
-    let x = tree.pos[i];
-    let hi = h[i];
-    let mut n = 0usize;
-    while n < tree.nodes.len() {
-        let node = &tree.nodes[n];
-        let reach = hi.max(hmax[n]);
-        let d = (node.lo - x).max(DVec3::ZERO).max(x - node.hi);
-        if d.length_squared() >= reach * reach {
-            n = node.next as usize;
-        } else if node.child == NONE {
-            let range = node.first as usize..(node.first + node.count) as usize;
-            for (j, (xj, hj)) in range
-                .clone()
-                .zip(tree.pos[range.clone()].iter().zip(&h[range]))
-            {
-                if j == i {
-                    continue;
-                }
-                let rij = x - *xj;
-                let r2 = rij.length_squared();
-                let hij = hi.max(*hj);
-                // Coincident particles exert no pair force (the kernel gradient is zero there).
-                if r2 < hij * hij && r2 > 0.0 {
-                    f(j, rij, r2.sqrt());
-                }
-            }
-            n = node.next as usize;
-        } else {
-            n = node.child as usize;
-        }
-    }
-}
-
 /// ∇·v, ∇×v and ∇ρ of the particles in `targets`, with each particle's own kernel.
 pub fn gradients(tree: &Tree, hmax: &[f64], g: &GasView, targets: &[usize]) -> Vec<Gradients> {
     targets
@@ -134,7 +101,7 @@ pub fn gradients(tree: &Tree, hmax: &[f64], g: &GasView, targets: &[usize]) -> V
         .map(|&i| {
             let mut out = Gradients::default();
             let hi = g.h[i];
-            for_each_pair(tree, hmax, g.h, i, |j, rij, r| {
+            for_each_pair(tree, &g.boundary, hmax, g.h, i, |j, rij, r| {
                 if r >= hi {
                     return;
                 }
@@ -175,13 +142,15 @@ pub fn hydro_forces(
         .map(|&i| {
             let mut out = HydroForce {
                 v_sig_max: 2.0 * g.sound_speed[i],
+                min_ngb_bin: g.time_bin[i],
                 ..Default::default()
             };
             let (hi, rhoi) = (g.h[i], g.rho[i]);
             let pi_term = g.f_grad[i] * g.pressure[i] / (rhoi * rhoi);
             let mut visc_heat = 0.0;
-            for_each_pair(tree, hmax, g.h, i, |j, rij, r| {
+            for_each_pair(tree, &g.boundary, hmax, g.h, i, |j, rij, r| {
                 let hj = g.h[j];
+                out.min_ngb_bin = out.min_ngb_bin.min(g.time_bin[j]);
                 let dwi = kernel::dw_dr(r, hi) / r;
                 let dwj = kernel::dw_dr(r, hj) / r;
                 let pj_term = g.f_grad[j] * g.pressure[j] / (g.rho[j] * g.rho[j]);

@@ -1,6 +1,8 @@
-//! SPH gas dynamics (seed ch. 3 §3.2.2): kernel and density with the fixed-mass
-//! smoothing length. Forces, viscosity and the Courant step come next.
+//! SPH gas dynamics (seed ch. 3 §3.2.2, ch. 4 §2.2): kernel, density with the
+//! fixed-mass smoothing length, forces with viscosity, and the engine that runs
+//! them on the active gas of a step.
 
 pub mod density;
 pub mod forces;
 pub mod kernel;
+pub mod sph;

@@ -1,5 +1,6 @@
 //! Scenes: initial conditions and the physics modules they switch on.
 
+pub mod gas;
 pub mod kepler;
 pub mod plummer;
 
@@ -8,16 +9,19 @@ pub mod plummer;
 pub enum Module {
     /// Self-gravity (tree or direct sum).
     Gravity,
+    /// SPH pressure forces, viscosity and the Courant step for the gas.
+    Hydro,
 }
 
 impl Module {
     /// Every module, in the order of a step.
-    pub const ALL: [Module; 1] = [Module::Gravity];
+    pub const ALL: [Module; 2] = [Module::Gravity, Module::Hydro];
 
     /// The name used in scene files.
     pub fn name(self) -> &'static str {
         match self {
             Module::Gravity => "gravity",
+            Module::Hydro => "hydro",
         }
     }
 

@@ -1,0 +1,350 @@
+//! The SPH part of a step (seed ch. 4 §2.2): predicted state of the inactive
+//! gas (eqs. 4.4–4.7), density and smoothing length of the active gas, velocity
+//! gradients, pressure forces with viscosity, the Courant step (eq. 4.2), and the
+//! Saitoh & Makino (2009) limiter that keeps neighbour time bins within a factor
+//! 2^[`HydroParams::limiter_bins`] of each other.
+//!
+//! The loops over particles live here; the kernel sums are in [`super::density`]
+//! and [`super::forces`]. The gas block of [`Particles`] is indexed by particle
+//! index (gas comes first); the tree holds the gas only.
+
+use super::density::{density_all, DensityParams};
+use super::forces::{balsara, cell_h_max, gradients, hydro_forces, GasView, Viscosity};
+use crate::core::integrator::{TimeLine, MAX_BIN};
+use crate::core::particles::{Particles, Species};
+use crate::core::space::Boundary;
+use crate::core::tree::neighbours::for_each_pair;
+use crate::core::tree::{Tree, TreeShape};
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// SPH parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HydroParams {
+    /// Neighbour number setting the kernel mass M = N_ngb m_gas (eq. 3.37; default 50).
+    pub n_ngb: f64,
+    /// Adiabatic index γ (default 5/3).
+    pub gamma: f64,
+    /// Monaghan viscosity α (default 0.8).
+    pub alpha: f64,
+    /// Apply the Balsara switch (default true).
+    pub balsara: bool,
+    /// Courant factor C of Δt = C h / max v_sig (eq. 4.2, h the kernel support;
+    /// default 0.3, GADGET-2's 2 × 0.15).
+    pub courant: f64,
+    /// Tolerance on the enclosed kernel mass, relative (default 1e-4).
+    pub h_tolerance: f64,
+    /// Largest smoothing length [kpc].
+    pub h_max: f64,
+    /// Neighbour bins may differ by at most this many bins (2: a factor 4, Saitoh
+    /// & Makino 2009); `None` switches the limiter and the wake-up off.
+    pub limiter_bins: Option<u8>,
+    /// Leaf and group sizes of the gas tree.
+    pub shape: TreeShape,
+}
+
+impl Default for HydroParams {
+    fn default() -> Self {
+        Self {
+            n_ngb: 50.0,
+            gamma: 5.0 / 3.0,
+            alpha: 0.8,
+            balsara: true,
+            courant: 0.3,
+            h_tolerance: 1e-4,
+            h_max: 1e3,
+            limiter_bins: Some(2),
+            shape: TreeShape {
+                leaf_size: 8,
+                group_size: 64,
+            },
+        }
+    }
+}
+
+/// Counts of the last SPH force computation.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct HydroStats {
+    /// Active gas particles.
+    pub active: usize,
+    /// Smoothing-length iterations summed over the active particles.
+    pub h_iterations: u64,
+    /// Particles woken up by the limiter in the last kick.
+    pub woken: usize,
+}
+
+/// The gas state predicted to the current time (eqs. 4.4–4.7), gas order.
+#[derive(Clone, Debug, Default)]
+pub struct Predicted {
+    /// Velocity [km/s].
+    pub vel: Vec<DVec3>,
+    /// Entropy A.
+    pub entropy: Vec<f64>,
+    /// Density [1e10 M☉/kpc³].
+    pub rho: Vec<f64>,
+    /// Smoothing length [kpc].
+    pub h: Vec<f64>,
+}
+
+/// The SPH solver of a run.
+#[derive(Clone, Debug)]
+pub struct Hydro {
+    /// Its parameters.
+    pub params: HydroParams,
+    /// Boundary conditions.
+    pub boundary: Boundary,
+    /// Mass inside a kernel, N_ngb × the mean initial gas mass [1e10 M☉].
+    pub kernel_mass: f64,
+    /// Counts of the last force computation.
+    pub stats: HydroStats,
+    /// The gas tree of the last force computation and tree-order smoothing lengths.
+    tree: Option<(Tree, Vec<f64>, Vec<f64>)>,
+}
+
+impl Hydro {
+    /// A solver for the gas of `p`.
+    pub fn new(params: HydroParams, boundary: Boundary, p: &Particles) -> Self {
+        let ng = p.count(Species::Gas);
+        let mean = if ng > 0 {
+            p.mass[..ng].iter().sum::<f64>() / ng as f64
+        } else {
+            0.0
+        };
+        let mut params = params;
+        params.h_max = params.h_max.min(0.998 * boundary.max_radius());
+        Self {
+            params,
+            boundary,
+            kernel_mass: params.n_ngb * mean,
+            stats: HydroStats::default(),
+            tree: None,
+        }
+    }
+
+    /// Pressure [1e10 M☉/kpc³ (km/s)²] and sound speed [km/s] from A and ρ.
+    #[inline]
+    pub fn pressure_and_sound_speed(&self, entropy: f64, rho: f64) -> (f64, f64) {
+        let g = self.params.gamma;
+        let p = entropy * rho.powf(g);
+        let c = if rho > 0.0 { (g * p / rho).sqrt() } else { 0.0 };
+        (p, c)
+    }
+
+    /// Specific internal energy u = A ρ^(γ−1) / (γ − 1) [(km/s)²].
+    #[inline]
+    pub fn internal_energy(&self, entropy: f64, rho: f64) -> f64 {
+        let g = self.params.gamma;
+        entropy * rho.powf(g - 1.0) / (g - 1.0)
+    }
+
+    /// Entropy of gas at density ρ with specific internal energy u.
+    #[inline]
+    pub fn entropy_from_u(gamma: f64, u: f64, rho: f64) -> f64 {
+        (gamma - 1.0) * u / rho.powf(gamma - 1.0)
+    }
+
+    /// The gas state at integer time `ti`: velocity and entropy moved from the
+    /// middle of each step with the last derivatives (eqs. 4.4, 4.7), density and
+    /// smoothing length from the start of the step with ∇·v (eqs. 4.5, 4.6).
+    pub fn predict(p: &Particles, tl: &TimeLine, ti: u64) -> Predicted {
+        let ng = p.count(Species::Gas);
+        let t = tl.time(ti);
+        let g = &p.gas;
+        let items: Vec<(DVec3, f64, f64, f64)> = (0..ng)
+            .into_par_iter()
+            .map(|i| {
+                let t_beg = tl.time(p.ti_begin[i]);
+                let t_mid = 0.5 * (t_beg + tl.time(p.ti_end[i]));
+                let vel = p.vel[i] + p.acc[i] * (t - t_mid);
+                let a = g.entropy[i] + g.da_dt[i] * (t - t_mid);
+                let x = g.div_v[i] * (t - t_beg);
+                (vel, a, g.rho[i] * (-x).exp(), g.h[i] * (x / 3.0).exp())
+            })
+            .collect();
+        let mut out = Predicted::default();
+        for (v, a, r, h) in items {
+            out.vel.push(v);
+            out.entropy.push(a);
+            out.rho.push(r);
+            out.h.push(h);
+        }
+        out
+    }
+
+    /// Computes density, gradients and forces of the active gas at integer time
+    /// `ti` on the current positions, stores them in `p.gas`, and returns the
+    /// hydro acceleration of each gas particle (zero when inactive) and the
+    /// shortest neighbour bin of each.
+    pub fn forces(
+        &mut self,
+        p: &mut Particles,
+        tl: &TimeLine,
+        ti: u64,
+        active: &[bool],
+    ) -> (Vec<DVec3>, Vec<u8>) {
+        let ng = p.count(Species::Gas);
+        let mut acc = vec![DVec3::ZERO; ng];
+        let mut min_bin = vec![MAX_BIN; ng];
+        if ng == 0 {
+            self.tree = None;
+            self.stats = HydroStats::default();
+            return (acc, min_bin);
+        }
+        let pred = Self::predict(p, tl, ti);
+        let tree = Tree::build(&p.pos[..ng], &p.mass[..ng], self.params.shape);
+        let order: Vec<usize> = tree.order.iter().map(|&i| i as usize).collect();
+        let targets: Vec<usize> = (0..ng).filter(|&k| active[order[k]]).collect();
+        let mut h: Vec<f64> = order.iter().map(|&i| pred.h[i]).collect();
+        let mut rho: Vec<f64> = order.iter().map(|&i| pred.rho[i]).collect();
+        let mut f_grad: Vec<f64> = order.iter().map(|&i| p.gas.f_grad[i]).collect();
+        let dp = DensityParams {
+            kernel_mass: self.kernel_mass,
+            tolerance: self.params.h_tolerance,
+            h_max: self.params.h_max,
+        };
+        let guesses: Vec<f64> = targets.iter().map(|&k| h[k]).collect();
+        let dens = density_all(&tree, &self.boundary, &targets, &guesses, &dp);
+        let mut h_iterations = 0u64;
+        for (&k, d) in targets.iter().zip(&dens) {
+            h[k] = d.h;
+            rho[k] = d.rho;
+            f_grad[k] = d.f_grad;
+            h_iterations += d.iterations as u64;
+        }
+        let hmax = cell_h_max(&tree, &h);
+        let vel: Vec<DVec3> = order.iter().map(|&i| pred.vel[i]).collect();
+        let (pressure, sound_speed): (Vec<f64>, Vec<f64>) = order
+            .iter()
+            .zip(&rho)
+            .map(|(&i, &r)| self.pressure_and_sound_speed(pred.entropy[i], r))
+            .unzip();
+        let bins: Vec<u8> = order.iter().map(|&i| p.time_bin[i]).collect();
+        let view = GasView {
+            vel: &vel,
+            h: &h,
+            rho: &rho,
+            f_grad: &f_grad,
+            pressure: &pressure,
+            sound_speed: &sound_speed,
+            time_bin: &bins,
+            boundary: self.boundary,
+        };
+        let grads = gradients(&tree, &hmax, &view, &targets);
+        let mut bal: Vec<f64> = order.iter().map(|&i| p.gas.balsara[i]).collect();
+        for (&k, g) in targets.iter().zip(&grads) {
+            bal[k] = balsara(g, sound_speed[k], h[k]);
+        }
+        let visc = Viscosity {
+            alpha: self.params.alpha,
+            gamma: self.params.gamma,
+            balsara: self.params.balsara,
+        };
+        let forces = hydro_forces(&tree, &hmax, &view, &bal, &visc, &targets);
+        let g = &mut p.gas;
+        for ((&k, d), (gr, f)) in targets.iter().zip(&dens).zip(grads.iter().zip(&forces)) {
+            let i = order[k];
+            g.rho[i] = d.rho;
+            g.h[i] = d.h;
+            g.f_grad[i] = d.f_grad;
+            g.n_ngb[i] = d.n_ngb;
+            g.div_v[i] = gr.div_v;
+            g.curl_v[i] = gr.curl_v.length();
+            g.grad_rho[i] = gr.grad_rho;
+            g.balsara[i] = bal[k];
+            g.v_sig_max[i] = f.v_sig_max;
+            g.da_dt[i] = f.da_dt;
+            acc[i] = f.acc;
+            min_bin[i] = f.min_ngb_bin;
+        }
+        self.stats = HydroStats {
+            active: targets.len(),
+            h_iterations,
+            woken: 0,
+        };
+        self.tree = Some((tree, hmax, h));
+        (acc, min_bin)
+    }
+
+    /// The Courant step of gas particle i, C h / max v_sig (eq. 4.2) [internal time].
+    pub fn courant_dt(&self, p: &Particles, i: usize) -> f64 {
+        let v = p.gas.v_sig_max[i];
+        if v > 0.0 {
+            self.params.courant * p.gas.h[i] / v
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Lowers `bins` (gas order) until every pair of neighbours of the last force
+    /// computation is within the limiter's bin difference (used at start-up,
+    /// when every particle begins its step at once).
+    pub fn limit_bins(&self, bins: &mut [u8]) {
+        let (Some(d), Some((tree, hmax, h))) = (self.params.limiter_bins, &self.tree) else {
+            return;
+        };
+        for _ in 0..64 {
+            let tb: Vec<u8> = tree.order.iter().map(|&i| bins[i as usize]).collect();
+            let lowered: Vec<(usize, u8)> = (0..tree.len())
+                .into_par_iter()
+                .filter_map(|k| {
+                    let mut m = tb[k];
+                    for_each_pair(tree, &self.boundary, hmax, h, k, |j, _, _| {
+                        m = m.min(tb[j].saturating_add(d));
+                    });
+                    (m < tb[k]).then_some((tree.order[k] as usize, m))
+                })
+                .collect();
+            if lowered.is_empty() {
+                return;
+            }
+            for (i, b) in lowered {
+                bins[i] = b;
+            }
+        }
+    }
+
+    /// The wake-ups that the bins just assigned at integer time `ti` call for:
+    /// every gas neighbour j of a particle kicked now with bin b whose step ends
+    /// after the first multiple of 2^(b + limiter_bins) past `ti` gets that
+    /// multiple as its new end (the earliest such end when several neighbours
+    /// ask). Returns (particle, new end) pairs sorted by particle.
+    pub fn wake_ups(&self, p: &Particles, active: &[bool], ti: u64) -> Vec<(usize, u64)> {
+        let (Some(d), Some((tree, hmax, h))) = (self.params.limiter_bins, &self.tree) else {
+            return Vec::new();
+        };
+        let asks: Vec<(usize, u64)> = (0..tree.len())
+            .into_par_iter()
+            .filter(|&k| active[tree.order[k] as usize])
+            .flat_map_iter(|k| {
+                let i = tree.order[k] as usize;
+                let limit = p.time_bin[i] as u32 + d as u32;
+                let mut out = Vec::new();
+                if limit < MAX_BIN as u32 {
+                    let ti_w = ((ti >> limit) + 1) << limit;
+                    for_each_pair(tree, &self.boundary, hmax, h, k, |j, _, _| {
+                        let jj = tree.order[j] as usize;
+                        if p.ti_end[jj] > ti_w {
+                            out.push((jj, ti_w));
+                        }
+                    });
+                }
+                out.into_iter()
+            })
+            .collect();
+        let mut best: std::collections::BTreeMap<usize, u64> = Default::default();
+        for (j, t) in asks {
+            let e = best.entry(j).or_insert(t);
+            *e = (*e).min(t);
+        }
+        best.into_iter().collect()
+    }
+
+    /// Total thermal energy Σ m u of the gas at integer time `ti` [1e10 M☉ (km/s)²],
+    /// with predicted entropies and densities.
+    pub fn thermal_energy(&self, p: &Particles, tl: &TimeLine, ti: u64) -> f64 {
+        let pred = Self::predict(p, tl, ti);
+        (0..p.count(Species::Gas))
+            .map(|i| p.mass[i] * self.internal_energy(pred.entropy[i], pred.rho[i]))
+            .sum()
+    }
+}
