@@ -7,10 +7,9 @@
 //! linear field are exact to discretisation error). Reference for the neighbour
 //! walk: a brute-force O(N²) sum of the same kernel terms.
 
-use baryon::core::hydro::density::{density_all, DensityParams};
-use baryon::core::hydro::forces::{
-    balsara, cell_h_max, gradients, hydro_forces, GasView, Viscosity,
-};
+use baryon::core::hydro::density::{density_all, DensityParams, DensityResult};
+use baryon::core::hydro::forces::{balsara, cell_h_max, hydro_forces, GasView, Viscosity};
+use baryon::core::space::Boundary;
 use baryon::core::tree::{Tree, TreeShape};
 use glam::DVec3;
 
@@ -24,22 +23,31 @@ struct Gas {
     f: Vec<f64>,
 }
 
-fn gas(pos: Vec<DVec3>, m: f64) -> Gas {
-    let n = pos.len();
-    let tree = Tree::build(&pos, &vec![m; n], TreeShape::default());
-    let p = DensityParams {
+fn params(m: f64) -> DensityParams {
+    DensityParams {
         kernel_mass: 50.0 * m,
         tolerance: 1e-8,
         h_max: 100.0,
-    };
+    }
+}
+
+fn gas(pos: Vec<DVec3>, m: f64) -> Gas {
+    let n = pos.len();
+    let tree = Tree::build(&pos, &vec![m; n], TreeShape::default());
     let all: Vec<usize> = (0..n).collect();
-    let d = density_all(&tree, &all, &vec![0.05; n], &p);
+    let d = density_all(&tree, &Boundary::Open, &all, &vec![0.05; n], &params(m), None);
     Gas {
         tree,
         h: d.iter().map(|r| r.h).collect(),
         rho: d.iter().map(|r| r.rho).collect(),
         f: d.iter().map(|r| r.f_grad).collect(),
     }
+}
+
+/// The density loop's velocity gradients at the already solved h.
+fn gradients(g: &Gas, m: f64, vel: &[DVec3], targets: &[usize]) -> Vec<DensityResult> {
+    let guesses: Vec<f64> = targets.iter().map(|&k| g.h[k]).collect();
+    density_all(&g.tree, &Boundary::Open, targets, &guesses, &params(m), Some(vel))
 }
 
 #[test]
@@ -74,11 +82,15 @@ fn hydro_pair_forces_are_antisymmetric() {
         f_grad: &g.f,
         pressure: &pressure,
         sound_speed: &c,
+        time_bin: &vec![0u8; n],
+        boundary: Boundary::Open,
     };
     let hmax = cell_h_max(&g.tree, &g.h);
     let all: Vec<usize> = (0..n).collect();
-    let grads = gradients(&g.tree, &hmax, &view, &all);
-    let bal: Vec<f64> = (0..n).map(|i| balsara(&grads[i], c[i], g.h[i])).collect();
+    let grads = gradients(&g, 1e-4, &vel, &all);
+    let bal: Vec<f64> = (0..n)
+        .map(|i| balsara(grads[i].div_v, grads[i].curl_v.length(), c[i], g.h[i]))
+        .collect();
     let visc = Viscosity {
         alpha: 0.8,
         gamma,
@@ -104,8 +116,7 @@ fn hydro_pair_forces_are_antisymmetric() {
     for i in (0..n).step_by(401) {
         let mut vel1 = vec![DVec3::X; n];
         vel1[i] = DVec3::ZERO;
-        let v = GasView { vel: &vel1, ..view };
-        let walk = gradients(&g.tree, &hmax, &v, &[i])[0].div_v;
+        let walk = gradients(&g, m, &vel1, &[i])[0].div_v;
         let mut brute = 0.0;
         for j in 0..n {
             let rij = g.tree.pos[i] - g.tree.pos[j];
@@ -130,15 +141,12 @@ fn balsara_switch_separates_compression_from_shear() {
     let pos = common::cubic_lattice(side, dx);
     let n = pos.len();
     let g = gas(pos, 1e-5);
-    let hmax = cell_h_max(&g.tree, &g.h);
     let interior: Vec<usize> = (0..n)
         .filter(|&k| {
             let x = g.tree.pos[k] / (side as f64 * dx);
             x.min_element() > 0.3 && x.max_element() < 0.7
         })
         .collect();
-    let ones = vec![1.0; n];
-    let c = vec![1.0; n];
     for (field, expect) in [(0usize, 1.0), (1usize, 0.0)] {
         let vel: Vec<DVec3> = g
             .tree
@@ -152,17 +160,9 @@ fn balsara_switch_separates_compression_from_shear() {
                 }
             })
             .collect();
-        let view = GasView {
-            vel: &vel,
-            h: &g.h,
-            rho: &g.rho,
-            f_grad: &g.f,
-            pressure: &ones,
-            sound_speed: &c,
-        };
-        let grads = gradients(&g.tree, &hmax, &view, &interior);
+        let grads = gradients(&g, 1e-5, &vel, &interior);
         for (k, gr) in interior.iter().zip(&grads) {
-            let b = balsara(gr, 1.0, g.h[*k]);
+            let b = balsara(gr.div_v, gr.curl_v.length(), 1.0, g.h[*k]);
             assert!((b - expect).abs() < 0.02, "field {field}: balsara {b}");
             if field == 0 {
                 assert!(

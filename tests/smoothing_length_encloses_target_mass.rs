@@ -13,6 +13,7 @@
 
 use baryon::core::hydro::density::{density_all, DensityParams};
 use baryon::core::hydro::kernel;
+use baryon::core::space::Boundary;
 use baryon::core::tree::{Tree, TreeShape};
 use glam::DVec3;
 
@@ -41,7 +42,7 @@ fn smoothing_length_encloses_target_mass() {
     let targets: Vec<usize> = (0..n).collect();
     let guesses = vec![0.01; n];
     let t0 = std::time::Instant::now();
-    let res = density_all(&tree, &targets, &guesses, &p);
+    let res = density_all(&tree, &Boundary::Open, &targets, &guesses, &p, None);
     let its: Vec<u32> = res.iter().map(|r| r.iterations).collect();
     println!(
         "solve {:.3} s, iterations max {} mean {:.1}",
@@ -94,7 +95,7 @@ fn lattice_density_is_recovered() {
             x.min_element() > 0.2 && x.max_element() < 0.8
         })
         .collect();
-    let res = density_all(&tree, &targets, &vec![dx; targets.len()], &p);
+    let res = density_all(&tree, &Boundary::Open, &targets, &vec![dx; targets.len()], &p, None);
     let rho_true = m / (dx * dx * dx);
     let worst = res
         .iter()

@@ -122,7 +122,8 @@ mod tests {
         assert!((d - DVec3::new(-0.1, 0.2, -0.2)).length() < 1e-12);
         let im = b.images(DVec3::new(0.05, 1.0, 3.95), 0.1);
         assert_eq!(im.as_slice().len(), 4);
-        assert!(im.as_slice().contains(&DVec3::new(1.05, 1.0, -0.05)));
+        let corner = DVec3::new(1.05, 1.0, -0.05);
+        assert!(im.as_slice().iter().any(|y| (*y - corner).length() < 1e-12));
         assert_eq!(Boundary::Open.images(DVec3::ZERO, 1.0).as_slice().len(), 1);
     }
 }

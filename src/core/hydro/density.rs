@@ -2,6 +2,12 @@
 //! set so that its kernel holds a fixed mass, (4π/3) h³ ρ = M_SPH (eq. 3.37), and
 //! the grad-h correction f (eq. 3.40). With unequal particle masses (after star
 //! formation) the constraint stays on mass, not on neighbour number (seed ch. 4 §5).
+//!
+//! As in GADGET-2 the same loop, once h has converged, gives the velocity
+//! divergence and curl (for the Balsara switch and star formation) and the
+//! density gradient of eq. 4.39 (for the H2 column density). Candidates are
+//! gathered once from the tree within a search radius a little larger than the
+//! guess, and the Newton iterations run on that list.
 
 use super::kernel;
 use crate::core::space::Boundary;
@@ -11,8 +17,8 @@ use glam::DVec3;
 use rayon::prelude::*;
 use std::f64::consts::PI;
 
-/// Density, smoothing length and grad-h term of one particle.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Density, smoothing length, grad-h term and velocity gradients of one particle.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct DensityResult {
     /// Density [1e10 M☉/kpc³].
     pub rho: f64,
@@ -26,6 +32,12 @@ pub struct DensityResult {
     pub n_ngb: u32,
     /// Iterations the h solver took.
     pub iterations: u32,
+    /// ∇·v [km/s/kpc] (zero when no velocities were given).
+    pub div_v: f64,
+    /// ∇×v [km/s/kpc].
+    pub curl_v: DVec3,
+    /// ∇ρ (eq. 4.39) [1e10 M☉/kpc⁴].
+    pub grad_rho: DVec3,
 }
 
 /// Parameters of the smoothing-length solver.
@@ -40,17 +52,17 @@ pub struct DensityParams {
     pub h_max: f64,
 }
 
-/// ρ and ∂ρ/∂h at `x` for support `h`, summing over the tree's particles.
-fn sum_at(tree: &Tree, boundary: &Boundary, x: DVec3, h: f64) -> (f64, f64, u32) {
-    let (mut rho, mut drho, mut n) = (0.0, 0.0, 0u32);
-    for_each_within_in(tree, boundary, x, h, |k, _, r2| {
-        let r = r2.sqrt();
-        rho += tree.mass[k] * kernel::w(r, h);
-        drho += tree.mass[k] * kernel::dw_dh(r, h);
-        n += 1;
-    });
-    (rho, drho, n)
+/// A gathered neighbour candidate: tree position, separation x − x_k, r².
+#[derive(Clone, Copy)]
+struct Candidate {
+    k: usize,
+    d: DVec3,
+    r2: f64,
 }
+
+/// The candidates are gathered this much beyond the current h, so that a few
+/// Newton steps run on one list.
+const SEARCH_FACTOR: f64 = 1.25;
 
 /// Solves (4π/3) h³ ρ(h) = M at point `x` from the guess `h0` by Newton steps on
 /// ln M(h) against ln h (d ln M / d ln h = 3 + h ρ'/ρ = 3/f), each step at most a
@@ -63,29 +75,75 @@ pub fn solve_h(
     h0: f64,
     p: &DensityParams,
 ) -> DensityResult {
+    density_at(tree, boundary, x, h0, p, None)
+}
+
+/// [`solve_h`], then the velocity gradients at the solved h when `vel` gives the
+/// tree-order velocities and the particle's own velocity.
+pub fn density_at(
+    tree: &Tree,
+    boundary: &Boundary,
+    x: DVec3,
+    h0: f64,
+    p: &DensityParams,
+    vel: Option<(&[DVec3], DVec3)>,
+) -> DensityResult {
     let target = p.kernel_mass;
     let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
     let mut h = h0.clamp(1e-12, p.h_max);
+    let mut list: Vec<Candidate> = Vec::with_capacity(128);
+    let mut reach = 0.0;
     let mut it = 0;
     loop {
         it += 1;
-        let (rho, drho, n) = sum_at(tree, boundary, x, h);
+        if h > reach || list.is_empty() {
+            reach = (h * SEARCH_FACTOR).min(p.h_max.max(h));
+            list.clear();
+            for_each_within_in(tree, boundary, x, reach, |k, d, r2| {
+                list.push(Candidate { k, d, r2 })
+            });
+        }
+        let (mut rho, mut drho, mut n) = (0.0, 0.0, 0u32);
+        let h2 = h * h;
+        for c in list.iter().filter(|c| c.r2 < h2) {
+            let r = c.r2.sqrt();
+            let m = tree.mass[c.k];
+            rho += m * kernel::w(r, h);
+            drho += m * kernel::dw_dh(r, h);
+            n += 1;
+        }
         let mass = 4.0 / 3.0 * PI * h * h * h * rho;
         let g = (mass / target).ln();
         let converged = g.abs() < p.tolerance;
         let capped = h >= p.h_max && g < 0.0;
         if converged || capped || it >= 100 {
             // GADGET-2's guard: a lone particle (or a pathological h) gets no correction.
-            let x = if rho > 0.0 { h / (3.0 * rho) * drho } else { 0.0 };
-            let f_grad = if x > -0.9 { 1.0 / (1.0 + x) } else { 1.0 };
-            return DensityResult {
+            let q = if rho > 0.0 { h / (3.0 * rho) * drho } else { 0.0 };
+            let mut out = DensityResult {
                 rho,
                 h,
                 drho_dh: drho,
-                f_grad,
+                f_grad: if q > -0.9 { 1.0 / (1.0 + q) } else { 1.0 },
                 n_ngb: n,
                 iterations: it,
+                ..Default::default()
             };
+            for c in list.iter().filter(|c| c.r2 < h2 && c.r2 > 0.0) {
+                let r = c.r2.sqrt();
+                let grad = c.d * (kernel::dw_dr(r, h) / r);
+                let m = tree.mass[c.k];
+                out.grad_rho += m * grad;
+                if let Some((v, vi)) = vel {
+                    let dv = v[c.k] - vi;
+                    out.div_v += m * dv.dot(grad);
+                    out.curl_v += m * grad.cross(dv);
+                }
+            }
+            if rho > 0.0 {
+                out.div_v /= rho;
+                out.curl_v /= rho;
+            }
+            return out;
         }
         if g < 0.0 {
             lo = lo.max(h);
@@ -111,17 +169,22 @@ pub fn solve_h(
 }
 
 /// Density and smoothing length of every point in `targets` (tree positions),
-/// in parallel, each starting from its guess.
+/// in parallel, each starting from its guess; with `vel` (tree order) also the
+/// velocity divergence and curl.
 pub fn density_all(
     tree: &Tree,
     boundary: &Boundary,
     targets: &[usize],
     guesses: &[f64],
     p: &DensityParams,
+    vel: Option<&[DVec3]>,
 ) -> Vec<DensityResult> {
     targets
         .par_iter()
         .zip(guesses)
-        .map(|(&k, &h0)| solve_h(tree, boundary, tree.pos[k], h0, p))
+        .map(|(&k, &h0)| {
+            let v = vel.map(|v| (v, v[k]));
+            density_at(tree, boundary, tree.pos[k], h0, p, v)
+        })
         .collect()
 }

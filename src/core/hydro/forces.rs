@@ -1,8 +1,7 @@
-//! SPH velocity gradients and forces (seed ch. 3 §3.2.2): the conservative
-//! grad-h force of eq. 3.39, Monaghan viscosity with the signal velocity
-//! (eq. 3.31) and the Balsara switch, the entropy change of eq. 3.34, the
-//! maximal signal velocity for the Courant step (eq. 4.2), and the density
-//! gradient of eq. 4.39 (for the H2 column density).
+//! SPH forces (seed ch. 3 §3.2.2): the conservative grad-h force of eq. 3.39,
+//! Monaghan viscosity with the signal velocity (eq. 3.31) and the Balsara
+//! switch, the entropy change of eq. 3.34, and the maximal signal velocity for
+//! the Courant step (eq. 4.2). The velocity gradients come from the density loop.
 //!
 //! Every pair (i, j) closer than max(h_i, h_j) is found from both sides (the walk
 //! uses each cell's largest h), and its terms are antisymmetric, so the total
@@ -34,17 +33,6 @@ pub struct GasView<'a> {
     pub time_bin: &'a [u8],
     /// Boundary conditions.
     pub boundary: Boundary,
-}
-
-/// Velocity divergence and curl and density gradient of one particle.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Gradients {
-    /// ∇·v [km/s/kpc].
-    pub div_v: f64,
-    /// ∇×v [km/s/kpc].
-    pub curl_v: DVec3,
-    /// ∇ρ (eq. 4.39) [1e10 M☉/kpc⁴].
-    pub grad_rho: DVec3,
 }
 
 /// Hydrodynamic acceleration and entropy change of one particle.
@@ -94,37 +82,11 @@ pub fn cell_h_max(tree: &Tree, h: &[f64]) -> Vec<f64> {
     out
 }
 
-/// ∇·v, ∇×v and ∇ρ of the particles in `targets`, with each particle's own kernel.
-pub fn gradients(tree: &Tree, hmax: &[f64], g: &GasView, targets: &[usize]) -> Vec<Gradients> {
-    targets
-        .par_iter()
-        .map(|&i| {
-            let mut out = Gradients::default();
-            let hi = g.h[i];
-            for_each_pair(tree, &g.boundary, hmax, g.h, i, |j, rij, r| {
-                if r >= hi {
-                    return;
-                }
-                let grad = rij * (kernel::dw_dr(r, hi) / r);
-                let m = tree.mass[j];
-                let dv = g.vel[j] - g.vel[i];
-                out.div_v += m * dv.dot(grad);
-                out.curl_v += m * grad.cross(dv);
-                out.grad_rho += m * grad;
-            });
-            let inv = 1.0 / g.rho[i];
-            out.div_v *= inv;
-            out.curl_v *= inv;
-            out
-        })
-        .collect()
-}
-
 /// The Balsara factor |∇·v| / (|∇·v| + |∇×v| + 1e-4 c/h) (1 in pure compression,
 /// 0 in pure shear).
-pub fn balsara(grad: &Gradients, c: f64, h: f64) -> f64 {
-    let d = grad.div_v.abs();
-    d / (d + grad.curl_v.length() + 1e-4 * c / h)
+pub fn balsara(div_v: f64, curl_v: f64, c: f64, h: f64) -> f64 {
+    let d = div_v.abs();
+    d / (d + curl_v + 1e-4 * c / h)
 }
 
 /// Hydro accelerations, viscous entropy changes and signal velocities of the

@@ -9,7 +9,7 @@
 //! index (gas comes first); the tree holds the gas only.
 
 use super::density::{density_all, DensityParams};
-use super::forces::{balsara, cell_h_max, gradients, hydro_forces, GasView, Viscosity};
+use super::forces::{balsara, cell_h_max, hydro_forces, GasView, Viscosity};
 use crate::core::integrator::{TimeLine, MAX_BIN};
 use crate::core::particles::{Particles, Species};
 use crate::core::space::Boundary;
@@ -203,7 +203,8 @@ impl Hydro {
             h_max: self.params.h_max,
         };
         let guesses: Vec<f64> = targets.iter().map(|&k| h[k]).collect();
-        let dens = density_all(&tree, &self.boundary, &targets, &guesses, &dp);
+        let vel: Vec<DVec3> = order.iter().map(|&i| pred.vel[i]).collect();
+        let dens = density_all(&tree, &self.boundary, &targets, &guesses, &dp, Some(&vel));
         let mut h_iterations = 0u64;
         for (&k, d) in targets.iter().zip(&dens) {
             h[k] = d.h;
@@ -212,7 +213,6 @@ impl Hydro {
             h_iterations += d.iterations as u64;
         }
         let hmax = cell_h_max(&tree, &h);
-        let vel: Vec<DVec3> = order.iter().map(|&i| pred.vel[i]).collect();
         let (pressure, sound_speed): (Vec<f64>, Vec<f64>) = order
             .iter()
             .zip(&rho)
@@ -229,10 +229,9 @@ impl Hydro {
             time_bin: &bins,
             boundary: self.boundary,
         };
-        let grads = gradients(&tree, &hmax, &view, &targets);
         let mut bal: Vec<f64> = order.iter().map(|&i| p.gas.balsara[i]).collect();
-        for (&k, g) in targets.iter().zip(&grads) {
-            bal[k] = balsara(g, sound_speed[k], h[k]);
+        for (&k, d) in targets.iter().zip(&dens) {
+            bal[k] = balsara(d.div_v, d.curl_v.length(), sound_speed[k], h[k]);
         }
         let visc = Viscosity {
             alpha: self.params.alpha,
@@ -241,15 +240,15 @@ impl Hydro {
         };
         let forces = hydro_forces(&tree, &hmax, &view, &bal, &visc, &targets);
         let g = &mut p.gas;
-        for ((&k, d), (gr, f)) in targets.iter().zip(&dens).zip(grads.iter().zip(&forces)) {
+        for ((&k, d), f) in targets.iter().zip(&dens).zip(&forces) {
             let i = order[k];
             g.rho[i] = d.rho;
             g.h[i] = d.h;
             g.f_grad[i] = d.f_grad;
             g.n_ngb[i] = d.n_ngb;
-            g.div_v[i] = gr.div_v;
-            g.curl_v[i] = gr.curl_v.length();
-            g.grad_rho[i] = gr.grad_rho;
+            g.div_v[i] = d.div_v;
+            g.curl_v[i] = d.curl_v.length();
+            g.grad_rho[i] = d.grad_rho;
             g.balsara[i] = bal[k];
             g.v_sig_max[i] = f.v_sig_max;
             g.da_dt[i] = f.da_dt;

@@ -84,7 +84,7 @@ pub fn entropy_for_pressure(
     };
     let targets: Vec<usize> = (0..ng).collect();
     let guesses: Vec<f64> = tree.order.iter().map(|&i| p.gas.h[i as usize]).collect();
-    let d = density_all(&tree, boundary, &targets, &guesses, &dp);
+    let d = density_all(&tree, boundary, &targets, &guesses, &dp, None);
     for (k, r) in d.iter().enumerate() {
         let i = tree.order[k] as usize;
         p.gas.entropy[i] = pressure(p.pos[i]) / r.rho.powf(gamma);
