@@ -15,6 +15,7 @@ float64 h2_fraction         # H2 mass fraction of the gas hydrogen
 float64 cold_fraction       # mass fraction of gas below 1000 K
 float64 e_kin               # kinetic energy
 float64 e_pot               # gravitational potential energy
+float64 e_thermal           # thermal energy of the gas
 float64 e_tot               # total energy
 float64 wall_s              # wall-clock time since the start [s]
 string[] parameter_names    # the run-time parameters, e.g. gravity.opening_angle

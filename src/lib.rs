@@ -15,5 +15,6 @@ pub mod config;
 pub mod core;
 pub mod interfaces;
 pub mod params;
+pub mod reference;
 pub mod runner;
 pub mod snapshot;

@@ -106,6 +106,13 @@ enum BenchCommand {
         #[arg(long, default_value_t = TreeShape::default().group_size)]
         group_size: usize,
     },
+    /// SPH: Sod L1 error and Sedov radius/energy errors against run time, per
+    /// accuracy knob (resolution, Courant factor, neighbours, limiter).
+    Hydro {
+        /// Output folder for hydro.csv.
+        #[arg(long, default_value = "out/bench")]
+        out: PathBuf,
+    },
     /// Cost of publishing and recording per step (needs the ros2, mcap and rerun features).
     Live {
         /// Particles per species (gas, stars, dark matter).
@@ -171,6 +178,7 @@ fn main() {
                 group_size,
             },
         ),
+        Command::Bench(BenchCommand::Hydro { out }) => bench_hydro(out),
         Command::Bench(BenchCommand::Live {
             n,
             steps,
@@ -469,6 +477,28 @@ fn interfaces(c: InterfacesCommand) -> anyhow::Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+fn bench_hydro(out: PathBuf) -> anyhow::Result<()> {
+    use baryon::bench::hydro::{hydro_bench, HYDRO_HEADER};
+    std::fs::create_dir_all(&out)?;
+    let csv_path = out.join("hydro.csv");
+    let mut csv = std::fs::File::create(&csv_path)?;
+    writeln!(csv, "{HYDRO_HEADER}")?;
+    println!("threads: {}", rayon::current_num_threads());
+    println!("{HYDRO_HEADER}");
+    let mut failed = None;
+    hydro_bench(|r| {
+        println!("{}", r.csv());
+        if let Err(e) = writeln!(csv, "{}", r.csv()) {
+            failed = Some(e);
+        }
+    });
+    if let Some(e) = failed {
+        return Err(e.into());
+    }
+    println!("wrote {}", csv_path.display());
     Ok(())
 }
 

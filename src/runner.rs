@@ -62,7 +62,7 @@ pub trait Observer {
 
 /// Header of `stats.csv`.
 pub const STATS_HEADER: &str =
-    "step,t_myr,dt_min_myr,n_active,e_kin,e_pot,e_tot,momentum_x,momentum_y,momentum_z,wall_s,param_changes";
+    "step,t_myr,dt_min_myr,n_active,n_active_gas,e_kin,e_pot,e_thermal,e_tot,momentum_x,momentum_y,momentum_z,wall_s,param_changes";
 
 /// Writes `stats.csv`: one row per frame that carries energies.
 pub struct StatsCsv {
@@ -88,13 +88,15 @@ impl Observer for StatsCsv {
             .collect();
         writeln!(
             self.out,
-            "{},{:.9e},{:.6e},{},{:.12e},{:.12e},{:.12e},{:.6e},{:.6e},{:.6e},{:.4},{}",
+            "{},{:.9e},{:.6e},{},{},{:.12e},{:.12e},{:.12e},{:.12e},{:.6e},{:.6e},{:.6e},{:.4},{}",
             f.report.step,
             internal_to_myr(f.report.time),
             internal_to_myr(f.report.dt_min),
             f.report.n_active,
+            f.report.n_active_gas,
             e.kinetic,
             e.potential,
+            e.thermal,
             e.total(),
             e.momentum.x,
             e.momentum.y,

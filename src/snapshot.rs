@@ -3,7 +3,8 @@
 //! encoded and sent elsewhere.
 
 use crate::core::particles::{Particles, Species};
-use crate::core::units::internal_to_myr;
+use crate::core::hydro::sph::Hydro;
+use crate::core::units::{internal_to_myr, n_h_cm3, temperature_k};
 use crate::interfaces::messages::{
     Clock, Float64, GalaxyStats, Header, PointCloud2, RosMessage, Time,
 };
@@ -142,6 +143,39 @@ fn cloud(p: &Particles, species: &[Species], max: usize) -> Cloud {
     }
 }
 
+/// The gas cloud with its SPH fields: hydrogen density, temperature (from the
+/// entropy at the last density computation) and smoothing length.
+fn gas_cloud(p: &Particles, hydro: &Hydro, max: usize) -> Cloud {
+    let idx = decimate(p, p.range(Species::Gas).collect(), max);
+    let mut values = Vec::with_capacity(idx.len() * 7);
+    let g = &p.gas;
+    for i in idx {
+        let x = p.pos[i];
+        let u = hydro.internal_energy(g.entropy[i], g.rho[i]);
+        values.extend_from_slice(&[
+            x.x as f32,
+            x.y as f32,
+            x.z as f32,
+            (p.mass[i] * 1e10) as f32,
+            n_h_cm3(g.rho[i]) as f32,
+            temperature_k(u, hydro.params.gamma) as f32,
+            g.h[i] as f32,
+        ]);
+    }
+    Cloud {
+        names: vec![
+            "x",
+            "y",
+            "z",
+            "mass_msun",
+            "n_h_cm3",
+            "temperature_k",
+            "smoothing_length_kpc",
+        ],
+        values,
+    }
+}
+
 /// Builds the snapshot of a frame; clouds keep at most `max_points` points each.
 pub fn snapshot(frame: &Frame, max_points: usize) -> Snapshot {
     let parameters = frame.parameters;
@@ -178,6 +212,11 @@ pub fn snapshot(frame: &Frame, max_points: usize) -> Snapshot {
         } else {
             f64::NAN
         },
+        e_thermal: if frame.energies.is_some() {
+            e.thermal
+        } else {
+            f64::NAN
+        },
         e_tot: if frame.energies.is_some() {
             e.total()
         } else {
@@ -191,7 +230,10 @@ pub fn snapshot(frame: &Frame, max_points: usize) -> Snapshot {
         step: frame.report.step,
         t_myr: stats.t_myr,
         stats,
-        gas: cloud(p, &[Species::Gas], max_points),
+        gas: match &sim.hydro {
+            Some(h) => gas_cloud(p, h, max_points),
+            None => cloud(p, &[Species::Gas], max_points),
+        },
         stars: cloud(
             p,
             &[Species::Disc, Species::Bulge, Species::NewStars],

@@ -10,95 +10,32 @@
 //! ~15 000 wake-ups; with the limiter off the first radius is +13% and the energy
 //! error 21%, which the test also checks (the limiter is what keeps the blast).
 
-use baryon::core::gravity::{GravityModel, GravityParams};
+use baryon::bench::hydro::sedov_run;
 use baryon::core::hydro::sph::HydroParams;
-use baryon::core::particles::Species;
-use baryon::core::scene::gas::{sedov, SedovParams};
-use baryon::core::sim::{Physics, Simulation, TimeParams};
-use glam::DVec3;
+use baryon::core::scene::gas::SedovParams;
 
-const XI0: f64 = 1.15167;
-
-fn shock_radius(sim: &Simulation, dr: f64) -> (f64, f64) {
-    let p = &sim.particles;
-    let centre = DVec3::splat(0.5);
-    let nb = (0.5 / dr) as usize;
-    let mut sum = vec![0.0; nb];
-    let mut cnt = vec![0usize; nb];
-    for i in p.range(Species::Gas) {
-        let b = ((p.pos[i] - centre).length() / dr) as usize;
-        if b < nb {
-            sum[b] += p.gas.rho[i];
-            cnt[b] += 1;
-        }
-    }
-    let mean: Vec<f64> = (0..nb).map(|b| if cnt[b] > 0 { sum[b] / cnt[b] as f64 } else { 0.0 }).collect();
-    let (peak_bin, peak) = mean
-        .iter()
-        .enumerate()
-        .fold((0, 0.0), |acc, (b, &m)| if m > acc.1 { (b, m) } else { acc });
-    let half = 0.5 * (1.0 + peak);
-    let mut r = (peak_bin as f64 + 0.5) * dr;
-    for b in (peak_bin..nb).rev() {
-        if mean[b] >= half {
-            // Interpolate between this bin and the next one out.
-            let (m0, m1) = (mean[b], mean[(b + 1).min(nb - 1)]);
-            let f = if m0 > m1 { (m0 - half) / (m0 - m1) } else { 0.0 };
-            r = (b as f64 + 0.5 + f) * dr;
-            break;
-        }
-    }
-    (r, peak)
-}
-
-/// Runs the blast to the two times; returns (R / R_exact − 1, |ΔE/E|, peak density) at each.
+/// Runs the blast to R = 0.25 and 0.35; returns (R / R_exact − 1, |ΔE/E|, peak density) at each.
 fn run(limiter_bins: Option<u8>) -> Vec<(f64, f64, f64)> {
-    let params = SedovParams::default();
-    let (particles, boundary) = sedov(&params);
-    let physics = Physics {
-        gravity_model: GravityModel::None,
-        gravity: GravityParams::default(),
-        hydro: Some(HydroParams {
-            limiter_bins,
-            ..Default::default()
-        }),
-        boundary,
+    let hydro = HydroParams {
+        limiter_bins,
+        ..Default::default()
     };
-    let radius_time = |r: f64| (r / XI0).powf(2.5) * (params.density / params.energy).sqrt();
-    let times = [radius_time(0.25), radius_time(0.35)];
-    let time = TimeParams {
-        eta: 0.025,
-        dt_max: times[1] / 4.0,
-        reorder_every: 32,
-    };
-    let mut sim = Simulation::with_physics(particles, physics, time, 0.0);
-    let e0 = sim.energies().total();
-    let mut steps = 0;
-    let mut woken = 0;
-    let mut out = Vec::new();
-    for &t in &times {
-        // Measure at the first synchronised step at or after t (densities all fresh).
-        loop {
-            let r = sim.step();
-            steps += 1;
-            woken += r.woken;
-            assert!(steps < 200_000);
-            if r.synchronised && sim.time() >= t * (1.0 - 1e-12) {
-                break;
-            }
-        }
-        let t = sim.time();
-        let exact = XI0 * (params.energy * t * t / params.density).powf(0.2);
-        let (r, peak) = shock_radius(&sim, 0.5 / params.n_side as f64);
-        let e = sim.energies().total();
-        eprintln!(
-            "sedov t={t:.4}: R={r:.4} exact {exact:.4} ({:+.1}%), peak density {peak:.2}, steps {steps}, woken {woken}, |dE/E| {:.1e}",
-            100.0 * (r / exact - 1.0),
-            ((e - e0) / e0).abs()
-        );
-        out.push((r / exact - 1.0, ((e - e0) / e0).abs(), peak));
-    }
-    out
+    let (points, work) = sedov_run(&SedovParams::default(), hydro, &[0.25, 0.35], 0.25);
+    points
+        .iter()
+        .map(|p| {
+            eprintln!(
+                "sedov limiter {limiter_bins:?} t={:.4}: R {:+.1}%, peak density {:.2}, |dE/E| {:.1e}, woken {}, steps {}",
+                p.t,
+                100.0 * p.radius_error,
+                p.peak_density,
+                p.energy_error,
+                p.woken,
+                work.steps
+            );
+            (p.radius_error, p.energy_error, p.peak_density)
+        })
+        .collect()
 }
 
 #[test]

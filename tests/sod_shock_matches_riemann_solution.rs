@@ -9,17 +9,10 @@
 //! and the error stalls at 0.026 whatever the resolution. Reference: an exact
 //! Riemann solver (Toro 2009, ch. 4), itself checked on Toro's test 1.
 
-#[path = "common/riemann.rs"]
-mod riemann;
-
-use baryon::core::gravity::{GravityModel, GravityParams};
+use baryon::bench::hydro::sod_error;
 use baryon::core::hydro::sph::HydroParams;
-use baryon::core::particles::Species;
-use baryon::core::scene::gas::{sod, SodParams};
-use baryon::core::sim::{Physics, Simulation, TimeParams};
-use riemann::{Riemann, State};
-
-const T_END: f64 = 0.2;
+use baryon::core::scene::gas::SodParams;
+use baryon::reference::riemann::{Riemann, State};
 
 /// L1 density error at t = 0.2 with `tiles` glass tiles per unit length.
 fn run(tiles: usize) -> f64 {
@@ -27,42 +20,11 @@ fn run(tiles: usize) -> f64 {
         tiles_per_length: tiles,
         ..Default::default()
     };
-    let (particles, boundary) = sod(&params);
-    let physics = Physics {
-        gravity_model: GravityModel::None,
-        gravity: GravityParams::default(),
-        hydro: Some(HydroParams::default()),
-        boundary,
-    };
-    let time = TimeParams {
-        eta: 0.025,
-        dt_max: T_END / 64.0,
-        reorder_every: 32,
-    };
-    let mut sim = Simulation::with_physics(particles, physics, time, 0.0);
-    let mut steps = 0;
-    while sim.time() < T_END * (1.0 - 1e-12) {
-        sim.step();
-        steps += 1;
-        assert!(steps < 100_000, "too many steps");
-    }
-    assert!(sim.active().iter().all(|&a| a), "the run ends on a synchronised step");
-    let exact = Riemann::new(
-        State { rho: params.left.0, u: 0.0, p: params.left.1 },
-        State { rho: params.right.0, u: 0.0, p: params.right.1 },
-        params.gamma,
+    let (l1, work) = sod_error(&params, HydroParams::default());
+    eprintln!(
+        "sod tiles={tiles}: N={} steps={} L1(rho)={l1:.4} in {:.1} s",
+        work.n, work.steps, work.wall_s
     );
-    let p = &sim.particles;
-    let (mut sum, mut n) = (0.0, 0usize);
-    for i in p.range(Species::Gas) {
-        let x = p.pos[i].x;
-        if x > 0.6 && x < 1.5 {
-            sum += (p.gas.rho[i] - exact.sample((x - 1.0) / T_END).rho).abs();
-            n += 1;
-        }
-    }
-    let l1 = sum / n as f64;
-    eprintln!("sod tiles={tiles}: N={} steps={steps} L1(rho)={l1:.4}", p.len());
     l1
 }
 

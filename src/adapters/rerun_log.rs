@@ -99,11 +99,22 @@ impl RerunLogger {
             .chunks_exact(k)
             .map(|c| [c[0], c[1], c[2]])
             .collect();
-        let pts = rerun::Points3D::new(pos)
-            .with_colors([rerun::Color::from_unmultiplied_rgba(
+        let pts = rerun::Points3D::new(pos).with_radii([radius]);
+        // Gas is coloured by temperature: log T from 10^2 (blue) to 10^7 K (red).
+        let pts = match cloud.names.iter().position(|&n| n == "temperature_k") {
+            Some(t) => pts.with_colors(cloud.values.chunks_exact(k).map(|c| {
+                let f = ((c[t].max(1.0).log10() - 2.0) / 5.0).clamp(0.0, 1.0);
+                rerun::Color::from_unmultiplied_rgba(
+                    (255.0 * f) as u8,
+                    (80.0 + 100.0 * (1.0 - (2.0 * f - 1.0).abs())) as u8,
+                    (255.0 * (1.0 - f)) as u8,
+                    color[3],
+                )
+            })),
+            None => pts.with_colors([rerun::Color::from_unmultiplied_rgba(
                 color[0], color[1], color[2], color[3],
-            )])
-            .with_radii([radius]);
+            )]),
+        };
         self.rec.log(entity, &pts).map_err(to_io)
     }
 
@@ -143,6 +154,7 @@ impl Observer for RerunLogger {
             series.extend([
                 ("stats/energy/kinetic", st.e_kin),
                 ("stats/energy/potential", st.e_pot),
+                ("stats/energy/thermal", st.e_thermal),
                 ("stats/energy/total", st.e_tot),
             ]);
         }

@@ -38,6 +38,31 @@ pub const PROTON_MASS_G: f64 = 1.672_621_92e-24;
 /// Gravitational constant [cm³ g⁻¹ s⁻²].
 pub const G_CGS: f64 = 6.674_30e-8;
 
+/// Hydrogen mass fraction X of primordial gas.
+pub const HYDROGEN_MASS_FRACTION: f64 = 0.76;
+/// Mean molecular weight of neutral atomic primordial gas, 4 / (1 + 3X).
+pub const MU_NEUTRAL: f64 = 4.0 / (1.0 + 3.0 * HYDROGEN_MASS_FRACTION);
+/// Mean molecular weight of fully ionised primordial gas, 4 / (3 + 5X).
+pub const MU_IONISED: f64 = 4.0 / (3.0 + 5.0 * HYDROGEN_MASS_FRACTION);
+
+/// Hydrogen number density [cm⁻³] of gas at internal density ρ.
+#[inline]
+pub fn n_h_cm3(rho: f64) -> f64 {
+    HYDROGEN_MASS_FRACTION * rho * DENSITY_UNIT_CGS / PROTON_MASS_G
+}
+
+/// Temperature [K] of gas with specific internal energy u [(km/s)²] and index γ:
+/// neutral below 1e4 K, ionised above, and 1e4 K in between (the energies for
+/// which neither weight gives a consistent temperature, where hydrogen ionises).
+pub fn temperature_k(u: f64, gamma: f64) -> f64 {
+    let t = |mu: f64| (gamma - 1.0) * mu * PROTON_MASS_G * u * ENERGY_PER_MASS_UNIT_CGS / BOLTZMANN_CGS;
+    let neutral = t(MU_NEUTRAL);
+    if neutral < 1e4 {
+        return neutral;
+    }
+    t(MU_IONISED).max(1e4)
+}
+
 /// Converts a time in Myr to internal units.
 #[inline]
 pub fn myr_to_internal(t_myr: f64) -> f64 {
@@ -75,6 +100,20 @@ mod tests {
             "{}",
             convert(G_CGS)
         );
+    }
+
+    /// 1e4 K is continuous from both sides of the ionisation plateau, and 100 K of
+    /// neutral gas is u = 3 k T / (2 μ m_p) by hand.
+    #[test]
+    fn temperature_has_the_ionisation_plateau() {
+        let g = 5.0 / 3.0;
+        let u100 = 1.5 * BOLTZMANN_CGS * 100.0 / (MU_NEUTRAL * PROTON_MASS_G) / 1e10;
+        assert!((temperature_k(u100, g) / 100.0 - 1.0).abs() < 1e-12);
+        let u_n = 1.5 * BOLTZMANN_CGS * 1e4 / (MU_NEUTRAL * PROTON_MASS_G) / 1e10;
+        let u_i = 1.5 * BOLTZMANN_CGS * 1e4 / (MU_IONISED * PROTON_MASS_G) / 1e10;
+        assert!((temperature_k(0.999 * u_n, g) / 1e4 - 1.0).abs() < 2e-3);
+        assert_eq!(temperature_k(0.5 * (u_n + u_i), g), 1e4);
+        assert!((temperature_k(1.001 * u_i, g) / 1e4 - 1.0).abs() < 2e-3);
     }
 
     /// The time unit is 0.9778 Gyr to four figures.

@@ -314,6 +314,8 @@ pub struct GalaxyStats {
     pub e_kin: f64,
     /// Potential energy [1e10 M☉ (km/s)²].
     pub e_pot: f64,
+    /// Thermal energy of the gas [1e10 M☉ (km/s)²].
+    pub e_thermal: f64,
     /// Total energy [1e10 M☉ (km/s)²].
     pub e_tot: f64,
     /// Wall-clock time since the start [s].
@@ -341,6 +343,7 @@ impl RosMessage for GalaxyStats {
             self.cold_fraction,
             self.e_kin,
             self.e_pot,
+            self.e_thermal,
             self.e_tot,
             self.wall_s,
         ] {
@@ -364,6 +367,7 @@ impl RosMessage for GalaxyStats {
             cold_fraction: r.f64()?,
             e_kin: r.f64()?,
             e_pot: r.f64()?,
+            e_thermal: r.f64()?,
             e_tot: r.f64()?,
             wall_s: r.f64()?,
             parameter_names: r.string_seq()?,
@@ -419,7 +423,8 @@ pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
                 cold_fraction: 0.5,
                 e_kin: 1.0e5,
                 e_pot: -2.0e5,
-                e_tot: -1.0e5,
+                e_thermal: 2.5e4,
+                e_tot: -0.75e5,
                 wall_s: 33.0,
                 parameter_names: vec!["gravity.opening_angle".into(), "live.publish_every".into()],
                 parameter_values: vec![0.7, 1.0],

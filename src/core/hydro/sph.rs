@@ -71,6 +71,9 @@ pub struct HydroStats {
     pub h_iterations: u64,
     /// Particles woken up by the limiter in the last kick.
     pub woken: usize,
+    /// Wall time of the last computation [s]: prediction and tree, density
+    /// loop, force loop.
+    pub seconds: [f64; 3],
 }
 
 /// The gas state predicted to the current time (eqs. 4.4–4.7), gas order.
@@ -190,6 +193,7 @@ impl Hydro {
             self.stats = HydroStats::default();
             return (acc, min_bin);
         }
+        let clock = std::time::Instant::now();
         let pred = Self::predict(p, tl, ti);
         let tree = Tree::build(&p.pos[..ng], &p.mass[..ng], self.params.shape);
         let order: Vec<usize> = tree.order.iter().map(|&i| i as usize).collect();
@@ -204,7 +208,9 @@ impl Hydro {
         };
         let guesses: Vec<f64> = targets.iter().map(|&k| h[k]).collect();
         let vel: Vec<DVec3> = order.iter().map(|&i| pred.vel[i]).collect();
+        let t_tree = clock.elapsed().as_secs_f64();
         let dens = density_all(&tree, &self.boundary, &targets, &guesses, &dp, Some(&vel));
+        let t_density = clock.elapsed().as_secs_f64();
         let mut h_iterations = 0u64;
         for (&k, d) in targets.iter().zip(&dens) {
             h[k] = d.h;
@@ -255,10 +261,12 @@ impl Hydro {
             acc[i] = f.acc;
             min_bin[i] = f.min_ngb_bin;
         }
+        let t_forces = clock.elapsed().as_secs_f64();
         self.stats = HydroStats {
             active: targets.len(),
             h_iterations,
             woken: 0,
+            seconds: [t_tree, t_density - t_tree, t_forces - t_density],
         };
         self.tree = Some((tree, hmax, h));
         (acc, min_bin)

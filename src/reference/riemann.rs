@@ -2,20 +2,29 @@
 //! the star-region pressure from Newton iterations on the pressure function,
 //! then sampling of the self-similar solution at x/t.
 
-/// A primitive state: density, velocity, pressure.
-#[derive(Clone, Copy, Debug)]
+/// A primitive state.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct State {
+    /// Density.
     pub rho: f64,
+    /// Velocity.
     pub u: f64,
+    /// Pressure.
     pub p: f64,
 }
 
 /// The exact solution of one Riemann problem.
+#[derive(Clone, Copy, Debug)]
 pub struct Riemann {
+    /// Left state.
     pub left: State,
+    /// Right state.
     pub right: State,
+    /// Adiabatic index.
     pub gamma: f64,
+    /// Pressure in the star region.
     pub p_star: f64,
+    /// Velocity in the star region (of the contact).
     pub u_star: f64,
 }
 
@@ -41,6 +50,7 @@ fn f_k(p: f64, s: &State, g: f64) -> (f64, f64) {
 }
 
 impl Riemann {
+    /// Solves the problem with the interface at x = 0, t = 0.
     pub fn new(left: State, right: State, gamma: f64) -> Self {
         let g = gamma;
         let mut p = 0.5 * (left.p + right.p);

@@ -1,5 +1,7 @@
 //! Error against run time for the gravity accuracy knobs (`baryon bench gravity`).
 
+pub mod hydro;
+
 use crate::core::gravity::direct::direct_sum;
 use crate::core::gravity::softening::support_for_epsilon;
 use crate::core::scene::plummer::{plummer, PlummerParams};
