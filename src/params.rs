@@ -111,6 +111,18 @@ pub const SPECS: &[Spec] = &[
         needs: Some("gravity"),
     },
     Spec {
+        name: "hydro.courant",
+        kind: Kind::Double { min: 0.01, max: 1.0 },
+        description: "Courant factor C of dt = C h / max v_sig (dimensionless)",
+        needs: Some("hydro"),
+    },
+    Spec {
+        name: "hydro.viscosity_alpha",
+        kind: Kind::Double { min: 0.0, max: 5.0 },
+        description: "Monaghan artificial viscosity alpha (dimensionless)",
+        needs: Some("hydro"),
+    },
+    Spec {
         name: "live.cloud_max_points",
         kind: Kind::Integer {
             min: 1,
@@ -206,6 +218,8 @@ pub fn declared_values(cfg: &Config) -> Vec<(&'static str, Value)> {
         .map(|s| {
             let v = match s.name {
                 "gravity.opening_angle" => Value::Double(cfg.gravity.opening_angle),
+                "hydro.courant" => Value::Double(cfg.hydro.courant),
+                "hydro.viscosity_alpha" => Value::Double(cfg.hydro.viscosity_alpha),
                 "live.cloud_max_points" => Value::Integer(cfg.live.cloud_max_points as i64),
                 "live.publish_every" => Value::Integer(cfg.live.publish_every as i64),
                 "run.paused" => Value::Bool(false),

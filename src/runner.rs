@@ -164,6 +164,16 @@ impl Runner {
                         },
                     };
                 }
+                ("hydro.courant", Value::Double(c)) => {
+                    if let Some(h) = &mut self.sim.hydro {
+                        h.params.courant = c;
+                    }
+                }
+                ("hydro.viscosity_alpha", Value::Double(a)) => {
+                    if let Some(h) = &mut self.sim.hydro {
+                        h.params.alpha = a;
+                    }
+                }
                 ("run.paused", Value::Bool(p)) => self.paused = p,
                 _ => {}
             }
