@@ -20,7 +20,13 @@ fn main() {
     let physics = Physics {
         gravity_model: GravityModel::None,
         gravity: GravityParams::default(),
-        hydro: Some(HydroParams::default()),
+        hydro: Some(HydroParams {
+            shape: baryon::core::tree::TreeShape {
+                leaf_size: std::env::var("LEAF").map(|s| s.parse().unwrap()).unwrap_or(8),
+                group_size: 64,
+            },
+            ..Default::default()
+        }),
         boundary,
     };
     let time = TimeParams { eta: 0.025, dt_max: 1e-3, reorder_every: 64 };

@@ -99,6 +99,11 @@ pub fn hydro_forces(
     visc: &Viscosity,
     targets: &[usize],
 ) -> Vec<HydroForce> {
+    // Per-particle factors, so that the pair loop divides once per pair.
+    let (term, inv_h): (Vec<f64>, Vec<f64>) = (0..g.h.len())
+        .into_par_iter()
+        .map(|j| (g.f_grad[j] * g.pressure[j] / (g.rho[j] * g.rho[j]), 1.0 / g.h[j]))
+        .unzip();
     targets
         .par_iter()
         .map(|&i| {
@@ -107,33 +112,29 @@ pub fn hydro_forces(
                 min_ngb_bin: g.time_bin[i],
                 ..Default::default()
             };
-            let (hi, rhoi) = (g.h[i], g.rho[i]);
-            let pi_term = g.f_grad[i] * g.pressure[i] / (rhoi * rhoi);
+            let rhoi = g.rho[i];
             let mut visc_heat = 0.0;
             for_each_pair(tree, &g.boundary, hmax, g.h, i, |j, rij, r| {
-                let hj = g.h[j];
                 out.min_ngb_bin = out.min_ngb_bin.min(g.time_bin[j]);
-                let dwi = kernel::dw_dr(r, hi) / r;
-                let dwj = kernel::dw_dr(r, hj) / r;
-                let pj_term = g.f_grad[j] * g.pressure[j] / (g.rho[j] * g.rho[j]);
+                let inv_r = 1.0 / r;
+                let dwi = kernel::dw_dr_over_r(r, inv_r, inv_h[i]);
+                let dwj = kernel::dw_dr_over_r(r, inv_r, inv_h[j]);
                 let m = tree.mass[j];
-                let vij = g.vel[i] - g.vel[j];
-                let vr = vij.dot(rij);
-                let w = (vr / r).min(0.0);
+                let vr = (g.vel[i] - g.vel[j]).dot(rij);
+                let w = (vr * inv_r).min(0.0);
                 let v_sig = g.sound_speed[i] + g.sound_speed[j] - 3.0 * w;
                 out.v_sig_max = out.v_sig_max.max(v_sig);
                 let mut pi_ij = 0.0;
                 if w < 0.0 {
-                    let rho_ij = 0.5 * (rhoi + g.rho[j]);
                     let f = if visc.balsara {
                         0.5 * (balsara_f[i] + balsara_f[j])
                     } else {
                         1.0
                     };
-                    pi_ij = -0.5 * visc.alpha * v_sig * w / rho_ij * f;
+                    pi_ij = -visc.alpha * v_sig * w / (rhoi + g.rho[j]) * f;
                 }
                 let dw_mean = 0.5 * (dwi + dwj);
-                out.acc -= rij * (m * (pi_term * dwi + pj_term * dwj + pi_ij * dw_mean));
+                out.acc -= rij * (m * (term[i] * dwi + term[j] * dwj + pi_ij * dw_mean));
                 visc_heat += m * pi_ij * vr * dw_mean;
             });
             out.da_dt = 0.5 * (visc.gamma - 1.0) / rhoi.powf(visc.gamma - 1.0) * visc_heat;

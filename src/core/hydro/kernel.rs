@@ -42,3 +42,37 @@ pub fn dw_dr(r: f64, h: f64) -> f64 {
 pub fn dw_dh(r: f64, h: f64) -> f64 {
     -(3.0 * w(r, h) + r * dw_dr(r, h)) / h
 }
+
+/// ∂W/∂r / r at separation r [1/kpc⁵] (the factor of the separation vector in
+/// ∇W), from r, 1/r and 1/h, so that pair loops need no division per kernel.
+#[inline]
+pub fn dw_dr_over_r(r: f64, inv_r: f64, inv_h: f64) -> f64 {
+    let u = r * inv_h;
+    let h2 = inv_h * inv_h;
+    let h4 = h2 * h2;
+    if u < 0.5 {
+        NORM * h4 * inv_h * (-12.0 + 18.0 * u)
+    } else if u < 1.0 {
+        let v = 1.0 - u;
+        NORM * h4 * (-6.0 * v * v) * inv_r
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The division-free form equals ∂W/∂r divided by r.
+    #[test]
+    fn dw_dr_over_r_matches_dw_dr() {
+        for k in 1..200 {
+            let r = k as f64 * 0.006;
+            let h = 0.9;
+            let a = dw_dr(r, h) / r;
+            let b = dw_dr_over_r(r, 1.0 / r, 1.0 / h);
+            assert!((a - b).abs() <= 1e-12 * a.abs().max(1e-300), "{r}: {a} {b}");
+        }
+    }
+}
