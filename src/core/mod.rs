@@ -1,5 +1,6 @@
 //! The simulation core: pure numerics, no I/O, no middleware.
 
+pub mod cooling;
 pub mod diagnostics;
 pub mod gravity;
 pub mod hydro;
