@@ -4,8 +4,7 @@
 //! formation) the constraint stays on mass, not on neighbour number (seed ch. 4 §5).
 //!
 //! As in GADGET-2 the same loop, once h has converged, gives the velocity
-//! divergence and curl (for the Balsara switch and star formation) and the
-//! density gradient of eq. 4.39 (for the H2 column density). Candidates are
+//! divergence and curl (for the Balsara switch and star formation). Candidates are
 //! gathered once from the tree within a search radius a little larger than the
 //! guess, and the Newton iterations run on that list.
 
@@ -36,8 +35,6 @@ pub struct DensityResult {
     pub div_v: f64,
     /// ∇×v [km/s/kpc].
     pub curl_v: DVec3,
-    /// ∇ρ (eq. 4.39) [1e10 M☉/kpc⁴].
-    pub grad_rho: DVec3,
 }
 
 /// Parameters of the smoothing-length solver.
@@ -128,12 +125,11 @@ pub fn density_at(
                 iterations: it,
                 ..Default::default()
             };
-            for c in list.iter().filter(|c| c.r2 < h2 && c.r2 > 0.0) {
-                let r = c.r2.sqrt();
-                let grad = c.d * (kernel::dw_dr(r, h) / r);
-                let m = tree.mass[c.k];
-                out.grad_rho += m * grad;
-                if let Some((v, vi)) = vel {
+            if let Some((v, vi)) = vel {
+                for c in list.iter().filter(|c| c.r2 < h2 && c.r2 > 0.0) {
+                    let r = c.r2.sqrt();
+                    let grad = c.d * (kernel::dw_dr(r, h) / r);
+                    let m = tree.mass[c.k];
                     let dv = v[c.k] - vi;
                     out.div_v += m * dv.dot(grad);
                     out.curl_v += m * grad.cross(dv);

@@ -1,7 +1,9 @@
 //! SPH forces (seed ch. 3 §3.2.2): the conservative grad-h force of eq. 3.39,
 //! Monaghan viscosity with the signal velocity (eq. 3.31) and the Balsara
 //! switch, the entropy change of eq. 3.34, and the maximal signal velocity for
-//! the Courant step (eq. 4.2). The velocity gradients come from the density loop.
+//! the Courant step (eq. 4.2), and the density gradient of eq. 4.39 (for the H2
+//! column density), which needs the neighbours' densities. The velocity
+//! gradients come from the density loop.
 //!
 //! Every pair (i, j) closer than max(h_i, h_j) is found from both sides (the walk
 //! uses each cell's largest h), and its terms are antisymmetric, so the total
@@ -46,6 +48,9 @@ pub struct HydroForce {
     pub v_sig_max: f64,
     /// Shortest time bin among the neighbours (the particle's own if it has none).
     pub min_ngb_bin: u8,
+    /// Density gradient of eq. 4.39, ∇ρ_i = Σ_j m_j (ρ_j − ρ_i) ∇_i W(r_ij, h_i) / ρ_i,
+    /// zero for a uniform density [1e10 M☉/kpc⁴].
+    pub grad_rho: DVec3,
 }
 
 /// Viscosity parameters.
@@ -136,7 +141,9 @@ pub fn hydro_forces(
                 let dw_mean = 0.5 * (dwi + dwj);
                 out.acc -= rij * (m * (term[i] * dwi + term[j] * dwj + pi_ij * dw_mean));
                 visc_heat += m * pi_ij * vr * dw_mean;
+                out.grad_rho += rij * (m * (g.rho[j] - rhoi) * dwi);
             });
+            out.grad_rho /= rhoi;
             out.da_dt = 0.5 * (visc.gamma - 1.0) / rhoi.powf(visc.gamma - 1.0) * visc_heat;
             out
         })

@@ -254,7 +254,7 @@ impl Hydro {
             g.n_ngb[i] = d.n_ngb;
             g.div_v[i] = d.div_v;
             g.curl_v[i] = d.curl_v.length();
-            g.grad_rho[i] = d.grad_rho;
+            g.grad_rho[i] = f.grad_rho;
             g.balsara[i] = bal[k];
             g.v_sig_max[i] = f.v_sig_max;
             g.da_dt[i] = f.da_dt;
