@@ -1,9 +1,9 @@
 //! The density gradient of seed eq. 4.39, ∇ρ_i = Σ_j m_j (ρ_j − ρ_i) ∇_i W_ij / ρ_i,
 //! vanishes for a uniform density (to round-off on a periodic lattice) and
-//! recovers a linear density profile: on a periodic lattice whose particle
-//! masses vary as 1 + 0.1 sin(2πx), the x component matches the derivative of
-X and the transverse
-//! components vanish. (The SPH density itself is smooth to second order, so
+//! recovers a smooth profile: on a periodic lattice whose particle masses vary
+//! as 1 + 0.1 sin(2πx), the x component matches the derivative of the SPH
+//! densities' sine fit to 3.5% of its amplitude (measured 2.6% at 24³) and the
+//! transverse components vanish. (The SPH density itself is smooth to second order, so
 //! the reference derivative is that of the measured sine.)
 
 use baryon::core::gravity::{GravityModel, GravityParams};
