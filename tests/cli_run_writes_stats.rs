@@ -30,23 +30,63 @@ fn cli_run_writes_stats() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "step,t_myr,dt_min_myr,n_active,e_kin,e_pot,e_tot,momentum_x,momentum_y,momentum_z,wall_s,param_changes"
+        "step,t_myr,dt_min_myr,n_active,n_active_gas,e_kin,e_pot,e_thermal,e_tot,momentum_x,momentum_y,momentum_z,wall_s,param_changes"
     );
     let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').take(11).map(|x| x.parse().unwrap()).collect())
+        .map(|l| l.split(',').take(13).map(|x| x.parse().unwrap()).collect())
         .collect();
     assert!(rows.len() > 100);
     let e_exact = -baryon::core::units::G * 0.75 * 0.25 / 2.0;
-    let e0 = rows[0][6];
+    let e0 = rows[0][8];
     assert!((e0 / e_exact - 1.0).abs() < 1e-9, "{e0} vs {e_exact}");
     for r in &rows {
         assert!(
-            ((r[6] - e0) / e0).abs() < 1e-3,
+            ((r[8] - e0) / e0).abs() < 1e-3,
             "energy drift at step {}",
             r[0]
         );
     }
     let last = rows.last().unwrap();
     assert!((last[1] - 100.0).abs() < 1e-6, "ends at the end time");
+    std::fs::remove_dir_all(&out).ok();
+}
+
+/// A hydro scene from its config file: the gas box's thermal energy in stats.csv
+/// is M P / ((γ − 1) ρ) = 1.5 (internal units) within the 0.5% by which the SPH
+/// density of a 10³ lattice differs from 1 (measured 1.5035), the same at every
+/// row to 1e-12, and nothing moves.
+#[test]
+fn cli_runs_a_hydro_scene() {
+    let out = std::env::temp_dir().join(format!("baryon-cli-hydro-{}", std::process::id()));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_baryon"))
+        .args([
+            "run",
+            "config/gas_box.toml",
+            "--quiet",
+            "--set",
+            "ic.n_side=10",
+            "--set",
+            "time.end_myr=200",
+            "--set",
+            "live.enabled=false",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(out.join("stats.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').take(13).map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert!(rows.len() >= 8, "{} rows", rows.len());
+    for r in &rows {
+        assert!((r[7] / 1.5 - 1.0).abs() < 5e-3, "thermal energy {}", r[7]);
+        assert!((r[7] / rows[0][7] - 1.0).abs() < 1e-12, "thermal energy changes: {}", r[7]);
+        assert!(r[5].abs() < 1e-18, "kinetic energy {}", r[5]);
+        assert_eq!(r[4], 1000.0, "every gas particle active (synchronised box)");
+    }
     std::fs::remove_dir_all(&out).ok();
 }
