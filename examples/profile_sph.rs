@@ -22,14 +22,20 @@ fn main() {
         gravity: GravityParams::default(),
         hydro: Some(HydroParams {
             shape: baryon::core::tree::TreeShape {
-                leaf_size: std::env::var("LEAF").map(|s| s.parse().unwrap()).unwrap_or(8),
+                leaf_size: std::env::var("LEAF")
+                    .map(|s| s.parse().unwrap())
+                    .unwrap_or(8),
                 group_size: 64,
             },
             ..Default::default()
         }),
         boundary,
     };
-    let time = TimeParams { eta: 0.025, dt_max: 1e-3, reorder_every: 64 };
+    let time = TimeParams {
+        eta: 0.025,
+        dt_max: 1e-3,
+        reorder_every: 64,
+    };
     let mut sim = Simulation::with_physics(p, physics, time, 0.0);
     let mut sums = [0.0; 3];
     let clock = Instant::now();
@@ -37,8 +43,8 @@ fn main() {
     for _ in 0..steps {
         sim.step();
         let s = sim.hydro.as_ref().unwrap().stats;
-        for k in 0..3 {
-            sums[k] += s.seconds[k];
+        for (sum, x) in sums.iter_mut().zip(s.seconds) {
+            *sum += x;
         }
     }
     let total = clock.elapsed().as_secs_f64();

@@ -7,20 +7,20 @@
 
 use crate::core::gravity::{GravityModel, GravityParams};
 use crate::core::hydro::sph::HydroParams;
+use crate::core::particles::Particles;
 use crate::core::scene::gas::{
     evrard, gas_box, sedov, sod, EvrardParams, GasBoxParams, SedovParams, SodParams,
 };
-use crate::core::sim::Physics;
-use crate::core::space::Boundary;
-use glam::DVec3;
-use crate::core::particles::Particles;
 use crate::core::scene::kepler::{kepler, KeplerParams};
 use crate::core::scene::plummer::{plummer, PlummerParams};
 use crate::core::scene::Module;
+use crate::core::sim::Physics;
 use crate::core::sim::{Simulation, TimeParams};
+use crate::core::space::Boundary;
 use crate::core::tree::walk::Opening;
 use crate::core::tree::TreeShape;
 use crate::core::units::myr_to_internal;
+use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -405,6 +405,26 @@ fn check(
     }
 }
 
+/// An integer key in [lo, hi].
+fn int_in(key: &str, v: usize, lo: usize, hi: usize) -> Result<(), ConfigError> {
+    check(
+        (lo..=hi).contains(&v),
+        key,
+        v,
+        &format!("an integer in [{lo}, {hi}]"),
+    )
+}
+
+/// A number key in the closed interval [lo, hi].
+fn number_in(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
+    check(
+        (lo..=hi).contains(&v),
+        key,
+        v,
+        &format!("a number in [{lo}, {hi}]"),
+    )
+}
+
 fn positive(key: &str, v: f64) -> Result<(), ConfigError> {
     check(v.is_finite() && v > 0.0, key, v, "a finite number > 0")
 }
@@ -505,12 +525,7 @@ impl Config {
                 pressure,
                 velocity_km_s,
             } => {
-                check(
-                    (4..=512).contains(n_side),
-                    "ic.n_side",
-                    n_side,
-                    "an integer in [4, 512]",
-                )?;
+                int_in("ic.n_side", *n_side, 4, 512)?;
                 positive("ic.size_kpc", *size_kpc)?;
                 positive("ic.density", *density)?;
                 check(
@@ -530,12 +545,7 @@ impl Config {
                 tiles_per_length,
                 glass_particles,
             } => {
-                check(
-                    (1..=64).contains(tiles_per_length),
-                    "ic.tiles_per_length",
-                    tiles_per_length,
-                    "an integer in [1, 64]",
-                )?;
+                int_in("ic.tiles_per_length", *tiles_per_length, 1, 64)?;
                 check(
                     (800..=100_000).contains(glass_particles),
                     "ic.glass_particles",
@@ -549,12 +559,7 @@ impl Config {
                 energy,
                 ambient_fraction,
             } => {
-                check(
-                    (8..=512).contains(n_side),
-                    "ic.n_side",
-                    n_side,
-                    "an integer in [8, 512]",
-                )?;
+                int_in("ic.n_side", *n_side, 8, 512)?;
                 positive("ic.size_kpc", *size_kpc)?;
                 positive("ic.energy", *energy)?;
                 check(
@@ -570,55 +575,30 @@ impl Config {
                 radius_kpc,
                 u_over_gm_r,
             } => {
-                check(
-                    *n >= 100 && *n <= 1 << 26,
-                    "ic.n",
-                    n,
-                    "an integer in [100, 2^26]",
-                )?;
+                int_in("ic.n", *n, 100, 1 << 26)?;
                 positive("ic.mass_1e10msun", *mass_1e10msun)?;
                 positive("ic.radius_kpc", *radius_kpc)?;
                 positive("ic.u_over_gm_r", *u_over_gm_r)?;
             }
         }
         let h = &self.hydro;
-        check(
-            (8.0..=500.0).contains(&h.neighbours),
-            "hydro.neighbours",
-            h.neighbours,
-            "a number in [8, 500]",
-        )?;
+        number_in("hydro.neighbours", h.neighbours, 8.0, 500.0)?;
         check(
             h.gamma > 1.0 && h.gamma <= 3.0,
             "hydro.gamma",
             h.gamma,
             "a number in (1, 3]",
         )?;
-        check(
-            (0.0..=5.0).contains(&h.viscosity_alpha),
-            "hydro.viscosity_alpha",
-            h.viscosity_alpha,
-            "a number in [0, 5]",
-        )?;
+        number_in("hydro.viscosity_alpha", h.viscosity_alpha, 0.0, 5.0)?;
         check(
             h.courant > 0.0 && h.courant <= 1.0,
             "hydro.courant",
             h.courant,
             "a number in (0, 1]",
         )?;
-        check(
-            (1e-10..=0.1).contains(&h.h_tolerance),
-            "hydro.h_tolerance",
-            h.h_tolerance,
-            "a number in [1e-10, 0.1]",
-        )?;
+        number_in("hydro.h_tolerance", h.h_tolerance, 1e-10, 0.1)?;
         positive("hydro.h_max_kpc", h.h_max_kpc)?;
-        check(
-            h.limiter_bins <= 20,
-            "hydro.limiter_bins",
-            h.limiter_bins,
-            "an integer in [0, 20] (0: off)",
-        )?;
+        int_in("hydro.limiter_bins", h.limiter_bins as usize, 0, 20)?;
         if self.has(Module::Gravity) && self.boundary() != Boundary::Open {
             return Err(invalid(
                 "scene.modules",

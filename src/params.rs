@@ -112,7 +112,10 @@ pub const SPECS: &[Spec] = &[
     },
     Spec {
         name: "hydro.courant",
-        kind: Kind::Double { min: 0.01, max: 1.0 },
+        kind: Kind::Double {
+            min: 0.01,
+            max: 1.0,
+        },
         description: "Courant factor C of dt = C h / max v_sig (dimensionless)",
         needs: Some("hydro"),
     },

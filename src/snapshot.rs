@@ -2,8 +2,8 @@
 //! particle clouds, built on the simulation thread from a [`Frame`] (cheap copies),
 //! encoded and sent elsewhere.
 
-use crate::core::particles::{Particles, Species};
 use crate::core::hydro::sph::Hydro;
+use crate::core::particles::{Particles, Species};
 use crate::core::units::{internal_to_myr, n_h_cm3, temperature_k};
 use crate::interfaces::messages::{
     Clock, Float64, GalaxyStats, Header, PointCloud2, RosMessage, Time,

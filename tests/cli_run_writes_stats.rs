@@ -84,7 +84,11 @@ fn cli_runs_a_hydro_scene() {
     assert!(rows.len() >= 8, "{} rows", rows.len());
     for r in &rows {
         assert!((r[7] / 1.5 - 1.0).abs() < 5e-3, "thermal energy {}", r[7]);
-        assert!((r[7] / rows[0][7] - 1.0).abs() < 1e-12, "thermal energy changes: {}", r[7]);
+        assert!(
+            (r[7] / rows[0][7] - 1.0).abs() < 1e-12,
+            "thermal energy changes: {}",
+            r[7]
+        );
         assert!(r[5].abs() < 1e-18, "kinetic energy {}", r[5]);
         assert_eq!(r[4], 1000.0, "every gas particle active (synchronised box)");
     }

@@ -38,7 +38,13 @@ fn run(delta: f64) -> Simulation {
 #[test]
 fn density_gradient_matches_linear_profile() {
     let flat = run(0.0);
-    let g0 = flat.particles.gas.grad_rho.iter().map(|g| g.length()).fold(0.0, f64::max);
+    let g0 = flat
+        .particles
+        .gas
+        .grad_rho
+        .iter()
+        .map(|g| g.length())
+        .fold(0.0, f64::max);
     assert!(g0 < 1e-10, "uniform lattice: |grad rho| = {g0}");
 
     let sim = run(0.1);

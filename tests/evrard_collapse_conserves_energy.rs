@@ -11,8 +11,8 @@ use baryon::core::gravity::{GravityModel, GravityParams};
 use baryon::core::hydro::sph::HydroParams;
 use baryon::core::scene::gas::{evrard, EvrardParams};
 use baryon::core::sim::{Physics, Simulation, TimeParams};
-use baryon::core::tree::walk::Opening;
 use baryon::core::space::Boundary;
+use baryon::core::tree::walk::Opening;
 
 #[test]
 fn evrard_collapse_conserves_energy() {
@@ -65,6 +65,9 @@ fn evrard_collapse_conserves_energy() {
     );
     assert!(worst < 5e-3, "energy error {worst}");
     let ratio = u_max / e0.thermal;
-    assert!(ratio > 15.0 && ratio < 45.0, "bounce heats the gas: U_max/U0 = {ratio}");
+    assert!(
+        ratio > 15.0 && ratio < 45.0,
+        "bounce heats the gas: U_max/U0 = {ratio}"
+    );
     assert!(t_kmax < 1.15, "infall peaks before the end: {t_kmax}");
 }

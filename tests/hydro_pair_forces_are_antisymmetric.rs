@@ -35,7 +35,14 @@ fn gas(pos: Vec<DVec3>, m: f64) -> Gas {
     let n = pos.len();
     let tree = Tree::build(&pos, &vec![m; n], TreeShape::default());
     let all: Vec<usize> = (0..n).collect();
-    let d = density_all(&tree, &Boundary::Open, &all, &vec![0.05; n], &params(m), None);
+    let d = density_all(
+        &tree,
+        &Boundary::Open,
+        &all,
+        &vec![0.05; n],
+        &params(m),
+        None,
+    );
     Gas {
         tree,
         h: d.iter().map(|r| r.h).collect(),
@@ -47,7 +54,14 @@ fn gas(pos: Vec<DVec3>, m: f64) -> Gas {
 /// The density loop's velocity gradients at the already solved h.
 fn gradients(g: &Gas, m: f64, vel: &[DVec3], targets: &[usize]) -> Vec<DensityResult> {
     let guesses: Vec<f64> = targets.iter().map(|&k| g.h[k]).collect();
-    density_all(&g.tree, &Boundary::Open, targets, &guesses, &params(m), Some(vel))
+    density_all(
+        &g.tree,
+        &Boundary::Open,
+        targets,
+        &guesses,
+        &params(m),
+        Some(vel),
+    )
 }
 
 #[test]

@@ -74,9 +74,16 @@ fn cooling_curve_matches_published_shape() {
     let (lt, l) = peak(0.0, 4.6, 6.0);
     assert!((5.1..=5.5).contains(&lt), "solar metal peak at log T {lt}");
     // n_e n_t / n_H² ≈ 1.2 × 1.1 at 10^5 K: log Λ_N = log Λ − 0.12 ≈ −20.96.
-    assert!((l.log10() - 0.12 + 20.96).abs() < 0.05, "log Λ = {}", l.log10());
+    assert!(
+        (l.log10() - 0.12 + 20.96).abs() < 0.05,
+        "log Λ = {}",
+        l.log10()
+    );
     let (lt0, _) = peak(-5.0, 4.0, 6.0);
-    assert!((4.1..=4.3).contains(&lt0), "primordial H peak at log T {lt0}");
+    assert!(
+        (4.1..=4.3).contains(&lt0),
+        "primordial H peak at log T {lt0}"
+    );
     let boost = t.lambda_over_nh2(10f64.powf(5.3), 0.5) / t.lambda_over_nh2(10f64.powf(5.3), -1.0);
     assert!(boost > 10.0, "metals at 10^5.3 K: ×{boost}");
     let brems = t.lambda_over_nh2(10f64.powf(8.5), 0.5) / t.lambda_over_nh2(10f64.powf(8.5), -5.0);

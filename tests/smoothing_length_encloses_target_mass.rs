@@ -95,7 +95,14 @@ fn lattice_density_is_recovered() {
             x.min_element() > 0.2 && x.max_element() < 0.8
         })
         .collect();
-    let res = density_all(&tree, &Boundary::Open, &targets, &vec![dx; targets.len()], &p, None);
+    let res = density_all(
+        &tree,
+        &Boundary::Open,
+        &targets,
+        &vec![dx; targets.len()],
+        &p,
+        None,
+    );
     let rho_true = m / (dx * dx * dx);
     let worst = res
         .iter()

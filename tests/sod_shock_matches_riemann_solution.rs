@@ -32,8 +32,16 @@ fn run(tiles: usize) -> f64 {
 #[test]
 fn riemann_reference_matches_toro() {
     let r = Riemann::new(
-        State { rho: 1.0, u: 0.0, p: 1.0 },
-        State { rho: 0.125, u: 0.0, p: 0.1 },
+        State {
+            rho: 1.0,
+            u: 0.0,
+            p: 1.0,
+        },
+        State {
+            rho: 0.125,
+            u: 0.0,
+            p: 0.1,
+        },
         1.4,
     );
     assert!((r.p_star - 0.30313).abs() < 1e-5, "{}", r.p_star);
@@ -49,5 +57,8 @@ fn sod_shock_matches_riemann_solution() {
     let fine = run(6);
     assert!(coarse < 0.028, "L1 at 3 tiles per length: {coarse}");
     assert!(fine < 0.017, "L1 at 6 tiles per length: {fine}");
-    assert!(fine < 0.75 * coarse, "error falls with resolution: {coarse} -> {fine}");
+    assert!(
+        fine < 0.75 * coarse,
+        "error falls with resolution: {coarse} -> {fine}"
+    );
 }

@@ -30,8 +30,15 @@ fn time_step_limiter_wakes_neighbours() {
         let p = &sim.particles;
         let ng = p.count(Species::Gas);
         for i in 0..ng {
-            assert!(p.ti_begin[i] <= now && now < p.ti_end[i], "particle {i} outside its step");
-            assert_eq!(p.ti_end[i] % ticks(p.time_bin[i]), 0, "particle {i} off its grid");
+            assert!(
+                p.ti_begin[i] <= now && now < p.ti_end[i],
+                "particle {i} outside its step"
+            );
+            assert_eq!(
+                p.ti_end[i] % ticks(p.time_bin[i]),
+                0,
+                "particle {i} off its grid"
+            );
         }
         for i in (0..ng).filter(|&i| sim.active()[i]) {
             let limit = p.time_bin[i] as u32 + 2;

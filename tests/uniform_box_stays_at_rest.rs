@@ -51,13 +51,19 @@ fn run(velocity: DVec3) {
         drho = drho.max((p.gas.rho[i] / rho0 - 1.0).abs());
         da = da.max((p.gas.entropy[i] / a0 - 1.0).abs());
         let x = p.pos[i];
-        assert!(x.min_element() >= 0.0 && x.max_element() < 1.0, "wrapped: {x}");
+        assert!(
+            x.min_element() >= 0.0 && x.max_element() < 1.0,
+            "wrapped: {x}"
+        );
     }
     eprintln!("bulk {velocity}: max |Δv|/c = {dv:.1e}, |Δρ/ρ| = {drho:.1e}, |ΔA/A| = {da:.1e}");
     assert!(dv < 1e-10, "{dv}");
     assert!(drho < 1e-9, "{drho}");
     assert!(da < 1e-10, "{da}");
-    assert!((rho0 - 1.0).abs() < 0.01, "SPH density of the lattice {rho0}");
+    assert!(
+        (rho0 - 1.0).abs() < 0.01,
+        "SPH density of the lattice {rho0}"
+    );
 }
 
 #[test]

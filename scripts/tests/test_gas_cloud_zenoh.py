@@ -28,7 +28,7 @@ def test_gas_cloud_carries_sph_fields(baryon, tmp_path):
     endpoint = free_endpoint()
     n_side = 16
     node = Node([baryon, "run", "config/sedov.toml", "--quiet", "--out", str(tmp_path),
-                 "--set", f"ic.n_side={n_side}", "--set", "time.end_myr=10",
+                 "--set", f"ic.n_side={n_side}", "--set", "time.max_dt_myr=0.5",
                  "--set", f'live.zenoh_listen=["{endpoint}"]'], timeout=120)
     ts = typestore()
     got = []

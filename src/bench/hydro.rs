@@ -134,17 +134,28 @@ pub fn shock_radius(sim: &Simulation, centre: DVec3, rho0: f64, dr: f64, r_max: 
         }
     }
     let mean: Vec<f64> = (0..nb)
-        .map(|b| if cnt[b] > 0 { sum[b] / cnt[b] as f64 } else { 0.0 })
+        .map(|b| {
+            if cnt[b] > 0 {
+                sum[b] / cnt[b] as f64
+            } else {
+                0.0
+            }
+        })
         .collect();
-    let (peak_bin, peak) = mean
-        .iter()
-        .enumerate()
-        .fold((0, 0.0), |acc, (b, &m)| if m > acc.1 { (b, m) } else { acc });
+    let (peak_bin, peak) =
+        mean.iter().enumerate().fold(
+            (0, 0.0),
+            |acc, (b, &m)| if m > acc.1 { (b, m) } else { acc },
+        );
     let half = 0.5 * (rho0 + peak);
     for b in (peak_bin..nb).rev() {
         if mean[b] >= half {
             let (m0, m1) = (mean[b], mean[(b + 1).min(nb - 1)]);
-            let f = if m0 > m1 { (m0 - half) / (m0 - m1) } else { 0.0 };
+            let f = if m0 > m1 {
+                (m0 - half) / (m0 - m1)
+            } else {
+                0.0
+            };
             return ((b as f64 + 0.5 + f) * dr, peak);
         }
     }

@@ -179,8 +179,7 @@ impl Simulation {
         }
         let tl = sim.timeline;
         let p = &mut sim.particles;
-        for i in 0..n {
-            let b = bins[i];
+        for (i, &b) in bins.iter().enumerate() {
             p.time_bin[i] = b;
             p.ti_begin[i] = 0;
             p.ti_end[i] = ticks(b);
@@ -272,12 +271,12 @@ impl Simulation {
             .collect();
         let tl = self.timeline;
         let p = &mut self.particles;
-        for i in 0..n {
+        for (i, &want) in wanted.iter().enumerate() {
             if !self.active[i] {
                 continue;
             }
             let dt_old = tl.time(ti) - tl.time(p.ti_begin[i]);
-            let new = allowed_bin(p.time_bin[i], wanted[i], ti);
+            let new = allowed_bin(p.time_bin[i], want, ti);
             let kick = 0.5 * (dt_old + tl.dt(new));
             p.vel[i] += p.acc[i] * kick;
             if i < ng && self.hydro.is_some() {
@@ -399,7 +398,9 @@ impl Simulation {
         let t = self.time();
         (0..p.len())
             .map(|i| {
-                let t_mid = self.timeline.time(p.ti_begin[i] + (p.ti_end[i] - p.ti_begin[i]) / 2);
+                let t_mid = self
+                    .timeline
+                    .time(p.ti_begin[i] + (p.ti_end[i] - p.ti_begin[i]) / 2);
                 p.vel[i] - p.acc[i] * (t_mid - t)
             })
             .collect()

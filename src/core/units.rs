@@ -55,7 +55,8 @@ pub fn n_h_cm3(rho: f64) -> f64 {
 /// neutral below 1e4 K, ionised above, and 1e4 K in between (the energies for
 /// which neither weight gives a consistent temperature, where hydrogen ionises).
 pub fn temperature_k(u: f64, gamma: f64) -> f64 {
-    let t = |mu: f64| (gamma - 1.0) * mu * PROTON_MASS_G * u * ENERGY_PER_MASS_UNIT_CGS / BOLTZMANN_CGS;
+    let t =
+        |mu: f64| (gamma - 1.0) * mu * PROTON_MASS_G * u * ENERGY_PER_MASS_UNIT_CGS / BOLTZMANN_CGS;
     let neutral = t(MU_NEUTRAL);
     if neutral < 1e4 {
         return neutral;

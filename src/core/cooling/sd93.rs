@@ -101,7 +101,10 @@ impl Sd93 {
                 return Err(TableError {
                     feh: feh[k],
                     line: 0,
-                    what: format!("no row for log T = {:.2}", LOG_T_MIN + r as f64 * LOG_T_STEP),
+                    what: format!(
+                        "no row for log T = {:.2}",
+                        LOG_T_MIN + r as f64 * LOG_T_STEP
+                    ),
                 });
             }
         }

@@ -115,7 +115,11 @@ pub fn density_at(
         let capped = h >= p.h_max && g < 0.0;
         if converged || capped || it >= 100 {
             // GADGET-2's guard: a lone particle (or a pathological h) gets no correction.
-            let q = if rho > 0.0 { h / (3.0 * rho) * drho } else { 0.0 };
+            let q = if rho > 0.0 {
+                h / (3.0 * rho) * drho
+            } else {
+                0.0
+            };
             let mut out = DensityResult {
                 rho,
                 h,

@@ -107,7 +107,12 @@ pub fn hydro_forces(
     // Per-particle factors, so that the pair loop divides once per pair.
     let (term, inv_h): (Vec<f64>, Vec<f64>) = (0..g.h.len())
         .into_par_iter()
-        .map(|j| (g.f_grad[j] * g.pressure[j] / (g.rho[j] * g.rho[j]), 1.0 / g.h[j]))
+        .map(|j| {
+            (
+                g.f_grad[j] * g.pressure[j] / (g.rho[j] * g.rho[j]),
+                1.0 / g.h[j],
+            )
+        })
         .unzip();
     targets
         .par_iter()

@@ -52,7 +52,10 @@ pub fn gas_box(p: &GasBoxParams) -> (Particles, Boundary) {
     let m = p.density * dx * dx * dx;
     let a = p.pressure / p.density.powf(p.gamma);
     let mut out = Particles::new();
-    for (k, x) in lattice([p.n_side; 3], dx, DVec3::ZERO).into_iter().enumerate() {
+    for (k, x) in lattice([p.n_side; 3], dx, DVec3::ZERO)
+        .into_iter()
+        .enumerate()
+    {
         out.push_gas(k as u64, m, x, p.velocity, a, h_guess(m, p.density, 50.0));
     }
     (
@@ -310,7 +313,14 @@ pub fn evrard(p: &EvrardParams) -> Particles {
         let rr = (r.powf(1.5) * p.radius).max(1e-3 * p.radius);
         let rho = p.mass / (2.0 * std::f64::consts::PI * p.radius * p.radius * rr);
         let a = Hydro::entropy_from_u(p.gamma, u, rho);
-        out.push_gas(k as u64, m, stretched, DVec3::ZERO, a, h_guess(m, rho, 50.0));
+        out.push_gas(
+            k as u64,
+            m,
+            stretched,
+            DVec3::ZERO,
+            a,
+            h_guess(m, rho, 50.0),
+        );
     }
     out
 }

@@ -23,13 +23,18 @@ pub fn for_each_within_in(
 ) {
     let r2max = radius * radius;
     for &y in boundary.images(x, radius).as_slice() {
-        walk(tree, y, |_| radius, |k| {
-            let d = y - tree.pos[k];
-            let r2 = d.length_squared();
-            if r2 < r2max {
-                f(k, d, r2);
-            }
-        });
+        walk(
+            tree,
+            y,
+            |_| radius,
+            |k| {
+                let d = y - tree.pos[k];
+                let r2 = d.length_squared();
+                if r2 < r2max {
+                    f(k, d, r2);
+                }
+            },
+        );
     }
 }
 
@@ -47,15 +52,20 @@ pub fn for_each_pair(
     let hi = h[i];
     let reach = hi.max(hmax.first().copied().unwrap_or(0.0));
     for &y in boundary.images(tree.pos[i], reach).as_slice() {
-        walk(tree, y, |n| hi.max(hmax[n]), |j| {
-            let rij = y - tree.pos[j];
-            let r2 = rij.length_squared();
-            let hij = hi.max(h[j]);
-            // Coincident particles exert no pair force (the kernel gradient is zero there).
-            if r2 < hij * hij && r2 > 0.0 {
-                f(j, rij, r2.sqrt());
-            }
-        });
+        walk(
+            tree,
+            y,
+            |n| hi.max(hmax[n]),
+            |j| {
+                let rij = y - tree.pos[j];
+                let r2 = rij.length_squared();
+                let hij = hi.max(h[j]);
+                // Coincident particles exert no pair force (the kernel gradient is zero there).
+                if r2 < hij * hij && r2 > 0.0 {
+                    f(j, rij, r2.sqrt());
+                }
+            },
+        );
     }
 }
 
