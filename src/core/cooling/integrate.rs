@@ -1,0 +1,155 @@
+//! Integration of the energy equation with radiative cooling at fixed density
+//! (seed eq. 4.30, isochoric): du/dt = H − Λ(u)/ρ, with H the heating rate
+//! (viscosity) and Λ the volume cooling rate.
+//!
+//! A step is explicit when the explicit change is below a fraction (0.1) of u,
+//! as in the seed (Heun's second-order rule, when it agrees with the Euler
+//! estimate to 1% of u). Otherwise it is cut into substeps, each changing u by about
+//! that fraction and each solved implicitly (the trapezoidal rule, second
+//! order, by bisection on a bracket as GADGET's `DoCooling` does), so that
+//! any cooling time from 1e-8 to 1e3 steps is followed accurately and never
+//! oscillates; a particle on the floor with net cooling stays there; after
+//! [`CoolingSolver::max_substeps`] substeps the rest of the step is one
+//! backward-Euler substep (L-stable: lands at equilibrium or on the floor). The result is never
+//! below the floor and never NaN for finite inputs.
+
+/// Settings of the cooling integration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CoolingSolver {
+    /// Largest relative change of u in an explicit step (the seed's 0.1).
+    pub max_change: f64,
+    /// Relative change of u aimed at in each implicit substep.
+    pub substep_change: f64,
+    /// Most substeps per step before the remainder is taken in one implicit substep.
+    pub max_substeps: u32,
+    /// Bisection iterations of an implicit substep (relative precision 2^−n of the bracket).
+    pub bisections: u32,
+}
+
+impl Default for CoolingSolver {
+    fn default() -> Self {
+        Self {
+            max_change: 0.1,
+            substep_change: 0.05,
+            max_substeps: 1000,
+            bisections: 60,
+        }
+    }
+}
+
+/// What an integration did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CoolingReport {
+    /// Substeps taken (1 for an explicit step).
+    pub substeps: u32,
+    /// Cooling-rate evaluations.
+    pub evaluations: u32,
+    /// True when the step ended on the floor.
+    pub on_floor: bool,
+}
+
+impl CoolingSolver {
+    /// Advances u over `dt` with heating `heat` (per unit mass and time) and the
+    /// cooling `rate(u)` = Λ/ρ (per unit mass and time, ≥ 0 for cooling), never
+    /// below `u_floor`. Units are the caller's, consistent.
+    pub fn advance(
+        &self,
+        u0: f64,
+        dt: f64,
+        heat: f64,
+        u_floor: f64,
+        rate: impl Fn(f64) -> f64,
+    ) -> (f64, CoolingReport) {
+        let mut rep = CoolingReport::default();
+        let mut eval = |u: f64| {
+            rep.evaluations += 1;
+            let r = rate(u);
+            if r.is_finite() {
+                r
+            } else {
+                0.0
+            }
+        };
+        let mut u = u0.max(u_floor);
+        let mut left = dt.max(0.0);
+        while left > 0.0 {
+            let r = heat - eval(u);
+            if u <= u_floor && r <= 0.0 {
+                rep.on_floor = true;
+                break;
+            }
+            let explicit = r * left;
+            if explicit.abs() <= self.max_change * u {
+                // Heun's rule, kept when it agrees with the Euler step to a tenth
+                // of the allowed change (the rate may fall steeply, e.g. just
+                // above 10^4 K, within a 10% change of u).
+                let u1 = (u + explicit).max(u_floor);
+                let r1 = heat - eval(u1);
+                let u2 = (u + 0.5 * left * (r + r1)).max(u_floor);
+                if (u2 - u1).abs() <= 0.1 * self.max_change * u {
+                    u = u2;
+                    rep.substeps += 1;
+                    break;
+                }
+            }
+            {
+                let last = rep.substeps + 1 >= self.max_substeps;
+                let h = if last {
+                    left
+                } else {
+                    (self.substep_change * u / r.abs()).min(left)
+                };
+                // Trapezoidal (second order) while the substeps are short; the
+                // catch-all last one is backward Euler (L-stable: no overshoot).
+                let r_now = if last { None } else { Some(heat - r) };
+                u = self.implicit(u, h, heat, r_now, u_floor, &mut eval);
+                left -= h;
+            }
+            rep.substeps += 1;
+        }
+        rep.substeps = rep.substeps.max(1);
+        rep.on_floor = rep.on_floor || u <= u_floor;
+        (u, rep)
+    }
+
+    /// One implicit substep by bisection: backward Euler u′ = u + h (H − rate(u′))
+    /// when `rate_now` is `None`, else the trapezoidal rule u′ = u + h (H −
+    /// (rate(u) + rate(u′))/2). The residual is ≥ 0 at the top of the bracket
+    /// (cooling only lowers u); when it is already ≥ 0 at the floor the floor is
+    /// the answer.
+    fn implicit(
+        &self,
+        u: f64,
+        h: f64,
+        heat: f64,
+        rate_now: Option<f64>,
+        u_floor: f64,
+        eval: &mut impl FnMut(f64) -> f64,
+    ) -> f64 {
+        let (w, fixed) = match rate_now {
+            None => (1.0, heat),
+            Some(r0) => (0.5, heat - 0.5 * r0),
+        };
+        let f = |x: f64, eval: &mut dyn FnMut(f64) -> f64| x - u - h * (fixed - w * eval(x));
+        let mut lo = u_floor;
+        let mut hi = (u + h * fixed.max(0.0)).max(u_floor);
+        if f(lo, eval) >= 0.0 {
+            return lo;
+        }
+        if f(hi, eval) <= 0.0 {
+            return hi;
+        }
+        for _ in 0..self.bisections {
+            let mid = 0.5 * (lo + hi);
+            if f(mid, eval) > 0.0 {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+            if hi - lo <= 1e-12 * hi {
+                break;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+}
