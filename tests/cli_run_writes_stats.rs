@@ -8,25 +8,33 @@
 
 use std::process::Command;
 
-#[test]
-fn cli_run_writes_stats() {
-    let out = std::env::temp_dir().join(format!("baryon-kepler-{}", std::process::id()));
-    let o = Command::new(env!("CARGO_BIN_EXE_baryon"))
-        .args([
-            "run",
-            "config/kepler.toml",
-            "--quiet",
-            "--set",
-            "time.end_myr=100",
-            "--set",
-            "live.enabled=false",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
+/// Runs `baryon run <config> --set ...` without the live node into a scratch
+/// folder and returns its stats.csv.
+fn run(name: &str, config: &str, sets: &[&str]) -> String {
+    let out = std::env::temp_dir().join(format!("baryon-{name}-{}", std::process::id()));
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_baryon"));
+    cmd.args([
+        "run",
+        config,
+        "--quiet",
+        "--set",
+        "live.enabled=false",
+        "--out",
+    ])
+    .arg(&out);
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let o = cmd.output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = std::fs::read_to_string(out.join("stats.csv")).unwrap();
+    std::fs::remove_dir_all(&out).ok();
+    text
+}
+
+#[test]
+fn cli_run_writes_stats() {
+    let text = run("kepler", "config/kepler.toml", &["time.end_myr=100"]);
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
@@ -48,7 +56,6 @@ fn cli_run_writes_stats() {
     }
     let last = rows.last().unwrap();
     assert!((last[1] - 100.0).abs() < 1e-6, "ends at the end time");
-    std::fs::remove_dir_all(&out).ok();
 }
 
 /// A hydro scene from its config file: the gas box's thermal energy in stats.csv
@@ -57,25 +64,11 @@ fn cli_run_writes_stats() {
 /// row to 1e-12, and nothing moves.
 #[test]
 fn cli_runs_a_hydro_scene() {
-    let out = std::env::temp_dir().join(format!("baryon-cli-hydro-{}", std::process::id()));
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_baryon"))
-        .args([
-            "run",
-            "config/gas_box.toml",
-            "--quiet",
-            "--set",
-            "ic.n_side=10",
-            "--set",
-            "time.end_myr=200",
-            "--set",
-            "live.enabled=false",
-            "--out",
-        ])
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text = std::fs::read_to_string(out.join("stats.csv")).unwrap();
+    let text = run(
+        "gas-box",
+        "config/gas_box.toml",
+        &["ic.n_side=10", "time.end_myr=200"],
+    );
     let rows: Vec<Vec<f64>> = text
         .lines()
         .skip(1)
@@ -92,5 +85,4 @@ fn cli_runs_a_hydro_scene() {
         assert!(r[5].abs() < 1e-18, "kinetic energy {}", r[5]);
         assert_eq!(r[4], 1000.0, "every gas particle active (synchronised box)");
     }
-    std::fs::remove_dir_all(&out).ok();
 }
