@@ -4,6 +4,7 @@
 //! density ([`integrate`]). H2 and HD, the abundances, the tabulation and the
 //! coupling to the step follow.
 
+pub mod h2;
 pub mod integrate;
 pub mod levels;
 pub mod sd93;
