@@ -8,3 +8,4 @@ pub mod h2;
 pub mod integrate;
 pub mod levels;
 pub mod sd93;
+pub mod seed;
