@@ -30,6 +30,7 @@ fn main() {
             ..Default::default()
         }),
         boundary,
+        cooling_floor_k: None,
     };
     let time = TimeParams {
         eta: 0.025,

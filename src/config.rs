@@ -9,7 +9,8 @@ use crate::core::gravity::{GravityModel, GravityParams};
 use crate::core::hydro::sph::HydroParams;
 use crate::core::particles::Particles;
 use crate::core::scene::gas::{
-    evrard, gas_box, sedov, sod, EvrardParams, GasBoxParams, SedovParams, SodParams,
+    cooling_box, evrard, gas_box, sedov, sod, CoolingBoxParams, EvrardParams, GasBoxParams,
+    SedovParams, SodParams,
 };
 use crate::core::scene::kepler::{kepler, KeplerParams};
 use crate::core::scene::plummer::{plummer, PlummerParams};
@@ -75,6 +76,9 @@ pub struct Config {
     /// SPH settings (used when the scene lists `hydro`).
     #[serde(default)]
     pub hydro: HydroConfig,
+    /// Radiative cooling settings (used when the scene lists `cooling`).
+    #[serde(default)]
+    pub cooling: CoolingConfig,
     /// Time integration and run length.
     #[serde(default)]
     pub time: TimeConfig,
@@ -222,6 +226,20 @@ pub enum IcConfig {
         #[serde(default = "default_ambient")]
         ambient_fraction: f64,
     },
+    /// One gas particle per combination of the listed densities, temperatures,
+    /// metallicities and H2 fractions, cooling at fixed density (module `cooling` alone).
+    CoolingBox {
+        /// Hydrogen number densities [cm⁻³].
+        n_h_cm3: Vec<f64>,
+        /// Initial temperatures [K].
+        temperature_k: Vec<f64>,
+        /// Metallicities [Fe/H] (default [0]).
+        #[serde(default = "zero_list")]
+        metallicity_feh: Vec<f64>,
+        /// H2 mass fractions of the hydrogen (default [0]).
+        #[serde(default = "zero_list")]
+        h2_fraction: Vec<f64>,
+    },
     /// The Evrard collapse of a cold ρ ∝ 1/r gas sphere (needs gravity).
     Evrard {
         /// Approximate number of particles.
@@ -242,6 +260,10 @@ fn one() -> f64 {
     1.0
 }
 
+fn zero_list() -> Vec<f64> {
+    vec![0.0]
+}
+
 fn default_glass() -> usize {
     1216
 }
@@ -256,6 +278,20 @@ fn default_evrard_u() -> f64 {
 
 fn default_truncation() -> f64 {
     30.0
+}
+
+/// `[cooling]`: radiative cooling (seed ch. 4 §3).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct CoolingConfig {
+    /// Temperature of the energy floor for atomic gas [K] (default 100, the seed's), in [1, 1e4].
+    pub floor_k: f64,
+}
+
+impl Default for CoolingConfig {
+    fn default() -> Self {
+        Self { floor_k: 100.0 }
+    }
 }
 
 /// `[hydro]`: SPH accuracy knobs (seed ch. 3 §3.2.2).
@@ -569,6 +605,27 @@ impl Config {
                     "a number in (0, 1]",
                 )?;
             }
+            IcConfig::CoolingBox {
+                n_h_cm3,
+                temperature_k,
+                metallicity_feh,
+                h2_fraction,
+            } => {
+                let lists: [(&str, &Vec<f64>, f64, f64); 4] = [
+                    ("ic.n_h_cm3", n_h_cm3, 1e-8, 1e8),
+                    ("ic.temperature_k", temperature_k, 1.0, 1e10),
+                    ("ic.metallicity_feh", metallicity_feh, -10.0, 1.0),
+                    ("ic.h2_fraction", h2_fraction, 0.0, 1.0),
+                ];
+                for (key, list, lo, hi) in lists {
+                    check(
+                        !list.is_empty() && list.iter().all(|v| (lo..=hi).contains(v)),
+                        key,
+                        format!("{list:?}"),
+                        &format!("a non-empty list of numbers in [{lo}, {hi}]"),
+                    )?;
+                }
+            }
             IcConfig::Evrard {
                 n,
                 mass_1e10msun,
@@ -598,7 +655,23 @@ impl Config {
         )?;
         number_in("hydro.h_tolerance", h.h_tolerance, 1e-10, 0.1)?;
         positive("hydro.h_max_kpc", h.h_max_kpc)?;
+        number_in("cooling.floor_k", self.cooling.floor_k, 1.0, 1e4)?;
         int_in("hydro.limiter_bins", h.limiter_bins as usize, 0, 20)?;
+        let is_box = matches!(self.ic, IcConfig::CoolingBox { .. });
+        if self.has(Module::Cooling) && !self.has(Module::Hydro) && !is_box {
+            return Err(invalid(
+                "scene.modules",
+                format!("{:?}", self.scene.modules),
+                "\"hydro\" with \"cooling\" (gas densities come from SPH), except for ic.kind = \"cooling_box\"",
+            ));
+        }
+        if is_box && (self.has(Module::Hydro) || self.has(Module::Gravity)) {
+            return Err(invalid(
+                "scene.modules",
+                format!("{:?}", self.scene.modules),
+                "[\"cooling\"] alone for ic.kind = \"cooling_box\" (its particles cool at fixed density)",
+            ));
+        }
         if self.has(Module::Gravity) && self.boundary() != Boundary::Open {
             return Err(invalid(
                 "scene.modules",
@@ -791,6 +864,18 @@ impl Config {
                 })
                 .0
             }
+            IcConfig::CoolingBox {
+                n_h_cm3,
+                temperature_k,
+                metallicity_feh,
+                h2_fraction,
+            } => cooling_box(&CoolingBoxParams {
+                n_h_cm3: n_h_cm3.clone(),
+                temperature_k: temperature_k.clone(),
+                metallicity_feh: metallicity_feh.clone(),
+                h2_fraction: h2_fraction.clone(),
+                gamma: self.hydro.gamma,
+            }),
             IcConfig::Evrard {
                 n,
                 mass_1e10msun,
@@ -850,6 +935,7 @@ impl Config {
             gravity,
             hydro: self.hydro_params(),
             boundary: self.boundary(),
+            cooling_floor_k: self.has(Module::Cooling).then_some(self.cooling.floor_k),
         }
     }
 

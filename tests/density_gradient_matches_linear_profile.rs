@@ -31,6 +31,7 @@ fn run(delta: f64) -> Simulation {
         gravity: GravityParams::default(),
         hydro: Some(HydroParams::default()),
         boundary,
+        cooling_floor_k: None,
     };
     Simulation::with_physics(p, physics, TimeParams::default(), 0.0)
 }

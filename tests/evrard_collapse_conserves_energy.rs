@@ -35,6 +35,7 @@ fn evrard_collapse_conserves_energy() {
         },
         hydro: Some(HydroParams::default()),
         boundary: Boundary::Open,
+        cooling_floor_k: None,
     };
     let time = TimeParams {
         eta: 0.025,

@@ -47,24 +47,8 @@ impl Gas {
     }
 }
 
-/// RK4 with steps of 1e-4 of the local cooling time u / (Λ/ρ).
 fn reference(gas: &Gas, u0: f64, dt: f64, floor: f64) -> f64 {
-    let f = |u: f64| if u <= floor { 0.0 } else { -gas.rate(u) };
-    let (mut u, mut t) = (u0, 0.0);
-    while t < dt {
-        let r = f(u);
-        if r == 0.0 {
-            break;
-        }
-        let h = (1e-4 * u / r.abs()).min(dt - t);
-        let k1 = f(u);
-        let k2 = f(u + 0.5 * h * k1);
-        let k3 = f(u + 0.5 * h * k2);
-        let k4 = f(u + h * k3);
-        u = (u + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)).max(floor);
-        t += h;
-    }
-    u
+    baryon::reference::cooling::rk4(u0, dt, 0.0, floor, |u| gas.rate(u))
 }
 
 #[test]

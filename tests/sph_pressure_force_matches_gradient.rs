@@ -36,6 +36,7 @@ fn sph_pressure_force_matches_gradient() {
             ..Default::default()
         }),
         boundary,
+        cooling_floor_k: None,
     };
     let sim = Simulation::with_physics(p, physics, TimeParams::default(), 0.0);
     let p = &sim.particles;

@@ -30,6 +30,7 @@ fn run(velocity: DVec3) {
         gravity: GravityParams::default(),
         hydro: Some(HydroParams::default()),
         boundary,
+        cooling_floor_k: None,
     };
     let t_end = 2.0 / c;
     let time = TimeParams {

@@ -38,6 +38,7 @@ fn gas_only(boundary: crate::core::space::Boundary, hydro: HydroParams) -> Physi
         gravity: GravityParams::default(),
         hydro: Some(hydro),
         boundary,
+        cooling_floor_k: None,
     }
 }
 

@@ -99,6 +99,10 @@ pub struct GasFields {
     pub v_sig_max: Vec<f64>,
     /// Number of neighbours inside h (itself included).
     pub n_ngb: Vec<u32>,
+    /// Metallicity [Fe/H] (log10 of the iron abundance relative to solar).
+    pub metallicity: Vec<f64>,
+    /// Mass fraction of the hydrogen in H2, in [0, 1].
+    pub h2_fraction: Vec<f64>,
 }
 
 impl GasFields {
@@ -114,6 +118,8 @@ impl GasFields {
         self.balsara.insert(at, 1.0);
         self.v_sig_max.insert(at, 0.0);
         self.n_ngb.insert(at, 0);
+        self.metallicity.insert(at, 0.0);
+        self.h2_fraction.insert(at, 0.0);
     }
 
     fn permute(&mut self, perm: &[usize]) {
@@ -128,6 +134,8 @@ impl GasFields {
         gather(&mut self.balsara, perm);
         gather(&mut self.v_sig_max, perm);
         gather(&mut self.n_ngb, perm);
+        gather(&mut self.metallicity, perm);
+        gather(&mut self.h2_fraction, perm);
     }
 }
 

@@ -1,6 +1,7 @@
 //! The state of a run and its step: drift to the next kick time, forces for the
 //! active particles, kick with new time bins (seed ch. 4 §2.2).
 
+use crate::core::cooling::Cooling;
 use crate::core::diagnostics::Energies;
 use crate::core::gravity::{Gravity, GravityModel, GravityParams};
 use crate::core::hydro::sph::{Hydro, HydroParams};
@@ -64,6 +65,8 @@ pub struct Physics {
     pub hydro: Option<HydroParams>,
     /// Boundary conditions.
     pub boundary: Boundary,
+    /// Radiative cooling: the temperature of the energy floor [K], `None` without cooling.
+    pub cooling_floor_k: Option<f64>,
 }
 
 impl Physics {
@@ -74,6 +77,7 @@ impl Physics {
             gravity: params,
             hydro: None,
             boundary: Boundary::Open,
+            cooling_floor_k: None,
         }
     }
 }
@@ -105,6 +109,8 @@ pub struct Simulation {
     pub gravity: Gravity,
     /// The SPH solver (`None` without hydro).
     pub hydro: Option<Hydro>,
+    /// Radiative cooling (`None` without it).
+    pub cooling: Option<Cooling>,
     /// Boundary conditions.
     pub boundary: Boundary,
     /// Time-integration parameters.
@@ -156,6 +162,10 @@ impl Simulation {
             particles,
             gravity: Gravity::new(physics.gravity_model, physics.gravity),
             hydro,
+            cooling: physics.cooling_floor_k.map(|f| {
+                let gamma = physics.hydro.map_or(5.0 / 3.0, |h| h.gamma);
+                Cooling::new(f, gamma)
+            }),
             boundary: physics.boundary,
             time_params,
             timeline: TimeLine {
@@ -186,7 +196,7 @@ impl Simulation {
             let half = 0.5 * tl.dt(b);
             p.vel[i] += p.acc[i] * half;
             if i < ng {
-                p.gas.entropy[i] += p.gas.da_dt[i] * half;
+                kick_entropy(p, i, half, sim.hydro.is_some(), sim.cooling.as_ref());
             }
         }
         sim
@@ -279,8 +289,8 @@ impl Simulation {
             let new = allowed_bin(p.time_bin[i], want, ti);
             let kick = 0.5 * (dt_old + tl.dt(new));
             p.vel[i] += p.acc[i] * kick;
-            if i < ng && self.hydro.is_some() {
-                p.gas.entropy[i] += p.gas.da_dt[i] * kick;
+            if i < ng {
+                kick_entropy(p, i, kick, self.hydro.is_some(), self.cooling.as_ref());
             }
             p.time_bin[i] = new;
             p.ti_begin[i] = ti;
@@ -424,6 +434,30 @@ impl Simulation {
             e.thermal = h.thermal_energy(&self.particles, &self.timeline, self.ti_current);
         }
         e
+    }
+}
+
+/// Advances gas particle i's entropy over a kick of `dt`: with the viscous
+/// dA/dt of the last force computation (with hydro), and with cooling
+/// integrated at fixed density over the same interval (eq. 4.30), after which
+/// `da_dt` holds the total rate used to predict the entropy until the next kick.
+fn kick_entropy(p: &mut Particles, i: usize, dt: f64, hydro: bool, cooling: Option<&Cooling>) {
+    let g = &mut p.gas;
+    let visc = if hydro { g.da_dt[i] } else { 0.0 };
+    match cooling {
+        Some(c) if dt > 0.0 => {
+            let a = c.cool_entropy(
+                g.entropy[i],
+                g.rho[i],
+                visc,
+                dt,
+                g.metallicity[i],
+                g.h2_fraction[i],
+            );
+            g.da_dt[i] = (a - g.entropy[i]) / dt;
+            g.entropy[i] = a;
+        }
+        _ => g.entropy[i] += visc * dt,
     }
 }
 

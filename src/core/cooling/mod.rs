@@ -9,3 +9,71 @@ pub mod integrate;
 pub mod levels;
 pub mod sd93;
 pub mod seed;
+
+use crate::core::units::{
+    BOLTZMANN_CGS, DENSITY_UNIT_CGS, ENERGY_PER_MASS_UNIT_CGS, HYDROGEN_MASS_FRACTION, MU_NEUTRAL,
+    PROTON_MASS_G, TIME_UNIT_S,
+};
+use integrate::CoolingSolver;
+use seed::SeedCooling;
+
+/// Radiative cooling of the gas in the step: the seed's cooling function
+/// integrated at fixed density over each kick, in internal units outside.
+#[derive(Clone, Debug)]
+pub struct Cooling {
+    /// The cooling function.
+    pub model: SeedCooling,
+    /// The integration scheme.
+    pub solver: CoolingSolver,
+    /// Temperature of the energy floor for atomic gas [K] (seed: 100 K).
+    pub floor_k: f64,
+    /// Adiabatic index γ.
+    pub gamma: f64,
+}
+
+impl Cooling {
+    /// The seed's cooling with an energy floor at `floor_k` for atomic gas.
+    pub fn new(floor_k: f64, gamma: f64) -> Self {
+        Self {
+            model: SeedCooling::new(),
+            solver: CoolingSolver::default(),
+            floor_k,
+            gamma,
+        }
+    }
+
+    /// The energy floor [(km/s)²]: u of atomic gas at `floor_k` (molecular gas
+    /// with the same u is at ≈ 1.9 × floor_k, the seed's ~186 K for 100 K).
+    pub fn u_floor(&self) -> f64 {
+        BOLTZMANN_CGS * self.floor_k
+            / ((self.gamma - 1.0) * MU_NEUTRAL * PROTON_MASS_G)
+            / ENERGY_PER_MASS_UNIT_CGS
+    }
+
+    /// Entropy after `dt` [internal time] of cooling at fixed density ρ
+    /// [internal], starting from A with the viscous dA/dt `da_visc`, for gas of
+    /// [Fe/H] `feh` and H2 fraction `f_h2` (eqs. 4.29–4.30).
+    pub fn cool_entropy(
+        &self,
+        a: f64,
+        rho: f64,
+        da_visc: f64,
+        dt: f64,
+        feh: f64,
+        f_h2: f64,
+    ) -> f64 {
+        let g = self.gamma;
+        let to_u = rho.powf(g - 1.0) / (g - 1.0);
+        let rho_cgs = rho * DENSITY_UNIT_CGS;
+        let n_h = HYDROGEN_MASS_FRACTION * rho_cgs / PROTON_MASS_G;
+        let u0 = a * to_u * ENERGY_PER_MASS_UNIT_CGS;
+        let heat = da_visc * to_u * ENERGY_PER_MASS_UNIT_CGS / TIME_UNIT_S;
+        let floor = self.u_floor() * ENERGY_PER_MASS_UNIT_CGS;
+        let rate = |u: f64| {
+            let t = crate::core::units::temperature_k(u / ENERGY_PER_MASS_UNIT_CGS, g);
+            self.model.lambda(t, n_h, f_h2, feh) / rho_cgs
+        };
+        let (u, _) = self.solver.advance(u0, dt * TIME_UNIT_S, heat, floor, rate);
+        u / ENERGY_PER_MASS_UNIT_CGS / to_u
+    }
+}

@@ -122,6 +122,7 @@ pub fn glass(n: usize, seed: u64) -> Vec<DVec3> {
             ..Default::default()
         }),
         boundary,
+        cooling_floor_k: None,
     };
     // c = 1.3 and h ≈ 0.2 n^(-1/3) · 2.3: one step of about a tenth of a sound
     // crossing of h; velocities are damped every step so the points creep to rest.
@@ -321,6 +322,62 @@ pub fn evrard(p: &EvrardParams) -> Particles {
             a,
             h_guess(m, rho, 50.0),
         );
+    }
+    out
+}
+
+/// The cooling box: one gas particle per combination of hydrogen density,
+/// temperature, metallicity and H2 fraction, far apart and at rest, so that
+/// with only the `cooling` module each cools on its own at fixed density.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CoolingBoxParams {
+    /// Hydrogen number densities [cm⁻³].
+    pub n_h_cm3: Vec<f64>,
+    /// Initial temperatures [K].
+    pub temperature_k: Vec<f64>,
+    /// Metallicities [Fe/H].
+    pub metallicity_feh: Vec<f64>,
+    /// H2 mass fractions of the hydrogen.
+    pub h2_fraction: Vec<f64>,
+    /// Adiabatic index γ.
+    pub gamma: f64,
+}
+
+/// Internal density of gas with hydrogen number density n_H [cm⁻³].
+pub fn rho_of_n_h(n_h: f64) -> f64 {
+    use crate::core::units::{DENSITY_UNIT_CGS, HYDROGEN_MASS_FRACTION, PROTON_MASS_G};
+    n_h * PROTON_MASS_G / HYDROGEN_MASS_FRACTION / DENSITY_UNIT_CGS
+}
+
+/// Specific energy [(km/s)²] of gas at temperature T [K] (neutral below 10^4 K, ionised above).
+pub fn u_of_temperature(t: f64, gamma: f64) -> f64 {
+    use crate::core::units::{
+        BOLTZMANN_CGS, ENERGY_PER_MASS_UNIT_CGS, MU_IONISED, MU_NEUTRAL, PROTON_MASS_G,
+    };
+    let mu = if t < 1e4 { MU_NEUTRAL } else { MU_IONISED };
+    BOLTZMANN_CGS * t / ((gamma - 1.0) * mu * PROTON_MASS_G) / ENERGY_PER_MASS_UNIT_CGS
+}
+
+/// The particles of a cooling box, 1 kpc apart, of 1 M☉ each.
+pub fn cooling_box(p: &CoolingBoxParams) -> Particles {
+    let mut out = Particles::new();
+    let mut id = 0u64;
+    for &n_h in &p.n_h_cm3 {
+        for &t in &p.temperature_k {
+            for &feh in &p.metallicity_feh {
+                for &f in &p.h2_fraction {
+                    let rho = rho_of_n_h(n_h);
+                    let a = Hydro::entropy_from_u(p.gamma, u_of_temperature(t, p.gamma), rho);
+                    let x = DVec3::new(id as f64, 0.0, 0.0);
+                    out.push_gas(id, 1e-10, x, DVec3::ZERO, a, 0.1);
+                    let i = out.count(crate::core::particles::Species::Gas) - 1;
+                    out.gas.rho[i] = rho;
+                    out.gas.metallicity[i] = feh;
+                    out.gas.h2_fraction[i] = f;
+                    id += 1;
+                }
+            }
+        }
     }
     out
 }

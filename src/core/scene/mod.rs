@@ -11,17 +11,20 @@ pub enum Module {
     Gravity,
     /// SPH pressure forces, viscosity and the Courant step for the gas.
     Hydro,
+    /// Radiative cooling of the gas (the seed's cooling function).
+    Cooling,
 }
 
 impl Module {
     /// Every module, in the order of a step.
-    pub const ALL: [Module; 2] = [Module::Gravity, Module::Hydro];
+    pub const ALL: [Module; 3] = [Module::Gravity, Module::Hydro, Module::Cooling];
 
     /// The name used in scene files.
     pub fn name(self) -> &'static str {
         match self {
             Module::Gravity => "gravity",
             Module::Hydro => "hydro",
+            Module::Cooling => "cooling",
         }
     }
 
