@@ -216,9 +216,7 @@ impl Ion {
                 }
             }
         }
-        for j in 0..n {
-            m[0][j] = 1.0;
-        }
+        m[0][..n].fill(1.0);
         m[0][n] = 1.0;
         for c in 0..n {
             let p = (c..n)
@@ -229,11 +227,12 @@ impl Ion {
             if d == 0.0 {
                 continue;
             }
-            for r in 0..n {
+            let pivot = m[c];
+            for (r, row) in m.iter_mut().enumerate().take(n) {
                 if r != c {
-                    let f = m[r][c] / d;
-                    for k in c..=n {
-                        m[r][k] -= f * m[c][k];
+                    let f = row[c] / d;
+                    for (v, p) in row.iter_mut().zip(pivot).skip(c) {
+                        *v -= f * p;
                     }
                 }
             }
@@ -253,9 +252,9 @@ impl Ion {
     pub fn boltzmann(&self, t: f64) -> [f64; MAX_LEVELS] {
         let mut x = [0.0; MAX_LEVELS];
         let mut z = 0.0;
-        for i in 0..self.g.len() {
-            x[i] = self.g[i] * (-self.e_k[i] / t).exp();
-            z += x[i];
+        for (xi, (g, e)) in x.iter_mut().zip(self.g.iter().zip(self.e_k)) {
+            *xi = g * (-e / t).exp();
+            z += *xi;
         }
         x.map(|v| v / z)
     }
