@@ -6,7 +6,6 @@
 //! transverse components vanish. (The SPH density itself is smooth to second order, so
 //! the reference derivative is that of the measured sine.)
 
-use baryon::core::gravity::{GravityModel, GravityParams};
 use baryon::core::hydro::sph::HydroParams;
 use baryon::core::particles::Species;
 use baryon::core::scene::gas::{gas_box, GasBoxParams};
@@ -26,13 +25,7 @@ fn run(delta: f64) -> Simulation {
     for i in p.range(Species::Gas) {
         p.mass[i] *= 1.0 + delta * (2.0 * PI * p.pos[i].x).sin();
     }
-    let physics = Physics {
-        gravity_model: GravityModel::None,
-        gravity: GravityParams::default(),
-        hydro: Some(HydroParams::default()),
-        boundary,
-        cooling_floor_k: None,
-    };
+    let physics = Physics::gas_only(boundary, HydroParams::default());
     Simulation::with_physics(p, physics, TimeParams::default(), 0.0)
 }
 

@@ -10,9 +10,7 @@
 
 use baryon::core::cooling::integrate::CoolingSolver;
 use baryon::core::cooling::seed::SeedCooling;
-use baryon::core::units::{
-    temperature_k, BOLTZMANN_CGS, HYDROGEN_MASS_FRACTION, MU_IONISED, MU_NEUTRAL, PROTON_MASS_G,
-};
+use baryon::core::units::{temperature_k, HYDROGEN_MASS_FRACTION, PROTON_MASS_G};
 
 const GAMMA: f64 = 5.0 / 3.0;
 
@@ -23,8 +21,7 @@ fn temp(u: f64) -> f64 {
 
 /// u [erg/g] of temperature t, neutral below 1e4 K, ionised above.
 fn u_of(t: f64) -> f64 {
-    let mu = if t < 1e4 { MU_NEUTRAL } else { MU_IONISED };
-    BOLTZMANN_CGS * t / ((GAMMA - 1.0) * mu * PROTON_MASS_G)
+    baryon::core::scene::gas::u_of_temperature(t, GAMMA) * 1e10
 }
 
 struct Gas {

@@ -4,7 +4,6 @@
 //! second-order smoothing error for a wave resolved by 32 particles is
 //! ≈ (2π h/L)² / 40 ≈ 0.5%), and the transverse components vanish.
 
-use baryon::core::gravity::{GravityModel, GravityParams};
 use baryon::core::hydro::sph::HydroParams;
 use baryon::core::particles::Species;
 use baryon::core::scene::gas::{gas_box, GasBoxParams};
@@ -28,16 +27,13 @@ fn sph_pressure_force_matches_gradient() {
     for i in p.range(Species::Gas) {
         p.gas.entropy[i] *= 1.0 + delta * (k * p.pos[i].x).sin();
     }
-    let physics = Physics {
-        gravity_model: GravityModel::None,
-        gravity: GravityParams::default(),
-        hydro: Some(HydroParams {
+    let physics = Physics::gas_only(
+        boundary,
+        HydroParams {
             alpha: 0.0,
             ..Default::default()
-        }),
-        boundary,
-        cooling_floor_k: None,
-    };
+        },
+    );
     let sim = Simulation::with_physics(p, physics, TimeParams::default(), 0.0);
     let p = &sim.particles;
     let (mut worst, mut worst_t) = (0.0f64, 0.0f64);

@@ -6,7 +6,6 @@
 //! Galilean invariance: velocities stay at the bulk velocity to 1e-10 c while the
 //! particles wrap around the box many times.
 
-use baryon::core::gravity::{GravityModel, GravityParams};
 use baryon::core::hydro::sph::HydroParams;
 use baryon::core::particles::Species;
 use baryon::core::scene::gas::{gas_box, GasBoxParams};
@@ -25,13 +24,7 @@ fn run(velocity: DVec3) {
     });
     let a0 = p.gas.entropy[0];
     let c = (gamma * 1.0f64).sqrt();
-    let physics = Physics {
-        gravity_model: GravityModel::None,
-        gravity: GravityParams::default(),
-        hydro: Some(HydroParams::default()),
-        boundary,
-        cooling_floor_k: None,
-    };
+    let physics = Physics::gas_only(boundary, HydroParams::default());
     let t_end = 2.0 / c;
     let time = TimeParams {
         eta: 0.025,

@@ -3,7 +3,6 @@
 //! for the tests (which bound the error) and `baryon bench hydro` (which tabulates
 //! error against run time for each SPH accuracy knob).
 
-use crate::core::gravity::{GravityModel, GravityParams};
 use crate::core::hydro::sph::HydroParams;
 use crate::core::particles::Species;
 use crate::core::scene::gas::{sedov, sod, SedovParams, SodParams};
@@ -29,16 +28,6 @@ impl Work {
     /// Wall time per gas-particle update [µs].
     pub fn us_per_update(&self) -> f64 {
         1e6 * self.wall_s / self.updates.max(1) as f64
-    }
-}
-
-fn gas_only(boundary: crate::core::space::Boundary, hydro: HydroParams) -> Physics {
-    Physics {
-        gravity_model: GravityModel::None,
-        gravity: GravityParams::default(),
-        hydro: Some(hydro),
-        boundary,
-        cooling_floor_k: None,
     }
 }
 
@@ -68,7 +57,8 @@ pub fn sod_error(params: &SodParams, hydro: HydroParams) -> (f64, Work) {
         reorder_every: 32,
     };
     let clock = Instant::now();
-    let mut sim = Simulation::with_physics(particles, gas_only(boundary, hydro), time, 0.0);
+    let mut sim =
+        Simulation::with_physics(particles, Physics::gas_only(boundary, hydro), time, 0.0);
     let mut work = Work {
         n: sim.particles.len(),
         ..Default::default()
@@ -181,7 +171,8 @@ pub fn sedov_run(
         reorder_every: 32,
     };
     let clock = Instant::now();
-    let mut sim = Simulation::with_physics(particles, gas_only(boundary, hydro), time, 0.0);
+    let mut sim =
+        Simulation::with_physics(particles, Physics::gas_only(boundary, hydro), time, 0.0);
     let e0 = sim.energies().total();
     let mut work = Work {
         n: sim.particles.len(),

@@ -70,6 +70,17 @@ pub struct Physics {
 }
 
 impl Physics {
+    /// SPH alone (no gravity, no cooling) with the given boundaries.
+    pub fn gas_only(boundary: Boundary, hydro: HydroParams) -> Self {
+        Self {
+            gravity_model: GravityModel::None,
+            gravity: GravityParams::default(),
+            hydro: Some(hydro),
+            boundary,
+            cooling_floor_k: None,
+        }
+    }
+
     /// Gravity alone, in an open volume.
     pub fn gravity_only(model: GravityModel, params: GravityParams) -> Self {
         Self {
