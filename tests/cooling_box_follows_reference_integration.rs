@@ -1,11 +1,13 @@
 //! The cooling box run from its config file (internal units, the step's
 //! entropy kicks, the unit conversions) cools every particle as a direct
 //! reference integration of du/dt = −Λ(T, n_H, [Fe/H], f_H2)/ρ in cgs does:
-//! after 100 Myr in 1 Myr steps, for n_H 1e-2…1e4 cm⁻³, T₀ 300 K…1e7 K,
+//! after 100 Myr in 1 Myr steps (the entropy after the last kick compared at
+//! the middle of the new step, where the kick integrated it to), for n_H
+//! 1e-2…1e4 cm⁻³, T₀ 300 K…1e7 K,
 //! [Fe/H] −3…0 and f_H2 0 and 0.1 (96 particles), the temperature is within
 //! 4% of the reference (whose own error is < 1e-6), never below the floor;
 //! and gas that cools for many cooling times ends on the 100 K floor (71 of
-//! the 96 here). Measured worst 2.8%, for primordial-like gas ([Fe/H] = −3)
+//! the 96 here). Measured worst 2.7%, for primordial-like gas ([Fe/H] = −3)
 //! that ends at 8000 K after crawling through the 10^4 K ionisation plateau,
 //! where each 1 Myr kick restarts the substepping (one integration over the
 //! whole run is within 0.5%: semi_implicit_cooling_matches_reference_integration).
@@ -15,7 +17,8 @@ use baryon::core::cooling::seed::SeedCooling;
 use baryon::core::particles::Species;
 use baryon::core::scene::gas::u_of_temperature;
 use baryon::core::units::{
-    myr_to_internal, temperature_k, DENSITY_UNIT_CGS, HYDROGEN_MASS_FRACTION, MYR_S, PROTON_MASS_G,
+    myr_to_internal, temperature_k, DENSITY_UNIT_CGS, HYDROGEN_MASS_FRACTION, PROTON_MASS_G,
+    TIME_UNIT_S,
 };
 
 #[test]
@@ -40,7 +43,9 @@ fn cooling_box_follows_reference_integration() {
         let (feh, f) = (g0.metallicity[j], g0.h2_fraction[j]);
         let u0 = g0.entropy[j] * g0.rho[j].powf(gamma - 1.0) / (gamma - 1.0) * 1e10;
         let rate = |u: f64| model.lambda(temperature_k(u / 1e10, gamma), n_h, f, feh) / rho;
-        let u_ref = baryon::reference::cooling::rk4(u0, cfg.time.end_myr * MYR_S, 0.0, floor, rate);
+        // The entropy after the last kick is integrated to the middle of the new step.
+        let t_mid = 0.5 * (sim.timeline.time(p.ti_begin[i]) + sim.timeline.time(p.ti_end[i]));
+        let u_ref = baryon::reference::cooling::rk4(u0, t_mid * TIME_UNIT_S, 0.0, floor, rate);
         let u = p.gas.entropy[i] * p.gas.rho[i].powf(gamma - 1.0) / (gamma - 1.0) * 1e10;
         assert!(u >= floor * (1.0 - 1e-12), "particle {j} below the floor");
         let (t, t_ref) = (

@@ -159,7 +159,9 @@ impl Hydro {
                 let t_beg = tl.time(p.ti_begin[i]);
                 let t_mid = 0.5 * (t_beg + tl.time(p.ti_end[i]));
                 let vel = p.vel[i] + p.acc[i] * (t - t_mid);
-                let a = g.entropy[i] + g.da_dt[i] * (t - t_mid);
+                // Strong cooling extrapolated past its kick would drive A below
+                // zero; as GADGET-2 does, the prediction keeps at least half of A.
+                let a = (g.entropy[i] + g.da_dt[i] * (t - t_mid)).max(0.5 * g.entropy[i]);
                 let x = g.div_v[i] * (t - t_beg);
                 (vel, a, g.rho[i] * (-x).exp(), g.h[i] * (x / 3.0).exp())
             })
