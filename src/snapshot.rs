@@ -4,7 +4,7 @@
 
 use crate::core::hydro::sph::Hydro;
 use crate::core::particles::{Particles, Species};
-use crate::core::units::{internal_to_myr, n_h_cm3, temperature_k};
+use crate::core::units::{internal_to_myr, n_h_cm3, temperature_k_h2};
 use crate::interfaces::messages::{
     Clock, Float64, GalaxyStats, Header, PointCloud2, RosMessage, Time,
 };
@@ -158,7 +158,7 @@ fn gas_cloud(p: &Particles, hydro: &Hydro, max: usize) -> Cloud {
             x.z as f32,
             (p.mass[i] * 1e10) as f32,
             n_h_cm3(g.rho[i]) as f32,
-            temperature_k(u, hydro.params.gamma) as f32,
+            temperature_k_h2(u, hydro.params.gamma, g.h2_fraction[i]) as f32,
             g.h[i] as f32,
         ]);
     }

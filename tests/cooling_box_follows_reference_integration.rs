@@ -17,7 +17,7 @@ use baryon::core::cooling::seed::SeedCooling;
 use baryon::core::particles::Species;
 use baryon::core::scene::gas::u_of_temperature;
 use baryon::core::units::{
-    myr_to_internal, temperature_k, DENSITY_UNIT_CGS, HYDROGEN_MASS_FRACTION, PROTON_MASS_G,
+    myr_to_internal, temperature_k_h2, DENSITY_UNIT_CGS, HYDROGEN_MASS_FRACTION, PROTON_MASS_G,
     TIME_UNIT_S,
 };
 
@@ -42,15 +42,15 @@ fn cooling_box_follows_reference_integration() {
         let n_h = HYDROGEN_MASS_FRACTION * rho / PROTON_MASS_G;
         let (feh, f) = (g0.metallicity[j], g0.h2_fraction[j]);
         let u0 = g0.entropy[j] * g0.rho[j].powf(gamma - 1.0) / (gamma - 1.0) * 1e10;
-        let rate = |u: f64| model.lambda(temperature_k(u / 1e10, gamma), n_h, f, feh) / rho;
+        let rate = |u: f64| model.lambda(temperature_k_h2(u / 1e10, gamma, f), n_h, f, feh) / rho;
         // The entropy after the last kick is integrated to the middle of the new step.
         let t_mid = 0.5 * (sim.timeline.time(p.ti_begin[i]) + sim.timeline.time(p.ti_end[i]));
         let u_ref = baryon::reference::cooling::rk4(u0, t_mid * TIME_UNIT_S, 0.0, floor, rate);
         let u = p.gas.entropy[i] * p.gas.rho[i].powf(gamma - 1.0) / (gamma - 1.0) * 1e10;
         assert!(u >= floor * (1.0 - 1e-12), "particle {j} below the floor");
         let (t, t_ref) = (
-            temperature_k(u / 1e10, gamma),
-            temperature_k(u_ref / 1e10, gamma),
+            temperature_k_h2(u / 1e10, gamma, f),
+            temperature_k_h2(u_ref / 1e10, gamma, f),
         );
         let err = (t / t_ref - 1.0).abs();
         worst = worst.max(err);

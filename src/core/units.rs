@@ -51,13 +51,27 @@ pub fn n_h_cm3(rho: f64) -> f64 {
     HYDROGEN_MASS_FRACTION * rho * DENSITY_UNIT_CGS / PROTON_MASS_G
 }
 
-/// Temperature [K] of gas with specific internal energy u [(km/s)²] and index γ:
-/// neutral below 1e4 K, ionised above, and 1e4 K in between (the energies for
-/// which neither weight gives a consistent temperature, where hydrogen ionises).
+/// Mean molecular weight of quasi-neutral gas whose hydrogen has a mass
+/// fraction f_H2 in H2 (seed eq. 4.34 with n_e ≈ 0): 4 / (1 + (3 − 2 f_H2) X).
+#[inline]
+pub fn mu_neutral(f_h2: f64) -> f64 {
+    4.0 / (1.0 + (3.0 - 2.0 * f_h2.clamp(0.0, 1.0)) * HYDROGEN_MASS_FRACTION)
+}
+
+/// Temperature [K] of atomic gas with specific internal energy u [(km/s)²] and
+/// index γ: neutral below 1e4 K, ionised above, and 1e4 K in between (the
+/// energies for which neither weight gives a consistent temperature, where
+/// hydrogen ionises; seed §3.7).
 pub fn temperature_k(u: f64, gamma: f64) -> f64 {
+    temperature_k_h2(u, gamma, 0.0)
+}
+
+/// [`temperature_k`] for gas with an H2 mass fraction f_H2 (eqs. 4.33–4.35): the
+/// neutral weight includes the molecules; above 1e4 K the gas is ionised, no H2.
+pub fn temperature_k_h2(u: f64, gamma: f64, f_h2: f64) -> f64 {
     let t =
         |mu: f64| (gamma - 1.0) * mu * PROTON_MASS_G * u * ENERGY_PER_MASS_UNIT_CGS / BOLTZMANN_CGS;
-    let neutral = t(MU_NEUTRAL);
+    let neutral = t(mu_neutral(f_h2));
     if neutral < 1e4 {
         return neutral;
     }
@@ -115,6 +129,19 @@ mod tests {
         assert!((temperature_k(0.999 * u_n, g) / 1e4 - 1.0).abs() < 2e-3);
         assert_eq!(temperature_k(0.5 * (u_n + u_i), g), 1e4);
         assert!((temperature_k(1.001 * u_i, g) / 1e4 - 1.0).abs() < 2e-3);
+    }
+
+    /// Eq. 4.34: μ is 4/(1 + 3X) for atomic and 4/(1 + X) for molecular gas, so
+    /// the energy floor of 100 K atomic gas is 100 (1 + 3X)/(1 + X) = 186.4 K for
+    /// fully molecular gas, the seed's ~186 K (ch. 5 §3).
+    #[test]
+    fn molecular_gas_is_heavier() {
+        assert!((mu_neutral(0.0) - MU_NEUTRAL).abs() < 1e-15);
+        assert!((mu_neutral(1.0) - 4.0 / (1.0 + HYDROGEN_MASS_FRACTION)).abs() < 1e-15);
+        let g = 5.0 / 3.0;
+        let u100 = 1.5 * BOLTZMANN_CGS * 100.0 / (MU_NEUTRAL * PROTON_MASS_G) / 1e10;
+        let t_mol = temperature_k_h2(u100, g, 1.0);
+        assert!((t_mol - 186.36).abs() < 0.01, "{t_mol}");
     }
 
     /// The time unit is 0.9778 Gyr to four figures.

@@ -70,7 +70,7 @@ impl Cooling {
         let heat = da_visc * to_u * ENERGY_PER_MASS_UNIT_CGS / TIME_UNIT_S;
         let floor = self.u_floor() * ENERGY_PER_MASS_UNIT_CGS;
         let rate = |u: f64| {
-            let t = crate::core::units::temperature_k(u / ENERGY_PER_MASS_UNIT_CGS, g);
+            let t = crate::core::units::temperature_k_h2(u / ENERGY_PER_MASS_UNIT_CGS, g, f_h2);
             self.model.lambda(t, n_h, f_h2, feh) / rho_cgs
         };
         let (u, _) = self.solver.advance(u0, dt * TIME_UNIT_S, heat, floor, rate);
