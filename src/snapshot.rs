@@ -124,10 +124,18 @@ pub fn decimate(p: &Particles, candidates: Vec<usize>, max: usize) -> Vec<usize>
     out
 }
 
-fn cloud(p: &Particles, species: &[Species], max: usize) -> Cloud {
+/// A decimated cloud of the given species: x, y, z and mass, then the named
+/// `extra` fields, computed per particle.
+fn cloud_with(
+    p: &Particles,
+    species: &[Species],
+    max: usize,
+    extra: &[&'static str],
+    fields: impl Fn(usize, &mut Vec<f32>),
+) -> Cloud {
     let candidates: Vec<usize> = species.iter().flat_map(|&s| p.range(s)).collect();
     let idx = decimate(p, candidates, max);
-    let mut values = Vec::with_capacity(idx.len() * 4);
+    let mut values = Vec::with_capacity(idx.len() * (4 + extra.len()));
     for i in idx {
         let x = p.pos[i];
         values.extend_from_slice(&[
@@ -136,44 +144,30 @@ fn cloud(p: &Particles, species: &[Species], max: usize) -> Cloud {
             x.z as f32,
             (p.mass[i] * 1e10) as f32,
         ]);
+        fields(i, &mut values);
     }
-    Cloud {
-        names: vec!["x", "y", "z", "mass_msun"],
-        values,
-    }
+    let mut names = vec!["x", "y", "z", "mass_msun"];
+    names.extend_from_slice(extra);
+    Cloud { names, values }
+}
+
+fn cloud(p: &Particles, species: &[Species], max: usize) -> Cloud {
+    cloud_with(p, species, max, &[], |_, _| {})
 }
 
 /// The gas cloud with its SPH fields: hydrogen density, temperature (from the
 /// entropy at the last density computation) and smoothing length.
 fn gas_cloud(p: &Particles, hydro: &Hydro, max: usize) -> Cloud {
-    let idx = decimate(p, p.range(Species::Gas).collect(), max);
-    let mut values = Vec::with_capacity(idx.len() * 7);
     let g = &p.gas;
-    for i in idx {
-        let x = p.pos[i];
+    let extra = ["n_h_cm3", "temperature_k", "smoothing_length_kpc"];
+    cloud_with(p, &[Species::Gas], max, &extra, |i, v| {
         let u = hydro.internal_energy(g.entropy[i], g.rho[i]);
-        values.extend_from_slice(&[
-            x.x as f32,
-            x.y as f32,
-            x.z as f32,
-            (p.mass[i] * 1e10) as f32,
+        v.extend_from_slice(&[
             n_h_cm3(g.rho[i]) as f32,
             temperature_k_h2(u, hydro.params.gamma, g.h2_fraction[i]) as f32,
             g.h[i] as f32,
         ]);
-    }
-    Cloud {
-        names: vec![
-            "x",
-            "y",
-            "z",
-            "mass_msun",
-            "n_h_cm3",
-            "temperature_k",
-            "smoothing_length_kpc",
-        ],
-        values,
-    }
+    })
 }
 
 /// Builds the snapshot of a frame; clouds keep at most `max_points` points each.

@@ -20,6 +20,8 @@ pub struct Work {
     pub steps: u64,
     /// Gas-particle force computations (active gas summed over steps).
     pub updates: u64,
+    /// Wake-ups by the time-step limiter.
+    pub woken: u64,
     /// Wall time of the run, initial conditions excluded [s].
     pub wall_s: f64,
 }
@@ -37,6 +39,7 @@ fn run_to(sim: &mut Simulation, t: f64, work: &mut Work) {
         let r = sim.step();
         work.steps += 1;
         work.updates += r.n_active_gas as u64;
+        work.woken += r.woken as u64;
         assert!(work.steps < 1_000_000, "runaway step count");
         if r.synchronised && sim.time() >= t * (1.0 - 1e-12) {
             return;
@@ -178,18 +181,9 @@ pub fn sedov_run(
         n: sim.particles.len(),
         ..Default::default()
     };
-    let mut woken = 0u64;
     let mut out = Vec::new();
     for &r in radii {
-        loop {
-            let rep = sim.step();
-            work.steps += 1;
-            work.updates += rep.n_active_gas as u64;
-            woken += rep.woken as u64;
-            if rep.synchronised && sim.time() >= time_of(r * params.size) * (1.0 - 1e-12) {
-                break;
-            }
-        }
+        run_to(&mut sim, time_of(r * params.size), &mut work);
         let t = sim.time();
         let exact = SEDOV_XI0 * (params.energy * t * t / params.density).powf(0.2);
         let dr = 0.5 * params.size / params.n_side as f64;
@@ -206,7 +200,7 @@ pub fn sedov_run(
             radius_error: r_measured / exact - 1.0,
             energy_error: ((e - e0) / e0).abs(),
             peak_density: peak,
-            woken,
+            woken: work.woken,
         });
     }
     work.wall_s = clock.elapsed().as_secs_f64();

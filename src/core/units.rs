@@ -78,6 +78,19 @@ pub fn temperature_k_h2(u: f64, gamma: f64, f_h2: f64) -> f64 {
     t(MU_IONISED).max(1e4)
 }
 
+/// Internal density of gas with hydrogen number density n_H [cm⁻³] (inverse of [`n_h_cm3`]).
+#[inline]
+pub fn rho_of_n_h(n_h: f64) -> f64 {
+    n_h * PROTON_MASS_G / HYDROGEN_MASS_FRACTION / DENSITY_UNIT_CGS
+}
+
+/// Specific energy [(km/s)²] of atomic gas at temperature T [K], neutral below
+/// 10^4 K and ionised above (inverse of [`temperature_k`] off the plateau).
+pub fn u_of_temperature(t: f64, gamma: f64) -> f64 {
+    let mu = if t < 1e4 { MU_NEUTRAL } else { MU_IONISED };
+    BOLTZMANN_CGS * t / ((gamma - 1.0) * mu * PROTON_MASS_G) / ENERGY_PER_MASS_UNIT_CGS
+}
+
 /// Converts a time in Myr to internal units.
 #[inline]
 pub fn myr_to_internal(t_myr: f64) -> f64 {

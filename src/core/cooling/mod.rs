@@ -11,8 +11,7 @@ pub mod sd93;
 pub mod seed;
 
 use crate::core::units::{
-    BOLTZMANN_CGS, DENSITY_UNIT_CGS, ENERGY_PER_MASS_UNIT_CGS, HYDROGEN_MASS_FRACTION, MU_NEUTRAL,
-    PROTON_MASS_G, TIME_UNIT_S,
+    DENSITY_UNIT_CGS, ENERGY_PER_MASS_UNIT_CGS, HYDROGEN_MASS_FRACTION, PROTON_MASS_G, TIME_UNIT_S,
 };
 use integrate::CoolingSolver;
 use seed::SeedCooling;
@@ -45,9 +44,7 @@ impl Cooling {
     /// The energy floor [(km/s)²]: u of atomic gas at `floor_k` (molecular gas
     /// with the same u is at ≈ 1.9 × floor_k, the seed's ~186 K for 100 K).
     pub fn u_floor(&self) -> f64 {
-        BOLTZMANN_CGS * self.floor_k
-            / ((self.gamma - 1.0) * MU_NEUTRAL * PROTON_MASS_G)
-            / ENERGY_PER_MASS_UNIT_CGS
+        crate::core::units::u_of_temperature(self.floor_k, self.gamma)
     }
 
     /// Entropy after `dt` [internal time] of cooling at fixed density ρ

@@ -101,7 +101,6 @@ pub fn entropy_for_pressure(
 /// stretched along one axis (a 1D rarefaction) keeps only ~3 particle planes
 /// inside a kernel and its errors stop falling with resolution.
 pub fn glass(n: usize, seed: u64) -> Vec<DVec3> {
-    use crate::core::gravity::{GravityModel, GravityParams};
     use crate::core::hydro::sph::HydroParams;
     use crate::core::sim::{Physics, Simulation, TimeParams};
     use rand::{Rng, SeedableRng};
@@ -113,17 +112,14 @@ pub fn glass(n: usize, seed: u64) -> Vec<DVec3> {
         let x = DVec3::new(rng.random(), rng.random(), rng.random());
         p.push_gas(k as u64, m, x, DVec3::ZERO, 1.0, h_guess(m, 1.0, 50.0));
     }
-    let physics = Physics {
-        gravity_model: GravityModel::None,
-        gravity: GravityParams::default(),
-        hydro: Some(HydroParams {
+    let physics = Physics::gas_only(
+        boundary,
+        HydroParams {
             alpha: 0.0,
             limiter_bins: None,
             ..Default::default()
-        }),
-        boundary,
-        cooling_floor_k: None,
-    };
+        },
+    );
     // c = 1.3 and h ≈ 0.2 n^(-1/3) · 2.3: one step of about a tenth of a sound
     // crossing of h; velocities are damped every step so the points creep to rest.
     let dt = 0.1 * 2.3 * (1.0 / n as f64).cbrt();
@@ -343,20 +339,7 @@ pub struct CoolingBoxParams {
     pub gamma: f64,
 }
 
-/// Internal density of gas with hydrogen number density n_H [cm⁻³].
-pub fn rho_of_n_h(n_h: f64) -> f64 {
-    use crate::core::units::{DENSITY_UNIT_CGS, HYDROGEN_MASS_FRACTION, PROTON_MASS_G};
-    n_h * PROTON_MASS_G / HYDROGEN_MASS_FRACTION / DENSITY_UNIT_CGS
-}
-
-/// Specific energy [(km/s)²] of gas at temperature T [K] (neutral below 10^4 K, ionised above).
-pub fn u_of_temperature(t: f64, gamma: f64) -> f64 {
-    use crate::core::units::{
-        BOLTZMANN_CGS, ENERGY_PER_MASS_UNIT_CGS, MU_IONISED, MU_NEUTRAL, PROTON_MASS_G,
-    };
-    let mu = if t < 1e4 { MU_NEUTRAL } else { MU_IONISED };
-    BOLTZMANN_CGS * t / ((gamma - 1.0) * mu * PROTON_MASS_G) / ENERGY_PER_MASS_UNIT_CGS
-}
+pub use crate::core::units::{rho_of_n_h, u_of_temperature};
 
 /// The particles of a cooling box, 1 kpc apart, of 1 M☉ each.
 pub fn cooling_box(p: &CoolingBoxParams) -> Particles {
