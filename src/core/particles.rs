@@ -71,6 +71,25 @@ pub struct Particles {
     pub ti_end: Vec<u64>,
     /// The SPH state of the gas block (index i is particle i, for i < the gas count).
     pub gas: GasFields,
+    /// The state of the new-star block (index k is particle `range(NewStars).start + k`).
+    pub stars: StarFields,
+}
+
+/// State of the stars formed during the run, one entry per particle of the
+/// new-star block.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StarFields {
+    /// Simulated time of birth [internal time units].
+    pub birth_time: Vec<f64>,
+    /// Metallicity [Fe/H] inherited from the parent gas.
+    pub metallicity: Vec<f64>,
+}
+
+impl StarFields {
+    fn permute(&mut self, perm: &[usize]) {
+        gather(&mut self.birth_time, perm);
+        gather(&mut self.metallicity, perm);
+    }
 }
 
 /// SPH state of the gas particles, one entry per particle of the gas block.
@@ -190,6 +209,10 @@ impl Particles {
     /// initial conditions species by species, or adding new stars) is O(1).
     pub fn push(&mut self, s: Species, id: u64, mass: f64, pos: DVec3, vel: DVec3) {
         assert!(s != Species::Gas, "gas particles are added with push_gas");
+        assert!(
+            s != Species::NewStars,
+            "new stars are added with push_new_star"
+        );
         self.insert(s, id, mass, pos, vel);
     }
 
@@ -199,6 +222,27 @@ impl Particles {
         let at = self.count(Species::Gas);
         self.gas.insert(at, entropy, h);
         self.insert(Species::Gas, id, mass, pos, vel);
+    }
+
+    /// Appends one star formed at `birth_time` [internal time units] from gas of
+    /// metallicity `feh` [Fe/H] to the new-star block (the last block: O(1)).
+    pub fn push_new_star(
+        &mut self,
+        id: u64,
+        mass: f64,
+        pos: DVec3,
+        vel: DVec3,
+        birth_time: f64,
+        feh: f64,
+    ) {
+        self.stars.birth_time.push(birth_time);
+        self.stars.metallicity.push(feh);
+        self.insert(Species::NewStars, id, mass, pos, vel);
+    }
+
+    /// Age of every new star at time `t` [internal time units], in block order.
+    pub fn star_ages(&self, t: f64) -> impl Iterator<Item = f64> + '_ {
+        self.stars.birth_time.iter().map(move |&b| t - b)
     }
 
     fn insert(&mut self, s: Species, id: u64, mass: f64, pos: DVec3, vel: DVec3) {
@@ -238,6 +282,10 @@ impl Particles {
         let ng = self.count(Species::Gas);
         debug_assert!(perm[..ng].iter().all(|&i| i < ng));
         self.gas.permute(&perm[..ng]);
+        let r = self.range(Species::NewStars);
+        debug_assert!(perm[r.clone()].iter().all(|&i| r.contains(&i)));
+        let local: Vec<usize> = perm[r.clone()].iter().map(|&i| i - r.start).collect();
+        self.stars.permute(&local);
         gather(&mut self.id, perm);
         gather(&mut self.mass, perm);
         gather(&mut self.pos, perm);
@@ -294,17 +342,20 @@ mod tests {
         let mut p = Particles::new();
         p.push(Species::Disc, 1, 1.0, DVec3::X, DVec3::ZERO);
         p.push_gas(2, 2.0, DVec3::Y, DVec3::ZERO, 20.0, 0.1);
-        p.push(Species::NewStars, 3, 3.0, DVec3::Z, DVec3::ZERO);
+        p.push_new_star(3, 3.0, DVec3::Z, DVec3::ZERO, 0.5, -0.3);
+        p.push_new_star(5, 5.0, DVec3::ONE, DVec3::ZERO, 0.7, -0.1);
         p.push_gas(4, 4.0, DVec3::ONE, DVec3::ZERO, 40.0, 0.1);
         assert_eq!(p.range(Species::Gas), 0..2);
         assert_eq!(p.range(Species::Disc), 2..3);
-        assert_eq!(p.range(Species::NewStars), 3..4);
-        assert_eq!(p.id, vec![2, 4, 1, 3]);
+        assert_eq!(p.range(Species::NewStars), 3..5);
+        assert_eq!(p.id, vec![2, 4, 1, 3, 5]);
         assert_eq!(p.species_of(3), Species::NewStars);
-        let keys = vec![9, 1, 0, 0];
+        let keys = vec![9, 1, 0, 7, 2];
         p.sort_blocks_by_key(&keys);
-        assert_eq!(p.id, vec![4, 2, 1, 3]);
-        assert_eq!(p.mass, vec![4.0, 2.0, 1.0, 3.0]);
+        assert_eq!(p.id, vec![4, 2, 1, 5, 3]);
+        assert_eq!(p.mass, vec![4.0, 2.0, 1.0, 5.0, 3.0]);
         assert_eq!(p.gas.entropy, vec![40.0, 20.0]);
+        assert_eq!(p.stars.birth_time, vec![0.7, 0.5]);
+        assert_eq!(p.stars.metallicity, vec![-0.1, -0.3]);
     }
 }

@@ -6,7 +6,7 @@
 //! as in the seed (Heun's second-order rule, when it agrees with the Euler
 //! estimate to 1% of u). Otherwise it is cut into substeps, each changing u by about
 //! that fraction and each solved implicitly (the trapezoidal rule, second
-//! order, by bisection on a bracket as GADGET's `DoCooling` does), so that
+//! order, solved on a bracket as GADGET's `DoCooling` does, by false position), so that
 //! any cooling time from 1e-8 to 1e3 steps is followed accurately and never
 //! oscillates; a particle on the floor with net cooling stays there; after
 //! [`CoolingSolver::max_substeps`] substeps the rest of the step is one
@@ -22,7 +22,7 @@ pub struct CoolingSolver {
     pub substep_change: f64,
     /// Most substeps per step before the remainder is taken in one implicit substep.
     pub max_substeps: u32,
-    /// Bisection iterations of an implicit substep (relative precision 2^−n of the bracket).
+    /// Most root-finding iterations of an implicit substep (Illinois false position).
     pub bisections: u32,
 }
 
@@ -112,7 +112,7 @@ impl CoolingSolver {
         (u, rep)
     }
 
-    /// One implicit substep by bisection: backward Euler u′ = u + h (H − rate(u′))
+    /// One implicit substep by root finding: backward Euler u′ = u + h (H − rate(u′))
     /// when `rate_now` is `None`, else the trapezoidal rule u′ = u + h (H −
     /// (rate(u) + rate(u′))/2). The residual is ≥ 0 at the top of the bracket
     /// (cooling only lowers u); when it is already ≥ 0 at the floor the floor is
@@ -133,23 +133,46 @@ impl CoolingSolver {
         let f = |x: f64, eval: &mut dyn FnMut(f64) -> f64| x - u - h * (fixed - w * eval(x));
         let mut lo = u_floor;
         let mut hi = (u + h * fixed.max(0.0)).max(u_floor);
-        if f(lo, eval) >= 0.0 {
+        let mut f_lo = f(lo, eval);
+        if f_lo >= 0.0 {
             return lo;
         }
-        if f(hi, eval) <= 0.0 {
+        let mut f_hi = f(hi, eval);
+        if f_hi <= 0.0 {
             return hi;
         }
+        // Illinois false position on the bracket: superlinear on these smooth
+        // residuals, and never leaves the bracket (so never below the floor).
+        let mut side = 0i8;
         for _ in 0..self.bisections {
-            let mid = 0.5 * (lo + hi);
-            if f(mid, eval) > 0.0 {
+            let mut mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+            if !(mid > lo && mid < hi) {
+                mid = 0.5 * (lo + hi);
+            }
+            let fm = f(mid, eval);
+            if fm > 0.0 {
                 hi = mid;
+                f_hi = fm;
+                if side == 1 {
+                    f_lo *= 0.5;
+                }
+                side = 1;
             } else {
                 lo = mid;
+                f_lo = fm;
+                if side == -1 {
+                    f_hi *= 0.5;
+                }
+                side = -1;
             }
-            if hi - lo <= 1e-12 * hi {
+            if hi - lo <= 1e-10 * hi || fm.abs() <= 1e-12 * hi {
                 break;
             }
         }
-        0.5 * (lo + hi)
+        if f_hi.abs() < f_lo.abs() {
+            hi
+        } else {
+            lo
+        }
     }
 }

@@ -1,27 +1,33 @@
 //! Radiative cooling (seed ch. 4 §3). Above 10^4 K: the Sutherland & Dopita
 //! (1993) CIE tables ([`sd93`]). Below: metal fine-structure lines from level
-//! populations ([`levels`]). The integration of the energy equation at fixed
-//! density ([`integrate`]). H2 and HD, the abundances, the tabulation and the
-//! coupling to the step follow.
+//! populations ([`levels`]); H2 ([`h2`]) and HD ([`hd`]); the total ([`seed`]),
+//! tabulated below 10^4 K at start-up ([`table`]); the integration of the
+//! energy equation at fixed density ([`integrate`]).
 
 pub mod h2;
+pub mod hd;
 pub mod integrate;
 pub mod levels;
 pub mod sd93;
 pub mod seed;
+pub mod table;
 
 use crate::core::units::{
     DENSITY_UNIT_CGS, ENERGY_PER_MASS_UNIT_CGS, HYDROGEN_MASS_FRACTION, PROTON_MASS_G, TIME_UNIT_S,
 };
-use integrate::CoolingSolver;
+use integrate::{CoolingReport, CoolingSolver};
 use seed::SeedCooling;
+use std::sync::Arc;
+use table::CoolingTable;
 
 /// Radiative cooling of the gas in the step: the seed's cooling function
 /// integrated at fixed density over each kick, in internal units outside.
 #[derive(Clone, Debug)]
 pub struct Cooling {
-    /// The cooling function.
+    /// The cooling function (direct solution).
     pub model: SeedCooling,
+    /// Its table below 10^4 K, used in the step (`None`: the direct solution).
+    pub table: Option<Arc<CoolingTable>>,
     /// The integration scheme.
     pub solver: CoolingSolver,
     /// Temperature of the energy floor for atomic gas [K] (seed: 100 K).
@@ -31,10 +37,18 @@ pub struct Cooling {
 }
 
 impl Cooling {
-    /// The seed's cooling with an energy floor at `floor_k` for atomic gas.
+    /// The seed's cooling (tabulated, HD off) with an energy floor at `floor_k` for atomic gas.
     pub fn new(floor_k: f64, gamma: f64) -> Self {
+        Self::with_options(floor_k, gamma, false, true)
+    }
+
+    /// The seed's cooling with HD when `hd`, tabulated when `tabulated`.
+    pub fn with_options(floor_k: f64, gamma: f64, hd: bool, tabulated: bool) -> Self {
+        let model = SeedCooling::with_hd(hd);
+        let table = tabulated.then(|| CoolingTable::shared());
         Self {
-            model: SeedCooling::new(),
+            model,
+            table,
             solver: CoolingSolver::default(),
             floor_k,
             gamma,
@@ -59,6 +73,19 @@ impl Cooling {
         feh: f64,
         f_h2: f64,
     ) -> f64 {
+        self.cool_entropy_report(a, rho, da_visc, dt, feh, f_h2).0
+    }
+
+    /// [`Cooling::cool_entropy`] with what the integration did.
+    pub fn cool_entropy_report(
+        &self,
+        a: f64,
+        rho: f64,
+        da_visc: f64,
+        dt: f64,
+        feh: f64,
+        f_h2: f64,
+    ) -> (f64, CoolingReport) {
         let g = self.gamma;
         let to_u = rho.powf(g - 1.0) / (g - 1.0);
         let rho_cgs = rho * DENSITY_UNIT_CGS;
@@ -66,11 +93,19 @@ impl Cooling {
         let u0 = a * to_u * ENERGY_PER_MASS_UNIT_CGS;
         let heat = da_visc * to_u * ENERGY_PER_MASS_UNIT_CGS / TIME_UNIT_S;
         let floor = self.u_floor() * ENERGY_PER_MASS_UNIT_CGS;
-        let rate = |u: f64| {
-            let t = crate::core::units::temperature_k_h2(u / ENERGY_PER_MASS_UNIT_CGS, g, f_h2);
-            self.model.lambda(t, n_h, f_h2, feh) / rho_cgs
+        let temperature =
+            |u: f64| crate::core::units::temperature_k_h2(u / ENERGY_PER_MASS_UNIT_CGS, g, f_h2);
+        let (u, rep) = match &self.table {
+            Some(tab) => {
+                let lambda = tab.at_density(&self.model, n_h, f_h2, feh);
+                let rate = |u: f64| lambda(temperature(u)) / rho_cgs;
+                self.solver.advance(u0, dt * TIME_UNIT_S, heat, floor, rate)
+            }
+            None => {
+                let rate = |u: f64| self.model.lambda(temperature(u), n_h, f_h2, feh) / rho_cgs;
+                self.solver.advance(u0, dt * TIME_UNIT_S, heat, floor, rate)
+            }
         };
-        let (u, _) = self.solver.advance(u0, dt * TIME_UNIT_S, heat, floor, rate);
-        u / ENERGY_PER_MASS_UNIT_CGS / to_u
+        (u / ENERGY_PER_MASS_UNIT_CGS / to_u, rep)
     }
 }

@@ -5,9 +5,9 @@
 //! solar ratios for [Fe/H] ≥ 0, primordial ones for [Fe/H] ≤ −1, interpolated
 //! (in log) between, each scaled by 10^[Fe/H].
 
-use super::h2;
 use super::levels::{Ion, CII, FEII, OI, SIII};
 use super::sd93::Sd93;
+use super::{h2, hd};
 use crate::core::units::HYDROGEN_MASS_FRACTION;
 
 /// Electron fraction n_e / n_H of the cold, quasi-neutral gas.
@@ -21,6 +21,9 @@ const ABUNDANCES: [(&Ion, f64, f64); 4] = [
     (&FEII, -4.33, -4.33),
 ];
 
+/// The four coolant ions, in the order of [`abundances`].
+pub const ABUNDANCE_IONS: [&Ion; 4] = [&CII, &OI, &SIII, &FEII];
+
 /// log10(n_X / n_H) of the four coolants at [Fe/H] = `feh`, in the order C, O, Si, Fe.
 pub fn abundances(feh: f64) -> [f64; 4] {
     let w = (-feh).clamp(0.0, 1.0); // 0: solar ratios, 1: primordial ratios
@@ -32,13 +35,21 @@ pub fn abundances(feh: f64) -> [f64; 4] {
 pub struct SeedCooling {
     /// The SD93 tables.
     pub sd93: Sd93,
+    /// Whether HD cooling (eq. 4.27, x_HD = 1e-5 x_H2) is included.
+    pub hd: bool,
 }
 
 impl SeedCooling {
-    /// Loads the tables.
+    /// Loads the tables (HD off, as in the seed's runs).
     pub fn new() -> Self {
+        Self::with_hd(false)
+    }
+
+    /// Loads the tables, with HD cooling when `hd`.
+    pub fn with_hd(hd: bool) -> Self {
         Self {
             sd93: Sd93::load().expect("the shipped SD93 tables parse"),
+            hd,
         }
     }
 
@@ -70,9 +81,22 @@ impl SeedCooling {
         h2::lambda(t, n_hi, n_h2, n_he)
     }
 
-    /// Total volume cooling rate Λ = Λ_H2 + Λ_met (eq. 4.28) [erg cm⁻³ s⁻¹].
+    /// HD cooling [erg cm⁻³ s⁻¹] (zero unless switched on; none at or above 10^4 K).
+    pub fn lambda_hd(&self, t: f64, n_h: f64, f_h2: f64) -> f64 {
+        if !self.hd || t >= 1e4 || f_h2 <= 0.0 {
+            return 0.0;
+        }
+        hd::lambda(t, (1.0 - f_h2).max(0.0) * n_h, 0.5 * f_h2 * n_h)
+    }
+
+    /// Molecular cooling, H2 plus HD when on [erg cm⁻³ s⁻¹].
+    pub fn lambda_molecules(&self, t: f64, n_h: f64, f_h2: f64) -> f64 {
+        self.lambda_h2(t, n_h, f_h2) + self.lambda_hd(t, n_h, f_h2)
+    }
+
+    /// Total volume cooling rate Λ = Λ_H2 (+ Λ_HD) + Λ_met (eq. 4.28) [erg cm⁻³ s⁻¹].
     pub fn lambda(&self, t: f64, n_h: f64, f_h2: f64, feh: f64) -> f64 {
-        self.lambda_metals(t, n_h, f_h2, feh) + self.lambda_h2(t, n_h, f_h2)
+        self.lambda_metals(t, n_h, f_h2, feh) + self.lambda_molecules(t, n_h, f_h2)
     }
 }
 
