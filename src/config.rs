@@ -6,6 +6,7 @@
 //! before it is typed, so they are checked exactly like the file.
 
 use crate::core::gravity::{GravityModel, GravityParams};
+use crate::core::h2::H2Params;
 use crate::core::hydro::sph::HydroParams;
 use crate::core::particles::Particles;
 use crate::core::scene::gas::{
@@ -14,6 +15,7 @@ use crate::core::scene::gas::{
 };
 use crate::core::scene::kepler::{kepler, KeplerParams};
 use crate::core::scene::plummer::{plummer, PlummerParams};
+use crate::core::scene::slab::{h2_slab, SlabParams};
 use crate::core::scene::Module;
 use crate::core::sim::Physics;
 use crate::core::sim::{Simulation, TimeParams};
@@ -79,6 +81,9 @@ pub struct Config {
     /// Radiative cooling settings (used when the scene lists `cooling`).
     #[serde(default)]
     pub cooling: CoolingConfig,
+    /// Molecular fraction settings (used when the scene lists `h2`).
+    #[serde(default)]
+    pub h2: H2Config,
     /// Time integration and run length.
     #[serde(default)]
     pub time: TimeConfig,
@@ -240,6 +245,43 @@ pub enum IcConfig {
         #[serde(default = "zero_list")]
         h2_fraction: Vec<f64>,
     },
+    /// A static sech² gas layer with young star clusters in its mid-plane, for
+    /// the molecular fraction and the UV field (modules `h2`, optionally `cooling`).
+    H2Slab {
+        /// Gas particles per side in x and y (default 24).
+        #[serde(default = "default_slab_side")]
+        n_side: usize,
+        /// Gas particle layers in z (default 24).
+        #[serde(default = "default_slab_side")]
+        n_layers: usize,
+        /// Side of the square patch [kpc] (default 4).
+        #[serde(default = "default_slab_size")]
+        size_kpc: f64,
+        /// Scale height z0 of ρ ∝ sech²(z/z0) [kpc] (default 0.1).
+        #[serde(default = "default_slab_z0")]
+        scale_height_kpc: f64,
+        /// Mid-plane hydrogen density [cm⁻³] (default 10).
+        #[serde(default = "default_slab_nh")]
+        n_h_mid_cm3: f64,
+        /// Gas temperature [K] (default 100).
+        #[serde(default = "default_slab_t")]
+        temperature_k: f64,
+        /// [Fe/H] at the patch centre (default 0).
+        #[serde(default)]
+        metallicity_feh: f64,
+        /// Radial [Fe/H] gradient [dex/kpc] (default −0.1, seed eq. 5.10).
+        #[serde(default = "default_gradient")]
+        metallicity_gradient_dex_per_kpc: f64,
+        /// Young star clusters in the mid-plane (default 8).
+        #[serde(default = "default_clusters")]
+        clusters: usize,
+        /// Mass of each cluster [M☉] (default 1e5).
+        #[serde(default = "default_cluster_mass")]
+        cluster_mass_msun: f64,
+        /// Initial cluster ages uniform in [0, this) [Myr] (default 10).
+        #[serde(default = "default_age_spread")]
+        age_spread_myr: f64,
+    },
     /// The Evrard collapse of a cold ρ ∝ 1/r gas sphere (needs gravity).
     Evrard {
         /// Approximate number of particles.
@@ -276,6 +318,42 @@ fn default_evrard_u() -> f64 {
     0.05
 }
 
+fn default_slab_side() -> usize {
+    24
+}
+
+fn default_slab_size() -> f64 {
+    4.0
+}
+
+fn default_slab_z0() -> f64 {
+    0.1
+}
+
+fn default_slab_nh() -> f64 {
+    10.0
+}
+
+fn default_slab_t() -> f64 {
+    100.0
+}
+
+fn default_gradient() -> f64 {
+    -0.1
+}
+
+fn default_clusters() -> usize {
+    8
+}
+
+fn default_cluster_mass() -> f64 {
+    1e5
+}
+
+fn default_age_spread() -> f64 {
+    10.0
+}
+
 fn default_truncation() -> f64 {
     30.0
 }
@@ -286,11 +364,58 @@ fn default_truncation() -> f64 {
 pub struct CoolingConfig {
     /// Temperature of the energy floor for atomic gas [K] (default 100, the seed's), in [1, 1e4].
     pub floor_k: f64,
+    /// HD cooling with x_HD = 1e-5 x_H2 (default false, as in the seed's runs).
+    pub hd: bool,
 }
 
 impl Default for CoolingConfig {
     fn default() -> Self {
-        Self { floor_k: 100.0 }
+        Self {
+            floor_k: 100.0,
+            hd: false,
+        }
+    }
+}
+
+/// `[h2]`: the molecular fraction (seed ch. 4 §4).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct H2Config {
+    /// Factor on χ, the UV field over density (default 50, the seed's fiducial), in [0, 1e4].
+    pub uv_scale: f64,
+    /// FUV luminosity of young stars [erg s⁻¹ M☉⁻¹] (default 1e36), in [0, 1e40].
+    pub fuv_luminosity_erg_s_msun: f64,
+    /// Stars younger than this radiate [Myr] (default 10), in (0, 1e4].
+    pub young_age_myr: f64,
+    /// No H2 at or above this temperature [K] (default 1e4), in [10, 1e9].
+    pub t_max_k: f64,
+    /// Opening angle of the UV source tree (default 0.3), in (0, 1.2].
+    pub opening_angle: f64,
+}
+
+impl Default for H2Config {
+    fn default() -> Self {
+        let d = H2Params::default();
+        Self {
+            uv_scale: d.uv_scale,
+            fuv_luminosity_erg_s_msun: d.fuv_luminosity_erg_s_msun,
+            young_age_myr: d.young_age_myr,
+            t_max_k: d.t_max_k,
+            opening_angle: d.theta,
+        }
+    }
+}
+
+impl H2Config {
+    /// The core's parameters.
+    pub fn params(&self) -> H2Params {
+        H2Params {
+            uv_scale: self.uv_scale,
+            fuv_luminosity_erg_s_msun: self.fuv_luminosity_erg_s_msun,
+            young_age_myr: self.young_age_myr,
+            t_max_k: self.t_max_k,
+            theta: self.opening_angle,
+        }
     }
 }
 
@@ -626,6 +751,36 @@ impl Config {
                     )?;
                 }
             }
+            IcConfig::H2Slab {
+                n_side,
+                n_layers,
+                size_kpc,
+                scale_height_kpc,
+                n_h_mid_cm3,
+                temperature_k,
+                metallicity_feh,
+                metallicity_gradient_dex_per_kpc,
+                clusters,
+                cluster_mass_msun,
+                age_spread_myr,
+            } => {
+                int_in("ic.n_side", *n_side, 2, 1024)?;
+                int_in("ic.n_layers", *n_layers, 2, 1024)?;
+                positive("ic.size_kpc", *size_kpc)?;
+                positive("ic.scale_height_kpc", *scale_height_kpc)?;
+                number_in("ic.n_h_mid_cm3", *n_h_mid_cm3, 1e-6, 1e6)?;
+                number_in("ic.temperature_k", *temperature_k, 1.0, 1e9)?;
+                number_in("ic.metallicity_feh", *metallicity_feh, -10.0, 1.0)?;
+                number_in(
+                    "ic.metallicity_gradient_dex_per_kpc",
+                    *metallicity_gradient_dex_per_kpc,
+                    -10.0,
+                    10.0,
+                )?;
+                int_in("ic.clusters", *clusters, 0, 1_000_000)?;
+                number_in("ic.cluster_mass_msun", *cluster_mass_msun, 0.0, 1e12)?;
+                number_in("ic.age_spread_myr", *age_spread_myr, 0.0, 1e4)?;
+            }
             IcConfig::Evrard {
                 n,
                 mass_1e10msun,
@@ -657,12 +812,45 @@ impl Config {
         positive("hydro.h_max_kpc", h.h_max_kpc)?;
         number_in("cooling.floor_k", self.cooling.floor_k, 1.0, 1e4)?;
         int_in("hydro.limiter_bins", h.limiter_bins as usize, 0, 20)?;
+        let q = &self.h2;
+        number_in("h2.uv_scale", q.uv_scale, 0.0, 1e4)?;
+        number_in(
+            "h2.fuv_luminosity_erg_s_msun",
+            q.fuv_luminosity_erg_s_msun,
+            0.0,
+            1e40,
+        )?;
+        check(
+            q.young_age_myr > 0.0 && q.young_age_myr <= 1e4,
+            "h2.young_age_myr",
+            q.young_age_myr,
+            "a number in (0, 1e4]",
+        )?;
+        number_in("h2.t_max_k", q.t_max_k, 10.0, 1e9)?;
+        check(
+            q.opening_angle > 0.0 && q.opening_angle <= 1.2,
+            "h2.opening_angle",
+            q.opening_angle,
+            "a number in (0, 1.2]",
+        )?;
         let is_box = matches!(self.ic, IcConfig::CoolingBox { .. });
-        if self.has(Module::Cooling) && !self.has(Module::Hydro) && !is_box {
+        let is_slab = matches!(self.ic, IcConfig::H2Slab { .. });
+        for m in [Module::Cooling, Module::H2] {
+            if self.has(m) && !self.has(Module::Hydro) && !is_box && !is_slab {
+                return Err(invalid(
+                    "scene.modules",
+                    format!("{:?}", self.scene.modules),
+                    &format!("\"hydro\" with \"{}\" (gas densities come from SPH), except for the static scenes cooling_box and h2_slab", m.name()),
+                ));
+            }
+        }
+        if is_slab
+            && (self.has(Module::Hydro) || self.has(Module::Gravity) || !self.has(Module::H2))
+        {
             return Err(invalid(
                 "scene.modules",
                 format!("{:?}", self.scene.modules),
-                "\"hydro\" with \"cooling\" (gas densities come from SPH), except for ic.kind = \"cooling_box\"",
+                "[\"h2\"] or [\"h2\", \"cooling\"] for ic.kind = \"h2_slab\" (its gas is static)",
             ));
         }
         if is_box && (self.has(Module::Hydro) || self.has(Module::Gravity)) {
@@ -876,6 +1064,33 @@ impl Config {
                 h2_fraction: h2_fraction.clone(),
                 gamma: self.hydro.gamma,
             }),
+            IcConfig::H2Slab {
+                n_side,
+                n_layers,
+                size_kpc,
+                scale_height_kpc,
+                n_h_mid_cm3,
+                temperature_k,
+                metallicity_feh,
+                metallicity_gradient_dex_per_kpc,
+                clusters,
+                cluster_mass_msun,
+                age_spread_myr,
+            } => h2_slab(&SlabParams {
+                n_side: *n_side,
+                n_layers: *n_layers,
+                size_kpc: *size_kpc,
+                scale_height_kpc: *scale_height_kpc,
+                n_h_mid_cm3: *n_h_mid_cm3,
+                temperature_k: *temperature_k,
+                metallicity_feh: *metallicity_feh,
+                metallicity_gradient_dex_per_kpc: *metallicity_gradient_dex_per_kpc,
+                clusters: *clusters,
+                cluster_mass_msun: *cluster_mass_msun,
+                age_spread_myr: *age_spread_myr,
+                gamma: self.hydro.gamma,
+                seed: self.scene.seed,
+            }),
             IcConfig::Evrard {
                 n,
                 mass_1e10msun,
@@ -936,6 +1151,8 @@ impl Config {
             hydro: self.hydro_params(),
             boundary: self.boundary(),
             cooling_floor_k: self.has(Module::Cooling).then_some(self.cooling.floor_k),
+            cooling_hd: self.cooling.hd,
+            h2: self.has(Module::H2).then(|| self.h2.params()),
         }
     }
 

@@ -98,7 +98,7 @@ pub const SPECS: &[Spec] = &[
     Spec {
         name: "h2.uv_scale",
         kind: Kind::Double { min: 0.0, max: 1e4 },
-        description: "factor on the Lyman-Werner flux of young stars (dimensionless)",
+        description: "factor on chi, the young stars' UV field over the gas density (dimensionless; seed fiducial 50)",
         needs: Some("h2"),
     },
     Spec {
@@ -229,7 +229,7 @@ pub fn declared_values(cfg: &Config) -> Vec<(&'static str, Value)> {
                 "feedback.efficiency" => Value::Double(0.1),
                 "star_formation.efficiency" => Value::Double(0.1),
                 "star_formation.threshold_nh_cm3" => Value::Double(0.1),
-                "h2.uv_scale" => Value::Double(50.0),
+                "h2.uv_scale" => Value::Double(cfg.h2.uv_scale),
                 other => unreachable!("no value for declared parameter {other}"),
             };
             (s.name, v)

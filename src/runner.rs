@@ -62,7 +62,7 @@ pub trait Observer {
 
 /// Header of `stats.csv`.
 pub const STATS_HEADER: &str =
-    "step,t_myr,dt_min_myr,n_active,n_active_gas,e_kin,e_pot,e_thermal,e_tot,momentum_x,momentum_y,momentum_z,wall_s,param_changes";
+    "step,t_myr,dt_min_myr,n_active,n_active_gas,e_kin,e_pot,e_thermal,e_tot,momentum_x,momentum_y,momentum_z,h2_fraction,wall_s,param_changes";
 
 /// Writes `stats.csv`: one row per frame that carries energies.
 pub struct StatsCsv {
@@ -88,7 +88,7 @@ impl Observer for StatsCsv {
             .collect();
         writeln!(
             self.out,
-            "{},{:.9e},{:.6e},{},{},{:.12e},{:.12e},{:.12e},{:.12e},{:.6e},{:.6e},{:.6e},{:.4},{}",
+            "{},{:.9e},{:.6e},{},{},{:.12e},{:.12e},{:.12e},{:.12e},{:.6e},{:.6e},{:.6e},{:.6e},{:.4},{}",
             f.report.step,
             internal_to_myr(f.report.time),
             internal_to_myr(f.report.dt_min),
@@ -101,6 +101,7 @@ impl Observer for StatsCsv {
             e.momentum.x,
             e.momentum.y,
             e.momentum.z,
+            crate::core::h2::global_fraction(&f.sim.particles),
             f.wall_s,
             changes.join(";")
         )
@@ -172,6 +173,11 @@ impl Runner {
                 ("hydro.viscosity_alpha", Value::Double(a)) => {
                     if let Some(h) = &mut self.sim.hydro {
                         h.params.alpha = a;
+                    }
+                }
+                ("h2.uv_scale", Value::Double(x)) => {
+                    if let Some(h) = &mut self.sim.h2 {
+                        h.params.uv_scale = x;
                     }
                 }
                 ("run.paused", Value::Bool(p)) => self.paused = p,

@@ -2,7 +2,6 @@
 //! particle clouds, built on the simulation thread from a [`Frame`] (cheap copies),
 //! encoded and sent elsewhere.
 
-use crate::core::hydro::sph::Hydro;
 use crate::core::particles::{Particles, Species};
 use crate::core::units::{internal_to_myr, n_h_cm3, temperature_k_h2};
 use crate::interfaces::messages::{
@@ -155,18 +154,25 @@ fn cloud(p: &Particles, species: &[Species], max: usize) -> Cloud {
     cloud_with(p, species, max, &[], |_, _| {})
 }
 
-/// The gas cloud with its SPH fields: hydrogen density, temperature (from the
-/// entropy at the last density computation) and smoothing length.
-fn gas_cloud(p: &Particles, hydro: &Hydro, max: usize) -> Cloud {
+/// The gas cloud with its thermal fields: hydrogen density, temperature (from
+/// the entropy at the last density computation), smoothing length, and the H2
+/// fraction when the scene computes it.
+fn gas_cloud(p: &Particles, gamma: f64, with_h2: bool, max: usize) -> Cloud {
     let g = &p.gas;
-    let extra = ["n_h_cm3", "temperature_k", "smoothing_length_kpc"];
+    let mut extra = vec!["n_h_cm3", "temperature_k", "smoothing_length_kpc"];
+    if with_h2 {
+        extra.push("h2_fraction");
+    }
     cloud_with(p, &[Species::Gas], max, &extra, |i, v| {
-        let u = hydro.internal_energy(g.entropy[i], g.rho[i]);
+        let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
         v.extend_from_slice(&[
             n_h_cm3(g.rho[i]) as f32,
-            temperature_k_h2(u, hydro.params.gamma, g.h2_fraction[i]) as f32,
+            temperature_k_h2(u, gamma, g.h2_fraction[i]) as f32,
             g.h[i] as f32,
         ]);
+        if with_h2 {
+            v.push(g.h2_fraction[i] as f32);
+        }
     })
 }
 
@@ -192,9 +198,9 @@ pub fn snapshot(frame: &Frame, max_points: usize) -> Snapshot {
         gas_mass_msun: mass_of(&[Species::Gas]),
         star_mass_msun: mass_of(&[Species::Disc, Species::Bulge, Species::NewStars]),
         new_star_mass_msun: mass_of(&[Species::NewStars]),
-        // No star formation or H2 module exists yet: these are truly zero.
+        // No star formation module exists yet: the SFR is truly zero.
         sfr_msun_per_yr: 0.0,
-        h2_fraction: 0.0,
+        h2_fraction: crate::core::h2::global_fraction(p),
         cold_fraction: 0.0,
         e_kin: if frame.energies.is_some() {
             e.kinetic
@@ -224,9 +230,11 @@ pub fn snapshot(frame: &Frame, max_points: usize) -> Snapshot {
         step: frame.report.step,
         t_myr: stats.t_myr,
         stats,
-        gas: match &sim.hydro {
-            Some(h) => gas_cloud(p, h, max_points),
-            None => cloud(p, &[Species::Gas], max_points),
+        gas: if sim.hydro.is_some() || sim.cooling.is_some() || sim.h2.is_some() {
+            let gamma = sim.hydro.as_ref().map_or(5.0 / 3.0, |h| h.params.gamma);
+            gas_cloud(p, gamma, sim.h2.is_some(), max_points)
+        } else {
+            cloud(p, &[Species::Gas], max_points)
         },
         stars: cloud(
             p,

@@ -38,10 +38,10 @@ fn cli_run_writes_stats() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "step,t_myr,dt_min_myr,n_active,n_active_gas,e_kin,e_pot,e_thermal,e_tot,momentum_x,momentum_y,momentum_z,wall_s,param_changes"
+        "step,t_myr,dt_min_myr,n_active,n_active_gas,e_kin,e_pot,e_thermal,e_tot,momentum_x,momentum_y,momentum_z,h2_fraction,wall_s,param_changes"
     );
     let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').take(13).map(|x| x.parse().unwrap()).collect())
+        .map(|l| l.split(',').take(14).map(|x| x.parse().unwrap()).collect())
         .collect();
     assert!(rows.len() > 100);
     let e_exact = -baryon::core::units::G * 0.75 * 0.25 / 2.0;
@@ -72,7 +72,7 @@ fn cli_runs_a_hydro_scene() {
     let rows: Vec<Vec<f64>> = text
         .lines()
         .skip(1)
-        .map(|l| l.split(',').take(13).map(|x| x.parse().unwrap()).collect())
+        .map(|l| l.split(',').take(14).map(|x| x.parse().unwrap()).collect())
         .collect();
     assert!(rows.len() >= 8, "{} rows", rows.len());
     for r in &rows {

@@ -3,6 +3,7 @@
 pub mod cooling;
 pub mod diagnostics;
 pub mod gravity;
+pub mod h2;
 pub mod hydro;
 pub mod integrator;
 pub mod particles;

@@ -4,9 +4,10 @@
 use crate::core::cooling::Cooling;
 use crate::core::diagnostics::Energies;
 use crate::core::gravity::{Gravity, GravityModel, GravityParams};
+use crate::core::h2::{H2Params, H2};
 use crate::core::hydro::sph::{Hydro, HydroParams};
 use crate::core::integrator::{allowed_bin, gravity_dt, ticks, TimeLine, MAX_BIN};
-use crate::core::particles::{Particles, Species};
+use crate::core::particles::{GasFields, Particles, Species};
 use crate::core::space::Boundary;
 use crate::core::tree::morton;
 use glam::DVec3;
@@ -67,6 +68,10 @@ pub struct Physics {
     pub boundary: Boundary,
     /// Radiative cooling: the temperature of the energy floor [K], `None` without cooling.
     pub cooling_floor_k: Option<f64>,
+    /// HD cooling on (with cooling).
+    pub cooling_hd: bool,
+    /// The molecular fraction (KMT with the UV of young stars), `None` to keep f_H2 fixed.
+    pub h2: Option<H2Params>,
 }
 
 impl Physics {
@@ -78,6 +83,8 @@ impl Physics {
             hydro: Some(hydro),
             boundary,
             cooling_floor_k: None,
+            cooling_hd: false,
+            h2: None,
         }
     }
 
@@ -89,6 +96,8 @@ impl Physics {
             hydro: None,
             boundary: Boundary::Open,
             cooling_floor_k: None,
+            cooling_hd: false,
+            h2: None,
         }
     }
 }
@@ -122,6 +131,8 @@ pub struct Simulation {
     pub hydro: Option<Hydro>,
     /// Radiative cooling (`None` without it).
     pub cooling: Option<Cooling>,
+    /// The molecular fraction (`None`: f_H2 stays as set).
+    pub h2: Option<H2>,
     /// Boundary conditions.
     pub boundary: Boundary,
     /// Time-integration parameters.
@@ -169,14 +180,15 @@ impl Simulation {
         let hydro = physics
             .hydro
             .map(|h| Hydro::new(h, physics.boundary, &particles));
+        let gamma = physics.hydro.map_or(5.0 / 3.0, |h| h.gamma);
         let mut sim = Self {
             particles,
             gravity: Gravity::new(physics.gravity_model, physics.gravity),
             hydro,
-            cooling: physics.cooling_floor_k.map(|f| {
-                let gamma = physics.hydro.map_or(5.0 / 3.0, |h| h.gamma);
-                Cooling::new(f, gamma)
-            }),
+            cooling: physics
+                .cooling_floor_k
+                .map(|f| Cooling::with_options(f, gamma, physics.cooling_hd, true)),
+            h2: physics.h2.map(|h| H2::new(h, gamma)),
             boundary: physics.boundary,
             time_params,
             timeline: TimeLine {
@@ -191,6 +203,7 @@ impl Simulation {
         sim.particles.ti_begin.fill(0);
         sim.particles.ti_end.fill(0);
         sim.compute_forces();
+        sim.update_h2();
         let mut bins: Vec<u8> = (0..n)
             .map(|i| sim.timeline.bin_for(sim.wanted_dt(i)))
             .collect();
@@ -199,18 +212,51 @@ impl Simulation {
             h.limit_bins(&mut bins[..ng]);
         }
         let tl = sim.timeline;
-        let p = &mut sim.particles;
-        for (i, &b) in bins.iter().enumerate() {
-            p.time_bin[i] = b;
-            p.ti_begin[i] = 0;
-            p.ti_end[i] = ticks(b);
-            let half = 0.5 * tl.dt(b);
-            p.vel[i] += p.acc[i] * half;
-            if i < ng {
-                kick_entropy(p, i, half, sim.hydro.is_some(), sim.cooling.as_ref());
-            }
-        }
+        let kicks: Vec<(u8, f64)> = bins.iter().map(|&b| (b, 0.5 * tl.dt(b))).collect();
+        let all = vec![true; n];
+        sim.apply_kicks(&kicks, &all, 0);
         sim
+    }
+
+    /// Kicks the flagged particles by kicks[i] = (new bin, kick length), starting
+    /// their new step at `ti`; the gas entropies (viscosity and cooling) in parallel.
+    fn apply_kicks(&mut self, kicks: &[(u8, f64)], active: &[bool], ti: u64) {
+        let ng = self.particles.count(Species::Gas);
+        let hydro = self.hydro.is_some();
+        let cooling = self.cooling.as_ref();
+        let g = &self.particles.gas;
+        let entropy: Vec<(f64, f64)> = (0..ng)
+            .into_par_iter()
+            .map(|i| {
+                if active[i] {
+                    entropy_kick(g, i, kicks[i].1, hydro, cooling)
+                } else {
+                    (g.entropy[i], g.da_dt[i])
+                }
+            })
+            .collect();
+        let p = &mut self.particles;
+        for (i, &(a, da)) in entropy.iter().enumerate() {
+            p.gas.entropy[i] = a;
+            p.gas.da_dt[i] = da;
+        }
+        for (i, &(bin, kick)) in kicks.iter().enumerate() {
+            if !active[i] {
+                continue;
+            }
+            p.vel[i] += p.acc[i] * kick;
+            p.time_bin[i] = bin;
+            p.ti_begin[i] = ti;
+            p.ti_end[i] = ti + ticks(bin);
+        }
+    }
+
+    /// The molecular fraction of the active gas, before cooling (seed ch. 4 §4).
+    fn update_h2(&mut self) {
+        let t = self.time();
+        if let Some(h2) = &mut self.h2 {
+            h2.update(&mut self.particles, &self.active, t);
+        }
     }
 
     /// The step particle i asks for after its force computation: the gravity
@@ -276,6 +322,7 @@ impl Simulation {
         self.active = (0..n).map(|i| p.ti_end[i] == ti).collect();
         let n_active = self.active.iter().filter(|&&a| a).count();
         let min_ngb = self.compute_forces();
+        self.update_h2();
         let ng = self.particles.count(Species::Gas);
         let limiter = self.hydro.as_ref().and_then(|h| h.params.limiter_bins);
         let wanted: Vec<u8> = (0..n)
@@ -291,22 +338,22 @@ impl Simulation {
             })
             .collect();
         let tl = self.timeline;
-        let p = &mut self.particles;
-        for (i, &want) in wanted.iter().enumerate() {
-            if !self.active[i] {
-                continue;
-            }
-            let dt_old = tl.time(ti) - tl.time(p.ti_begin[i]);
-            let new = allowed_bin(p.time_bin[i], want, ti);
-            let kick = 0.5 * (dt_old + tl.dt(new));
-            p.vel[i] += p.acc[i] * kick;
-            if i < ng {
-                kick_entropy(p, i, kick, self.hydro.is_some(), self.cooling.as_ref());
-            }
-            p.time_bin[i] = new;
-            p.ti_begin[i] = ti;
-            p.ti_end[i] = ti + ticks(new);
-        }
+        let p = &self.particles;
+        let kicks: Vec<(u8, f64)> = wanted
+            .iter()
+            .enumerate()
+            .map(|(i, &want)| {
+                if !self.active[i] {
+                    return (0, 0.0);
+                }
+                let dt_old = tl.time(ti) - tl.time(p.ti_begin[i]);
+                let new = allowed_bin(p.time_bin[i], want, ti);
+                (new, 0.5 * (dt_old + tl.dt(new)))
+            })
+            .collect();
+        let active = std::mem::take(&mut self.active);
+        self.apply_kicks(&kicks, &active, ti);
+        self.active = active;
         let mut woken = 0;
         if let Some(h) = &mut self.hydro {
             let wake = h.wake_ups(&self.particles, &self.active, ti);
@@ -441,19 +488,30 @@ impl Simulation {
         }
         let vel = self.synchronous_velocities();
         let mut e = Energies::of(&self.particles.mass, &vel, &pot);
-        if let Some(h) = &self.hydro {
-            e.thermal = h.thermal_energy(&self.particles, &self.timeline, self.ti_current);
+        if self.hydro.is_some() || self.cooling.is_some() || self.h2.is_some() {
+            let gamma = self.hydro.as_ref().map_or(5.0 / 3.0, |h| h.params.gamma);
+            e.thermal = crate::core::hydro::sph::thermal_energy(
+                &self.particles,
+                &self.timeline,
+                self.ti_current,
+                gamma,
+            );
         }
         e
     }
 }
 
-/// Advances gas particle i's entropy over a kick of `dt`: with the viscous
+/// Gas particle i's entropy and dA/dt after a kick of `dt`: with the viscous
 /// dA/dt of the last force computation (with hydro), and with cooling
 /// integrated at fixed density over the same interval (eq. 4.30), after which
-/// `da_dt` holds the total rate used to predict the entropy until the next kick.
-fn kick_entropy(p: &mut Particles, i: usize, dt: f64, hydro: bool, cooling: Option<&Cooling>) {
-    let g = &mut p.gas;
+/// dA/dt is the total rate used to predict the entropy until the next kick.
+fn entropy_kick(
+    g: &GasFields,
+    i: usize,
+    dt: f64,
+    hydro: bool,
+    cooling: Option<&Cooling>,
+) -> (f64, f64) {
     let visc = if hydro { g.da_dt[i] } else { 0.0 };
     match cooling {
         Some(c) if dt > 0.0 => {
@@ -465,10 +523,9 @@ fn kick_entropy(p: &mut Particles, i: usize, dt: f64, hydro: bool, cooling: Opti
                 g.metallicity[i],
                 g.h2_fraction[i],
             );
-            g.da_dt[i] = (a - g.entropy[i]) / dt;
-            g.entropy[i] = a;
+            (a, (a - g.entropy[i]) / dt)
         }
-        _ => g.entropy[i] += visc * dt,
+        _ => (g.entropy[i] + visc * dt, g.da_dt[i]),
     }
 }
 

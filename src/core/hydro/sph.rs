@@ -136,8 +136,13 @@ impl Hydro {
     /// Specific internal energy u = A ρ^(γ−1) / (γ − 1) [(km/s)²].
     #[inline]
     pub fn internal_energy(&self, entropy: f64, rho: f64) -> f64 {
-        let g = self.params.gamma;
-        entropy * rho.powf(g - 1.0) / (g - 1.0)
+        Self::u_from_entropy(self.params.gamma, entropy, rho)
+    }
+
+    /// Specific internal energy u = A ρ^(γ−1) / (γ − 1) of gas of entropy A at density ρ.
+    #[inline]
+    pub fn u_from_entropy(gamma: f64, entropy: f64, rho: f64) -> f64 {
+        entropy * rho.powf(gamma - 1.0) / (gamma - 1.0)
     }
 
     /// Entropy of gas at density ρ with specific internal energy u.
@@ -351,9 +356,15 @@ impl Hydro {
     /// Total thermal energy Σ m u of the gas at integer time `ti` [1e10 M☉ (km/s)²],
     /// with predicted entropies and densities.
     pub fn thermal_energy(&self, p: &Particles, tl: &TimeLine, ti: u64) -> f64 {
-        let pred = Self::predict(p, tl, ti);
-        (0..p.count(Species::Gas))
-            .map(|i| p.mass[i] * self.internal_energy(pred.entropy[i], pred.rho[i]))
-            .sum()
+        thermal_energy(p, tl, ti, self.params.gamma)
     }
+}
+
+/// Thermal energy of the gas at integer time `ti` [1e10 M☉ (km/s)²] for
+/// adiabatic index γ, from the entropies and densities predicted to then.
+pub fn thermal_energy(p: &Particles, tl: &TimeLine, ti: u64, gamma: f64) -> f64 {
+    let pred = Hydro::predict(p, tl, ti);
+    (0..p.count(Species::Gas))
+        .map(|i| p.mass[i] * Hydro::u_from_entropy(gamma, pred.entropy[i], pred.rho[i]))
+        .sum()
 }

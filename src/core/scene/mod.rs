@@ -3,6 +3,7 @@
 pub mod gas;
 pub mod kepler;
 pub mod plummer;
+pub mod slab;
 
 /// A physics family a scene can switch on; one not listed costs nothing.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -13,11 +14,13 @@ pub enum Module {
     Hydro,
     /// Radiative cooling of the gas (the seed's cooling function).
     Cooling,
+    /// The molecular fraction of the gas (KMT, shielded against young stars' UV).
+    H2,
 }
 
 impl Module {
     /// Every module, in the order of a step.
-    pub const ALL: [Module; 3] = [Module::Gravity, Module::Hydro, Module::Cooling];
+    pub const ALL: [Module; 4] = [Module::Gravity, Module::Hydro, Module::H2, Module::Cooling];
 
     /// The name used in scene files.
     pub fn name(self) -> &'static str {
@@ -25,6 +28,7 @@ impl Module {
             Module::Gravity => "gravity",
             Module::Hydro => "hydro",
             Module::Cooling => "cooling",
+            Module::H2 => "h2",
         }
     }
 

@@ -1,0 +1,151 @@
+//! The molecular fraction of the gas (seed ch. 4 §4): for every active gas
+//! particle, before cooling, f_H2 from the KMT closed form ([`kmt`]) with the
+//! column Σ = ρ²/|∇ρ| of eq. 4.39, the dust of its metallicity, and χ from the
+//! FUV flux of the stars younger than 10 Myr summed through a tree ([`uv`]).
+
+pub mod kmt;
+pub mod uv;
+
+use crate::core::hydro::sph::Hydro;
+use crate::core::particles::{Particles, Species};
+use crate::core::units::{n_h_cm3, temperature_k_h2, KPC_CM, MASS_UNIT_G, TIME_UNIT_MYR};
+use rayon::prelude::*;
+use uv::Sources;
+
+/// Parameters of the molecular fraction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct H2Params {
+    /// Factor on χ (the seed's fiducial run: ×50).
+    pub uv_scale: f64,
+    /// FUV (6–13.6 eV) luminosity of a young star particle per unit mass [erg s⁻¹ M☉⁻¹].
+    pub fuv_luminosity_erg_s_msun: f64,
+    /// Stars younger than this radiate [Myr] (seed: 10).
+    pub young_age_myr: f64,
+    /// Gas at or above this temperature has no H2 [K] (the seed's cooling has none above 10^4 K).
+    pub t_max_k: f64,
+    /// Opening angle of the source tree (0.3: flux error 0.5% rms, see `uv_flux_tree_matches_direct_sum`).
+    pub theta: f64,
+}
+
+impl Default for H2Params {
+    fn default() -> Self {
+        Self {
+            uv_scale: 50.0,
+            fuv_luminosity_erg_s_msun: 1e36,
+            young_age_myr: 10.0,
+            t_max_k: 1e4,
+            theta: 0.3,
+        }
+    }
+}
+
+/// What the last update did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct H2Stats {
+    /// Young stars radiating.
+    pub sources: usize,
+    /// Their total FUV luminosity [erg s⁻¹].
+    pub luminosity_erg_s: f64,
+    /// Gas particles updated.
+    pub updated: usize,
+    /// Wall time of the update [s].
+    pub seconds: f64,
+}
+
+/// The molecular-fraction solver.
+#[derive(Clone, Debug)]
+pub struct H2 {
+    /// Its parameters.
+    pub params: H2Params,
+    /// Adiabatic index of the gas.
+    pub gamma: f64,
+    /// What the last update did.
+    pub stats: H2Stats,
+}
+
+impl H2 {
+    /// A solver with these parameters for gas of adiabatic index γ.
+    pub fn new(params: H2Params, gamma: f64) -> Self {
+        Self {
+            params,
+            gamma,
+            stats: H2Stats::default(),
+        }
+    }
+
+    /// The young stars at time `t` [internal] as FUV sources.
+    pub fn sources(&self, p: &Particles, t: f64) -> Sources {
+        let r = p.range(Species::NewStars);
+        let young = self.params.young_age_myr / TIME_UNIT_MYR;
+        let l_per_mass = self.params.fuv_luminosity_erg_s_msun * 1e10;
+        let (mut pos, mut lum) = (Vec::new(), Vec::new());
+        for (k, age) in p.star_ages(t).enumerate() {
+            if (0.0..young).contains(&age) {
+                pos.push(p.pos[r.start + k]);
+                lum.push(p.mass[r.start + k] * l_per_mass);
+            }
+        }
+        Sources::new(&pos, &lum, self.params.theta)
+    }
+
+    /// f_H2 of gas of density ρ and gradient |∇ρ| [internal], [Fe/H] `feh`, at
+    /// temperature `t_k` [K], in the FUV flux `flux` [erg cm⁻² s⁻¹].
+    pub fn fraction(&self, rho: f64, grad_rho: f64, feh: f64, t_k: f64, flux: f64) -> f64 {
+        if t_k >= self.params.t_max_k || rho <= 0.0 {
+            return 0.0;
+        }
+        // Σ = ρ L with L = ρ/|∇ρ| (eq. 4.39): infinite in uniform gas.
+        let sigma = rho * rho / grad_rho * MASS_UNIT_G / (KPC_CM * KPC_CM);
+        let tau = kmt::tau_c(sigma, kmt::z_prime(feh));
+        let chi = kmt::chi(flux, n_h_cm3(rho), self.params.uv_scale);
+        kmt::fraction(chi, tau)
+    }
+
+    /// Sets f_H2 of every active gas particle at time `t` [internal] from its
+    /// density, density gradient, metallicity and entropy, and the young stars.
+    pub fn update(&mut self, p: &mut Particles, active: &[bool], t: f64) {
+        let clock = std::time::Instant::now();
+        let sources = self.sources(p, t);
+        let ng = p.count(Species::Gas);
+        let pos = &p.pos;
+        let g = &mut p.gas;
+        let (rho, grad, feh, a, h) = (&g.rho, &g.grad_rho, &g.metallicity, &g.entropy, &g.h);
+        let gamma = self.gamma;
+        let this = &*self;
+        g.h2_fraction[..ng]
+            .par_iter_mut()
+            .enumerate()
+            .filter(|(i, _)| active[*i])
+            .for_each(|(i, f)| {
+                let u = Hydro::u_from_entropy(gamma, a[i], rho[i]);
+                let t_k = temperature_k_h2(u, gamma, *f);
+                let flux = if sources.is_empty() {
+                    0.0
+                } else {
+                    sources.flux_at(pos[i], 0.5 * h[i]) / (KPC_CM * KPC_CM)
+                };
+                *f = this.fraction(rho[i], grad[i].length(), feh[i], t_k, flux);
+            });
+        self.stats = H2Stats {
+            sources: sources.len(),
+            luminosity_erg_s: sources.total(),
+            updated: active[..ng].iter().filter(|&&x| x).count(),
+            seconds: clock.elapsed().as_secs_f64(),
+        };
+    }
+}
+
+/// Mass-weighted H2 fraction of the hydrogen of the gas (0 without gas).
+pub fn global_fraction(p: &Particles) -> f64 {
+    let ng = p.count(Species::Gas);
+    let m: f64 = p.mass[..ng].iter().sum();
+    if m <= 0.0 {
+        return 0.0;
+    }
+    p.mass[..ng]
+        .iter()
+        .zip(&p.gas.h2_fraction)
+        .map(|(m, f)| m * f)
+        .sum::<f64>()
+        / m
+}
