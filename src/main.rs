@@ -113,6 +113,14 @@ enum BenchCommand {
         #[arg(long, default_value = "out/bench")]
         out: PathBuf,
     },
+    /// Cooling: error in T against kick length and substep size over 100 Myr
+    /// of the cooling box, table against direct solution, and the cost of the
+    /// H2 + cooling step per active gas particle.
+    Cooling {
+        /// Output folder for cooling.csv.
+        #[arg(long, default_value = "out/bench")]
+        out: PathBuf,
+    },
     /// Cost of publishing and recording per step (needs the ros2, mcap and rerun features).
     Live {
         /// Particles per species (gas, stars, dark matter).
@@ -179,6 +187,7 @@ fn main() {
             },
         ),
         Command::Bench(BenchCommand::Hydro { out }) => bench_hydro(out),
+        Command::Bench(BenchCommand::Cooling { out }) => bench_cooling(out),
         Command::Bench(BenchCommand::Live {
             n,
             steps,
@@ -477,6 +486,46 @@ fn interfaces(c: InterfacesCommand) -> anyhow::Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+fn bench_cooling(out: PathBuf) -> anyhow::Result<()> {
+    use baryon::bench::cooling::{cooling_bench, step_cost, COOLING_HEADER};
+    std::fs::create_dir_all(&out)?;
+    let csv_path = out.join("cooling.csv");
+    let mut csv = std::fs::File::create(&csv_path)?;
+    writeln!(csv, "{COOLING_HEADER}")?;
+    println!("cooling box, 96 gas states, 100 Myr, one thread; error against RK4 at 1e-4 t_cool");
+    println!("{COOLING_HEADER}");
+    let mut failed = None;
+    cooling_bench(|r| {
+        println!("{}", r.csv());
+        if let Err(e) = writeln!(csv, "{}", r.csv()) {
+            failed = Some(e);
+        }
+    });
+    if let Some(e) = failed {
+        return Err(e.into());
+    }
+    let step_path = out.join("cooling_step.csv");
+    let mut step_csv = std::fs::File::create(&step_path)?;
+    let header = "n_gas,sources,h2_us_per_particle,cooling_us_per_particle,threads";
+    writeln!(step_csv, "{header}")?;
+    println!("h2_slab with cooling, 20 steps of 0.1 Myr\n{header}");
+    for (n_side, clusters) in [(32, 100), (32, 1000), (48, 1000)] {
+        let c = step_cost(n_side, clusters, 20);
+        let line = format!(
+            "{},{},{:.3},{:.3},{}",
+            c.n_gas,
+            c.sources,
+            c.h2_us,
+            c.cooling_us,
+            rayon::current_num_threads()
+        );
+        println!("{line}");
+        writeln!(step_csv, "{line}")?;
+    }
+    println!("wrote {} and {}", csv_path.display(), step_path.display());
     Ok(())
 }
 

@@ -86,3 +86,47 @@ fn cli_runs_a_hydro_scene() {
         assert_eq!(r[4], 1000.0, "every gas particle active (synchronised box)");
     }
 }
+
+/// The h2_slab scene runs from the CLI with cooling added: the global H2
+/// fraction in stats.csv only rises as the clusters age (the gas is static and
+/// cools at fixed density), and the thermal energy only falls.
+#[test]
+fn cli_runs_the_h2_slab_with_cooling() {
+    let text = run(
+        "h2-slab",
+        "config/h2_slab.toml",
+        &[
+            "ic.n_side=8",
+            "ic.n_layers=8",
+            "scene.modules=[\"h2\",\"cooling\"]",
+            "ic.temperature_k=3000.0",
+        ],
+    );
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').take(14).map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert!(rows.len() >= 40, "{} rows", rows.len());
+    for w in rows.windows(2) {
+        assert!(
+            w[1][12] >= w[0][12] - 1e-12,
+            "H2 fraction fell: {:?}",
+            (w[0][12], w[1][12])
+        );
+        assert!(w[1][7] <= w[0][7] * (1.0 + 1e-12), "thermal energy rose");
+    }
+    let (first, last) = (&rows[0], rows.last().unwrap());
+    assert!(
+        last[12] > first[12],
+        "H2 fraction {} -> {}",
+        first[12],
+        last[12]
+    );
+    assert!(
+        last[7] < 0.5 * first[7],
+        "cooling: {} -> {}",
+        first[7],
+        last[7]
+    );
+}

@@ -1,5 +1,6 @@
 //! Error against run time for the gravity accuracy knobs (`baryon bench gravity`).
 
+pub mod cooling;
 pub mod hydro;
 
 use crate::core::gravity::direct::direct_sum;
