@@ -31,6 +31,8 @@ fn main() {
         }),
         boundary,
         cooling_floor_k: None,
+        cooling_hd: false,
+        h2: None,
     };
     let time = TimeParams {
         eta: 0.025,

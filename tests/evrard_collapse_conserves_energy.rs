@@ -36,6 +36,8 @@ fn evrard_collapse_conserves_energy() {
         hydro: Some(HydroParams::default()),
         boundary: Boundary::Open,
         cooling_floor_k: None,
+        cooling_hd: false,
+        h2: None,
     };
     let time = TimeParams {
         eta: 0.025,

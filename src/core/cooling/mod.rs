@@ -45,7 +45,7 @@ impl Cooling {
     /// The seed's cooling with HD when `hd`, tabulated when `tabulated`.
     pub fn with_options(floor_k: f64, gamma: f64, hd: bool, tabulated: bool) -> Self {
         let model = SeedCooling::with_hd(hd);
-        let table = tabulated.then(|| CoolingTable::shared());
+        let table = tabulated.then(CoolingTable::shared);
         Self {
             model,
             table,
