@@ -6,7 +6,9 @@
 //! before it is typed, so they are checked exactly like the file.
 
 use crate::core::gravity::{GravityModel, GravityParams};
+use crate::core::feedback::{FeedbackModel, FeedbackParams};
 use crate::core::h2::H2Params;
+use crate::core::star_formation::SfParams;
 use crate::core::hydro::sph::HydroParams;
 use crate::core::particles::Particles;
 use crate::core::scene::gas::{
@@ -16,6 +18,7 @@ use crate::core::scene::gas::{
 use crate::core::scene::kepler::{kepler, KeplerParams};
 use crate::core::scene::plummer::{plummer, PlummerParams};
 use crate::core::scene::slab::{h2_slab, SlabParams};
+use crate::core::scene::star_forming::{feedback_blast, sf_box, UniformGas};
 use crate::core::scene::Module;
 use crate::core::sim::Physics;
 use crate::core::sim::{Simulation, TimeParams};
@@ -84,6 +87,12 @@ pub struct Config {
     /// Molecular fraction settings (used when the scene lists `h2`).
     #[serde(default)]
     pub h2: H2Config,
+    /// Star formation settings (used when the scene lists `star_formation`).
+    #[serde(default)]
+    pub star_formation: StarFormationConfig,
+    /// Feedback settings (used when the scene lists `feedback`).
+    #[serde(default)]
+    pub feedback: FeedbackConfig,
     /// Time integration and run length.
     #[serde(default)]
     pub time: TimeConfig,
@@ -282,6 +291,44 @@ pub enum IcConfig {
         #[serde(default = "default_age_spread")]
         age_spread_myr: f64,
     },
+    /// A uniform dense periodic gas box with a standing velocity wave
+    /// v_x = A sin(2π x/L), so that half of it converges: for star formation.
+    SfBox {
+        /// Particles per side (default 16).
+        #[serde(default = "default_sf_side")]
+        n_side: usize,
+        /// Box side [kpc] (default 1).
+        #[serde(default = "one")]
+        size_kpc: f64,
+        /// Hydrogen density [cm⁻³] (default 10).
+        #[serde(default = "default_slab_nh")]
+        n_h_cm3: f64,
+        /// Temperature [K] (default 100).
+        #[serde(default = "default_slab_t")]
+        temperature_k: f64,
+        /// Amplitude A of the velocity wave [km/s] (default 1).
+        #[serde(default = "one")]
+        wave_km_s: f64,
+    },
+    /// One star of `star_mass_msun` born at t = 0 in a uniform periodic gas box
+    /// at rest: its feedback is given at the start.
+    FeedbackBlast {
+        /// Particles per side (default 16).
+        #[serde(default = "default_sf_side")]
+        n_side: usize,
+        /// Box side [kpc] (default 1).
+        #[serde(default = "one")]
+        size_kpc: f64,
+        /// Hydrogen density [cm⁻³] (default 1).
+        #[serde(default = "one")]
+        n_h_cm3: f64,
+        /// Temperature [K] (default 1e4).
+        #[serde(default = "default_blast_t")]
+        temperature_k: f64,
+        /// Mass of the star [M☉] (default 1e6).
+        #[serde(default = "default_blast_mass")]
+        star_mass_msun: f64,
+    },
     /// The Evrard collapse of a cold ρ ∝ 1/r gas sphere (needs gravity).
     Evrard {
         /// Approximate number of particles.
@@ -316,6 +363,18 @@ fn default_ambient() -> f64 {
 
 fn default_evrard_u() -> f64 {
     0.05
+}
+
+fn default_sf_side() -> usize {
+    16
+}
+
+fn default_blast_t() -> f64 {
+    1e4
+}
+
+fn default_blast_mass() -> f64 {
+    1e6
 }
 
 fn default_slab_side() -> usize {
@@ -373,6 +432,89 @@ impl Default for CoolingConfig {
         Self {
             floor_k: 100.0,
             hd: false,
+        }
+    }
+}
+
+/// `[star_formation]`: stochastic star formation (seed ch. 4 §5).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct StarFormationConfig {
+    /// Efficiency per free-fall time c* (default 0.1), in [0, 1].
+    pub efficiency: f64,
+    /// Density threshold n_H,min [cm⁻³] (default 0.1), in [1e-3, 1e6].
+    pub threshold_nh_cm3: f64,
+    /// Largest temperature of star-forming gas [K] (default 3e4), in [10, 1e9].
+    pub t_max_k: f64,
+    /// Star particles spawned per gas particle N_g→* (default 4), in [1, 64].
+    pub stars_per_gas: u32,
+}
+
+impl Default for StarFormationConfig {
+    fn default() -> Self {
+        let d = SfParams::default();
+        Self {
+            efficiency: d.efficiency,
+            threshold_nh_cm3: d.threshold_nh_cm3,
+            t_max_k: d.t_max_k,
+            stars_per_gas: d.stars_per_gas,
+        }
+    }
+}
+
+/// `[feedback]`: supernova feedback (seed ch. 4 §6).
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct FeedbackConfig {
+    /// `"kinetic_momentum"` (default, the seed's fiducial), `"thermal"` or `"kinetic_decoupled"`.
+    pub model: String,
+    /// Efficiency α_fb: fraction of the 1e51 erg per SNII (per 100 M☉) given to the gas (default 0.1), in [0, 1].
+    pub efficiency: f64,
+    /// Thermal model: cooling off on heated gas for this long [Myr] (default 30), in [0, 1e4].
+    pub cooling_off_myr: f64,
+    /// Decoupled model: longest decoupling [Myr] (default 10), in [0, 1e4].
+    pub decoupled_max_myr: f64,
+    /// Decoupled model: recoupled below this n_H [cm⁻³] (default 0.1), in [0, 1e6].
+    pub recouple_nh_cm3: f64,
+    /// Only about this many neighbours get feedback, each with probability N/N_ngb (default 0: all), in [0, 1000].
+    pub neighbours: u32,
+    /// Feedback doubled (at most 1e51 erg per SN) for stars born above this n_H [cm⁻³] (default 0: off), in [0, 1e8].
+    pub dense_boost_nh_cm3: f64,
+}
+
+impl Default for FeedbackConfig {
+    fn default() -> Self {
+        Self {
+            model: "kinetic_momentum".into(),
+            efficiency: 0.1,
+            cooling_off_myr: 30.0,
+            decoupled_max_myr: 10.0,
+            recouple_nh_cm3: 0.1,
+            neighbours: 0,
+            dense_boost_nh_cm3: 0.0,
+        }
+    }
+}
+
+impl FeedbackConfig {
+    /// The core's parameters (the model name already validated).
+    pub fn params(&self, seed: u64) -> FeedbackParams {
+        let model = match self.model.as_str() {
+            "thermal" => FeedbackModel::Thermal {
+                cooling_off: myr_to_internal(self.cooling_off_myr),
+            },
+            "kinetic_decoupled" => FeedbackModel::KineticDecoupled {
+                max_time: myr_to_internal(self.decoupled_max_myr),
+                recouple_nh_cm3: self.recouple_nh_cm3,
+            },
+            _ => FeedbackModel::KineticMomentum,
+        };
+        FeedbackParams {
+            model,
+            efficiency: self.efficiency,
+            neighbours: (self.neighbours > 0).then_some(self.neighbours),
+            dense_boost_nh_cm3: (self.dense_boost_nh_cm3 > 0.0).then_some(self.dense_boost_nh_cm3),
+            seed,
         }
     }
 }
@@ -751,6 +893,37 @@ impl Config {
                     )?;
                 }
             }
+            IcConfig::SfBox {
+                n_side,
+                size_kpc,
+                n_h_cm3,
+                temperature_k,
+                wave_km_s,
+            } => {
+                int_in("ic.n_side", *n_side, 4, 512)?;
+                positive("ic.size_kpc", *size_kpc)?;
+                number_in("ic.n_h_cm3", *n_h_cm3, 1e-6, 1e8)?;
+                number_in("ic.temperature_k", *temperature_k, 1.0, 1e9)?;
+                number_in("ic.wave_km_s", *wave_km_s, 0.0, 1e4)?;
+            }
+            IcConfig::FeedbackBlast {
+                n_side,
+                size_kpc,
+                n_h_cm3,
+                temperature_k,
+                star_mass_msun,
+            } => {
+                int_in("ic.n_side", *n_side, 4, 512)?;
+                positive("ic.size_kpc", *size_kpc)?;
+                number_in("ic.n_h_cm3", *n_h_cm3, 1e-6, 1e8)?;
+                number_in("ic.temperature_k", *temperature_k, 1.0, 1e9)?;
+                check(
+                    *star_mass_msun > 0.0 && *star_mass_msun <= 1e12,
+                    "ic.star_mass_msun",
+                    star_mass_msun,
+                    "a number in (0, 1e12]",
+                )?;
+            }
             IcConfig::H2Slab {
                 n_side,
                 n_layers,
@@ -812,6 +985,33 @@ impl Config {
         positive("hydro.h_max_kpc", h.h_max_kpc)?;
         number_in("cooling.floor_k", self.cooling.floor_k, 1.0, 1e4)?;
         int_in("hydro.limiter_bins", h.limiter_bins as usize, 0, 20)?;
+        let c = &self.star_formation;
+        number_in("star_formation.efficiency", c.efficiency, 0.0, 1.0)?;
+        number_in("star_formation.threshold_nh_cm3", c.threshold_nh_cm3, 1e-3, 1e6)?;
+        number_in("star_formation.t_max_k", c.t_max_k, 10.0, 1e9)?;
+        int_in("star_formation.stars_per_gas", c.stars_per_gas as usize, 1, 64)?;
+        let f = &self.feedback;
+        check(
+            ["kinetic_momentum", "thermal", "kinetic_decoupled"].contains(&f.model.as_str()),
+            "feedback.model",
+            format!("\"{}\"", f.model),
+            "\"kinetic_momentum\", \"thermal\" or \"kinetic_decoupled\"",
+        )?;
+        number_in("feedback.efficiency", f.efficiency, 0.0, 1.0)?;
+        number_in("feedback.cooling_off_myr", f.cooling_off_myr, 0.0, 1e4)?;
+        number_in("feedback.decoupled_max_myr", f.decoupled_max_myr, 0.0, 1e4)?;
+        number_in("feedback.recouple_nh_cm3", f.recouple_nh_cm3, 0.0, 1e6)?;
+        int_in("feedback.neighbours", f.neighbours as usize, 0, 1000)?;
+        number_in("feedback.dense_boost_nh_cm3", f.dense_boost_nh_cm3, 0.0, 1e8)?;
+        for m in [Module::StarFormation, Module::Feedback] {
+            if self.has(m) && !self.has(Module::Hydro) {
+                return Err(invalid(
+                    "scene.modules",
+                    format!("{:?}", self.scene.modules),
+                    &format!("\"hydro\" with \"{}\" (it reads SPH densities and neighbours)", m.name()),
+                ));
+            }
+        }
         let q = &self.h2;
         number_in("h2.uv_scale", q.uv_scale, 0.0, 1e4)?;
         number_in(
@@ -1064,6 +1264,24 @@ impl Config {
                 h2_fraction: h2_fraction.clone(),
                 gamma: self.hydro.gamma,
             }),
+            IcConfig::SfBox {
+                n_side,
+                size_kpc,
+                n_h_cm3,
+                temperature_k,
+                wave_km_s,
+            } => sf_box(&self.uniform_gas(*n_side, *size_kpc, *n_h_cm3, *temperature_k), *wave_km_s).0,
+            IcConfig::FeedbackBlast {
+                n_side,
+                size_kpc,
+                n_h_cm3,
+                temperature_k,
+                star_mass_msun,
+            } => feedback_blast(
+                &self.uniform_gas(*n_side, *size_kpc, *n_h_cm3, *temperature_k),
+                *star_mass_msun,
+            )
+            .0,
             IcConfig::H2Slab {
                 n_side,
                 n_layers,
@@ -1106,9 +1324,24 @@ impl Config {
         }
     }
 
+    fn uniform_gas(&self, n_side: usize, size: f64, n_h: f64, t: f64) -> UniformGas {
+        UniformGas {
+            n_side,
+            size_kpc: size,
+            n_h_cm3: n_h,
+            temperature_k: t,
+            gamma: self.hydro.gamma,
+        }
+    }
+
     /// The boundary conditions of the scene: periodic for the test boxes, open otherwise.
     pub fn boundary(&self) -> Boundary {
         match &self.ic {
+            IcConfig::SfBox { size_kpc, .. } | IcConfig::FeedbackBlast { size_kpc, .. } => {
+                Boundary::Periodic {
+                    size: DVec3::splat(*size_kpc),
+                }
+            }
             IcConfig::GasBox { size_kpc, .. } | IcConfig::Sedov { size_kpc, .. } => {
                 Boundary::Periodic {
                     size: DVec3::splat(*size_kpc),
@@ -1153,6 +1386,19 @@ impl Config {
             cooling_floor_k: self.has(Module::Cooling).then_some(self.cooling.floor_k),
             cooling_hd: self.cooling.hd,
             h2: self.has(Module::H2).then(|| self.h2.params()),
+            star_formation: self.has(Module::StarFormation).then(|| {
+                let c = &self.star_formation;
+                SfParams {
+                    efficiency: c.efficiency,
+                    threshold_nh_cm3: c.threshold_nh_cm3,
+                    t_max_k: c.t_max_k,
+                    stars_per_gas: c.stars_per_gas,
+                    seed: self.scene.seed,
+                }
+            }),
+            feedback: self
+                .has(Module::Feedback)
+                .then(|| self.feedback.params(self.scene.seed)),
         }
     }
 

@@ -226,9 +226,11 @@ pub fn declared_values(cfg: &Config) -> Vec<(&'static str, Value)> {
                 "live.cloud_max_points" => Value::Integer(cfg.live.cloud_max_points as i64),
                 "live.publish_every" => Value::Integer(cfg.live.publish_every as i64),
                 "run.paused" => Value::Bool(false),
-                "feedback.efficiency" => Value::Double(0.1),
-                "star_formation.efficiency" => Value::Double(0.1),
-                "star_formation.threshold_nh_cm3" => Value::Double(0.1),
+                "feedback.efficiency" => Value::Double(cfg.feedback.efficiency),
+                "star_formation.efficiency" => Value::Double(cfg.star_formation.efficiency),
+                "star_formation.threshold_nh_cm3" => {
+                    Value::Double(cfg.star_formation.threshold_nh_cm3)
+                }
                 "h2.uv_scale" => Value::Double(cfg.h2.uv_scale),
                 other => unreachable!("no value for declared parameter {other}"),
             };

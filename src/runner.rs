@@ -5,7 +5,7 @@ use crate::core::diagnostics::Energies;
 use crate::core::particles::Species;
 use crate::core::sim::{Simulation, StepReport};
 use crate::core::tree::walk::Opening;
-use crate::core::units::internal_to_myr;
+use crate::core::units::{internal_to_myr, ENERGY_UNIT_ERG, TIME_UNIT_MYR};
 use crate::params::{Change, Value};
 use std::io::Write;
 use std::path::Path;
@@ -60,9 +60,14 @@ pub trait Observer {
     }
 }
 
+/// Mass of one species [M☉].
+fn mass_msun(p: &crate::core::particles::Particles, s: Species) -> f64 {
+    p.mass[p.range(s)].iter().sum::<f64>() * 1e10
+}
+
 /// Header of `stats.csv`.
 pub const STATS_HEADER: &str =
-    "step,t_myr,dt_min_myr,n_active,n_active_gas,e_kin,e_pot,e_thermal,e_tot,momentum_x,momentum_y,momentum_z,h2_fraction,wall_s,param_changes";
+    "step,t_myr,dt_min_myr,n_active,n_active_gas,e_kin,e_pot,e_thermal,e_tot,momentum_x,momentum_y,momentum_z,h2_fraction,gas_mass_msun,new_star_mass_msun,sfr_10myr_msun_per_yr,sfr_inst_msun_per_yr,stars_formed,feedback_energy_erg,wall_s,param_changes";
 
 /// Writes `stats.csv`: one row per frame that carries energies.
 pub struct StatsCsv {
@@ -88,7 +93,7 @@ impl Observer for StatsCsv {
             .collect();
         writeln!(
             self.out,
-            "{},{:.9e},{:.6e},{},{},{:.12e},{:.12e},{:.12e},{:.12e},{:.6e},{:.6e},{:.6e},{:.6e},{:.4},{}",
+            "{},{:.9e},{:.6e},{},{},{:.12e},{:.12e},{:.12e},{:.12e},{:.6e},{:.6e},{:.6e},{:.6e},{:.9e},{:.9e},{:.6e},{:.6e},{},{:.6e},{:.4},{}",
             f.report.step,
             internal_to_myr(f.report.time),
             internal_to_myr(f.report.dt_min),
@@ -102,6 +107,16 @@ impl Observer for StatsCsv {
             e.momentum.y,
             e.momentum.z,
             crate::core::h2::global_fraction(&f.sim.particles),
+            mass_msun(&f.sim.particles, Species::Gas),
+            mass_msun(&f.sim.particles, Species::NewStars),
+            f.sim.sfr_msun_per_yr(10.0),
+            if f.report.dt_step > 0.0 {
+                f.report.mass_formed * 1e10 / (f.report.dt_step * TIME_UNIT_MYR * 1e6)
+            } else {
+                0.0
+            },
+            f.sim.star_totals.stars_formed,
+            f.sim.star_totals.feedback_energy * ENERGY_UNIT_ERG,
             f.wall_s,
             changes.join(";")
         )
@@ -175,6 +190,21 @@ impl Runner {
                         h.params.alpha = a;
                     }
                 }
+                ("feedback.efficiency", Value::Double(x)) => {
+                    if let Some(f) = &mut self.sim.feedback {
+                        f.efficiency = x;
+                    }
+                }
+                ("star_formation.efficiency", Value::Double(x)) => {
+                    if let Some(f) = &mut self.sim.star_formation {
+                        f.efficiency = x;
+                    }
+                }
+                ("star_formation.threshold_nh_cm3", Value::Double(x)) => {
+                    if let Some(f) = &mut self.sim.star_formation {
+                        f.threshold_nh_cm3 = x;
+                    }
+                }
                 ("h2.uv_scale", Value::Double(x)) => {
                     if let Some(h) = &mut self.sim.h2 {
                         h.params.uv_scale = x;
@@ -218,6 +248,7 @@ impl Runner {
             interactions: self.sim.gravity.last_walk.interactions(),
             n_active_gas: self.sim.particles.count(Species::Gas),
             woken: 0,
+            ..Default::default()
         };
         self.emit(report, energies, &[])
     }

@@ -198,8 +198,8 @@ pub fn snapshot(frame: &Frame, max_points: usize) -> Snapshot {
         gas_mass_msun: mass_of(&[Species::Gas]),
         star_mass_msun: mass_of(&[Species::Disc, Species::Bulge, Species::NewStars]),
         new_star_mass_msun: mass_of(&[Species::NewStars]),
-        // No star formation module exists yet: the SFR is truly zero.
-        sfr_msun_per_yr: 0.0,
+        // The seed's definition: the mass of the stars younger than 10 Myr over 10 Myr.
+        sfr_msun_per_yr: sim.sfr_msun_per_yr(10.0),
         h2_fraction: crate::core::h2::global_fraction(p),
         cold_fraction: 0.0,
         e_kin: if frame.energies.is_some() {

@@ -38,7 +38,7 @@ fn cli_run_writes_stats() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "step,t_myr,dt_min_myr,n_active,n_active_gas,e_kin,e_pot,e_thermal,e_tot,momentum_x,momentum_y,momentum_z,h2_fraction,wall_s,param_changes"
+        "step,t_myr,dt_min_myr,n_active,n_active_gas,e_kin,e_pot,e_thermal,e_tot,momentum_x,momentum_y,momentum_z,h2_fraction,gas_mass_msun,new_star_mass_msun,sfr_10myr_msun_per_yr,sfr_inst_msun_per_yr,stars_formed,feedback_energy_erg,wall_s,param_changes"
     );
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').take(14).map(|x| x.parse().unwrap()).collect())

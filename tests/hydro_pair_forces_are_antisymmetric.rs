@@ -97,6 +97,7 @@ fn hydro_pair_forces_are_antisymmetric() {
         pressure: &pressure,
         sound_speed: &c,
         time_bin: &vec![0u8; n],
+        decoupled: &[],
         boundary: Boundary::Open,
     };
     let hmax = cell_h_max(&g.tree, &g.h);

@@ -2,6 +2,7 @@
 
 pub mod cooling;
 pub mod diagnostics;
+pub mod feedback;
 pub mod gravity;
 pub mod h2;
 pub mod hydro;
@@ -10,5 +11,6 @@ pub mod particles;
 pub mod scene;
 pub mod sim;
 pub mod space;
+pub mod star_formation;
 pub mod tree;
 pub mod units;

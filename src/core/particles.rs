@@ -122,6 +122,12 @@ pub struct GasFields {
     pub metallicity: Vec<f64>,
     /// Mass fraction of the hydrogen in H2, in [0, 1].
     pub h2_fraction: Vec<f64>,
+    /// Mass the particle started the run with [1e10 M☉] (stars spawn a fixed fraction of it).
+    pub initial_mass: Vec<f64>,
+    /// Cooling is off until this time (thermal feedback) [internal time units].
+    pub cooling_off_until: Vec<f64>,
+    /// Decoupled from hydro forces until this time (decoupled kinetic feedback) [internal time units].
+    pub decoupled_until: Vec<f64>,
 }
 
 impl GasFields {
@@ -139,6 +145,9 @@ impl GasFields {
         self.n_ngb.insert(at, 0);
         self.metallicity.insert(at, 0.0);
         self.h2_fraction.insert(at, 0.0);
+        self.initial_mass.insert(at, f64::NAN);
+        self.cooling_off_until.insert(at, f64::NEG_INFINITY);
+        self.decoupled_until.insert(at, f64::NEG_INFINITY);
     }
 
     fn permute(&mut self, perm: &[usize]) {
@@ -155,6 +164,9 @@ impl GasFields {
         gather(&mut self.n_ngb, perm);
         gather(&mut self.metallicity, perm);
         gather(&mut self.h2_fraction, perm);
+        gather(&mut self.initial_mass, perm);
+        gather(&mut self.cooling_off_until, perm);
+        gather(&mut self.decoupled_until, perm);
     }
 }
 
@@ -221,6 +233,7 @@ impl Particles {
     pub fn push_gas(&mut self, id: u64, mass: f64, pos: DVec3, vel: DVec3, entropy: f64, h: f64) {
         let at = self.count(Species::Gas);
         self.gas.insert(at, entropy, h);
+        self.gas.initial_mass[at] = mass;
         self.insert(Species::Gas, id, mass, pos, vel);
     }
 
@@ -238,6 +251,41 @@ impl Particles {
         self.stars.birth_time.push(birth_time);
         self.stars.metallicity.push(feh);
         self.insert(Species::NewStars, id, mass, pos, vel);
+    }
+
+    /// Turns the gas particles at `which` (ascending gas indices) into new stars
+    /// born at `birth_time` [internal], keeping their mass, position and velocity;
+    /// they go to the end of the new-star block in that order. Returns the
+    /// permutation applied: new index k holds old particle `perm[k]`.
+    pub fn convert_gas_to_stars(&mut self, which: &[usize], birth_time: f64) -> Vec<usize> {
+        let ng = self.count(Species::Gas);
+        let mut gone = vec![false; ng];
+        for &i in which {
+            assert!(i < ng && !gone[i], "gas index {i} twice or out of range");
+            gone[i] = true;
+        }
+        let mut perm: Vec<usize> = (0..ng).filter(|&i| !gone[i]).collect();
+        perm.extend(ng..self.len());
+        perm.extend_from_slice(which);
+        for &i in which {
+            self.stars.birth_time.push(birth_time);
+            self.stars.metallicity.push(self.gas.metallicity[i]);
+        }
+        let kept = ng - which.len();
+        self.gas.permute(&perm[..kept]);
+        for v in [&mut self.mass, &mut self.pot] {
+            gather(v, &perm);
+        }
+        gather(&mut self.id, &perm);
+        gather(&mut self.pos, &perm);
+        gather(&mut self.vel, &perm);
+        gather(&mut self.acc, &perm);
+        gather(&mut self.time_bin, &perm);
+        gather(&mut self.ti_begin, &perm);
+        gather(&mut self.ti_end, &perm);
+        self.counts[Species::Gas as usize] = kept;
+        self.counts[Species::NewStars as usize] += which.len();
+        perm
     }
 
     /// Age of every new star at time `t` [internal time units], in block order.

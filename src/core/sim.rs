@@ -4,7 +4,9 @@
 use crate::core::cooling::Cooling;
 use crate::core::diagnostics::Energies;
 use crate::core::gravity::{Gravity, GravityModel, GravityParams};
+use crate::core::feedback::{Birth, FeedbackModel, FeedbackParams};
 use crate::core::h2::{H2Params, H2};
+use crate::core::star_formation::{GasState, Outcome, SfParams};
 use crate::core::hydro::sph::{Hydro, HydroParams};
 use crate::core::integrator::{allowed_bin, gravity_dt, ticks, TimeLine, MAX_BIN};
 use crate::core::particles::{GasFields, Particles, Species};
@@ -53,6 +55,25 @@ pub struct StepReport {
     pub n_active_gas: usize,
     /// Gas particles whose step the limiter shortened in this step.
     pub woken: usize,
+    /// Stars formed in this step.
+    pub stars_formed: usize,
+    /// Stellar mass formed in this step [1e10 M☉].
+    pub mass_formed: f64,
+    /// Simulated time since the previous step [internal time units].
+    pub dt_step: f64,
+}
+
+/// Running totals of star formation and feedback since the start.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StarTotals {
+    /// Stars formed.
+    pub stars_formed: u64,
+    /// Stellar mass formed [1e10 M☉].
+    pub mass_formed: f64,
+    /// Feedback energy given to the gas [1e10 M☉ (km/s)²].
+    pub feedback_energy: f64,
+    /// Gas particles that received feedback (counted once per star).
+    pub feedback_shares: u64,
 }
 
 /// The physics of a run besides time integration.
@@ -72,6 +93,10 @@ pub struct Physics {
     pub cooling_hd: bool,
     /// The molecular fraction (KMT with the UV of young stars), `None` to keep f_H2 fixed.
     pub h2: Option<H2Params>,
+    /// Stochastic star formation, `None` without.
+    pub star_formation: Option<SfParams>,
+    /// Supernova feedback of the new stars, `None` without.
+    pub feedback: Option<FeedbackParams>,
 }
 
 impl Physics {
@@ -85,6 +110,8 @@ impl Physics {
             cooling_floor_k: None,
             cooling_hd: false,
             h2: None,
+            star_formation: None,
+            feedback: None,
         }
     }
 
@@ -98,6 +125,8 @@ impl Physics {
             cooling_floor_k: None,
             cooling_hd: false,
             h2: None,
+            star_formation: None,
+            feedback: None,
         }
     }
 }
@@ -133,6 +162,14 @@ pub struct Simulation {
     pub cooling: Option<Cooling>,
     /// The molecular fraction (`None`: f_H2 stays as set).
     pub h2: Option<H2>,
+    /// Star formation parameters (`None` without).
+    pub star_formation: Option<SfParams>,
+    /// Feedback parameters (`None` without).
+    pub feedback: Option<FeedbackParams>,
+    /// Totals of star formation and feedback.
+    pub star_totals: StarTotals,
+    /// Id given to the next star formed.
+    pub next_id: u64,
     /// Boundary conditions.
     pub boundary: Boundary,
     /// Time-integration parameters.
@@ -181,6 +218,7 @@ impl Simulation {
             .hydro
             .map(|h| Hydro::new(h, physics.boundary, &particles));
         let gamma = physics.hydro.map_or(5.0 / 3.0, |h| h.gamma);
+        let next_id = particles.id.iter().max().map_or(0, |m| m + 1);
         let mut sim = Self {
             particles,
             gravity: Gravity::new(physics.gravity_model, physics.gravity),
@@ -189,6 +227,10 @@ impl Simulation {
                 .cooling_floor_k
                 .map(|f| Cooling::with_options(f, gamma, physics.cooling_hd, true)),
             h2: physics.h2.map(|h| H2::new(h, gamma)),
+            star_formation: physics.star_formation,
+            feedback: physics.feedback,
+            star_totals: StarTotals::default(),
+            next_id,
             boundary: physics.boundary,
             time_params,
             timeline: TimeLine {
@@ -203,6 +245,10 @@ impl Simulation {
         sim.particles.ti_begin.fill(0);
         sim.particles.ti_end.fill(0);
         sim.compute_forces();
+        // Stars placed in the initial conditions as born now give their feedback now.
+        let births = sim.births_in_initial_conditions(t_begin);
+        sim.star_totals.stars_formed += births.len() as u64;
+        sim.apply_feedback(&births, 0);
         sim.update_h2();
         let mut bins: Vec<u8> = (0..n)
             .map(|i| sim.timeline.bin_for(sim.wanted_dt(i)))
@@ -225,11 +271,14 @@ impl Simulation {
         let hydro = self.hydro.is_some();
         let cooling = self.cooling.as_ref();
         let g = &self.particles.gas;
+        let t = self.timeline.time(ti);
         let entropy: Vec<(f64, f64)> = (0..ng)
             .into_par_iter()
             .map(|i| {
                 if active[i] {
-                    entropy_kick(g, i, kicks[i].1, hydro, cooling)
+                    // Thermal feedback switches cooling off for a while.
+                    let c = cooling.filter(|_| g.cooling_off_until[i] <= t);
+                    entropy_kick(g, i, kicks[i].1, hydro, c)
                 } else {
                     (g.entropy[i], g.da_dt[i])
                 }
@@ -320,8 +369,12 @@ impl Simulation {
         let ti = ti_next;
         let n = p.len();
         self.active = (0..n).map(|i| p.ti_end[i] == ti).collect();
+        let (births, mass_formed) = self.form_stars(ti);
+        self.recouple();
+        let n = self.particles.len();
         let n_active = self.active.iter().filter(|&&a| a).count();
         let min_ngb = self.compute_forces();
+        let fb_wake = self.apply_feedback(&births, ti);
         self.update_h2();
         let ng = self.particles.count(Species::Gas);
         let limiter = self.hydro.as_ref().and_then(|h| h.params.limiter_bins);
@@ -356,7 +409,15 @@ impl Simulation {
         self.active = active;
         let mut woken = 0;
         if let Some(h) = &mut self.hydro {
-            let wake = h.wake_ups(&self.particles, &self.active, ti);
+            let mut wake = h.wake_ups(&self.particles, &self.active, ti);
+            if !fb_wake.is_empty() {
+                let mut best: std::collections::BTreeMap<usize, u64> = wake.into_iter().collect();
+                for (j, t) in fb_wake {
+                    let e = best.entry(j).or_insert(t);
+                    *e = (*e).min(t);
+                }
+                wake = best.into_iter().collect();
+            }
             woken = wake.len();
             h.stats.woken = woken;
             let p = &mut self.particles;
@@ -385,7 +446,266 @@ impl Simulation {
             interactions: self.gravity.last_walk.interactions(),
             n_active_gas,
             woken,
+            stars_formed: births.len(),
+            mass_formed,
+            dt_step: dt_drift,
         }
+    }
+
+    /// Star formation among the active gas (seed ch. 4 §5), before the forces so
+    /// that the new stars get theirs: spawns and whole conversions, in gas order;
+    /// each new star starts a step now (active). Returns the births, for feedback,
+    /// and the stellar mass formed.
+    fn form_stars(&mut self, ti: u64) -> (Vec<Birth>, f64) {
+        let Some(sf) = self.star_formation else {
+            return (Vec::new(), 0.0);
+        };
+        let gamma = self.hydro.as_ref().map_or(5.0 / 3.0, |h| h.params.gamma);
+        let tl = self.timeline;
+        let t = tl.time(ti);
+        let step = self.step;
+        let p = &self.particles;
+        let ng = p.count(Species::Gas);
+        let g = &p.gas;
+        let decisions: Vec<(usize, Outcome)> = (0..ng)
+            .into_par_iter()
+            .filter(|&i| self.active[i])
+            .map(|i| {
+                let state = GasState {
+                    mass: p.mass[i],
+                    initial_mass: g.initial_mass[i],
+                    rho: g.rho[i],
+                    u: Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]),
+                    f_h2: g.h2_fraction[i],
+                    div_v: g.div_v[i],
+                };
+                let dt = t - tl.time(p.ti_begin[i]);
+                (i, sf.decide(&state, gamma, dt, p.id[i], step))
+            })
+            .filter(|(_, o)| *o != Outcome::Nothing)
+            .collect();
+        if decisions.is_empty() {
+            return (Vec::new(), 0.0);
+        }
+        // Velocities at now (the kick closing the old step has not happened yet).
+        let sync = |p: &Particles, i: usize| {
+            let t_mid = tl.time(p.ti_begin[i] + (p.ti_end[i] - p.ti_begin[i]) / 2);
+            p.vel[i] + p.acc[i] * (t - t_mid)
+        };
+        let n_h_of = |p: &Particles, i: usize| crate::core::units::n_h_cm3(p.gas.rho[i]);
+        let mut births = Vec::new();
+        let mut mass_formed = 0.0;
+        // Whole conversions first (they move particles), then spawns (appended).
+        let converted: Vec<usize> = decisions
+            .iter()
+            .filter(|(_, o)| *o == Outcome::Convert)
+            .map(|&(i, _)| i)
+            .collect();
+        let conv_info: Vec<(DVec3, f64, f64, f64)> = converted
+            .iter()
+            .map(|&i| (sync(p, i), p.gas.h[i], n_h_of(p, i), p.mass[i]))
+            .collect();
+        let spawns: Vec<(u64, f64)> = decisions
+            .iter()
+            .filter_map(|&(i, o)| match o {
+                Outcome::Spawn(m) => Some((p.id[i], m)),
+                _ => None,
+            })
+            .collect();
+        let p = &mut self.particles;
+        if !converted.is_empty() {
+            let perm = p.convert_gas_to_stars(&converted, t);
+            self.active = perm.iter().map(|&k| self.active[k]).collect();
+            let first = p.len() - converted.len();
+            for (k, &(v, h, n_h, m)) in conv_info.iter().enumerate() {
+                let i = first + k;
+                p.vel[i] = v;
+                p.time_bin[i] = 0;
+                p.ti_begin[i] = ti;
+                p.ti_end[i] = ti;
+                births.push(Birth {
+                    id: p.id[i],
+                    pos: p.pos[i],
+                    mass: m,
+                    h,
+                    n_h,
+                    remnant: None,
+                });
+                mass_formed += m;
+            }
+        }
+        if !spawns.is_empty() {
+            let index_of: std::collections::HashMap<u64, usize> = (0..p.count(Species::Gas))
+                .map(|i| (p.id[i], i))
+                .collect();
+            for (parent_id, m) in spawns {
+                let i = index_of[&parent_id];
+                let v = sync(p, i);
+                let (x, h, n_h, feh) = (p.pos[i], p.gas.h[i], n_h_of(p, i), p.gas.metallicity[i]);
+                p.mass[i] -= m;
+                let id = self.next_id;
+                self.next_id += 1;
+                p.push_new_star(id, m, x, v, t, feh);
+                let s = p.len() - 1;
+                p.time_bin[s] = 0;
+                p.ti_begin[s] = ti;
+                p.ti_end[s] = ti;
+                self.active.push(true);
+                births.push(Birth {
+                    id,
+                    pos: x,
+                    mass: m,
+                    h,
+                    n_h,
+                    // Resolved to a gas-tree position once the tree exists.
+                    remnant: Some(i),
+                });
+                mass_formed += m;
+            }
+        }
+        self.star_totals.stars_formed += births.len() as u64;
+        self.star_totals.mass_formed += mass_formed;
+        (births, mass_formed)
+    }
+
+    /// The new stars of the initial conditions born at `t_begin` (a blast set by hand).
+    fn births_in_initial_conditions(&self, t_begin: f64) -> Vec<Birth> {
+        let p = &self.particles;
+        let r = p.range(Species::NewStars);
+        let ng = p.count(Species::Gas);
+        let h = if ng > 0 {
+            p.gas.h[..ng].iter().sum::<f64>() / ng as f64
+        } else {
+            0.0
+        };
+        p.stars
+            .birth_time
+            .iter()
+            .enumerate()
+            .filter(|(_, &b)| b == t_begin)
+            .map(|(k, _)| Birth {
+                id: p.id[r.start + k],
+                pos: p.pos[r.start + k],
+                mass: p.mass[r.start + k],
+                h,
+                n_h: 0.0,
+                remnant: None,
+            })
+            .collect()
+    }
+
+    /// Ends the decoupling of gas whose density fell below the recoupling threshold.
+    fn recouple(&mut self) {
+        let Some(FeedbackParams {
+            model: FeedbackModel::KineticDecoupled {
+                recouple_nh_cm3, ..
+            },
+            ..
+        }) = self.feedback
+        else {
+            return;
+        };
+        let g = &mut self.particles.gas;
+        for (until, &rho) in g.decoupled_until.iter_mut().zip(&g.rho) {
+            if *until > f64::NEG_INFINITY && crate::core::units::n_h_cm3(rho) < recouple_nh_cm3 {
+                *until = f64::NEG_INFINITY;
+            }
+        }
+    }
+
+    /// Feedback of this step's new stars (seed ch. 4 §6) on the gas tree of this
+    /// step's forces; raises the signal velocity of the gas it affects (the
+    /// seed's feedback time-step limiter) and returns the wake-ups of inactive
+    /// gas whose step is now too long.
+    fn apply_feedback(&mut self, births: &[Birth], ti: u64) -> Vec<(usize, u64)> {
+        let (Some(fb), Some(hydro)) = (self.feedback, self.hydro.as_ref()) else {
+            return Vec::new();
+        };
+        let Some(tree) = hydro.gas_tree() else {
+            return Vec::new();
+        };
+        if births.is_empty() {
+            return Vec::new();
+        }
+        let mut tree_pos = vec![0usize; tree.len()];
+        for (k, &i) in tree.order.iter().enumerate() {
+            tree_pos[i as usize] = k;
+        }
+        let dp = hydro.density_params();
+        let boundary = self.boundary;
+        let plans: Vec<Vec<crate::core::feedback::Share>> = births
+            .par_iter()
+            .map(|b| {
+                let b = Birth {
+                    remnant: b.remnant.map(|i| tree_pos[i]),
+                    ..*b
+                };
+                fb.plan(&b, tree, &boundary, &dp).1
+            })
+            .collect();
+        let gamma = hydro.params.gamma;
+        let t = self.timeline.time(ti);
+        let order: Vec<usize> = tree.order.iter().map(|&i| i as usize).collect();
+        let p = &mut self.particles;
+        let mut touched = Vec::new();
+        for shares in &plans {
+            for s in shares {
+                let j = order[s.k];
+                let m = p.mass[j];
+                match fb.model {
+                    FeedbackModel::Thermal { cooling_off } => {
+                        let g = &mut p.gas;
+                        let du = s.energy / m;
+                        g.entropy[j] += Hydro::entropy_from_u(gamma, du, g.rho[j]);
+                        g.cooling_off_until[j] = g.cooling_off_until[j].max(t + cooling_off);
+                        let u = Hydro::u_from_entropy(gamma, g.entropy[j], g.rho[j]);
+                        let c = (gamma * (gamma - 1.0) * u).sqrt();
+                        g.v_sig_max[j] = g.v_sig_max[j].max(2.0 * c);
+                    }
+                    FeedbackModel::KineticMomentum | FeedbackModel::KineticDecoupled { .. } => {
+                        let dv = (2.0 * s.energy / m).sqrt();
+                        p.vel[j] += s.dir * dv;
+                        p.gas.v_sig_max[j] = p.gas.v_sig_max[j].max(dv);
+                        if let FeedbackModel::KineticDecoupled { max_time, .. } = fb.model {
+                            p.gas.decoupled_until[j] = t + max_time;
+                        }
+                    }
+                }
+                self.star_totals.feedback_energy += s.energy;
+                self.star_totals.feedback_shares += 1;
+                touched.push(j);
+            }
+        }
+        touched.sort_unstable();
+        touched.dedup();
+        let tl = self.timeline;
+        let p = &self.particles;
+        touched
+            .into_iter()
+            .filter(|&j| !self.active[j])
+            .filter_map(|j| {
+                let b = tl.bin_for(hydro.courant_dt(p, j));
+                let ti_w = ((ti >> b) + 1) << b;
+                (ti_w < p.ti_end[j]).then_some((j, ti_w))
+            })
+            .collect()
+    }
+
+    /// Star formation rate averaged over the last `window_myr` [M☉/yr]: the mass
+    /// of the new stars younger than that over the window (the seed's definition
+    /// with 10 Myr; low during the first window).
+    pub fn sfr_msun_per_yr(&self, window_myr: f64) -> f64 {
+        let p = &self.particles;
+        let t = self.time();
+        let w = crate::core::units::myr_to_internal(window_myr);
+        let r = p.range(Species::NewStars);
+        let m: f64 = p
+            .star_ages(t)
+            .zip(&p.mass[r])
+            .filter(|(age, _)| (0.0..w).contains(age))
+            .map(|(_, m)| m)
+            .sum();
+        m * 1e10 / (window_myr * 1e6)
     }
 
     /// Checks every particle's position, acceleration, potential and velocity, in

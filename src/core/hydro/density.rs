@@ -85,6 +85,20 @@ pub fn density_at(
     p: &DensityParams,
     vel: Option<(&[DVec3], DVec3)>,
 ) -> DensityResult {
+    density_at_excluding(tree, boundary, x, h0, p, vel, None)
+}
+
+/// [`density_at`] leaving out the particle at tree position `exclude` (a new
+/// star's remnant gas, seed ch. 4 §6).
+pub fn density_at_excluding(
+    tree: &Tree,
+    boundary: &Boundary,
+    x: DVec3,
+    h0: f64,
+    p: &DensityParams,
+    vel: Option<(&[DVec3], DVec3)>,
+    exclude: Option<usize>,
+) -> DensityResult {
     let target = p.kernel_mass;
     let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
     let mut h = h0.clamp(1e-12, p.h_max);
@@ -97,7 +111,9 @@ pub fn density_at(
             reach = (h * SEARCH_FACTOR).min(p.h_max.max(h));
             list.clear();
             for_each_within_in(tree, boundary, x, reach, |k, d, r2| {
-                list.push(Candidate { k, d, r2 })
+                if Some(k) != exclude {
+                    list.push(Candidate { k, d, r2 })
+                }
             });
         }
         let (mut rho, mut drho, mut n) = (0.0, 0.0, 0u32);

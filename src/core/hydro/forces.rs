@@ -33,6 +33,9 @@ pub struct GasView<'a> {
     pub sound_speed: &'a [f64],
     /// Time bins at the start of the kick (for the neighbour-bin limiter).
     pub time_bin: &'a [u8],
+    /// Particles decoupled from hydro forces (kinetic feedback winds): they
+    /// neither feel nor exert pressure and viscous forces (empty: none).
+    pub decoupled: &'a [bool],
     /// Boundary conditions.
     pub boundary: Boundary,
 }
@@ -124,12 +127,18 @@ pub fn hydro_forces(
             };
             let rhoi = g.rho[i];
             let mut visc_heat = 0.0;
+            let off = |k: usize| !g.decoupled.is_empty() && g.decoupled[k];
+            let i_off = off(i);
             for_each_pair(tree, &g.boundary, hmax, g.h, i, |j, rij, r| {
                 out.min_ngb_bin = out.min_ngb_bin.min(g.time_bin[j]);
                 let inv_r = 1.0 / r;
                 let dwi = kernel::dw_dr_over_r(r, inv_r, inv_h[i]);
-                let dwj = kernel::dw_dr_over_r(r, inv_r, inv_h[j]);
                 let m = tree.mass[j];
+                out.grad_rho += rij * (m * (g.rho[j] - rhoi) * dwi);
+                if i_off || off(j) {
+                    return;
+                }
+                let dwj = kernel::dw_dr_over_r(r, inv_r, inv_h[j]);
                 let vr = (g.vel[i] - g.vel[j]).dot(rij);
                 let w = (vr * inv_r).min(0.0);
                 let v_sig = g.sound_speed[i] + g.sound_speed[j] - 3.0 * w;
@@ -146,7 +155,6 @@ pub fn hydro_forces(
                 let dw_mean = 0.5 * (dwi + dwj);
                 out.acc -= rij * (m * (term[i] * dwi + term[j] * dwj + pi_ij * dw_mean));
                 visc_heat += m * pi_ij * vr * dw_mean;
-                out.grad_rho += rij * (m * (g.rho[j] - rhoi) * dwi);
             });
             out.grad_rho /= rhoi;
             out.da_dt = 0.5 * (visc.gamma - 1.0) / rhoi.powf(visc.gamma - 1.0) * visc_heat;

@@ -124,6 +124,20 @@ impl Hydro {
         }
     }
 
+    /// The gas tree of the last force computation (on the positions of that step).
+    pub fn gas_tree(&self) -> Option<&Tree> {
+        self.tree.as_ref().map(|t| &t.0)
+    }
+
+    /// Density-solver parameters (the fixed kernel mass, tolerance, h_max).
+    pub fn density_params(&self) -> DensityParams {
+        DensityParams {
+            kernel_mass: self.kernel_mass,
+            tolerance: self.params.h_tolerance,
+            h_max: self.params.h_max,
+        }
+    }
+
     /// Pressure [1e10 M☉/kpc³ (km/s)²] and sound speed [km/s] from A and ρ.
     #[inline]
     pub fn pressure_and_sound_speed(&self, entropy: f64, rho: f64) -> (f64, f64) {
@@ -208,11 +222,7 @@ impl Hydro {
         let mut h: Vec<f64> = order.iter().map(|&i| pred.h[i]).collect();
         let mut rho: Vec<f64> = order.iter().map(|&i| pred.rho[i]).collect();
         let mut f_grad: Vec<f64> = order.iter().map(|&i| p.gas.f_grad[i]).collect();
-        let dp = DensityParams {
-            kernel_mass: self.kernel_mass,
-            tolerance: self.params.h_tolerance,
-            h_max: self.params.h_max,
-        };
+        let dp = self.density_params();
         let guesses: Vec<f64> = targets.iter().map(|&k| h[k]).collect();
         let vel: Vec<DVec3> = order.iter().map(|&i| pred.vel[i]).collect();
         let t_tree = clock.elapsed().as_secs_f64();
@@ -232,6 +242,12 @@ impl Hydro {
             .map(|(&i, &r)| self.pressure_and_sound_speed(pred.entropy[i], r))
             .unzip();
         let bins: Vec<u8> = order.iter().map(|&i| p.time_bin[i]).collect();
+        let t_now = tl.time(ti);
+        let decoupled: Vec<bool> = if p.gas.decoupled_until.iter().any(|&u| u > t_now) {
+            order.iter().map(|&i| p.gas.decoupled_until[i] > t_now).collect()
+        } else {
+            Vec::new()
+        };
         let view = GasView {
             vel: &vel,
             h: &h,
@@ -240,6 +256,7 @@ impl Hydro {
             pressure: &pressure,
             sound_speed: &sound_speed,
             time_bin: &bins,
+            decoupled: &decoupled,
             boundary: self.boundary,
         };
         let mut bal: Vec<f64> = order.iter().map(|&i| p.gas.balsara[i]).collect();

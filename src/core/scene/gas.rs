@@ -25,7 +25,7 @@ pub fn lattice(n: [usize; 3], dx: f64, origin: DVec3) -> Vec<DVec3> {
 }
 
 /// Smoothing-length guess for particles of mass m at density ρ and N_ngb neighbours [kpc].
-fn h_guess(m: f64, rho: f64, n_ngb: f64) -> f64 {
+pub fn h_guess(m: f64, rho: f64, n_ngb: f64) -> f64 {
     (3.0 * n_ngb * m / (4.0 * std::f64::consts::PI * rho)).cbrt()
 }
 

@@ -4,6 +4,7 @@ pub mod gas;
 pub mod kepler;
 pub mod plummer;
 pub mod slab;
+pub mod star_forming;
 
 /// A physics family a scene can switch on; one not listed costs nothing.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -16,11 +17,22 @@ pub enum Module {
     Cooling,
     /// The molecular fraction of the gas (KMT, shielded against young stars' UV).
     H2,
+    /// Stochastic star formation.
+    StarFormation,
+    /// Supernova feedback of the new stars.
+    Feedback,
 }
 
 impl Module {
     /// Every module, in the order of a step.
-    pub const ALL: [Module; 4] = [Module::Gravity, Module::Hydro, Module::H2, Module::Cooling];
+    pub const ALL: [Module; 6] = [
+        Module::Gravity,
+        Module::Hydro,
+        Module::StarFormation,
+        Module::Feedback,
+        Module::H2,
+        Module::Cooling,
+    ];
 
     /// The name used in scene files.
     pub fn name(self) -> &'static str {
@@ -29,6 +41,8 @@ impl Module {
             Module::Hydro => "hydro",
             Module::Cooling => "cooling",
             Module::H2 => "h2",
+            Module::StarFormation => "star_formation",
+            Module::Feedback => "feedback",
         }
     }
 
