@@ -30,9 +30,7 @@ fn main() {
             ..Default::default()
         }),
         boundary,
-        cooling_floor_k: None,
-        cooling_hd: false,
-        h2: None,
+        ..Physics::gravity_only(GravityModel::None, GravityParams::default())
     };
     let time = TimeParams {
         eta: 0.025,

@@ -5,10 +5,9 @@
 //! (`softening_kpc`, `end_myr`). `--set a.b=value` overrides edit the parsed table
 //! before it is typed, so they are checked exactly like the file.
 
-use crate::core::gravity::{GravityModel, GravityParams};
 use crate::core::feedback::{FeedbackModel, FeedbackParams};
+use crate::core::gravity::{GravityModel, GravityParams};
 use crate::core::h2::H2Params;
-use crate::core::star_formation::SfParams;
 use crate::core::hydro::sph::HydroParams;
 use crate::core::particles::Particles;
 use crate::core::scene::gas::{
@@ -23,6 +22,7 @@ use crate::core::scene::Module;
 use crate::core::sim::Physics;
 use crate::core::sim::{Simulation, TimeParams};
 use crate::core::space::Boundary;
+use crate::core::star_formation::SfParams;
 use crate::core::tree::walk::Opening;
 use crate::core::tree::TreeShape;
 use crate::core::units::myr_to_internal;
@@ -987,9 +987,19 @@ impl Config {
         int_in("hydro.limiter_bins", h.limiter_bins as usize, 0, 20)?;
         let c = &self.star_formation;
         number_in("star_formation.efficiency", c.efficiency, 0.0, 1.0)?;
-        number_in("star_formation.threshold_nh_cm3", c.threshold_nh_cm3, 1e-3, 1e6)?;
+        number_in(
+            "star_formation.threshold_nh_cm3",
+            c.threshold_nh_cm3,
+            1e-3,
+            1e6,
+        )?;
         number_in("star_formation.t_max_k", c.t_max_k, 10.0, 1e9)?;
-        int_in("star_formation.stars_per_gas", c.stars_per_gas as usize, 1, 64)?;
+        int_in(
+            "star_formation.stars_per_gas",
+            c.stars_per_gas as usize,
+            1,
+            64,
+        )?;
         let f = &self.feedback;
         check(
             ["kinetic_momentum", "thermal", "kinetic_decoupled"].contains(&f.model.as_str()),
@@ -1002,13 +1012,21 @@ impl Config {
         number_in("feedback.decoupled_max_myr", f.decoupled_max_myr, 0.0, 1e4)?;
         number_in("feedback.recouple_nh_cm3", f.recouple_nh_cm3, 0.0, 1e6)?;
         int_in("feedback.neighbours", f.neighbours as usize, 0, 1000)?;
-        number_in("feedback.dense_boost_nh_cm3", f.dense_boost_nh_cm3, 0.0, 1e8)?;
+        number_in(
+            "feedback.dense_boost_nh_cm3",
+            f.dense_boost_nh_cm3,
+            0.0,
+            1e8,
+        )?;
         for m in [Module::StarFormation, Module::Feedback] {
             if self.has(m) && !self.has(Module::Hydro) {
                 return Err(invalid(
                     "scene.modules",
                     format!("{:?}", self.scene.modules),
-                    &format!("\"hydro\" with \"{}\" (it reads SPH densities and neighbours)", m.name()),
+                    &format!(
+                        "\"hydro\" with \"{}\" (it reads SPH densities and neighbours)",
+                        m.name()
+                    ),
                 ));
             }
         }
@@ -1270,18 +1288,26 @@ impl Config {
                 n_h_cm3,
                 temperature_k,
                 wave_km_s,
-            } => sf_box(&self.uniform_gas(*n_side, *size_kpc, *n_h_cm3, *temperature_k), *wave_km_s).0,
+            } => {
+                sf_box(
+                    &self.uniform_gas(*n_side, *size_kpc, *n_h_cm3, *temperature_k),
+                    *wave_km_s,
+                )
+                .0
+            }
             IcConfig::FeedbackBlast {
                 n_side,
                 size_kpc,
                 n_h_cm3,
                 temperature_k,
                 star_mass_msun,
-            } => feedback_blast(
-                &self.uniform_gas(*n_side, *size_kpc, *n_h_cm3, *temperature_k),
-                *star_mass_msun,
-            )
-            .0,
+            } => {
+                feedback_blast(
+                    &self.uniform_gas(*n_side, *size_kpc, *n_h_cm3, *temperature_k),
+                    *star_mass_msun,
+                )
+                .0
+            }
             IcConfig::H2Slab {
                 n_side,
                 n_layers,

@@ -121,6 +121,13 @@ enum BenchCommand {
         #[arg(long, default_value = "out/bench")]
         out: PathBuf,
     },
+    /// Star formation in the sf_box: scatter of the step-by-step SFR around the
+    /// Schmidt rate against N_g→* (1, 2, 4, 8) and particle number, with wall time.
+    Starformation {
+        /// Output folder for starformation.csv.
+        #[arg(long, default_value = "out/bench")]
+        out: PathBuf,
+    },
     /// Cost of publishing and recording per step (needs the ros2, mcap and rerun features).
     Live {
         /// Particles per species (gas, stars, dark matter).
@@ -188,6 +195,7 @@ fn main() {
         ),
         Command::Bench(BenchCommand::Hydro { out }) => bench_hydro(out),
         Command::Bench(BenchCommand::Cooling { out }) => bench_cooling(out),
+        Command::Bench(BenchCommand::Starformation { out }) => bench_starformation(out),
         Command::Bench(BenchCommand::Live {
             n,
             steps,
@@ -486,6 +494,33 @@ fn interfaces(c: InterfacesCommand) -> anyhow::Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+fn bench_starformation(out: PathBuf) -> anyhow::Result<()> {
+    use baryon::bench::starformation::{measure, SF_HEADER};
+    std::fs::create_dir_all(&out)?;
+    let path = out.join("starformation.csv");
+    let mut csv = std::fs::File::create(&path)?;
+    writeln!(csv, "{SF_HEADER}")?;
+    println!(
+        "sf_box (n_H = 10 cm^-3, T = 100 K), 60 steps of 0.5 Myr, {} threads",
+        rayon::current_num_threads()
+    );
+    println!("{SF_HEADER}");
+    let mut cases: Vec<(usize, u32)> = [1, 2, 4, 8].iter().map(|&n| (16, n)).collect();
+    cases.extend([(8, 4), (24, 4)]);
+    for (n_side, n) in cases {
+        let sets = vec![
+            format!("ic.n_side={n_side}"),
+            format!("star_formation.stars_per_gas={n}"),
+        ];
+        let cfg = baryon::config::Config::load(std::path::Path::new("config/sf_box.toml"), &sets)?;
+        let row = measure(cfg.simulation(), 60);
+        println!("{}", row.csv());
+        writeln!(csv, "{}", row.csv())?;
+    }
+    println!("wrote {}", path.display());
     Ok(())
 }
 

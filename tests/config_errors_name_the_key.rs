@@ -51,7 +51,10 @@ fn config_errors_name_the_key() {
     assert!(e.contains("key=value"), "{e}");
     // The molecular fraction needs SPH densities except in the static scenes.
     let e = err(&["scene.modules=[\"gravity\", \"h2\"]"]);
-    assert!(e.contains("scene.modules") && e.contains("hydro") && e.contains("h2_slab"), "{e}");
+    assert!(
+        e.contains("scene.modules") && e.contains("hydro") && e.contains("h2_slab"),
+        "{e}"
+    );
     let slab = |o: &[&str]| {
         let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
         Config::load(Path::new("config/h2_slab.toml"), &o)
@@ -63,7 +66,10 @@ fn config_errors_name_the_key() {
     let e = slab(&["scene.modules=[\"cooling\"]"]);
     assert!(e.contains("scene.modules") && e.contains("h2_slab"), "{e}");
     let e = slab(&["h2.young_age_myr=0"]);
-    assert!(e.contains("h2.young_age_myr") && e.contains("(0, 1e4]"), "{e}");
+    assert!(
+        e.contains("h2.young_age_myr") && e.contains("(0, 1e4]"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -35,9 +35,7 @@ fn evrard_collapse_conserves_energy() {
         },
         hydro: Some(HydroParams::default()),
         boundary: Boundary::Open,
-        cooling_floor_k: None,
-        cooling_hd: false,
-        h2: None,
+        ..Physics::gravity_only(GravityModel::None, GravityParams::default())
     };
     let time = TimeParams {
         eta: 0.025,

@@ -7,9 +7,10 @@
 //! - decoupled particles feel and exert no hydro force until recoupled;
 //! - heated particles do not cool while cooling is off, and cool after;
 //! - the feedback limiter: after every step no gas particle's remaining step
-//!   exceeds C h / max(v_sig, |v|) — in a box of cold gas at rest a kicked
-//!   particle's speed is its kick, so a kick the step did not see fails this
-//!   (it does with the limiter removed: 2e-3 against a Courant 2.5e-4).
+//!   exceeds C h / max(v_sig, |v| − 1 km/s) — in a box of cold gas whose only
+//!   motion is a 1 km/s wave a kicked particle's speed is its kicks, so a kick
+//!   the step did not see fails this (it does with the limiter removed: 2e-3
+//!   against a Courant 2.5e-4).
 
 use baryon::config::Config;
 use baryon::core::feedback::{Birth, FeedbackParams};
@@ -39,7 +40,11 @@ fn feedback_injects_its_energy_budget() {
     let e = sim.energies();
     let injected = sim.star_totals.feedback_energy * ENERGY_UNIT_ERG;
     assert!((injected / budget - 1.0).abs() < 1e-10, "{injected}");
-    assert!((e.kinetic * ENERGY_UNIT_ERG / budget - 1.0).abs() < 1e-10, "kinetic {}", e.kinetic);
+    assert!(
+        (e.kinetic * ENERGY_UNIT_ERG / budget - 1.0).abs() < 1e-10,
+        "kinetic {}",
+        e.kinetic
+    );
     // Thermal: the thermal energy rises by the budget.
     let cold = blast(&["scene.modules=[\"hydro\"]"]).energies().thermal;
     let mut hot = blast(&["feedback.model=\"thermal\""]);
@@ -80,7 +85,10 @@ fn feedback_injects_its_energy_budget() {
         assert!((w - 1.0).abs() < 1e-12 && (en / fb.energy(1e-4, 1.0) - 1.0).abs() < 1e-12);
     }
     assert!(with.iter().any(|s| s.k == on) && !without.iter().any(|s| s.k == on));
-    assert!(h_without > h_with, "the remnant's mass is not counted in the star's kernel");
+    assert!(
+        h_without > h_with,
+        "the remnant's mass is not counted in the star's kernel"
+    );
     let _ = sim.step();
 }
 
@@ -120,18 +128,27 @@ fn decoupled_particles_feel_no_hydro_force_until_recoupled() {
         sim.step();
         let v = sim.synchronous_velocities();
         let p = &sim.particles;
-        for (&id, &v_kick) in ids.iter().zip(kicked.iter().map(|&i| v0[i]).collect::<Vec<_>>().iter()) {
+        for (&id, &v_kick) in ids
+            .iter()
+            .zip(kicked.iter().map(|&i| v0[i]).collect::<Vec<_>>().iter())
+        {
             let i = p.id.iter().position(|&x| x == id).unwrap();
             let dv = (v[i] - v_kick).length() / v_kick.length();
             if sim.time() < t_end * (1.0 - 1e-9) {
                 // No gravity and no hydro force: ballistic, velocity unchanged.
-                assert!(dv < 1e-12, "decoupled particle {id} changed velocity by {dv}");
+                assert!(
+                    dv < 1e-12,
+                    "decoupled particle {id} changed velocity by {dv}"
+                );
             } else if dv > 1e-3 {
                 recoupled_changed = true;
             }
         }
     }
-    assert!(recoupled_changed, "after recoupling the hydro forces brake the kicked gas");
+    assert!(
+        recoupled_changed,
+        "after recoupling the hydro forces brake the kicked gas"
+    );
 }
 
 #[test]
@@ -162,7 +179,11 @@ fn thermal_feedback_particles_do_not_cool_while_switched_off() {
             let a = entropy_of(&sim, id);
             if sim.time() < off {
                 // Only viscous heating can change it while cooling is off.
-                assert!(a >= last[k] * (1.0 - 1e-12), "heated particle {id} cooled at t = {}", sim.time());
+                assert!(
+                    a >= last[k] * (1.0 - 1e-12),
+                    "heated particle {id} cooled at t = {}",
+                    sim.time()
+                );
             } else if a < last[k] * 0.999 {
                 cooled_after = true;
             }
@@ -200,8 +221,11 @@ fn feedback_limiter_shortens_kicked_particle_step() {
         let tl = sim.timeline;
         for i in 0..p.count(Species::Gas) {
             let remaining = tl.time(p.ti_end[i]) - sim.time();
-            let dt_c = courant * p.gas.h[i] / p.gas.v_sig_max[i].max(p.vel[i].length());
-            assert!(remaining <= dt_c * (1.0 + 1e-9), "particle {i}: {remaining} > Courant {dt_c}");
+            let dt_c = courant * p.gas.h[i] / p.gas.v_sig_max[i].max(p.vel[i].length() - 1.0);
+            assert!(
+                remaining <= dt_c * (1.0 + 1e-9),
+                "particle {i}: {remaining} > Courant {dt_c}"
+            );
         }
     }
     println!("{formed} stars, {woken} wake-ups");

@@ -20,7 +20,11 @@ fn exact_sum(xs: &[f64]) -> f64 {
     let (mut s, mut c) = (0.0f64, 0.0f64);
     for &x in xs {
         let t = s + x;
-        c += if s.abs() >= x.abs() { (s - t) + x } else { (x - t) + s };
+        c += if s.abs() >= x.abs() {
+            (s - t) + x
+        } else {
+            (x - t) + s
+        };
         s = t;
     }
     s + c
@@ -78,13 +82,19 @@ fn run(n_h: f64, stars_per_gas: u32, steps: usize) -> Outcome {
             let t_ff = (3.0 * std::f64::consts::PI / (32.0 * G * g.rho[i])).sqrt();
             let m_star = g.initial_mass[i] / stars_per_gas as f64;
             let prob = (p.mass[i] / m_star * (1.0 - (-sf.efficiency * dt / t_ff).exp())).min(1.0);
-            let m_formed = if p.mass[i] < 1.5 * m_star { p.mass[i] } else { m_star };
+            let m_formed = if p.mass[i] < 1.5 * m_star {
+                p.mass[i]
+            } else {
+                m_star
+            };
             out.expected += prob * m_formed;
             out.variance += prob * (1.0 - prob) * m_formed * m_formed;
         }
         let r = sim.step();
         let p = &sim.particles;
-        let gas_now: HashMap<u64, f64> = (0..p.count(Species::Gas)).map(|i| (p.id[i], p.mass[i])).collect();
+        let gas_now: HashMap<u64, f64> = (0..p.count(Species::Gas))
+            .map(|i| (p.id[i], p.mass[i]))
+            .collect();
         for (id, (m, ok)) in &before {
             let now = gas_now.get(id).copied().unwrap_or(0.0);
             if now < *m {
@@ -94,9 +104,14 @@ fn run(n_h: f64, stars_per_gas: u32, steps: usize) -> Outcome {
             }
         }
         out.formed += r.mass_formed;
-        out.mass_drift = out.mass_drift.max((exact_sum(&sim.particles.mass) / m0 - 1.0).abs());
+        out.mass_drift = out
+            .mass_drift
+            .max((exact_sum(&sim.particles.mass) / m0 - 1.0).abs());
     }
-    assert_eq!(sim.star_totals.stars_formed as usize, sim.particles.count(Species::NewStars));
+    assert_eq!(
+        sim.star_totals.stars_formed as usize,
+        sim.particles.count(Species::NewStars)
+    );
     out
 }
 
@@ -110,7 +125,11 @@ fn star_formation_rate_follows_schmidt_law() {
             o.formed, o.expected, sigma, o.spawns, o.converted
         );
         assert!(o.spawns > 20, "enough stars to test: {}", o.spawns);
-        assert!((o.formed - o.expected).abs() < 3.0 * sigma, "n_H {n_h}: off by {:.1}σ", (o.formed - o.expected) / sigma);
+        assert!(
+            (o.formed - o.expected).abs() < 3.0 * sigma,
+            "n_H {n_h}: off by {:.1}σ",
+            (o.formed - o.expected) / sigma
+        );
         assert_eq!(o.bad, 0, "stars from ineligible gas");
         assert!(o.mass_drift < 1e-15, "mass drift {}", o.mass_drift);
     }
@@ -121,7 +140,10 @@ fn mass_is_conserved_exactly_through_star_formation() {
     // N_g→* = 1 converts whole particles; 4 spawns and converts the last quarter.
     for n in [1, 4] {
         let o = run(100.0, n, 20);
-        println!("N = {n}: {} spawns, {} conversions, mass drift {:.1e}", o.spawns, o.converted, o.mass_drift);
+        println!(
+            "N = {n}: {} spawns, {} conversions, mass drift {:.1e}",
+            o.spawns, o.converted, o.mass_drift
+        );
         assert!(o.converted > 0);
         assert!(o.mass_drift < 1e-15, "mass drift {}", o.mass_drift);
     }

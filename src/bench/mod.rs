@@ -2,6 +2,7 @@
 
 pub mod cooling;
 pub mod hydro;
+pub mod starformation;
 
 use crate::core::gravity::direct::direct_sum;
 use crate::core::gravity::softening::support_for_epsilon;

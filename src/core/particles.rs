@@ -406,4 +406,35 @@ mod tests {
         assert_eq!(p.stars.birth_time, vec![0.7, 0.5]);
         assert_eq!(p.stars.metallicity, vec![-0.1, -0.3]);
     }
+
+    /// Converting gas moves it, with its mass, to the end of the new-star block
+    /// and keeps every other particle's data with it.
+    #[test]
+    fn converted_gas_becomes_the_last_new_stars() {
+        let mut p = Particles::new();
+        for k in 0..4 {
+            p.push_gas(
+                k,
+                1.0 + k as f64,
+                DVec3::splat(k as f64),
+                DVec3::ZERO,
+                10.0 * k as f64,
+                0.1,
+            );
+            p.gas.metallicity[k as usize] = -(k as f64);
+        }
+        p.push(Species::Disc, 10, 7.0, DVec3::X, DVec3::ZERO);
+        p.push_new_star(11, 0.5, DVec3::Y, DVec3::ZERO, 0.25, 0.0);
+        let m = p.total_mass();
+        let perm = p.convert_gas_to_stars(&[1, 3], 2.0);
+        assert_eq!(perm, vec![0, 2, 4, 5, 1, 3]);
+        assert_eq!(p.id, vec![0, 2, 10, 11, 1, 3]);
+        assert_eq!(p.range(Species::Gas), 0..2);
+        assert_eq!(p.range(Species::NewStars), 3..6);
+        assert_eq!(p.gas.entropy, vec![0.0, 20.0]);
+        assert_eq!(p.stars.birth_time, vec![0.25, 2.0, 2.0]);
+        assert_eq!(p.stars.metallicity, vec![0.0, -1.0, -3.0]);
+        assert_eq!(p.total_mass(), m);
+        assert_eq!(p.mass[4], 2.0);
+    }
 }

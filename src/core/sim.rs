@@ -3,14 +3,14 @@
 
 use crate::core::cooling::Cooling;
 use crate::core::diagnostics::Energies;
-use crate::core::gravity::{Gravity, GravityModel, GravityParams};
 use crate::core::feedback::{Birth, FeedbackModel, FeedbackParams};
+use crate::core::gravity::{Gravity, GravityModel, GravityParams};
 use crate::core::h2::{H2Params, H2};
-use crate::core::star_formation::{GasState, Outcome, SfParams};
 use crate::core::hydro::sph::{Hydro, HydroParams};
 use crate::core::integrator::{allowed_bin, gravity_dt, ticks, TimeLine, MAX_BIN};
 use crate::core::particles::{GasFields, Particles, Species};
 use crate::core::space::Boundary;
+use crate::core::star_formation::{GasState, Outcome, SfParams};
 use crate::core::tree::morton;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -535,9 +535,8 @@ impl Simulation {
             }
         }
         if !spawns.is_empty() {
-            let index_of: std::collections::HashMap<u64, usize> = (0..p.count(Species::Gas))
-                .map(|i| (p.id[i], i))
-                .collect();
+            let index_of: std::collections::HashMap<u64, usize> =
+                (0..p.count(Species::Gas)).map(|i| (p.id[i], i)).collect();
             for (parent_id, m) in spawns {
                 let i = index_of[&parent_id];
                 let v = sync(p, i);
@@ -597,9 +596,10 @@ impl Simulation {
     /// Ends the decoupling of gas whose density fell below the recoupling threshold.
     fn recouple(&mut self) {
         let Some(FeedbackParams {
-            model: FeedbackModel::KineticDecoupled {
-                recouple_nh_cm3, ..
-            },
+            model:
+                FeedbackModel::KineticDecoupled {
+                    recouple_nh_cm3, ..
+                },
             ..
         }) = self.feedback
         else {
@@ -648,6 +648,8 @@ impl Simulation {
         let order: Vec<usize> = tree.order.iter().map(|&i| i as usize).collect();
         let p = &mut self.particles;
         let mut touched = Vec::new();
+        // The kicks of this step's stars, summed per particle, for the limiter.
+        let mut kick_sum: std::collections::BTreeMap<usize, DVec3> = Default::default();
         for shares in &plans {
             for s in shares {
                 let j = order[s.k];
@@ -663,9 +665,11 @@ impl Simulation {
                         g.v_sig_max[j] = g.v_sig_max[j].max(2.0 * c);
                     }
                     FeedbackModel::KineticMomentum | FeedbackModel::KineticDecoupled { .. } => {
-                        let dv = (2.0 * s.energy / m).sqrt();
-                        p.vel[j] += s.dir * dv;
-                        p.gas.v_sig_max[j] = p.gas.v_sig_max[j].max(dv);
+                        let dv = s.dir * (2.0 * s.energy / m).sqrt();
+                        p.vel[j] += dv;
+                        let total = kick_sum.entry(j).or_insert(DVec3::ZERO);
+                        *total += dv;
+                        p.gas.v_sig_max[j] = p.gas.v_sig_max[j].max(total.length());
                         if let FeedbackModel::KineticDecoupled { max_time, .. } = fb.model {
                             p.gas.decoupled_until[j] = t + max_time;
                         }

@@ -244,7 +244,10 @@ impl Hydro {
         let bins: Vec<u8> = order.iter().map(|&i| p.time_bin[i]).collect();
         let t_now = tl.time(ti);
         let decoupled: Vec<bool> = if p.gas.decoupled_until.iter().any(|&u| u > t_now) {
-            order.iter().map(|&i| p.gas.decoupled_until[i] > t_now).collect()
+            order
+                .iter()
+                .map(|&i| p.gas.decoupled_until[i] > t_now)
+                .collect()
         } else {
             Vec::new()
         };

@@ -37,7 +37,10 @@ impl UniformGas {
             rho,
         );
         let mut p = Particles::new();
-        for (k, x) in lattice([self.n_side; 3], dx, DVec3::ZERO).into_iter().enumerate() {
+        for (k, x) in lattice([self.n_side; 3], dx, DVec3::ZERO)
+            .into_iter()
+            .enumerate()
+        {
             p.push_gas(k as u64, m, x, DVec3::ZERO, a, h_guess(m, rho, 50.0));
         }
         (
