@@ -1,6 +1,6 @@
 """ROS 2 launch file: start the baryon node on a scene with parameter overrides.
 
-    ros2 launch launch_py/baryon.launch.py scene:=config/plummer.toml \
+    ros2 launch launch_py/baryon.launch.py scene:=config/sb_galaxy.toml \
         overrides:="gravity.opening_angle=0.5 live.publish_every=2"
 
 The node speaks rmw_zenoh: run ROS 2 tools with RMW_IMPLEMENTATION=rmw_zenoh_cpp
@@ -24,7 +24,7 @@ def _node(context):
 
 def generate_launch_description():
     return LaunchDescription([
-        DeclareLaunchArgument("scene", default_value="config/plummer.toml",
+        DeclareLaunchArgument("scene", default_value="config/sb_galaxy.toml",
                               description="scene file to run"),
         DeclareLaunchArgument("overrides", default_value="",
                               description="space-separated key=value scene overrides"),

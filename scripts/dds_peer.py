@@ -33,6 +33,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--timeout", type=float, default=60.0)
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--cloud", default="/baryon/dark_matter", help="cloud topic to watch")
     a = ap.parse_args()
     rclpy.init()
     node = rclpy.create_node("baryon_dds_peer")
@@ -45,7 +46,7 @@ def main():
         seen["cloud_width"].append(m.width)
         seen["cloud_fields"] = [f.name for f in m.fields]
 
-    node.create_subscription(PointCloud2, "/baryon/dark_matter", on_cloud, 10)
+    node.create_subscription(PointCloud2, a.cloud, on_cloud, 10)
     deadline = time.time() + a.timeout
     while time.time() < deadline and (len(seen["sfr"]) < 3 or not seen["cloud_width"]):
         rclpy.spin_once(node, timeout_sec=0.1)

@@ -10,6 +10,7 @@ use crate::core::gravity::{GravityModel, GravityParams};
 use crate::core::h2::H2Params;
 use crate::core::hydro::sph::HydroParams;
 use crate::core::particles::Particles;
+use crate::core::scene::galaxy::{sb_galaxy, GalaxyParams};
 use crate::core::scene::gas::{
     cooling_box, evrard, gas_box, sedov, sod, CoolingBoxParams, EvrardParams, GasBoxParams,
     SedovParams, SodParams,
@@ -329,6 +330,28 @@ pub enum IcConfig {
         #[serde(default = "default_blast_mass")]
         star_mass_msun: f64,
     },
+    /// The Sb disc galaxy of the seed (ch. 5 §1, table 5.1): Miyamoto–Nagai
+    /// stellar and gas discs, Plummer bulge and halo.
+    SbGalaxy {
+        /// Gas particles, and as many stars (disc + bulge) and dark-matter ones (default 40 000).
+        #[serde(default = "default_galaxy_n")]
+        n_per_type: usize,
+        /// Toomre Q of both discs (default 1, seed).
+        #[serde(default = "one")]
+        toomre_q: f64,
+        /// Discs sampled inside this cylindrical radius [kpc] (default 40).
+        #[serde(default = "default_galaxy_rmax")]
+        disc_r_max_kpc: f64,
+        /// Gas temperature [K] (default 100, seed).
+        #[serde(default = "default_slab_t")]
+        gas_temperature_k: f64,
+        /// [Fe/H] at the centre (default 0.5, seed eq. 5.10).
+        #[serde(default = "default_galaxy_feh")]
+        metallicity_feh: f64,
+        /// [Fe/H] gradient [dex/kpc] (default −0.1, seed eq. 5.10).
+        #[serde(default = "default_gradient")]
+        metallicity_gradient_dex_per_kpc: f64,
+    },
     /// The Evrard collapse of a cold ρ ∝ 1/r gas sphere (needs gravity).
     Evrard {
         /// Approximate number of particles.
@@ -363,6 +386,18 @@ fn default_ambient() -> f64 {
 
 fn default_evrard_u() -> f64 {
     0.05
+}
+
+fn default_galaxy_n() -> usize {
+    40_000
+}
+
+fn default_galaxy_rmax() -> f64 {
+    40.0
+}
+
+fn default_galaxy_feh() -> f64 {
+    0.5
 }
 
 fn default_sf_side() -> usize {
@@ -893,6 +928,31 @@ impl Config {
                     )?;
                 }
             }
+            IcConfig::SbGalaxy {
+                n_per_type,
+                toomre_q,
+                disc_r_max_kpc,
+                gas_temperature_k,
+                metallicity_feh,
+                metallicity_gradient_dex_per_kpc,
+            } => {
+                int_in("ic.n_per_type", *n_per_type, 100, 1 << 24)?;
+                check(
+                    *toomre_q > 0.0 && *toomre_q <= 10.0,
+                    "ic.toomre_q",
+                    toomre_q,
+                    "a number in (0, 10]",
+                )?;
+                number_in("ic.disc_r_max_kpc", *disc_r_max_kpc, 1.0, 500.0)?;
+                number_in("ic.gas_temperature_k", *gas_temperature_k, 1.0, 1e9)?;
+                number_in("ic.metallicity_feh", *metallicity_feh, -10.0, 1.0)?;
+                number_in(
+                    "ic.metallicity_gradient_dex_per_kpc",
+                    *metallicity_gradient_dex_per_kpc,
+                    -10.0,
+                    10.0,
+                )?;
+            }
             IcConfig::SfBox {
                 n_side,
                 size_kpc,
@@ -1281,6 +1341,24 @@ impl Config {
                 metallicity_feh: metallicity_feh.clone(),
                 h2_fraction: h2_fraction.clone(),
                 gamma: self.hydro.gamma,
+            }),
+            IcConfig::SbGalaxy {
+                n_per_type,
+                toomre_q,
+                disc_r_max_kpc,
+                gas_temperature_k,
+                metallicity_feh,
+                metallicity_gradient_dex_per_kpc,
+            } => sb_galaxy(&GalaxyParams {
+                n_per_type: *n_per_type,
+                toomre_q: *toomre_q,
+                disc_r_max: *disc_r_max_kpc,
+                gas_temperature_k: *gas_temperature_k,
+                metallicity: (*metallicity_feh, *metallicity_gradient_dex_per_kpc),
+                gamma: self.hydro.gamma,
+                softening: self.gravity.softening_kpc,
+                seed: self.scene.seed,
+                ..Default::default()
             }),
             IcConfig::SfBox {
                 n_side,

@@ -155,23 +155,39 @@ fn cloud(p: &Particles, species: &[Species], max: usize) -> Cloud {
 }
 
 /// The gas cloud with its thermal fields: hydrogen density, temperature (from
-/// the entropy at the last density computation), smoothing length, and the H2
-/// fraction when the scene computes it.
-fn gas_cloud(p: &Particles, gamma: f64, with_h2: bool, max: usize) -> Cloud {
+/// the entropy at the last density computation), smoothing length, H2 fraction.
+fn gas_cloud(p: &Particles, gamma: f64, max: usize) -> Cloud {
     let g = &p.gas;
-    let mut extra = vec!["n_h_cm3", "temperature_k", "smoothing_length_kpc"];
-    if with_h2 {
-        extra.push("h2_fraction");
-    }
+    let extra = [
+        "n_h_cm3",
+        "temperature_k",
+        "smoothing_length_kpc",
+        "h2_fraction",
+    ];
     cloud_with(p, &[Species::Gas], max, &extra, |i, v| {
         let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
         v.extend_from_slice(&[
             n_h_cm3(g.rho[i]) as f32,
             temperature_k_h2(u, gamma, g.h2_fraction[i]) as f32,
             g.h[i] as f32,
+            g.h2_fraction[i] as f32,
         ]);
-        if with_h2 {
-            v.push(g.h2_fraction[i] as f32);
+    })
+}
+
+/// The star cloud: disc, bulge and new stars, with age [Myr] and [Fe/H] for
+/// the stars formed in the run (NaN for the stars of the initial conditions,
+/// whose birth is unknown).
+fn star_cloud(p: &Particles, t: f64, max: usize) -> Cloud {
+    let r = p.range(Species::NewStars);
+    let species = [Species::Disc, Species::Bulge, Species::NewStars];
+    cloud_with(p, &species, max, &["age_myr", "metallicity_feh"], |i, v| {
+        if r.contains(&i) {
+            let k = i - r.start;
+            v.push(internal_to_myr(t - p.stars.birth_time[k]) as f32);
+            v.push(p.stars.metallicity[k] as f32);
+        } else {
+            v.extend_from_slice(&[f32::NAN, f32::NAN]);
         }
     })
 }
@@ -232,15 +248,11 @@ pub fn snapshot(frame: &Frame, max_points: usize) -> Snapshot {
         stats,
         gas: if sim.hydro.is_some() || sim.cooling.is_some() || sim.h2.is_some() {
             let gamma = sim.hydro.as_ref().map_or(5.0 / 3.0, |h| h.params.gamma);
-            gas_cloud(p, gamma, sim.h2.is_some(), max_points)
+            gas_cloud(p, gamma, max_points)
         } else {
             cloud(p, &[Species::Gas], max_points)
         },
-        stars: cloud(
-            p,
-            &[Species::Disc, Species::Bulge, Species::NewStars],
-            max_points,
-        ),
+        stars: star_cloud(p, sim.time(), max_points),
         dark_matter: cloud(p, &[Species::DarkMatter], max_points),
     }
 }

@@ -45,3 +45,39 @@ wait $B
     assert ok is False and "needs the feedback module" in why
     rows = list(csv.DictReader(open(tmp_path / "stats.csv")))
     assert [row["param_changes"] for row in rows if row["param_changes"]] == ["gravity.opening_angle=0.55"]
+
+
+def test_rclpy_sets_feedback_efficiency_on_a_star_forming_scene(baryon, tmp_path):
+    """The same peer on the sf_box with star formation and feedback: SFR above
+    zero, the gas cloud with its thermal fields, feedback.efficiency accepted
+    (recorded in stats.csv) and an out-of-range value refused with a reason."""
+    script = f"""
+set -e
+ip link set lo up
+ip link set lo multicast on
+ip route add 224.0.0.0/4 dev lo
+"{baryon}" run config/sf_box.toml --quiet --dds --out "{tmp_path}" \\
+    --set ic.n_side=10 --set time.end_myr=5000 \\
+    --set 'scene.modules=["hydro", "star_formation", "feedback"]' \\
+    --set 'live.zenoh_listen=["tcp/127.0.0.1:7447"]' &
+B=$!
+timeout 90 "{sys.executable}" scripts/dds_peer.py --timeout 60 --cloud /baryon/gas \\
+    --set feedback.efficiency=0.25 --set feedback.efficiency=5.0 > "{tmp_path}/peer.json"
+kill -INT $B
+wait $B
+"""
+    r = subprocess.run(["unshare", "-n", "bash", "-c", script], cwd=ROOT, capture_output=True,
+                       text=True, timeout=180)
+    assert r.returncode == 0, r.stderr[-3000:]
+    seen = json.loads((tmp_path / "peer.json").read_text())
+    assert len(seen["sfr"]) >= 3 and max(seen["sfr"]) > 0.0
+    assert seen["cloud_fields"][:4] == ["x", "y", "z", "mass_msun"]
+    assert "temperature_k" in seen["cloud_fields"] and "n_h_cm3" in seen["cloud_fields"]
+    res = {(n, v): (ok, why) for n, v, ok, why in seen["results"]}
+    assert res[("feedback.efficiency", "0.25")] == (True, "")
+    ok, why = res[("feedback.efficiency", "5.0")]
+    assert ok is False and "out of range" in why
+    rows = list(csv.DictReader(open(tmp_path / "stats.csv")))
+    changes = [row["param_changes"] for row in rows if row["param_changes"]]
+    assert changes == ["feedback.efficiency=0.25"], changes
+    assert float(rows[-1]["stars_formed"]) > 0 and float(rows[-1]["feedback_energy_erg"]) > 0

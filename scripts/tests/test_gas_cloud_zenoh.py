@@ -45,7 +45,8 @@ def test_gas_cloud_carries_sph_fields(baryon, tmp_path):
     _, topic, ros_type, _ = parse_key(got[-1][0])
     assert topic == "/baryon/gas"
     pts = cloud_to_numpy(ts.deserialize_cdr(got[-1][1], ros_type))
-    assert set(pts) == {"x", "y", "z", "mass_msun", "n_h_cm3", "temperature_k", "smoothing_length_kpc"}
+    assert set(pts) == {"x", "y", "z", "mass_msun", "n_h_cm3", "temperature_k", "smoothing_length_kpc",
+                        "h2_fraction"}
     assert len(pts["x"]) == n_side ** 3
 
     rho_cgs = 1e10 * MSUN_G / KPC_CM ** 3

@@ -1,5 +1,6 @@
 //! Scenes: initial conditions and the physics modules they switch on.
 
+pub mod galaxy;
 pub mod gas;
 pub mod kepler;
 pub mod plummer;
