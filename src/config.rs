@@ -129,6 +129,8 @@ pub struct LiveConfig {
     pub topic_prefix: String,
     /// Publish every this many steps (default 1).
     pub publish_every: u64,
+    /// Publish instead every this much simulated time [Myr] (default 0: by steps), in [0, 1e5].
+    pub publish_every_myr: f64,
     /// Most points in each published cloud (default 50 000), chosen reproducibly by id.
     pub cloud_max_points: usize,
     /// Simulated Myr per ROS second on `/clock` and in message stamps (default 1).
@@ -149,6 +151,7 @@ impl Default for LiveConfig {
             node_name: "baryon".into(),
             topic_prefix: "/baryon".into(),
             publish_every: 1,
+            publish_every_myr: 0.0,
             cloud_max_points: 50_000,
             clock_myr_per_second: 1.0,
             frame_id: "galaxy".into(),
@@ -1045,6 +1048,12 @@ impl Config {
         positive("hydro.h_max_kpc", h.h_max_kpc)?;
         number_in("cooling.floor_k", self.cooling.floor_k, 1.0, 1e4)?;
         int_in("hydro.limiter_bins", h.limiter_bins as usize, 0, 20)?;
+        number_in(
+            "live.publish_every_myr",
+            self.live.publish_every_myr,
+            0.0,
+            1e5,
+        )?;
         let c = &self.star_formation;
         number_in("star_formation.efficiency", c.efficiency, 0.0, 1.0)?;
         number_in(

@@ -67,7 +67,7 @@ fn mass_msun(p: &crate::core::particles::Particles, s: Species) -> f64 {
 
 /// Header of `stats.csv`.
 pub const STATS_HEADER: &str =
-    "step,t_myr,dt_min_myr,n_active,n_active_gas,e_kin,e_pot,e_thermal,e_tot,momentum_x,momentum_y,momentum_z,h2_fraction,gas_mass_msun,new_star_mass_msun,sfr_10myr_msun_per_yr,sfr_inst_msun_per_yr,stars_formed,feedback_energy_erg,wall_s,param_changes";
+    "step,t_myr,dt_min_myr,n_active,n_active_gas,e_kin,e_pot,e_thermal,e_tot,momentum_x,momentum_y,momentum_z,h2_fraction,gas_mass_msun,new_star_mass_msun,sfr_10myr_msun_per_yr,sfr_inst_msun_per_yr,stars_formed,feedback_energy_erg,cold_fraction,wall_s,param_changes";
 
 /// Writes `stats.csv`: one row per frame that carries energies.
 pub struct StatsCsv {
@@ -93,7 +93,7 @@ impl Observer for StatsCsv {
             .collect();
         writeln!(
             self.out,
-            "{},{:.9e},{:.6e},{},{},{:.12e},{:.12e},{:.12e},{:.12e},{:.6e},{:.6e},{:.6e},{:.6e},{:.9e},{:.9e},{:.6e},{:.6e},{},{:.6e},{:.4},{}",
+            "{},{:.9e},{:.6e},{},{},{:.12e},{:.12e},{:.12e},{:.12e},{:.6e},{:.6e},{:.6e},{:.6e},{:.9e},{:.9e},{:.6e},{:.6e},{},{:.6e},{:.6e},{:.4},{}",
             f.report.step,
             internal_to_myr(f.report.time),
             internal_to_myr(f.report.dt_min),
@@ -117,6 +117,7 @@ impl Observer for StatsCsv {
             },
             f.sim.star_totals.stars_formed,
             f.sim.star_totals.feedback_energy * ENERGY_UNIT_ERG,
+            f.sim.cold_gas_fraction(),
             f.wall_s,
             changes.join(";")
         )

@@ -217,7 +217,7 @@ pub fn snapshot(frame: &Frame, max_points: usize) -> Snapshot {
         // The seed's definition: the mass of the stars younger than 10 Myr over 10 Myr.
         sfr_msun_per_yr: sim.sfr_msun_per_yr(10.0),
         h2_fraction: crate::core::h2::global_fraction(p),
-        cold_fraction: 0.0,
+        cold_fraction: sim.cold_gas_fraction(),
         e_kin: if frame.energies.is_some() {
             e.kinetic
         } else {

@@ -38,7 +38,7 @@ fn cli_run_writes_stats() {
     let mut lines = text.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "step,t_myr,dt_min_myr,n_active,n_active_gas,e_kin,e_pot,e_thermal,e_tot,momentum_x,momentum_y,momentum_z,h2_fraction,gas_mass_msun,new_star_mass_msun,sfr_10myr_msun_per_yr,sfr_inst_msun_per_yr,stars_formed,feedback_energy_erg,wall_s,param_changes"
+        "step,t_myr,dt_min_myr,n_active,n_active_gas,e_kin,e_pot,e_thermal,e_tot,momentum_x,momentum_y,momentum_z,h2_fraction,gas_mass_msun,new_star_mass_msun,sfr_10myr_msun_per_yr,sfr_inst_msun_per_yr,stars_formed,feedback_energy_erg,cold_fraction,wall_s,param_changes"
     );
     let rows: Vec<Vec<f64>> = lines
         .map(|l| l.split(',').take(14).map(|x| x.parse().unwrap()).collect())
@@ -129,4 +129,41 @@ fn cli_runs_the_h2_slab_with_cooling() {
         first[7],
         last[7]
     );
+}
+
+/// The README's main job, `config/sb_galaxy.toml`, runs from the CLI with every
+/// module on (here at 3 × 2000 particles for 3 Myr): finite energies, and the
+/// gas plus new-star mass constant as stars form (to 1e-9, the CSV's digits).
+#[test]
+fn cli_runs_the_sb_galaxy_with_all_physics() {
+    let text = run(
+        "sb-galaxy",
+        "config/sb_galaxy.toml",
+        &[
+            "ic.n_per_type=2000",
+            "time.end_myr=3",
+            "gravity.softening_kpc=0.5",
+        ],
+    );
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .take(header.len() - 1)
+                .map(|x| x.parse().unwrap())
+                .collect()
+        })
+        .collect();
+    assert!(rows.len() > 3, "{} rows", rows.len());
+    let (gas, stars) = (col("gas_mass_msun"), col("new_star_mass_msun"));
+    let m0 = rows[0][gas] + rows[0][stars];
+    for r in &rows {
+        assert!(r[col("e_tot")].is_finite() && r[col("e_thermal")] > 0.0);
+        assert!(((r[gas] + r[stars]) / m0 - 1.0).abs() < 1e-9);
+        assert!((0.0..=1.0).contains(&r[col("h2_fraction")]));
+        assert!((0.0..=1.0).contains(&r[col("cold_fraction")]));
+    }
 }

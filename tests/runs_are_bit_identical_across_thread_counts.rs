@@ -5,9 +5,8 @@
 //! order independent of scheduling, and every global sum runs sequentially, so the
 //! tolerance is zero: positions, velocities, accelerations, bins and ids must be
 //! equal to the bit after 60 steps with individual time bins and Morton
-//! reordering, for gravity alone and for gas (Evrard, Sedov with wake-ups),
-//! and with star formation and feedback (sf_box: the draws are seeded by
-//! particle id and step, new stars take ids in gas order).
+//! reordering, for gravity alone and for gas (Evrard, Sedov with wake-ups);
+//! star formation and feedback: star_formation_is_independent_of_thread_count.
 
 use baryon::config::Config;
 
@@ -42,15 +41,6 @@ fn runs_are_bit_identical_across_thread_counts() {
         // Gas with gravity, individual bins, the limiter and wake-ups.
         ("config/evrard.toml", vec!["ic.n=2000".into()]),
         ("config/sedov.toml", vec!["ic.n_side=12".into()]),
-        // Star formation draws and feedback kicks (star_formation_is_independent_of_thread_count).
-        (
-            "config/sf_box.toml",
-            vec![
-                "ic.n_side=10".into(),
-                "scene.modules=[\"hydro\", \"star_formation\", \"feedback\"]".into(),
-                "star_formation.stars_per_gas=2".into(),
-            ],
-        ),
     ];
     for (file, overrides) in cases {
         let solver = file;

@@ -158,3 +158,42 @@ fn nothing_forms_below_the_threshold() {
         assert_eq!(sim.step().stars_formed, 0);
     }
 }
+
+/// Gas particles of unequal mass (spawning leaves 3/4, 1/2, 1/4 of the initial
+/// mass) keep the SPH mass constraint (4π/3) h³ ρ = N_ngb m_g,initial: ρ summed
+/// here directly over every gas particle (no tree) at the solved h agrees
+/// with the constraint to the solver's tolerance (1e-4) for every active gas
+/// particle after star formation.
+#[test]
+fn unequal_masses_keep_the_kernel_mass() {
+    use baryon::core::hydro::kernel::w;
+    let sets = ["ic.n_h_cm3=100.0".to_string(), "ic.n_side=10".to_string()];
+    let cfg = Config::load(std::path::Path::new("config/sf_box.toml"), &sets).unwrap();
+    let mut sim = cfg.simulation();
+    for _ in 0..30 {
+        sim.step();
+    }
+    // One more step: the active gas has a fresh h and ρ on these masses.
+    let r = sim.step();
+    assert!(r.n_active_gas > 0);
+    let p = &sim.particles;
+    let ng = p.count(Species::Gas);
+    let m0 = p.gas.initial_mass[0];
+    assert!(
+        p.mass[..ng].iter().any(|&m| m < 0.99 * m0),
+        "some gas lost mass to stars"
+    );
+    let target = cfg.hydro.neighbours * m0;
+    let boundary = cfg.boundary();
+    let mut worst = 0.0f64;
+    for i in (0..ng).filter(|&i| sim.active()[i]) {
+        let h = p.gas.h[i];
+        let rho: f64 = (0..ng)
+            .map(|j| p.mass[j] * w(boundary.separation(p.pos[i], p.pos[j]).length(), h))
+            .sum();
+        let enclosed = 4.0 / 3.0 * std::f64::consts::PI * h.powi(3) * rho;
+        worst = worst.max((enclosed / target - 1.0).abs());
+    }
+    println!("worst |(4π/3) h³ ρ / M_kernel − 1| = {worst:.2e}");
+    assert!(worst < 2e-4, "{worst}");
+}

@@ -117,6 +117,8 @@ pub struct LiveNode {
     queue: Arc<DropOldest<Arc<Snapshot>>>,
     worker: Option<JoinHandle<()>>,
     cfg: LiveConfig,
+    /// Publication slot (⌊t / publish_every_myr⌋) of the last frame published.
+    last_slot: Option<i64>,
 }
 
 impl LiveNode {
@@ -139,6 +141,7 @@ impl LiveNode {
             queue,
             worker: Some(worker),
             cfg: cfg.clone(),
+            last_slot: None,
         }
     }
 
@@ -150,7 +153,17 @@ impl LiveNode {
 
 impl Observer for LiveNode {
     fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
-        if frame.report.step.is_multiple_of(self.cfg.publish_every) {
+        let due = if self.cfg.publish_every_myr > 0.0 {
+            // The first frame in each interval of publish_every_myr of simulated time.
+            let t = crate::core::units::internal_to_myr(frame.report.time);
+            let slot = (t / self.cfg.publish_every_myr).floor() as i64;
+            let new = self.last_slot != Some(slot);
+            self.last_slot = Some(slot);
+            new
+        } else {
+            frame.report.step.is_multiple_of(self.cfg.publish_every)
+        };
+        if due {
             self.queue.push(frame.snapshot(self.cfg.cloud_max_points));
         }
         Ok(())

@@ -3,7 +3,6 @@
 //! gas, against the number of stars per gas particle N_g→* and the particle
 //! number, with the wall time (the seed's compromise, ch. 5 §1.3).
 
-use crate::core::hydro::sph::Hydro;
 use crate::core::particles::Species;
 use crate::core::sim::Simulation;
 use crate::core::star_formation::{free_fall_time, GasState};
@@ -59,17 +58,7 @@ fn schmidt_rate(sim: &Simulation) -> f64 {
     let p = &sim.particles;
     let g = &p.gas;
     (0..p.count(Species::Gas))
-        .filter(|&i| {
-            let s = GasState {
-                mass: p.mass[i],
-                initial_mass: g.initial_mass[i],
-                rho: g.rho[i],
-                u: Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]),
-                f_h2: g.h2_fraction[i],
-                div_v: g.div_v[i],
-            };
-            sf.eligible(&s, gamma)
-        })
+        .filter(|&i| sf.eligible(&GasState::of(p, i, gamma), gamma))
         .map(|i| sf.efficiency * p.mass[i] / free_fall_time(g.rho[i]))
         .sum()
 }

@@ -466,19 +466,11 @@ impl Simulation {
         let step = self.step;
         let p = &self.particles;
         let ng = p.count(Species::Gas);
-        let g = &p.gas;
         let decisions: Vec<(usize, Outcome)> = (0..ng)
             .into_par_iter()
             .filter(|&i| self.active[i])
             .map(|i| {
-                let state = GasState {
-                    mass: p.mass[i],
-                    initial_mass: g.initial_mass[i],
-                    rho: g.rho[i],
-                    u: Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]),
-                    f_h2: g.h2_fraction[i],
-                    div_v: g.div_v[i],
-                };
+                let state = GasState::of(p, i, gamma);
                 let dt = t - tl.time(p.ti_begin[i]);
                 (i, sf.decide(&state, gamma, dt, p.id[i], step))
             })
@@ -693,6 +685,16 @@ impl Simulation {
                 (ti_w < p.ti_end[j]).then_some((j, ti_w))
             })
             .collect()
+    }
+
+    /// Mass fraction of the gas below 1000 K (the seed's cold phase; 0 for scenes
+    /// whose gas has no thermal state).
+    pub fn cold_gas_fraction(&self) -> f64 {
+        if self.hydro.is_none() && self.cooling.is_none() {
+            return 0.0;
+        }
+        let gamma = self.hydro.as_ref().map_or(5.0 / 3.0, |h| h.params.gamma);
+        crate::core::diagnostics::cold_gas_fraction(&self.particles, gamma, 1000.0)
     }
 
     /// Star formation rate averaged over the last `window_myr` [M☉/yr]: the mass

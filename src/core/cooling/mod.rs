@@ -95,17 +95,12 @@ impl Cooling {
         let floor = self.u_floor() * ENERGY_PER_MASS_UNIT_CGS;
         let temperature =
             |u: f64| crate::core::units::temperature_k_h2(u / ENERGY_PER_MASS_UNIT_CGS, g, f_h2);
-        let (u, rep) = match &self.table {
-            Some(tab) => {
-                let lambda = tab.at_density(&self.model, n_h, f_h2, feh);
-                let rate = |u: f64| lambda(temperature(u)) / rho_cgs;
-                self.solver.advance(u0, dt * TIME_UNIT_S, heat, floor, rate)
-            }
-            None => {
-                let rate = |u: f64| self.model.lambda(temperature(u), n_h, f_h2, feh) / rho_cgs;
-                self.solver.advance(u0, dt * TIME_UNIT_S, heat, floor, rate)
-            }
+        let lambda: Box<dyn Fn(f64) -> f64 + '_> = match &self.table {
+            Some(tab) => Box::new(tab.at_density(&self.model, n_h, f_h2, feh)),
+            None => Box::new(move |t| self.model.lambda(t, n_h, f_h2, feh)),
         };
+        let rate = |u: f64| lambda(temperature(u)) / rho_cgs;
+        let (u, rep) = self.solver.advance(u0, dt * TIME_UNIT_S, heat, floor, rate);
         (u / ENERGY_PER_MASS_UNIT_CGS / to_u, rep)
     }
 }

@@ -57,3 +57,26 @@ pub fn lagrangian_radii(pos: &[DVec3], mass: &[f64], centre: DVec3, fractions: &
         })
         .collect()
 }
+
+/// Mass fraction of the gas colder than `t_cold` [K] (the seed's cold phase,
+/// fig. 5.13: below 1000 K), from each particle's entropy, density and H2
+/// fraction (0 without gas).
+pub fn cold_gas_fraction(p: &crate::core::particles::Particles, gamma: f64, t_cold: f64) -> f64 {
+    use crate::core::particles::Species;
+    let g = &p.gas;
+    let ng = p.count(Species::Gas);
+    let (mut cold, mut all) = (0.0, 0.0);
+    for i in 0..ng {
+        let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
+        let t = crate::core::units::temperature_k_h2(u, gamma, g.h2_fraction[i]);
+        all += p.mass[i];
+        if t < t_cold {
+            cold += p.mass[i];
+        }
+    }
+    if all > 0.0 {
+        cold / all
+    } else {
+        0.0
+    }
+}

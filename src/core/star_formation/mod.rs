@@ -83,6 +83,21 @@ pub struct GasState {
     pub div_v: f64,
 }
 
+impl GasState {
+    /// The state of gas particle i of `p` (adiabatic index γ).
+    pub fn of(p: &crate::core::particles::Particles, i: usize, gamma: f64) -> Self {
+        let g = &p.gas;
+        Self {
+            mass: p.mass[i],
+            initial_mass: g.initial_mass[i],
+            rho: g.rho[i],
+            u: crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]),
+            f_h2: g.h2_fraction[i],
+            div_v: g.div_v[i],
+        }
+    }
+}
+
 impl SfParams {
     /// True when the gas may form stars (density, temperature, converging flow).
     pub fn eligible(&self, g: &GasState, gamma: f64) -> bool {
