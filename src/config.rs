@@ -354,6 +354,13 @@ pub enum IcConfig {
         /// [Fe/H] gradient [dex/kpc] (default −0.1, seed eq. 5.10).
         #[serde(default = "default_gradient")]
         metallicity_gradient_dex_per_kpc: f64,
+        /// Relaxation with gravity alone before the start [Myr] (default 300, seed ch. 5 §1.4), in [0, 1e4].
+        #[serde(default = "default_relax")]
+        relax_myr: f64,
+        /// Folder of relaxed initial conditions, one file per set of IC parameters
+        /// (default `out/ic-cache`): a relaxation is done once.
+        #[serde(default = "default_ic_cache")]
+        cache_dir: PathBuf,
     },
     /// The Evrard collapse of a cold ρ ∝ 1/r gas sphere (needs gravity).
     Evrard {
@@ -389,6 +396,14 @@ fn default_ambient() -> f64 {
 
 fn default_evrard_u() -> f64 {
     0.05
+}
+
+fn default_relax() -> f64 {
+    300.0
+}
+
+fn default_ic_cache() -> PathBuf {
+    PathBuf::from("out/ic-cache")
 }
 
 fn default_galaxy_n() -> usize {
@@ -711,6 +726,9 @@ pub struct OutputConfig {
     pub rerun: bool,
     /// Record every this many steps to the MCAP and Rerun recordings (default 1).
     pub record_every: u64,
+    /// Write `checkpoint.bin` every this many minutes of wall time (default 30;
+    /// 0: only when the run ends or is interrupted), in [0, 1e5].
+    pub checkpoint_every_minutes: f64,
 }
 
 impl Default for OutputConfig {
@@ -721,6 +739,7 @@ impl Default for OutputConfig {
             mcap: true,
             rerun: true,
             record_every: 1,
+            checkpoint_every_minutes: 30.0,
         }
     }
 }
@@ -938,6 +957,8 @@ impl Config {
                 gas_temperature_k,
                 metallicity_feh,
                 metallicity_gradient_dex_per_kpc,
+                relax_myr,
+                ..
             } => {
                 int_in("ic.n_per_type", *n_per_type, 100, 1 << 24)?;
                 check(
@@ -955,6 +976,7 @@ impl Config {
                     -10.0,
                     10.0,
                 )?;
+                number_in("ic.relax_myr", *relax_myr, 0.0, 1e4)?;
             }
             IcConfig::SfBox {
                 n_side,
@@ -1358,17 +1380,27 @@ impl Config {
                 gas_temperature_k,
                 metallicity_feh,
                 metallicity_gradient_dex_per_kpc,
-            } => sb_galaxy(&GalaxyParams {
-                n_per_type: *n_per_type,
-                toomre_q: *toomre_q,
-                disc_r_max: *disc_r_max_kpc,
-                gas_temperature_k: *gas_temperature_k,
-                metallicity: (*metallicity_feh, *metallicity_gradient_dex_per_kpc),
-                gamma: self.hydro.gamma,
-                softening: self.gravity.softening_kpc,
-                seed: self.scene.seed,
-                ..Default::default()
-            }),
+                relax_myr,
+                cache_dir,
+            } => {
+                let gp = GalaxyParams {
+                    n_per_type: *n_per_type,
+                    toomre_q: *toomre_q,
+                    disc_r_max: *disc_r_max_kpc,
+                    gas_temperature_k: *gas_temperature_k,
+                    metallicity: (*metallicity_feh, *metallicity_gradient_dex_per_kpc),
+                    gamma: self.hydro.gamma,
+                    softening: self.gravity.softening_kpc,
+                    seed: self.scene.seed,
+                    relax_myr: *relax_myr,
+                    ..Default::default()
+                };
+                if *relax_myr > 0.0 {
+                    cached_ic(&cache_dir.join(self.ic_cache_name()), || sb_galaxy(&gp))
+                } else {
+                    sb_galaxy(&gp)
+                }
+            }
             IcConfig::SfBox {
                 n_side,
                 size_kpc,
@@ -1435,6 +1467,24 @@ impl Config {
                 gamma: self.hydro.gamma,
             }),
         }
+    }
+
+    /// File name of this scene's relaxed initial conditions in the cache: a
+    /// hash (FNV-1a) of everything they depend on.
+    pub fn ic_cache_name(&self) -> String {
+        let mut key = toml::to_string(&self.ic).unwrap_or_default();
+        key.push_str(&format!(
+            "|{}|{}|{}|{}",
+            self.gravity.softening_kpc,
+            self.hydro.gamma,
+            self.scene.seed,
+            env!("CARGO_PKG_VERSION")
+        ));
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in key.bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        format!("{}-{h:016x}.bin", self.scene.name)
     }
 
     fn uniform_gas(&self, n_side: usize, size: f64, n_h: f64, t: f64) -> UniformGas {
@@ -1553,4 +1603,26 @@ fn apply_override(table: &mut toml::Table, spec: &str) -> Result<(), ConfigError
     }
     t.insert(parts[parts.len() - 1].to_string(), value);
     Ok(())
+}
+
+/// Initial conditions from the cache file `path`, or made by `make` and stored
+/// there (atomically: a unique temporary file, then renamed) for the next run.
+fn cached_ic(path: &Path, make: impl FnOnce() -> Particles) -> Particles {
+    if let Ok(bytes) = std::fs::read(path) {
+        if let Ok(p) = bincode::deserialize::<Particles>(&bytes) {
+            tracing::info!("initial conditions from {}", path.display());
+            return p;
+        }
+    }
+    let p = make();
+    if let Some(dir) = path.parent() {
+        let _ = std::fs::create_dir_all(dir);
+    }
+    if let Ok(bytes) = bincode::serialize(&p) {
+        let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+        if std::fs::write(&tmp, bytes).is_ok() && std::fs::rename(&tmp, path).is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+    }
+    p
 }

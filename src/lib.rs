@@ -11,6 +11,7 @@
 
 pub mod adapters;
 pub mod bench;
+pub mod checkpoint;
 pub mod config;
 pub mod core;
 pub mod interfaces;

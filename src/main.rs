@@ -30,8 +30,13 @@ struct Cli {
 enum Command {
     /// Run a scene file.
     Run {
-        /// Scene file, e.g. config/plummer.toml.
-        config: PathBuf,
+        /// Scene file, e.g. config/sb_galaxy.toml (not with --resume).
+        #[arg(required_unless_present = "resume")]
+        config: Option<PathBuf>,
+        /// Continue the run in DIR from its checkpoint.bin (its config.toml,
+        /// with --set overrides such as a later time.end_myr).
+        #[arg(long, value_name = "DIR", conflicts_with = "config")]
+        resume: Option<PathBuf>,
         /// Override a key, e.g. --set gravity.opening_angle=0.5 (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
@@ -47,6 +52,15 @@ enum Command {
         /// Also stream the Rerun recording to a viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
         #[arg(long, value_name = "URL")]
         rerun_connect: Option<String>,
+    },
+    /// Make a scene's initial conditions (for the galaxy: sample, relax and
+    /// store them in ic.cache_dir, so that runs start at once).
+    Ic {
+        /// Scene file, e.g. config/sb_galaxy.toml.
+        config: PathBuf,
+        /// Override a key, e.g. --set ic.n_per_type=100000 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Republish a recorded run.mcap over Zenoh with its recorded timing.
     Replay {
@@ -166,6 +180,7 @@ fn main() {
     let result = match cli.command {
         Command::Run {
             config,
+            resume,
             set,
             out,
             quiet,
@@ -176,7 +191,7 @@ fn main() {
             if dds {
                 set.push("live.dds=true".into());
             }
-            run(config, set, out, quiet, rerun_connect)
+            run(config, resume, set, out, quiet, rerun_connect)
         }
         Command::Bench(BenchCommand::Gravity {
             n,
@@ -204,6 +219,7 @@ fn main() {
             out,
         }) => bench_live(n, steps, points, &endpoint, out),
         Command::Interfaces(c) => interfaces(c),
+        Command::Ic { config, set } => make_ic(config, set),
         Command::Replay {
             mcap,
             rate,
@@ -227,20 +243,59 @@ fn main() {
 }
 
 fn run(
-    path: PathBuf,
+    path: Option<PathBuf>,
+    resume: Option<PathBuf>,
     set: Vec<String>,
     out: Option<PathBuf>,
     quiet: bool,
     rerun_connect: Option<String>,
 ) -> anyhow::Result<()> {
-    let cfg = Config::load(&path, &set)?;
-    let dir = out.unwrap_or_else(|| cfg.output_dir());
+    let config_path = match (&path, &resume) {
+        (Some(p), _) => p.clone(),
+        (None, Some(d)) => d.join("config.toml"),
+        (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
+    };
+    let cfg = Config::load(&config_path, &set)?;
+    let dir = out.unwrap_or_else(|| match &resume {
+        Some(d) => d.clone(),
+        None => cfg.output_dir(),
+    });
     let t_end = myr_to_internal(cfg.time.end_myr);
-    let mut runner = Runner::new(cfg.simulation(), cfg.output.stats_every);
-    runner.parameters = baryon::params::initial_values(&cfg)
-        .into_iter()
-        .map(|(n, v)| (n.to_string(), v.as_f64()))
-        .collect();
+    let mut runner = match &resume {
+        Some(d) => {
+            let cp = baryon::checkpoint::load(&d.join("checkpoint.bin"))?;
+            eprintln!(
+                "resume: step {} at t = {:.3} Myr from {}",
+                cp.state.step,
+                internal_to_myr(cp.state.timeline.time(cp.state.ti_current)),
+                d.join("checkpoint.bin").display()
+            );
+            let mut r = Runner::new(
+                baryon::core::sim::Simulation::from_state(cp.state),
+                cfg.output.stats_every,
+            );
+            r.parameters = cp.parameters;
+            r
+        }
+        None => {
+            let mut r = Runner::new(cfg.simulation(), cfg.output.stats_every);
+            r.parameters = baryon::params::initial_values(&cfg)
+                .into_iter()
+                .map(|(n, v)| (n.to_string(), v.as_f64()))
+                .collect();
+            r
+        }
+    };
+    let every = cfg.output.checkpoint_every_minutes;
+    runner.checkpoint = Some((
+        dir.join("checkpoint.bin"),
+        (every > 0.0).then(|| std::time::Duration::from_secs_f64(every * 60.0)),
+    ));
+    // A resumed run appends to stats.csv and starts new recordings beside the old.
+    let suffix = match &resume {
+        Some(_) => format!("-from-step-{}", runner.sim.step),
+        None => String::new(),
+    };
     // The live node first: a taken port is refused before any file is written.
     if cfg.live.enabled {
         #[cfg(feature = "ros2")]
@@ -271,14 +326,19 @@ fn run(
         .with_context(|| format!("creating output folder {}", dir.display()))?;
     std::fs::write(dir.join("config.toml"), toml::to_string(&cfg)?)
         .with_context(|| format!("writing {}", dir.join("config.toml").display()))?;
+    let stats = if resume.is_some() {
+        StatsCsv::append(&dir)
+    } else {
+        StatsCsv::create(&dir)
+    };
     runner.observers.push(Box::new(
-        StatsCsv::create(&dir).with_context(|| format!("creating {}/stats.csv", dir.display()))?,
+        stats.with_context(|| format!("opening {}/stats.csv", dir.display()))?,
     ));
     if cfg.output.mcap {
         #[cfg(feature = "mcap")]
         runner.observers.push(Box::new(
             baryon::adapters::mcap_rec::McapRecorder::create(
-                &dir.join("run.mcap"),
+                &dir.join(format!("run{suffix}.mcap")),
                 cfg.output.record_every,
                 &cfg.live,
             )
@@ -291,7 +351,7 @@ fn run(
         #[cfg(feature = "rerun")]
         runner.observers.push(Box::new(
             baryon::adapters::rerun_log::RerunLogger::create(
-                &dir.join("run.rrd"),
+                &dir.join(format!("run{suffix}.rrd")),
                 rerun_connect.as_deref(),
                 cfg.output.record_every,
                 &cfg.live,
@@ -303,7 +363,9 @@ fn run(
     }
     #[cfg(not(feature = "rerun"))]
     let _ = rerun_connect;
-    runner.start()?;
+    if resume.is_none() {
+        runner.start()?;
+    }
     let bar = if quiet {
         ProgressBar::hidden()
     } else {
@@ -335,7 +397,11 @@ fn run(
     })?;
     bar.finish();
     if stop.load(std::sync::atomic::Ordering::Relaxed) {
-        eprintln!("interrupted: recordings closed");
+        eprintln!(
+            "interrupted: recordings closed, checkpoint in {} (continue with baryon run --resume {})",
+            dir.join("checkpoint.bin").display(),
+            dir.display()
+        );
     }
     eprintln!(
         "done: {} steps to t = {:.3} Myr in {:.2} s; output in {}",
@@ -491,6 +557,38 @@ fn interfaces(c: InterfacesCommand) -> anyhow::Result<()> {
             print!(
                 "{}",
                 interfaces::mcap_schema(&name).map_err(anyhow::Error::msg)?
+            );
+        }
+    }
+    Ok(())
+}
+
+fn make_ic(path: PathBuf, set: Vec<String>) -> anyhow::Result<()> {
+    let cfg = Config::load(&path, &set)?;
+    let started = Instant::now();
+    let p = cfg.initial_conditions();
+    let counts: Vec<String> = baryon::core::particles::Species::ALL
+        .iter()
+        .map(|&s| format!("{} {}", s.name(), p.count(s)))
+        .collect();
+    println!(
+        "{}: {} particles ({}), {:.1e} M☉, in {:.1} s",
+        cfg.scene.name,
+        p.len(),
+        counts.join(", "),
+        p.total_mass() * 1e10,
+        started.elapsed().as_secs_f64()
+    );
+    if let baryon::config::IcConfig::SbGalaxy {
+        relax_myr,
+        cache_dir,
+        ..
+    } = &cfg.ic
+    {
+        if *relax_myr > 0.0 {
+            println!(
+                "relaxed {relax_myr} Myr; cached in {}",
+                cache_dir.join(cfg.ic_cache_name()).display()
             );
         }
     }

@@ -81,6 +81,16 @@ impl StatsCsv {
         writeln!(out, "{STATS_HEADER}")?;
         Ok(Self { out })
     }
+
+    /// Appends to an existing `dir/stats.csv` (a resumed run).
+    pub fn append(dir: &Path) -> std::io::Result<Self> {
+        let f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(dir.join("stats.csv"))?;
+        Ok(Self {
+            out: std::io::BufWriter::new(f),
+        })
+    }
 }
 
 impl Observer for StatsCsv {
@@ -140,6 +150,11 @@ pub struct Runner {
     pub paused: bool,
     /// Current value of every run-time parameter.
     pub parameters: Vec<(String, f64)>,
+    /// Checkpoint file and wall-clock interval (`None`: no checkpoints); one is
+    /// also written when the run ends, by Ctrl-C or at its end time.
+    pub checkpoint: Option<(std::path::PathBuf, Option<Duration>)>,
+    /// Set when a step failed: the checkpoint then holds the state before it.
+    failed: bool,
     started: Instant,
     commands: Receiver<Change>,
     sender: Sender<Change>,
@@ -155,6 +170,8 @@ impl Runner {
             stats_every: stats_every.max(1),
             paused: false,
             parameters: Vec::new(),
+            checkpoint: None,
+            failed: false,
             started: Instant::now(),
             commands,
             sender,
@@ -262,9 +279,18 @@ impl Runner {
             std::thread::sleep(Duration::from_millis(20));
             return Ok(None);
         }
+        // With checkpoints on, the state before the step is kept so that a step
+        // that produces a non-finite value leaves the last good state on disk.
+        let before = self.checkpoint.as_ref().map(|_| self.sim.state());
         let report = self.sim.step();
         // A non-finite state is never handed to the observers.
-        self.sim.check_finite().map_err(std::io::Error::other)?;
+        if let Err(e) = self.sim.check_finite() {
+            if let (Some((path, _)), Some(state)) = (&self.checkpoint, before) {
+                crate::checkpoint::save_state(path, state, &self.parameters)?;
+                self.failed = true;
+            }
+            return Err(std::io::Error::other(e));
+        }
         let energies = (report.synchronised
             || report.step.is_multiple_of(self.stats_every)
             || !changes.is_empty())
@@ -304,6 +330,7 @@ impl Runner {
         mut progress: impl FnMut(&StepReport),
     ) -> std::io::Result<()> {
         let mut result = Ok(());
+        let mut last_checkpoint = Instant::now();
         while self.sim.time() < t_end * (1.0 - 1e-12)
             && !stop.load(std::sync::atomic::Ordering::Relaxed)
         {
@@ -314,6 +341,19 @@ impl Runner {
                     result = Err(e);
                     break;
                 }
+            }
+            if let Some((path, Some(every))) = &self.checkpoint {
+                if last_checkpoint.elapsed() >= *every {
+                    crate::checkpoint::save(path, &self.sim, &self.parameters)?;
+                    last_checkpoint = Instant::now();
+                }
+            }
+        }
+        // The state at the end; after a failed step tick() saved the one before it.
+        if let (Some((path, _)), false) = (&self.checkpoint, self.failed) {
+            let saved = crate::checkpoint::save(path, &self.sim, &self.parameters);
+            if result.is_ok() {
+                result = saved;
             }
         }
         // The recordings are closed whatever stopped the loop.

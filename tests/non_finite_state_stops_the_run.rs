@@ -1,6 +1,7 @@
 //! A NaN anywhere in the particle state stops the run at the step that produced
 //! it, with a diagnostic naming the particle, the quantity and the module, and the
-//! observers still see their `finish` (recordings closed) but never the bad frame.
+//! observers still see their `finish` (recordings closed) but never the bad frame;
+//! with checkpoints on, checkpoint.bin holds the state before the failing step.
 
 use baryon::config::Config;
 use baryon::runner::{Frame, Observer, Runner};
@@ -44,6 +45,8 @@ fn non_finite_state_stops_the_run() {
     let i = 17;
     let id = runner.sim.particles.id[i];
     runner.sim.particles.vel[i].x = f64::NAN;
+    let cp = std::env::temp_dir().join(format!("baryon-nan-{}.bin", std::process::id()));
+    runner.checkpoint = Some((cp.clone(), None));
     let err = runner
         .run_until(1e9, &AtomicBool::new(false), |_| {})
         .expect_err("the run must stop");
@@ -65,4 +68,8 @@ fn non_finite_state_stops_the_run() {
         msg.contains("integrator (drift)") && msg.contains("(1 particle(s)"),
         "{msg}"
     );
+    // The checkpoint holds the state before the step that failed (step 5).
+    let saved = baryon::checkpoint::load(&cp).unwrap();
+    assert_eq!(saved.state.step, 5);
+    std::fs::remove_file(&cp).ok();
 }

@@ -18,7 +18,7 @@ pub fn ticks(bin: u8) -> u64 {
 }
 
 /// The integer timeline of a run.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TimeLine {
     /// Simulated time at tick 0 [internal time units].
     pub t_begin: f64,

@@ -9,7 +9,9 @@
 use glam::DVec3;
 
 /// The particle types, in storage order.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 pub enum Species {
     /// SPH gas particles.
     Gas = 0,
@@ -46,7 +48,7 @@ impl Species {
 }
 
 /// All particles of a run, as a struct of arrays with species in contiguous blocks.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Particles {
     /// Number of particles of each species, indexed by `Species as usize`.
     counts: [usize; 5],
@@ -77,7 +79,7 @@ pub struct Particles {
 
 /// State of the stars formed during the run, one entry per particle of the
 /// new-star block.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StarFields {
     /// Simulated time of birth [internal time units].
     pub birth_time: Vec<f64>,
@@ -93,7 +95,7 @@ impl StarFields {
 }
 
 /// SPH state of the gas particles, one entry per particle of the gas block.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GasFields {
     /// Entropic function A = P / ρ^γ at the middle of the current step, like the
     /// velocity [(km/s)² (1e10 M☉/kpc³)^(1−γ)].

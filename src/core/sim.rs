@@ -16,7 +16,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 /// Time-integration parameters.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TimeParams {
     /// Accuracy parameter η of the criterion Δt = sqrt(2 η ε / |a|) (eq. 4.1); GADGET's 0.025.
     pub eta: f64,
@@ -64,7 +64,7 @@ pub struct StepReport {
 }
 
 /// Running totals of star formation and feedback since the start.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StarTotals {
     /// Stars formed.
     pub stars_formed: u64,
@@ -147,6 +147,48 @@ pub struct NonFinite {
     pub module: &'static str,
     /// How many particles have a non-finite value of that quantity.
     pub count: usize,
+}
+
+/// Everything a run needs to continue bit-identically: the particle state, the
+/// clock, the physics parameters as they are now (run-time changes included)
+/// and the totals. Derived state (trees, the cooling table) is rebuilt.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SimState {
+    /// All particles.
+    pub particles: Particles,
+    /// Gravity model and parameters.
+    pub gravity: (GravityModel, GravityParams),
+    /// SPH parameters and the fixed kernel mass [1e10 M☉].
+    pub hydro: Option<(HydroParams, f64)>,
+    /// Cooling: floor [K], adiabatic index, HD on, solver settings.
+    pub cooling: Option<(
+        f64,
+        f64,
+        bool,
+        crate::core::cooling::integrate::CoolingSolver,
+    )>,
+    /// Molecular-fraction parameters.
+    pub h2: Option<H2Params>,
+    /// Star formation parameters.
+    pub star_formation: Option<SfParams>,
+    /// Feedback parameters.
+    pub feedback: Option<FeedbackParams>,
+    /// Boundary conditions.
+    pub boundary: Boundary,
+    /// Time-integration parameters.
+    pub time_params: TimeParams,
+    /// The timeline.
+    pub timeline: TimeLine,
+    /// Current integer time [ticks].
+    pub ti_current: u64,
+    /// Steps taken.
+    pub step: u64,
+    /// Which particles were active in the last step.
+    pub active: Vec<bool>,
+    /// Totals of star formation and feedback.
+    pub star_totals: StarTotals,
+    /// Id of the next star.
+    pub next_id: u64,
 }
 
 /// A run: particles, solvers, and the integer clock.
@@ -305,6 +347,63 @@ impl Simulation {
         let t = self.time();
         if let Some(h2) = &mut self.h2 {
             h2.update(&mut self.particles, &self.active, t);
+        }
+    }
+
+    /// The state to checkpoint.
+    pub fn state(&self) -> SimState {
+        SimState {
+            particles: self.particles.clone(),
+            gravity: (self.gravity.model, self.gravity.params),
+            hydro: self.hydro.as_ref().map(|h| (h.params, h.kernel_mass)),
+            cooling: self
+                .cooling
+                .as_ref()
+                .map(|c| (c.floor_k, c.gamma, c.model.hd, c.solver)),
+            h2: self.h2.as_ref().map(|h| h.params),
+            star_formation: self.star_formation,
+            feedback: self.feedback,
+            boundary: self.boundary,
+            time_params: self.time_params,
+            timeline: self.timeline,
+            ti_current: self.ti_current,
+            step: self.step,
+            active: self.active.clone(),
+            star_totals: self.star_totals,
+            next_id: self.next_id,
+        }
+    }
+
+    /// Continues a run from its state, without recomputing anything: the next
+    /// step is the one the checkpointed run would have taken.
+    pub fn from_state(s: SimState) -> Self {
+        let gamma = s.hydro.map_or(5.0 / 3.0, |h| h.0.gamma);
+        let hydro = s.hydro.map(|(params, kernel_mass)| {
+            let mut h = Hydro::new(params, s.boundary, &s.particles);
+            h.params = params;
+            h.kernel_mass = kernel_mass;
+            h
+        });
+        Self {
+            gravity: Gravity::new(s.gravity.0, s.gravity.1),
+            hydro,
+            cooling: s.cooling.map(|(floor, g, hd, solver)| {
+                let mut c = Cooling::with_options(floor, g, hd, true);
+                c.solver = solver;
+                c
+            }),
+            h2: s.h2.map(|h| H2::new(h, gamma)),
+            star_formation: s.star_formation,
+            feedback: s.feedback,
+            star_totals: s.star_totals,
+            next_id: s.next_id,
+            boundary: s.boundary,
+            time_params: s.time_params,
+            timeline: s.timeline,
+            ti_current: s.ti_current,
+            step: s.step,
+            active: s.active,
+            particles: s.particles,
         }
     }
 

@@ -7,7 +7,7 @@
 use glam::DVec3;
 
 /// Boundary conditions of a run.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Boundary {
     /// Open boundaries: nothing wraps.
     #[default]

@@ -14,7 +14,7 @@
 //! below the floor and never NaN for finite inputs.
 
 /// Settings of the cooling integration.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CoolingSolver {
     /// Largest relative change of u in an explicit step (the seed's 0.1).
     pub max_change: f64,

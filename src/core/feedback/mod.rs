@@ -20,7 +20,7 @@ use glam::DVec3;
 pub const EPSILON_SN_ERG_PER_MSUN: f64 = 1e49;
 
 /// How the energy is given.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum FeedbackModel {
     /// Velocity kicks √(2E_i/m_i) away from the star (Navarro & White 1993; the seed's fiducial).
     KineticMomentum,
@@ -39,7 +39,7 @@ pub enum FeedbackModel {
 }
 
 /// Feedback parameters.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FeedbackParams {
     /// The model.
     pub model: FeedbackModel,

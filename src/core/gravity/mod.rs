@@ -14,7 +14,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 /// Parameters shared by the gravity models.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GravityParams {
     /// Plummer-equivalent softening ε [kpc]; the spline reaches Newtonian at 2.8 ε.
     pub softening: f64,
@@ -35,7 +35,7 @@ impl Default for GravityParams {
 }
 
 /// Which gravity model a scene uses.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum GravityModel {
     /// No self-gravity: accelerations are zero and nothing is computed.
     None,

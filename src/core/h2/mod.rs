@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use uv::Sources;
 
 /// Parameters of the molecular fraction.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct H2Params {
     /// Factor on χ (the seed's fiducial run: ×50).
     pub uv_scale: f64,

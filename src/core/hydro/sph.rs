@@ -19,7 +19,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 /// SPH parameters.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HydroParams {
     /// Neighbour number setting the kernel mass M = N_ngb m_gas (eq. 3.37; default 50).
     pub n_ngb: f64,

@@ -218,6 +218,8 @@ pub struct GalaxyParams {
     pub softening: f64,
     /// Seed of the sampling.
     pub seed: u64,
+    /// Relaxation with gravity alone before the start [Myr] (seed ch. 5 §1.4: 300).
+    pub relax_myr: f64,
 }
 
 impl Default for GalaxyParams {
@@ -233,6 +235,7 @@ impl Default for GalaxyParams {
             gamma: 5.0 / 3.0,
             softening: softening_for(3 * 40_000),
             seed: 1,
+            relax_myr: 0.0,
         }
     }
 }
@@ -339,6 +342,44 @@ pub fn sb_galaxy(gp: &GalaxyParams) -> Particles {
     }
     metallicity_gradient(&mut p, gp.metallicity.0, gp.metallicity.1);
     set_velocities(&mut p, gp, &mut rng);
+    if gp.relax_myr > 0.0 {
+        p = relax(p, gp);
+    }
+    p
+}
+
+/// The seed's relaxation (ch. 5 §1.4): `relax_myr` of evolution with gravity
+/// alone for every particle (the gas collisionless too), so the discs adjust
+/// their dispersions without the annulus instability; then positions and
+/// synchronous velocities are kept, the metallicity is set again from the new
+/// radii and the gas is put back at its temperature on its SPH density.
+pub fn relax(p: Particles, gp: &GalaxyParams) -> Particles {
+    use crate::core::sim::{Physics, Simulation, TimeParams};
+    use crate::core::units::myr_to_internal;
+    let physics = Physics::gravity_only(
+        GravityModel::Tree,
+        GravityParams {
+            softening: gp.softening,
+            ..Default::default()
+        },
+    );
+    let time = TimeParams {
+        dt_max: myr_to_internal(5.0),
+        ..Default::default()
+    };
+    let mut sim = Simulation::with_physics(p, physics, time, 0.0);
+    let t_end = myr_to_internal(gp.relax_myr);
+    while sim.time() < t_end * (1.0 - 1e-12) {
+        sim.step();
+    }
+    let vel = sim.synchronous_velocities();
+    let mut p = sim.particles;
+    p.vel = vel;
+    p.acc.fill(DVec3::ZERO);
+    p.to_centre_of_mass_frame();
+    metallicity_gradient(&mut p, gp.metallicity.0, gp.metallicity.1);
+    let u = u_of_temperature(gp.gas_temperature_k, gp.gamma);
+    super::gas::entropy_for_energy(&mut p, &crate::core::space::Boundary::Open, gp.gamma, u);
     p
 }
 

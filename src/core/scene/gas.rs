@@ -75,6 +75,25 @@ pub fn entropy_for_pressure(
     gamma: f64,
     pressure: impl Fn(DVec3) -> f64,
 ) {
+    for (i, rho, h) in sph_densities(p, boundary) {
+        p.gas.entropy[i] = pressure(p.pos[i]) / rho.powf(gamma);
+        p.gas.h[i] = h;
+    }
+}
+
+/// Sets each gas particle's entropy for the specific energy `u` [(km/s)²] at
+/// the SPH density it will have at the first step (N_ngb = 50).
+pub fn entropy_for_energy(p: &mut Particles, boundary: &Boundary, gamma: f64, u: f64) {
+    for (i, rho, h) in sph_densities(p, boundary) {
+        p.gas.entropy[i] = Hydro::entropy_from_u(gamma, u, rho);
+        p.gas.rho[i] = rho;
+        p.gas.h[i] = h;
+    }
+}
+
+/// SPH density and smoothing length (N_ngb = 50, from the current guesses) of
+/// every gas particle: (index, ρ, h).
+fn sph_densities(p: &Particles, boundary: &Boundary) -> Vec<(usize, f64, f64)> {
     use crate::core::hydro::density::{density_all, DensityParams};
     use crate::core::tree::{Tree, TreeShape};
     let ng = p.count(crate::core::particles::Species::Gas);
@@ -83,16 +102,15 @@ pub fn entropy_for_pressure(
     let dp = DensityParams {
         kernel_mass: 50.0 * m,
         tolerance: 1e-6,
-        h_max: 0.998 * boundary.max_radius(),
+        h_max: 0.998 * boundary.max_radius().min(1e3),
     };
     let targets: Vec<usize> = (0..ng).collect();
     let guesses: Vec<f64> = tree.order.iter().map(|&i| p.gas.h[i as usize]).collect();
     let d = density_all(&tree, boundary, &targets, &guesses, &dp, None);
-    for (k, r) in d.iter().enumerate() {
-        let i = tree.order[k] as usize;
-        p.gas.entropy[i] = pressure(p.pos[i]) / r.rho.powf(gamma);
-        p.gas.h[i] = r.h;
-    }
+    d.iter()
+        .enumerate()
+        .map(|(k, r)| (tree.order[k] as usize, r.rho, r.h))
+        .collect()
 }
 
 /// A glass: `n` points in the periodic unit cube with no lattice planes, made by

@@ -10,7 +10,7 @@ use crate::core::units::{n_h_cm3, temperature_k_h2, G};
 use rand::{Rng, SeedableRng};
 
 /// Star formation parameters.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SfParams {
     /// Efficiency per free-fall time c* (seed: 0.1).
     pub efficiency: f64,

@@ -19,7 +19,7 @@ use rayon::prelude::*;
 pub const NONE: u32 = u32::MAX;
 
 /// Shape parameters of the tree.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TreeShape {
     /// A cell with at most this many particles is not split (a leaf).
     pub leaf_size: usize,

@@ -18,7 +18,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 /// How cells are accepted as multipoles.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Opening {
     /// Barnes–Hut: accept when the cell size over its distance is below θ.
     Geometric {

@@ -1,0 +1,42 @@
+//! Prints the stellar-disc surface density after/before the seed's gravity-only
+//! relaxation in 2 kpc annuli: `cargo run --release --example relax_profile -- N MYR`.
+use baryon::core::particles::{Particles, Species};
+use baryon::core::scene::galaxy::{relax, sb_galaxy, softening_for, GalaxyParams};
+
+fn profile(p: &Particles) -> [f64; 7] {
+    let mut s = [0.0f64; 7];
+    for i in p.range(Species::Disc) {
+        let k = ((p.pos[i].truncate().length() - 1.0) / 2.0).floor();
+        if (0.0..7.0).contains(&k) {
+            s[k as usize] += p.mass[i];
+        }
+    }
+    s
+}
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let n: usize = a.get(1).map_or(10_000, |s| s.parse().unwrap());
+    let myr: f64 = a.get(2).map_or(300.0, |s| s.parse().unwrap());
+    let gp = GalaxyParams {
+        n_per_type: n,
+        softening: softening_for(3 * n),
+        relax_myr: myr,
+        seed: 5,
+        ..Default::default()
+    };
+    let p0 = sb_galaxy(&GalaxyParams {
+        relax_myr: 0.0,
+        ..gp
+    });
+    let t = std::time::Instant::now();
+    let p1 = relax(p0.clone(), &gp);
+    let (x, y) = (profile(&p0), profile(&p1));
+    println!(
+        "N = 3 x {n}, {myr} Myr in {:.0} s",
+        t.elapsed().as_secs_f64()
+    );
+    for k in 0..7 {
+        println!("R {:2}-{:2} kpc: {:.3}", 1 + 2 * k, 3 + 2 * k, y[k] / x[k]);
+    }
+}

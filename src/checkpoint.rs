@@ -1,0 +1,89 @@
+//! Checkpoints: the simulation state (`core::sim::SimState`) and the current
+//! run-time parameter values, in one bincode file written atomically (a
+//! temporary file, synced, then renamed over the old one), so that a kill at
+//! any moment leaves the previous checkpoint usable. `baryon run --resume DIR`
+//! continues from `DIR/checkpoint.bin` bit-identically.
+
+use crate::core::sim::{SimState, Simulation};
+use std::io::Write;
+use std::path::Path;
+
+/// Format version written in every checkpoint.
+pub const VERSION: u32 = 1;
+
+/// What a checkpoint holds.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Checkpoint {
+    /// Format version ([`VERSION`]).
+    pub version: u32,
+    /// The simulation state.
+    pub state: SimState,
+    /// Current value of every run-time parameter.
+    pub parameters: Vec<(String, f64)>,
+}
+
+/// A checkpoint that cannot be read.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    /// The file could not be read.
+    #[error("reading checkpoint {path}: {source}")]
+    Io {
+        /// File.
+        path: String,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// The file is not a checkpoint of this version.
+    #[error("checkpoint {path} does not decode (version {VERSION} expected): {reason}")]
+    Decode {
+        /// File.
+        path: String,
+        /// Cause.
+        reason: String,
+    },
+}
+
+/// Writes the checkpoint of `sim` to `path` atomically.
+pub fn save(path: &Path, sim: &Simulation, parameters: &[(String, f64)]) -> std::io::Result<()> {
+    save_state(path, sim.state(), parameters)
+}
+
+/// Writes a checkpoint of `state` to `path` atomically.
+pub fn save_state(
+    path: &Path,
+    state: SimState,
+    parameters: &[(String, f64)],
+) -> std::io::Result<()> {
+    let cp = Checkpoint {
+        version: VERSION,
+        state,
+        parameters: parameters.to_vec(),
+    };
+    let bytes = bincode::serialize(&cp).map_err(std::io::Error::other)?;
+    let tmp = path.with_extension("bin.tmp");
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(&bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)
+}
+
+/// Reads a checkpoint.
+pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    let cp: Checkpoint = bincode::deserialize(&bytes).map_err(|e| CheckpointError::Decode {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    })?;
+    if cp.version != VERSION {
+        return Err(CheckpointError::Decode {
+            path: path.display().to_string(),
+            reason: format!("version {}", cp.version),
+        });
+    }
+    Ok(cp)
+}
