@@ -1,5 +1,7 @@
 //! Global diagnostics of a particle state: energies, momentum, Lagrangian radii.
 
+pub mod galaxy;
+
 use glam::DVec3;
 
 /// Energies and momentum of a state, in internal units.
