@@ -1,5 +1,5 @@
 //! Prints the stellar-disc surface density after/before the seed's gravity-only
-//! relaxation in 2 kpc annuli: `cargo run --release --example relax_profile -- N MYR`.
+//! relaxation in 2 kpc annuli: `cargo run --release --example relax_profile -- N MYR [Q]`.
 use baryon::core::particles::{Particles, Species};
 use baryon::core::scene::galaxy::{relax, sb_galaxy, softening_for, GalaxyParams};
 
@@ -18,7 +18,9 @@ fn main() {
     let a: Vec<String> = std::env::args().collect();
     let n: usize = a.get(1).map_or(10_000, |s| s.parse().unwrap());
     let myr: f64 = a.get(2).map_or(300.0, |s| s.parse().unwrap());
+    let q: f64 = a.get(3).map_or(1.0, |s| s.parse().unwrap());
     let gp = GalaxyParams {
+        toomre_q: q,
         n_per_type: n,
         softening: softening_for(3 * n),
         relax_myr: myr,
