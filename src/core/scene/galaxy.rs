@@ -58,6 +58,27 @@ impl MiyamotoNagai {
         G * self.mass * r / (r * r + s * s).powf(1.5)
     }
 
+    /// ∂Φ/∂z at (R, z) [(km/s)²/kpc].
+    pub fn dphi_dz(&self, r: f64, z: f64) -> f64 {
+        let zb = (z * z + self.b * self.b).sqrt();
+        let s = self.a + zb;
+        G * self.mass * z * s / (zb * (r * r + s * s).powf(1.5))
+    }
+
+    /// ∂Φ/∂r along the spherical radius, averaged over the sphere of radius r
+    /// (32-point midpoint rule in cos θ) [(km/s)²/kpc].
+    pub fn mean_radial_force(&self, r: f64) -> f64 {
+        let n = 32;
+        (0..n)
+            .map(|k| {
+                let mu = (k as f64 + 0.5) / n as f64;
+                let (z, rc) = (r * mu, r * (1.0 - mu * mu).sqrt());
+                (rc * self.dphi_dr(rc, z) + z * self.dphi_dz(rc, z)) / r
+            })
+            .sum::<f64>()
+            / n as f64
+    }
+
     /// Surface density Σ(R) = ∫ρ dz [1e10 M☉/kpc²] (numerical, to 1e-6).
     pub fn surface_density(&self, r: f64) -> f64 {
         // ρ falls as z⁻³ to z⁻⁵: integrate in u = asinh(z/b) to 200 b.
@@ -166,15 +187,12 @@ impl GalaxyModel {
         (d / r, d2 + 3.0 * d / r)
     }
 
-    /// Spherically averaged enclosed mass for the spheroids' Jeans equation: the
-    /// spheroids exactly, the discs as the mass inside the sphere of their
-    /// Kuzmin equivalent (1 − a/√(r² + a²) of the cylinder, a fair sphere proxy) [1e10 M☉].
+    /// Effective enclosed mass r² ⟨∂Φ/∂r⟩ / G for the spheroids' Jeans
+    /// equation: the spheroids exactly, the discs by their radial force
+    /// averaged over the sphere of radius r [1e10 M☉].
     fn enclosed_mass(&self, r: f64) -> f64 {
         let pl = |s: &PlummerSphere| s.mass * r.powi(3) / (r * r + s.r * s.r).powf(1.5);
-        let mn = |d: &MiyamotoNagai| {
-            let a = d.a + d.b;
-            d.mass * (1.0 - a / (r * r + a * a).sqrt())
-        };
+        let mn = |d: &MiyamotoNagai| r * r * d.mean_radial_force(r) / G;
         pl(&self.halo) + pl(&self.bulge) + mn(&self.disc) + mn(&self.gas)
     }
 
@@ -468,9 +486,20 @@ fn set_velocities<R: Rng>(p: &mut Particles, gp: &GalaxyParams, rng: &mut R) {
     }
     for (s, sph) in [(Species::DarkMatter, m.halo), (Species::Bulge, m.bulge)] {
         let r_max = gp.sphere_truncation * sph.r;
+        // σ²(r) on a log grid (the Jeans integral is costly), interpolated in ln r.
+        let (l0, l1, nodes) = ((1e-3 * sph.r).ln(), (1.01 * r_max).ln(), 400usize);
+        let dl = (l1 - l0) / (nodes - 1) as f64;
+        let table: Vec<f64> = (0..nodes)
+            .map(|k| m.jeans_sigma2(&sph, (l0 + k as f64 * dl).exp(), r_max))
+            .collect();
+        let sigma2_at = |r: f64| {
+            let x = ((r.max(1e-12).ln() - l0) / dl).clamp(0.0, (nodes - 1) as f64);
+            let k = (x as usize).min(nodes - 2);
+            table[k] + (x - k as f64) * (table[k + 1] - table[k])
+        };
         for i in p.range(s) {
             let r = p.pos[i].length();
-            let sigma = m.jeans_sigma2(&sph, r, r_max).max(0.0).sqrt();
+            let sigma = sigma2_at(r).max(0.0).sqrt();
             p.vel[i] = DVec3::new(gauss(rng), gauss(rng), gauss(rng)) * sigma;
         }
     }
