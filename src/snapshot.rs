@@ -246,9 +246,8 @@ pub fn snapshot(frame: &Frame, max_points: usize) -> Snapshot {
         step: frame.report.step,
         t_myr: stats.t_myr,
         stats,
-        gas: if sim.hydro.is_some() || sim.cooling.is_some() || sim.h2.is_some() {
-            let gamma = sim.hydro.as_ref().map_or(5.0 / 3.0, |h| h.params.gamma);
-            gas_cloud(p, gamma, max_points)
+        gas: if sim.has_thermal_gas() {
+            gas_cloud(p, sim.gamma(), max_points)
         } else {
             cloud(p, &[Species::Gas], max_points)
         },

@@ -54,7 +54,7 @@ fn schmidt_rate(sim: &Simulation) -> f64 {
     let Some(sf) = sim.star_formation else {
         return 0.0;
     };
-    let gamma = sim.hydro.as_ref().map_or(5.0 / 3.0, |h| h.params.gamma);
+    let gamma = sim.gamma();
     let p = &sim.particles;
     let g = &p.gas;
     (0..p.count(Species::Gas))

@@ -559,7 +559,7 @@ impl Simulation {
         let Some(sf) = self.star_formation else {
             return (Vec::new(), 0.0);
         };
-        let gamma = self.hydro.as_ref().map_or(5.0 / 3.0, |h| h.params.gamma);
+        let gamma = self.gamma();
         let tl = self.timeline;
         let t = tl.time(ti);
         let step = self.step;
@@ -596,10 +596,10 @@ impl Simulation {
             .iter()
             .map(|&i| (sync(p, i), p.gas.h[i], n_h_of(p, i), p.mass[i]))
             .collect();
-        let spawns: Vec<(u64, f64)> = decisions
+        let spawns: Vec<(usize, f64)> = decisions
             .iter()
             .filter_map(|&(i, o)| match o {
-                Outcome::Spawn(m) => Some((p.id[i], m)),
+                Outcome::Spawn(m) => Some((i, m)),
                 _ => None,
             })
             .collect();
@@ -626,10 +626,10 @@ impl Simulation {
             }
         }
         if !spawns.is_empty() {
-            let index_of: std::collections::HashMap<u64, usize> =
-                (0..p.count(Species::Gas)).map(|i| (p.id[i], i)).collect();
-            for (parent_id, m) in spawns {
-                let i = index_of[&parent_id];
+            for (parent, m) in spawns {
+                // Kept gas keeps its order: the parent moved down by the
+                // conversions before it (`converted` is ascending).
+                let i = parent - converted.partition_point(|&c| c < parent);
                 let v = sync(p, i);
                 let (x, h, n_h, feh) = (p.pos[i], p.gas.h[i], n_h_of(p, i), p.gas.metallicity[i]);
                 p.mass[i] -= m;
@@ -786,14 +786,23 @@ impl Simulation {
             .collect()
     }
 
+    /// Adiabatic index of the gas (5/3 without hydro).
+    pub fn gamma(&self) -> f64 {
+        self.hydro.as_ref().map_or(5.0 / 3.0, |h| h.params.gamma)
+    }
+
+    /// True when the gas has a thermal state (hydro, cooling or H2 on).
+    pub fn has_thermal_gas(&self) -> bool {
+        self.hydro.is_some() || self.cooling.is_some() || self.h2.is_some()
+    }
+
     /// Mass fraction of the gas below 1000 K (the seed's cold phase; 0 for scenes
     /// whose gas has no thermal state).
     pub fn cold_gas_fraction(&self) -> f64 {
         if self.hydro.is_none() && self.cooling.is_none() {
             return 0.0;
         }
-        let gamma = self.hydro.as_ref().map_or(5.0 / 3.0, |h| h.params.gamma);
-        crate::core::diagnostics::cold_gas_fraction(&self.particles, gamma, 1000.0)
+        crate::core::diagnostics::cold_gas_fraction(&self.particles, self.gamma(), 1000.0)
     }
 
     /// Star formation rate averaged over the last `window_myr` [M☉/yr]: the mass
@@ -913,13 +922,12 @@ impl Simulation {
         }
         let vel = self.synchronous_velocities();
         let mut e = Energies::of(&self.particles.mass, &vel, &pot);
-        if self.hydro.is_some() || self.cooling.is_some() || self.h2.is_some() {
-            let gamma = self.hydro.as_ref().map_or(5.0 / 3.0, |h| h.params.gamma);
+        if self.has_thermal_gas() {
             e.thermal = crate::core::hydro::sph::thermal_energy(
                 &self.particles,
                 &self.timeline,
                 self.ti_current,
-                gamma,
+                self.gamma(),
             );
         }
         e
