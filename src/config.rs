@@ -63,6 +63,9 @@ pub enum ConfigError {
         /// The allowed values.
         allowed: String,
     },
+    /// The initial-condition file is unusable.
+    #[error("ic.path: {0}")]
+    InitialConditions(String),
     /// A `--set` override is not of the form key=value.
     #[error("--set {0}: expected key=value, e.g. gravity.opening_angle=0.5")]
     Override(String),
@@ -203,6 +206,12 @@ pub enum IcConfig {
         semi_major_axis_kpc: f64,
         /// Eccentricity in [0, 1).
         eccentricity: f64,
+    },
+    /// Particles from an HDF5 file in the GADGET/SWIFT layout (a snapshot of
+    /// a run, or `baryon ic --out`); the run starts at the header's `Time`.
+    File {
+        /// The file (relative to the working directory).
+        path: PathBuf,
     },
     /// A uniform periodic gas box (at rest, or moving as a whole).
     GasBox {
@@ -729,6 +738,16 @@ pub struct OutputConfig {
     /// Write `checkpoint.bin` every this many minutes of wall time (default 30;
     /// 0: only when the run ends or is interrupted), in [0, 1e5].
     pub checkpoint_every_minutes: f64,
+    /// Write `snapshot_NNNN.hdf5` (GADGET/SWIFT layout) every this many Myr of
+    /// simulated time (default 0: none), in [0, 1e5].
+    pub snapshot_every_myr: f64,
+    /// Write the galaxy diagnostics tables to `diagnostics/` at each snapshot
+    /// time (default false; needs `snapshot_every_myr` > 0 for all but the
+    /// Fourier modes).
+    pub galaxy_tables: bool,
+    /// Interval of the m = 2 Fourier modes in `diagnostics/fourier_m2.csv`
+    /// [Myr] (default 1, as the seed), in [0, 1e5].
+    pub fourier_every_myr: f64,
 }
 
 impl Default for OutputConfig {
@@ -740,6 +759,9 @@ impl Default for OutputConfig {
             rerun: true,
             record_every: 1,
             checkpoint_every_minutes: 30.0,
+            snapshot_every_myr: 0.0,
+            galaxy_tables: false,
+            fourier_every_myr: 1.0,
         }
     }
 }
@@ -1039,6 +1061,20 @@ impl Config {
                 number_in("ic.cluster_mass_msun", *cluster_mass_msun, 0.0, 1e12)?;
                 number_in("ic.age_spread_myr", *age_spread_myr, 0.0, 1e4)?;
             }
+            IcConfig::File { path } => {
+                check(
+                    cfg!(feature = "hdf5"),
+                    "ic.kind",
+                    "\"file\"",
+                    "a generated scene: this build has no `hdf5` feature",
+                )?;
+                check(
+                    path.is_file(),
+                    "ic.path",
+                    path.display(),
+                    "an existing HDF5 file",
+                )?;
+            }
             IcConfig::Evrard {
                 n,
                 mass_1e10msun,
@@ -1229,6 +1265,18 @@ impl Config {
             self.output.stats_every,
             "an integer >= 1",
         )?;
+        let o = &self.output;
+        check(o.record_every >= 1, "output.record_every", o.record_every, "an integer >= 1")?;
+        number_in("output.checkpoint_every_minutes", o.checkpoint_every_minutes, 0.0, 1e5)?;
+        number_in("output.snapshot_every_myr", o.snapshot_every_myr, 0.0, 1e5)?;
+        number_in("output.fourier_every_myr", o.fourier_every_myr, 0.0, 1e5)?;
+        #[cfg(not(feature = "hdf5"))]
+        check(
+            o.snapshot_every_myr == 0.0,
+            "output.snapshot_every_myr",
+            o.snapshot_every_myr,
+            "0: this build has no `hdf5` feature",
+        )?;
         Ok(())
     }
 
@@ -1288,9 +1336,33 @@ impl Config {
         }
     }
 
-    /// Samples the initial conditions.
-    pub fn initial_conditions(&self) -> Particles {
+    /// Samples (or reads) the initial conditions.
+    pub fn initial_conditions(&self) -> Result<Particles, ConfigError> {
+        self.initial_state().map(|(p, _)| p)
+    }
+
+    /// The initial conditions and the time they start at [internal units]:
+    /// 0 for generated scenes, the header's `Time` for a file.
+    pub fn initial_state(&self) -> Result<(Particles, f64), ConfigError> {
+        if let IcConfig::File { path } = &self.ic {
+            #[cfg(feature = "hdf5")]
+            {
+                let l = crate::hdf5_io::read(path, self.hydro.gamma, &self.boundary())
+                    .map_err(|e| ConfigError::InitialConditions(e.to_string()))?;
+                return Ok((l.particles, l.time));
+            }
+            #[cfg(not(feature = "hdf5"))]
+            return Err(ConfigError::InitialConditions(format!(
+                "{}: this build has no `hdf5` feature",
+                path.display()
+            )));
+        }
+        Ok((self.generated(), 0.0))
+    }
+
+    fn generated(&self) -> Particles {
         match &self.ic {
+            IcConfig::File { .. } => unreachable!("read by initial_state"),
             IcConfig::Plummer {
                 n,
                 mass_1e10msun,
@@ -1566,13 +1638,14 @@ impl Config {
     }
 
     /// The simulation at its start.
-    pub fn simulation(&self) -> Simulation {
-        Simulation::with_physics(
-            self.initial_conditions(),
+    pub fn simulation(&self) -> Result<Simulation, ConfigError> {
+        let (p, t_begin) = self.initial_state()?;
+        Ok(Simulation::with_physics(
+            p,
             self.physics(),
             self.time_params(),
-            0.0,
-        )
+            t_begin,
+        ))
     }
 }
 

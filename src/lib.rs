@@ -14,6 +14,9 @@ pub mod bench;
 pub mod checkpoint;
 pub mod config;
 pub mod core;
+pub mod galaxy_tables;
+#[cfg(feature = "hdf5")]
+pub mod hdf5_io;
 pub mod interfaces;
 pub mod params;
 pub mod reference;

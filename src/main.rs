@@ -61,6 +61,13 @@ enum Command {
         /// Override a key, e.g. --set ic.n_per_type=100000 (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Particles per type of the galaxy (shorthand for --set ic.n_per_type=N).
+        #[arg(long)]
+        n: Option<usize>,
+        /// Also write the initial conditions to this HDF5 file (GADGET/SWIFT
+        /// layout), for `[ic] kind = "file"`.
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Republish a recorded run.mcap over Zenoh with its recorded timing.
     Replay {
@@ -219,7 +226,12 @@ fn main() {
             out,
         }) => bench_live(n, steps, points, &endpoint, out),
         Command::Interfaces(c) => interfaces(c),
-        Command::Ic { config, set } => make_ic(config, set),
+        Command::Ic { config, mut set, n, out } => {
+            if let Some(n) = n {
+                set.push(format!("ic.n_per_type={n}"));
+            }
+            make_ic(config, set, out)
+        }
         Command::Replay {
             mcap,
             rate,
@@ -278,7 +290,7 @@ fn run(
             r
         }
         None => {
-            let mut r = Runner::new(cfg.simulation(), cfg.output.stats_every);
+            let mut r = Runner::new(cfg.simulation()?, cfg.output.stats_every);
             r.parameters = baryon::params::initial_values(&cfg)
                 .into_iter()
                 .map(|(n, v)| (n.to_string(), v.as_f64()))
@@ -363,6 +375,24 @@ fn run(
     }
     #[cfg(not(feature = "rerun"))]
     let _ = rerun_connect;
+    if cfg.output.snapshot_every_myr > 0.0 {
+        #[cfg(feature = "hdf5")]
+        runner.observers.push(Box::new(baryon::hdf5_io::SnapshotWriter::new(
+            &dir,
+            cfg.output.snapshot_every_myr,
+        )));
+    }
+    if cfg.output.galaxy_tables {
+        runner.observers.push(Box::new(
+            baryon::galaxy_tables::GalaxyTables::create(
+                &dir,
+                cfg.output.snapshot_every_myr,
+                cfg.output.fourier_every_myr,
+                resume.is_some(),
+            )
+            .with_context(|| format!("creating {}/diagnostics", dir.display()))?,
+        ));
+    }
     if resume.is_none() {
         runner.start()?;
     }
@@ -563,10 +593,10 @@ fn interfaces(c: InterfacesCommand) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn make_ic(path: PathBuf, set: Vec<String>) -> anyhow::Result<()> {
+fn make_ic(path: PathBuf, set: Vec<String>, out: Option<PathBuf>) -> anyhow::Result<()> {
     let cfg = Config::load(&path, &set)?;
     let started = Instant::now();
-    let p = cfg.initial_conditions();
+    let mut p = cfg.initial_conditions()?;
     let counts: Vec<String> = baryon::core::particles::Species::ALL
         .iter()
         .map(|&s| format!("{} {}", s.name(), p.count(s)))
@@ -592,6 +622,26 @@ fn make_ic(path: PathBuf, set: Vec<String>) -> anyhow::Result<()> {
             );
         }
     }
+    if let Some(out) = out {
+        #[cfg(feature = "hdf5")]
+        {
+            baryon::core::scene::gas::fill_densities(&mut p, &cfg.boundary());
+            let header = baryon::hdf5_io::Header {
+                time: 0.0,
+                step: 0,
+                gamma: cfg.hydro.gamma,
+                star_formation: cfg.has(baryon::core::scene::Module::StarFormation),
+                cooling: cfg.has(baryon::core::scene::Module::Cooling),
+                feedback: cfg.has(baryon::core::scene::Module::Feedback),
+            };
+            baryon::hdf5_io::write(&out, &p, &header)?;
+            println!("written to {} (use [ic] kind = \"file\", path = \"{}\")", out.display(), out.display());
+        }
+        #[cfg(not(feature = "hdf5"))]
+        anyhow::bail!("--out {}: this build has no `hdf5` feature", out.display());
+    }
+    #[cfg(not(feature = "hdf5"))]
+    let _ = &mut p;
     Ok(())
 }
 
@@ -614,7 +664,7 @@ fn bench_starformation(out: PathBuf) -> anyhow::Result<()> {
             format!("star_formation.stars_per_gas={n}"),
         ];
         let cfg = baryon::config::Config::load(std::path::Path::new("config/sf_box.toml"), &sets)?;
-        let row = measure(cfg.simulation(), 60);
+        let row = measure(cfg.simulation()?, 60);
         println!("{}", row.csv());
         writeln!(csv, "{}", row.csv())?;
     }

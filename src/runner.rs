@@ -60,6 +60,44 @@ pub trait Observer {
     }
 }
 
+/// Fires at the first step at or after each multiple of an interval of
+/// simulated time (and at the first step seen, if that is on a multiple).
+#[derive(Clone, Copy, Debug)]
+pub struct Cadence {
+    every: f64,
+    next: f64,
+}
+
+impl Cadence {
+    /// Every `every` [internal time units]; 0 never fires.
+    pub fn new(every: f64) -> Self {
+        Self {
+            every,
+            next: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Whether time `t` reaches the next multiple after the last one fired.
+    pub fn due(&mut self, t: f64) -> bool {
+        if self.every <= 0.0 {
+            return false;
+        }
+        if self.next == f64::NEG_INFINITY {
+            self.next = (t / self.every - 1e-9).ceil() * self.every;
+        }
+        if t < self.next - 1e-9 * self.every {
+            return false;
+        }
+        self.next = ((t / self.every + 1e-9).floor() + 1.0) * self.every;
+        true
+    }
+
+    /// Index of the multiple `t` has just passed (the number of a snapshot).
+    pub fn index(&self, t: f64) -> u64 {
+        (t / self.every + 1e-9).floor().max(0.0) as u64
+    }
+}
+
 /// Mass of one species [M☉].
 fn mass_msun(p: &crate::core::particles::Particles, s: Species) -> f64 {
     p.mass[p.range(s)].iter().sum::<f64>() * 1e10

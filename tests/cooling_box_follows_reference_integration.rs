@@ -25,8 +25,8 @@ use baryon::core::units::{
 fn cooling_box_follows_reference_integration() {
     let cfg = Config::load(std::path::Path::new("config/cooling_box.toml"), &[]).unwrap();
     let gamma = cfg.hydro.gamma;
-    let initial = cfg.initial_conditions();
-    let mut sim = cfg.simulation();
+    let initial = cfg.initial_conditions().expect("initial conditions");
+    let mut sim = cfg.simulation().expect("initial conditions");
     let t_end = myr_to_internal(cfg.time.end_myr);
     while sim.time() < t_end * (1.0 - 1e-12) {
         sim.step();

@@ -96,3 +96,27 @@ fn diagnostics_match_hand_computed_values_on_a_known_distribution() {
     }
     assert!((kennicutt_1998(10.0) - 2.5e-4 * 10f64.powf(1.4)).abs() < 1e-15);
 }
+
+/// z_1/2, the height where the density falls to half its mid-plane value, on
+/// layers sampled exactly (|z| at the quantiles (k + ½)/n of the analytic
+/// cumulative mass): sech²(z/z0) gives z0 arccosh(√2), exp(−z/h) gives h ln 2.
+#[test]
+fn half_density_height_matches_analytic_layers() {
+    use baryon::galaxy_tables::half_density_height;
+    let n = 20_000;
+    let q = |k: usize| (k as f64 + 0.5) / n as f64;
+    let m = vec![1.0; n];
+    let z0 = 0.3;
+    let sech2: Vec<f64> = (0..n).map(|k| z0 * q(k).atanh()).collect();
+    let want = z0 * 2f64.sqrt().acosh();
+    let got = half_density_height(&sech2, &m).unwrap();
+    println!("sech²: z_1/2 = {got:.5} vs {want:.5}");
+    assert!((got / want - 1.0).abs() < 0.02, "sech²: {got} vs {want}");
+    let h = 0.2;
+    let expo: Vec<f64> = (0..n).map(|k| -h * (1.0 - q(k)).ln()).collect();
+    let want = h * 2f64.ln();
+    let got = half_density_height(&expo, &m).unwrap();
+    println!("exponential: z_1/2 = {got:.5} vs {want:.5}");
+    assert!((got / want - 1.0).abs() < 0.05, "exp: {got} vs {want}");
+    assert_eq!(half_density_height(&expo[..19], &m[..19]), None);
+}

@@ -25,7 +25,7 @@ use glam::DVec3;
 fn blast(sets: &[&str]) -> Simulation {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let cfg = Config::load(std::path::Path::new("config/feedback_blast.toml"), &sets).unwrap();
-    cfg.simulation()
+    cfg.simulation().expect("initial conditions")
 }
 
 fn star_pos(sim: &Simulation) -> DVec3 {
@@ -210,7 +210,7 @@ fn feedback_limiter_shortens_kicked_particle_step() {
         ],
     )
     .unwrap();
-    let mut sim = cfg.simulation();
+    let mut sim = cfg.simulation().expect("initial conditions");
     let courant = cfg.hydro.courant;
     let (mut woken, mut formed) = (0, 0);
     for _ in 0..40 {

@@ -34,7 +34,7 @@ fn non_finite_state_stops_the_run() {
         &["ic.n=500".into()],
     )
     .unwrap();
-    let mut runner = Runner::new(cfg.simulation(), 1);
+    let mut runner = Runner::new(cfg.simulation().expect("initial conditions"), 1);
     let seen = Arc::new(Mutex::new(Seen::default()));
     runner.observers.push(Box::new(Spy(seen.clone())));
     for _ in 0..5 {

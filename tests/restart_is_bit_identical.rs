@@ -27,8 +27,8 @@ fn galaxy() -> Config {
 #[test]
 fn restart_is_bit_identical() {
     let cfg = galaxy();
-    let mut straight = cfg.simulation();
-    let mut first = cfg.simulation();
+    let mut straight = cfg.simulation().expect("initial conditions");
+    let mut first = cfg.simulation().expect("initial conditions");
     for _ in 0..25 {
         straight.step();
         first.step();

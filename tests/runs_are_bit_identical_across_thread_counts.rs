@@ -17,7 +17,7 @@ fn run(threads: usize, file: &str, overrides: &[String]) -> baryon::core::partic
         .unwrap();
     pool.install(|| {
         let cfg = Config::load(std::path::Path::new(file), overrides).unwrap();
-        let mut sim = cfg.simulation();
+        let mut sim = cfg.simulation().expect("initial conditions");
         for _ in 0..60 {
             sim.step();
         }

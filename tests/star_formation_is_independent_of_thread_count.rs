@@ -21,7 +21,7 @@ fn run(threads: usize) -> (Particles, u64) {
             "feedback.neighbours=16".to_string(),
         ];
         let cfg = Config::load(std::path::Path::new("config/sf_box.toml"), &sets).unwrap();
-        let mut sim = cfg.simulation();
+        let mut sim = cfg.simulation().expect("initial conditions");
         for _ in 0..40 {
             sim.step();
         }

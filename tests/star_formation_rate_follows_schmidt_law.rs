@@ -51,7 +51,7 @@ fn run(n_h: f64, stars_per_gas: u32, steps: usize) -> Outcome {
     let cfg = Config::load(std::path::Path::new("config/sf_box.toml"), &sets).unwrap();
     let sf = &cfg.star_formation;
     let gamma = cfg.hydro.gamma;
-    let mut sim = cfg.simulation();
+    let mut sim = cfg.simulation().expect("initial conditions");
     let m0 = exact_sum(&sim.particles.mass);
     let mut out = Outcome {
         expected: 0.0,
@@ -153,7 +153,7 @@ fn mass_is_conserved_exactly_through_star_formation() {
 fn nothing_forms_below_the_threshold() {
     let sets = ["star_formation.threshold_nh_cm3=20".to_string()];
     let cfg = Config::load(std::path::Path::new("config/sf_box.toml"), &sets).unwrap();
-    let mut sim = cfg.simulation();
+    let mut sim = cfg.simulation().expect("initial conditions");
     for _ in 0..20 {
         assert_eq!(sim.step().stars_formed, 0);
     }
@@ -169,7 +169,7 @@ fn unequal_masses_keep_the_kernel_mass() {
     use baryon::core::hydro::kernel::w;
     let sets = ["ic.n_h_cm3=100.0".to_string(), "ic.n_side=10".to_string()];
     let cfg = Config::load(std::path::Path::new("config/sf_box.toml"), &sets).unwrap();
-    let mut sim = cfg.simulation();
+    let mut sim = cfg.simulation().expect("initial conditions");
     for _ in 0..30 {
         sim.step();
     }

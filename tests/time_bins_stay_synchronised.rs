@@ -20,7 +20,7 @@ fn time_bins_stay_synchronised() {
         &["ic.n=2000".into(), "gravity.softening_kpc=0.005".into()],
     )
     .unwrap();
-    let mut sim = cfg.simulation();
+    let mut sim = cfg.simulation().expect("initial conditions");
     let mut bins_seen = std::collections::BTreeSet::new();
     let mut partial_steps = 0;
     for _ in 0..400 {

@@ -20,7 +20,7 @@ fn time_step_limiter_wakes_neighbours() {
         &["ic.n_side=20".into()],
     )
     .unwrap();
-    let mut sim = cfg.simulation();
+    let mut sim = cfg.simulation().expect("initial conditions");
     let mut woken = 0;
     let boundary = sim.boundary;
     for _ in 0..40 {

@@ -84,8 +84,28 @@ pub fn entropy_for_pressure(
 /// Sets each gas particle's entropy for the specific energy `u` [(km/s)²] at
 /// the SPH density it will have at the first step (N_ngb = 50).
 pub fn entropy_for_energy(p: &mut Particles, boundary: &Boundary, gamma: f64, u: f64) {
+    let ng = p.count(crate::core::particles::Species::Gas);
+    entropy_for_energies(p, boundary, gamma, &vec![u; ng]);
+}
+
+/// Sets gas particle i's entropy for its specific energy `u[i]` [(km/s)²] at
+/// the SPH density it will have at the first step (N_ngb = 50).
+pub fn entropy_for_energies(p: &mut Particles, boundary: &Boundary, gamma: f64, u: &[f64]) {
     for (i, rho, h) in sph_densities(p, boundary) {
-        p.gas.entropy[i] = Hydro::entropy_from_u(gamma, u, rho);
+        p.gas.entropy[i] = Hydro::entropy_from_u(gamma, u[i], rho);
+        p.gas.rho[i] = rho;
+        p.gas.h[i] = h;
+    }
+}
+
+/// Fills the gas density and smoothing length (N_ngb = 50) where a scene left
+/// them unset, keeping the entropies.
+pub fn fill_densities(p: &mut Particles, boundary: &Boundary) {
+    let ng = p.count(crate::core::particles::Species::Gas);
+    if p.gas.rho[..ng].iter().all(|&r| r > 0.0) {
+        return;
+    }
+    for (i, rho, h) in sph_densities(p, boundary) {
         p.gas.rho[i] = rho;
         p.gas.h[i] = h;
     }
