@@ -12,6 +12,8 @@ if ! command -v ip >/dev/null || ! command -v unshare >/dev/null; then
   apt-get update -qq && apt-get install -y -qq iproute2 util-linux
 fi
 
+bash scripts/system_deps.sh
+
 echo "== python venv (.venv, scripts/requirements.txt)"
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv

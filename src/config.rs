@@ -9,7 +9,7 @@ use crate::core::feedback::{FeedbackModel, FeedbackParams};
 use crate::core::gravity::{GravityModel, GravityParams};
 use crate::core::h2::H2Params;
 use crate::core::hydro::sph::HydroParams;
-use crate::core::particles::Particles;
+use crate::core::particles::{Particles, Species};
 use crate::core::scene::galaxy::{sb_galaxy, GalaxyParams};
 use crate::core::scene::gas::{
     cooling_box, evrard, gas_box, sedov, sod, CoolingBoxParams, EvrardParams, GasBoxParams,
@@ -180,6 +180,28 @@ fn default_seed() -> u64 {
     1
 }
 
+/// One particle of `[ic] kind = "particles"`.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ListedParticle {
+    /// Species: gas, dark_matter, disc, bulge or new_stars.
+    pub species: String,
+    /// Mass [1e10 M☉].
+    pub mass_1e10msun: f64,
+    /// Position [kpc].
+    pub pos_kpc: [f64; 3],
+    /// Velocity [km/s] (default 0).
+    #[serde(default)]
+    pub vel_km_s: [f64; 3],
+    /// Temperature of a gas particle [K] (default 1e4).
+    #[serde(default = "default_listed_t")]
+    pub temperature_k: f64,
+}
+
+fn default_listed_t() -> f64 {
+    1e4
+}
+
 /// `[ic]`: the initial conditions, chosen by `kind`.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
@@ -206,6 +228,12 @@ pub enum IcConfig {
         semi_major_axis_kpc: f64,
         /// Eccentricity in [0, 1).
         eccentricity: f64,
+    },
+    /// Particles listed one by one (`[[ic.particles]]`), for the small and
+    /// extreme cases: one body, two, coincident particles, a lonely one.
+    Particles {
+        /// The particles.
+        particles: Vec<ListedParticle>,
     },
     /// Particles from an HDF5 file in the GADGET/SWIFT layout (a snapshot of
     /// a run, or `baryon ic --out`); the run starts at the header's `Time`.
@@ -510,6 +538,8 @@ pub struct StarFormationConfig {
     pub t_max_k: f64,
     /// Star particles spawned per gas particle N_g→* (default 4), in [1, 64].
     pub stars_per_gas: u32,
+    /// Only gas in a converging flow (∇·v < 0) forms stars (default true, the seed's criterion).
+    pub converging_flow: bool,
 }
 
 impl Default for StarFormationConfig {
@@ -520,6 +550,7 @@ impl Default for StarFormationConfig {
             threshold_nh_cm3: d.threshold_nh_cm3,
             t_max_k: d.t_max_k,
             stars_per_gas: d.stars_per_gas,
+            converging_flow: d.converging_flow,
         }
     }
 }
@@ -1061,6 +1092,31 @@ impl Config {
                 number_in("ic.cluster_mass_msun", *cluster_mass_msun, 0.0, 1e12)?;
                 number_in("ic.age_spread_myr", *age_spread_myr, 0.0, 1e4)?;
             }
+            IcConfig::Particles { particles } => {
+                check(!particles.is_empty(), "ic.particles", "[]", "at least one particle")?;
+                for (k, q) in particles.iter().enumerate() {
+                    let key = |f: &str| format!("ic.particles[{k}].{f}");
+                    check(
+                        Species::ALL.iter().any(|s| s.name() == q.species),
+                        &key("species"),
+                        format!("\"{}\"", q.species),
+                        "one of gas, dark_matter, disc, bulge, new_stars",
+                    )?;
+                    check(
+                        q.mass_1e10msun > 0.0 && q.mass_1e10msun.is_finite(),
+                        &key("mass_1e10msun"),
+                        q.mass_1e10msun,
+                        "a positive number",
+                    )?;
+                    check(
+                        q.pos_kpc.iter().chain(&q.vel_km_s).all(|x| x.is_finite() && x.abs() <= 1e7),
+                        &key("pos_kpc"),
+                        format!("{:?} / {:?}", q.pos_kpc, q.vel_km_s),
+                        "finite positions and velocities within 1e7 kpc and km/s",
+                    )?;
+                    number_in(&key("temperature_k"), q.temperature_k, 1.0, 1e10)?;
+                }
+            }
             IcConfig::File { path } => {
                 check(
                     cfg!(feature = "hdf5"),
@@ -1157,6 +1213,16 @@ impl Config {
                 ));
             }
         }
+        // Feedback comes from stars born in the run; only scenes that start
+        // with such stars (feedback_blast, a file with PartType4) do without.
+        let born_stars = matches!(self.ic, IcConfig::FeedbackBlast { .. } | IcConfig::File { .. });
+        if self.has(Module::Feedback) && !self.has(Module::StarFormation) && !born_stars {
+            return Err(invalid(
+                "scene.modules",
+                format!("{:?}", self.scene.modules),
+                "\"star_formation\" with \"feedback\" (feedback comes from the stars formed), except for feedback_blast and file initial conditions",
+            ));
+        }
         let q = &self.h2;
         number_in("h2.uv_scale", q.uv_scale, 0.0, 1e4)?;
         number_in(
@@ -1188,6 +1254,15 @@ impl Config {
                     &format!("\"hydro\" with \"{}\" (gas densities come from SPH), except for the static scenes cooling_box and h2_slab", m.name()),
                 ));
             }
+        }
+        // The molecular fraction acts on the gas only through cooling (and the
+        // static slab exists to measure it alone).
+        if self.has(Module::H2) && !self.has(Module::Cooling) && !is_slab {
+            return Err(invalid(
+                "scene.modules",
+                format!("{:?}", self.scene.modules),
+                "\"cooling\" with \"h2\" (f_H2 acts on the gas through the H2 cooling), except for the static h2_slab",
+            ));
         }
         if is_slab
             && (self.has(Module::Hydro) || self.has(Module::Gravity) || !self.has(Module::H2))
@@ -1363,6 +1438,7 @@ impl Config {
     fn generated(&self) -> Particles {
         match &self.ic {
             IcConfig::File { .. } => unreachable!("read by initial_state"),
+            IcConfig::Particles { particles } => self.listed(particles),
             IcConfig::Plummer {
                 n,
                 mass_1e10msun,
@@ -1542,7 +1618,8 @@ impl Config {
     }
 
     /// File name of this scene's relaxed initial conditions in the cache: a
-    /// hash (FNV-1a) of everything they depend on.
+    /// hash (FNV-1a) of everything they depend on (not the scene's name, so
+    /// that scenes differing only in their physics share them).
     pub fn ic_cache_name(&self) -> String {
         let mut key = toml::to_string(&self.ic).unwrap_or_default();
         key.push_str(&format!(
@@ -1556,7 +1633,37 @@ impl Config {
         for b in key.bytes() {
             h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
         }
-        format!("{}-{h:016x}.bin", self.scene.name)
+        format!("relaxed-{h:016x}.bin")
+    }
+
+    /// The particles of `[ic] kind = "particles"`, gas with the entropy of its
+    /// temperature at its SPH density (N_ngb = 50, or all the gas there is).
+    fn listed(&self, list: &[ListedParticle]) -> Particles {
+        let mut p = Particles::new();
+        let mut u = Vec::new();
+        let extent = list
+            .iter()
+            .map(|q| DVec3::from_array(q.pos_kpc).length())
+            .fold(1.0f64, f64::max);
+        for s in Species::ALL {
+            for (id, q) in list.iter().enumerate().filter(|(_, q)| q.species == s.name()) {
+                let (x, v) = (DVec3::from_array(q.pos_kpc), DVec3::from_array(q.vel_km_s));
+                match s {
+                    Species::Gas => {
+                        p.push_gas(id as u64, q.mass_1e10msun, x, v, 0.0, 0.1 * extent);
+                        u.push(crate::core::units::u_of_temperature(q.temperature_k, self.hydro.gamma));
+                    }
+                    Species::NewStars => {
+                        p.push_new_star(id as u64, q.mass_1e10msun, x, v, f64::NEG_INFINITY, 0.0)
+                    }
+                    _ => p.push(s, id as u64, q.mass_1e10msun, x, v),
+                }
+            }
+        }
+        if !u.is_empty() {
+            crate::core::scene::gas::entropy_for_energies(&mut p, &self.boundary(), self.hydro.gamma, &u);
+        }
+        p
     }
 
     fn uniform_gas(&self, n_side: usize, size: f64, n_h: f64, t: f64) -> UniformGas {
@@ -1628,6 +1735,7 @@ impl Config {
                     threshold_nh_cm3: c.threshold_nh_cm3,
                     t_max_k: c.t_max_k,
                     stars_per_gas: c.stars_per_gas,
+                    converging_flow: c.converging_flow,
                     seed: self.scene.seed,
                 }
             }),

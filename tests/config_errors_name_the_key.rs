@@ -65,6 +65,34 @@ fn config_errors_name_the_key() {
     assert!(e.contains("h2.uv_scale") && e.contains("[0, 10000]"), "{e}");
     let e = slab(&["scene.modules=[\"cooling\"]"]);
     assert!(e.contains("scene.modules") && e.contains("h2_slab"), "{e}");
+    // Contradictory modules.
+    let galaxy = |o: &[&str]| {
+        let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
+        Config::load(Path::new("config/sb_galaxy.toml"), &o)
+            .expect_err("must be refused")
+            .to_string()
+    };
+    let e = galaxy(&["scene.modules=[\"gravity\", \"hydro\", \"feedback\"]"]);
+    assert!(e.contains("scene.modules") && e.contains("\"star_formation\" with \"feedback\""), "{e}");
+    let e = galaxy(&["scene.modules=[\"gravity\", \"hydro\", \"h2\"]"]);
+    assert!(e.contains("scene.modules") && e.contains("\"cooling\" with \"h2\""), "{e}");
+    for (key, allowed) in [
+        ("output.snapshot_every_myr=-1", "[0, 100000]"),
+        ("output.fourier_every_myr=1e9", "[0, 100000]"),
+        ("output.record_every=0", ">= 1"),
+        ("ic.n_per_type=3", "ic.n_per_type"),
+    ] {
+        let e = galaxy(&[key]);
+        let k = key.split('=').next().unwrap();
+        assert!(e.contains(k) && e.contains(allowed), "{key}: {e}");
+    }
+    let e = Config::from_toml(
+        "[scene]\nname = \"f\"\nmodules = [\"gravity\"]\n[ic]\nkind = \"file\"\npath = \"/nonexistent/ic.hdf5\"\n",
+        &[],
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("ic.path") && e.contains("an existing HDF5 file"), "{e}");
     let e = slab(&["h2.young_age_myr=0"]);
     assert!(
         e.contains("h2.young_age_myr") && e.contains("(0, 1e4]"),

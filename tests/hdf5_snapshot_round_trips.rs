@@ -161,3 +161,54 @@ fn bad_initial_condition_files_are_refused_with_the_dataset_named() {
         assert!(msg.contains(expected), "{what}: {msg}");
     }
 }
+
+/// `baryon ic --out` writes a file a scene can start from; a damaged file is
+/// refused by `baryon run` with exit code 2, the dataset named, nothing written.
+#[test]
+fn cli_starts_from_an_ic_file_and_refuses_a_bad_one() {
+    let bin = env!("CARGO_BIN_EXE_baryon");
+    let ic = tmp("cli_ic.hdf5");
+    let o = std::process::Command::new(bin)
+        .args(["ic", "config/sb_galaxy.toml", "--n", "1000", "--set", "ic.relax_myr=0", "--out"])
+        .arg(&ic)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let scene = |path: &Path| {
+        format!(
+            "[scene]\nname = \"from_file\"\nmodules = [\"gravity\", \"hydro\", \"cooling\"]\n\
+             [ic]\nkind = \"file\"\npath = \"{}\"\n[gravity]\nsoftening_kpc = 0.7\n\
+             [time]\nend_myr = 2.0\n[live]\nenabled = false\n[output]\nmcap = false\nrerun = false\n",
+            path.display()
+        )
+    };
+    let good = tmp("from_file.toml");
+    std::fs::write(&good, scene(&ic)).unwrap();
+    let out = tmp("from_file_run");
+    let o = std::process::Command::new(bin)
+        .args(["run", "--quiet"])
+        .arg(&good)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stats = std::fs::read_to_string(out.join("stats.csv")).unwrap();
+    assert!(stats.lines().count() > 2, "{stats}");
+
+    let bad = handmade("cli_bad.hdf5", "negative_mass");
+    let bad_scene = tmp("bad_file.toml");
+    std::fs::write(&bad_scene, scene(&bad)).unwrap();
+    let out = tmp("bad_file_run");
+    let o = std::process::Command::new(bin)
+        .args(["run", "--quiet"])
+        .arg(&bad_scene)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("PartType0/Masses[2]") && err.contains("positive mass"), "{err}");
+    assert!(!out.exists(), "nothing may be written for refused initial conditions");
+}

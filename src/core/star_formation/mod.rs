@@ -20,6 +20,8 @@ pub struct SfParams {
     pub t_max_k: f64,
     /// Stars spawned per gas particle N_g→* (seed: 4).
     pub stars_per_gas: u32,
+    /// Require a converging flow, ∇·v < 0 (seed: yes).
+    pub converging_flow: bool,
     /// Seed of the draws.
     pub seed: u64,
 }
@@ -31,6 +33,7 @@ impl Default for SfParams {
             threshold_nh_cm3: 0.1,
             t_max_k: 3e4,
             stars_per_gas: 4,
+            converging_flow: true,
             seed: 0,
         }
     }
@@ -102,7 +105,7 @@ impl SfParams {
     /// True when the gas may form stars (density, temperature, converging flow).
     pub fn eligible(&self, g: &GasState, gamma: f64) -> bool {
         n_h_cm3(g.rho) > self.threshold_nh_cm3
-            && g.div_v < 0.0
+            && (g.div_v < 0.0 || !self.converging_flow)
             && temperature_k_h2(g.u, gamma, g.f_h2) < self.t_max_k
     }
 

@@ -1,0 +1,268 @@
+#!/usr/bin/env python3
+"""The seed's chapter 5 side by side: runs the Sb galaxy for alpha_fb in
+{0, 0.01, 0.1, 0.4}, with H2 (config/sb_galaxy.toml) and without
+(config/sb_galaxy_no_h2.toml), plus a scan of the UV scaling factor (fig. 5.9),
+then writes out/report/sb_galaxy.md with its plots and the seed's four findings
+checked with numbers:
+
+  1. the SFR decreases with alpha_fb;
+  2. the gas is depleted faster with H2;
+  3. more star formation in the outer disc (R > 10 kpc) with H2 than without;
+  4. the H2 surface density tracks the SFR better than HI (KS diagram).
+
+One command (runs that already reached their end are not redone):
+  .venv/bin/python scripts/sb_galaxy_report.py [--n 10000] [--end 500] [--jobs 2]
+  .venv/bin/python scripts/sb_galaxy_report.py --report-only   # just the report
+"""
+import argparse
+import csv
+import os
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+import plot_run  # noqa: E402
+
+ALPHAS = [0.0, 0.01, 0.1, 0.4]
+UV_SCALES = [0.05, 0.5, 5.0, 50.0]
+
+
+def baryon_bin():
+    if os.environ.get("BARYON_BIN"):
+        return os.environ["BARYON_BIN"]
+    target = os.environ.get("CARGO_TARGET_DIR", str(Path.home() / ".cache/baryon-target"))
+    return str(Path(target) / "release" / "baryon")
+
+
+def softening(n):
+    """Seed eq. 5.14: 100 pc at 1.2 million particles, scaled as N^(-1/3)."""
+    return 0.1 * (3 * n / 1.2e6) ** (-1.0 / 3.0)
+
+
+def runs(args):
+    """(name, config, extra --set values, end time) of every run."""
+    out = []
+    # Pairs with and without H2 next to each other, so that a report made
+    # before everything has run compares like with like.
+    for a in ALPHAS:
+        for h2 in (True, False):
+            name = f"{'h2' if h2 else 'noh2'}_afb{a:g}"
+            cfg = "config/sb_galaxy.toml" if h2 else "config/sb_galaxy_no_h2.toml"
+            out.append((name, cfg, [f"feedback.efficiency={a}"], args.end))
+    for uv in UV_SCALES:
+        out.append((f"uv{uv:g}", "config/sb_galaxy.toml",
+                    [f"h2.uv_scale={uv}", "feedback.efficiency=0.01", "output.snapshot_every_myr=0",
+                     "output.galaxy_tables=false"], args.uv_end))
+    return out
+
+
+def t_reached(d):
+    try:
+        with open(d / "stats.csv") as f:
+            rows = [r for r in csv.DictReader(f) if r.get("wall_s")]
+        return float(rows[-1]["t_myr"]) if rows else 0.0
+    except (OSError, KeyError, ValueError, IndexError):
+        return 0.0
+
+
+def run_one(spec, args):
+    name, cfg, sets, end = spec
+    d = args.out / "runs" / name
+    if t_reached(d) >= end * (1 - 1e-9):
+        return name, "kept"
+    common = [f"ic.n_per_type={args.n}", f"gravity.softening_kpc={softening(args.n):.4f}",
+              f"time.end_myr={end}", "live.enabled=false", "output.mcap=false", "output.rerun=false"]
+    cmd = [baryon_bin(), "run", cfg, "--quiet", "--out", str(d)]
+    resume = (d / "checkpoint.bin").exists() and t_reached(d) > 0
+    if resume:
+        cmd = [baryon_bin(), "run", "--resume", str(d), "--quiet", "--set", f"time.end_myr={end}"]
+    else:
+        for s in common + sets:
+            cmd += ["--set", s]
+    env = dict(os.environ, RAYON_NUM_THREADS=str(args.threads))
+    t0 = time.time()
+    with open(args.out / "runs" / f"{name}.log", "a") as log:
+        subprocess.run(cmd, cwd=ROOT, env=env, stderr=log, check=True)
+    return name, f"ran in {time.time() - t0:.0f} s"
+
+
+def mean_between(t, y, t0, t1):
+    sel = (t >= t0) & (t <= t1)
+    return float(np.mean(y[sel])) if sel.any() else float("nan")
+
+
+def ks_correlations(d):
+    """Pearson correlation of log Sigma_SFR with log Sigma_H2 and with log
+    Sigma_HI over the polar-grid cells that form stars, all snapshot times
+    after the first pooled."""
+    p = d / "diagnostics" / "ks.csv"
+    if not p.exists():
+        return float("nan"), float("nan"), 0
+    k = plot_run.read_csv(p)
+    if not k:
+        return float("nan"), float("nan"), 0
+    sel = (k["t_myr"] > 0) & (k["sigma_sfr"] > 0)
+    out = []
+    for col in ("sigma_h2", "sigma_hi"):
+        ok = sel & (k[col] > 0)
+        if ok.sum() < 5:
+            out.append(float("nan"))
+        else:
+            out.append(float(np.corrcoef(np.log10(k[col][ok]), np.log10(k["sigma_sfr"][ok]))[0, 1]))
+    return out[0], out[1], int(sel.sum())
+
+
+def outer_new_stars(d):
+    """Mass of new stars at R > 10 kpc at the last snapshot time [Msun], from
+    the new-star surface density profile."""
+    p = d / "diagnostics" / "profiles.csv"
+    if not p.exists():
+        return float("nan"), float("nan")
+    pr = plot_run.read_csv(p)
+    q, t0 = plot_run.at_time(pr, pr["t_myr"].max())
+    area_pc2 = np.pi * (q["r_out_kpc"] ** 2 - q["r_in_kpc"] ** 2) * 1e6
+    m = q["sigma_new_stars"] * area_pc2
+    return float(m[q["r_in_kpc"] >= 10.0].sum()), float(m.sum())
+
+
+def report(args):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rd = args.out
+    runs_dir = rd / "runs"
+    data = {}
+    for name, _, _, end in runs(args):
+        d = runs_dir / name
+        if (d / "stats.csv").exists():
+            s = plot_run.read_csv(d / "stats.csv")
+            if s:
+                ok = np.array([str(w) != "nan" for w in s["wall_s"]])
+                data[name] = ({k: v[ok] for k, v in s.items()}, d, end)
+    lines = ["# The Sb galaxy: the seed's chapter 5 at the live resolution", ""]
+    lines.append(f"Produced by `scripts/sb_galaxy_report.py --n {args.n} --end {args.end}`: "
+                 f"3 x {args.n} particles (the seed: 3 x 400 000), softening {softening(args.n) * 1000:.0f} pc "
+                 "(eq. 5.14), the fiducial parameters of `config/sb_galaxy.toml` (c* = 0.1, n_H,min = 0.1 cm^-3, "
+                 "N_g->* = 4, floor 100 K, kinetic momentum feedback, H2 with UV x 50) and "
+                 "`config/sb_galaxy_no_h2.toml` (metal cooling only), after the 300 Myr gravity-only relaxation.")
+    lines.append("")
+    lines.append("| run | reached [Myr] | mean SFR 50-end [Msun/yr] | gas mass end / start | H2 fraction end | cold fraction end |")
+    lines.append("|---|---|---|---|---|---|")
+    for name, (s, d, end) in data.items():
+        t = s["t_myr"]
+        lines.append(
+            f"| {name} | {t[-1]:.0f} / {end:.0f} | {mean_between(t, s['sfr_10myr_msun_per_yr'], 50, t[-1]):.3f} | "
+            f"{s['gas_mass_msun'][-1] / s['gas_mass_msun'][0]:.3f} | {s['h2_fraction'][-1]:.4f} | "
+            f"{s['cold_fraction'][-1]:.3f} |")
+    lines.append("")
+    # Plots: SFR and gas mass against time, H2 fraction (UV scan).
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.2))
+    colours = dict(zip(ALPHAS, ["tab:blue", "tab:orange", "tab:green", "tab:red"]))
+    for name, (s, d, end) in data.items():
+        if name.startswith("uv"):
+            continue
+        a = float(name.split("afb")[1])
+        ls = "-" if name.startswith("h2") else "--"
+        ax[0].plot(s["t_myr"], s["sfr_10myr_msun_per_yr"], ls, color=colours[a], label=name)
+        ax[1].plot(s["t_myr"], s["gas_mass_msun"], ls, color=colours[a], label=name)
+    for name, (s, d, end) in data.items():
+        if name.startswith("uv"):
+            ax[2].semilogy(s["t_myr"], np.maximum(s["h2_fraction"], 1e-6), label=f"UV x {name[2:]}")
+    ax[0].set(xlabel="t [Myr]", ylabel="SFR (10 Myr) [Msun/yr]", title="SFR (fig. 5.15); solid: H2, dashed: no H2")
+    ax[1].set(xlabel="t [Myr]", ylabel="gas mass [Msun]", title="gas mass (fig. 5.15)")
+    ax[2].set(xlabel="t [Myr]", ylabel="global H2 mass fraction", title="UV scaling, alpha_fb = 0.01 (fig. 5.9)")
+    for a in ax:
+        a.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(rd / "sfr_gas_h2.png", dpi=90)
+    plt.close(fig)
+    lines += ["![SFR, gas mass and H2 fraction](sfr_gas_h2.png)", ""]
+
+    # Finding 1: SFR decreasing with alpha_fb.
+    lines.append("## 1. The SFR decreases with the feedback efficiency")
+    for tag in ("h2", "noh2"):
+        vals = []
+        for a in ALPHAS:
+            k = f"{tag}_afb{a:g}"
+            if k in data:
+                s = data[k][0]
+                vals.append((a, mean_between(s["t_myr"], s["sfr_10myr_msun_per_yr"], 50, s["t_myr"][-1])))
+        if len(vals) >= 2:
+            mono = all(vals[i][1] >= vals[i + 1][1] for i in range(len(vals) - 1))
+            txt = ", ".join(f"alpha_fb = {a:g}: {v:.3f}" for a, v in vals)
+            lines.append(f"- {'with' if tag == 'h2' else 'without'} H2, mean SFR from 50 Myr to the end [Msun/yr]: {txt} "
+                         f"-> **{'holds' if mono else 'does not hold'}** (monotonic decrease).")
+    lines.append("")
+    # Finding 2: faster gas depletion with H2.
+    lines.append("## 2. The gas is depleted faster with H2")
+    for a in ALPHAS:
+        k1, k2 = f"h2_afb{a:g}", f"noh2_afb{a:g}"
+        if k1 in data and k2 in data:
+            s1, s2 = data[k1][0], data[k2][0]
+            t = min(s1["t_myr"][-1], s2["t_myr"][-1])
+            g1 = np.interp(t, s1["t_myr"], s1["gas_mass_msun"]) / s1["gas_mass_msun"][0]
+            g2 = np.interp(t, s2["t_myr"], s2["gas_mass_msun"]) / s2["gas_mass_msun"][0]
+            lines.append(f"- alpha_fb = {a:g}: gas left at {t:.0f} Myr {g1:.4f} with H2, {g2:.4f} without -> "
+                         f"**{'holds' if g1 < g2 else 'does not hold'}**.")
+    lines.append("")
+    # Finding 3: outer-disc star formation.
+    lines.append("## 3. More star formation in the outer disc (R > 10 kpc) with H2")
+    for a in ALPHAS:
+        k1, k2 = f"h2_afb{a:g}", f"noh2_afb{a:g}"
+        if k1 in data and k2 in data:
+            (o1, t1), (o2, t2) = outer_new_stars(data[k1][1]), outer_new_stars(data[k2][1])
+            lines.append(f"- alpha_fb = {a:g}: new stars at R > 10 kpc at the last snapshot {o1:.3g} Msun "
+                         f"({o1 / max(t1, 1e-30):.1%} of all new stars) with H2, {o2:.3g} Msun "
+                         f"({o2 / max(t2, 1e-30):.1%}) without -> **{'holds' if o1 > o2 else 'does not hold'}**.")
+    lines.append("")
+    # Finding 4: KS correlations.
+    lines.append("## 4. H2 tracks the SFR better than HI (Kennicutt-Schmidt grid, 40 x 20 cells)")
+    for a in ALPHAS:
+        k1 = f"h2_afb{a:g}"
+        if k1 in data:
+            r_h2, r_hi, n = ks_correlations(data[k1][1])
+            lines.append(f"- alpha_fb = {a:g}: correlation of log Sigma_SFR with log Sigma_H2 {r_h2:.3f}, "
+                         f"with log Sigma_HI {r_hi:.3f} over {n} star-forming cells (all snapshots) -> "
+                         f"**{'holds' if r_h2 > r_hi else 'does not hold'}**.")
+    lines.append("")
+    # Per-run diagnostic plots for the fiducial pair.
+    for k in ("h2_afb0.01", "noh2_afb0.01"):
+        if k in data:
+            written = plot_run.plot(data[k][1])
+            lines.append(f"## Diagnostics of {k}")
+            for w in written:
+                rel = os.path.relpath(data[k][1] / "plots" / w, rd)
+                lines.append(f"![{k} {w}]({rel})")
+            lines.append("")
+    (rd / "sb_galaxy.md").write_text("\n".join(lines) + "\n")
+    return rd / "sb_galaxy.md"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, default=10000, help="particles per type (default 10000)")
+    ap.add_argument("--end", type=float, default=500.0, help="simulated time of the main runs [Myr]")
+    ap.add_argument("--uv-end", type=float, default=60.0, help="simulated time of the UV scan [Myr]")
+    ap.add_argument("--jobs", type=int, default=2, help="runs at once (default 2)")
+    ap.add_argument("--threads", type=int, default=1, help="threads per run (default 1)")
+    ap.add_argument("--out", type=Path, default=ROOT / "out" / "report")
+    ap.add_argument("--report-only", action="store_true", help="only write the report from what has run")
+    args = ap.parse_args()
+    (args.out / "runs").mkdir(parents=True, exist_ok=True)
+    if not args.report_only:
+        with ThreadPoolExecutor(args.jobs) as ex:
+            for name, what in ex.map(lambda s: run_one(s, args), runs(args)):
+                print(f"{name}: {what}", flush=True)
+    print(report(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
