@@ -293,6 +293,10 @@ impl GalaxyTables {
 }
 
 impl Observer for GalaxyTables {
+    fn name(&self) -> &str {
+        "diagnostics tables"
+    }
+
     fn on_frame(&mut self, f: &Frame) -> std::io::Result<()> {
         let t = f.sim.time();
         let fourier = self.fourier_cadence.due(t);
@@ -309,6 +313,10 @@ impl Observer for GalaxyTables {
             self.write_snapshot(f, c, t_myr)?;
         }
         Ok(())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.finish()
     }
 
     fn finish(&mut self) -> std::io::Result<()> {

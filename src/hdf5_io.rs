@@ -644,6 +644,10 @@ pub fn write_simulation(path: &Path, sim: &crate::core::sim::Simulation) -> Resu
 }
 
 impl crate::runner::Observer for SnapshotWriter {
+    fn name(&self) -> &str {
+        "snapshot_NNNN.hdf5"
+    }
+
     fn on_frame(&mut self, f: &crate::runner::Frame) -> std::io::Result<()> {
         let t = f.sim.time();
         if !self.cadence.due(t) {

@@ -149,6 +149,23 @@ enum BenchCommand {
         #[arg(long, default_value = "out/bench")]
         out: PathBuf,
     },
+    /// The fiducial galaxy with all the physics: wall time per simulated Myr
+    /// against N, and the share of gravity, SPH, H2/cooling, star formation and
+    /// feedback, and output.
+    Galaxy {
+        /// Particles per type (repeatable; default 10 000, 20 000, 40 000, 80 000, 160 000).
+        #[arg(long = "n")]
+        n: Vec<usize>,
+        /// Simulated time per configuration [Myr].
+        #[arg(long, default_value_t = 5.0)]
+        myr: f64,
+        /// Relaxation before timing [Myr] (0: time the unrelaxed initial conditions).
+        #[arg(long, default_value_t = 0.0)]
+        relax_myr: f64,
+        /// Output folder for galaxy.csv and galaxy.txt.
+        #[arg(long, default_value = "reports/bench")]
+        out: PathBuf,
+    },
     /// Cost of publishing and recording per step (needs the ros2, mcap and rerun features).
     Live {
         /// Particles per species (gas, stars, dark matter).
@@ -216,6 +233,12 @@ fn main() {
             },
         ),
         Command::Bench(BenchCommand::Hydro { out }) => bench_hydro(out),
+        Command::Bench(BenchCommand::Galaxy {
+            n,
+            myr,
+            relax_myr,
+            out,
+        }) => bench_galaxy(n, myr, relax_myr, out),
         Command::Bench(BenchCommand::Cooling { out }) => bench_cooling(out),
         Command::Bench(BenchCommand::Starformation { out }) => bench_starformation(out),
         Command::Bench(BenchCommand::Live {
@@ -339,7 +362,7 @@ fn run(
     std::fs::write(dir.join("config.toml"), toml::to_string(&cfg)?)
         .with_context(|| format!("writing {}", dir.join("config.toml").display()))?;
     let stats = if resume.is_some() {
-        StatsCsv::append(&dir)
+        StatsCsv::append(&dir, runner.sim.step)
     } else {
         StatsCsv::create(&dir)
     };
@@ -642,6 +665,56 @@ fn make_ic(path: PathBuf, set: Vec<String>, out: Option<PathBuf>) -> anyhow::Res
     }
     #[cfg(not(feature = "hdf5"))]
     let _ = &mut p;
+    Ok(())
+}
+
+fn bench_galaxy(n: Vec<usize>, myr: f64, relax_myr: f64, out: PathBuf) -> anyhow::Result<()> {
+    use baryon::bench::galaxy::{measure, GALAXY_HEADER};
+    let ns = if n.is_empty() {
+        vec![10_000, 20_000, 40_000, 80_000, 160_000]
+    } else {
+        n
+    };
+    std::fs::create_dir_all(&out)?;
+    let path = out.join("galaxy.csv");
+    let mut csv = std::fs::File::create(&path)?;
+    writeln!(csv, "{GALAXY_HEADER}")?;
+    let mut txt = format!(
+        "config/sb_galaxy.toml, all modules, {myr} Myr per N after {relax_myr} Myr of relaxation, {} threads\n\
+         output: stats.csv every step, diagnostics tables (m = 2 modes every Myr), a snapshot every 5 Myr\n\
+         {:>8} {:>9} {:>6} {:>9} {:>7} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7}\n",
+        rayon::current_num_threads(),
+        "n/type", "particles", "steps", "s/Myr", "gravity", "sph", "h2+cool", "sf+fb", "other", "output", "vs first"
+    );
+    println!("{GALAXY_HEADER}");
+    let mut base = None;
+    for n in ns {
+        // Softening from eq. 5.14: 100 pc at 1.2 million particles, N^(-1/3).
+        let eps = 0.1 * (3.0 * n as f64 / 1.2e6).powf(-1.0 / 3.0);
+        let sets = vec![
+            format!("ic.n_per_type={n}"),
+            format!("ic.relax_myr={relax_myr}"),
+            format!("gravity.softening_kpc={eps:.4}"),
+            "output.snapshot_every_myr=5".to_string(),
+        ];
+        let cfg = Config::load(std::path::Path::new("config/sb_galaxy.toml"), &sets)?;
+        let row = measure(&cfg, myr, &out.join(format!("galaxy-scratch-{n}")))?;
+        let per_myr = row.wall_s / row.sim_myr;
+        let b = *base.get_or_insert(per_myr);
+        println!("{}", row.csv());
+        writeln!(csv, "{}", row.csv())?;
+        let s = row.shares;
+        txt.push_str(&format!(
+            "{:>8} {:>9} {:>6} {:>9.2} {:>6.1}% {:>6.1}% {:>6.1}% {:>8.1}% {:>6.1}% {:>6.1}% {:>6.2}x\n",
+            row.n_per_type, row.particles, row.steps, per_myr,
+            100.0 * s[0], 100.0 * s[1], 100.0 * s[2], 100.0 * s[3], 100.0 * s[4], 100.0 * s[5],
+            per_myr / b
+        ));
+        std::fs::remove_dir_all(out.join(format!("galaxy-scratch-{n}")))?;
+    }
+    std::fs::write(out.join("galaxy.txt"), &txt)?;
+    print!("{txt}");
+    println!("wrote {} and galaxy.txt", path.display());
     Ok(())
 }
 

@@ -48,8 +48,17 @@ impl Frame<'_> {
 
 /// Something that watches a run; called after every step.
 pub trait Observer {
+    /// What it writes or publishes, named in its errors (e.g. `stats.csv`).
+    fn name(&self) -> &str {
+        "an observer"
+    }
     /// Called with each frame.
     fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()>;
+    /// Writes what is buffered to disk (before a checkpoint, so that the files
+    /// cover at least the state it saves).
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
     /// Called once when the run ends (flush files).
     fn finish(&mut self) -> std::io::Result<()> {
         Ok(())
@@ -58,6 +67,11 @@ pub trait Observer {
     fn on_parameter(&mut self, _change: &Change) -> std::io::Result<()> {
         Ok(())
     }
+}
+
+/// An observer's error with its name in front, e.g. `stats.csv: No space left on device`.
+fn named(o: &dyn Observer, e: std::io::Error) -> std::io::Error {
+    std::io::Error::new(e.kind(), format!("{}: {e}", o.name()))
 }
 
 /// Fires at the first step at or after each multiple of an interval of
@@ -120,11 +134,32 @@ impl StatsCsv {
         Ok(Self { out })
     }
 
-    /// Appends to an existing `dir/stats.csv` (a resumed run).
-    pub fn append(dir: &Path) -> std::io::Result<Self> {
-        let f = std::fs::OpenOptions::new()
-            .append(true)
-            .open(dir.join("stats.csv"))?;
+    /// Continues `dir/stats.csv` for a run resumed from the checkpoint of
+    /// step `from_step`: the rows after that step (written before a crash, and
+    /// about to be redone) and a partial last line are dropped first, so that
+    /// every step appears once.
+    pub fn append(dir: &Path, from_step: u64) -> std::io::Result<Self> {
+        let path = dir.join("stats.csv");
+        let old = std::fs::read_to_string(&path).unwrap_or_default();
+        let mut kept = String::new();
+        for (k, line) in old.split_inclusive('\n').enumerate() {
+            if !line.ends_with('\n') {
+                break;
+            }
+            let step = line.split(',').next().and_then(|s| s.parse::<u64>().ok());
+            match (k, step) {
+                (0, _) => kept.push_str(line),
+                (_, Some(s)) if s <= from_step => kept.push_str(line),
+                _ => {}
+            }
+        }
+        if kept.is_empty() {
+            kept = format!("{STATS_HEADER}\n");
+        }
+        let tmp = dir.join("stats.csv.tmp");
+        std::fs::write(&tmp, kept)?;
+        std::fs::rename(&tmp, &path)?;
+        let f = std::fs::OpenOptions::new().append(true).open(&path)?;
         Ok(Self {
             out: std::io::BufWriter::new(f),
         })
@@ -132,6 +167,14 @@ impl StatsCsv {
 }
 
 impl Observer for StatsCsv {
+    fn name(&self) -> &str {
+        "stats.csv"
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+
     fn on_frame(&mut self, f: &Frame) -> std::io::Result<()> {
         let Some(e) = f.energies else { return Ok(()) };
         let changes: Vec<String> = f
@@ -353,7 +396,7 @@ impl Runner {
             cache: Default::default(),
         };
         for o in &mut self.observers {
-            o.on_frame(&frame)?;
+            o.on_frame(&frame).map_err(|e| named(o.as_ref(), e))?;
         }
         Ok(())
     }
@@ -382,6 +425,9 @@ impl Runner {
             }
             if let Some((path, Some(every))) = &self.checkpoint {
                 if last_checkpoint.elapsed() >= *every {
+                    for o in &mut self.observers {
+                        o.flush().map_err(|e| named(o.as_ref(), e))?;
+                    }
                     crate::checkpoint::save(path, &self.sim, &self.parameters)?;
                     last_checkpoint = Instant::now();
                 }
@@ -396,7 +442,7 @@ impl Runner {
         }
         // The recordings are closed whatever stopped the loop.
         for o in &mut self.observers {
-            let finished = o.finish();
+            let finished = o.finish().map_err(|e| named(o.as_ref(), e));
             if result.is_ok() {
                 result = finished;
             }

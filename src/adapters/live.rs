@@ -152,6 +152,10 @@ impl LiveNode {
 }
 
 impl Observer for LiveNode {
+    fn name(&self) -> &str {
+        "the live node"
+    }
+
     fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
         let due = if self.cfg.publish_every_myr > 0.0 {
             // The first frame in each interval of publish_every_myr of simulated time.

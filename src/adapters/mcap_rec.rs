@@ -34,6 +34,8 @@ struct McapWriter {
 enum Job {
     Snapshot(std::sync::Arc<Snapshot>),
     Parameter(String),
+    /// Close the open chunk and flush the file (at a checkpoint).
+    Flush,
 }
 
 /// Records the run to MCAP, as an observer.
@@ -78,6 +80,7 @@ impl McapRecorder {
                     match job {
                         Job::Snapshot(s) => w.record(&s)?,
                         Job::Parameter(text) => w.parameter(&text)?,
+                        Job::Flush => w.flush()?,
                     }
                 }
                 w.finish()
@@ -106,6 +109,15 @@ impl McapRecorder {
 }
 
 impl McapWriter {
+    /// Ends the current chunk and writes it out, so that a crash after this
+    /// loses nothing recorded before.
+    fn flush(&mut self) -> std::io::Result<()> {
+        if let Some(w) = &mut self.writer {
+            w.flush().map_err(std::io::Error::other)?;
+        }
+        Ok(())
+    }
+
     fn create(path: &Path, live: &crate::config::LiveConfig) -> std::io::Result<Self> {
         let file = BufWriter::new(File::create(path)?);
         let mut w = mcap::WriteOptions::new()
@@ -193,6 +205,10 @@ impl McapWriter {
 }
 
 impl Observer for McapRecorder {
+    fn name(&self) -> &str {
+        "run.mcap"
+    }
+
     fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
         if frame.report.step.is_multiple_of(self.every) {
             self.send(Job::Snapshot(frame.snapshot(self.max_points)))?;
@@ -207,6 +223,10 @@ impl Observer for McapRecorder {
             self.max_points = k.max(1) as usize;
         }
         self.send(Job::Parameter(format!("{}={}", c.name, c.value)))
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.send(Job::Flush)
     }
 
     fn finish(&mut self) -> std::io::Result<()> {

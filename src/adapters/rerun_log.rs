@@ -127,6 +127,10 @@ impl RerunLogger {
 }
 
 impl Observer for RerunLogger {
+    fn name(&self) -> &str {
+        "run.rrd"
+    }
+
     fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
         if !frame.report.step.is_multiple_of(self.every) {
             return Ok(());

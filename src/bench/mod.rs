@@ -1,6 +1,7 @@
 //! Error against run time for the gravity accuracy knobs (`baryon bench gravity`).
 
 pub mod cooling;
+pub mod galaxy;
 pub mod hydro;
 pub mod starformation;
 

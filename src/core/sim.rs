@@ -61,6 +61,23 @@ pub struct StepReport {
     pub mass_formed: f64,
     /// Simulated time since the previous step [internal time units].
     pub dt_step: f64,
+    /// Wall time of the step's parts.
+    pub timings: StepTimings,
+}
+
+/// Wall-clock time of one step's parts [s].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepTimings {
+    /// Tree build and gravity walk.
+    pub gravity: f64,
+    /// SPH density and forces.
+    pub hydro: f64,
+    /// Molecular fraction, and the kicks with their cooling.
+    pub h2_cooling_kick: f64,
+    /// Star formation, recoupling and feedback.
+    pub star_formation_feedback: f64,
+    /// The whole step (the rest: drift, time bins, limiter).
+    pub total: f64,
 }
 
 /// Running totals of star formation and feedback since the start.
@@ -286,7 +303,7 @@ impl Simulation {
         sim.particles.time_bin.fill(MAX_BIN);
         sim.particles.ti_begin.fill(0);
         sim.particles.ti_end.fill(0);
-        sim.compute_forces();
+        sim.compute_forces(&mut StepTimings::default());
         // Stars placed in the initial conditions as born now give their feedback now.
         let births = sim.births_in_initial_conditions(t_begin);
         sim.star_totals.stars_formed += births.len() as u64;
@@ -450,6 +467,8 @@ impl Simulation {
 
     /// Advances to the next kick time and kicks the particles whose step ends there.
     pub fn step(&mut self) -> StepReport {
+        let started = std::time::Instant::now();
+        let mut timings = StepTimings::default();
         let ti_next = self.ti_next_kick();
         let dt_drift = self.timeline.time(ti_next) - self.time();
         self.step += 1;
@@ -468,13 +487,19 @@ impl Simulation {
         let ti = ti_next;
         let n = p.len();
         self.active = (0..n).map(|i| p.ti_end[i] == ti).collect();
+        let clock = std::time::Instant::now();
         let (births, mass_formed) = self.form_stars(ti);
         self.recouple();
+        timings.star_formation_feedback = clock.elapsed().as_secs_f64();
         let n = self.particles.len();
         let n_active = self.active.iter().filter(|&&a| a).count();
-        let min_ngb = self.compute_forces();
+        let min_ngb = self.compute_forces(&mut timings);
+        let clock = std::time::Instant::now();
         let fb_wake = self.apply_feedback(&births, ti);
+        timings.star_formation_feedback += clock.elapsed().as_secs_f64();
+        let clock = std::time::Instant::now();
         self.update_h2();
+        timings.h2_cooling_kick = clock.elapsed().as_secs_f64();
         let ng = self.particles.count(Species::Gas);
         let limiter = self.hydro.as_ref().and_then(|h| h.params.limiter_bins);
         let wanted: Vec<u8> = (0..n)
@@ -504,7 +529,9 @@ impl Simulation {
             })
             .collect();
         let active = std::mem::take(&mut self.active);
+        let clock = std::time::Instant::now();
         self.apply_kicks(&kicks, &active, ti);
+        timings.h2_cooling_kick += clock.elapsed().as_secs_f64();
         self.active = active;
         let mut woken = 0;
         if let Some(h) = &mut self.hydro {
@@ -548,6 +575,10 @@ impl Simulation {
             stars_formed: births.len(),
             mass_formed,
             dt_step: dt_drift,
+            timings: StepTimings {
+                total: started.elapsed().as_secs_f64(),
+                ..timings
+            },
         }
     }
 
@@ -868,7 +899,8 @@ impl Simulation {
     /// Forces on the particles flagged active, on the current positions: gravity
     /// for every species, plus pressure and viscosity for the gas. Returns the
     /// shortest neighbour bin of each gas particle.
-    fn compute_forces(&mut self) -> Vec<u8> {
+    fn compute_forces(&mut self, timings: &mut StepTimings) -> Vec<u8> {
+        let clock = std::time::Instant::now();
         let p = &mut self.particles;
         self.gravity.prepare(p);
         let old: Vec<f64> = p.acc.iter().map(|a| a.length()).collect();
@@ -879,6 +911,8 @@ impl Simulation {
         self.gravity
             .accelerations(p, Some(&self.active), Some(&old), &mut acc, &mut pot);
         p.pot = pot;
+        timings.gravity = clock.elapsed().as_secs_f64();
+        let clock = std::time::Instant::now();
         let mut min_ngb = Vec::new();
         if let Some(h) = &mut self.hydro {
             let (hydro_acc, bins) = h.forces(p, &self.timeline, self.ti_current, &self.active);
@@ -890,6 +924,7 @@ impl Simulation {
             min_ngb = bins;
         }
         p.acc = acc;
+        timings.hydro = clock.elapsed().as_secs_f64();
         min_ngb
     }
 

@@ -1,0 +1,106 @@
+//! The fiducial galaxy's cost (`baryon bench galaxy`): wall time per simulated
+//! Myr with all the physics, how it grows with N, and the share of each part
+//! of the step and of the output (stats, diagnostics tables, snapshots).
+
+use crate::config::Config;
+use crate::core::units::internal_to_myr;
+use crate::runner::{Runner, StatsCsv};
+use std::path::Path;
+use std::time::Instant;
+
+/// Header of `galaxy.csv`.
+pub const GALAXY_HEADER: &str = "n_per_type,particles,steps,sim_myr,wall_s,wall_s_per_myr,gravity,hydro,h2_cooling_kick,star_formation_feedback,other_step,output";
+
+/// One row: shares are fractions of the wall time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GalaxyRow {
+    /// Particles per type.
+    pub n_per_type: usize,
+    /// All particles.
+    pub particles: usize,
+    /// Steps taken.
+    pub steps: u64,
+    /// Simulated time covered [Myr].
+    pub sim_myr: f64,
+    /// Wall time [s].
+    pub wall_s: f64,
+    /// Shares of the wall time: gravity, hydro, h2 + cooling + kicks,
+    /// star formation + feedback, rest of the step, output.
+    pub shares: [f64; 6],
+}
+
+impl GalaxyRow {
+    /// The CSV line.
+    pub fn csv(&self) -> String {
+        let s: Vec<String> = self.shares.iter().map(|x| format!("{x:.4}")).collect();
+        format!(
+            "{},{},{},{:.3},{:.2},{:.3},{}",
+            self.n_per_type,
+            self.particles,
+            self.steps,
+            self.sim_myr,
+            self.wall_s,
+            self.wall_s / self.sim_myr,
+            s.join(",")
+        )
+    }
+}
+
+/// Runs `cfg` (the galaxy, initial conditions already made) for `myr` of
+/// simulated time with stats.csv, the diagnostics tables and snapshots
+/// written to `out`, timing each part.
+pub fn measure(cfg: &Config, myr: f64, out: &Path) -> std::io::Result<GalaxyRow> {
+    std::fs::create_dir_all(out)?;
+    let sim = cfg
+        .simulation()
+        .map_err(|e| std::io::Error::other(e.to_string()))?;
+    let particles = sim.particles.len();
+    let mut runner = Runner::new(sim, cfg.output.stats_every);
+    runner.observers.push(Box::new(StatsCsv::create(out)?));
+    runner.observers.push(Box::new(crate::galaxy_tables::GalaxyTables::create(
+        out,
+        cfg.output.snapshot_every_myr,
+        cfg.output.fourier_every_myr,
+        false,
+    )?));
+    #[cfg(feature = "hdf5")]
+    if cfg.output.snapshot_every_myr > 0.0 {
+        runner.observers.push(Box::new(crate::hdf5_io::SnapshotWriter::new(
+            out,
+            cfg.output.snapshot_every_myr,
+        )));
+    }
+    runner.start()?;
+    // One step first, untimed: it builds the cooling table (once per process).
+    runner.tick()?;
+    let t0 = runner.sim.time();
+    let t_end = t0 + crate::core::units::myr_to_internal(myr);
+    let started = Instant::now();
+    let mut parts = [0.0f64; 6];
+    let mut steps = 0;
+    while runner.sim.time() < t_end {
+        let clock = Instant::now();
+        let Some(r) = runner.tick()? else { continue };
+        let wall = clock.elapsed().as_secs_f64();
+        let t = r.timings;
+        parts[0] += t.gravity;
+        parts[1] += t.hydro;
+        parts[2] += t.h2_cooling_kick;
+        parts[3] += t.star_formation_feedback;
+        parts[4] += t.total - t.gravity - t.hydro - t.h2_cooling_kick - t.star_formation_feedback;
+        parts[5] += wall - t.total;
+        steps += 1;
+    }
+    for o in &mut runner.observers {
+        o.finish()?;
+    }
+    let wall_s = started.elapsed().as_secs_f64();
+    Ok(GalaxyRow {
+        n_per_type: particles / 3,
+        particles,
+        steps,
+        sim_myr: internal_to_myr(runner.sim.time() - t0),
+        wall_s,
+        shares: parts.map(|x| x / wall_s),
+    })
+}
