@@ -166,6 +166,26 @@ enum BenchCommand {
         #[arg(long, default_value = "reports/bench")]
         out: PathBuf,
     },
+    /// The galaxy's accuracy knobs at small N (θ, η, N): error of the
+    /// surface-density profile and of the stellar mass formed against run time.
+    Convergence {
+        /// Particles per type.
+        #[arg(long, default_value_t = 3000)]
+        n: usize,
+        /// Simulated time per run [Myr].
+        #[arg(long, default_value_t = 20.0)]
+        myr: f64,
+        /// Output folder for convergence.csv.
+        #[arg(long, default_value = "reports/bench")]
+        out: PathBuf,
+    },
+    /// Every suite at a size that takes about 20 minutes on 2 cores, then
+    /// out/report/accuracy.md with the tables and the work-precision plots.
+    All {
+        /// Output folder of the suites' tables.
+        #[arg(long, default_value = "out/report/bench")]
+        out: PathBuf,
+    },
     /// Cost of publishing and recording per step (needs the ros2, mcap and rerun features).
     Live {
         /// Particles per species (gas, stars, dark matter).
@@ -233,6 +253,8 @@ fn main() {
             },
         ),
         Command::Bench(BenchCommand::Hydro { out }) => bench_hydro(out),
+        Command::Bench(BenchCommand::Convergence { n, myr, out }) => bench_convergence(n, myr, out),
+        Command::Bench(BenchCommand::All { out }) => bench_all(out),
         Command::Bench(BenchCommand::Galaxy {
             n,
             myr,
@@ -665,6 +687,65 @@ fn make_ic(path: PathBuf, set: Vec<String>, out: Option<PathBuf>) -> anyhow::Res
     }
     #[cfg(not(feature = "hdf5"))]
     let _ = &mut p;
+    Ok(())
+}
+
+fn bench_convergence(n: usize, myr: f64, out: PathBuf) -> anyhow::Result<()> {
+    use baryon::bench::convergence::{scan, CONVERGENCE_HEADER};
+    std::fs::create_dir_all(&out)?;
+    println!("{CONVERGENCE_HEADER}");
+    let rows = scan(n, myr)?;
+    let path = out.join("convergence.csv");
+    std::fs::write(&path, format!("{CONVERGENCE_HEADER}\n{}\n", rows.join("\n")))?;
+    println!("wrote {}", path.display());
+    Ok(())
+}
+
+/// Every suite, then the accuracy report (tables; plots through scripts/accuracy_report.py
+/// when the project's .venv is there).
+fn bench_all(out: PathBuf) -> anyhow::Result<()> {
+    let started = Instant::now();
+    let mut times = Vec::new();
+    let mut clock = Instant::now();
+    let mut lap = |name: &str, times: &mut Vec<(String, f64)>| {
+        times.push((name.to_string(), clock.elapsed().as_secs_f64()));
+        eprintln!("bench all: {name} done in {:.0} s", clock.elapsed().as_secs_f64());
+        clock = Instant::now();
+    };
+    bench_gravity(
+        vec![10_000, 100_000],
+        2000,
+        out.clone(),
+        TreeShape::default(),
+    )?;
+    lap("gravity", &mut times);
+    bench_hydro(out.clone())?;
+    lap("hydro", &mut times);
+    bench_cooling(out.clone())?;
+    lap("cooling", &mut times);
+    bench_starformation(out.clone())?;
+    lap("star formation", &mut times);
+    bench_convergence(3000, 20.0, out.clone())?;
+    lap("galaxy convergence", &mut times);
+    let report = PathBuf::from("out/report");
+    std::fs::create_dir_all(&report)?;
+    let py = PathBuf::from(".venv/bin/python");
+    let python = if py.exists() { py } else { PathBuf::from("python3") };
+    let status = std::process::Command::new(&python)
+        .args(["scripts/accuracy_report.py"])
+        .arg(&out)
+        .arg(report.join("accuracy.md"))
+        .status();
+    match status {
+        Ok(s) if s.success() => {}
+        other => anyhow::bail!("scripts/accuracy_report.py failed ({other:?}); the tables are in {}", out.display()),
+    }
+    let summary: Vec<String> = times.iter().map(|(n, t)| format!("{n} {t:.0} s")).collect();
+    println!(
+        "bench all: {} in {:.1} min; out/report/accuracy.md",
+        summary.join(", "),
+        started.elapsed().as_secs_f64() / 60.0
+    );
     Ok(())
 }
 

@@ -1,5 +1,6 @@
 //! Error against run time for the gravity accuracy knobs (`baryon bench gravity`).
 
+pub mod convergence;
 pub mod cooling;
 pub mod galaxy;
 pub mod hydro;
