@@ -31,7 +31,8 @@ MYR_S = 3.15576e13
 def read_csv(path):
     """Columns of a CSV file as numpy arrays (strings kept where not numeric)."""
     with open(path) as f:
-        rows = list(csv.DictReader(f))
+        # A run still writing may leave a partial last line: drop short rows.
+        rows = [r for r in csv.DictReader(f) if None not in r.values()]
     out = {}
     if not rows:
         return out
@@ -84,6 +85,13 @@ def plot(out, t_snap=None):
     pd = out / "plots"
     pd.mkdir(exist_ok=True)
     written = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        fig.savefig(pd / name, dpi=90)
+        plt.close(fig)
+        written.append(name)
+
     s = read_csv(out / "stats.csv")
     fig, ax = plt.subplots(2, 2, figsize=(10, 7))
     ax[0, 0].plot(s["t_myr"], s["gas_mass_msun"])
@@ -94,10 +102,7 @@ def plot(out, t_snap=None):
     ax[1, 0].set(xlabel="t [Myr]", ylabel="H$_2$ mass fraction", title="global H$_2$ (fig. 5.9)")
     ax[1, 1].plot(s["t_myr"], s["cold_fraction"])
     ax[1, 1].set(xlabel="t [Myr]", ylabel="mass fraction < 1000 K", title="cold gas (fig. 5.13)")
-    fig.tight_layout()
-    fig.savefig(pd / "global.png", dpi=90)
-    plt.close(fig)
-    written.append("global.png")
+    save(fig, "global.png")
     if not (d / "profiles.csv").exists():
         return written
     prof = read_csv(d / "profiles.csv")
@@ -115,10 +120,7 @@ def plot(out, t_snap=None):
     ax[0].legend()
     ax[1].plot(r, p["sfr_msun_per_yr"], drawstyle="steps-mid")
     ax[1].set(xlabel="R [kpc]", ylabel="SFR per 0.5 kpc annulus [M$_\\odot$/yr]", title="SFR against radius (fig. 5.16)")
-    fig.tight_layout()
-    fig.savefig(pd / "profiles.png", dpi=90)
-    plt.close(fig)
-    written.append("profiles.png")
+    save(fig, "profiles.png")
 
     ph = read_csv(d / "phase.csv")
     if ph:
@@ -129,10 +131,7 @@ def plot(out, t_snap=None):
                       norm=matplotlib.colors.LogNorm())
         fig.colorbar(h[3], label="mass fraction")
         ax.set(xlabel="log n$_H$ [cm$^{-3}$]", ylabel="log T [K]", title=f"t = {t0:.0f} Myr (fig. 5.7)")
-        fig.tight_layout()
-        fig.savefig(pd / "phase.png", dpi=90)
-        plt.close(fig)
-        written.append("phase.png")
+        save(fig, "phase.png")
 
     ks = read_csv(d / "ks.csv")
     if ks:
@@ -146,10 +145,7 @@ def plot(out, t_snap=None):
             a.set(xlabel=f"$\\Sigma$ {lab} [M$_\\odot$ pc$^{{-2}}$]", title=f"{lab}, t = {t0:.0f} Myr")
         ax[0].set_ylabel("$\\Sigma_{SFR}$ [M$_\\odot$ yr$^{-1}$ kpc$^{-2}$]")
         ax[0].legend()
-        fig.tight_layout()
-        fig.savefig(pd / "ks.png", dpi=90)
-        plt.close(fig)
-        written.append("ks.png")
+        save(fig, "ks.png")
 
     fo = read_csv(d / "fourier_m2.csv")
     if fo:
@@ -179,10 +175,7 @@ def plot(out, t_snap=None):
             im = ax[1, j].pcolormesh(om, radii + 0.25, np.array(spec), shading="nearest")
             ax[1, j].set(xlabel="pattern speed $\\Omega_p$ [km/s/kpc]", ylabel="R [kpc]",
                          title=f"{comp}: time Fourier transform (fig. 5.6)")
-        fig.tight_layout()
-        fig.savefig(pd / "fourier.png", dpi=90)
-        plt.close(fig)
-        written.append("fourier.png")
+        save(fig, "fourier.png")
 
     ve = read_csv(d / "vertical.csv")
     if ve:
@@ -195,10 +188,7 @@ def plot(out, t_snap=None):
             a.plot(r, q[k], "o-")
             a.set(xlabel="R [kpc]", ylabel=lab)
         ax[0].set_title(f"gas, t = {t0:.0f} Myr (figs. 5.22, 5.23)")
-        fig.tight_layout()
-        fig.savefig(pd / "vertical.png", dpi=90)
-        plt.close(fig)
-        written.append("vertical.png")
+        save(fig, "vertical.png")
     return written
 
 

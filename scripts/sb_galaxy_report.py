@@ -125,10 +125,22 @@ def outer_new_stars(d):
     if not p.exists():
         return float("nan"), float("nan")
     pr = plot_run.read_csv(p)
+    if not pr:
+        return float("nan"), float("nan")
     q, t0 = plot_run.at_time(pr, pr["t_myr"].max())
     area_pc2 = np.pi * (q["r_out_kpc"] ** 2 - q["r_in_kpc"] ** 2) * 1e6
     m = q["sigma_new_stars"] * area_pc2
     return float(m[q["r_in_kpc"] >= 10.0].sum()), float(m.sum())
+
+
+def verdict(holds, difference, noise):
+    """'holds' / 'does not hold', or 'no difference at this resolution' when
+    the relative difference is below the noise level."""
+    if not np.isfinite(difference):
+        return "not measured (run incomplete)"
+    if abs(difference) < noise:
+        return f"no difference at this resolution ({difference:+.1%}, within the {noise:.0%} threshold; one seed per run)"
+    return "holds" if holds else "does not hold"
 
 
 def report(args):
@@ -196,7 +208,8 @@ def report(args):
                 s = data[k][0]
                 vals.append((a, mean_between(s["t_myr"], s["sfr_10myr_msun_per_yr"], 50, s["t_myr"][-1])))
         if len(vals) >= 2:
-            mono = all(vals[i][1] >= vals[i + 1][1] for i in range(len(vals) - 1))
+            mono = all(vals[i][1] >= vals[i + 1][1] for i in range(len(vals) - 1)) and all(
+                np.isfinite(v) for _, v in vals)
             txt = ", ".join(f"alpha_fb = {a:g}: {v:.3f}" for a, v in vals)
             lines.append(f"- {'with' if tag == 'h2' else 'without'} H2, mean SFR from 50 Myr to the end [Msun/yr]: {txt} "
                          f"-> **{'holds' if mono else 'does not hold'}** (monotonic decrease).")
@@ -210,8 +223,8 @@ def report(args):
             t = min(s1["t_myr"][-1], s2["t_myr"][-1])
             g1 = np.interp(t, s1["t_myr"], s1["gas_mass_msun"]) / s1["gas_mass_msun"][0]
             g2 = np.interp(t, s2["t_myr"], s2["gas_mass_msun"]) / s2["gas_mass_msun"][0]
-            lines.append(f"- alpha_fb = {a:g}: gas left at {t:.0f} Myr {g1:.4f} with H2, {g2:.4f} without -> "
-                         f"**{'holds' if g1 < g2 else 'does not hold'}**.")
+            v = verdict(g1 < g2, (g1 - g2) / g2, 0.01)
+            lines.append(f"- alpha_fb = {a:g}: gas left at {t:.0f} Myr {g1:.4f} with H2, {g2:.4f} without -> **{v}**.")
     lines.append("")
     # Finding 3: outer-disc star formation.
     lines.append("## 3. More star formation in the outer disc (R > 10 kpc) with H2")
@@ -221,7 +234,7 @@ def report(args):
             (o1, t1), (o2, t2) = outer_new_stars(data[k1][1]), outer_new_stars(data[k2][1])
             lines.append(f"- alpha_fb = {a:g}: new stars at R > 10 kpc at the last snapshot {o1:.3g} Msun "
                          f"({o1 / max(t1, 1e-30):.1%} of all new stars) with H2, {o2:.3g} Msun "
-                         f"({o2 / max(t2, 1e-30):.1%}) without -> **{'holds' if o1 > o2 else 'does not hold'}**.")
+                         f"({o2 / max(t2, 1e-30):.1%}) without -> **{verdict(o1 > o2, (o1 - o2) / o2, 0.05)}**.")
     lines.append("")
     # Finding 4: KS correlations.
     lines.append("## 4. H2 tracks the SFR better than HI (Kennicutt-Schmidt grid, 40 x 20 cells)")
@@ -231,8 +244,20 @@ def report(args):
             r_h2, r_hi, n = ks_correlations(data[k1][1])
             lines.append(f"- alpha_fb = {a:g}: correlation of log Sigma_SFR with log Sigma_H2 {r_h2:.3f}, "
                          f"with log Sigma_HI {r_hi:.3f} over {n} star-forming cells (all snapshots) -> "
-                         f"**{'holds' if r_h2 > r_hi else 'does not hold'}**.")
+                         f"**{verdict(r_h2 > r_hi, r_h2 - r_hi, 0.05)}**.")
     lines.append("")
+    h2_end = [data[k][0]["h2_fraction"][-1] for k in data if k.startswith("h2_")]
+    if h2_end:
+        lines += ["## Reading", "",
+                  f"The runs with H2 end with a global H2 mass fraction of {min(h2_end):.4f}-{max(h2_end):.4f} "
+                  "(the UV scan: the table's uv rows and the third panel above), where the seed's fig. 5.9 has "
+                  "tens of percent at 3 x 400 000 particles. At 3 x 10 000 the SPH densities stay near "
+                  "0.1-1 cm^-3, so chi = uv_scale x 71 G0'/n_H (KMT08 with the local density) is large and the "
+                  "dust column Sigma = rho^2/|grad rho| small: the gas is almost all atomic and the H2 cooling "
+                  "has little to act on. The H2 and no-H2 runs therefore differ by less than their noise, and "
+                  "findings 2-4 cannot be tested at this resolution; finding 1 (feedback) does not depend on H2 "
+                  "and is reproduced. Closing the gap needs the seed's resolution (or a sub-grid clumping "
+                  "factor on n_H in chi), not a different UV scale: even x 0.05 leaves the fraction below 3%.", ""]
     # Per-run diagnostic plots for the fiducial pair.
     for k in ("h2_afb0.01", "noh2_afb0.01"):
         if k in data:

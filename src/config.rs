@@ -1093,7 +1093,12 @@ impl Config {
                 number_in("ic.age_spread_myr", *age_spread_myr, 0.0, 1e4)?;
             }
             IcConfig::Particles { particles } => {
-                check(!particles.is_empty(), "ic.particles", "[]", "at least one particle")?;
+                check(
+                    !particles.is_empty(),
+                    "ic.particles",
+                    "[]",
+                    "at least one particle",
+                )?;
                 for (k, q) in particles.iter().enumerate() {
                     let key = |f: &str| format!("ic.particles[{k}].{f}");
                     check(
@@ -1109,7 +1114,10 @@ impl Config {
                         "a positive number",
                     )?;
                     check(
-                        q.pos_kpc.iter().chain(&q.vel_km_s).all(|x| x.is_finite() && x.abs() <= 1e7),
+                        q.pos_kpc
+                            .iter()
+                            .chain(&q.vel_km_s)
+                            .all(|x| x.is_finite() && x.abs() <= 1e7),
                         &key("pos_kpc"),
                         format!("{:?} / {:?}", q.pos_kpc, q.vel_km_s),
                         "finite positions and velocities within 1e7 kpc and km/s",
@@ -1215,7 +1223,10 @@ impl Config {
         }
         // Feedback comes from stars born in the run; only scenes that start
         // with such stars (feedback_blast, a file with PartType4) do without.
-        let born_stars = matches!(self.ic, IcConfig::FeedbackBlast { .. } | IcConfig::File { .. });
+        let born_stars = matches!(
+            self.ic,
+            IcConfig::FeedbackBlast { .. } | IcConfig::File { .. }
+        );
         if self.has(Module::Feedback) && !self.has(Module::StarFormation) && !born_stars {
             return Err(invalid(
                 "scene.modules",
@@ -1341,8 +1352,18 @@ impl Config {
             "an integer >= 1",
         )?;
         let o = &self.output;
-        check(o.record_every >= 1, "output.record_every", o.record_every, "an integer >= 1")?;
-        number_in("output.checkpoint_every_minutes", o.checkpoint_every_minutes, 0.0, 1e5)?;
+        check(
+            o.record_every >= 1,
+            "output.record_every",
+            o.record_every,
+            "an integer >= 1",
+        )?;
+        number_in(
+            "output.checkpoint_every_minutes",
+            o.checkpoint_every_minutes,
+            0.0,
+            1e5,
+        )?;
         number_in("output.snapshot_every_myr", o.snapshot_every_myr, 0.0, 1e5)?;
         number_in("output.fourier_every_myr", o.fourier_every_myr, 0.0, 1e5)?;
         #[cfg(not(feature = "hdf5"))]
@@ -1646,12 +1667,19 @@ impl Config {
             .map(|q| DVec3::from_array(q.pos_kpc).length())
             .fold(1.0f64, f64::max);
         for s in Species::ALL {
-            for (id, q) in list.iter().enumerate().filter(|(_, q)| q.species == s.name()) {
+            for (id, q) in list
+                .iter()
+                .enumerate()
+                .filter(|(_, q)| q.species == s.name())
+            {
                 let (x, v) = (DVec3::from_array(q.pos_kpc), DVec3::from_array(q.vel_km_s));
                 match s {
                     Species::Gas => {
                         p.push_gas(id as u64, q.mass_1e10msun, x, v, 0.0, 0.1 * extent);
-                        u.push(crate::core::units::u_of_temperature(q.temperature_k, self.hydro.gamma));
+                        u.push(crate::core::units::u_of_temperature(
+                            q.temperature_k,
+                            self.hydro.gamma,
+                        ));
                     }
                     Species::NewStars => {
                         p.push_new_star(id as u64, q.mass_1e10msun, x, v, f64::NEG_INFINITY, 0.0)
@@ -1661,7 +1689,12 @@ impl Config {
             }
         }
         if !u.is_empty() {
-            crate::core::scene::gas::entropy_for_energies(&mut p, &self.boundary(), self.hydro.gamma, &u);
+            crate::core::scene::gas::entropy_for_energies(
+                &mut p,
+                &self.boundary(),
+                self.hydro.gamma,
+                &u,
+            );
         }
         p
     }

@@ -156,7 +156,8 @@ impl GalaxyTables {
             .iter()
             .flat_map(|&s| p.range(s))
             .collect();
-        let comps: [(&str, Vec<usize>); 2] = [("gas", p.range(Species::Gas).collect()), ("stars", stars)];
+        let comps: [(&str, Vec<usize>); 2] =
+            [("gas", p.range(Species::Gas).collect()), ("stars", stars)];
         for (name, idx) in comps {
             if idx.is_empty() {
                 continue;
@@ -185,8 +186,16 @@ impl GalaxyTables {
         let gpos = &p.pos[g.clone()];
         let gm = &p.mass[g.clone()];
         let f2 = &p.gas.h2_fraction;
-        let m_hi: Vec<f64> = gm.iter().zip(f2).map(|(m, f)| m * HYDROGEN_MASS_FRACTION * (1.0 - f)).collect();
-        let m_h2: Vec<f64> = gm.iter().zip(f2).map(|(m, f)| m * HYDROGEN_MASS_FRACTION * f).collect();
+        let m_hi: Vec<f64> = gm
+            .iter()
+            .zip(f2)
+            .map(|(m, f)| m * HYDROGEN_MASS_FRACTION * (1.0 - f))
+            .collect();
+        let m_h2: Vec<f64> = gm
+            .iter()
+            .zip(f2)
+            .map(|(m, f)| m * HYDROGEN_MASS_FRACTION * f)
+            .collect();
         let m_h: Vec<f64> = gm.iter().map(|m| m * HYDROGEN_MASS_FRACTION).collect();
         let stars: Vec<usize> = [Species::Disc, Species::Bulge, Species::NewStars]
             .iter()
@@ -209,7 +218,11 @@ impl GalaxyTables {
         let to_pc2 = 1e10 / 1e6;
         let sd = |pos: &[DVec3], m: &[f64]| surface_density(pos, m, c, &edges);
         let (s_gas, s_hi, s_h2) = (sd(gpos, gm), sd(gpos, &m_hi), sd(gpos, &m_h2));
-        let (s_st, s_new, s_young) = (sd(&spos, &sm), sd(&p.pos[ns.clone()], &p.mass[ns.clone()]), sd(&ypos, &ym));
+        let (s_st, s_new, s_young) = (
+            sd(&spos, &sm),
+            sd(&p.pos[ns.clone()], &p.mass[ns.clone()]),
+            sd(&ypos, &ym),
+        );
         for k in 0..edges.len() - 1 {
             let area_kpc2 = std::f64::consts::PI * (edges[k + 1].powi(2) - edges[k].powi(2));
             let sigma_sfr = s_young[k] * 1e10 / (SFR_WINDOW_MYR * 1e6);
@@ -229,7 +242,8 @@ impl GalaxyTables {
         }
         // Vertical structure of the gas per 1 kpc annulus.
         let vedges: Vec<f64> = (0..=20).map(|k| k as f64).collect();
-        let mut bins: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = vec![Default::default(); vedges.len() - 1];
+        let mut bins: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> =
+            vec![Default::default(); vedges.len() - 1];
         for (i, x) in gpos.iter().enumerate() {
             let d = *x - c;
             let k = vedges.partition_point(|&e| e <= d.truncate().length());
@@ -246,10 +260,19 @@ impl GalaxyTables {
             }
             let zh = half_density_height(z, m);
             let beyond = |h: f64| {
-                z.iter().zip(m).filter(|(&zi, _)| zi > h).fold(0.0, |a, (_, &mi)| a + mi) / mt
+                z.iter()
+                    .zip(m)
+                    .filter(|(&zi, _)| zi > h)
+                    .fold(0.0, |a, (_, &mi)| a + mi)
+                    / mt
             };
             let mean = vz.iter().zip(m).map(|(v, mi)| v * mi).sum::<f64>() / mt;
-            let var = vz.iter().zip(m).map(|(v, mi)| mi * (v - mean).powi(2)).sum::<f64>() / mt;
+            let var = vz
+                .iter()
+                .zip(m)
+                .map(|(v, mi)| mi * (v - mean).powi(2))
+                .sum::<f64>()
+                / mt;
             writeln!(
                 self.vertical.0,
                 "{t_myr:.4},{},{},{},{},{:.6e},{:.4}",
@@ -266,16 +289,28 @@ impl GalaxyTables {
         if total > 0.0 && f.sim.has_thermal_gas() {
             let mut cells = std::collections::BTreeMap::<(i32, i32), f64>::new();
             for i in 0..gm.len() {
-                let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, p.gas.entropy[i], p.gas.rho[i]);
+                let u = crate::core::hydro::sph::Hydro::u_from_entropy(
+                    gamma,
+                    p.gas.entropy[i],
+                    p.gas.rho[i],
+                );
                 let tk = temperature_k_h2(u, gamma, f2[i]);
                 let nh = n_h_cm3(p.gas.rho[i]);
                 if tk > 0.0 && nh > 0.0 {
-                    let key = ((nh.log10() * 10.0).floor() as i32, (tk.log10() * 10.0).floor() as i32);
+                    let key = (
+                        (nh.log10() * 10.0).floor() as i32,
+                        (tk.log10() * 10.0).floor() as i32,
+                    );
                     *cells.entry(key).or_default() += gm[i] / total;
                 }
             }
             for ((a, b), w) in cells {
-                writeln!(self.phase.0, "{t_myr:.4},{:.1},{:.1},{w:.6e}", a as f64 / 10.0, b as f64 / 10.0)?;
+                writeln!(
+                    self.phase.0,
+                    "{t_myr:.4},{:.1},{:.1},{w:.6e}",
+                    a as f64 / 10.0,
+                    b as f64 / 10.0
+                )?;
             }
         }
         // The Kennicutt–Schmidt polar grid: 40 × 20 cells out to 20 kpc.
@@ -285,7 +320,12 @@ impl GalaxyTables {
             writeln!(
                 self.ks.0,
                 "{t_myr:.4},{},{},{j},{:.6e},{:.6e},{:.6e},{:.6e}",
-                cell.r.0, cell.r.1, cell.sigma_gas, khi[j].sigma_gas, kh2[j].sigma_gas, cell.sigma_sfr
+                cell.r.0,
+                cell.r.1,
+                cell.sigma_gas,
+                khi[j].sigma_gas,
+                kh2[j].sigma_gas,
+                cell.sigma_sfr
             )?;
         }
         Ok(())
@@ -320,7 +360,13 @@ impl Observer for GalaxyTables {
     }
 
     fn finish(&mut self) -> std::io::Result<()> {
-        for t in [&mut self.profiles, &mut self.vertical, &mut self.phase, &mut self.ks, &mut self.fourier] {
+        for t in [
+            &mut self.profiles,
+            &mut self.vertical,
+            &mut self.phase,
+            &mut self.ks,
+            &mut self.fourier,
+        ] {
             t.0.flush()?;
         }
         Ok(())

@@ -192,10 +192,24 @@ fn write_to(path: &Path, p: &Particles, h: &Header) -> Result<(), Hdf5Error> {
         vec3("Coordinates", &p.pos[r.clone()], KPC_CM, "position [kpc]").map_err(&e)?;
         vec3("Velocities", &p.vel[r.clone()], KMS_CM_S, "velocity [km/s]").map_err(&e)?;
         let n = r.len();
-        dataset(&g, "Masses", &p.mass[r.clone()], &[n], MASS_UNIT_G, "mass [1e10 Msun]")
-            .map_err(&e)?;
-        dataset(&g, "ParticleIDs", &p.id[r.clone()], &[n], 1.0, "unique identifier")
-            .map_err(&e)?;
+        dataset(
+            &g,
+            "Masses",
+            &p.mass[r.clone()],
+            &[n],
+            MASS_UNIT_G,
+            "mass [1e10 Msun]",
+        )
+        .map_err(&e)?;
+        dataset(
+            &g,
+            "ParticleIDs",
+            &p.id[r.clone()],
+            &[n],
+            1.0,
+            "unique identifier",
+        )
+        .map_err(&e)?;
         match s {
             Species::Gas => {
                 let gas = &p.gas;
@@ -204,7 +218,12 @@ fn write_to(path: &Path, p: &Particles, h: &Header) -> Result<(), Hdf5Error> {
                     .collect();
                 let z: Vec<f64> = gas.metallicity.iter().map(|&f| metal_fraction(f)).collect();
                 for (name, v, cgs, what) in [
-                    ("Density", &gas.rho, DENSITY_UNIT_CGS, "SPH density [1e10 Msun/kpc^3]"),
+                    (
+                        "Density",
+                        &gas.rho,
+                        DENSITY_UNIT_CGS,
+                        "SPH density [1e10 Msun/kpc^3]",
+                    ),
                     (
                         "InternalEnergy",
                         &u,
@@ -217,16 +236,41 @@ fn write_to(path: &Path, p: &Particles, h: &Header) -> Result<(), Hdf5Error> {
                         KPC_CM,
                         "kernel support radius h (GADGET convention: W = 0 beyond h) [kpc]",
                     ),
-                    ("Entropy", &gas.entropy, 1.0, "entropic function A = P / rho^gamma [internal]"),
-                    ("Metallicity", &z, 1.0, "metal mass fraction, Z_sun = 0.0134 times 10^[Fe/H]"),
-                    ("H2Fraction", &gas.h2_fraction, 1.0, "mass fraction of the hydrogen in H2"),
-                    ("InitialMasses", &gas.initial_mass, MASS_UNIT_G, "mass at the start of the run [1e10 Msun]"),
+                    (
+                        "Entropy",
+                        &gas.entropy,
+                        1.0,
+                        "entropic function A = P / rho^gamma [internal]",
+                    ),
+                    (
+                        "Metallicity",
+                        &z,
+                        1.0,
+                        "metal mass fraction, Z_sun = 0.0134 times 10^[Fe/H]",
+                    ),
+                    (
+                        "H2Fraction",
+                        &gas.h2_fraction,
+                        1.0,
+                        "mass fraction of the hydrogen in H2",
+                    ),
+                    (
+                        "InitialMasses",
+                        &gas.initial_mass,
+                        MASS_UNIT_G,
+                        "mass at the start of the run [1e10 Msun]",
+                    ),
                 ] {
                     dataset(&g, name, &v[..n], &[n], cgs, what).map_err(&e)?;
                 }
             }
             Species::NewStars => {
-                let z: Vec<f64> = p.stars.metallicity.iter().map(|&f| metal_fraction(f)).collect();
+                let z: Vec<f64> = p
+                    .stars
+                    .metallicity
+                    .iter()
+                    .map(|&f| metal_fraction(f))
+                    .collect();
                 dataset(
                     &g,
                     "StellarFormationTime",
@@ -236,8 +280,15 @@ fn write_to(path: &Path, p: &Particles, h: &Header) -> Result<(), Hdf5Error> {
                     "time of birth [kpc/(km/s)]",
                 )
                 .map_err(&e)?;
-                dataset(&g, "Metallicity", &z, &[n], 1.0, "metal mass fraction inherited from the gas")
-                    .map_err(&e)?;
+                dataset(
+                    &g,
+                    "Metallicity",
+                    &z,
+                    &[n],
+                    1.0,
+                    "metal mass fraction inherited from the gas",
+                )
+                .map_err(&e)?;
             }
             _ => {}
         }
@@ -265,7 +316,9 @@ fn attr_slice<T: hdf5::H5Type>(g: &hdf5::Group, name: &str, v: &[T]) -> hdf5::Re
 
 fn text(loc: &hdf5::Location, name: &str, v: &str) -> hdf5::Result<()> {
     let s: VarLenUnicode = v.parse().map_err(|e| hdf5::Error::from(format!("{e}")))?;
-    loc.new_attr::<VarLenUnicode>().create(name)?.write_scalar(&s)
+    loc.new_attr::<VarLenUnicode>()
+        .create(name)?
+        .write_scalar(&s)
 }
 
 /// A dataset of `shape` with SWIFT's and pynbody's unit attributes.
@@ -294,7 +347,10 @@ fn dataset<T: hdf5::H5Type>(
     .map_or("", |(_, u)| u);
     text(&d, "VarDescription", &format!("{what}: {unit}"))?;
     for (a, x) in [
-        ("Conversion factor to CGS (not including cosmological corrections)", cgs),
+        (
+            "Conversion factor to CGS (not including cosmological corrections)",
+            cgs,
+        ),
         ("CGSConversionFactor", cgs),
         ("h-scale-exponent", 0.0),
         ("aexp-scale-exponent", 0.0),
@@ -460,16 +516,30 @@ pub fn read(path: &Path, gamma: f64, boundary: &Boundary) -> Result<Loaded, Hdf5
                 if let Some(h) = &h {
                     reader.check(&group, "SmoothingLength", h, |x| x > 0.0, "h > 0")?;
                 }
-                if let Some(rho) = reader.opt(&g, &group, "Density", n, sc.mass / sc.length.powi(3))? {
+                if let Some(rho) =
+                    reader.opt(&g, &group, "Density", n, sc.mass / sc.length.powi(3))?
+                {
                     reader.check(&group, "Density", &rho, |x| x >= 0.0, "a density >= 0")?;
                 }
                 let z = reader.opt(&g, &group, "Metallicity", n, 1.0)?;
                 if let Some(z) = &z {
-                    reader.check(&group, "Metallicity", z, |x| (0.0..=1.0).contains(&x), "a mass fraction in [0, 1]")?;
+                    reader.check(
+                        &group,
+                        "Metallicity",
+                        z,
+                        |x| (0.0..=1.0).contains(&x),
+                        "a mass fraction in [0, 1]",
+                    )?;
                 }
                 let f2 = reader.opt(&g, &group, "H2Fraction", n, 1.0)?;
                 if let Some(f2) = &f2 {
-                    reader.check(&group, "H2Fraction", f2, |x| (0.0..=1.0).contains(&x), "a fraction in [0, 1]")?;
+                    reader.check(
+                        &group,
+                        "H2Fraction",
+                        f2,
+                        |x| (0.0..=1.0).contains(&x),
+                        "a fraction in [0, 1]",
+                    )?;
                 }
                 let m0 = reader.opt(&g, &group, "InitialMasses", n, sc.mass)?;
                 let h_guess = h.unwrap_or_else(|| vec![guess_h(&pos, 50); n]);
@@ -486,7 +556,13 @@ pub fn read(path: &Path, gamma: f64, boundary: &Boundary) -> Result<Loaded, Hdf5
             Species::NewStars => {
                 let birth = reader.opt(&g, &group, "StellarFormationTime", n, sc.time)?;
                 if let Some(b) = &birth {
-                    reader.check(&group, "StellarFormationTime", b, |x| x <= time, "a time of birth before the header's Time")?;
+                    reader.check(
+                        &group,
+                        "StellarFormationTime",
+                        b,
+                        |x| x <= time,
+                        "a time of birth before the header's Time",
+                    )?;
                 }
                 let z = reader.opt(&g, &group, "Metallicity", n, 1.0)?;
                 for i in 0..n {
@@ -523,7 +599,9 @@ pub fn read(path: &Path, gamma: f64, boundary: &Boundary) -> Result<Loaded, Hdf5
 /// A first smoothing length [kpc] holding about `n_ngb` neighbours at the mean
 /// density of the particles' bounding box.
 fn guess_h(pos: &[DVec3], n_ngb: usize) -> f64 {
-    let (lo, hi) = pos.iter().fold((DVec3::MAX, DVec3::MIN), |(a, b), x| (a.min(*x), b.max(*x)));
+    let (lo, hi) = pos
+        .iter()
+        .fold((DVec3::MAX, DVec3::MIN), |(a, b), x| (a.min(*x), b.max(*x)));
     let v = (hi - lo).max(DVec3::splat(1e-3)).element_product();
     (3.0 * n_ngb as f64 * v / (4.0 * std::f64::consts::PI * pos.len() as f64)).cbrt()
 }
@@ -544,7 +622,12 @@ impl Reader<'_> {
 
     fn rows(&self, group: &str, name: &str, got: usize, n: usize) -> Result<(), Hdf5Error> {
         if got != n {
-            return Err(self.shape_err(group, name, vec![got], format!("{n} rows like Coordinates")));
+            return Err(self.shape_err(
+                group,
+                name,
+                vec![got],
+                format!("{n} rows like Coordinates"),
+            ));
         }
         Ok(())
     }
@@ -558,7 +641,10 @@ impl Reader<'_> {
         allowed: &'static str,
     ) -> Result<(), Hdf5Error> {
         // NaN and +inf never pass; −inf only where `ok` allows it (birth times).
-        match v.iter().position(|&x| x.is_nan() || x == f64::INFINITY || !ok(x)) {
+        match v
+            .iter()
+            .position(|&x| x.is_nan() || x == f64::INFINITY || !ok(x))
+        {
             Some(i) => Err(Hdf5Error::Value {
                 path: self.path.into(),
                 dataset: format!("{group}/{name}"),
@@ -571,7 +657,13 @@ impl Reader<'_> {
     }
 
     /// An N × 3 dataset, finite, times `scale`.
-    fn vec3(&self, g: &hdf5::Group, group: &str, name: &str, scale: f64) -> Result<Vec<DVec3>, Hdf5Error> {
+    fn vec3(
+        &self,
+        g: &hdf5::Group,
+        group: &str,
+        name: &str,
+        scale: f64,
+    ) -> Result<Vec<DVec3>, Hdf5Error> {
         let d = g.dataset(name).map_err(|_| Hdf5Error::Missing {
             path: self.path.into(),
             dataset: format!("{group}/{name}"),
@@ -593,11 +685,20 @@ impl Reader<'_> {
                 });
             }
         }
-        Ok(v.chunks_exact(3).map(|c| DVec3::new(c[0], c[1], c[2]) * scale).collect())
+        Ok(v.chunks_exact(3)
+            .map(|c| DVec3::new(c[0], c[1], c[2]) * scale)
+            .collect())
     }
 
     /// An optional N-vector, times `scale`.
-    fn opt(&self, g: &hdf5::Group, group: &str, name: &str, n: usize, scale: f64) -> Result<Option<Vec<f64>>, Hdf5Error> {
+    fn opt(
+        &self,
+        g: &hdf5::Group,
+        group: &str,
+        name: &str,
+        n: usize,
+        scale: f64,
+    ) -> Result<Option<Vec<f64>>, Hdf5Error> {
         let Ok(d) = g.dataset(name) else {
             return Ok(None);
         };
@@ -653,7 +754,9 @@ impl crate::runner::Observer for SnapshotWriter {
         if !self.cadence.due(t) {
             return Ok(());
         }
-        let path = self.dir.join(format!("snapshot_{:04}.hdf5", self.cadence.index(t)));
+        let path = self
+            .dir
+            .join(format!("snapshot_{:04}.hdf5", self.cadence.index(t)));
         write_simulation(&path, f.sim).map_err(std::io::Error::other)
     }
 }

@@ -271,7 +271,12 @@ fn main() {
             out,
         }) => bench_live(n, steps, points, &endpoint, out),
         Command::Interfaces(c) => interfaces(c),
-        Command::Ic { config, mut set, n, out } => {
+        Command::Ic {
+            config,
+            mut set,
+            n,
+            out,
+        } => {
             if let Some(n) = n {
                 set.push(format!("ic.n_per_type={n}"));
             }
@@ -422,10 +427,12 @@ fn run(
     let _ = rerun_connect;
     if cfg.output.snapshot_every_myr > 0.0 {
         #[cfg(feature = "hdf5")]
-        runner.observers.push(Box::new(baryon::hdf5_io::SnapshotWriter::new(
-            &dir,
-            cfg.output.snapshot_every_myr,
-        )));
+        runner
+            .observers
+            .push(Box::new(baryon::hdf5_io::SnapshotWriter::new(
+                &dir,
+                cfg.output.snapshot_every_myr,
+            )));
     }
     if cfg.output.galaxy_tables {
         runner.observers.push(Box::new(
@@ -680,7 +687,11 @@ fn make_ic(path: PathBuf, set: Vec<String>, out: Option<PathBuf>) -> anyhow::Res
                 feedback: cfg.has(baryon::core::scene::Module::Feedback),
             };
             baryon::hdf5_io::write(&out, &p, &header)?;
-            println!("written to {} (use [ic] kind = \"file\", path = \"{}\")", out.display(), out.display());
+            println!(
+                "written to {} (use [ic] kind = \"file\", path = \"{}\")",
+                out.display(),
+                out.display()
+            );
         }
         #[cfg(not(feature = "hdf5"))]
         anyhow::bail!("--out {}: this build has no `hdf5` feature", out.display());
@@ -696,7 +707,10 @@ fn bench_convergence(n: usize, myr: f64, out: PathBuf) -> anyhow::Result<()> {
     println!("{CONVERGENCE_HEADER}");
     let rows = scan(n, myr)?;
     let path = out.join("convergence.csv");
-    std::fs::write(&path, format!("{CONVERGENCE_HEADER}\n{}\n", rows.join("\n")))?;
+    std::fs::write(
+        &path,
+        format!("{CONVERGENCE_HEADER}\n{}\n", rows.join("\n")),
+    )?;
     println!("wrote {}", path.display());
     Ok(())
 }
@@ -709,7 +723,10 @@ fn bench_all(out: PathBuf) -> anyhow::Result<()> {
     let mut clock = Instant::now();
     let mut lap = |name: &str, times: &mut Vec<(String, f64)>| {
         times.push((name.to_string(), clock.elapsed().as_secs_f64()));
-        eprintln!("bench all: {name} done in {:.0} s", clock.elapsed().as_secs_f64());
+        eprintln!(
+            "bench all: {name} done in {:.0} s",
+            clock.elapsed().as_secs_f64()
+        );
         clock = Instant::now();
     };
     bench_gravity(
@@ -730,7 +747,11 @@ fn bench_all(out: PathBuf) -> anyhow::Result<()> {
     let report = PathBuf::from("out/report");
     std::fs::create_dir_all(&report)?;
     let py = PathBuf::from(".venv/bin/python");
-    let python = if py.exists() { py } else { PathBuf::from("python3") };
+    let python = if py.exists() {
+        py
+    } else {
+        PathBuf::from("python3")
+    };
     let status = std::process::Command::new(&python)
         .args(["scripts/accuracy_report.py"])
         .arg(&out)
@@ -738,7 +759,10 @@ fn bench_all(out: PathBuf) -> anyhow::Result<()> {
         .status();
     match status {
         Ok(s) if s.success() => {}
-        other => anyhow::bail!("scripts/accuracy_report.py failed ({other:?}); the tables are in {}", out.display()),
+        other => anyhow::bail!(
+            "scripts/accuracy_report.py failed ({other:?}); the tables are in {}",
+            out.display()
+        ),
     }
     let summary: Vec<String> = times.iter().map(|(n, t)| format!("{n} {t:.0} s")).collect();
     println!(

@@ -5,11 +5,16 @@ use baryon::config::Config;
 use std::path::Path;
 use std::process::Command;
 
-fn err(overrides: &[&str]) -> String {
+/// The refusal of scene `file` with `overrides`.
+fn refused(file: &str, overrides: &[&str]) -> String {
     let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
-    Config::load(Path::new("config/plummer.toml"), &o)
+    Config::load(Path::new(file), &o)
         .expect_err("must be refused")
         .to_string()
+}
+
+fn err(overrides: &[&str]) -> String {
+    refused("config/plummer.toml", overrides)
 }
 
 #[test]
@@ -55,27 +60,23 @@ fn config_errors_name_the_key() {
         e.contains("scene.modules") && e.contains("hydro") && e.contains("h2_slab"),
         "{e}"
     );
-    let slab = |o: &[&str]| {
-        let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
-        Config::load(Path::new("config/h2_slab.toml"), &o)
-            .expect_err("must be refused")
-            .to_string()
-    };
+    let slab = |o: &[&str]| refused("config/h2_slab.toml", o);
     let e = slab(&["h2.uv_scale=-1"]);
     assert!(e.contains("h2.uv_scale") && e.contains("[0, 10000]"), "{e}");
     let e = slab(&["scene.modules=[\"cooling\"]"]);
     assert!(e.contains("scene.modules") && e.contains("h2_slab"), "{e}");
     // Contradictory modules.
-    let galaxy = |o: &[&str]| {
-        let o: Vec<String> = o.iter().map(|s| s.to_string()).collect();
-        Config::load(Path::new("config/sb_galaxy.toml"), &o)
-            .expect_err("must be refused")
-            .to_string()
-    };
+    let galaxy = |o: &[&str]| refused("config/sb_galaxy.toml", o);
     let e = galaxy(&["scene.modules=[\"gravity\", \"hydro\", \"feedback\"]"]);
-    assert!(e.contains("scene.modules") && e.contains("\"star_formation\" with \"feedback\""), "{e}");
+    assert!(
+        e.contains("scene.modules") && e.contains("\"star_formation\" with \"feedback\""),
+        "{e}"
+    );
     let e = galaxy(&["scene.modules=[\"gravity\", \"hydro\", \"h2\"]"]);
-    assert!(e.contains("scene.modules") && e.contains("\"cooling\" with \"h2\""), "{e}");
+    assert!(
+        e.contains("scene.modules") && e.contains("\"cooling\" with \"h2\""),
+        "{e}"
+    );
     for (key, allowed) in [
         ("output.snapshot_every_myr=-1", "[0, 100000]"),
         ("output.fourier_every_myr=1e9", "[0, 100000]"),
@@ -92,7 +93,10 @@ fn config_errors_name_the_key() {
     )
     .unwrap_err()
     .to_string();
-    assert!(e.contains("ic.path") && e.contains("an existing HDF5 file"), "{e}");
+    assert!(
+        e.contains("ic.path") && e.contains("an existing HDF5 file"),
+        "{e}"
+    );
     let e = slab(&["h2.young_age_myr=0"]);
     assert!(
         e.contains("h2.young_age_myr") && e.contains("(0, 1e4]"),

@@ -42,7 +42,11 @@ fn run(cfg: &Config, sim: &mut Simulation, mut each: impl FnMut(&mut Simulation)
     while sim.time() < end {
         sim.step();
         steps += 1;
-        assert!(finite(&sim.particles), "{}: non-finite state at step {steps}", cfg.scene.name);
+        assert!(
+            finite(&sim.particles),
+            "{}: non-finite state at step {steps}",
+            cfg.scene.name
+        );
         each(sim);
         assert!(steps < 200_000, "{}: runaway step count", cfg.scene.name);
     }
@@ -52,7 +56,13 @@ fn run(cfg: &Config, sim: &mut Simulation, mut each: impl FnMut(&mut Simulation)
 fn temperatures(sim: &Simulation) -> Vec<f64> {
     let (g, p) = (sim.gamma(), &sim.particles);
     (0..p.count(Species::Gas))
-        .map(|i| temperature_k_h2(Hydro::u_from_entropy(g, p.gas.entropy[i], p.gas.rho[i]), g, p.gas.h2_fraction[i]))
+        .map(|i| {
+            temperature_k_h2(
+                Hydro::u_from_entropy(g, p.gas.entropy[i], p.gas.rho[i]),
+                g,
+                p.gas.h2_fraction[i],
+            )
+        })
         .collect()
 }
 
@@ -66,8 +76,14 @@ fn stiff_cooling_never_heats_and_reaches_the_floor() {
         let t = temperatures(s);
         for (i, (&a, &b)) in prev.iter().zip(&t).enumerate() {
             // The floor is an energy floor: molecular gas sits at up to ~1.9 × 100 K.
-            assert!(b <= a * (1.0 + 1e-9) || b <= 2.0 * floor, "particle {i} heated: {a} -> {b} K");
-            assert!(b >= 0.99 * floor.min(t0[i]), "particle {i} below the floor: {b} K");
+            assert!(
+                b <= a * (1.0 + 1e-9) || b <= 2.0 * floor,
+                "particle {i} heated: {a} -> {b} K"
+            );
+            assert!(
+                b >= 0.99 * floor.min(t0[i]),
+                "particle {i} below the floor: {b} K"
+            );
         }
         prev = t;
     });
@@ -76,7 +92,11 @@ fn stiff_cooling_never_heats_and_reaches_the_floor() {
     for i in 0..p.count(Species::Gas) {
         let nh = baryon::core::units::n_h_cm3(p.gas.rho[i]);
         if nh >= 1.0 && p.gas.metallicity[i] >= 0.0 && t0[i] >= floor {
-            assert!(prev[i] < 2.0 * floor, "dense solar gas not at the floor: {} K (n_H {nh})", prev[i]);
+            assert!(
+                prev[i] < 2.0 * floor,
+                "dense solar gas not at the floor: {} K (n_H {nh})",
+                prev[i]
+            );
             cold += 1;
         }
     }
@@ -91,7 +111,9 @@ fn mach_100_sedov_conserves_energy_and_heats_everything_inside_the_shock() {
     let (e_start, u_ambient) = {
         let p = &sim.particles;
         let g = sim.gamma();
-        let mut u: Vec<f64> = (0..p.count(Species::Gas)).map(|i| Hydro::u_from_entropy(g, p.gas.entropy[i], p.gas.rho[i])).collect();
+        let mut u: Vec<f64> = (0..p.count(Species::Gas))
+            .map(|i| Hydro::u_from_entropy(g, p.gas.entropy[i], p.gas.rho[i]))
+            .collect();
         u.sort_by(f64::total_cmp);
         (e0.kinetic + e0.thermal, u[u.len() / 2])
     };
@@ -151,7 +173,10 @@ fn kick_of_1000_km_s_into_cold_gas_stays_bounded() {
     assert!(e_after.is_some(), "no feedback happened");
     assert!((500.0..3000.0).contains(&v_max), "kick speed {v_max}");
     assert!(worst < 0.05, "energy error {worst}");
-    assert!(worst_move < 1.0, "a particle jumped {worst_move} smoothing lengths in one step");
+    assert!(
+        worst_move < 1.0,
+        "a particle jumped {worst_move} smoothing lengths in one step"
+    );
 }
 
 #[test]
@@ -170,8 +195,13 @@ fn time_bins_spanning_2_20_keep_the_binary() {
     let bins = &sim.particles.time_bin;
     let span = bins.iter().max().unwrap() - bins.iter().min().unwrap();
     let mut worst = 0.0f64;
-    let steps = run(&cfg, &mut sim, |s| worst = worst.max((binary_energy(s) / e0 - 1.0).abs()));
-    println!("time bins: span 2^{span}, {steps} steps to {:.3} Myr, binary energy error {worst:.2e}", internal_to_myr(sim.time()));
+    let steps = run(&cfg, &mut sim, |s| {
+        worst = worst.max((binary_energy(s) / e0 - 1.0).abs())
+    });
+    println!(
+        "time bins: span 2^{span}, {steps} steps to {:.3} Myr, binary energy error {worst:.2e}",
+        internal_to_myr(sim.time())
+    );
     assert!(span >= 20, "bins span only 2^{span}");
     assert!(worst < 1e-3, "binary energy error {worst}");
 }
@@ -189,12 +219,19 @@ fn all_gas_turns_into_stars_and_the_run_goes_on() {
     let m1: f64 = sim.particles.mass.iter().sum();
     println!("all stars: gas gone at step {gone_at:?} of {steps}; mass {m0:e} -> {m1:e}");
     let at = gone_at.expect("gas left at the end");
-    assert!(sim.step > at + 5, "the run did not go on after the gas was gone");
+    assert!(
+        sim.step > at + 5,
+        "the run did not go on after the gas was gone"
+    );
     assert!((m1 / m0 - 1.0).abs() < 1e-12);
 
     let (cfg, mut sim) = load("high_threshold", &[]);
     run(&cfg, &mut sim, |_| {});
-    assert_eq!(sim.particles.count(Species::NewStars), 0, "stars formed below the threshold");
+    assert_eq!(
+        sim.particles.count(Species::NewStars),
+        0,
+        "stars formed below the threshold"
+    );
 }
 
 #[test]
@@ -203,21 +240,42 @@ fn tiny_and_scattered_systems_stay_finite() {
     let (x0, v0) = (sim.particles.pos[0], sim.particles.vel[0]);
     run(&cfg, &mut sim, |_| {});
     let want = x0 + v0 * sim.time();
-    assert!((sim.particles.pos[0] - want).length() < 1e-12 * want.length(), "{:?} vs {want:?}", sim.particles.pos[0]);
+    assert!(
+        (sim.particles.pos[0] - want).length() < 1e-12 * want.length(),
+        "{:?} vs {want:?}",
+        sim.particles.pos[0]
+    );
 
     for name in ["two_gas", "coincident_lonely"] {
         let (cfg, mut sim) = load(name, &[]);
         let p0 = sim.energies().momentum;
-        let sum_mv = |s: &Simulation| -> f64 { s.particles.mass.iter().zip(&s.particles.vel).map(|(m, v)| m * v.length()).sum() };
+        let sum_mv = |s: &Simulation| -> f64 {
+            s.particles
+                .mass
+                .iter()
+                .zip(&s.particles.vel)
+                .map(|(m, v)| m * v.length())
+                .sum()
+        };
         let mut scale = sum_mv(&sim);
         run(&cfg, &mut sim, |s| scale = scale.max(sum_mv(s)));
         let p1 = sim.energies().momentum;
         let p = &sim.particles;
         let far = p.pos.iter().map(|x| x.length()).fold(0.0, f64::max);
-        println!("{name}: momentum drift {:.2e}, farthest particle at {far:.0} kpc, densities {:?}", (p1 - p0).length() / scale,
-            &p.gas.rho[..p.count(Species::Gas).min(3)]);
-        assert!((p1 - p0).length() <= 1e-2 * scale, "{name}: momentum {p0:?} -> {p1:?}");
-        assert!(p.gas.rho.iter().all(|r| *r > 0.0 && r.is_finite()), "{name}: densities {:?}", p.gas.rho);
+        println!(
+            "{name}: momentum drift {:.2e}, farthest particle at {far:.0} kpc, densities {:?}",
+            (p1 - p0).length() / scale,
+            &p.gas.rho[..p.count(Species::Gas).min(3)]
+        );
+        assert!(
+            (p1 - p0).length() <= 1e-2 * scale,
+            "{name}: momentum {p0:?} -> {p1:?}"
+        );
+        assert!(
+            p.gas.rho.iter().all(|r| *r > 0.0 && r.is_finite()),
+            "{name}: densities {:?}",
+            p.gas.rho
+        );
         if name == "coincident_lonely" {
             assert!(far > 1e4, "the lonely particle did not escape: {far}");
         }

@@ -36,8 +36,14 @@ fn keys() -> Vec<String> {
     }
     walk("", &table, &mut out);
     out.extend(
-        ["gravity.opening_angel", "nonsense", "ic.n_per_typo", "time", "scene.name.x"]
-            .map(String::from),
+        [
+            "gravity.opening_angel",
+            "nonsense",
+            "ic.n_per_typo",
+            "time",
+            "scene.name.x",
+        ]
+        .map(String::from),
     );
     out
 }
@@ -181,9 +187,13 @@ fn parameter_values_are_accepted_only_in_range() {
 /// of a small galaxy with every module: the run stays finite.
 #[test]
 fn accepted_changes_keep_the_run_finite() {
-    let sets: Vec<String> = ["ic.n_per_type=300", "ic.relax_myr=0", "gravity.softening_kpc=1.0"]
-        .map(String::from)
-        .to_vec();
+    let sets: Vec<String> = [
+        "ic.n_per_type=300",
+        "ic.relax_myr=0",
+        "gravity.softening_kpc=1.0",
+    ]
+    .map(String::from)
+    .to_vec();
     let cfg = Config::load(Path::new("config/sb_galaxy.toml"), &sets).unwrap();
     let mut r = Pcg64::seed_from_u64(4);
     let mut applied = 0;

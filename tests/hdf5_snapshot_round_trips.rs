@@ -40,7 +40,15 @@ fn rows(p: &Particles, gamma: f64) -> HashMap<u64, Row> {
             };
             m.insert(
                 p.id[i],
-                (s, p.mass[i], p.pos[i].to_array(), p.vel[i].to_array(), a, b, c),
+                (
+                    s,
+                    p.mass[i],
+                    p.pos[i].to_array(),
+                    p.vel[i].to_array(),
+                    a,
+                    b,
+                    c,
+                ),
             );
         }
     }
@@ -57,10 +65,18 @@ fn hdf5_snapshot_round_trips() {
     for (file, sets, steps) in [
         (
             "config/sb_galaxy.toml",
-            vec!["ic.n_per_type=1500", "ic.relax_myr=0", "gravity.softening_kpc=0.6"],
+            vec![
+                "ic.n_per_type=1500",
+                "ic.relax_myr=0",
+                "gravity.softening_kpc=0.6",
+            ],
             3,
         ),
-        ("config/sf_box.toml", vec!["ic.n_side=10", "time.max_dt_myr=1.0"], 12),
+        (
+            "config/sf_box.toml",
+            vec!["ic.n_side=10", "time.max_dt_myr=1.0"],
+            12,
+        ),
     ] {
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
         let cfg = Config::load(Path::new(file), &sets).unwrap();
@@ -82,15 +98,31 @@ fn hdf5_snapshot_round_trips() {
         let mut worst_u = 0.0f64;
         for (id, ra) in &a {
             let rb = &b[id];
-            assert_eq!((ra.0, ra.1, ra.2, ra.3), (rb.0, rb.1, rb.2, rb.3), "{file}: particle {id}");
-            assert!(close(ra.5, rb.5) && close(ra.6, rb.6), "{file}: particle {id}: {ra:?} vs {rb:?}");
-            assert!(close(ra.4, rb.4) || ra.0 == Species::Gas, "{file}: birth time of {id}");
+            assert_eq!(
+                (ra.0, ra.1, ra.2, ra.3),
+                (rb.0, rb.1, rb.2, rb.3),
+                "{file}: particle {id}"
+            );
+            assert!(
+                close(ra.5, rb.5) && close(ra.6, rb.6),
+                "{file}: particle {id}: {ra:?} vs {rb:?}"
+            );
+            assert!(
+                close(ra.4, rb.4) || ra.0 == Species::Gas,
+                "{file}: birth time of {id}"
+            );
             if ra.0 == Species::Gas {
                 worst_u = worst_u.max((ra.4 - rb.4).abs() / ra.4);
             }
         }
-        println!("{file}: {} particles, {n_new} new stars, worst relative u error {worst_u:.1e}", a.len());
-        assert!(worst_u < 1e-12, "{file}: internal energy changed by {worst_u:e}");
+        println!(
+            "{file}: {} particles, {n_new} new stars, worst relative u error {worst_u:.1e}",
+            a.len()
+        );
+        assert!(
+            worst_u < 1e-12,
+            "{file}: internal energy changed by {worst_u:e}"
+        );
 
         // The run from the file starts at the header's time.
         let mut cfg2 = cfg.clone();
@@ -112,7 +144,12 @@ fn handmade(name: &str, break_it: &str) -> PathBuf {
     if break_it == "count" {
         counts[0] = 5;
     }
-    h.new_attr::<u32>().shape(6).create("NumPart_Total").unwrap().write_raw(&counts).unwrap();
+    h.new_attr::<u32>()
+        .shape(6)
+        .create("NumPart_Total")
+        .unwrap()
+        .write_raw(&counts)
+        .unwrap();
     let g = f.create_group("PartType0").unwrap();
     let mut pos: Vec<f64> = (0..3 * n).map(|k| k as f64 * 0.1).collect();
     let mut mass = vec![1e-4; n];
@@ -127,13 +164,37 @@ fn handmade(name: &str, break_it: &str) -> PathBuf {
     }
     let cols = if break_it == "shape" { 2 } else { 3 };
     if break_it != "missing" {
-        g.new_dataset::<f64>().shape([n, cols]).create("Coordinates").unwrap()
-            .write_raw(&pos[..n * cols]).unwrap();
+        g.new_dataset::<f64>()
+            .shape([n, cols])
+            .create("Coordinates")
+            .unwrap()
+            .write_raw(&pos[..n * cols])
+            .unwrap();
     }
-    g.new_dataset::<f64>().shape([n, 3]).create("Velocities").unwrap().write_raw(&vec![0.0; 3 * n]).unwrap();
-    g.new_dataset::<f64>().shape([n]).create("Masses").unwrap().write_raw(&mass).unwrap();
-    g.new_dataset::<u64>().shape([n]).create("ParticleIDs").unwrap().write_raw(&ids).unwrap();
-    g.new_dataset::<f64>().shape([n]).create("InternalEnergy").unwrap().write_raw(&u).unwrap();
+    g.new_dataset::<f64>()
+        .shape([n, 3])
+        .create("Velocities")
+        .unwrap()
+        .write_raw(&vec![0.0; 3 * n])
+        .unwrap();
+    g.new_dataset::<f64>()
+        .shape([n])
+        .create("Masses")
+        .unwrap()
+        .write_raw(&mass)
+        .unwrap();
+    g.new_dataset::<u64>()
+        .shape([n])
+        .create("ParticleIDs")
+        .unwrap()
+        .write_raw(&ids)
+        .unwrap();
+    g.new_dataset::<f64>()
+        .shape([n])
+        .create("InternalEnergy")
+        .unwrap()
+        .write_raw(&u)
+        .unwrap();
     f.close().unwrap();
     path
 }
@@ -145,11 +206,23 @@ fn bad_initial_condition_files_are_refused_with_the_dataset_named() {
     assert_eq!(ok.particles.count(Species::Gas), 4);
     let cases = [
         ("missing", "PartType0/Coordinates is missing"),
-        ("shape", "PartType0/Coordinates has shape [4, 2], expected N x 3"),
-        ("negative_mass", "PartType0/Masses[2] = -0.0001 is not allowed"),
+        (
+            "shape",
+            "PartType0/Coordinates has shape [4, 2], expected N x 3",
+        ),
+        (
+            "negative_mass",
+            "PartType0/Masses[2] = -0.0001 is not allowed",
+        ),
         ("nan", "PartType0/Coordinates[2] = NaN is not allowed"),
-        ("negative_u", "PartType0/InternalEnergy[1] = -5 is not allowed"),
-        ("count", "NumPart_Total[0] = 5 but PartType0/Coordinates has 4 rows"),
+        (
+            "negative_u",
+            "PartType0/InternalEnergy[1] = -5 is not allowed",
+        ),
+        (
+            "count",
+            "NumPart_Total[0] = 5 but PartType0/Coordinates has 4 rows",
+        ),
         ("duplicate", "ParticleIDs: 1 appears twice"),
     ];
     for (what, expected) in cases {
@@ -169,7 +242,15 @@ fn cli_starts_from_an_ic_file_and_refuses_a_bad_one() {
     let bin = env!("CARGO_BIN_EXE_baryon");
     let ic = tmp("cli_ic.hdf5");
     let o = std::process::Command::new(bin)
-        .args(["ic", "config/sb_galaxy.toml", "--n", "1000", "--set", "ic.relax_myr=0", "--out"])
+        .args([
+            "ic",
+            "config/sb_galaxy.toml",
+            "--n",
+            "1000",
+            "--set",
+            "ic.relax_myr=0",
+            "--out",
+        ])
         .arg(&ic)
         .output()
         .unwrap();
@@ -209,6 +290,12 @@ fn cli_starts_from_an_ic_file_and_refuses_a_bad_one() {
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("PartType0/Masses[2]") && err.contains("positive mass"), "{err}");
-    assert!(!out.exists(), "nothing may be written for refused initial conditions");
+    assert!(
+        err.contains("PartType0/Masses[2]") && err.contains("positive mass"),
+        "{err}"
+    );
+    assert!(
+        !out.exists(),
+        "nothing may be written for refused initial conditions"
+    );
 }

@@ -41,7 +41,10 @@ fn unwritable_output_and_full_disk_are_reported() {
     let err = String::from_utf8_lossy(&o.stderr);
     println!("unwritable: {err}");
     assert!(!o.status.success());
-    assert!(err.contains("creating output folder") && err.contains("a_file/run"), "{err}");
+    assert!(
+        err.contains("creating output folder") && err.contains("a_file/run"),
+        "{err}"
+    );
 
     // The disk fills: stats.csv is /dev/full.
     if !std::path::Path::new("/dev/full").exists() {
@@ -62,7 +65,10 @@ fn unwritable_output_and_full_disk_are_reported() {
     let err = String::from_utf8_lossy(&o.stderr);
     println!("full disk: {err}");
     assert!(!o.status.success());
-    assert!(err.contains("stats.csv") && err.contains("No space left on device"), "{err}");
+    assert!(
+        err.contains("stats.csv") && err.contains("No space left on device"),
+        "{err}"
+    );
     let cp = baryon::checkpoint::load(&out.join("checkpoint.bin")).expect("the state was saved");
     assert!(cp.state.step > 0);
 }

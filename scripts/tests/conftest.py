@@ -64,3 +64,34 @@ class Node:
         if self.proc.poll() is None:
             self.proc.kill()
         self.proc.communicate(timeout=30)
+
+
+def zenoh_session(mode, endpoint, zid=None, listen=False, acl=None):
+    """An eclipse-zenoh session on one loopback endpoint, multicast scouting off:
+    a router listening on it, or a client connecting to it."""
+    import json
+
+    import zenoh
+
+    c = zenoh.Config()
+    c.insert_json5("mode", json.dumps(mode))
+    c.insert_json5("listen/endpoints" if listen else "connect/endpoints", json.dumps([endpoint]))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    if zid:
+        c.insert_json5("id", json.dumps(zid))
+    if acl:
+        c.insert_json5("access_control", json.dumps(acl))
+    return zenoh.open(c)
+
+
+def client_mode_node(baryon, out, endpoint):
+    """A long Plummer run whose node is a Zenoh client of the router at
+    `endpoint` (no recordings); stop it with SIGINT."""
+    import subprocess
+
+    return subprocess.Popen(
+        [baryon, "run", "config/plummer.toml", "--quiet", "--out", str(out),
+         "--set", "ic.n=2000", "--set", "time.end_myr=1e6", "--set", "output.mcap=false",
+         "--set", "output.rerun=false", "--set", 'live.zenoh_mode="client"',
+         "--set", f'live.zenoh_connect=["{endpoint}"]'],
+        cwd=ROOT, stderr=subprocess.PIPE, text=True)

@@ -8,58 +8,38 @@ accepted and recorded. This is the deployment the README describes
 Reference: stats.csv's param_changes column, which lists every change applied.
 """
 import csv
-import json
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
-import zenoh
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from baryon_ros import service_typestore, set_parameter  # noqa: E402
-from conftest import ROOT, free_endpoint  # noqa: E402
+from conftest import client_mode_node, free_endpoint, zenoh_session  # noqa: E402
 
 INTRUDER = "aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa"
 
 
-def session(mode, endpoint, zid=None, listen=False, acl=None):
-    c = zenoh.Config()
-    c.insert_json5("mode", json.dumps(mode))
-    c.insert_json5("listen/endpoints" if listen else "connect/endpoints", json.dumps([endpoint]))
-    c.insert_json5("scouting/multicast/enabled", "false")
-    if zid:
-        c.insert_json5("id", json.dumps(zid))
-    if acl:
-        c.insert_json5("access_control", json.dumps(acl))
-    return zenoh.open(c)
-
-
 def test_acl_refuses_a_denied_peer(baryon, tmp_path):
     endpoint = free_endpoint()
-    router = session("router", endpoint, listen=True, acl={
+    router = zenoh_session("router", endpoint, listen=True, acl={
         "enabled": True, "default_permission": "allow",
         "rules": [{"id": "no_set", "messages": ["query"], "flows": ["ingress"], "permission": "deny",
                    "key_exprs": ["**/set_parameters/**"]}],
         "subjects": [{"id": "intruder", "zids": [INTRUDER]}],
         "policies": [{"rules": ["no_set"], "subjects": ["intruder"]}],
     })
-    node = subprocess.Popen(
-        [baryon, "run", "config/plummer.toml", "--quiet", "--out", str(tmp_path),
-         "--set", "ic.n=2000", "--set", "time.end_myr=1e6", "--set", "output.mcap=false",
-         "--set", "output.rerun=false", "--set", 'live.zenoh_mode="client"',
-         "--set", f'live.zenoh_connect=["{endpoint}"]'],
-        cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    node = client_mode_node(baryon, tmp_path, endpoint)
     ts = service_typestore()
     try:
         time.sleep(1.5)
-        friend = session("client", endpoint)
+        friend = zenoh_session("client", endpoint)
         ok, reason = set_parameter(friend, ts, "gravity.opening_angle", 0.55)
         assert ok, reason
         friend.close()
-        intruder = session("client", endpoint, zid=INTRUDER)
+        intruder = zenoh_session("client", endpoint, zid=INTRUDER)
         with pytest.raises(TimeoutError):
             set_parameter(intruder, ts, "gravity.opening_angle", 0.9)
         intruder.close()

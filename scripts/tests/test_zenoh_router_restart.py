@@ -7,16 +7,13 @@ seconds.
 Reference: the run's own step rate before the faults (stats.csv rows per
 second); the time from the router's restart to the first message received.
 """
-import json
 import signal
 import subprocess
 import sys
 import threading
 import time
 
-import zenoh
-
-from conftest import ROOT, free_endpoint
+from conftest import client_mode_node, free_endpoint, zenoh_session
 
 ROUTER = """
 import json, sys, time, zenoh
@@ -36,14 +33,6 @@ def start_router(endpoint):
     return p
 
 
-def client(endpoint):
-    c = zenoh.Config()
-    c.insert_json5("mode", '"client"')
-    c.insert_json5("connect/endpoints", json.dumps([endpoint]))
-    c.insert_json5("scouting/multicast/enabled", "false")
-    return zenoh.open(c)
-
-
 def rows(path):
     try:
         return sum(1 for _ in open(path)) - 1
@@ -61,16 +50,11 @@ def test_router_restart_and_stalled_subscriber(baryon, tmp_path):
     endpoint = free_endpoint()
     router = start_router(endpoint)
     stalled = threading.Event()
-    slow = client(endpoint)
+    slow = zenoh_session("client", endpoint)
     # A subscriber that stops reading: its callback never returns in time.
     slow_sub = slow.declare_subscriber("0/baryon/gas/**", lambda s: (stalled.set(), time.sleep(30)))
     stats = tmp_path / "stats.csv"
-    node = subprocess.Popen(
-        [baryon, "run", "config/plummer.toml", "--quiet", "--out", str(tmp_path),
-         "--set", "ic.n=2000", "--set", "time.end_myr=1e6", "--set", "output.mcap=false",
-         "--set", "output.rerun=false", "--set", 'live.zenoh_mode="client"',
-         "--set", f'live.zenoh_connect=["{endpoint}"]'],
-        cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    node = client_mode_node(baryon, tmp_path, endpoint)
     try:
         deadline = time.time() + 60
         while rows(stats) < 20 and time.time() < deadline:
@@ -84,7 +68,7 @@ def test_router_restart_and_stalled_subscriber(baryon, tmp_path):
         router = start_router(endpoint)
         t_back = time.time()
         got = threading.Event()
-        fresh = client(endpoint)
+        fresh = zenoh_session("client", endpoint)
         sub = fresh.declare_subscriber("0/baryon/sfr/**", lambda s: got.set())
         assert got.wait(20), "publishing did not resume after the router came back"
         resumed_after = time.time() - t_back

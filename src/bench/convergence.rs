@@ -67,11 +67,19 @@ fn l1(a: &[f64], b: &[f64]) -> f64 {
 /// Runs the three knob scans and returns CSV rows (header [`CONVERGENCE_HEADER`]).
 pub fn scan(n: usize, myr: f64) -> std::io::Result<Vec<String>> {
     let mut rows = Vec::new();
-    let mut scan_knob = |knob: &str, values: &[f64], key: &str, n_of: &dyn Fn(f64) -> usize| -> std::io::Result<()> {
+    let mut scan_knob = |knob: &str,
+                         values: &[f64],
+                         key: &str,
+                         n_of: &dyn Fn(f64) -> usize|
+     -> std::io::Result<()> {
         // The first value is the reference (tightest).
         let mut reference: Option<Outcome> = None;
         for &v in values {
-            let sets = if key.is_empty() { vec![] } else { vec![format!("{key}={v}")] };
+            let sets = if key.is_empty() {
+                vec![]
+            } else {
+                vec![format!("{key}={v}")]
+            };
             let o = run(n_of(v), &sets, myr)?;
             let (e, dm) = match &reference {
                 None => (0.0, 0.0),
@@ -96,8 +104,15 @@ pub fn scan(n: usize, myr: f64) -> std::io::Result<Vec<String>> {
         }
         Ok(())
     };
-    scan_knob("opening_angle", &[0.3, 0.5, 0.7, 1.0], "gravity.opening_angle", &|_| n)?;
+    scan_knob(
+        "opening_angle",
+        &[0.3, 0.5, 0.7, 1.0],
+        "gravity.opening_angle",
+        &|_| n,
+    )?;
     scan_knob("eta", &[0.00625, 0.0125, 0.025, 0.05], "time.eta", &|_| n)?;
-    scan_knob("n_per_type", &[4.0, 2.0, 1.0, 0.5], "", &|f| (n as f64 * f) as usize)?;
+    scan_knob("n_per_type", &[4.0, 2.0, 1.0, 0.5], "", &|f| {
+        (n as f64 * f) as usize
+    })?;
     Ok(rows)
 }

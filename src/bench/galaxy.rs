@@ -57,18 +57,22 @@ pub fn measure(cfg: &Config, myr: f64, out: &Path) -> std::io::Result<GalaxyRow>
     let particles = sim.particles.len();
     let mut runner = Runner::new(sim, cfg.output.stats_every);
     runner.observers.push(Box::new(StatsCsv::create(out)?));
-    runner.observers.push(Box::new(crate::galaxy_tables::GalaxyTables::create(
-        out,
-        cfg.output.snapshot_every_myr,
-        cfg.output.fourier_every_myr,
-        false,
-    )?));
-    #[cfg(feature = "hdf5")]
-    if cfg.output.snapshot_every_myr > 0.0 {
-        runner.observers.push(Box::new(crate::hdf5_io::SnapshotWriter::new(
+    runner
+        .observers
+        .push(Box::new(crate::galaxy_tables::GalaxyTables::create(
             out,
             cfg.output.snapshot_every_myr,
-        )));
+            cfg.output.fourier_every_myr,
+            false,
+        )?));
+    #[cfg(feature = "hdf5")]
+    if cfg.output.snapshot_every_myr > 0.0 {
+        runner
+            .observers
+            .push(Box::new(crate::hdf5_io::SnapshotWriter::new(
+                out,
+                cfg.output.snapshot_every_myr,
+            )));
     }
     runner.start()?;
     // One step first, untimed: it builds the cooling table (once per process).
