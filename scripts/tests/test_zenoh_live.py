@@ -68,3 +68,33 @@ def test_python_subscriber_receives_topics(baryon, tmp_path):
             topic = parts[9].replace("%", "/")
             assert hashes.get(topic, parts[11]) == parts[11], t
     assert any("%baryon%dark_matter" in t for t in tokens), tokens
+
+
+def test_publish_every_myr_publishes_once_per_interval(baryon, tmp_path):
+    """With live.publish_every_myr = 20 the node publishes the first step of
+    each 20 Myr interval of simulated time: one /baryon/stats message per
+    interval, at a time within one step after the interval's start (checked
+    against the steps of stats.csv)."""
+    endpoint = free_endpoint()
+    node = Node([baryon, "run", "config/plummer.toml", "--quiet", "--out", str(tmp_path),
+                 "--set", "ic.n=2000", "--set", "time.end_myr=400", "--set", "live.publish_every_myr=20",
+                 "--set", f'live.zenoh_listen=["{endpoint}"]'])
+    ts = typestore()
+    got = []
+    try:
+        session = zenoh_client(endpoint)
+        sub = session.declare_subscriber("0/baryon/stats/**", lambda s: got.append(s.payload.to_bytes()))
+        node.wait()
+        time.sleep(0.3)
+        sub.undeclare()
+        session.close()
+    finally:
+        node.kill()
+    stats = [ts.deserialize_cdr(p, "baryon_msgs/msg/GalaxyStats") for p in got]
+    times = [float(r["t_myr"]) for r in csv.DictReader(open(tmp_path / "stats.csv"))]
+    dt_max = max(b - a for a, b in zip(times, times[1:]))
+    intervals = [int(m.t_myr // 20 + 1e-9) for m in stats]
+    assert len(stats) >= 5, len(stats)
+    assert len(set(intervals)) == len(intervals), f"two messages in one interval: {intervals}"
+    for m in stats:
+        assert m.t_myr - 20 * (m.t_myr // 20) <= dt_max + 1e-9, (m.t_myr, dt_max)
