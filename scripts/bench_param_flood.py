@@ -52,6 +52,8 @@ def main():
     ap.add_argument("--seconds", type=float, default=8.0)
     ap.add_argument("--scene", default="config/plummer.toml")
     ap.add_argument("--set", action="append", default=["ic.n=5000"])
+    ap.add_argument("--threads", type=int, default=1,
+                    help="node threads (default 1, leaving the other core to the flooding client)")
     ap.add_argument("--out", type=Path, default=ROOT / "reports" / "bench" / "param_flood.txt")
     a = ap.parse_args()
     target = os.environ.get("CARGO_TARGET_DIR", str(Path.home() / ".cache/baryon-target"))
@@ -64,7 +66,8 @@ def main():
     for s in a.set + ["time.end_myr=1e6", "output.mcap=false", "output.rerun=false",
                       f'live.zenoh_listen=["{endpoint}"]']:
         sets += ["--set", s]
-    node = subprocess.Popen([baryon, "run", a.scene, "--quiet", "--out", str(tmp)] + sets, cwd=ROOT,
+    node = subprocess.Popen([baryon, "run", a.scene, "--quiet", "--threads", str(a.threads), "--out", str(tmp)] + sets,
+                            cwd=ROOT,
                             stderr=subprocess.DEVNULL)
     stats = tmp / "stats.csv"
     try:
@@ -107,7 +110,7 @@ def main():
         node.send_signal(signal.SIGINT)
         node.wait(timeout=60)
     slowdown = 1.0 - flooded / base
-    text = (f"{a.scene} {' '.join(a.set)}: {base:.1f} steps/s alone, {flooded:.1f} steps/s while "
+    text = (f"{a.scene} {' '.join(a.set)}, node on {a.threads} thread(s): {base:.1f} steps/s alone, {flooded:.1f} steps/s while "
             f"{achieved:.0f} set_parameters requests/s were sent ({replies[0]} replies, half refused): "
             f"slowdown {100 * slowdown:.1f}% (target < 10%)\n")
     print(text, end="")

@@ -9,6 +9,7 @@
 //! - time bins spanning more than 2^20: the binary's energy to 1e-3;
 //! - all the gas turning into stars: the gas count reaches 0, mass exact, the run
 //!   goes on; a threshold of 1e3 cm⁻³ over 10 cm⁻³ gas forms nothing;
+//! - parameter changes across their range mid-run (α_fb 0 → 0.4 → 0, θ 0.3 → 1);
 //! - N = 1 moves in a straight line; N = 2 gas, coincident particles and a
 //!   lonely particle escaping past 1e4 kpc keep momentum (to 1% of the largest
 //!   Σ m|v|: individual time steps do not conserve it exactly)
@@ -280,4 +281,43 @@ fn tiny_and_scattered_systems_stay_finite() {
             assert!(far > 1e4, "the lonely particle did not escape: {far}");
         }
     }
+}
+
+/// Parameter changes mid-run across their whole range, applied between steps
+/// of a small galaxy with every module: α_fb 0 → 0.4 → 0 and θ 0.3 → 1.0.
+/// Each is accepted, shows in the runner's current values, and the run stays
+/// finite with stars forming.
+#[test]
+fn parameter_sweeps_mid_run_stay_finite() {
+    use baryon::params::{validate, Change, Value};
+    let sets: Vec<String> = ["ic.n_per_type=800", "ic.relax_myr=0", "gravity.softening_kpc=0.8"]
+        .map(String::from)
+        .to_vec();
+    let cfg = Config::load(Path::new("config/sb_galaxy.toml"), &sets).unwrap();
+    let mut runner = baryon::runner::Runner::new(cfg.simulation().unwrap(), 1);
+    runner.parameters = baryon::params::initial_values(&cfg)
+        .into_iter()
+        .map(|(n, v)| (n.to_string(), v.as_f64()))
+        .collect();
+    let tx = runner.commands();
+    for (name, v) in [
+        ("feedback.efficiency", 0.0),
+        ("feedback.efficiency", 0.4),
+        ("feedback.efficiency", 0.0),
+        ("gravity.opening_angle", 0.3),
+        ("gravity.opening_angle", 1.0),
+    ] {
+        let value = validate(&cfg, name, Value::Double(v)).expect("in range");
+        tx.send(Change { name: name.into(), value }).unwrap();
+        for _ in 0..6 {
+            runner.tick().unwrap();
+        }
+        let now = runner.parameters.iter().find(|(n, _)| n == name).unwrap().1;
+        assert_eq!(now, v, "{name} not applied");
+        assert!(finite(&runner.sim.particles), "{name} = {v}: non-finite state");
+    }
+    println!(
+        "parameter sweeps: {} steps, {} stars formed",
+        runner.sim.step, runner.sim.star_totals.stars_formed
+    );
 }

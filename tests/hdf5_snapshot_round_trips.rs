@@ -16,6 +16,16 @@ use baryon::hdf5_io::{read, write_simulation, Hdf5Error};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+/// HDF5 opens files without close-on-exec, so a child started by one test
+/// thread inherits a file another thread has open, with its lock, for the
+/// child's whole life: the tests that open files and the one that starts
+/// processes take turns.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("baryon-hdf5-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
@@ -61,6 +71,7 @@ fn close(a: f64, b: f64) -> bool {
 
 #[test]
 fn hdf5_snapshot_round_trips() {
+    let _turn = serial();
     // A galaxy with every species, and a box that forms stars.
     for (file, sets, steps) in [
         (
@@ -201,6 +212,7 @@ fn handmade(name: &str, break_it: &str) -> PathBuf {
 
 #[test]
 fn bad_initial_condition_files_are_refused_with_the_dataset_named() {
+    let _turn = serial();
     let open = baryon::core::space::Boundary::Open;
     let ok = read(&handmade("ok.hdf5", ""), 5.0 / 3.0, &open).unwrap();
     assert_eq!(ok.particles.count(Species::Gas), 4);
@@ -239,6 +251,7 @@ fn bad_initial_condition_files_are_refused_with_the_dataset_named() {
 /// refused by `baryon run` with exit code 2, the dataset named, nothing written.
 #[test]
 fn cli_starts_from_an_ic_file_and_refuses_a_bad_one() {
+    let _turn = serial();
     let bin = env!("CARGO_BIN_EXE_baryon");
     let ic = tmp("cli_ic.hdf5");
     let o = std::process::Command::new(bin)
