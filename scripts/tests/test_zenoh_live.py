@@ -21,7 +21,7 @@ def test_python_subscriber_receives_topics(baryon, tmp_path):
     endpoint = free_endpoint()
     node = Node([baryon, "run", "config/plummer.toml", "--quiet", "--out", str(tmp_path),
                  "--set", "ic.n=3000", "--set", "time.end_myr=400",
-                 "--set", f'live.zenoh_listen=["{endpoint}"]'])
+                 "--set", f'live.zenoh_listen=["{endpoint}"]'], timeout=150.0)
     ts = typestore()
     got = []
     try:
@@ -78,7 +78,7 @@ def test_publish_every_myr_publishes_once_per_interval(baryon, tmp_path):
     endpoint = free_endpoint()
     node = Node([baryon, "run", "config/plummer.toml", "--quiet", "--out", str(tmp_path),
                  "--set", "ic.n=2000", "--set", "time.end_myr=400", "--set", "live.publish_every_myr=20",
-                 "--set", f'live.zenoh_listen=["{endpoint}"]'])
+                 "--set", f'live.zenoh_listen=["{endpoint}"]'], timeout=150.0)
     ts = typestore()
     got = []
     try:
