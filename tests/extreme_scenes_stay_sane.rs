@@ -290,9 +290,13 @@ fn tiny_and_scattered_systems_stay_finite() {
 #[test]
 fn parameter_sweeps_mid_run_stay_finite() {
     use baryon::params::{validate, Change, Value};
-    let sets: Vec<String> = ["ic.n_per_type=800", "ic.relax_myr=0", "gravity.softening_kpc=0.8"]
-        .map(String::from)
-        .to_vec();
+    let sets: Vec<String> = [
+        "ic.n_per_type=800",
+        "ic.relax_myr=0",
+        "gravity.softening_kpc=0.8",
+    ]
+    .map(String::from)
+    .to_vec();
     let cfg = Config::load(Path::new("config/sb_galaxy.toml"), &sets).unwrap();
     let mut runner = baryon::runner::Runner::new(cfg.simulation().unwrap(), 1);
     runner.parameters = baryon::params::initial_values(&cfg)
@@ -308,13 +312,20 @@ fn parameter_sweeps_mid_run_stay_finite() {
         ("gravity.opening_angle", 1.0),
     ] {
         let value = validate(&cfg, name, Value::Double(v)).expect("in range");
-        tx.send(Change { name: name.into(), value }).unwrap();
+        tx.send(Change {
+            name: name.into(),
+            value,
+        })
+        .unwrap();
         for _ in 0..6 {
             runner.tick().unwrap();
         }
         let now = runner.parameters.iter().find(|(n, _)| n == name).unwrap().1;
         assert_eq!(now, v, "{name} not applied");
-        assert!(finite(&runner.sim.particles), "{name} = {v}: non-finite state");
+        assert!(
+            finite(&runner.sim.particles),
+            "{name} = {v}: non-finite state"
+        );
     }
     println!(
         "parameter sweeps: {} steps, {} stars formed",
