@@ -49,10 +49,11 @@ def rate(path, seconds):
 def test_router_restart_and_stalled_subscriber(baryon, tmp_path):
     endpoint = free_endpoint()
     router = start_router(endpoint)
-    stalled = threading.Event()
+    stalled, release = threading.Event(), threading.Event()
     slow = zenoh_session("client", endpoint)
-    # A subscriber that stops reading: its callback never returns in time.
-    slow_sub = slow.declare_subscriber("0/baryon/gas/**", lambda s: (stalled.set(), time.sleep(30)))
+    # A subscriber that stops reading: its callback does not return until the
+    # test ends (then every queued sample returns at once, so nothing hangs).
+    slow_sub = slow.declare_subscriber("0/baryon/gas/**", lambda s: (stalled.set(), release.wait(30)))
     stats = tmp_path / "stats.csv"
     node = client_mode_node(baryon, tmp_path, endpoint)
     try:
@@ -80,6 +81,7 @@ def test_router_restart_and_stalled_subscriber(baryon, tmp_path):
         sub.undeclare()
         fresh.close()
     finally:
+        release.set()
         node.send_signal(signal.SIGINT)
         try:
             err = node.communicate(timeout=60)[1]
