@@ -339,14 +339,7 @@ fn run(
             r.parameters = cp.parameters;
             r
         }
-        None => {
-            let mut r = Runner::new(cfg.simulation()?, cfg.output.stats_every);
-            r.parameters = baryon::params::initial_values(&cfg)
-                .into_iter()
-                .map(|(n, v)| (n.to_string(), v.as_f64()))
-                .collect();
-            r
-        }
+        None => Runner::new(cfg.simulation()?, cfg.output.stats_every).with_parameters_of(&cfg),
     };
     let every = cfg.output.checkpoint_every_minutes;
     runner.checkpoint = Some((
@@ -794,8 +787,7 @@ fn bench_galaxy(n: Vec<usize>, myr: f64, relax_myr: f64, out: PathBuf) -> anyhow
     println!("{GALAXY_HEADER}");
     let mut base = None;
     for n in ns {
-        // Softening from eq. 5.14: 100 pc at 1.2 million particles, N^(-1/3).
-        let eps = 0.1 * (3.0 * n as f64 / 1.2e6).powf(-1.0 / 3.0);
+        let eps = baryon::core::scene::galaxy::softening_for(3 * n);
         let sets = vec![
             format!("ic.n_per_type={n}"),
             format!("ic.relax_myr={relax_myr}"),

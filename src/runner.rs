@@ -259,6 +259,15 @@ impl Runner {
         }
     }
 
+    /// Starts the run-time parameters at the values the scene `cfg` gives them.
+    pub fn with_parameters_of(mut self, cfg: &crate::config::Config) -> Self {
+        self.parameters = crate::params::initial_values(cfg)
+            .into_iter()
+            .map(|(n, v)| (n.to_string(), v.as_f64()))
+            .collect();
+        self
+    }
+
     /// Where validated parameter changes are sent; they apply before the next step.
     pub fn commands(&self) -> Sender<Change> {
         self.sender.clone()

@@ -298,11 +298,8 @@ fn parameter_sweeps_mid_run_stay_finite() {
     .map(String::from)
     .to_vec();
     let cfg = Config::load(Path::new("config/sb_galaxy.toml"), &sets).unwrap();
-    let mut runner = baryon::runner::Runner::new(cfg.simulation().unwrap(), 1);
-    runner.parameters = baryon::params::initial_values(&cfg)
-        .into_iter()
-        .map(|(n, v)| (n.to_string(), v.as_f64()))
-        .collect();
+    let mut runner =
+        baryon::runner::Runner::new(cfg.simulation().unwrap(), 1).with_parameters_of(&cfg);
     let tx = runner.commands();
     for (name, v) in [
         ("feedback.efficiency", 0.0),

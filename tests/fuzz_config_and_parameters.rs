@@ -198,11 +198,7 @@ fn accepted_changes_keep_the_run_finite() {
     let mut r = Pcg64::seed_from_u64(4);
     let mut applied = 0;
     for case in 0..8 {
-        let mut runner = Runner::new(cfg.simulation().unwrap(), 1);
-        runner.parameters = baryon::params::initial_values(&cfg)
-            .into_iter()
-            .map(|(n, v)| (n.to_string(), v.as_f64()))
-            .collect();
+        let mut runner = Runner::new(cfg.simulation().unwrap(), 1).with_parameters_of(&cfg);
         let tx = runner.commands();
         for _ in 0..6 {
             let s = SPECS[r.random_range(0..SPECS.len())];

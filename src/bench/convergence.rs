@@ -24,7 +24,7 @@ struct Outcome {
 }
 
 fn run(n: usize, sets: &[String], myr: f64) -> std::io::Result<Outcome> {
-    let eps = 0.1 * (3.0 * n as f64 / 1.2e6).powf(-1.0 / 3.0);
+    let eps = crate::core::scene::galaxy::softening_for(3 * n);
     let mut all = vec![
         format!("ic.n_per_type={n}"),
         "ic.relax_myr=0".to_string(),
