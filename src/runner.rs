@@ -127,11 +127,23 @@ pub struct StatsCsv {
 }
 
 impl StatsCsv {
-    /// Creates (truncates) `dir/stats.csv` and writes the header.
+    /// Creates (replaces) `dir/stats.csv` holding the header.
     pub fn create(dir: &Path) -> std::io::Result<Self> {
-        let mut out = std::io::BufWriter::new(std::fs::File::create(dir.join("stats.csv"))?);
-        writeln!(out, "{STATS_HEADER}")?;
-        Ok(Self { out })
+        // Header written through a renamed temporary file: a kill at any
+        // moment leaves either no file or one that starts with the header.
+        Self::start(dir, format!("{STATS_HEADER}\n"))
+    }
+
+    /// Replaces `dir/stats.csv` by `content` atomically and opens it for appending.
+    fn start(dir: &Path, content: String) -> std::io::Result<Self> {
+        let path = dir.join("stats.csv");
+        let tmp = dir.join("stats.csv.tmp");
+        std::fs::write(&tmp, content)?;
+        std::fs::rename(&tmp, &path)?;
+        let f = std::fs::OpenOptions::new().append(true).open(&path)?;
+        Ok(Self {
+            out: std::io::BufWriter::new(f),
+        })
     }
 
     /// Continues `dir/stats.csv` for a run resumed from the checkpoint of
@@ -156,13 +168,7 @@ impl StatsCsv {
         if kept.is_empty() {
             kept = format!("{STATS_HEADER}\n");
         }
-        let tmp = dir.join("stats.csv.tmp");
-        std::fs::write(&tmp, kept)?;
-        std::fs::rename(&tmp, &path)?;
-        let f = std::fs::OpenOptions::new().append(true).open(&path)?;
-        Ok(Self {
-            out: std::io::BufWriter::new(f),
-        })
+        Self::start(dir, kept)
     }
 }
 
@@ -457,5 +463,40 @@ impl Runner {
             }
         }
         result
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("baryon-stats-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn a_killed_run_leaves_the_stats_header() {
+        let d = scratch("header");
+        // forget: the process dies without running destructors (kill -9).
+        std::mem::forget(StatsCsv::create(&d).unwrap());
+        let text = std::fs::read_to_string(d.join("stats.csv")).unwrap();
+        assert_eq!(text, format!("{STATS_HEADER}\n"));
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn a_resumed_run_drops_the_rows_it_will_redo() {
+        let d = scratch("append");
+        let body = format!("{STATS_HEADER}\n0,a\n5,b\n10,c\n15,d\n20,partial");
+        std::fs::write(d.join("stats.csv"), body).unwrap();
+        let mut s = StatsCsv::append(&d, 10).unwrap();
+        writeln!(s.out, "15,e").unwrap();
+        s.finish().unwrap();
+        let text = std::fs::read_to_string(d.join("stats.csv")).unwrap();
+        assert_eq!(text, format!("{STATS_HEADER}\n0,a\n5,b\n10,c\n15,e\n"));
+        std::fs::remove_dir_all(&d).unwrap();
     }
 }

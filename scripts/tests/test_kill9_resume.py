@@ -73,8 +73,11 @@ def test_kill9_then_resume_equals_uninterrupted(baryon, tmp_path):
         kills += 1
         mcaps = sorted(out.glob("run*.mcap"), key=lambda p: p.stat().st_mtime)
         survived.append(readable_messages(mcaps[-1]) if mcaps else 0)
-        rows = list(csv.reader(open(out / "stats.csv")))
-        assert rows[0][0] == "step"
+        # A kill before the run created stats.csv leaves none; one at any
+        # later moment leaves a file that starts with its header.
+        if (out / "stats.csv").exists():
+            rows = list(csv.reader(open(out / "stats.csv")))
+            assert rows and rows[0][0] == "step", f"kill {kills}: stats.csv lost its header"
     print(f"uninterrupted run {t_ref:.1f} s; {kills} kills; messages readable in each killed run's MCAP: {survived}")
     assert kills >= 10
     assert (out / "checkpoint.bin").read_bytes() == (ref / "checkpoint.bin").read_bytes()
