@@ -69,6 +69,34 @@ pub fn save_state(
     std::fs::rename(&tmp, path)
 }
 
+/// Writes a checkpoint of `state` to `path`, or, if that fails (a full disk,
+/// a folder that became unwritable), to the system's temporary folder; returns
+/// where it went, or both errors.
+pub fn save_state_anywhere(
+    path: &Path,
+    state: SimState,
+    parameters: &[(String, f64)],
+) -> std::io::Result<std::path::PathBuf> {
+    let Err(first) = save_state(path, state.clone(), parameters) else {
+        return Ok(path.to_path_buf());
+    };
+    // A partial temporary file only takes space the fallback may need.
+    let _ = std::fs::remove_file(path.with_extension("bin.tmp"));
+    let fallback =
+        std::env::temp_dir().join(format!("baryon-checkpoint-{}.bin", std::process::id()));
+    match save_state(&fallback, state, parameters) {
+        Ok(()) => Ok(fallback),
+        Err(second) => Err(std::io::Error::new(
+            first.kind(),
+            format!(
+                "saving the checkpoint: {} ({first}), then {} ({second})",
+                path.display(),
+                fallback.display()
+            ),
+        )),
+    }
+}
+
 /// Reads a checkpoint.
 pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
     let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {

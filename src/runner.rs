@@ -129,18 +129,11 @@ pub struct StatsCsv {
 impl StatsCsv {
     /// Creates (replaces) `dir/stats.csv` holding the header.
     pub fn create(dir: &Path) -> std::io::Result<Self> {
-        // Header written through a renamed temporary file: a kill at any
-        // moment leaves either no file or one that starts with the header.
-        Self::start(dir, format!("{STATS_HEADER}\n"))
-    }
-
-    /// Replaces `dir/stats.csv` by `content` atomically and opens it for appending.
-    fn start(dir: &Path, content: String) -> std::io::Result<Self> {
-        let path = dir.join("stats.csv");
-        let tmp = dir.join("stats.csv.tmp");
-        std::fs::write(&tmp, content)?;
-        std::fs::rename(&tmp, &path)?;
-        let f = std::fs::OpenOptions::new().append(true).open(&path)?;
+        // The header goes to the file at once, not at the first flush: a kill
+        // in the first seconds leaves a file that starts with it, and a full
+        // disk is an error at the start.
+        let mut f = std::fs::File::create(dir.join("stats.csv"))?;
+        writeln!(f, "{STATS_HEADER}")?;
         Ok(Self {
             out: std::io::BufWriter::new(f),
         })
@@ -168,7 +161,13 @@ impl StatsCsv {
         if kept.is_empty() {
             kept = format!("{STATS_HEADER}\n");
         }
-        Self::start(dir, kept)
+        let tmp = dir.join("stats.csv.tmp");
+        std::fs::write(&tmp, kept)?;
+        std::fs::rename(&tmp, &path)?;
+        let f = std::fs::OpenOptions::new().append(true).open(&path)?;
+        Ok(Self {
+            out: std::io::BufWriter::new(f),
+        })
     }
 }
 
@@ -382,8 +381,12 @@ impl Runner {
         // A non-finite state is never handed to the observers.
         if let Err(e) = self.sim.check_finite() {
             if let (Some((path, _)), Some(state)) = (&self.checkpoint, before) {
-                crate::checkpoint::save_state(path, state, &self.parameters)?;
+                let saved = crate::checkpoint::save_state_anywhere(path, state, &self.parameters)?;
                 self.failed = true;
+                return Err(std::io::Error::other(format!(
+                    "{e}; the state before this step is saved in {}",
+                    saved.display()
+                )));
             }
             return Err(std::io::Error::other(e));
         }
@@ -440,20 +443,44 @@ impl Runner {
             }
             if let Some((path, Some(every))) = &self.checkpoint {
                 if last_checkpoint.elapsed() >= *every {
-                    for o in &mut self.observers {
-                        o.flush().map_err(|e| named(o.as_ref(), e))?;
+                    // A failure here ends the loop like a failed step: the
+                    // recordings are still closed and the state saved below.
+                    let flushed = self
+                        .observers
+                        .iter_mut()
+                        .try_for_each(|o| o.flush().map_err(|e| named(o.as_ref(), e)));
+                    if let Err(e) = flushed
+                        .and_then(|()| crate::checkpoint::save(path, &self.sim, &self.parameters))
+                    {
+                        result = Err(e);
+                        break;
                     }
-                    crate::checkpoint::save(path, &self.sim, &self.parameters)?;
                     last_checkpoint = Instant::now();
                 }
             }
         }
         // The state at the end; after a failed step tick() saved the one before it.
         if let (Some((path, _)), false) = (&self.checkpoint, self.failed) {
-            let saved = crate::checkpoint::save(path, &self.sim, &self.parameters);
-            if result.is_ok() {
-                result = saved;
-            }
+            let saved =
+                crate::checkpoint::save_state_anywhere(path, self.sim.state(), &self.parameters);
+            result = match (result, saved) {
+                (Ok(()), Ok(p)) if p == *path => Ok(()),
+                (Ok(()), Ok(p)) => Err(std::io::Error::other(format!(
+                    "the output folder refused the checkpoint; the state at step {} is saved in {}",
+                    self.sim.step,
+                    p.display()
+                ))),
+                (Ok(()), Err(e)) => Err(e),
+                (Err(e), Ok(p)) => Err(std::io::Error::new(
+                    e.kind(),
+                    format!(
+                        "{e}; the state at step {} is saved in {}",
+                        self.sim.step,
+                        p.display()
+                    ),
+                )),
+                (Err(e), Err(e2)) => Err(std::io::Error::new(e.kind(), format!("{e}; {e2}"))),
+            };
         }
         // The recordings are closed whatever stopped the loop.
         for o in &mut self.observers {

@@ -143,6 +143,7 @@ fn cli_runs_the_sb_galaxy_with_all_physics() {
             "ic.n_per_type=2000",
             "time.end_myr=3",
             "gravity.softening_kpc=0.5",
+            "output.stats_every=1",
         ],
     );
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();

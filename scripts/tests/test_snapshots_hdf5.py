@@ -32,7 +32,7 @@ def test_snapshots_read_by_h5py_and_pynbody(baryon, tmp_path):
         [baryon, "run", "config/sb_galaxy.toml", "--quiet", "--out", str(out),
          "--set", "ic.n_per_type=1500", "--set", "ic.relax_myr=0",
          "--set", "gravity.softening_kpc=0.6", "--set", "time.end_myr=12",
-         "--set", "output.snapshot_every_myr=5", "--set", "output.galaxy_tables=true",
+         "--set", "output.snapshot_every_myr=5", "--set", "output.galaxy_tables=true", "--set", "output.stats_every=1",
          "--set", "live.enabled=false", "--set", "output.mcap=false", "--set", "output.rerun=false"],
         cwd=ROOT, check=True, timeout=300)
     snaps = sorted(out.glob("snapshot_*.hdf5"))
