@@ -59,8 +59,13 @@ fn publisher<M: serde::Serialize>(
 }
 
 /// Creates the DDS participant, the node with its parameter services (spun on
-/// their own thread) and the writers, then starts the sender thread.
+/// their own thread) and the writers, then starts the sender thread; all of
+/// them run below the simulation ([`super::priority`]).
 pub fn start(scene: &Config, commands: mpsc::Sender<Change>) -> Result<LiveNode, LiveError> {
+    super::priority::in_background(|| start_here(scene, commands))
+}
+
+fn start_here(scene: &Config, commands: mpsc::Sender<Change>) -> Result<LiveNode, LiveError> {
     let cfg = &scene.live;
     let context = Context::with_options(ContextOptions::new().domain_id(cfg.domain_id))
         .map_err(|e| err("DDS participant", e))?;

@@ -8,6 +8,8 @@ pub mod dds_node;
 pub mod live;
 #[cfg(feature = "mcap")]
 pub mod mcap_rec;
+#[cfg(feature = "ros2")]
+pub mod priority;
 pub mod queue;
 #[cfg(feature = "rerun")]
 pub mod rerun_log;

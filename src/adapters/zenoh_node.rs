@@ -280,7 +280,11 @@ impl Transport for Sender {
 /// Opens the Zenoh session, declares the node (with its parameter services) and
 /// its topics — errors surface here, at start — and starts the sender thread;
 /// accepted parameter changes go to `commands`.
+/// Every thread of the node (Zenoh runtime, sender) runs below the simulation
+/// ([`super::priority`]).
 pub fn start(scene: &Config, commands: mpsc::Sender<Change>) -> Result<LiveNode, LiveError> {
-    let sender = Sender::open(scene, commands)?;
-    Ok(LiveNode::start("baryon-zenoh", sender, &scene.live))
+    super::priority::in_background(|| {
+        let sender = Sender::open(scene, commands)?;
+        Ok(LiveNode::start("baryon-zenoh", sender, &scene.live))
+    })
 }
