@@ -1,6 +1,7 @@
 """Helpers shared by the Python tools: a rosbags typestore that knows baryon's
 messages, Zenoh sessions in client mode, and rmw_zenoh key parsing."""
 import json
+import socket
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +37,29 @@ def zenoh_client(connect="tcp/127.0.0.1:7447", wait_s=10.0):
             if time.time() > deadline:
                 raise
             time.sleep(0.1)
+
+
+def free_endpoint():
+    """A loopback TCP endpoint nothing listens on now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+def zenoh_session(mode, endpoint, zid=None, listen=False, acl=None):
+    """An eclipse-zenoh session on one loopback endpoint, multicast scouting off:
+    a router or peer listening on it, or a client connecting to it."""
+    import zenoh
+
+    c = zenoh.Config()
+    c.insert_json5("mode", json.dumps(mode))
+    c.insert_json5("listen/endpoints" if listen else "connect/endpoints", json.dumps([endpoint]))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    if zid:
+        c.insert_json5("id", json.dumps(zid))
+    if acl:
+        c.insert_json5("access_control", json.dumps(acl))
+    return zenoh.open(c)
 
 
 def parse_key(key):

@@ -16,11 +16,9 @@ idle includes). Writes reports/bench/param_flood.txt.
 Usage: bench_param_flood.py [--rate 1000] [--seconds 5] [--cycles 5] [--scene config/plummer.toml --set ic.n=5000]
 """
 import argparse
-import json
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -28,11 +26,10 @@ import threading
 import time
 from pathlib import Path
 
-import zenoh
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
-from baryon_ros import _attachment, parameter_value, service_typestore, zenoh_client  # noqa: E402
+from baryon_ros import (_attachment, free_endpoint, parameter_value, service_typestore,  # noqa: E402
+                        zenoh_client, zenoh_session)
 
 
 def stats_rows(path):
@@ -49,13 +46,6 @@ def stats_rows(path):
 
 
 KINDS = ("idle", "decoy", "node")
-
-
-def free_endpoint():
-    """A loopback TCP endpoint on a free port."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def thread_ticks(pid):
@@ -139,11 +129,7 @@ def main():
         # answering with a reply of the node's size, so that the same client
         # work can be done without touching the node.
         decoy_ep = free_endpoint()
-        conf = zenoh.Config()
-        conf.insert_json5("mode", '"peer"')
-        conf.insert_json5("listen/endpoints", json.dumps([decoy_ep]))
-        conf.insert_json5("scouting/multicast/enabled", "false")
-        decoy = zenoh.open(conf)
+        decoy = zenoh_session("peer", decoy_ep, listen=True)
         sessions.append(decoy)
         reply = bytes(ts.serialize_cdr(ts.types["rcl_interfaces/msg/SetParameters_Response"](
             results=[ts.types["rcl_interfaces/msg/SetParametersResult"](successful=True, reason="")]),

@@ -1,10 +1,13 @@
 """Shared fixtures: where the baryon binary and the project root are."""
 import os
+import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "scripts"))
+from baryon_ros import free_endpoint, zenoh_session  # noqa: E402,F401  (re-exported for the tests)
 
 
 def baryon_bin():
@@ -22,15 +25,6 @@ def baryon():
 @pytest.fixture
 def root():
     return ROOT
-
-
-def free_endpoint():
-    """A loopback TCP endpoint nothing listens on now."""
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 class Node:
@@ -64,24 +58,6 @@ class Node:
         if self.proc.poll() is None:
             self.proc.kill()
         self.proc.communicate(timeout=30)
-
-
-def zenoh_session(mode, endpoint, zid=None, listen=False, acl=None):
-    """An eclipse-zenoh session on one loopback endpoint, multicast scouting off:
-    a router listening on it, or a client connecting to it."""
-    import json
-
-    import zenoh
-
-    c = zenoh.Config()
-    c.insert_json5("mode", json.dumps(mode))
-    c.insert_json5("listen/endpoints" if listen else "connect/endpoints", json.dumps([endpoint]))
-    c.insert_json5("scouting/multicast/enabled", "false")
-    if zid:
-        c.insert_json5("id", json.dumps(zid))
-    if acl:
-        c.insert_json5("access_control", json.dumps(acl))
-    return zenoh.open(c)
 
 
 def client_mode_node(baryon, out, endpoint):

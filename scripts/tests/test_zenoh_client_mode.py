@@ -4,25 +4,18 @@ subscriber on the same router receives its topics.
 The router is an eclipse-zenoh session in router mode listening on a free
 loopback port (the role zenohd plays), multicast scouting off.
 """
-import json
 import sys
 import time
 from pathlib import Path
 
-import zenoh
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from baryon_ros import parse_key, typestore  # noqa: E402
+from baryon_ros import parse_key, typestore, zenoh_session  # noqa: E402
 from conftest import Node, free_endpoint  # noqa: E402
 
 
 def test_client_mode_through_a_router(baryon, tmp_path):
     endpoint = free_endpoint()
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"router"')
-    conf.insert_json5("listen/endpoints", json.dumps([endpoint]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    router = zenoh.open(conf)
+    router = zenoh_session("router", endpoint, listen=True)
     ts = typestore()
     got = []
     sub = router.declare_subscriber("0/baryon/sfr/**", lambda s: got.append(
