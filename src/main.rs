@@ -777,9 +777,12 @@ fn bench_galaxy(n: Vec<usize>, myr: f64, relax_myr: f64, out: PathBuf) -> anyhow
     let path = out.join("galaxy.csv");
     let mut csv = std::fs::File::create(&path)?;
     writeln!(csv, "{GALAXY_HEADER}")?;
+    let stats_every = Config::load(std::path::Path::new("config/sb_galaxy.toml"), &[])?
+        .output
+        .stats_every;
     let mut txt = format!(
         "config/sb_galaxy.toml, all modules, {myr} Myr per N after {relax_myr} Myr of relaxation, {} threads\n\
-         output: stats.csv every step, diagnostics tables (m = 2 modes every Myr), a snapshot every 5 Myr\n\
+         output: a stats.csv row every {stats_every} steps and at synchronised ones, diagnostics tables (m = 2 modes every Myr), a snapshot every 5 Myr\n\
          {:>8} {:>9} {:>6} {:>9} {:>7} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7}\n",
         rayon::current_num_threads(),
         "n/type", "particles", "steps", "s/Myr", "gravity", "sph", "h2+cool", "sf+fb", "other", "output", "vs first"
