@@ -1,5 +1,6 @@
 //! Prints the stellar-disc surface density after/before the seed's gravity-only
-//! relaxation in 2 kpc annuli: `cargo run --release --example relax_profile -- N MYR [Q]`.
+//! relaxation in 2 kpc annuli, with the m = 2 amplitude C2 of each annulus after it
+//! (a bar, not an axisymmetric ring, when large): `cargo run --release --example relax_profile -- N MYR [Q]`.
 use baryon::core::particles::{Particles, Species};
 use baryon::core::scene::galaxy::{relax, sb_galaxy, softening_for, GalaxyParams};
 
@@ -38,7 +39,31 @@ fn main() {
         "N = 3 x {n}, {myr} Myr in {:.0} s",
         t.elapsed().as_secs_f64()
     );
+    let edges: Vec<f64> = (0..=8)
+        .map(|k| {
+            if k == 0 {
+                0.0
+            } else {
+                1.0 + 2.0 * (k - 1) as f64
+            }
+        })
+        .collect();
+    let r = p1.range(Species::Disc);
+    let c2 = baryon::core::diagnostics::galaxy::fourier_modes(
+        &p1.pos[r.clone()],
+        &p1.mass[r],
+        glam::DVec3::ZERO,
+        &edges,
+        2,
+    );
     for k in 0..7 {
-        println!("R {:2}-{:2} kpc: {:.3}", 1 + 2 * k, 3 + 2 * k, y[k] / x[k]);
+        println!(
+            "R {:2}-{:2} kpc: {:.3}  C2 {:.3}",
+            1 + 2 * k,
+            3 + 2 * k,
+            y[k] / x[k],
+            c2[k + 1].amplitude
+        );
     }
+    println!("R  0- 1 kpc: C2 {:.3}", c2[0].amplitude);
 }
