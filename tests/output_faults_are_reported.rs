@@ -26,23 +26,30 @@ const ARGS: [&str; 10] = [
     "--set",
 ];
 
+/// Runs the Plummer scene to `end_myr` into `out` through `cmd` (baryon itself
+/// or a wrapper of it); asserts that it fails and returns its stderr.
+fn failed_run(mut cmd: Command, end_myr: &str, out: &std::path::Path) -> String {
+    let o = cmd
+        .args(["run", "config/plummer.toml"])
+        .args(ARGS)
+        .arg(format!("time.end_myr={end_myr}"))
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!o.status.success(), "{err}");
+    err
+}
+
 #[test]
 fn unwritable_output_and_full_disk_are_reported() {
     let bin = env!("CARGO_BIN_EXE_baryon");
     // A folder below a regular file cannot exist.
     let file = tmp("a_file");
     std::fs::write(&file, "x").unwrap();
-    let o = Command::new(bin)
-        .args(["run", "config/plummer.toml"])
-        .args(ARGS)
-        .arg("time.end_myr=5")
-        .arg("--out")
-        .arg(file.join("run"))
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = failed_run(Command::new(bin), "5", &file.join("run"));
     println!("unwritable: {err}");
-    assert!(!o.status.success());
     assert!(
         err.contains("creating output folder") && err.contains("a_file/run"),
         "{err}"
@@ -53,17 +60,8 @@ fn unwritable_output_and_full_disk_are_reported() {
         let out = tmp("full");
         std::fs::create_dir_all(&out).unwrap();
         std::os::unix::fs::symlink("/dev/full", out.join("stats.csv")).unwrap();
-        let o = Command::new(bin)
-            .args(["run", "config/plummer.toml"])
-            .args(ARGS)
-            .arg("time.end_myr=200")
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
+        let err = failed_run(Command::new(bin), "200", &out);
         println!("full disk at start: {err}");
-        assert!(!o.status.success());
         assert!(
             err.contains("stats.csv") && err.contains("No space left on device"),
             "{err}"
@@ -77,31 +75,22 @@ fn unwritable_output_and_full_disk_are_reported() {
     // for its checkpoint, which goes to the temporary folder instead.
     let out = tmp("tmpfs");
     std::fs::create_dir_all(&out).unwrap();
-    let script = format!(
-        "mount -t tmpfs -o size=48k tmpfs '{}' && exec \"$@\"",
-        out.display()
-    );
-    let o = Command::new("unshare")
-        .args(["-m", "--propagation", "private", "sh", "-c", &script, "sh"])
-        .arg(bin)
-        .args(["run", "config/plummer.toml"])
-        .args(ARGS)
-        .arg("time.end_myr=200")
-        .arg("--out")
-        .arg(&out)
-        .output();
-    let o = match o {
-        Ok(o) if !String::from_utf8_lossy(&o.stderr).contains("mount:") => o,
-        other => {
-            eprintln!(
-                "no private mount namespace here ({other:?}); full-disk-mid-run case skipped"
-            );
-            return;
-        }
+    let mount = format!("mount -t tmpfs -o size=48k tmpfs '{}'", out.display());
+    let namespaced = |then: &str| {
+        let mut c = Command::new("unshare");
+        c.args(["-m", "--propagation", "private", "sh", "-c"])
+            .arg(format!("{mount}{then}"))
+            .arg("sh");
+        c
     };
-    let err = String::from_utf8_lossy(&o.stderr);
+    if !namespaced("").status().is_ok_and(|s| s.success()) {
+        eprintln!("no private mount namespace here; full-disk-mid-run case skipped");
+        return;
+    }
+    let mut cmd = namespaced(" && exec \"$@\"");
+    cmd.arg(bin);
+    let err = failed_run(cmd, "200", &out);
     println!("disk filling mid-run: {err}");
-    assert!(!o.status.success());
     assert!(err.contains("No space left on device"), "{err}");
     let saved = err
         .split("is saved in ")
