@@ -120,4 +120,7 @@ fn h2_slab_follows_kmt_with_the_young_stars_uv() {
     let t_myr = sim.time() * TIME_UNIT_MYR;
     assert!(t_myr >= 11.9, "{t_myr}");
     assert!((fractions.last().unwrap() - 1.0).abs() < 1e-12);
+    // The slab's gas has a thermal state (100 K, below the seed's 1000 K cold
+    // limit) though the scene has neither hydro nor cooling: all of it is cold.
+    assert_eq!(sim.cold_gas_fraction(), 1.0);
 }

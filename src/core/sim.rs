@@ -830,7 +830,7 @@ impl Simulation {
     /// Mass fraction of the gas below 1000 K (the seed's cold phase; 0 for scenes
     /// whose gas has no thermal state).
     pub fn cold_gas_fraction(&self) -> f64 {
-        if self.hydro.is_none() && self.cooling.is_none() {
+        if !self.has_thermal_gas() {
             return 0.0;
         }
         crate::core::diagnostics::cold_gas_fraction(&self.particles, self.gamma(), 1000.0)
