@@ -54,19 +54,7 @@ pub fn save_state(
     state: SimState,
     parameters: &[(String, f64)],
 ) -> std::io::Result<()> {
-    let cp = Checkpoint {
-        version: VERSION,
-        state,
-        parameters: parameters.to_vec(),
-    };
-    let bytes = bincode::serialize(&cp).map_err(std::io::Error::other)?;
-    let tmp = path.with_extension("bin.tmp");
-    {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(&bytes)?;
-        f.sync_all()?;
-    }
-    std::fs::rename(&tmp, path)
+    write_atomically(path, &encode(state, parameters)?)
 }
 
 /// Writes a checkpoint of `state` to `path`, or, if that fails (a full disk,
@@ -77,14 +65,15 @@ pub fn save_state_anywhere(
     state: SimState,
     parameters: &[(String, f64)],
 ) -> std::io::Result<std::path::PathBuf> {
-    let Err(first) = save_state(path, state.clone(), parameters) else {
+    let bytes = encode(state, parameters)?;
+    let Err(first) = write_atomically(path, &bytes) else {
         return Ok(path.to_path_buf());
     };
     // A partial temporary file only takes space the fallback may need.
     let _ = std::fs::remove_file(path.with_extension("bin.tmp"));
     let fallback =
         std::env::temp_dir().join(format!("baryon-checkpoint-{}.bin", std::process::id()));
-    match save_state(&fallback, state, parameters) {
+    match write_atomically(&fallback, &bytes) {
         Ok(()) => Ok(fallback),
         Err(second) => Err(std::io::Error::new(
             first.kind(),
@@ -95,6 +84,27 @@ pub fn save_state_anywhere(
             ),
         )),
     }
+}
+
+/// The bytes of a checkpoint of `state`.
+fn encode(state: SimState, parameters: &[(String, f64)]) -> std::io::Result<Vec<u8>> {
+    let cp = Checkpoint {
+        version: VERSION,
+        state,
+        parameters: parameters.to_vec(),
+    };
+    bincode::serialize(&cp).map_err(std::io::Error::other)
+}
+
+/// Writes `bytes` to `path` through a synced temporary file renamed over it.
+fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = path.with_extension("bin.tmp");
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)
 }
 
 /// Reads a checkpoint.

@@ -26,6 +26,8 @@ fn profile_edges() -> Vec<f64> {
 
 /// Window of the star formation rate: stars younger than this [Myr].
 const SFR_WINDOW_MYR: f64 = 10.0;
+/// The stellar species: disc, bulge and the stars formed in the run.
+const STARS: [Species; 3] = [Species::Disc, Species::Bulge, Species::NewStars];
 
 /// The centre of the galaxy: centre of mass of the initial stars (disc and
 /// bulge), or of everything when there are none.
@@ -152,18 +154,11 @@ impl GalaxyTables {
 
     fn write_fourier(&mut self, p: &Particles, c: DVec3, t_myr: f64) -> std::io::Result<()> {
         let edges = profile_edges();
-        let stars: Vec<usize> = [Species::Disc, Species::Bulge, Species::NewStars]
-            .iter()
-            .flat_map(|&s| p.range(s))
-            .collect();
-        let comps: [(&str, Vec<usize>); 2] =
-            [("gas", p.range(Species::Gas).collect()), ("stars", stars)];
-        for (name, idx) in comps {
-            if idx.is_empty() {
+        for (name, species) in [("gas", &[Species::Gas][..]), ("stars", &STARS[..])] {
+            let (pos, m) = p.positions_and_masses(p.indices_of(species));
+            if pos.is_empty() {
                 continue;
             }
-            let pos: Vec<DVec3> = idx.iter().map(|&i| p.pos[i]).collect();
-            let m: Vec<f64> = idx.iter().map(|&i| p.mass[i]).collect();
             for (k, mode) in fourier_modes(&pos, &m, c, &edges, 2).iter().enumerate() {
                 writeln!(
                     self.fourier.0,
@@ -197,23 +192,16 @@ impl GalaxyTables {
             .map(|(m, f)| m * HYDROGEN_MASS_FRACTION * f)
             .collect();
         let m_h: Vec<f64> = gm.iter().map(|m| m * HYDROGEN_MASS_FRACTION).collect();
-        let stars: Vec<usize> = [Species::Disc, Species::Bulge, Species::NewStars]
-            .iter()
-            .flat_map(|&s| p.range(s))
-            .collect();
-        let spos: Vec<DVec3> = stars.iter().map(|&i| p.pos[i]).collect();
-        let sm: Vec<f64> = stars.iter().map(|&i| p.mass[i]).collect();
+        let (spos, sm) = p.positions_and_masses(p.indices_of(&STARS));
         let ns = p.range(Species::NewStars);
         let t = f.sim.time();
         let window = myr_to_internal(SFR_WINDOW_MYR);
-        let young: Vec<usize> = ns
-            .clone()
-            .zip(p.star_ages(t))
-            .filter(|&(_, a)| a < window)
-            .map(|(i, _)| i)
-            .collect();
-        let ypos: Vec<DVec3> = young.iter().map(|&i| p.pos[i]).collect();
-        let ym: Vec<f64> = young.iter().map(|&i| p.mass[i]).collect();
+        let (ypos, ym) = p.positions_and_masses(
+            ns.clone()
+                .zip(p.star_ages(t))
+                .filter(|&(_, a)| a < window)
+                .map(|(i, _)| i),
+        );
         // [1e10 M☉ kpc⁻²] → [M☉ pc⁻²]
         let to_pc2 = 1e10 / 1e6;
         let sd = |pos: &[DVec3], m: &[f64]| surface_density(pos, m, c, &edges);

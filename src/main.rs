@@ -5,7 +5,7 @@ use baryon::bench;
 use baryon::config::Config;
 use baryon::core::tree::TreeShape;
 use baryon::core::units::{internal_to_myr, myr_to_internal};
-use baryon::runner::{Runner, StatsCsv};
+use baryon::runner::Runner;
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
@@ -381,14 +381,11 @@ fn run(
         .with_context(|| format!("creating output folder {}", dir.display()))?;
     std::fs::write(dir.join("config.toml"), toml::to_string(&cfg)?)
         .with_context(|| format!("writing {}", dir.join("config.toml").display()))?;
-    let stats = if resume.is_some() {
-        StatsCsv::append(&dir, runner.sim.step)
-    } else {
-        StatsCsv::create(&dir)
-    };
-    runner.observers.push(Box::new(
-        stats.with_context(|| format!("opening {}/stats.csv", dir.display()))?,
-    ));
+    runner.observers.extend(baryon::runner::file_outputs(
+        &cfg,
+        &dir,
+        resume.is_some().then_some(runner.sim.step),
+    )?);
     if cfg.output.mcap {
         #[cfg(feature = "mcap")]
         runner.observers.push(Box::new(
@@ -418,26 +415,6 @@ fn run(
     }
     #[cfg(not(feature = "rerun"))]
     let _ = rerun_connect;
-    if cfg.output.snapshot_every_myr > 0.0 {
-        #[cfg(feature = "hdf5")]
-        runner
-            .observers
-            .push(Box::new(baryon::hdf5_io::SnapshotWriter::new(
-                &dir,
-                cfg.output.snapshot_every_myr,
-            )));
-    }
-    if cfg.output.galaxy_tables {
-        runner.observers.push(Box::new(
-            baryon::galaxy_tables::GalaxyTables::create(
-                &dir,
-                cfg.output.snapshot_every_myr,
-                cfg.output.fourier_every_myr,
-                resume.is_some(),
-            )
-            .with_context(|| format!("creating {}/diagnostics", dir.display()))?,
-        ));
-    }
     if resume.is_none() {
         runner.start()?;
     }

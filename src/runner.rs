@@ -224,6 +224,47 @@ impl Observer for StatsCsv {
     }
 }
 
+/// The files a run writes in `dir` whatever else watches it: stats.csv
+/// (continued after the checkpoint's step when `resume`), the HDF5 snapshots
+/// and the galaxy's diagnostics tables, as `cfg.output` asks; errors name the file.
+pub fn file_outputs(
+    cfg: &crate::config::Config,
+    dir: &Path,
+    resume: Option<u64>,
+) -> std::io::Result<Vec<Box<dyn Observer>>> {
+    let context = |verb: &'static str, what: &str| {
+        let at = dir.join(what);
+        move |e: std::io::Error| {
+            std::io::Error::new(e.kind(), format!("{verb} {}: {e}", at.display()))
+        }
+    };
+    let stats = match resume {
+        Some(step) => StatsCsv::append(dir, step),
+        None => StatsCsv::create(dir),
+    };
+    let mut out: Vec<Box<dyn Observer>> =
+        vec![Box::new(stats.map_err(context("opening", "stats.csv"))?)];
+    #[cfg(feature = "hdf5")]
+    if cfg.output.snapshot_every_myr > 0.0 {
+        out.push(Box::new(crate::hdf5_io::SnapshotWriter::new(
+            dir,
+            cfg.output.snapshot_every_myr,
+        )));
+    }
+    if cfg.output.galaxy_tables {
+        out.push(Box::new(
+            crate::galaxy_tables::GalaxyTables::create(
+                dir,
+                cfg.output.snapshot_every_myr,
+                cfg.output.fourier_every_myr,
+                resume.is_some(),
+            )
+            .map_err(context("creating", "diagnostics"))?,
+        ));
+    }
+    Ok(out)
+}
+
 /// A run with its observers.
 pub struct Runner {
     /// The simulation being run.
@@ -464,21 +505,26 @@ impl Runner {
             let saved =
                 crate::checkpoint::save_state_anywhere(path, self.sim.state(), &self.parameters);
             result = match (result, saved) {
-                (Ok(()), Ok(p)) if p == *path => Ok(()),
-                (Ok(()), Ok(p)) => Err(std::io::Error::other(format!(
-                    "the output folder refused the checkpoint; the state at step {} is saved in {}",
-                    self.sim.step,
-                    p.display()
-                ))),
+                (r, Ok(p)) if p == *path => r,
+                // Saved elsewhere: say where, after what stopped the run.
+                (r, Ok(p)) => {
+                    let (kind, cause) = match r {
+                        Ok(()) => (
+                            std::io::ErrorKind::Other,
+                            "the output folder refused the checkpoint".to_string(),
+                        ),
+                        Err(e) => (e.kind(), e.to_string()),
+                    };
+                    Err(std::io::Error::new(
+                        kind,
+                        format!(
+                            "{cause}; the state at step {} is saved in {}",
+                            self.sim.step,
+                            p.display()
+                        ),
+                    ))
+                }
                 (Ok(()), Err(e)) => Err(e),
-                (Err(e), Ok(p)) => Err(std::io::Error::new(
-                    e.kind(),
-                    format!(
-                        "{e}; the state at step {} is saved in {}",
-                        self.sim.step,
-                        p.display()
-                    ),
-                )),
                 (Err(e), Err(e2)) => Err(std::io::Error::new(e.kind(), format!("{e}; {e2}"))),
             };
         }

@@ -132,7 +132,7 @@ fn cloud_with(
     extra: &[&'static str],
     fields: impl Fn(usize, &mut Vec<f32>),
 ) -> Cloud {
-    let candidates: Vec<usize> = species.iter().flat_map(|&s| p.range(s)).collect();
+    let candidates: Vec<usize> = p.indices_of(species).collect();
     let idx = decimate(p, candidates, max);
     let mut values = Vec::with_capacity(idx.len() * (4 + extra.len()));
     for i in idx {
@@ -197,13 +197,8 @@ pub fn snapshot(frame: &Frame, max_points: usize) -> Snapshot {
     let parameters = frame.parameters;
     let sim = frame.sim;
     let p = &sim.particles;
-    let mass_of = |ss: &[Species]| -> f64 {
-        ss.iter()
-            .flat_map(|&s| p.range(s))
-            .map(|i| p.mass[i])
-            .sum::<f64>()
-            * 1e10
-    };
+    let mass_of =
+        |ss: &[Species]| -> f64 { p.indices_of(ss).map(|i| p.mass[i]).sum::<f64>() * 1e10 };
     let e = frame.energies.unwrap_or_default();
     let stats = GalaxyStats {
         t_myr: internal_to_myr(frame.report.time),

@@ -44,12 +44,8 @@ fn run(n: usize, sets: &[String], myr: f64) -> std::io::Result<Outcome> {
     let wall_s = started.elapsed().as_secs_f64();
     let p = &sim.particles;
     let edges: Vec<f64> = (0..=15).map(|k| k as f64).collect();
-    let idx: Vec<usize> = [Species::Gas, Species::Disc, Species::NewStars]
-        .iter()
-        .flat_map(|&s| p.range(s))
-        .collect();
-    let pos: Vec<_> = idx.iter().map(|&i| p.pos[i]).collect();
-    let m: Vec<f64> = idx.iter().map(|&i| p.mass[i]).collect();
+    let (pos, m) =
+        p.positions_and_masses(p.indices_of(&[Species::Gas, Species::Disc, Species::NewStars]));
     Ok(Outcome {
         profile: surface_density(&pos, &m, crate::galaxy_tables::centre(p), &edges),
         formed: sim.star_totals.mass_formed * 1e10,

@@ -4,7 +4,7 @@
 
 use crate::config::Config;
 use crate::core::units::internal_to_myr;
-use crate::runner::{Runner, StatsCsv};
+use crate::runner::Runner;
 use std::path::Path;
 use std::time::Instant;
 
@@ -56,24 +56,7 @@ pub fn measure(cfg: &Config, myr: f64, out: &Path) -> std::io::Result<GalaxyRow>
         .map_err(|e| std::io::Error::other(e.to_string()))?;
     let particles = sim.particles.len();
     let mut runner = Runner::new(sim, cfg.output.stats_every);
-    runner.observers.push(Box::new(StatsCsv::create(out)?));
-    runner
-        .observers
-        .push(Box::new(crate::galaxy_tables::GalaxyTables::create(
-            out,
-            cfg.output.snapshot_every_myr,
-            cfg.output.fourier_every_myr,
-            false,
-        )?));
-    #[cfg(feature = "hdf5")]
-    if cfg.output.snapshot_every_myr > 0.0 {
-        runner
-            .observers
-            .push(Box::new(crate::hdf5_io::SnapshotWriter::new(
-                out,
-                cfg.output.snapshot_every_myr,
-            )));
-    }
+    runner.observers = crate::runner::file_outputs(cfg, out, None)?;
     runner.start()?;
     // One step first, untimed: it builds the cooling table (once per process).
     runner.tick()?;

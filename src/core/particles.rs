@@ -205,6 +205,22 @@ impl Particles {
         start..start + self.counts[s as usize]
     }
 
+    /// Indices of every particle of the given species, species by species.
+    pub fn indices_of<'a>(&'a self, species: &'a [Species]) -> impl Iterator<Item = usize> + 'a {
+        species.iter().flat_map(|&s| self.range(s))
+    }
+
+    /// Positions [kpc] and masses [1e10 M☉] of the particles at `indices`.
+    pub fn positions_and_masses(
+        &self,
+        indices: impl IntoIterator<Item = usize>,
+    ) -> (Vec<DVec3>, Vec<f64>) {
+        indices
+            .into_iter()
+            .map(|i| (self.pos[i], self.mass[i]))
+            .unzip()
+    }
+
     /// Species of the particle at `index`.
     pub fn species_of(&self, index: usize) -> Species {
         let mut end = 0;
