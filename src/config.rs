@@ -5,28 +5,14 @@
 //! (`softening_kpc`, `end_myr`). `--set a.b=value` overrides edit the parsed table
 //! before it is typed, so they are checked exactly like the file.
 
-use crate::core::feedback::{FeedbackModel, FeedbackParams};
-use crate::core::gravity::{GravityModel, GravityParams};
-use crate::core::h2::H2Params;
-use crate::core::hydro::sph::HydroParams;
-use crate::core::particles::{Particles, Species};
-use crate::core::scene::galaxy::{sb_galaxy, GalaxyParams};
-use crate::core::scene::gas::{
-    cooling_box, evrard, gas_box, sedov, sod, CoolingBoxParams, EvrardParams, GasBoxParams,
-    SedovParams, SodParams,
-};
-use crate::core::scene::kepler::{kepler, KeplerParams};
-use crate::core::scene::plummer::{plummer, PlummerParams};
-use crate::core::scene::slab::{h2_slab, SlabParams};
-use crate::core::scene::star_forming::{feedback_blast, sf_box, UniformGas};
+use crate::core::h2::{self, H2Params};
+use crate::core::hydro::sph::{self as hydro, HydroParams};
+use crate::core::particles::Species;
+use crate::core::range::Range;
 use crate::core::scene::Module;
-use crate::core::sim::Physics;
-use crate::core::sim::{Simulation, TimeParams};
 use crate::core::space::Boundary;
-use crate::core::star_formation::SfParams;
-use crate::core::tree::walk::Opening;
-use crate::core::tree::TreeShape;
-use crate::core::units::myr_to_internal;
+use crate::core::star_formation::{self, SfParams};
+use crate::core::{feedback, gravity};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -71,6 +57,62 @@ pub enum ConfigError {
     Override(String),
 }
 
+/// `gravity.solver`: how forces are summed.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum GravitySolver {
+    /// Barnes–Hut octree (default).
+    #[default]
+    Tree,
+    /// Direct summation, O(N²).
+    Direct,
+}
+
+/// `gravity.opening`: the tree's opening criterion.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum OpeningCriterion {
+    /// l/d < θ (default).
+    #[default]
+    Geometric,
+    /// GADGET's relative criterion on the force error.
+    Relative,
+}
+
+/// `feedback.model`: how a new star's supernova energy reaches the gas.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum FeedbackKind {
+    /// Kicks along the radial direction (the seed's fiducial, default).
+    #[default]
+    KineticMomentum,
+    /// Heating with cooling switched off for a while.
+    Thermal,
+    /// Kicks with the kicked gas decoupled from the hydrodynamics for a while.
+    KineticDecoupled,
+}
+
+/// `live.zenoh_mode`.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ZenohMode {
+    /// Listens on `zenoh_listen`, no router needed (default).
+    #[default]
+    Peer,
+    /// Connects to a router at `zenoh_connect`.
+    Client,
+}
+
+impl ZenohMode {
+    /// The name Zenoh's configuration uses (`peer`, `client`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ZenohMode::Peer => "peer",
+            ZenohMode::Client => "client",
+        }
+    }
+}
+
 /// A whole scene file.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -90,7 +132,7 @@ pub struct Config {
     pub cooling: CoolingConfig,
     /// Molecular fraction settings (used when the scene lists `h2`).
     #[serde(default)]
-    pub h2: H2Config,
+    pub h2: H2Params,
     /// Star formation settings (used when the scene lists `star_formation`).
     #[serde(default)]
     pub star_formation: StarFormationConfig,
@@ -108,6 +150,11 @@ pub struct Config {
     pub live: LiveConfig,
 }
 
+/// Allowed `live.publish_every` [steps].
+pub const PUBLISH_EVERY_RANGE: (i64, i64) = (1, 1_000_000);
+/// Allowed `live.cloud_max_points` [points per cloud].
+pub const CLOUD_MAX_POINTS_RANGE: (i64, i64) = (1, 10_000_000);
+
 /// `[live]`: what the node publishes, where, and how often.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -119,7 +166,7 @@ pub struct LiveConfig {
     pub dds: bool,
     /// Zenoh mode: `"peer"` (default, listens on `zenoh_listen`, no router needed)
     /// or `"client"` (connects to a router at `zenoh_connect`).
-    pub zenoh_mode: String,
+    pub zenoh_mode: ZenohMode,
     /// Endpoints a peer listens on (default `["tcp/127.0.0.1:7447"]`; loopback only by default).
     pub zenoh_listen: Vec<String>,
     /// Endpoints to connect to (a `zenohd` router in client mode; default none).
@@ -147,7 +194,7 @@ impl Default for LiveConfig {
         Self {
             enabled: true,
             dds: false,
-            zenoh_mode: "peer".into(),
+            zenoh_mode: ZenohMode::Peer,
             zenoh_listen: vec!["tcp/127.0.0.1:7447".into()],
             zenoh_connect: vec![],
             domain_id: 0,
@@ -507,6 +554,33 @@ fn default_truncation() -> f64 {
     30.0
 }
 
+impl IcConfig {
+    /// The boundary conditions of the scene: periodic for the test boxes, open otherwise.
+    pub fn boundary(&self) -> Boundary {
+        match self {
+            IcConfig::SfBox { size_kpc, .. } | IcConfig::FeedbackBlast { size_kpc, .. } => {
+                Boundary::Periodic {
+                    size: DVec3::splat(*size_kpc),
+                }
+            }
+            IcConfig::GasBox { size_kpc, .. } | IcConfig::Sedov { size_kpc, .. } => {
+                Boundary::Periodic {
+                    size: DVec3::splat(*size_kpc),
+                }
+            }
+            IcConfig::Sod {
+                tiles_per_length, ..
+            } => {
+                let w = 1.0 / *tiles_per_length as f64;
+                Boundary::Periodic {
+                    size: DVec3::new(2.0, w, w),
+                }
+            }
+            _ => Boundary::Open,
+        }
+    }
+}
+
 /// `[cooling]`: radiative cooling (seed ch. 4 §3).
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -560,7 +634,7 @@ impl Default for StarFormationConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct FeedbackConfig {
     /// `"kinetic_momentum"` (default, the seed's fiducial), `"thermal"` or `"kinetic_decoupled"`.
-    pub model: String,
+    pub model: FeedbackKind,
     /// Efficiency α_fb: fraction of the 1e51 erg per SNII (per 100 M☉) given to the gas (default 0.1), in [0, 1].
     pub efficiency: f64,
     /// Thermal model: cooling off on heated gas for this long [Myr] (default 30), in [0, 1e4].
@@ -578,78 +652,13 @@ pub struct FeedbackConfig {
 impl Default for FeedbackConfig {
     fn default() -> Self {
         Self {
-            model: "kinetic_momentum".into(),
+            model: FeedbackKind::KineticMomentum,
             efficiency: 0.1,
             cooling_off_myr: 30.0,
             decoupled_max_myr: 10.0,
             recouple_nh_cm3: 0.1,
             neighbours: 0,
             dense_boost_nh_cm3: 0.0,
-        }
-    }
-}
-
-impl FeedbackConfig {
-    /// The core's parameters (the model name already validated).
-    pub fn params(&self, seed: u64) -> FeedbackParams {
-        let model = match self.model.as_str() {
-            "thermal" => FeedbackModel::Thermal {
-                cooling_off: myr_to_internal(self.cooling_off_myr),
-            },
-            "kinetic_decoupled" => FeedbackModel::KineticDecoupled {
-                max_time: myr_to_internal(self.decoupled_max_myr),
-                recouple_nh_cm3: self.recouple_nh_cm3,
-            },
-            _ => FeedbackModel::KineticMomentum,
-        };
-        FeedbackParams {
-            model,
-            efficiency: self.efficiency,
-            neighbours: (self.neighbours > 0).then_some(self.neighbours),
-            dense_boost_nh_cm3: (self.dense_boost_nh_cm3 > 0.0).then_some(self.dense_boost_nh_cm3),
-            seed,
-        }
-    }
-}
-
-/// `[h2]`: the molecular fraction (seed ch. 4 §4).
-#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct H2Config {
-    /// Factor on χ, the UV field over density (default 50, the seed's fiducial), in [0, 1e4].
-    pub uv_scale: f64,
-    /// FUV luminosity of young stars [erg s⁻¹ M☉⁻¹] (default 1e36), in [0, 1e40].
-    pub fuv_luminosity_erg_s_msun: f64,
-    /// Stars younger than this radiate [Myr] (default 10), in (0, 1e4].
-    pub young_age_myr: f64,
-    /// No H2 at or above this temperature [K] (default 1e4), in [10, 1e9].
-    pub t_max_k: f64,
-    /// Opening angle of the UV source tree (default 0.3), in (0, 1.2].
-    pub opening_angle: f64,
-}
-
-impl Default for H2Config {
-    fn default() -> Self {
-        let d = H2Params::default();
-        Self {
-            uv_scale: d.uv_scale,
-            fuv_luminosity_erg_s_msun: d.fuv_luminosity_erg_s_msun,
-            young_age_myr: d.young_age_myr,
-            t_max_k: d.t_max_k,
-            opening_angle: d.theta,
-        }
-    }
-}
-
-impl H2Config {
-    /// The core's parameters.
-    pub fn params(&self) -> H2Params {
-        H2Params {
-            uv_scale: self.uv_scale,
-            fuv_luminosity_erg_s_msun: self.fuv_luminosity_erg_s_msun,
-            young_age_myr: self.young_age_myr,
-            t_max_k: self.t_max_k,
-            theta: self.opening_angle,
         }
     }
 }
@@ -666,7 +675,7 @@ pub struct HydroConfig {
     pub viscosity_alpha: f64,
     /// Balsara switch against shear viscosity (default true).
     pub balsara: bool,
-    /// Courant factor C of Δt = C h / max v_sig, h the kernel support (default 0.3), in (0, 1].
+    /// Courant factor C of Δt = C h / max v_sig, h the kernel support (default 0.3), in [0.01, 1].
     pub courant: f64,
     /// Relative tolerance on the kernel mass of the h iteration (default 1e-4), in [1e-10, 0.1].
     pub h_tolerance: f64,
@@ -698,10 +707,10 @@ impl Default for HydroConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct GravityConfig {
     /// `"tree"` (default) or `"direct"`.
-    pub solver: String,
+    pub solver: GravitySolver,
     /// `"geometric"` (default, l/d < θ) or `"relative"` (GADGET's criterion).
-    pub opening: String,
-    /// Opening angle θ of the geometric criterion (default 0.7), in (0, 1.2].
+    pub opening: OpeningCriterion,
+    /// Opening angle θ of the geometric criterion (default 0.7), in [0.05, 1.2].
     pub opening_angle: f64,
     /// Tolerance α of the relative criterion (default 0.0025), in (0, 0.1].
     pub relative_tolerance: f64,
@@ -716,8 +725,8 @@ pub struct GravityConfig {
 impl Default for GravityConfig {
     fn default() -> Self {
         Self {
-            solver: "tree".into(),
-            opening: "geometric".into(),
+            solver: GravitySolver::Tree,
+            opening: OpeningCriterion::Geometric,
             opening_angle: 0.7,
             relative_tolerance: 0.0025,
             softening_kpc: 0.01,
@@ -836,6 +845,11 @@ fn number_in(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
         v,
         &format!("a number in [{lo}, {hi}]"),
     )
+}
+
+/// A number key in a parameter's [`Range`].
+fn in_range(key: &str, v: f64, r: Range) -> Result<(), ConfigError> {
+    check(r.contains(v), key, v, &format!("a number in {r}"))
 }
 
 fn positive(key: &str, v: f64) -> Result<(), ConfigError> {
@@ -1159,17 +1173,30 @@ impl Config {
             h.gamma,
             "a number in (1, 3]",
         )?;
-        number_in("hydro.viscosity_alpha", h.viscosity_alpha, 0.0, 5.0)?;
-        check(
-            h.courant > 0.0 && h.courant <= 1.0,
-            "hydro.courant",
-            h.courant,
-            "a number in (0, 1]",
+        in_range(
+            "hydro.viscosity_alpha",
+            h.viscosity_alpha,
+            hydro::VISCOSITY_ALPHA_RANGE,
         )?;
+        in_range("hydro.courant", h.courant, hydro::COURANT_RANGE)?;
         number_in("hydro.h_tolerance", h.h_tolerance, 1e-10, 0.1)?;
         positive("hydro.h_max_kpc", h.h_max_kpc)?;
         number_in("cooling.floor_k", self.cooling.floor_k, 1.0, 1e4)?;
         int_in("hydro.limiter_bins", h.limiter_bins as usize, 0, 20)?;
+        let (lo, hi) = PUBLISH_EVERY_RANGE;
+        int_in(
+            "live.publish_every",
+            self.live.publish_every as usize,
+            lo as usize,
+            hi as usize,
+        )?;
+        let (lo, hi) = CLOUD_MAX_POINTS_RANGE;
+        int_in(
+            "live.cloud_max_points",
+            self.live.cloud_max_points,
+            lo as usize,
+            hi as usize,
+        )?;
         number_in(
             "live.publish_every_myr",
             self.live.publish_every_myr,
@@ -1177,12 +1204,15 @@ impl Config {
             1e5,
         )?;
         let c = &self.star_formation;
-        number_in("star_formation.efficiency", c.efficiency, 0.0, 1.0)?;
-        number_in(
+        in_range(
+            "star_formation.efficiency",
+            c.efficiency,
+            star_formation::EFFICIENCY_RANGE,
+        )?;
+        in_range(
             "star_formation.threshold_nh_cm3",
             c.threshold_nh_cm3,
-            1e-3,
-            1e6,
+            star_formation::THRESHOLD_NH_CM3_RANGE,
         )?;
         number_in("star_formation.t_max_k", c.t_max_k, 10.0, 1e9)?;
         int_in(
@@ -1192,13 +1222,11 @@ impl Config {
             64,
         )?;
         let f = &self.feedback;
-        check(
-            ["kinetic_momentum", "thermal", "kinetic_decoupled"].contains(&f.model.as_str()),
-            "feedback.model",
-            format!("\"{}\"", f.model),
-            "\"kinetic_momentum\", \"thermal\" or \"kinetic_decoupled\"",
+        in_range(
+            "feedback.efficiency",
+            f.efficiency,
+            feedback::EFFICIENCY_RANGE,
         )?;
-        number_in("feedback.efficiency", f.efficiency, 0.0, 1.0)?;
         number_in("feedback.cooling_off_myr", f.cooling_off_myr, 0.0, 1e4)?;
         number_in("feedback.decoupled_max_myr", f.decoupled_max_myr, 0.0, 1e4)?;
         number_in("feedback.recouple_nh_cm3", f.recouple_nh_cm3, 0.0, 1e6)?;
@@ -1235,7 +1263,7 @@ impl Config {
             ));
         }
         let q = &self.h2;
-        number_in("h2.uv_scale", q.uv_scale, 0.0, 1e4)?;
+        in_range("h2.uv_scale", q.uv_scale, h2::UV_SCALE_RANGE)?;
         number_in(
             "h2.fuv_luminosity_erg_s_msun",
             q.fuv_luminosity_erg_s_msun,
@@ -1291,7 +1319,7 @@ impl Config {
                 "[\"cooling\"] alone for ic.kind = \"cooling_box\" (its particles cool at fixed density)",
             ));
         }
-        if self.has(Module::Gravity) && self.boundary() != Boundary::Open {
+        if self.has(Module::Gravity) && self.ic.boundary() != Boundary::Open {
             return Err(invalid(
                 "scene.modules",
                 "[\"gravity\", ...]",
@@ -1299,23 +1327,10 @@ impl Config {
             ));
         }
         let g = &self.gravity;
-        check(
-            ["tree", "direct"].contains(&g.solver.as_str()),
-            "gravity.solver",
-            format!("\"{}\"", g.solver),
-            "\"tree\" or \"direct\"",
-        )?;
-        check(
-            ["geometric", "relative"].contains(&g.opening.as_str()),
-            "gravity.opening",
-            format!("\"{}\"", g.opening),
-            "\"geometric\" or \"relative\"",
-        )?;
-        check(
-            g.opening_angle > 0.0 && g.opening_angle <= 1.2,
+        in_range(
             "gravity.opening_angle",
             g.opening_angle,
-            "a number in (0, 1.2]",
+            gravity::OPENING_ANGLE_RANGE,
         )?;
         check(
             g.relative_tolerance > 0.0 && g.relative_tolerance <= 0.1,
@@ -1388,406 +1403,6 @@ impl Config {
             .clone()
             .unwrap_or_else(|| PathBuf::from("out").join(&self.scene.name))
     }
-
-    /// The gravity model and parameters of the scene (model `None` when the
-    /// scene does not list `gravity`).
-    pub fn gravity(&self) -> (GravityModel, GravityParams) {
-        let g = &self.gravity;
-        let model = if !self.has(Module::Gravity) {
-            GravityModel::None
-        } else if g.solver == "direct" {
-            GravityModel::Direct
-        } else {
-            GravityModel::Tree
-        };
-        let opening = if g.opening == "relative" {
-            Opening::Relative {
-                alpha: g.relative_tolerance,
-                theta_fallback: g.opening_angle,
-            }
-        } else {
-            Opening::Geometric {
-                theta: g.opening_angle,
-            }
-        };
-        (
-            model,
-            GravityParams {
-                softening: g.softening_kpc,
-                opening,
-                shape: TreeShape {
-                    leaf_size: g.leaf_size,
-                    group_size: g.group_size,
-                },
-            },
-        )
-    }
-
-    /// Time-integration parameters in internal units.
-    pub fn time_params(&self) -> TimeParams {
-        TimeParams {
-            eta: self.time.eta,
-            dt_max: myr_to_internal(self.time.max_dt_myr),
-            reorder_every: self.time.reorder_every,
-        }
-    }
-
-    /// Samples (or reads) the initial conditions.
-    pub fn initial_conditions(&self) -> Result<Particles, ConfigError> {
-        self.initial_state().map(|(p, _)| p)
-    }
-
-    /// The initial conditions and the time they start at [internal units]:
-    /// 0 for generated scenes, the header's `Time` for a file.
-    pub fn initial_state(&self) -> Result<(Particles, f64), ConfigError> {
-        if let IcConfig::File { path } = &self.ic {
-            #[cfg(feature = "hdf5")]
-            {
-                let l = crate::hdf5_io::read(path, self.hydro.gamma, &self.boundary())
-                    .map_err(|e| ConfigError::InitialConditions(e.to_string()))?;
-                return Ok((l.particles, l.time));
-            }
-            #[cfg(not(feature = "hdf5"))]
-            return Err(ConfigError::InitialConditions(format!(
-                "{}: this build has no `hdf5` feature",
-                path.display()
-            )));
-        }
-        Ok((self.generated(), 0.0))
-    }
-
-    fn generated(&self) -> Particles {
-        match &self.ic {
-            IcConfig::File { .. } => unreachable!("read by initial_state"),
-            IcConfig::Particles { particles } => self.listed(particles),
-            IcConfig::Plummer {
-                n,
-                mass_1e10msun,
-                scale_radius_kpc,
-                truncation_radii,
-            } => plummer(
-                &PlummerParams {
-                    n: *n,
-                    mass: *mass_1e10msun,
-                    scale_radius: *scale_radius_kpc,
-                    truncation: *truncation_radii,
-                },
-                self.scene.seed,
-            ),
-            IcConfig::Kepler {
-                mass_1_1e10msun,
-                mass_2_1e10msun,
-                semi_major_axis_kpc,
-                eccentricity,
-            } => kepler(&KeplerParams {
-                mass_1: *mass_1_1e10msun,
-                mass_2: *mass_2_1e10msun,
-                semi_major_axis: *semi_major_axis_kpc,
-                eccentricity: *eccentricity,
-            }),
-            IcConfig::GasBox {
-                n_side,
-                size_kpc,
-                density,
-                pressure,
-                velocity_km_s,
-            } => {
-                gas_box(&GasBoxParams {
-                    n_side: *n_side,
-                    size: *size_kpc,
-                    density: *density,
-                    pressure: *pressure,
-                    velocity: DVec3::from_array(*velocity_km_s),
-                    gamma: self.hydro.gamma,
-                })
-                .0
-            }
-            IcConfig::Sod {
-                tiles_per_length,
-                glass_particles,
-            } => {
-                sod(&SodParams {
-                    tiles_per_length: *tiles_per_length,
-                    glass_particles: *glass_particles,
-                    gamma: self.hydro.gamma,
-                    ..Default::default()
-                })
-                .0
-            }
-            IcConfig::Sedov {
-                n_side,
-                size_kpc,
-                energy,
-                ambient_fraction,
-            } => {
-                sedov(&SedovParams {
-                    n_side: *n_side,
-                    size: *size_kpc,
-                    energy: *energy,
-                    ambient_fraction: *ambient_fraction,
-                    gamma: self.hydro.gamma,
-                    ..Default::default()
-                })
-                .0
-            }
-            IcConfig::CoolingBox {
-                n_h_cm3,
-                temperature_k,
-                metallicity_feh,
-                h2_fraction,
-            } => cooling_box(&CoolingBoxParams {
-                n_h_cm3: n_h_cm3.clone(),
-                temperature_k: temperature_k.clone(),
-                metallicity_feh: metallicity_feh.clone(),
-                h2_fraction: h2_fraction.clone(),
-                gamma: self.hydro.gamma,
-            }),
-            IcConfig::SbGalaxy {
-                n_per_type,
-                toomre_q,
-                disc_r_max_kpc,
-                gas_temperature_k,
-                metallicity_feh,
-                metallicity_gradient_dex_per_kpc,
-                relax_myr,
-                cache_dir,
-            } => {
-                let gp = GalaxyParams {
-                    n_per_type: *n_per_type,
-                    toomre_q: *toomre_q,
-                    disc_r_max: *disc_r_max_kpc,
-                    gas_temperature_k: *gas_temperature_k,
-                    metallicity: (*metallicity_feh, *metallicity_gradient_dex_per_kpc),
-                    gamma: self.hydro.gamma,
-                    softening: self.gravity.softening_kpc,
-                    seed: self.scene.seed,
-                    relax_myr: *relax_myr,
-                    ..Default::default()
-                };
-                if *relax_myr > 0.0 {
-                    cached_ic(&cache_dir.join(self.ic_cache_name()), || sb_galaxy(&gp))
-                } else {
-                    sb_galaxy(&gp)
-                }
-            }
-            IcConfig::SfBox {
-                n_side,
-                size_kpc,
-                n_h_cm3,
-                temperature_k,
-                wave_km_s,
-            } => {
-                sf_box(
-                    &self.uniform_gas(*n_side, *size_kpc, *n_h_cm3, *temperature_k),
-                    *wave_km_s,
-                )
-                .0
-            }
-            IcConfig::FeedbackBlast {
-                n_side,
-                size_kpc,
-                n_h_cm3,
-                temperature_k,
-                star_mass_msun,
-            } => {
-                feedback_blast(
-                    &self.uniform_gas(*n_side, *size_kpc, *n_h_cm3, *temperature_k),
-                    *star_mass_msun,
-                )
-                .0
-            }
-            IcConfig::H2Slab {
-                n_side,
-                n_layers,
-                size_kpc,
-                scale_height_kpc,
-                n_h_mid_cm3,
-                temperature_k,
-                metallicity_feh,
-                metallicity_gradient_dex_per_kpc,
-                clusters,
-                cluster_mass_msun,
-                age_spread_myr,
-            } => h2_slab(&SlabParams {
-                n_side: *n_side,
-                n_layers: *n_layers,
-                size_kpc: *size_kpc,
-                scale_height_kpc: *scale_height_kpc,
-                n_h_mid_cm3: *n_h_mid_cm3,
-                temperature_k: *temperature_k,
-                metallicity_feh: *metallicity_feh,
-                metallicity_gradient_dex_per_kpc: *metallicity_gradient_dex_per_kpc,
-                clusters: *clusters,
-                cluster_mass_msun: *cluster_mass_msun,
-                age_spread_myr: *age_spread_myr,
-                gamma: self.hydro.gamma,
-                seed: self.scene.seed,
-            }),
-            IcConfig::Evrard {
-                n,
-                mass_1e10msun,
-                radius_kpc,
-                u_over_gm_r,
-            } => evrard(&EvrardParams {
-                n: *n,
-                mass: *mass_1e10msun,
-                radius: *radius_kpc,
-                u_over_gm_r: *u_over_gm_r,
-                gamma: self.hydro.gamma,
-            }),
-        }
-    }
-
-    /// File name of this scene's relaxed initial conditions in the cache: a
-    /// hash (FNV-1a) of everything they depend on (not the scene's name, so
-    /// that scenes differing only in their physics share them).
-    pub fn ic_cache_name(&self) -> String {
-        let mut key = toml::to_string(&self.ic).unwrap_or_default();
-        key.push_str(&format!(
-            "|{}|{}|{}|{}",
-            self.gravity.softening_kpc,
-            self.hydro.gamma,
-            self.scene.seed,
-            env!("CARGO_PKG_VERSION")
-        ));
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for b in key.bytes() {
-            h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
-        }
-        format!("relaxed-{h:016x}.bin")
-    }
-
-    /// The particles of `[ic] kind = "particles"`, gas with the entropy of its
-    /// temperature at its SPH density (N_ngb = 50, or all the gas there is).
-    fn listed(&self, list: &[ListedParticle]) -> Particles {
-        let mut p = Particles::new();
-        let mut u = Vec::new();
-        let extent = list
-            .iter()
-            .map(|q| DVec3::from_array(q.pos_kpc).length())
-            .fold(1.0f64, f64::max);
-        for s in Species::ALL {
-            for (id, q) in list
-                .iter()
-                .enumerate()
-                .filter(|(_, q)| q.species == s.name())
-            {
-                let (x, v) = (DVec3::from_array(q.pos_kpc), DVec3::from_array(q.vel_km_s));
-                match s {
-                    Species::Gas => {
-                        p.push_gas(id as u64, q.mass_1e10msun, x, v, 0.0, 0.1 * extent);
-                        u.push(crate::core::units::u_of_temperature(
-                            q.temperature_k,
-                            self.hydro.gamma,
-                        ));
-                    }
-                    Species::NewStars => {
-                        p.push_new_star(id as u64, q.mass_1e10msun, x, v, f64::NEG_INFINITY, 0.0)
-                    }
-                    _ => p.push(s, id as u64, q.mass_1e10msun, x, v),
-                }
-            }
-        }
-        if !u.is_empty() {
-            crate::core::scene::gas::entropy_for_energies(
-                &mut p,
-                &self.boundary(),
-                self.hydro.gamma,
-                &u,
-            );
-        }
-        p
-    }
-
-    fn uniform_gas(&self, n_side: usize, size: f64, n_h: f64, t: f64) -> UniformGas {
-        UniformGas {
-            n_side,
-            size_kpc: size,
-            n_h_cm3: n_h,
-            temperature_k: t,
-            gamma: self.hydro.gamma,
-        }
-    }
-
-    /// The boundary conditions of the scene: periodic for the test boxes, open otherwise.
-    pub fn boundary(&self) -> Boundary {
-        match &self.ic {
-            IcConfig::SfBox { size_kpc, .. } | IcConfig::FeedbackBlast { size_kpc, .. } => {
-                Boundary::Periodic {
-                    size: DVec3::splat(*size_kpc),
-                }
-            }
-            IcConfig::GasBox { size_kpc, .. } | IcConfig::Sedov { size_kpc, .. } => {
-                Boundary::Periodic {
-                    size: DVec3::splat(*size_kpc),
-                }
-            }
-            IcConfig::Sod {
-                tiles_per_length, ..
-            } => {
-                let w = 1.0 / *tiles_per_length as f64;
-                Boundary::Periodic {
-                    size: DVec3::new(2.0, w, w),
-                }
-            }
-            _ => Boundary::Open,
-        }
-    }
-
-    /// SPH parameters in internal units (`None` when the scene has no `hydro`).
-    pub fn hydro_params(&self) -> Option<HydroParams> {
-        let h = &self.hydro;
-        self.has(Module::Hydro).then(|| HydroParams {
-            n_ngb: h.neighbours,
-            gamma: h.gamma,
-            alpha: h.viscosity_alpha,
-            balsara: h.balsara,
-            courant: h.courant,
-            h_tolerance: h.h_tolerance,
-            h_max: h.h_max_kpc,
-            limiter_bins: (h.limiter_bins > 0).then_some(h.limiter_bins),
-            ..Default::default()
-        })
-    }
-
-    /// Everything the core needs to know of the scene's physics.
-    pub fn physics(&self) -> Physics {
-        let (gravity_model, gravity) = self.gravity();
-        Physics {
-            gravity_model,
-            gravity,
-            hydro: self.hydro_params(),
-            boundary: self.boundary(),
-            cooling_floor_k: self.has(Module::Cooling).then_some(self.cooling.floor_k),
-            cooling_hd: self.cooling.hd,
-            h2: self.has(Module::H2).then(|| self.h2.params()),
-            star_formation: self.has(Module::StarFormation).then(|| {
-                let c = &self.star_formation;
-                SfParams {
-                    efficiency: c.efficiency,
-                    threshold_nh_cm3: c.threshold_nh_cm3,
-                    t_max_k: c.t_max_k,
-                    stars_per_gas: c.stars_per_gas,
-                    converging_flow: c.converging_flow,
-                    seed: self.scene.seed,
-                }
-            }),
-            feedback: self
-                .has(Module::Feedback)
-                .then(|| self.feedback.params(self.scene.seed)),
-        }
-    }
-
-    /// The simulation at its start.
-    pub fn simulation(&self) -> Result<Simulation, ConfigError> {
-        let (p, t_begin) = self.initial_state()?;
-        Ok(Simulation::with_physics(
-            p,
-            self.physics(),
-            self.time_params(),
-            t_begin,
-        ))
-    }
 }
 
 /// Sets `a.b.c = value` in a TOML table; the value is parsed as TOML, or taken
@@ -1817,26 +1432,4 @@ fn apply_override(table: &mut toml::Table, spec: &str) -> Result<(), ConfigError
     }
     t.insert(parts[parts.len() - 1].to_string(), value);
     Ok(())
-}
-
-/// Initial conditions from the cache file `path`, or made by `make` and stored
-/// there (atomically: a unique temporary file, then renamed) for the next run.
-fn cached_ic(path: &Path, make: impl FnOnce() -> Particles) -> Particles {
-    if let Ok(bytes) = std::fs::read(path) {
-        if let Ok(p) = bincode::deserialize::<Particles>(&bytes) {
-            tracing::info!("initial conditions from {}", path.display());
-            return p;
-        }
-    }
-    let p = make();
-    if let Some(dir) = path.parent() {
-        let _ = std::fs::create_dir_all(dir);
-    }
-    if let Ok(bytes) = bincode::serialize(&p) {
-        let tmp = path.with_extension(format!("tmp{}", std::process::id()));
-        if std::fs::write(&tmp, bytes).is_ok() && std::fs::rename(&tmp, path).is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-    }
-    p
 }

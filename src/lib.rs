@@ -1,24 +1,29 @@
 //! # baryon
 //!
 //! A simulation node for isolated disc galaxies that people watch and steer while
-//! it runs: Barnes–Hut gravity with spline softening and a KDK leapfrog with
-//! individual power-of-two time steps (following Hallé 2013, a GADGET-2 TreeSPH code
-//! with baryonic physics), driven by scene files.
+//! it runs: tree gravity, entropy SPH and the baryonic physics of Hallé 2013 (a
+//! GADGET-2 TreeSPH code extended with cooling, H2, star formation and feedback),
+//! with individual power-of-two time steps, driven by scene files.
 //!
-//! [`core`] is the numerical engine and imports no I/O; [`config`] turns scene
-//! files into typed parameters; [`runner`] drives a run and hands each step to
-//! observers (the stats file, and later the live adapters).
+//! Layers, each importing only those above it: [`core`] is the numerical
+//! engine and imports no I/O; [`params`] the run-time parameter table;
+//! [`snapshot`] what is published of a state; [`observe`] the observer
+//! contract; [`config`] the scene files (data and validation); [`setup`]
+//! config → initial conditions and simulation; [`io`] the run's files;
+//! [`runner`] drives a run and hands each step to observers; [`adapters`] the
+//! live nodes and recordings; [`outputs`] builds every output of a run in one
+//! place; [`bench`] the benchmark suites.
 
 pub mod adapters;
 pub mod bench;
-pub mod checkpoint;
 pub mod config;
 pub mod core;
-pub mod galaxy_tables;
-#[cfg(feature = "hdf5")]
-pub mod hdf5_io;
 pub mod interfaces;
+pub mod io;
+pub mod observe;
+pub mod outputs;
 pub mod params;
 pub mod reference;
 pub mod runner;
+pub mod setup;
 pub mod snapshot;

@@ -1,10 +1,12 @@
-//! Run-time parameters: what can change while a run goes on, its type, range and
-//! meaning, and the physics module it needs. A change is validated when it is
+//! Run-time parameters: what can change while a run goes on — one row per
+//! parameter ([`SPECS`]) with its type, range, unit, meaning, the physics
+//! module it needs, its value in a scene file and where a change goes. A change is validated when it is
 //! asked for (refused with a reason, nothing changes), queued, and applied by
 //! the runner between two steps.
 
 use crate::config::Config;
 use crate::core::scene::Module;
+use crate::core::sim::Simulation;
 
 /// The value of a parameter.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -59,106 +61,169 @@ pub enum Kind {
     Bool,
 }
 
-/// One run-time parameter.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Where an accepted change goes, between two steps.
+#[derive(Clone, Copy, Debug)]
+pub enum Apply {
+    /// Into the simulation's parameters (a no-op when the module is off).
+    Sim(fn(&mut Simulation, f64)),
+    /// The runner's own state (`run.paused`).
+    Runner,
+    /// The observers only (the live node's rates and budgets), through
+    /// [`crate::observe::Observer::on_parameter`].
+    Observers,
+}
+
+/// One run-time parameter: everything about it in one row.
+#[derive(Clone, Copy, Debug)]
 pub struct Spec {
     /// Name, as in the scene file (`section.key`).
     pub name: &'static str,
-    /// Type and range.
+    /// Type and range (the range constant the scene-file validation uses too).
     pub kind: Kind,
-    /// One line saying what it is, with its unit.
+    /// Unit of the value (`""` when dimensionless).
+    pub unit: &'static str,
+    /// One line saying what it is.
     pub description: &'static str,
     /// The physics module it needs, if any; without it a change is refused.
-    pub needs: Option<&'static str>,
+    pub needs: Option<Module>,
+    /// Its value in a scene file (the configured start of a run).
+    pub initial: fn(&Config) -> Value,
+    /// Where a change goes.
+    pub apply: Apply,
+}
+
+const fn double(r: crate::core::range::Range) -> Kind {
+    Kind::Double {
+        min: r.min,
+        max: r.max,
+    }
+}
+
+const fn integer((min, max): (i64, i64)) -> Kind {
+    Kind::Integer { min, max }
 }
 
 /// Every run-time parameter.
 pub const SPECS: &[Spec] = &[
     Spec {
         name: "feedback.efficiency",
-        kind: Kind::Double { min: 0.0, max: 1.0 },
+        kind: double(crate::core::feedback::EFFICIENCY_RANGE),
+        unit: "",
         description: "fraction alpha_fb of the 1e51 erg per SNII given to the gas (dimensionless)",
-        needs: Some("feedback"),
+        needs: Some(Module::Feedback),
+        initial: |c| Value::Double(c.feedback.efficiency),
+        apply: Apply::Sim(|s, x| {
+            if let Some(f) = &mut s.feedback {
+                f.efficiency = x;
+            }
+        }),
     },
     Spec {
         name: "star_formation.efficiency",
-        kind: Kind::Double { min: 0.0, max: 1.0 },
+        kind: double(crate::core::star_formation::EFFICIENCY_RANGE),
+        unit: "",
         description: "star formation efficiency c* per free-fall time (dimensionless)",
-        needs: Some("star_formation"),
+        needs: Some(Module::StarFormation),
+        initial: |c| Value::Double(c.star_formation.efficiency),
+        apply: Apply::Sim(|s, x| {
+            if let Some(f) = &mut s.star_formation {
+                f.efficiency = x;
+            }
+        }),
     },
     Spec {
         name: "star_formation.threshold_nh_cm3",
-        kind: Kind::Double {
-            min: 1e-3,
-            max: 1e6,
-        },
+        kind: double(crate::core::star_formation::THRESHOLD_NH_CM3_RANGE),
+        unit: "cm^-3",
         description: "hydrogen number density above which gas may form stars [cm^-3]",
-        needs: Some("star_formation"),
+        needs: Some(Module::StarFormation),
+        initial: |c| Value::Double(c.star_formation.threshold_nh_cm3),
+        apply: Apply::Sim(|s, x| {
+            if let Some(f) = &mut s.star_formation {
+                f.threshold_nh_cm3 = x;
+            }
+        }),
     },
     Spec {
         name: "h2.uv_scale",
-        kind: Kind::Double { min: 0.0, max: 1e4 },
+        kind: double(crate::core::h2::UV_SCALE_RANGE),
+        unit: "",
         description: "factor on chi, the young stars' UV field over the gas density (dimensionless; seed fiducial 50)",
-        needs: Some("h2"),
+        needs: Some(Module::H2),
+        initial: |c| Value::Double(c.h2.uv_scale),
+        apply: Apply::Sim(|s, x| {
+            if let Some(h) = &mut s.h2 {
+                h.params.uv_scale = x;
+            }
+        }),
     },
     Spec {
         name: "gravity.opening_angle",
-        kind: Kind::Double {
-            min: 0.05,
-            max: 1.2,
-        },
+        kind: double(crate::core::gravity::OPENING_ANGLE_RANGE),
+        unit: "",
         description: "tree opening angle theta of the geometric criterion (dimensionless)",
-        needs: Some("gravity"),
+        needs: Some(Module::Gravity),
+        initial: |c| Value::Double(c.gravity.opening_angle),
+        apply: Apply::Sim(|s, theta| s.gravity.params.opening.set_theta(theta)),
     },
     Spec {
         name: "hydro.courant",
-        kind: Kind::Double {
-            min: 0.01,
-            max: 1.0,
-        },
+        kind: double(crate::core::hydro::sph::COURANT_RANGE),
+        unit: "",
         description: "Courant factor C of dt = C h / max v_sig (dimensionless)",
-        needs: Some("hydro"),
+        needs: Some(Module::Hydro),
+        initial: |c| Value::Double(c.hydro.courant),
+        apply: Apply::Sim(|s, x| {
+            if let Some(h) = &mut s.hydro {
+                h.params.courant = x;
+            }
+        }),
     },
     Spec {
         name: "hydro.viscosity_alpha",
-        kind: Kind::Double { min: 0.0, max: 5.0 },
+        kind: double(crate::core::hydro::sph::VISCOSITY_ALPHA_RANGE),
+        unit: "",
         description: "Monaghan artificial viscosity alpha (dimensionless)",
-        needs: Some("hydro"),
+        needs: Some(Module::Hydro),
+        initial: |c| Value::Double(c.hydro.viscosity_alpha),
+        apply: Apply::Sim(|s, x| {
+            if let Some(h) = &mut s.hydro {
+                h.params.alpha = x;
+            }
+        }),
     },
     Spec {
         name: "live.cloud_max_points",
-        kind: Kind::Integer {
-            min: 1,
-            max: 10_000_000,
-        },
+        kind: integer(crate::config::CLOUD_MAX_POINTS_RANGE),
+        unit: "points",
         description: "most points in each published particle cloud",
         needs: None,
+        initial: |c| Value::Integer(c.live.cloud_max_points as i64),
+        apply: Apply::Observers,
     },
     Spec {
         name: "live.publish_every",
-        kind: Kind::Integer {
-            min: 1,
-            max: 1_000_000,
-        },
+        kind: integer(crate::config::PUBLISH_EVERY_RANGE),
+        unit: "steps",
         description: "publish every this many steps",
         needs: None,
+        initial: |c| Value::Integer(c.live.publish_every as i64),
+        apply: Apply::Observers,
     },
     Spec {
         name: "run.paused",
         kind: Kind::Bool,
+        unit: "",
         description: "true holds the run between steps (topics and parameters stay live)",
         needs: None,
+        initial: |_| Value::Bool(false),
+        apply: Apply::Runner,
     },
 ];
 
 /// The spec of a name.
 pub fn spec(name: &str) -> Option<&'static Spec> {
     SPECS.iter().find(|s| s.name == name)
-}
-
-/// True when the scene has the module a parameter needs.
-fn scene_has(cfg: &Config, module: &str) -> bool {
-    Module::from_name(module).is_some_and(|m| cfg.has(m))
 }
 
 /// Checks a requested change: known name, right type, in range, module present.
@@ -169,9 +234,10 @@ pub fn validate(cfg: &Config, name: &str, value: Value) -> Result<Value, String>
         format!("unknown parameter {name}; known: {}", names.join(", "))
     })?;
     if let Some(m) = s.needs {
-        if !scene_has(cfg, m) {
+        if !cfg.has(m) {
             return Err(format!(
-                "{name} needs the {m} module, which scene {} does not enable",
+                "{name} needs the {} module, which scene {} does not enable",
+                m.name(),
                 cfg.scene.name
             ));
         }
@@ -206,37 +272,18 @@ pub fn validate(cfg: &Config, name: &str, value: Value) -> Result<Value, String>
 
 /// The current value of every parameter the scene can change.
 pub fn initial_values(cfg: &Config) -> Vec<(&'static str, Value)> {
-    declared_values(cfg)
-        .into_iter()
-        .filter(|(n, _)| spec(n).is_some_and(|s| s.needs.is_none_or(|m| scene_has(cfg, m))))
+    SPECS
+        .iter()
+        .filter(|s| s.needs.is_none_or(|m| cfg.has(m)))
+        .map(|s| (s.name, (s.initial)(cfg)))
         .collect()
 }
 
-/// Every parameter as the node declares it: the scene's values, and the seed's
-/// fiducial ones for parameters whose module the scene lacks (a change to those
-/// is refused with that reason).
+/// Every parameter as the node declares it: the scene's values, also for
+/// parameters whose module the scene lacks (a change to those is refused
+/// with that reason).
 pub fn declared_values(cfg: &Config) -> Vec<(&'static str, Value)> {
-    SPECS
-        .iter()
-        .map(|s| {
-            let v = match s.name {
-                "gravity.opening_angle" => Value::Double(cfg.gravity.opening_angle),
-                "hydro.courant" => Value::Double(cfg.hydro.courant),
-                "hydro.viscosity_alpha" => Value::Double(cfg.hydro.viscosity_alpha),
-                "live.cloud_max_points" => Value::Integer(cfg.live.cloud_max_points as i64),
-                "live.publish_every" => Value::Integer(cfg.live.publish_every as i64),
-                "run.paused" => Value::Bool(false),
-                "feedback.efficiency" => Value::Double(cfg.feedback.efficiency),
-                "star_formation.efficiency" => Value::Double(cfg.star_formation.efficiency),
-                "star_formation.threshold_nh_cm3" => {
-                    Value::Double(cfg.star_formation.threshold_nh_cm3)
-                }
-                "h2.uv_scale" => Value::Double(cfg.h2.uv_scale),
-                other => unreachable!("no value for declared parameter {other}"),
-            };
-            (s.name, v)
-        })
-        .collect()
+    SPECS.iter().map(|s| (s.name, (s.initial)(cfg))).collect()
 }
 
 /// A validated change waiting to be applied between steps.

@@ -1,13 +1,14 @@
 //! What the live adapters send out after a step: global stats and decimated
-//! particle clouds, built on the simulation thread from a [`Frame`] (cheap copies),
+//! particle clouds, built on the simulation thread from the state (cheap copies),
 //! encoded and sent elsewhere.
 
+use crate::core::diagnostics::Energies;
 use crate::core::particles::{Particles, Species};
-use crate::core::units::{internal_to_myr, n_h_cm3, temperature_k_h2};
+use crate::core::sim::{Simulation, StepReport};
+use crate::core::units::{internal_to_myr, n_h_cm3, temperature_k_h2, MASS_UNIT_MSUN};
 use crate::interfaces::messages::{
     Clock, Float64, GalaxyStats, Header, PointCloud2, RosMessage, Time,
 };
-use crate::runner::Frame;
 
 /// One particle cloud: float32 fields, `names.len()` values per point.
 #[derive(Clone, Debug, PartialEq)]
@@ -104,10 +105,7 @@ impl Snapshot {
 /// picks the same particles in every frame whatever their storage order.
 #[inline]
 pub fn id_hash(id: u64) -> u64 {
-    let mut z = id.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
+    crate::core::mix::mix64(id.wrapping_add(crate::core::mix::GOLDEN_GAMMA))
 }
 
 /// Indices of at most `max` particles among `candidates`: those with the smallest
@@ -141,7 +139,7 @@ fn cloud_with(
             x.x as f32,
             x.y as f32,
             x.z as f32,
-            (p.mass[i] * 1e10) as f32,
+            (p.mass[i] * MASS_UNIT_MSUN) as f32,
         ]);
         fields(i, &mut values);
     }
@@ -192,62 +190,55 @@ fn star_cloud(p: &Particles, t: f64, max: usize) -> Cloud {
     })
 }
 
-/// Builds the snapshot of a frame; clouds keep at most `max_points` points each.
-pub fn snapshot(frame: &Frame, max_points: usize) -> Snapshot {
-    let parameters = frame.parameters;
-    let sim = frame.sim;
-    let p = &sim.particles;
-    let mass_of =
-        |ss: &[Species]| -> f64 { p.indices_of(ss).map(|i| p.mass[i]).sum::<f64>() * 1e10 };
-    let e = frame.energies.unwrap_or_default();
-    let stats = GalaxyStats {
-        t_myr: internal_to_myr(frame.report.time),
-        step: frame.report.step,
-        n_particles: p.len() as u64,
-        n_active: frame.report.n_active as u64,
-        dt_min_myr: internal_to_myr(frame.report.dt_min),
-        gas_mass_msun: mass_of(&[Species::Gas]),
-        star_mass_msun: mass_of(&[Species::Disc, Species::Bulge, Species::NewStars]),
-        new_star_mass_msun: mass_of(&[Species::NewStars]),
-        // The seed's definition: the mass of the stars younger than 10 Myr over 10 Myr.
-        sfr_msun_per_yr: sim.sfr_msun_per_yr(10.0),
-        h2_fraction: crate::core::h2::global_fraction(p),
-        cold_fraction: sim.cold_gas_fraction(),
-        e_kin: if frame.energies.is_some() {
-            e.kinetic
-        } else {
-            f64::NAN
-        },
-        e_pot: if frame.energies.is_some() {
-            e.potential
-        } else {
-            f64::NAN
-        },
-        e_thermal: if frame.energies.is_some() {
-            e.thermal
-        } else {
-            f64::NAN
-        },
-        e_tot: if frame.energies.is_some() {
-            e.total()
-        } else {
-            f64::NAN
-        },
-        wall_s: frame.wall_s,
-        parameter_names: parameters.iter().map(|(n, _)| n.clone()).collect(),
-        parameter_values: parameters.iter().map(|(_, v)| *v).collect(),
-    };
-    Snapshot {
-        step: frame.report.step,
-        t_myr: stats.t_myr,
-        stats,
-        gas: if sim.has_thermal_gas() {
-            gas_cloud(p, sim.gamma(), max_points)
-        } else {
-            cloud(p, &[Species::Gas], max_points)
-        },
-        stars: star_cloud(p, sim.time(), max_points),
-        dark_matter: cloud(p, &[Species::DarkMatter], max_points),
+impl Snapshot {
+    /// What is published after step `report` of `sim`: the global statistics
+    /// (energies NaN where `energies` is `None`), the run-time `parameters`, and
+    /// clouds of at most `max_points` points each.
+    pub fn new(
+        sim: &Simulation,
+        report: &StepReport,
+        energies: Option<Energies>,
+        wall_s: f64,
+        parameters: &[(String, f64)],
+        max_points: usize,
+    ) -> Snapshot {
+        let p = &sim.particles;
+        let c = sim.census();
+        let e = energies.map_or([f64::NAN; 4], |e| {
+            [e.kinetic, e.potential, e.thermal, e.total()]
+        });
+        let stats = GalaxyStats {
+            t_myr: internal_to_myr(report.time),
+            step: report.step,
+            n_particles: p.len() as u64,
+            n_active: report.n_active as u64,
+            dt_min_myr: internal_to_myr(report.dt_min),
+            gas_mass_msun: c.gas_mass_msun,
+            star_mass_msun: c.star_mass_msun,
+            new_star_mass_msun: c.new_star_mass_msun,
+            sfr_msun_per_yr: c.sfr_msun_per_yr,
+            h2_fraction: c.h2_fraction,
+            cold_fraction: c.cold_fraction,
+            e_kin: e[0],
+            e_pot: e[1],
+            e_thermal: e[2],
+            e_tot: e[3],
+            wall_s,
+            parameter_names: parameters.iter().map(|(n, _)| n.clone()).collect(),
+            parameter_values: parameters.iter().map(|(_, v)| *v).collect(),
+        };
+        Snapshot {
+            step: report.step,
+            t_myr: stats.t_myr,
+            stats,
+            gas: if sim.has_thermal_gas() {
+                gas_cloud(p, sim.gamma(), max_points)
+            } else {
+                cloud(p, &[Species::Gas], max_points)
+            },
+            stars: star_cloud(p, sim.time(), max_points),
+            dark_matter: cloud(p, &[Species::DarkMatter], max_points),
+        }
     }
 }
 

@@ -7,11 +7,12 @@
 //! and averaged. Each row gives the mean step time and the overhead against
 //! the baseline.
 
-use crate::bench::three_species_sphere;
+use crate::bench::gravity::three_species_sphere;
 use crate::config::Config;
 use crate::core::gravity::GravityModel;
 use crate::core::sim::Simulation;
-use crate::runner::{Observer, Runner};
+use crate::observe::Observer;
+use crate::runner::Runner;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
@@ -30,13 +31,13 @@ pub struct LiveRow {
     pub bytes_received: u64,
 }
 
-fn run(cfg: &Config, n: usize, steps: u64, observer: Option<Box<dyn Observer>>) -> f64 {
-    let (_, params) = cfg.gravity();
+fn step_time(cfg: &Config, n: usize, steps: u64, observer: Option<Box<dyn Observer>>) -> f64 {
+    let (_, params) = crate::setup::gravity(cfg);
     let sim = Simulation::new(
         three_species_sphere(n),
         GravityModel::Tree,
         params,
-        cfg.time_params(),
+        crate::setup::time_params(cfg),
         0.0,
     );
     let mut runner = Runner::new(sim, 1);
@@ -67,7 +68,7 @@ pub fn live_bench(
     cfg.live.zenoh_listen = vec![endpoint.to_string()];
     cfg.gravity.softening_kpc = 0.02 * (1e5 / (3 * n) as f64).cbrt();
     cfg.time.max_dt_myr = 0.5;
-    let base1 = run(&cfg, n, steps, None);
+    let base1 = step_time(&cfg, n, steps, None);
 
     let node =
         crate::adapters::zenoh_node::start(&cfg, std::sync::mpsc::channel().0).expect("zenoh node");
@@ -90,7 +91,7 @@ pub fn live_bench(
         .wait()
         .expect("subscriber");
     std::thread::sleep(std::time::Duration::from_millis(500));
-    let zenoh_s = run(&cfg, n, steps, Some(Box::new(node)));
+    let zenoh_s = step_time(&cfg, n, steps, Some(Box::new(node)));
     std::thread::sleep(std::time::Duration::from_millis(200));
     drop(sub);
     let bytes = received.load(Ordering::Relaxed);
@@ -98,12 +99,12 @@ pub fn live_bench(
     let mcap =
         crate::adapters::mcap_rec::McapRecorder::create(&dir.join("bench.mcap"), 1, &cfg.live)
             .expect("mcap");
-    let mcap_s = run(&cfg, n, steps, Some(Box::new(mcap)));
+    let mcap_s = step_time(&cfg, n, steps, Some(Box::new(mcap)));
     let rerun =
         crate::adapters::rerun_log::RerunLogger::create(&dir.join("bench.rrd"), None, 1, &cfg.live)
             .expect("rrd");
-    let rerun_s = run(&cfg, n, steps, Some(Box::new(rerun)));
-    let base2 = run(&cfg, n, steps, None);
+    let rerun_s = step_time(&cfg, n, steps, Some(Box::new(rerun)));
+    let base2 = step_time(&cfg, n, steps, None);
     let base = 0.5 * (base1 + base2);
     let row = |name: &str, s: f64, b: u64| LiveRow {
         name: name.into(),
@@ -125,4 +126,58 @@ pub fn live_bench(
         row("mcap recording every step", mcap_s, 0),
         row("rerun recording every step", rerun_s, 0),
     ]
+}
+
+/// `baryon bench live`: [`live_bench`] into `out/live.csv`, with the verdict
+/// on the Zenoh overhead; the scratch recordings are removed.
+pub fn run(
+    n: usize,
+    steps: u64,
+    points: usize,
+    endpoint: &str,
+    out: &std::path::Path,
+) -> std::io::Result<()> {
+    std::fs::create_dir_all(out)?;
+    println!(
+        "threads: {}; {n} particles per species ({} in all), clouds of at most {points} points, {steps} steps per row",
+        rayon::current_num_threads(),
+        3 * n
+    );
+    let rows = live_bench(n, steps, points, endpoint, out);
+    let mut csv = crate::bench::Table::create(
+        out,
+        "live.csv",
+        "configuration,step_s,overhead,bytes_received",
+        false,
+    )?;
+    for r in &rows {
+        println!(
+            "{:55} {:.4} s/step  overhead {:+.1}%{}",
+            r.name,
+            r.step_s,
+            100.0 * r.overhead,
+            if r.bytes_received > 0 {
+                format!("  ({:.1} MB received)", r.bytes_received as f64 / 1e6)
+            } else {
+                String::new()
+            }
+        );
+        csv.write(&format!(
+            "\"{}\",{},{},{}",
+            r.name, r.step_s, r.overhead, r.bytes_received
+        ))?;
+    }
+    csv.close()?;
+    println!(
+        "target: zenoh overhead < 5% -> {}",
+        if rows[1].overhead < 0.05 {
+            "met"
+        } else {
+            "NOT met"
+        }
+    );
+    for f in ["bench.mcap", "bench.rrd"] {
+        let _ = std::fs::remove_file(out.join(f));
+    }
+    Ok(())
 }

@@ -5,8 +5,8 @@
 
 use super::queue::DropOldest;
 use crate::config::{Config, LiveConfig};
+use crate::observe::{Frame, Observer};
 use crate::params::{self, Change, Value};
-use crate::runner::{Frame, Observer};
 use crate::snapshot::Snapshot;
 use ros2_client::{NodeOptions, ParameterValue};
 use std::sync::atomic::{AtomicBool, Ordering};

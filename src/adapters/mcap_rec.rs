@@ -10,7 +10,7 @@
 
 use crate::interfaces::messages::{RosMessage, StringMsg};
 use crate::interfaces::{mcap_schema, type_hash};
-use crate::runner::{Frame, Observer};
+use crate::observe::{Frame, Observer};
 use crate::snapshot::{topic_name, Snapshot, TOPICS};
 use std::collections::BTreeMap;
 use std::fs::File;

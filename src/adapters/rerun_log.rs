@@ -4,7 +4,7 @@
 //! scale, 1 Myr by default), with a blueprint that opens on the 3D view and the
 //! plots. Logged from the simulation thread, the one that sets the time.
 
-use crate::runner::{Frame, Observer};
+use crate::observe::{Frame, Observer};
 use crate::snapshot::Cloud;
 use std::path::Path;
 

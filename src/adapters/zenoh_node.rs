@@ -45,8 +45,8 @@ pub fn zenoh_config(cfg: &LiveConfig) -> Result<zenoh::Config, LiveError> {
         c.insert_json5(k, v)
             .map_err(|e| LiveError::Config(format!("{k} = {v}: {e}")))
     };
-    set(&mut c, "mode", &format!("\"{}\"", cfg.zenoh_mode))?;
-    if cfg.zenoh_mode == "peer" {
+    set(&mut c, "mode", &format!("\"{}\"", cfg.zenoh_mode.name()))?;
+    if cfg.zenoh_mode == crate::config::ZenohMode::Peer {
         set(&mut c, "listen/endpoints", &list(&cfg.zenoh_listen))?;
     }
     set(&mut c, "connect/endpoints", &list(&cfg.zenoh_connect))?;

@@ -31,11 +31,8 @@ fn run(n: usize, sets: &[String], myr: f64) -> std::io::Result<Outcome> {
         format!("gravity.softening_kpc={eps:.4}"),
     ];
     all.extend_from_slice(sets);
-    let cfg = Config::load(std::path::Path::new("config/sb_galaxy.toml"), &all)
-        .map_err(|e| std::io::Error::other(e.to_string()))?;
-    let mut sim: Simulation = cfg
-        .simulation()
-        .map_err(|e| std::io::Error::other(e.to_string()))?;
+    let cfg = Config::load(&super::scene("sb_galaxy.toml"), &all).map_err(super::config_error)?;
+    let mut sim: Simulation = crate::setup::simulation(&cfg).map_err(super::config_error)?;
     let end = myr_to_internal(myr);
     let started = Instant::now();
     while sim.time() < end * (1.0 - 1e-12) {
@@ -47,8 +44,13 @@ fn run(n: usize, sets: &[String], myr: f64) -> std::io::Result<Outcome> {
     let (pos, m) =
         p.positions_and_masses(p.indices_of(&[Species::Gas, Species::Disc, Species::NewStars]));
     Ok(Outcome {
-        profile: surface_density(&pos, &m, crate::galaxy_tables::centre(p), &edges),
-        formed: sim.star_totals.mass_formed * 1e10,
+        profile: surface_density(
+            &pos,
+            &m,
+            crate::core::diagnostics::galaxy::centre(p),
+            &edges,
+        ),
+        formed: sim.star_totals.mass_formed * crate::core::units::MASS_UNIT_MSUN,
         wall_s,
         steps: sim.step,
     })
@@ -58,6 +60,16 @@ fn run(n: usize, sets: &[String], myr: f64) -> std::io::Result<Outcome> {
 fn l1(a: &[f64], b: &[f64]) -> f64 {
     let d: f64 = a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum();
     d / b.iter().sum::<f64>().max(1e-300)
+}
+
+/// `baryon bench convergence`: the three knob scans into `out/convergence.csv`.
+pub fn run_scan(n: usize, myr: f64, out: &std::path::Path) -> std::io::Result<()> {
+    let mut table = super::Table::create(out, "convergence.csv", CONVERGENCE_HEADER, true)?;
+    for row in scan(n, myr)? {
+        table.write(&row)?;
+    }
+    println!("wrote {}", table.close()?.display());
+    Ok(())
 }
 
 /// Runs the three knob scans and returns CSV rows (header [`CONVERGENCE_HEADER`]).

@@ -46,7 +46,7 @@ pub fn box_grid() -> Vec<BoxGas> {
     out
 }
 
-const GAMMA: f64 = 5.0 / 3.0;
+const GAMMA: f64 = crate::core::units::GAMMA_MONATOMIC;
 const FLOOR_K: f64 = 100.0;
 
 /// T [K] after `t_myr` by the reference integration (RK4 at 1e-4 of the
@@ -238,4 +238,32 @@ pub fn cooling_bench(mut each: impl FnMut(&CoolingRow)) -> Vec<CoolingRow> {
     }
     run(&direct, 1.0);
     rows
+}
+
+/// `baryon bench cooling`: the cooling box into `out/cooling.csv`, the H2 +
+/// cooling step cost into `out/cooling_step.csv`.
+pub fn run(out: &std::path::Path) -> std::io::Result<()> {
+    println!("cooling box, 96 gas states, 100 Myr, one thread; error against RK4 at 1e-4 t_cool");
+    let mut table = super::Table::create(out, "cooling.csv", COOLING_HEADER, true)?;
+    let mut sink = table.sink();
+    cooling_bench(|r| sink.row(&r.csv()));
+    sink.result()?;
+    let csv_path = table.close()?;
+    let header = "n_gas,sources,h2_us_per_particle,cooling_us_per_particle,threads";
+    println!("h2_slab with cooling, 20 steps of 0.1 Myr");
+    let mut step = super::Table::create(out, "cooling_step.csv", header, true)?;
+    for (n_side, clusters) in [(32, 100), (32, 1000), (48, 1000)] {
+        let c = step_cost(n_side, clusters, 20);
+        step.row(&format!(
+            "{},{},{:.3},{:.3},{}",
+            c.n_gas,
+            c.sources,
+            c.h2_us,
+            c.cooling_us,
+            rayon::current_num_threads()
+        ))?;
+    }
+    let step_path = step.close()?;
+    println!("wrote {} and {}", csv_path.display(), step_path.display());
+    Ok(())
 }

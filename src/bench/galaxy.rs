@@ -51,12 +51,10 @@ impl GalaxyRow {
 /// written to `out`, timing each part.
 pub fn measure(cfg: &Config, myr: f64, out: &Path) -> std::io::Result<GalaxyRow> {
     std::fs::create_dir_all(out)?;
-    let sim = cfg
-        .simulation()
-        .map_err(|e| std::io::Error::other(e.to_string()))?;
+    let sim = crate::setup::simulation(cfg).map_err(|e| std::io::Error::other(e.to_string()))?;
     let particles = sim.particles.len();
     let mut runner = Runner::new(sim, cfg.output.stats_every);
-    runner.observers = crate::runner::file_outputs(cfg, out, None)?;
+    runner.observers = crate::outputs::file_outputs(cfg, out, None)?;
     runner.start()?;
     // One step first, untimed: it builds the cooling table (once per process).
     runner.tick()?;
@@ -90,4 +88,57 @@ pub fn measure(cfg: &Config, myr: f64, out: &Path) -> std::io::Result<GalaxyRow>
         wall_s,
         shares: parts.map(|x| x / wall_s),
     })
+}
+
+/// `baryon bench galaxy`: [`measure`] for each N of `ns` (default 10 000 …
+/// 160 000 per type) after `relax_myr` of relaxation, into `out/galaxy.csv`
+/// and the summary `out/galaxy.txt`.
+pub fn run(ns: Vec<usize>, myr: f64, relax_myr: f64, out: &Path) -> std::io::Result<()> {
+    let ns = if ns.is_empty() {
+        vec![10_000, 20_000, 40_000, 80_000, 160_000]
+    } else {
+        ns
+    };
+    let scene = super::scene("sb_galaxy.toml");
+    let stats_every = Config::load(&scene, &[])
+        .map_err(super::config_error)?
+        .output
+        .stats_every;
+    let mut table = super::Table::create(out, "galaxy.csv", GALAXY_HEADER, true)?;
+    let mut txt = format!(
+        "config/sb_galaxy.toml, all modules, {myr} Myr per N after {relax_myr} Myr of relaxation, {} threads\n\
+         output: a stats.csv row every {stats_every} steps and at synchronised ones, diagnostics tables (m = 2 modes every Myr), a snapshot every 5 Myr\n\
+         {:>8} {:>9} {:>6} {:>9} {:>7} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7}\n",
+        rayon::current_num_threads(),
+        "n/type", "particles", "steps", "s/Myr", "gravity", "sph", "h2+cool", "sf+fb", "other", "output", "vs first"
+    );
+    let mut base = None;
+    for n in ns {
+        let eps = crate::core::scene::galaxy::softening_for(3 * n);
+        let sets = vec![
+            format!("ic.n_per_type={n}"),
+            format!("ic.relax_myr={relax_myr}"),
+            format!("gravity.softening_kpc={eps:.4}"),
+            "output.snapshot_every_myr=5".to_string(),
+        ];
+        let cfg = Config::load(&scene, &sets).map_err(super::config_error)?;
+        let scratch = out.join(format!("galaxy-scratch-{n}"));
+        let row = measure(&cfg, myr, &scratch)?;
+        let per_myr = row.wall_s / row.sim_myr;
+        let b = *base.get_or_insert(per_myr);
+        table.row(&row.csv())?;
+        let s = row.shares;
+        txt.push_str(&format!(
+            "{:>8} {:>9} {:>6} {:>9.2} {:>6.1}% {:>6.1}% {:>6.1}% {:>8.1}% {:>6.1}% {:>6.1}% {:>6.2}x\n",
+            row.n_per_type, row.particles, row.steps, per_myr,
+            100.0 * s[0], 100.0 * s[1], 100.0 * s[2], 100.0 * s[3], 100.0 * s[4], 100.0 * s[5],
+            per_myr / b
+        ));
+        std::fs::remove_dir_all(&scratch)?;
+    }
+    let path = table.close()?;
+    std::fs::write(out.join("galaxy.txt"), &txt)?;
+    print!("{txt}");
+    println!("wrote {} and galaxy.txt", path.display());
+    Ok(())
 }

@@ -307,3 +307,14 @@ pub fn hydro_bench(mut each: impl FnMut(&HydroRow)) -> Vec<HydroRow> {
     }
     rows
 }
+
+/// `baryon bench hydro`: every row into `out/hydro.csv`.
+pub fn run(out: &std::path::Path) -> std::io::Result<()> {
+    println!("threads: {}", rayon::current_num_threads());
+    let mut table = super::Table::create(out, "hydro.csv", HYDRO_HEADER, true)?;
+    let mut sink = table.sink();
+    hydro_bench(|r| sink.row(&r.csv()));
+    sink.result()?;
+    println!("wrote {}", table.close()?.display());
+    Ok(())
+}

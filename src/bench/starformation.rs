@@ -94,3 +94,27 @@ pub fn measure(mut sim: Simulation, steps: usize) -> SfRow {
         n_end: sim.particles.len(),
     }
 }
+
+/// `baryon bench starformation`: N_g→* = 1, 2, 4, 8 at 16³ and N at 8³ and
+/// 24³, into `out/starformation.csv`.
+pub fn run(out: &std::path::Path) -> std::io::Result<()> {
+    println!(
+        "sf_box (n_H = 10 cm^-3, T = 100 K), 60 steps of 0.5 Myr, {} threads",
+        rayon::current_num_threads()
+    );
+    let mut table = super::Table::create(out, "starformation.csv", SF_HEADER, true)?;
+    let mut cases: Vec<(usize, u32)> = [1, 2, 4, 8].iter().map(|&n| (16, n)).collect();
+    cases.extend([(8, 4), (24, 4)]);
+    for (n_side, n) in cases {
+        let sets = vec![
+            format!("ic.n_side={n_side}"),
+            format!("star_formation.stars_per_gas={n}"),
+        ];
+        let cfg = crate::config::Config::load(&super::scene("sf_box.toml"), &sets)
+            .map_err(super::config_error)?;
+        let sim = crate::setup::simulation(&cfg).map_err(super::config_error)?;
+        table.row(&measure(sim, 60).csv())?;
+    }
+    println!("wrote {}", table.close()?.display());
+    Ok(())
+}

@@ -12,6 +12,7 @@ use crate::core::particles::{GasFields, Particles, Species};
 use crate::core::space::Boundary;
 use crate::core::star_formation::{GasState, Outcome, SfParams};
 use crate::core::tree::morton;
+use crate::core::units::{GAMMA_MONATOMIC, MASS_UNIT_MSUN};
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -174,16 +175,11 @@ pub struct SimState {
     /// All particles.
     pub particles: Particles,
     /// Gravity model and parameters.
-    pub gravity: (GravityModel, GravityParams),
-    /// SPH parameters and the fixed kernel mass [1e10 M☉].
-    pub hydro: Option<(HydroParams, f64)>,
-    /// Cooling: floor [K], adiabatic index, HD on, solver settings.
-    pub cooling: Option<(
-        f64,
-        f64,
-        bool,
-        crate::core::cooling::integrate::CoolingSolver,
-    )>,
+    pub gravity: GravityState,
+    /// SPH parameters and the fixed kernel mass.
+    pub hydro: Option<HydroState>,
+    /// Cooling settings.
+    pub cooling: Option<CoolingState>,
     /// Molecular-fraction parameters.
     pub h2: Option<H2Params>,
     /// Star formation parameters.
@@ -206,6 +202,37 @@ pub struct SimState {
     pub star_totals: StarTotals,
     /// Id of the next star.
     pub next_id: u64,
+}
+
+/// The gravity solver as a checkpoint holds it.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GravityState {
+    /// Model.
+    pub model: GravityModel,
+    /// Parameters (run-time changes included).
+    pub params: GravityParams,
+}
+
+/// The SPH solver as a checkpoint holds it.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct HydroState {
+    /// Parameters (run-time changes included).
+    pub params: HydroParams,
+    /// The fixed kernel mass [1e10 M☉].
+    pub kernel_mass: f64,
+}
+
+/// Radiative cooling as a checkpoint holds it (the tables are rebuilt).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CoolingState {
+    /// Temperature of the energy floor [K].
+    pub floor_k: f64,
+    /// Adiabatic index γ.
+    pub gamma: f64,
+    /// HD cooling on.
+    pub hd: bool,
+    /// Substep settings of the isochoric integration.
+    pub solver: crate::core::cooling::integrate::CoolingSolver,
 }
 
 /// A run: particles, solvers, and the integer clock.
@@ -276,7 +303,7 @@ impl Simulation {
         let hydro = physics
             .hydro
             .map(|h| Hydro::new(h, physics.boundary, &particles));
-        let gamma = physics.hydro.map_or(5.0 / 3.0, |h| h.gamma);
+        let gamma = physics.hydro.map_or(GAMMA_MONATOMIC, |h| h.gamma);
         let next_id = particles.id.iter().max().map_or(0, |m| m + 1);
         let mut sim = Self {
             particles,
@@ -371,12 +398,20 @@ impl Simulation {
     pub fn state(&self) -> SimState {
         SimState {
             particles: self.particles.clone(),
-            gravity: (self.gravity.model, self.gravity.params),
-            hydro: self.hydro.as_ref().map(|h| (h.params, h.kernel_mass)),
-            cooling: self
-                .cooling
-                .as_ref()
-                .map(|c| (c.floor_k, c.gamma, c.model.hd, c.solver)),
+            gravity: GravityState {
+                model: self.gravity.model,
+                params: self.gravity.params,
+            },
+            hydro: self.hydro.as_ref().map(|h| HydroState {
+                params: h.params,
+                kernel_mass: h.kernel_mass,
+            }),
+            cooling: self.cooling.as_ref().map(|c| CoolingState {
+                floor_k: c.floor_k,
+                gamma: c.gamma,
+                hd: c.model.hd,
+                solver: c.solver,
+            }),
             h2: self.h2.as_ref().map(|h| h.params),
             star_formation: self.star_formation,
             feedback: self.feedback,
@@ -394,19 +429,19 @@ impl Simulation {
     /// Continues a run from its state, without recomputing anything: the next
     /// step is the one the checkpointed run would have taken.
     pub fn from_state(s: SimState) -> Self {
-        let gamma = s.hydro.map_or(5.0 / 3.0, |h| h.0.gamma);
-        let hydro = s.hydro.map(|(params, kernel_mass)| {
-            let mut h = Hydro::new(params, s.boundary, &s.particles);
-            h.params = params;
-            h.kernel_mass = kernel_mass;
+        let gamma = s.hydro.map_or(GAMMA_MONATOMIC, |h| h.params.gamma);
+        let hydro = s.hydro.map(|hs| {
+            let mut h = Hydro::new(hs.params, s.boundary, &s.particles);
+            h.params = hs.params;
+            h.kernel_mass = hs.kernel_mass;
             h
         });
         Self {
-            gravity: Gravity::new(s.gravity.0, s.gravity.1),
+            gravity: Gravity::new(s.gravity.model, s.gravity.params),
             hydro,
-            cooling: s.cooling.map(|(floor, g, hd, solver)| {
-                let mut c = Cooling::with_options(floor, g, hd, true);
-                c.solver = solver;
+            cooling: s.cooling.map(|cs| {
+                let mut c = Cooling::with_options(cs.floor_k, cs.gamma, cs.hd, true);
+                c.solver = cs.solver;
                 c
             }),
             h2: s.h2.map(|h| H2::new(h, gamma)),
@@ -465,13 +500,33 @@ impl Simulation {
             .unwrap_or(self.ti_current + ticks(MAX_BIN))
     }
 
-    /// Advances to the next kick time and kicks the particles whose step ends there.
+    /// Advances to the next kick time and kicks the particles whose step ends
+    /// there, phase after phase (seed ch. 4 §2.2; ARCHITECTURE.md lists them).
     pub fn step(&mut self) -> StepReport {
         let started = std::time::Instant::now();
-        let mut timings = StepTimings::default();
-        let ti_next = self.ti_next_kick();
-        let dt_drift = self.timeline.time(ti_next) - self.time();
+        let mut t = StepTimings::default();
+        let ti = self.ti_next_kick();
+        let dt_drift = self.timeline.time(ti) - self.time();
         self.step += 1;
+        self.drift(ti, dt_drift);
+        let (births, mass_formed) = timed(&mut t.star_formation_feedback, || self.births(ti));
+        let n_active = self.active.iter().filter(|&&a| a).count();
+        let min_ngb = self.compute_forces(&mut t);
+        let fb_wake = timed(&mut t.star_formation_feedback, || {
+            self.apply_feedback(&births, ti)
+        });
+        timed(&mut t.h2_cooling_kick, || self.update_h2());
+        let kicks = self.new_bins(ti, &min_ngb);
+        timed(&mut t.h2_cooling_kick, || self.kick_active(&kicks, ti));
+        let woken = self.wake_ups(ti, fb_wake);
+        t.total = started.elapsed().as_secs_f64();
+        self.report(n_active, woken, &births, mass_formed, dt_drift, t)
+    }
+
+    /// Drift: every particle moves to `ti` with its half-step velocity (every
+    /// `reorder_every` steps the blocks are re-sorted along the curve first);
+    /// the particles whose step ends at `ti` become the active ones.
+    fn drift(&mut self, ti: u64, dt: f64) {
         if self.time_params.reorder_every > 0
             && self.step.is_multiple_of(self.time_params.reorder_every)
         {
@@ -482,103 +537,100 @@ impl Simulation {
         p.pos
             .par_iter_mut()
             .zip(p.vel.par_iter())
-            .for_each(|(x, v)| *x = boundary.wrap(*x + *v * dt_drift));
-        self.ti_current = ti_next;
-        let ti = ti_next;
-        let n = p.len();
-        self.active = (0..n).map(|i| p.ti_end[i] == ti).collect();
-        let clock = std::time::Instant::now();
-        let (births, mass_formed) = self.form_stars(ti);
+            .for_each(|(x, v)| *x = boundary.wrap(*x + *v * dt));
+        self.ti_current = ti;
+        self.active = (0..p.len()).map(|i| p.ti_end[i] == ti).collect();
+    }
+
+    /// Births: star formation among the active gas, then the recoupling of
+    /// decoupled gas. Returns the births and the stellar mass formed.
+    fn births(&mut self, ti: u64) -> (Vec<Birth>, f64) {
+        let formed = self.form_stars(ti);
         self.recouple();
-        timings.star_formation_feedback = clock.elapsed().as_secs_f64();
-        let n = self.particles.len();
-        let n_active = self.active.iter().filter(|&&a| a).count();
-        let min_ngb = self.compute_forces(&mut timings);
-        let clock = std::time::Instant::now();
-        let fb_wake = self.apply_feedback(&births, ti);
-        timings.star_formation_feedback += clock.elapsed().as_secs_f64();
-        let clock = std::time::Instant::now();
-        self.update_h2();
-        timings.h2_cooling_kick = clock.elapsed().as_secs_f64();
+        formed
+    }
+
+    /// Bins: the new bin and kick length of each active particle — the bin its
+    /// criteria ask for (eq. 4.1, the Courant step), at most `limiter_bins`
+    /// above its shortest neighbour's, then as the timeline allows (seed fig. 4.2).
+    fn new_bins(&self, ti: u64, min_ngb: &[u8]) -> Vec<(u8, f64)> {
         let ng = self.particles.count(Species::Gas);
         let limiter = self.hydro.as_ref().and_then(|h| h.params.limiter_bins);
-        let wanted: Vec<u8> = (0..n)
-            .map(|i| {
-                if !self.active[i] {
-                    return 0;
-                }
-                let mut b = self.timeline.bin_for(self.wanted_dt(i));
-                if let (Some(d), true) = (limiter, i < ng) {
-                    b = b.min(min_ngb[i].saturating_add(d));
-                }
-                b
-            })
-            .collect();
         let tl = self.timeline;
         let p = &self.particles;
-        let kicks: Vec<(u8, f64)> = wanted
-            .iter()
-            .enumerate()
-            .map(|(i, &want)| {
+        (0..p.len())
+            .map(|i| {
                 if !self.active[i] {
                     return (0, 0.0);
+                }
+                let mut want = tl.bin_for(self.wanted_dt(i));
+                if let (Some(d), true) = (limiter, i < ng) {
+                    want = want.min(min_ngb[i].saturating_add(d));
                 }
                 let dt_old = tl.time(ti) - tl.time(p.ti_begin[i]);
                 let new = allowed_bin(p.time_bin[i], want, ti);
                 (new, 0.5 * (dt_old + tl.dt(new)))
             })
-            .collect();
+            .collect()
+    }
+
+    /// Kicks: closes the old half step and opens the new one of the active particles.
+    fn kick_active(&mut self, kicks: &[(u8, f64)], ti: u64) {
         let active = std::mem::take(&mut self.active);
-        let clock = std::time::Instant::now();
-        self.apply_kicks(&kicks, &active, ti);
-        timings.h2_cooling_kick += clock.elapsed().as_secs_f64();
+        self.apply_kicks(kicks, &active, ti);
         self.active = active;
-        let mut woken = 0;
-        if let Some(h) = &mut self.hydro {
-            let mut wake = h.wake_ups(&self.particles, &self.active, ti);
-            if !fb_wake.is_empty() {
-                let mut best: std::collections::BTreeMap<usize, u64> = wake.into_iter().collect();
-                for (j, t) in fb_wake {
-                    let e = best.entry(j).or_insert(t);
-                    *e = (*e).min(t);
-                }
-                wake = best.into_iter().collect();
-            }
-            woken = wake.len();
-            h.stats.woken = woken;
-            let p = &mut self.particles;
-            for (j, ti_w) in wake {
-                // The opening half kick assumed the planned step; redo it for the shorter one.
-                let t_beg = tl.time(p.ti_begin[j]);
-                let dt_planned = tl.time(p.ti_end[j]) - t_beg;
-                let dt_new = tl.time(ti_w) - t_beg;
-                let undo = 0.5 * (dt_planned - dt_new);
-                p.vel[j] -= p.acc[j] * undo;
-                p.gas.entropy[j] -= p.gas.da_dt[j] * undo;
-                p.ti_end[j] = ti_w;
-                // ti_w is a multiple of 2^bin for this bin, so later bins nest.
-                p.time_bin[j] = ti_w.trailing_zeros().min(p.time_bin[j] as u32) as u8;
-            }
+    }
+
+    /// Wake-ups: gas whose step ends too far after a kicked neighbour's (the
+    /// limiter, Saitoh & Makino 2009) or that feedback reached (`fb_wake`) has
+    /// its step cut, its opening half kick redone for the shorter step.
+    /// Returns how many were woken.
+    fn wake_ups(&mut self, ti: u64, fb_wake: Vec<(usize, u64)>) -> usize {
+        let Some(h) = &mut self.hydro else { return 0 };
+        let wake = merge_wake_ups(h.wake_ups(&self.particles, &self.active, ti), fb_wake);
+        h.stats.woken = wake.len();
+        let tl = self.timeline;
+        let p = &mut self.particles;
+        for &(j, ti_w) in &wake {
+            let t_beg = tl.time(p.ti_begin[j]);
+            let dt_planned = tl.time(p.ti_end[j]) - t_beg;
+            let dt_new = tl.time(ti_w) - t_beg;
+            let undo = 0.5 * (dt_planned - dt_new);
+            p.vel[j] -= p.acc[j] * undo;
+            p.gas.entropy[j] -= p.gas.da_dt[j] * undo;
+            p.ti_end[j] = ti_w;
+            // ti_w is a multiple of 2^bin for this bin, so later bins nest.
+            p.time_bin[j] = ti_w.trailing_zeros().min(p.time_bin[j] as u32) as u8;
         }
+        wake.len()
+    }
+
+    /// What the step did.
+    fn report(
+        &self,
+        n_active: usize,
+        woken: usize,
+        births: &[Birth],
+        mass_formed: f64,
+        dt_step: f64,
+        timings: StepTimings,
+    ) -> StepReport {
         let p = &self.particles;
+        let ng = p.count(Species::Gas);
         let min_bin = p.time_bin.iter().copied().min().unwrap_or(MAX_BIN);
-        let n_active_gas = self.active[..ng].iter().filter(|&&a| a).count();
         StepReport {
             step: self.step,
             time: self.time(),
-            dt_min: tl.dt(min_bin),
+            dt_min: self.timeline.dt(min_bin),
             n_active,
-            synchronised: n_active == n,
+            synchronised: n_active == p.len(),
             interactions: self.gravity.last_walk.interactions(),
-            n_active_gas,
+            n_active_gas: self.active[..ng].iter().filter(|&&a| a).count(),
             woken,
             stars_formed: births.len(),
             mass_formed,
-            dt_step: dt_drift,
-            timings: StepTimings {
-                total: started.elapsed().as_secs_f64(),
-                ..timings
-            },
+            dt_step,
+            timings,
         }
     }
 
@@ -775,28 +827,7 @@ impl Simulation {
         for shares in &plans {
             for s in shares {
                 let j = order[s.k];
-                let m = p.mass[j];
-                match fb.model {
-                    FeedbackModel::Thermal { cooling_off } => {
-                        let g = &mut p.gas;
-                        let du = s.energy / m;
-                        g.entropy[j] += Hydro::entropy_from_u(gamma, du, g.rho[j]);
-                        g.cooling_off_until[j] = g.cooling_off_until[j].max(t + cooling_off);
-                        let u = Hydro::u_from_entropy(gamma, g.entropy[j], g.rho[j]);
-                        let c = (gamma * (gamma - 1.0) * u).sqrt();
-                        g.v_sig_max[j] = g.v_sig_max[j].max(2.0 * c);
-                    }
-                    FeedbackModel::KineticMomentum | FeedbackModel::KineticDecoupled { .. } => {
-                        let dv = s.dir * (2.0 * s.energy / m).sqrt();
-                        p.vel[j] += dv;
-                        let total = kick_sum.entry(j).or_insert(DVec3::ZERO);
-                        *total += dv;
-                        p.gas.v_sig_max[j] = p.gas.v_sig_max[j].max(total.length());
-                        if let FeedbackModel::KineticDecoupled { max_time, .. } = fb.model {
-                            p.gas.decoupled_until[j] = t + max_time;
-                        }
-                    }
-                }
+                fb.inject(s, j, p, gamma, t, &mut kick_sum);
                 self.star_totals.feedback_energy += s.energy;
                 self.star_totals.feedback_shares += 1;
                 touched.push(j);
@@ -819,12 +850,30 @@ impl Simulation {
 
     /// Adiabatic index of the gas (5/3 without hydro).
     pub fn gamma(&self) -> f64 {
-        self.hydro.as_ref().map_or(5.0 / 3.0, |h| h.params.gamma)
+        self.hydro
+            .as_ref()
+            .map_or(GAMMA_MONATOMIC, |h| h.params.gamma)
     }
 
     /// True when the gas has a thermal state (hydro, cooling or H2 on).
     pub fn has_thermal_gas(&self) -> bool {
         self.hydro.is_some() || self.cooling.is_some() || self.h2.is_some()
+    }
+
+    /// The global numbers every output reports (masses, SFR, H2 and cold fractions).
+    pub fn census(&self) -> crate::core::diagnostics::Census {
+        let p = &self.particles;
+        let mass_of = |ss: &[Species]| -> f64 {
+            p.indices_of(ss).map(|i| p.mass[i]).sum::<f64>() * MASS_UNIT_MSUN
+        };
+        crate::core::diagnostics::Census {
+            gas_mass_msun: mass_of(&[Species::Gas]),
+            star_mass_msun: mass_of(&[Species::Disc, Species::Bulge, Species::NewStars]),
+            new_star_mass_msun: mass_of(&[Species::NewStars]),
+            sfr_msun_per_yr: self.sfr_msun_per_yr(crate::core::star_formation::SFR_WINDOW_MYR),
+            h2_fraction: crate::core::h2::global_fraction(p),
+            cold_fraction: self.cold_gas_fraction(),
+        }
     }
 
     /// Mass fraction of the gas below 1000 K (the seed's cold phase; 0 for scenes
@@ -850,7 +899,7 @@ impl Simulation {
             .filter(|(age, _)| (0.0..w).contains(age))
             .map(|(_, m)| m)
             .sum();
-        m * 1e10 / (window_myr * 1e6)
+        m * MASS_UNIT_MSUN / (window_myr * 1e6)
     }
 
     /// Checks every particle's position, acceleration, potential and velocity, in
@@ -1002,4 +1051,26 @@ pub fn reorder_along_curve(p: &mut Particles) {
     let (lo, side) = morton::bounding_cube(&p.pos);
     let keys: Vec<u64> = p.pos.iter().map(|x| morton::key(*x, lo, side)).collect();
     p.sort_blocks_by_key(&keys);
+}
+
+/// Runs `f`, adding its wall time [s] to `slot`.
+fn timed<T>(slot: &mut f64, f: impl FnOnce() -> T) -> T {
+    let clock = std::time::Instant::now();
+    let r = f();
+    *slot += clock.elapsed().as_secs_f64();
+    r
+}
+
+/// The limiter's wake-ups and feedback's, each particle once at the earliest
+/// of its times (in index order when feedback adds any).
+fn merge_wake_ups(limiter: Vec<(usize, u64)>, feedback: Vec<(usize, u64)>) -> Vec<(usize, u64)> {
+    if feedback.is_empty() {
+        return limiter;
+    }
+    let mut best: std::collections::BTreeMap<usize, u64> = limiter.into_iter().collect();
+    for (j, t) in feedback {
+        let e = best.entry(j).or_insert(t);
+        *e = (*e).min(t);
+    }
+    best.into_iter().collect()
 }

@@ -14,8 +14,12 @@ pub const KPC_CM: f64 = 3.085678e21;
 pub const KMS_CM_S: f64 = 1.0e5;
 /// One solar mass [g].
 pub const MSUN_G: f64 = 1.989e33;
+/// Internal mass unit [M☉] (masses in the core are in 1e10 M☉).
+pub const MASS_UNIT_MSUN: f64 = 1.0e10;
 /// Internal mass unit, 1e10 M☉ [g].
-pub const MASS_UNIT_G: f64 = 1.0e10 * MSUN_G;
+pub const MASS_UNIT_G: f64 = MASS_UNIT_MSUN * MSUN_G;
+/// Adiabatic index of a monatomic ideal gas: the default γ (dimensionless).
+pub const GAMMA_MONATOMIC: f64 = 5.0 / 3.0;
 /// Internal time unit, kpc/(km/s) [s].
 pub const TIME_UNIT_S: f64 = KPC_CM / KMS_CM_S;
 /// One year [s] (Julian).
@@ -101,12 +105,6 @@ pub fn myr_to_internal(t_myr: f64) -> f64 {
 #[inline]
 pub fn internal_to_myr(t: f64) -> f64 {
     t * TIME_UNIT_MYR
-}
-
-/// Converts a mass in M☉ to internal units (1e10 M☉).
-#[inline]
-pub fn msun_to_internal(m_msun: f64) -> f64 {
-    m_msun * 1.0e-10
 }
 
 #[cfg(test)]

@@ -1,31 +1,58 @@
-//! The messages baryon publishes, with their CDR encoding and decoding. They
-//! also derive `Serialize` in field order, for middleware (RustDDS) that
-//! serialises through serde.
+//! The messages baryon publishes, as serde types in field order, and their
+//! CDR bytes through `cdr-encoding` — the one encoder of every path (Zenoh,
+//! MCAP, and RustDDS, which serialises the same types through serde).
 
-use super::cdr::{CdrError, CdrReader, CdrWriter};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+/// Encapsulation header of little-endian plain CDR (XCDR1, as ROS 2's Fast DDS
+/// and rmw_zenoh write it); alignment counts from the byte after it.
+pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+
+/// Bytes that are not a CDR message of the expected type.
+#[derive(Debug, thiserror::Error)]
+pub enum CdrError {
+    /// Shorter than the encapsulation header.
+    #[error("CDR message truncated at byte {0}")]
+    Truncated(usize),
+    /// Not little-endian plain CDR.
+    #[error("unsupported CDR encapsulation {0:02x?}")]
+    Encapsulation([u8; 4]),
+    /// The body does not decode.
+    #[error("CDR body: {0}")]
+    Body(String),
+}
 
 /// A message type with a known ROS 2 definition.
-pub trait RosMessage: Sized {
+pub trait RosMessage: Serialize + DeserializeOwned {
     /// Full ROS 2 type name, e.g. `std_msgs/msg/Float64`.
     const TYPE: &'static str;
-    /// Writes the fields (the header is the writer's).
-    fn write(&self, w: &mut CdrWriter);
-    /// Reads the fields.
-    fn read(r: &mut CdrReader) -> Result<Self, CdrError>;
     /// The CDR bytes of the message, encapsulation header included.
     fn to_cdr(&self) -> Vec<u8> {
-        let mut w = CdrWriter::new();
-        self.write(&mut w);
-        w.finish()
+        let body = cdr_encoding::to_vec::<Self, byteorder::LittleEndian>(self)
+            .expect("messages of plain fields always encode");
+        let mut out = Vec::with_capacity(body.len() + 4);
+        out.extend_from_slice(&CDR_LE_HEADER);
+        out.extend_from_slice(&body);
+        out
     }
     /// Decodes CDR bytes (header included).
     fn from_cdr(b: &[u8]) -> Result<Self, CdrError> {
-        Self::read(&mut CdrReader::new(b)?)
+        let h: [u8; 4] = b
+            .get(..4)
+            .and_then(|h| h.try_into().ok())
+            .ok_or(CdrError::Truncated(b.len()))?;
+        if h != CDR_LE_HEADER {
+            return Err(CdrError::Encapsulation(h));
+        }
+        cdr_encoding::from_bytes::<Self, byteorder::LittleEndian>(&b[4..])
+            .map(|(m, _)| m)
+            .map_err(|e| CdrError::Body(e.to_string()))
     }
 }
 
 /// `builtin_interfaces/msg/Time`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Time {
     /// Seconds.
     pub sec: i32,
@@ -52,20 +79,10 @@ impl Time {
 
 impl RosMessage for Time {
     const TYPE: &'static str = "builtin_interfaces/msg/Time";
-    fn write(&self, w: &mut CdrWriter) {
-        w.i32(self.sec);
-        w.u32(self.nanosec);
-    }
-    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
-        Ok(Time {
-            sec: r.i32()?,
-            nanosec: r.u32()?,
-        })
-    }
 }
 
 /// `std_msgs/msg/Header`.
-#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Header {
     /// Time stamp.
     pub stamp: Time,
@@ -75,20 +92,10 @@ pub struct Header {
 
 impl RosMessage for Header {
     const TYPE: &'static str = "std_msgs/msg/Header";
-    fn write(&self, w: &mut CdrWriter) {
-        self.stamp.write(w);
-        w.string(&self.frame_id);
-    }
-    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
-        Ok(Header {
-            stamp: Time::read(r)?,
-            frame_id: r.string()?,
-        })
-    }
 }
 
 /// `std_msgs/msg/Float64`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Float64 {
     /// The value.
     pub data: f64,
@@ -96,16 +103,10 @@ pub struct Float64 {
 
 impl RosMessage for Float64 {
     const TYPE: &'static str = "std_msgs/msg/Float64";
-    fn write(&self, w: &mut CdrWriter) {
-        w.f64(self.data);
-    }
-    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
-        Ok(Float64 { data: r.f64()? })
-    }
 }
 
 /// `std_msgs/msg/String`.
-#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct StringMsg {
     /// The text.
     pub data: String,
@@ -113,16 +114,10 @@ pub struct StringMsg {
 
 impl RosMessage for StringMsg {
     const TYPE: &'static str = "std_msgs/msg/String";
-    fn write(&self, w: &mut CdrWriter) {
-        w.string(&self.data);
-    }
-    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
-        Ok(StringMsg { data: r.string()? })
-    }
 }
 
 /// `rosgraph_msgs/msg/Clock`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Clock {
     /// The simulated time.
     pub clock: Time,
@@ -130,18 +125,10 @@ pub struct Clock {
 
 impl RosMessage for Clock {
     const TYPE: &'static str = "rosgraph_msgs/msg/Clock";
-    fn write(&self, w: &mut CdrWriter) {
-        self.clock.write(w);
-    }
-    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
-        Ok(Clock {
-            clock: Time::read(r)?,
-        })
-    }
 }
 
 /// `sensor_msgs/msg/PointField`.
-#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct PointField {
     /// Field name, e.g. `x`.
     pub name: String,
@@ -158,24 +145,10 @@ pub const FLOAT32: u8 = 7;
 
 impl RosMessage for PointField {
     const TYPE: &'static str = "sensor_msgs/msg/PointField";
-    fn write(&self, w: &mut CdrWriter) {
-        w.string(&self.name);
-        w.u32(self.offset);
-        w.u8(self.datatype);
-        w.u32(self.count);
-    }
-    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
-        Ok(PointField {
-            name: r.string()?,
-            offset: r.u32()?,
-            datatype: r.u8()?,
-            count: r.u32()?,
-        })
-    }
 }
 
 /// `sensor_msgs/msg/PointCloud2`.
-#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct PointCloud2 {
     /// Stamp and frame.
     pub header: Header,
@@ -249,44 +222,10 @@ impl PointCloud2 {
 
 impl RosMessage for PointCloud2 {
     const TYPE: &'static str = "sensor_msgs/msg/PointCloud2";
-    fn write(&self, w: &mut CdrWriter) {
-        self.header.write(w);
-        w.u32(self.height);
-        w.u32(self.width);
-        w.seq_len(self.fields.len());
-        for f in &self.fields {
-            f.write(w);
-        }
-        w.bool(self.is_bigendian);
-        w.u32(self.point_step);
-        w.u32(self.row_step);
-        w.bytes(&self.data);
-        w.bool(self.is_dense);
-    }
-    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
-        let header = Header::read(r)?;
-        let height = r.u32()?;
-        let width = r.u32()?;
-        let nf = r.u32()? as usize;
-        let fields = (0..nf)
-            .map(|_| PointField::read(r))
-            .collect::<Result<_, _>>()?;
-        Ok(PointCloud2 {
-            header,
-            height,
-            width,
-            fields,
-            is_bigendian: r.bool()?,
-            point_step: r.u32()?,
-            row_step: r.u32()?,
-            data: r.bytes()?,
-            is_dense: r.bool()?,
-        })
-    }
 }
 
 /// `baryon_msgs/msg/GalaxyStats` (see `msgs/GalaxyStats.msg` for units).
-#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct GalaxyStats {
     /// Simulated time [Myr].
     pub t_myr: f64,
@@ -328,52 +267,6 @@ pub struct GalaxyStats {
 
 impl RosMessage for GalaxyStats {
     const TYPE: &'static str = "baryon_msgs/msg/GalaxyStats";
-    fn write(&self, w: &mut CdrWriter) {
-        w.f64(self.t_myr);
-        w.u64(self.step);
-        w.u64(self.n_particles);
-        w.u64(self.n_active);
-        for v in [
-            self.dt_min_myr,
-            self.gas_mass_msun,
-            self.star_mass_msun,
-            self.new_star_mass_msun,
-            self.sfr_msun_per_yr,
-            self.h2_fraction,
-            self.cold_fraction,
-            self.e_kin,
-            self.e_pot,
-            self.e_thermal,
-            self.e_tot,
-            self.wall_s,
-        ] {
-            w.f64(v);
-        }
-        w.string_seq(&self.parameter_names);
-        w.f64_seq(&self.parameter_values);
-    }
-    fn read(r: &mut CdrReader) -> Result<Self, CdrError> {
-        Ok(GalaxyStats {
-            t_myr: r.f64()?,
-            step: r.u64()?,
-            n_particles: r.u64()?,
-            n_active: r.u64()?,
-            dt_min_myr: r.f64()?,
-            gas_mass_msun: r.f64()?,
-            star_mass_msun: r.f64()?,
-            new_star_mass_msun: r.f64()?,
-            sfr_msun_per_yr: r.f64()?,
-            h2_fraction: r.f64()?,
-            cold_fraction: r.f64()?,
-            e_kin: r.f64()?,
-            e_pot: r.f64()?,
-            e_thermal: r.f64()?,
-            e_tot: r.f64()?,
-            wall_s: r.f64()?,
-            parameter_names: r.string_seq()?,
-            parameter_values: r.f64_seq()?,
-        })
-    }
 }
 
 /// Sample messages with every field set, for the interop tests

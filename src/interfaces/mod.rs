@@ -1,13 +1,13 @@
 //! ROS 2 interface definitions of the messages baryon publishes and records:
 //! their `.msg` text, the REP-2016 type description and its `RIHS01` hash (what
-//! rmw_zenoh puts in every key expression), the rosbag2 MCAP schema text, and a
-//! hand-written little-endian CDR encoder/decoder (`cdr`, `messages`).
+//! rmw_zenoh puts in every key expression; ros2-client does not expose it), the
+//! rosbag2 MCAP schema text, and the messages as serde types, encoded to CDR by
+//! `cdr-encoding` ([`messages`]).
 //!
 //! The standard definitions are the field lines of the ROS 2 Jazzy packages
 //! (`builtin_interfaces`, `std_msgs`, `sensor_msgs`, `rosgraph_msgs`), comments
 //! dropped; the custom one is `msgs/GalaxyStats.msg`.
 
-pub mod cdr;
 pub mod messages;
 
 use sha2::{Digest, Sha256};

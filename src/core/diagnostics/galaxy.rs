@@ -3,6 +3,7 @@
 //! (eqs. 5.11–5.13, fig. 5.6), and the Kennicutt–Schmidt polar grid (figs.
 //! 5.19–5.20). Positions are taken about `centre` in the x–y plane.
 
+use crate::core::particles::{Particles, Species};
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -127,8 +128,10 @@ pub fn ks_grid(
             let area_kpc2 = PI * (r1 * r1 - r0 * r0) / n_theta as f64;
             KsCell {
                 r: (r0, r1),
-                sigma_gas: mg[c] * 1e10 / (area_kpc2 * 1e6),
-                sigma_sfr: ms[c] * 1e10 / (window_myr * 1e6) / area_kpc2,
+                sigma_gas: mg[c] * crate::core::units::MASS_UNIT_MSUN / (area_kpc2 * 1e6),
+                sigma_sfr: ms[c] * crate::core::units::MASS_UNIT_MSUN
+                    / (window_myr * 1e6)
+                    / area_kpc2,
             }
         })
         .collect()
@@ -137,4 +140,52 @@ pub fn ks_grid(
 /// The Kennicutt (1998) relation Σ_SFR = 2.5e-4 (Σ_gas / M☉ pc⁻²)^1.4 [M☉ yr⁻¹ kpc⁻²].
 pub fn kennicutt_1998(sigma_gas_msun_pc2: f64) -> f64 {
     2.5e-4 * sigma_gas_msun_pc2.powf(1.4)
+}
+
+/// The centre of the galaxy: centre of mass of the initial stars (disc and
+/// bulge), or of everything when there are none.
+pub fn centre(p: &Particles) -> DVec3 {
+    let (mut m, mut x) = (0.0, DVec3::ZERO);
+    for s in [Species::Disc, Species::Bulge] {
+        for i in p.range(s) {
+            m += p.mass[i];
+            x += p.mass[i] * p.pos[i];
+        }
+    }
+    if m > 0.0 {
+        x / m
+    } else {
+        p.centre_of_mass()
+    }
+}
+
+/// Height z_1/2 [kpc] above the mid-plane where the gas density falls to half
+/// of its central value (the seed's characteristic height, fig. 5.22), from the
+/// |z| and masses of the particles of one annulus. The density of |z| is the
+/// slope of the cumulative mass over a window of w = max(5, n/20) particles:
+/// ρ(0) from the innermost w, ρ(z_i) from particles i − w … i + w. `None`
+/// with fewer than 20 particles.
+pub fn half_density_height(z_abs: &[f64], mass: &[f64]) -> Option<f64> {
+    let n = z_abs.len();
+    if n < 20 {
+        return None;
+    }
+    let mut zm: Vec<(f64, f64)> = z_abs.iter().copied().zip(mass.iter().copied()).collect();
+    zm.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut cum = Vec::with_capacity(n + 1);
+    cum.push(0.0);
+    for &(_, m) in &zm {
+        cum.push(cum.last().unwrap() + m);
+    }
+    let w = (n / 20).max(5);
+    let z = |i: usize| zm[i].0;
+    // Mass in [0, z_w) over z_w: the central density (per unit |z|).
+    let rho0 = cum[w] / z(w).max(1e-12);
+    for i in w..n - w {
+        let rho = (cum[i + w] - cum[i - w]) / (z(i + w) - z(i - w)).max(1e-12);
+        if rho < 0.5 * rho0 {
+            return Some(z(i));
+        }
+    }
+    None
 }

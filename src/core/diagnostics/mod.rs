@@ -4,6 +4,25 @@ pub mod galaxy;
 
 use glam::DVec3;
 
+/// The global numbers of a state that every output reports (stats.csv, the
+/// stats message, the Rerun plots): computed in one place, [`crate::core::sim::Simulation::census`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Census {
+    /// Gas mass [M☉].
+    pub gas_mass_msun: f64,
+    /// Stellar mass: disc, bulge and new stars [M☉].
+    pub star_mass_msun: f64,
+    /// Mass of the stars formed during the run [M☉].
+    pub new_star_mass_msun: f64,
+    /// Star formation rate: the mass of stars younger than
+    /// [`crate::core::star_formation::SFR_WINDOW_MYR`] over that window [M☉/yr] (the seed's definition).
+    pub sfr_msun_per_yr: f64,
+    /// Mass-weighted H2 fraction of the gas's hydrogen (dimensionless).
+    pub h2_fraction: f64,
+    /// Mass fraction of the gas below 1000 K (dimensionless).
+    pub cold_fraction: f64,
+}
+
 /// Energies and momentum of a state, in internal units.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Energies {

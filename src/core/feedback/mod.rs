@@ -5,7 +5,8 @@
 //! kernel weights W(r_i0, h_0) / Σ_k W(r_k0, h_0) that sum to one; and the
 //! seed's variants: kinetic (momentum, fiducial), thermal with cooling switched
 //! off, kinetic with hydrodynamic decoupling, a fixed number of neighbours, a
-//! boost in dense gas. The engine (`sim.rs`) applies what [`plan`] returns.
+//! boost in dense gas. The engine (`sim.rs`) plans each star's shares with
+//! [`FeedbackParams::plan`] and gives each with [`FeedbackParams::inject`].
 
 use crate::core::hydro::density::{density_at_excluding, DensityParams};
 use crate::core::hydro::kernel;
@@ -15,6 +16,9 @@ use crate::core::tree::neighbours::for_each_within_in;
 use crate::core::tree::Tree;
 use crate::core::units::ENERGY_UNIT_ERG;
 use glam::DVec3;
+
+/// Allowed feedback efficiency α_fb (dimensionless).
+pub const EFFICIENCY_RANGE: crate::core::range::Range = crate::core::range::Range::new(0.0, 1.0);
 
 /// SNII energy per unit stellar mass formed [erg M☉⁻¹] (seed: 1e51 erg per 100 M☉).
 pub const EPSILON_SN_ERG_PER_MSUN: f64 = 1e49;
@@ -97,13 +101,55 @@ pub struct Share {
 }
 
 impl FeedbackParams {
-    /// Energy of a star of mass m [1e10 M☉] born in gas of n_H [1e10 M☉ (km/s)²].
+    /// Gives one share `s` of a star's energy to gas particle `j` at time `t`
+    /// [internal], as the model does: thermal raises its entropy at fixed density
+    /// by E/m, switches its cooling off and raises its signal velocity to twice
+    /// the new sound speed; the kinetic models kick it by sqrt(2E/m) along the
+    /// share's direction, its signal velocity at least the sum of this step's
+    /// kicks (`kicks`, per particle: the seed's feedback limiter), and the
+    /// decoupled model decouples it.
+    pub fn inject(
+        &self,
+        s: &Share,
+        j: usize,
+        p: &mut crate::core::particles::Particles,
+        gamma: f64,
+        t: f64,
+        kicks: &mut std::collections::BTreeMap<usize, DVec3>,
+    ) {
+        use crate::core::hydro::sph::Hydro;
+        let m = p.mass[j];
+        match self.model {
+            FeedbackModel::Thermal { cooling_off } => {
+                let g = &mut p.gas;
+                let du = s.energy / m;
+                g.entropy[j] += Hydro::entropy_from_u(gamma, du, g.rho[j]);
+                g.cooling_off_until[j] = g.cooling_off_until[j].max(t + cooling_off);
+                let u = Hydro::u_from_entropy(gamma, g.entropy[j], g.rho[j]);
+                let c = (gamma * (gamma - 1.0) * u).sqrt();
+                g.v_sig_max[j] = g.v_sig_max[j].max(2.0 * c);
+            }
+            FeedbackModel::KineticMomentum | FeedbackModel::KineticDecoupled { .. } => {
+                let dv = s.dir * (2.0 * s.energy / m).sqrt();
+                p.vel[j] += dv;
+                let total = kicks.entry(j).or_insert(DVec3::ZERO);
+                *total += dv;
+                p.gas.v_sig_max[j] = p.gas.v_sig_max[j].max(total.length());
+                if let FeedbackModel::KineticDecoupled { max_time, .. } = self.model {
+                    p.gas.decoupled_until[j] = t + max_time;
+                }
+            }
+        }
+    }
+
+    /// Energy of a star of mass m [1e10 M☉] born in gas of n_H [cm⁻³]; [1e10 M☉ (km/s)²].
     pub fn energy(&self, mass: f64, n_h: f64) -> f64 {
         let mut alpha = self.efficiency;
         if self.dense_boost_nh_cm3.is_some_and(|t| n_h > t) {
             alpha = (2.0 * alpha).min(1.0);
         }
-        alpha * EPSILON_SN_ERG_PER_MSUN * mass * 1e10 / ENERGY_UNIT_ERG
+        alpha * EPSILON_SN_ERG_PER_MSUN * mass * crate::core::units::MASS_UNIT_MSUN
+            / ENERGY_UNIT_ERG
     }
 
     /// The shares of one birth: the star's smoothing sphere over the gas tree

@@ -13,6 +13,11 @@ use crate::core::tree::{Tree, TreeShape};
 use glam::DVec3;
 use rayon::prelude::*;
 
+/// Allowed opening angle θ of the geometric criterion (dimensionless; below
+/// 0.05 the walk is a slow direct sum).
+pub const OPENING_ANGLE_RANGE: crate::core::range::Range =
+    crate::core::range::Range::new(0.05, 1.2);
+
 /// Parameters shared by the gravity models.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GravityParams {

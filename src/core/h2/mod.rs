@@ -12,19 +12,28 @@ use crate::core::units::{n_h_cm3, temperature_k_h2, KPC_CM, MASS_UNIT_G, TIME_UN
 use rayon::prelude::*;
 use uv::Sources;
 
-/// Parameters of the molecular fraction.
+/// Allowed factor on χ, the UV field over density (dimensionless).
+pub const UV_SCALE_RANGE: crate::core::range::Range = crate::core::range::Range::new(0.0, 1e4);
+
+/// Parameters of the molecular fraction; also the scene file's `[h2]`
+/// section (every key optional, unknown keys refused).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct H2Params {
-    /// Factor on χ (the seed's fiducial run: ×50).
+    /// Factor on χ, the UV field over density (default 50, the seed's
+    /// fiducial), in [`UV_SCALE_RANGE`].
     pub uv_scale: f64,
-    /// FUV (6–13.6 eV) luminosity of a young star particle per unit mass [erg s⁻¹ M☉⁻¹].
+    /// FUV (6–13.6 eV) luminosity of a young star particle per unit mass
+    /// [erg s⁻¹ M☉⁻¹] (default 1e36), in [0, 1e40].
     pub fuv_luminosity_erg_s_msun: f64,
-    /// Stars younger than this radiate [Myr] (seed: 10).
+    /// Stars younger than this radiate [Myr] (default 10, the seed's), in (0, 1e4].
     pub young_age_myr: f64,
-    /// Gas at or above this temperature has no H2 [K] (the seed's cooling has none above 10^4 K).
+    /// Gas at or above this temperature has no H2 [K] (default 1e4: the seed's
+    /// cooling has none above), in [10, 1e9].
     pub t_max_k: f64,
-    /// Opening angle of the source tree (0.3: flux error 0.5% rms, see `uv_flux_tree_matches_direct_sum`).
-    pub theta: f64,
+    /// Opening angle of the UV source tree (default 0.3: flux error 0.5% rms,
+    /// see `uv_flux_tree_matches_direct_sum`), in (0, 1.2].
+    pub opening_angle: f64,
 }
 
 impl Default for H2Params {
@@ -34,7 +43,7 @@ impl Default for H2Params {
             fuv_luminosity_erg_s_msun: 1e36,
             young_age_myr: 10.0,
             t_max_k: 1e4,
-            theta: 0.3,
+            opening_angle: 0.3,
         }
     }
 }
@@ -77,7 +86,7 @@ impl H2 {
     pub fn sources(&self, p: &Particles, t: f64) -> Sources {
         let r = p.range(Species::NewStars);
         let young = self.params.young_age_myr / TIME_UNIT_MYR;
-        let l_per_mass = self.params.fuv_luminosity_erg_s_msun * 1e10;
+        let l_per_mass = self.params.fuv_luminosity_erg_s_msun * crate::core::units::MASS_UNIT_MSUN;
         let (mut pos, mut lum) = (Vec::new(), Vec::new());
         for (k, age) in p.star_ages(t).enumerate() {
             if (0.0..young).contains(&age) {
@@ -85,7 +94,7 @@ impl H2 {
                 lum.push(p.mass[r.start + k] * l_per_mass);
             }
         }
-        Sources::new(&pos, &lum, self.params.theta)
+        Sources::new(&pos, &lum, self.params.opening_angle)
     }
 
     /// f_H2 of gas of density ρ and gradient |∇ρ| [internal], [Fe/H] `feh`, at

@@ -15,8 +15,15 @@ use crate::core::particles::{Particles, Species};
 use crate::core::space::Boundary;
 use crate::core::tree::neighbours::for_each_pair;
 use crate::core::tree::{Tree, TreeShape};
+use crate::core::units::GAMMA_MONATOMIC;
 use glam::DVec3;
 use rayon::prelude::*;
+
+/// Allowed Courant factor C (dimensionless; below 0.01 steps are wastefully short).
+pub const COURANT_RANGE: crate::core::range::Range = crate::core::range::Range::new(0.01, 1.0);
+/// Allowed Monaghan viscosity α (dimensionless).
+pub const VISCOSITY_ALPHA_RANGE: crate::core::range::Range =
+    crate::core::range::Range::new(0.0, 5.0);
 
 /// SPH parameters.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -47,7 +54,7 @@ impl Default for HydroParams {
     fn default() -> Self {
         Self {
             n_ngb: 50.0,
-            gamma: 5.0 / 3.0,
+            gamma: GAMMA_MONATOMIC,
             alpha: 0.8,
             balsara: true,
             courant: 0.3,
@@ -145,12 +152,6 @@ impl Hydro {
         let p = entropy * rho.powf(g);
         let c = if rho > 0.0 { (g * p / rho).sqrt() } else { 0.0 };
         (p, c)
-    }
-
-    /// Specific internal energy u = A ρ^(γ−1) / (γ − 1) [(km/s)²].
-    #[inline]
-    pub fn internal_energy(&self, entropy: f64, rho: f64) -> f64 {
-        Self::u_from_entropy(self.params.gamma, entropy, rho)
     }
 
     /// Specific internal energy u = A ρ^(γ−1) / (γ − 1) of gas of entropy A at density ρ.

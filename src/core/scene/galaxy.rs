@@ -11,6 +11,7 @@ use super::slab::metallicity_gradient;
 use crate::core::gravity::{Gravity, GravityModel, GravityParams};
 use crate::core::hydro::sph::Hydro;
 use crate::core::particles::{Particles, Species};
+use crate::core::units::GAMMA_MONATOMIC;
 use crate::core::units::{u_of_temperature, G};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
@@ -250,7 +251,7 @@ impl Default for GalaxyParams {
             sphere_truncation: 10.0,
             gas_temperature_k: 100.0,
             metallicity: (0.5, -0.1),
-            gamma: 5.0 / 3.0,
+            gamma: GAMMA_MONATOMIC,
             softening: softening_for(3 * 40_000),
             seed: 1,
             relax_myr: 0.0,

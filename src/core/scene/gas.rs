@@ -9,6 +9,7 @@ use crate::core::hydro::sph::Hydro;
 use crate::core::particles::Particles;
 use crate::core::space::Boundary;
 use crate::core::units::G;
+use crate::core::units::GAMMA_MONATOMIC;
 use glam::DVec3;
 
 /// Points of an nx × ny × nz cubic lattice of spacing `dx`, cell-centred, from `origin`.
@@ -206,7 +207,7 @@ impl Default for SodParams {
             glass_particles: 1216,
             left: (1.0, 1.0),
             right: (0.125, 0.1),
-            gamma: 5.0 / 3.0,
+            gamma: GAMMA_MONATOMIC,
         }
     }
 }
@@ -276,7 +277,7 @@ impl Default for SedovParams {
             energy: 1.0,
             ambient_fraction: 1e-6,
             injection_cells: 2.0,
-            gamma: 5.0 / 3.0,
+            gamma: GAMMA_MONATOMIC,
         }
     }
 }

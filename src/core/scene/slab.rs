@@ -94,7 +94,7 @@ pub fn h2_slab(s: &SlabParams) -> Particles {
         s.metallicity_feh,
         s.metallicity_gradient_dex_per_kpc,
     );
-    let mut rng = rand::rngs::StdRng::seed_from_u64(s.seed);
+    let mut rng = rand_chacha::ChaCha12Rng::seed_from_u64(s.seed);
     for _ in 0..s.clusters {
         let x = DVec3::new(
             rng.random_range(-0.4..0.4) * s.size_kpc,

@@ -9,6 +9,12 @@
 use crate::core::units::{n_h_cm3, temperature_k_h2, G};
 use rand::{Rng, SeedableRng};
 
+/// Allowed efficiency c* per free-fall time (dimensionless).
+pub const EFFICIENCY_RANGE: crate::core::range::Range = crate::core::range::Range::new(0.0, 1.0);
+/// Allowed density threshold n_H,min [cm⁻³].
+pub const THRESHOLD_NH_CM3_RANGE: crate::core::range::Range =
+    crate::core::range::Range::new(1e-3, 1e6);
+
 /// Star formation parameters.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SfParams {
@@ -39,6 +45,10 @@ impl Default for SfParams {
     }
 }
 
+/// Window of the star formation rate: the mass of the stars younger than this
+/// over this time [Myr] (the seed's definition).
+pub const SFR_WINDOW_MYR: f64 = 10.0;
+
 /// Free-fall time sqrt(3π / (32 G ρ)) [internal time] of density ρ [internal].
 pub fn free_fall_time(rho: f64) -> f64 {
     (3.0 * std::f64::consts::PI / (32.0 * G * rho)).sqrt()
@@ -47,15 +57,13 @@ pub fn free_fall_time(rho: f64) -> f64 {
 /// A uniform number in [0, 1) for (seed, particle id, step, stream): the same
 /// whatever the thread or the order of the calls.
 pub fn uniform(seed: u64, id: u64, step: u64, stream: u64) -> f64 {
-    // SplitMix64 finaliser on the combined counter, then the seedable generator.
-    let mut z = seed
-        ^ id.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+    // SplitMix64 finaliser on the combined counter, then ChaCha12 seeded with it
+    // (named, not `StdRng`, whose algorithm rand may change between versions).
+    let z = seed
+        ^ id.wrapping_mul(crate::core::mix::GOLDEN_GAMMA)
         ^ step.wrapping_mul(0xD1B5_4A32_D192_ED03)
         ^ stream.wrapping_mul(0x94D0_49BB_1331_11EB);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    rand::rngs::StdRng::seed_from_u64(z).random::<f64>()
+    rand_chacha::ChaCha12Rng::seed_from_u64(crate::core::mix::mix64(z)).random::<f64>()
 }
 
 /// What one gas particle does at its kick.

@@ -6,12 +6,6 @@ use super::{Tree, NONE};
 use crate::core::space::Boundary;
 use glam::DVec3;
 
-/// Calls `f(k, r²)` for every tree position k whose particle lies within `radius`
-/// of `x` (open boundaries).
-pub fn for_each_within(tree: &Tree, x: DVec3, radius: f64, mut f: impl FnMut(usize, f64)) {
-    for_each_within_in(tree, &Boundary::Open, x, radius, |k, _, r2| f(k, r2));
-}
-
 /// Calls `f(k, x − x_k, r²)` for every tree position k within `radius` of `x`,
 /// the separation taken through the nearest periodic image.
 pub fn for_each_within_in(

@@ -36,6 +36,16 @@ pub enum Opening {
     },
 }
 
+impl Opening {
+    /// Sets θ: the geometric criterion's angle, or the relative criterion's fallback.
+    pub fn set_theta(&mut self, theta: f64) {
+        match self {
+            Opening::Geometric { theta: t } => *t = theta,
+            Opening::Relative { theta_fallback, .. } => *theta_fallback = theta,
+        }
+    }
+}
+
 /// What a gravity walk counted.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct WalkStats {

@@ -1,0 +1,156 @@
+//! The observer contract: what a run shows to the things that watch it (a
+//! read-only [`Frame`] after every step), the [`Observer`] trait they implement,
+//! and the [`Cadence`] of simulated time on which most of them write. A leaf:
+//! it knows the core's state and the published [`Snapshot`], nothing of the run.
+
+use crate::core::diagnostics::Energies;
+use crate::core::sim::{Simulation, StepReport};
+use crate::params::Change;
+use crate::snapshot::Snapshot;
+
+/// What observers see after a step.
+pub struct Frame<'a> {
+    /// The run's state (read only).
+    pub sim: &'a Simulation,
+    /// What the step did.
+    pub report: StepReport,
+    /// Energies and momentum, on the steps where they were computed.
+    pub energies: Option<Energies>,
+    /// Wall-clock time since the run started [s].
+    pub wall_s: f64,
+    /// Parameter changes applied just before this step.
+    pub changes: &'a [Change],
+    /// Current value of every run-time parameter.
+    pub parameters: &'a [(String, f64)],
+    /// The snapshot of this frame, built once for all observers that ask.
+    cache: std::cell::OnceCell<(usize, std::sync::Arc<Snapshot>)>,
+}
+
+impl<'a> Frame<'a> {
+    /// The frame of step `report` of `sim`.
+    pub fn new(
+        sim: &'a Simulation,
+        report: StepReport,
+        energies: Option<Energies>,
+        wall_s: f64,
+        changes: &'a [Change],
+        parameters: &'a [(String, f64)],
+    ) -> Self {
+        Self {
+            sim,
+            report,
+            energies,
+            wall_s,
+            changes,
+            parameters,
+            cache: Default::default(),
+        }
+    }
+
+    /// The published form of this frame (stats and clouds of at most
+    /// `max_points` points), built once and shared by the observers asking for
+    /// the same budget.
+    pub fn snapshot(&self, max_points: usize) -> std::sync::Arc<Snapshot> {
+        if let Some((m, s)) = self.cache.get() {
+            if *m == max_points {
+                return s.clone();
+            }
+        }
+        let s = std::sync::Arc::new(Snapshot::new(
+            self.sim,
+            &self.report,
+            self.energies,
+            self.wall_s,
+            self.parameters,
+            max_points,
+        ));
+        let _ = self.cache.set((max_points, s.clone()));
+        s
+    }
+}
+
+/// Something that watches a run; called after every step.
+pub trait Observer {
+    /// What it writes or publishes, named in its errors (e.g. `stats.csv`).
+    fn name(&self) -> &str {
+        "an observer"
+    }
+    /// Called with each frame.
+    fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()>;
+    /// Writes what is buffered to disk (before a checkpoint, so that the files
+    /// cover at least the state it saves).
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+    /// Called once when the run ends (flush files).
+    fn finish(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+    /// Called when a parameter change is applied, before the next step.
+    fn on_parameter(&mut self, _change: &Change) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// An observer's error with its name in front, e.g. `stats.csv: No space left on device`.
+pub(crate) fn named(o: &dyn Observer, e: std::io::Error) -> std::io::Error {
+    std::io::Error::new(e.kind(), format!("{}: {e}", o.name()))
+}
+
+/// Fires at the first step at or after each multiple of an interval of
+/// simulated time (and at the first step seen, if that is on a multiple).
+#[derive(Clone, Copy, Debug)]
+pub struct Cadence {
+    every: f64,
+    next: f64,
+}
+
+impl Cadence {
+    /// Every `every` [internal time units]; 0 never fires.
+    pub fn new(every: f64) -> Self {
+        Self {
+            every,
+            next: f64::NEG_INFINITY,
+        }
+    }
+
+    /// The cadence of a run resumed at time `t` [internal]: as the
+    /// uninterrupted run has it after its step at `t`, next due at the first
+    /// multiple after `t`.
+    pub fn resumed(every: f64, t: f64) -> Self {
+        let mut c = Self::new(every);
+        if every > 0.0 {
+            c.next = ((t / every + 1e-9).floor() + 1.0) * every;
+        }
+        c
+    }
+
+    /// The cadence of a fresh run (`resume` `None`) or of one resumed at
+    /// time `resume` [internal].
+    pub fn starting(every: f64, resume: Option<f64>) -> Self {
+        match resume {
+            Some(t) => Self::resumed(every, t),
+            None => Self::new(every),
+        }
+    }
+
+    /// Whether time `t` reaches the next multiple after the last one fired.
+    pub fn due(&mut self, t: f64) -> bool {
+        if self.every <= 0.0 {
+            return false;
+        }
+        if self.next == f64::NEG_INFINITY {
+            self.next = (t / self.every - 1e-9).ceil() * self.every;
+        }
+        if t < self.next - 1e-9 * self.every {
+            return false;
+        }
+        self.next = ((t / self.every + 1e-9).floor() + 1.0) * self.every;
+        true
+    }
+
+    /// Index of the multiple `t` has just passed (the number of a snapshot).
+    pub fn index(&self, t: f64) -> u64 {
+        (t / self.every + 1e-9).floor().max(0.0) as u64
+    }
+}

@@ -1,0 +1,34 @@
+//! Helpers shared by the integration tests.
+
+use glam::DVec3;
+
+/// The points of a `side`³ cubic lattice of spacing `dx` starting at the origin.
+pub fn cubic_lattice(side: usize, dx: f64) -> Vec<DVec3> {
+    let mut pos = Vec::with_capacity(side * side * side);
+    for i in 0..side {
+        for j in 0..side {
+            for k in 0..side {
+                pos.push(DVec3::new(i as f64, j as f64, k as f64) * dx);
+            }
+        }
+    }
+    pos
+}
+
+/// HDF5 opens files without close-on-exec, so a child process started while
+/// another test thread has an HDF5 file open inherits it, with its lock, for
+/// the child's whole life. In this one test binary, tests that start processes
+/// hold [`children`] (they may run together) and tests that open HDF5 files in
+/// this process hold [`hdf5_files`] (alone).
+static TURNS: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+/// The turn of a test that starts child processes.
+pub fn children() -> std::sync::RwLockReadGuard<'static, ()> {
+    TURNS.read().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The turn of a test that opens HDF5 files in this process.
+#[cfg(feature = "hdf5")]
+pub fn hdf5_files() -> std::sync::RwLockWriteGuard<'static, ()> {
+    TURNS.write().unwrap_or_else(|e| e.into_inner())
+}

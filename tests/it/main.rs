@@ -1,0 +1,48 @@
+//! The integration tests, one module per property, in one test binary (linked
+//! once). Each module opens with a `//!` stating its invariant and why its
+//! tolerance is what it is; `cargo test --test it MODULE` runs one.
+
+mod cli_run_writes_stats;
+mod common;
+mod config_errors_name_the_key;
+mod cooling_box_follows_reference_integration;
+mod cooling_never_undershoots_the_floor;
+mod cooling_table_agrees_with_direct_solution;
+mod cooling_with_hydro_matches_isochoric_reference;
+mod density_gradient_matches_linear_profile;
+mod diagnostics_match_hand_computed_values_on_a_known_distribution;
+mod evrard_collapse_conserves_energy;
+mod extreme_scenes_stay_sane;
+mod feedback_injects_its_energy_budget;
+mod fuzz_config_and_parameters;
+mod gravity_tree_matches_direct_sum;
+mod h2_cooling_matches_glover_abel;
+mod h2_slab_follows_kmt_with_the_young_stars_uv;
+mod hd_cooling_reaches_lte_at_high_density;
+mod hdf5_snapshot_round_trips;
+mod hydro_pair_forces_are_antisymmetric;
+mod kepler_orbit_closes;
+mod kernel_is_normalised_and_monotonic;
+mod kmt_fraction_vanishes_above_s_2_and_rises_with_column;
+mod level_populations_reach_boltzmann_at_high_density;
+mod non_finite_state_stops_the_run;
+mod output_faults_are_reported;
+mod plummer_sphere_stays_in_equilibrium;
+mod restart_is_bit_identical;
+mod resumed_tables_keep_each_row_once;
+mod rotation_curve_matches_analytic_components;
+mod runs_are_bit_identical_across_thread_counts;
+mod sd93_table_is_interpolated_exactly_at_nodes;
+mod sedov_blast_follows_self_similar_radius;
+mod seed_cooling_has_the_published_shape;
+mod semi_implicit_cooling_matches_reference_integration;
+mod smoothing_length_encloses_target_mass;
+mod sod_shock_matches_riemann_solution;
+mod softening_kernel_matches_spline_potential;
+mod sph_pressure_force_matches_gradient;
+mod star_formation_is_independent_of_thread_count;
+mod star_formation_rate_follows_schmidt_law;
+mod time_bins_stay_synchronised;
+mod time_step_limiter_wakes_neighbours;
+mod uniform_box_stays_at_rest;
+mod uv_flux_tree_matches_direct_sum;

@@ -1,0 +1,105 @@
+//! Output faults: an output folder that cannot be made is refused at the start
+//! with the path named and nothing run; a disk that fills during the run
+//! (a tmpfs of 48 KiB as the output folder) stops it with an error naming the
+//! cause, and the state is saved where it can be (the temporary folder, since
+//! the output folder is full; loadable); a disk full from the start (stats.csv
+//! on /dev/full) is refused at once.
+
+use std::process::Command;
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("baryon-faults-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+const ARGS: [&str; 10] = [
+    "--quiet",
+    "--set",
+    "ic.n=500",
+    "--set",
+    "live.enabled=false",
+    "--set",
+    "output.mcap=false",
+    "--set",
+    "output.rerun=false",
+    "--set",
+];
+
+/// Runs the Plummer scene to `end_myr` into `out` through `cmd` (baryon itself
+/// or a wrapper of it); asserts that it fails and returns its stderr.
+fn failed_run(mut cmd: Command, end_myr: &str, out: &std::path::Path) -> String {
+    let o = cmd
+        .args(["run", "config/plummer.toml"])
+        .args(ARGS)
+        .arg(format!("time.end_myr={end_myr}"))
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!o.status.success(), "{err}");
+    err
+}
+
+#[test]
+fn unwritable_output_and_full_disk_are_reported() {
+    let _turn = crate::common::children();
+    let bin = env!("CARGO_BIN_EXE_baryon");
+    // A folder below a regular file cannot exist.
+    let file = tmp("a_file");
+    std::fs::write(&file, "x").unwrap();
+    let err = failed_run(Command::new(bin), "5", &file.join("run"));
+    println!("unwritable: {err}");
+    assert!(
+        err.contains("creating output folder") && err.contains("a_file/run"),
+        "{err}"
+    );
+
+    // A disk full from the start: stats.csv is /dev/full; refused at once.
+    if std::path::Path::new("/dev/full").exists() {
+        let out = tmp("full");
+        std::fs::create_dir_all(&out).unwrap();
+        std::os::unix::fs::symlink("/dev/full", out.join("stats.csv")).unwrap();
+        let err = failed_run(Command::new(bin), "200", &out);
+        println!("full disk at start: {err}");
+        assert!(
+            err.contains("stats.csv") && err.contains("No space left on device"),
+            "{err}"
+        );
+    } else {
+        eprintln!("no /dev/full here; full-disk-at-start case skipped");
+    }
+
+    // A disk that fills during the run: the output folder is a 48 KiB tmpfs
+    // (in a private mount namespace), too small for the run's stats.csv and
+    // for its checkpoint, which goes to the temporary folder instead.
+    let out = tmp("tmpfs");
+    std::fs::create_dir_all(&out).unwrap();
+    let mount = format!("mount -t tmpfs -o size=48k tmpfs '{}'", out.display());
+    let namespaced = |then: &str| {
+        let mut c = Command::new("unshare");
+        c.args(["-m", "--propagation", "private", "sh", "-c"])
+            .arg(format!("{mount}{then}"))
+            .arg("sh");
+        c
+    };
+    if !namespaced("").status().is_ok_and(|s| s.success()) {
+        eprintln!("no private mount namespace here; full-disk-mid-run case skipped");
+        return;
+    }
+    let mut cmd = namespaced(" && exec \"$@\"");
+    cmd.arg(bin);
+    let err = failed_run(cmd, "200", &out);
+    println!("disk filling mid-run: {err}");
+    assert!(err.contains("No space left on device"), "{err}");
+    let saved = err
+        .split("is saved in ")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .unwrap_or_else(|| panic!("no saved state named: {err}"));
+    let cp =
+        baryon::io::checkpoint::load(std::path::Path::new(saved)).expect("the state was saved");
+    assert!(cp.state.step > 0);
+    std::fs::remove_file(saved).unwrap();
+}
