@@ -856,48 +856,16 @@ fn positive(key: &str, v: f64) -> Result<(), ConfigError> {
     check(v.is_finite() && v > 0.0, key, v, "a finite number > 0")
 }
 
-impl Config {
-    /// Reads, overrides and validates a scene file.
-    pub fn load(path: &Path, overrides: &[String]) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::from_toml(&text, overrides)
-    }
-
-    /// Parses, overrides and validates scene-file text.
-    pub fn from_toml(text: &str, overrides: &[String]) -> Result<Config, ConfigError> {
-        let mut table: toml::Table =
-            toml::from_str(text).map_err(|e| ConfigError::Syntax(e.to_string()))?;
-        for o in overrides {
-            apply_override(&mut table, o)?;
-        }
-        let cfg: Config =
-            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
-                let key = e.path().to_string();
-                ConfigError::Schema {
-                    key: if key == "." {
-                        "(top level)".into()
-                    } else {
-                        key
-                    },
-                    message: e.into_inner().to_string().trim().to_string(),
-                }
-            })?;
-        cfg.validate()?;
-        Ok(cfg)
-    }
-
-    /// Checks every value against its allowed range.
+impl SceneConfig {
+    /// Checks `[scene]`: a name, known modules.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check(
-            !self.scene.name.is_empty(),
+            !self.name.is_empty(),
             "scene.name",
             "\"\"",
             "a non-empty name",
         )?;
-        for m in &self.scene.modules {
+        for m in &self.modules {
             if Module::from_name(m).is_none() {
                 let names: Vec<&str> = Module::ALL.iter().map(|m| m.name()).collect();
                 return Err(invalid(
@@ -907,7 +875,14 @@ impl Config {
                 ));
             }
         }
-        match &self.ic {
+        Ok(())
+    }
+}
+
+impl IcConfig {
+    /// Checks `[ic]`: every value of the chosen kind in its range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        match self {
             IcConfig::Plummer {
                 n,
                 mass_1e10msun,
@@ -1165,7 +1140,14 @@ impl Config {
                 positive("ic.u_over_gm_r", *u_over_gm_r)?;
             }
         }
-        let h = &self.hydro;
+        Ok(())
+    }
+}
+
+impl HydroConfig {
+    /// Checks `[hydro]`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let h = self;
         number_in("hydro.neighbours", h.neighbours, 8.0, 500.0)?;
         check(
             h.gamma > 1.0 && h.gamma <= 3.0,
@@ -1181,29 +1163,45 @@ impl Config {
         in_range("hydro.courant", h.courant, hydro::COURANT_RANGE)?;
         number_in("hydro.h_tolerance", h.h_tolerance, 1e-10, 0.1)?;
         positive("hydro.h_max_kpc", h.h_max_kpc)?;
-        number_in("cooling.floor_k", self.cooling.floor_k, 1.0, 1e4)?;
         int_in("hydro.limiter_bins", h.limiter_bins as usize, 0, 20)?;
+        Ok(())
+    }
+}
+
+impl CoolingConfig {
+    /// Checks `[cooling]`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        number_in("cooling.floor_k", self.floor_k, 1.0, 1e4)?;
+        Ok(())
+    }
+}
+
+impl LiveConfig {
+    /// Checks `[live]`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
         let (lo, hi) = PUBLISH_EVERY_RANGE;
         int_in(
             "live.publish_every",
-            self.live.publish_every as usize,
+            self.publish_every as usize,
             lo as usize,
             hi as usize,
         )?;
         let (lo, hi) = CLOUD_MAX_POINTS_RANGE;
         int_in(
             "live.cloud_max_points",
-            self.live.cloud_max_points,
+            self.cloud_max_points,
             lo as usize,
             hi as usize,
         )?;
-        number_in(
-            "live.publish_every_myr",
-            self.live.publish_every_myr,
-            0.0,
-            1e5,
-        )?;
-        let c = &self.star_formation;
+        number_in("live.publish_every_myr", self.publish_every_myr, 0.0, 1e5)?;
+        Ok(())
+    }
+}
+
+impl StarFormationConfig {
+    /// Checks `[star_formation]`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let c = self;
         in_range(
             "star_formation.efficiency",
             c.efficiency,
@@ -1221,7 +1219,14 @@ impl Config {
             1,
             64,
         )?;
-        let f = &self.feedback;
+        Ok(())
+    }
+}
+
+impl FeedbackConfig {
+    /// Checks `[feedback]`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let f = self;
         in_range(
             "feedback.efficiency",
             f.efficiency,
@@ -1237,6 +1242,175 @@ impl Config {
             0.0,
             1e8,
         )?;
+        Ok(())
+    }
+}
+
+impl GravityConfig {
+    /// Checks `[gravity]`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let g = self;
+        in_range(
+            "gravity.opening_angle",
+            g.opening_angle,
+            gravity::OPENING_ANGLE_RANGE,
+        )?;
+        check(
+            g.relative_tolerance > 0.0 && g.relative_tolerance <= 0.1,
+            "gravity.relative_tolerance",
+            g.relative_tolerance,
+            "a number in (0, 0.1]",
+        )?;
+        positive("gravity.softening_kpc", g.softening_kpc)?;
+        check(
+            (1..=64).contains(&g.leaf_size),
+            "gravity.leaf_size",
+            g.leaf_size,
+            "an integer in [1, 64]",
+        )?;
+        check(
+            g.group_size >= g.leaf_size && g.group_size <= 4096,
+            "gravity.group_size",
+            g.group_size,
+            "an integer in [gravity.leaf_size, 4096]",
+        )?;
+        Ok(())
+    }
+}
+
+impl TimeConfig {
+    /// Checks `[time]`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let t = self;
+        positive("time.end_myr", t.end_myr)?;
+        positive("time.max_dt_myr", t.max_dt_myr)?;
+        check(
+            t.eta > 0.0 && t.eta <= 10.0,
+            "time.eta",
+            t.eta,
+            "a number in (0, 10]",
+        )?;
+        Ok(())
+    }
+}
+
+impl OutputConfig {
+    /// Checks `[output]`.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            self.stats_every >= 1,
+            "output.stats_every",
+            self.stats_every,
+            "an integer >= 1",
+        )?;
+        check(
+            self.record_every >= 1,
+            "output.record_every",
+            self.record_every,
+            "an integer >= 1",
+        )?;
+        number_in(
+            "output.checkpoint_every_minutes",
+            self.checkpoint_every_minutes,
+            0.0,
+            1e5,
+        )?;
+        number_in(
+            "output.snapshot_every_myr",
+            self.snapshot_every_myr,
+            0.0,
+            1e5,
+        )?;
+        number_in("output.fourier_every_myr", self.fourier_every_myr, 0.0, 1e5)?;
+        #[cfg(not(feature = "hdf5"))]
+        check(
+            self.snapshot_every_myr == 0.0,
+            "output.snapshot_every_myr",
+            self.snapshot_every_myr,
+            "0: this build has no `hdf5` feature",
+        )?;
+        Ok(())
+    }
+}
+
+/// Checks `[h2]` (the core's [`H2Params`]).
+fn validate_h2(q: &H2Params) -> Result<(), ConfigError> {
+    in_range("h2.uv_scale", q.uv_scale, h2::UV_SCALE_RANGE)?;
+    number_in(
+        "h2.fuv_luminosity_erg_s_msun",
+        q.fuv_luminosity_erg_s_msun,
+        0.0,
+        1e40,
+    )?;
+    check(
+        q.young_age_myr > 0.0 && q.young_age_myr <= 1e4,
+        "h2.young_age_myr",
+        q.young_age_myr,
+        "a number in (0, 1e4]",
+    )?;
+    number_in("h2.t_max_k", q.t_max_k, 10.0, 1e9)?;
+    check(
+        q.opening_angle > 0.0 && q.opening_angle <= 1.2,
+        "h2.opening_angle",
+        q.opening_angle,
+        "a number in (0, 1.2]",
+    )?;
+    Ok(())
+}
+
+impl Config {
+    /// Reads, overrides and validates a scene file.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml(&text, overrides)
+    }
+
+    /// Parses, overrides and validates scene-file text.
+    pub fn from_toml(text: &str, overrides: &[String]) -> Result<Config, ConfigError> {
+        let mut table: toml::Table =
+            toml::from_str(text).map_err(|e| ConfigError::Syntax(e.to_string()))?;
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        let cfg: Config =
+            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+                let key = e.path().to_string();
+                ConfigError::Schema {
+                    key: if key == "." {
+                        "(top level)".into()
+                    } else {
+                        key
+                    },
+                    message: e.into_inner().to_string().trim().to_string(),
+                }
+            })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Checks every value against its allowed range, section by section, then
+    /// the rules across sections.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.scene.validate()?;
+        self.ic.validate()?;
+        self.hydro.validate()?;
+        self.cooling.validate()?;
+        self.live.validate()?;
+        self.star_formation.validate()?;
+        self.feedback.validate()?;
+        validate_h2(&self.h2)?;
+        self.gravity.validate()?;
+        self.time.validate()?;
+        self.output.validate()?;
+        self.module_rules()
+    }
+
+    /// The rules across sections: which modules need which, and which initial
+    /// conditions allow which modules.
+    fn module_rules(&self) -> Result<(), ConfigError> {
         for m in [Module::StarFormation, Module::Feedback] {
             if self.has(m) && !self.has(Module::Hydro) {
                 return Err(invalid(
@@ -1262,27 +1436,6 @@ impl Config {
                 "\"star_formation\" with \"feedback\" (feedback comes from the stars formed), except for feedback_blast and file initial conditions",
             ));
         }
-        let q = &self.h2;
-        in_range("h2.uv_scale", q.uv_scale, h2::UV_SCALE_RANGE)?;
-        number_in(
-            "h2.fuv_luminosity_erg_s_msun",
-            q.fuv_luminosity_erg_s_msun,
-            0.0,
-            1e40,
-        )?;
-        check(
-            q.young_age_myr > 0.0 && q.young_age_myr <= 1e4,
-            "h2.young_age_myr",
-            q.young_age_myr,
-            "a number in (0, 1e4]",
-        )?;
-        number_in("h2.t_max_k", q.t_max_k, 10.0, 1e9)?;
-        check(
-            q.opening_angle > 0.0 && q.opening_angle <= 1.2,
-            "h2.opening_angle",
-            q.opening_angle,
-            "a number in (0, 1.2]",
-        )?;
         let is_box = matches!(self.ic, IcConfig::CoolingBox { .. });
         let is_slab = matches!(self.ic, IcConfig::H2Slab { .. });
         for m in [Module::Cooling, Module::H2] {
@@ -1326,68 +1479,6 @@ impl Config {
                 "no \"gravity\" with a periodic box (sod, sedov, gas_box): periodic gravity needs Ewald sums, which baryon does not have",
             ));
         }
-        let g = &self.gravity;
-        in_range(
-            "gravity.opening_angle",
-            g.opening_angle,
-            gravity::OPENING_ANGLE_RANGE,
-        )?;
-        check(
-            g.relative_tolerance > 0.0 && g.relative_tolerance <= 0.1,
-            "gravity.relative_tolerance",
-            g.relative_tolerance,
-            "a number in (0, 0.1]",
-        )?;
-        positive("gravity.softening_kpc", g.softening_kpc)?;
-        check(
-            (1..=64).contains(&g.leaf_size),
-            "gravity.leaf_size",
-            g.leaf_size,
-            "an integer in [1, 64]",
-        )?;
-        check(
-            g.group_size >= g.leaf_size && g.group_size <= 4096,
-            "gravity.group_size",
-            g.group_size,
-            "an integer in [gravity.leaf_size, 4096]",
-        )?;
-        let t = &self.time;
-        positive("time.end_myr", t.end_myr)?;
-        positive("time.max_dt_myr", t.max_dt_myr)?;
-        check(
-            t.eta > 0.0 && t.eta <= 10.0,
-            "time.eta",
-            t.eta,
-            "a number in (0, 10]",
-        )?;
-        check(
-            self.output.stats_every >= 1,
-            "output.stats_every",
-            self.output.stats_every,
-            "an integer >= 1",
-        )?;
-        let o = &self.output;
-        check(
-            o.record_every >= 1,
-            "output.record_every",
-            o.record_every,
-            "an integer >= 1",
-        )?;
-        number_in(
-            "output.checkpoint_every_minutes",
-            o.checkpoint_every_minutes,
-            0.0,
-            1e5,
-        )?;
-        number_in("output.snapshot_every_myr", o.snapshot_every_myr, 0.0, 1e5)?;
-        number_in("output.fourier_every_myr", o.fourier_every_myr, 0.0, 1e5)?;
-        #[cfg(not(feature = "hdf5"))]
-        check(
-            o.snapshot_every_myr == 0.0,
-            "output.snapshot_every_myr",
-            o.snapshot_every_myr,
-            "0: this build has no `hdf5` feature",
-        )?;
         Ok(())
     }
 
