@@ -23,7 +23,7 @@ pub struct Frame<'a> {
     /// Current value of every run-time parameter.
     pub parameters: &'a [(String, f64)],
     /// The snapshot of this frame, built once for all observers that ask.
-    cache: std::cell::OnceCell<(usize, std::sync::Arc<Snapshot>)>,
+    cache: std::cell::RefCell<Vec<(usize, std::sync::Arc<Snapshot>)>>,
 }
 
 impl<'a> Frame<'a> {
@@ -48,13 +48,11 @@ impl<'a> Frame<'a> {
     }
 
     /// The published form of this frame (stats and clouds of at most
-    /// `max_points` points), built once and shared by the observers asking for
-    /// the same budget.
+    /// `max_points` points; 0: stats only), built once per budget and shared
+    /// by the observers asking for it.
     pub fn snapshot(&self, max_points: usize) -> std::sync::Arc<Snapshot> {
-        if let Some((m, s)) = self.cache.get() {
-            if *m == max_points {
-                return s.clone();
-            }
+        if let Some((_, s)) = self.cache.borrow().iter().find(|(m, _)| *m == max_points) {
+            return s.clone();
         }
         let s = std::sync::Arc::new(Snapshot::new(
             self.sim,
@@ -64,7 +62,7 @@ impl<'a> Frame<'a> {
             self.parameters,
             max_points,
         ));
-        let _ = self.cache.set((max_points, s.clone()));
+        self.cache.borrow_mut().push((max_points, s.clone()));
         s
     }
 }

@@ -112,8 +112,12 @@ pub fn attach(
     std::fs::write(&cfg_path, text).map_err(context(format!("writing {}", cfg_path.display())))?;
     let resume = opts.resume.then(|| (runner.sim.step, runner.sim.time()));
     runner.observers.extend(file_outputs(cfg, dir, resume)?);
-    if opts.recordings {
+    if opts.recordings && (cfg.output.mcap || cfg.output.rerun) {
         recordings(cfg, dir, runner, opts, &mut notes)?;
+        let guard = DiskGuard::new(dir, &runner.sim);
+        guard.check()?;
+        notes.push(recording_estimate(cfg, runner, guard.free_bytes()));
+        runner.observers.push(Box::new(guard));
     }
     if opts.checkpoints {
         let every = cfg.output.checkpoint_every_minutes;
@@ -177,7 +181,7 @@ fn recordings(
         runner.observers.push(Box::new(
             crate::adapters::mcap_rec::McapRecorder::create(
                 &file("mcap"),
-                cfg.output.record_every,
+                crate::adapters::Recording::of(&cfg.output),
                 &cfg.live,
             )
             .map_err(context(format!("creating {}/run.mcap", dir.display())))?,
@@ -191,7 +195,7 @@ fn recordings(
             crate::adapters::rerun_log::RerunLogger::create(
                 &file("rrd"),
                 opts.rerun_connect.as_deref(),
-                cfg.output.record_every,
+                crate::adapters::Recording::of(&cfg.output),
                 &cfg.live,
             )
             .map_err(context(format!("creating {}/run.rrd", dir.display())))?,
@@ -201,4 +205,135 @@ fn recordings(
     }
     let _ = (&file, &notes);
     Ok(())
+}
+
+/// Bytes free for an unprivileged writer in the file system holding `dir`
+/// (`None` where it cannot be told).
+pub fn free_bytes(dir: &Path) -> Option<u64> {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::ffi::OsStrExt;
+        let c = std::ffi::CString::new(dir.as_os_str().as_bytes()).ok()?;
+        let mut s: libc::statvfs = unsafe { std::mem::zeroed() };
+        // SAFETY: `c` is a NUL-terminated path and `s` a valid statvfs to fill.
+        if unsafe { libc::statvfs(c.as_ptr(), &mut s) } != 0 {
+            return None;
+        }
+        Some(s.f_bavail as u64 * s.f_frsize as u64)
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = dir;
+        None
+    }
+}
+
+/// The line said at the start of a recorded run: the recordings' expected size
+/// per simulated Myr (the clouds at `output.record_every_myr`, measured on the
+/// initial state's encoding, in both recordings; the scalars per recorded
+/// step), and a warning when the clouds of the whole run would not fit in the
+/// free space.
+fn recording_estimate(cfg: &Config, runner: &Runner, free: Option<u64>) -> String {
+    let sim = &runner.sim;
+    let report = crate::core::sim::StepReport {
+        time: sim.time(),
+        ..Default::default()
+    };
+    let snap = crate::snapshot::Snapshot::new(
+        sim,
+        &report,
+        None,
+        0.0,
+        &runner.parameters,
+        cfg.output.record_max_points,
+    );
+    let bytes = snap.encode(snap.stamp(1.0), &cfg.live.frame_id);
+    // Both recordings hold the clouds (MCAP compresses them little: float noise).
+    let recordings = (cfg.output.mcap as u64 + cfg.output.rerun as u64) as f64;
+    let cloud: usize = bytes[4..].iter().map(|b| b.len()).sum();
+    let scalars: usize = bytes[..4].iter().map(|b| b.len()).sum::<usize>() + 9 * 64;
+    let per_myr = if cfg.output.record_every_myr > 0.0 {
+        recordings * cloud as f64 / cfg.output.record_every_myr
+    } else {
+        f64::NAN
+    };
+    let remaining_myr =
+        (cfg.time.end_myr - crate::core::units::internal_to_myr(sim.time())).max(0.0);
+    let mut line = if per_myr.is_finite() {
+        format!(
+            "recordings: about {:.2} MB per simulated Myr of clouds (every {} Myr) and {:.1} kB per recorded step of stats; {:.0} MB of clouds to t = {} Myr",
+            per_myr / 1e6,
+            cfg.output.record_every_myr,
+            recordings * scalars as f64 / 1e3,
+            per_myr * remaining_myr / 1e6,
+            cfg.time.end_myr
+        )
+    } else {
+        format!(
+            "recordings: clouds at every recorded step, about {:.2} MB per step (output.record_every_myr = 0)",
+            recordings * (cloud + scalars) as f64 / 1e6
+        )
+    };
+    if let Some(free) = free {
+        if per_myr * remaining_myr > free as f64 {
+            line.push_str(&format!(
+                "; WARNING: only {:.0} MB are free there: the run will stop cleanly before the disk is full (raise output.record_every_myr to record less)",
+                free as f64 / 1e6
+            ));
+        }
+    }
+    line
+}
+
+/// Stops a recorded run cleanly before the output disk is full: after every
+/// step (a statvfs call, about a microsecond) the free space of the output
+/// folder is read, and below the reserve (room for two checkpoints and 64 MB)
+/// the run ends with an error that says so (recordings closed, checkpoint
+/// written, as after any failure).
+pub struct DiskGuard {
+    dir: PathBuf,
+    reserve: u64,
+}
+
+impl DiskGuard {
+    /// The guard of `dir` for the state of `sim`.
+    pub fn new(dir: &Path, sim: &crate::core::sim::Simulation) -> Self {
+        let checkpoint = bincode::serialized_size(&sim.particles).unwrap_or(0);
+        Self {
+            dir: dir.to_path_buf(),
+            reserve: 2 * checkpoint + (64 << 20),
+        }
+    }
+
+    /// An error when less than the reserve is free.
+    pub fn check(&self) -> std::io::Result<()> {
+        match self.free_bytes() {
+            Some(free) if free < self.reserve => Err(std::io::Error::new(
+                std::io::ErrorKind::StorageFull,
+                format!(
+                    "only {:.0} MB are free in {} (the reserve for the checkpoint is {:.0} MB): the run stops here; free some space, then continue with baryon run --resume {}",
+                    free as f64 / 1e6,
+                    self.dir.display(),
+                    self.reserve as f64 / 1e6,
+                    self.dir.display()
+                ),
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// Bytes free where the guard watches.
+    pub fn free_bytes(&self) -> Option<u64> {
+        free_bytes(&self.dir)
+    }
+}
+
+impl Observer for DiskGuard {
+    fn name(&self) -> &str {
+        "the disk-space guard"
+    }
+
+    fn on_frame(&mut self, _f: &crate::observe::Frame) -> std::io::Result<()> {
+        self.check()
+    }
 }

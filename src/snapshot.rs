@@ -11,7 +11,7 @@ use crate::interfaces::messages::{
 };
 
 /// One particle cloud: float32 fields, `names.len()` values per point.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Cloud {
     /// Field names in point order, e.g. x, y, z, mass_msun.
     pub names: Vec<&'static str>,
@@ -46,6 +46,8 @@ pub struct Snapshot {
     pub stars: Cloud,
     /// Dark-matter particles.
     pub dark_matter: Cloud,
+    /// False for a stats-only snapshot (no clouds built: `max_points` 0).
+    pub clouds: bool,
 }
 
 /// The topics a snapshot is published and recorded on, in the order of
@@ -76,13 +78,21 @@ impl Snapshot {
         Time::from_secs_f64(self.t_myr / clock_myr_per_second)
     }
 
-    /// The CDR bytes of every topic of [`TOPICS`], in that order.
+    /// The CDR bytes of every topic of [`TOPICS`], in that order (the clouds'
+    /// empty in a stats-only snapshot).
     pub fn encode(&self, stamp: Time, frame_id: &str) -> [Vec<u8>; 7] {
         let header = Header {
             stamp,
             frame_id: frame_id.to_string(),
         };
-        let cloud = |c: &Cloud| PointCloud2::from_f32(header.clone(), &c.names, &c.values).to_cdr();
+        // A stats-only snapshot has no clouds to encode (empty bytes).
+        let cloud = |c: &Cloud| {
+            if self.clouds {
+                PointCloud2::from_f32(header.clone(), &c.names, &c.values).to_cdr()
+            } else {
+                Vec::new()
+            }
+        };
         [
             Clock { clock: stamp }.to_cdr(),
             self.stats.to_cdr(),
@@ -193,7 +203,8 @@ fn star_cloud(p: &Particles, t: f64, max: usize) -> Cloud {
 impl Snapshot {
     /// What is published after step `report` of `sim`: the global statistics
     /// (energies NaN where `energies` is `None`), the run-time `parameters`, and
-    /// clouds of at most `max_points` points each.
+    /// clouds of at most `max_points` points each (none at all for 0: a
+    /// stats-only snapshot).
     pub fn new(
         sim: &Simulation,
         report: &StepReport,
@@ -227,10 +238,22 @@ impl Snapshot {
             parameter_names: parameters.iter().map(|(n, _)| n.clone()).collect(),
             parameter_values: parameters.iter().map(|(_, v)| *v).collect(),
         };
+        if max_points == 0 {
+            return Snapshot {
+                step: report.step,
+                t_myr: stats.t_myr,
+                stats,
+                gas: Cloud::default(),
+                stars: Cloud::default(),
+                dark_matter: Cloud::default(),
+                clouds: false,
+            };
+        }
         Snapshot {
             step: report.step,
             t_myr: stats.t_myr,
             stats,
+            clouds: true,
             gas: if sim.has_thermal_gas() {
                 gas_cloud(p, sim.gamma(), max_points)
             } else {

@@ -71,3 +71,11 @@ def client_mode_node(baryon, out, endpoint):
          "--set", "output.rerun=false", "--set", 'live.zenoh_mode="client"',
          "--set", f'live.zenoh_connect=["{endpoint}"]'],
         cwd=ROOT, stderr=subprocess.PIPE, text=True)
+
+
+def cloud_records(rows, every_myr=1.0):
+    """How many times a recording holds the clouds of a run whose stats rows
+    (one per recorded step) are `rows`: at the first step at or after each
+    multiple of `every_myr` of simulated time (the run starts on one)."""
+    import math
+    return len({math.floor(float(r["t_myr"]) / every_myr + 1e-9) for r in rows})

@@ -1,5 +1,7 @@
 """`run.mcap` is a rosbag2-style MCAP that mcap-ros2-support and rosbags read
-with every message decoded, and its stats match the run's stats.csv.
+with every message decoded, and its stats match the run's stats.csv: the stats
+and scalar topics at every step, the clouds once per `output.record_every_myr`
+(1 Myr by default) of simulated time.
 
 References: the MCAP Python reader (profile, summary statistics, chunk
 compression, channel metadata as rosbag2 writes it), two independent ROS 2 CDR
@@ -16,7 +18,8 @@ from mcap_ros2.decoder import DecoderFactory
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from baryon_ros import typestore  # noqa: E402
-from conftest import ROOT  # noqa: E402
+from conftest import ROOT, cloud_records  # noqa: E402
+from collections import Counter  # noqa: E402
 
 TOPICS = {"/clock", "/baryon/stats", "/baryon/sfr", "/baryon/h2_fraction",
           "/baryon/gas", "/baryon/stars", "/baryon/dark_matter", "/baryon/parameter_changes"}
@@ -45,15 +48,23 @@ def test_mcap_is_read_by_mcap_ros2_and_rosbags(baryon, tmp_path):
             assert summary.schemas[c.schema_id].encoding == "ros2msg"
         assert summary.chunk_indexes and all(ci.compression == "zstd" for ci in summary.chunk_indexes)
         decoded = 0
+        per_topic = Counter()
         for _schema, channel, _msg, m in reader.iter_decoded_messages():
             decoded += 1
+            per_topic[channel.topic] += 1
             if channel.topic == "/baryon/stats":
                 row = rows[m.step]
                 assert abs(m.e_tot / float(row["e_tot"]) - 1) < 1e-10
             if channel.topic == "/baryon/dark_matter":
                 assert m.width == 2000 and m.point_step == 16
         assert decoded == summary.statistics.message_count
-        assert summary.statistics.message_count == 7 * len(rows)
+        clouds = cloud_records(rows.values())
+        assert 5 <= clouds < len(rows), (clouds, len(rows))
+        for topic in ["/clock", "/baryon/stats", "/baryon/sfr", "/baryon/h2_fraction"]:
+            assert per_topic[topic] == len(rows), (topic, per_topic[topic], len(rows))
+        for topic in ["/baryon/gas", "/baryon/stars", "/baryon/dark_matter"]:
+            assert per_topic[topic] == clouds, (topic, per_topic[topic], clouds)
+        assert summary.statistics.message_count == 4 * len(rows) + 3 * clouds
 
     from rosbags.rosbag2 import Reader
 

@@ -1,5 +1,6 @@
 """`run.rrd` is accepted by the Rerun CLI of the crate's version and holds the
-entities and one row per recorded step.
+entities, one row of scalars per recorded step and the particles once per
+`output.record_every_myr` (1 Myr by default) of simulated time.
 
 Reference: `rerun rrd verify` and `rerun rrd print` from rerun-sdk==0.36.3 (the
 Python package of the same version as the Rust crate), against the run's
@@ -12,7 +13,7 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-from conftest import ROOT
+from conftest import ROOT, cloud_records
 
 RERUN = str(Path(sys.executable).parent / "rerun")
 
@@ -31,8 +32,11 @@ def test_rrd_verifies_and_has_entities(baryon, tmp_path):
     rows = Counter()
     for m in re.finditer(r"with (\d+) rows .* - (/[\w/]+)", out):
         rows[m.group(2)] += int(m.group(1))
-    n_steps = sum(1 for _ in csv.DictReader(open(tmp_path / "stats.csv")))
-    for entity in ["/particles/dark_matter", "/stats/energy/total", "/stats/sfr/sfr_msun_per_yr",
-                   "/stats/fraction/h2"]:
+    stats = list(csv.DictReader(open(tmp_path / "stats.csv")))
+    n_steps = len(stats)
+    for entity in ["/stats/energy/total", "/stats/sfr/sfr_msun_per_yr", "/stats/fraction/h2"]:
         assert rows[entity] == n_steps, (entity, rows[entity], n_steps)
+    clouds = cloud_records(stats)
+    assert 5 <= clouds < n_steps, (clouds, n_steps)
+    assert rows["/particles/dark_matter"] == clouds, (rows["/particles/dark_matter"], clouds)
     assert "Blueprint" in out and "/viewport" in out

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 
-from conftest import ROOT, free_endpoint
+from conftest import ROOT, cloud_records, free_endpoint
 
 RERUN = str(Path(sys.executable).parent / "rerun")
 
@@ -41,7 +41,7 @@ def test_signal_closes_recordings(baryon, tmp_path, sig):
         summary = reader.get_summary()
         assert summary is not None and summary.statistics is not None
         n = sum(1 for _ in reader.iter_messages())
-    assert n == summary.statistics.message_count == 7 * len(rows)
+    assert n == summary.statistics.message_count == 4 * len(rows) + 3 * cloud_records(rows)
     v = subprocess.run([RERUN, "rrd", "verify", str(tmp_path / "run.rrd")], capture_output=True,
                        text=True, timeout=120)
     assert v.returncode == 0, v.stderr

@@ -96,13 +96,26 @@ pub fn live_bench(
     drop(sub);
     let bytes = received.load(Ordering::Relaxed);
 
-    let mcap =
-        crate::adapters::mcap_rec::McapRecorder::create(&dir.join("bench.mcap"), 1, &cfg.live)
-            .expect("mcap");
+    // The worst case: full clouds at every step.
+    let every_step = super::Recording {
+        every: 1,
+        clouds_every_myr: 0.0,
+        max_points: points,
+    };
+    let mcap = crate::adapters::mcap_rec::McapRecorder::create(
+        &dir.join("bench.mcap"),
+        every_step,
+        &cfg.live,
+    )
+    .expect("mcap");
     let mcap_s = step_time(&cfg, n, steps, Some(Box::new(mcap)));
-    let rerun =
-        crate::adapters::rerun_log::RerunLogger::create(&dir.join("bench.rrd"), None, 1, &cfg.live)
-            .expect("rrd");
+    let rerun = crate::adapters::rerun_log::RerunLogger::create(
+        &dir.join("bench.rrd"),
+        None,
+        every_step,
+        &cfg.live,
+    )
+    .expect("rrd");
     let rerun_s = step_time(&cfg, n, steps, Some(Box::new(rerun)));
     let base2 = step_time(&cfg, n, steps, None);
     let base = 0.5 * (base1 + base2);

@@ -42,8 +42,7 @@ enum Job {
 pub struct McapRecorder {
     jobs: Option<std::sync::mpsc::SyncSender<Job>>,
     worker: Option<std::thread::JoinHandle<std::io::Result<()>>>,
-    every: u64,
-    max_points: usize,
+    clock: super::RecordClock,
 }
 
 fn to_io(e: mcap::McapError) -> std::io::Error {
@@ -65,10 +64,10 @@ pub fn recorded_topics(prefix: &str) -> Vec<(&'static str, String, &'static str)
 
 impl McapRecorder {
     /// Creates `path`, declares the schemas and channels, and starts the writer
-    /// thread; `every` steps are recorded.
+    /// thread; `recording` says which steps are recorded, and with clouds.
     pub fn create(
         path: &Path,
-        every: u64,
+        recording: super::Recording,
         live: &crate::config::LiveConfig,
     ) -> std::io::Result<Self> {
         let mut w = McapWriter::create(path, live)?;
@@ -88,8 +87,7 @@ impl McapRecorder {
         Ok(Self {
             jobs: Some(tx),
             worker: Some(worker),
-            every: every.max(1),
-            max_points: live.cloud_max_points,
+            clock: super::RecordClock::new(recording),
         })
     }
 
@@ -181,8 +179,11 @@ impl McapWriter {
         let stamp = s.stamp(self.clock_myr_per_second);
         let t = stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64;
         self.last_time = t;
-        for ((key, _, _), bytes) in TOPICS.iter().zip(s.encode(stamp, &self.frame_id)) {
-            self.write(key, t, &bytes)?;
+        for ((key, _, ty), bytes) in TOPICS.iter().zip(s.encode(stamp, &self.frame_id)) {
+            // A stats-only snapshot records no clouds (not empty ones).
+            if s.clouds || *ty != crate::interfaces::messages::PointCloud2::TYPE {
+                self.write(key, t, &bytes)?;
+            }
         }
         Ok(())
     }
@@ -210,18 +211,13 @@ impl Observer for McapRecorder {
     }
 
     fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
-        if frame.report.step.is_multiple_of(self.every) {
-            self.send(Job::Snapshot(frame.snapshot(self.max_points)))?;
+        if let Some(budget) = self.clock.budget(frame.report.step, frame.report.time) {
+            self.send(Job::Snapshot(frame.snapshot(budget)))?;
         }
         Ok(())
     }
 
     fn on_parameter(&mut self, c: &crate::params::Change) -> std::io::Result<()> {
-        if let ("live.cloud_max_points", crate::params::Value::Integer(k)) =
-            (c.name.as_str(), c.value)
-        {
-            self.max_points = k.max(1) as usize;
-        }
         self.send(Job::Parameter(format!("{}={}", c.name, c.value)))
     }
 

@@ -11,8 +11,7 @@ use std::path::Path;
 /// Records the run to a Rerun `.rrd` file (and optionally a live viewer).
 pub struct RerunLogger {
     rec: rerun::RecordingStream,
-    every: u64,
-    max_points: usize,
+    clock: super::RecordClock,
     clock_myr_per_second: f64,
 }
 
@@ -29,11 +28,12 @@ const SPECIES: [(&str, [u8; 4], f32); 3] = [
 
 impl RerunLogger {
     /// Creates `path` (and connects to a viewer at `connect`, a `rerun+http://…/proxy`
-    /// URL, when given) and sends the blueprint.
+    /// URL, when given) and sends the blueprint; `recording` says which steps
+    /// are logged, and with clouds.
     pub fn create(
         path: &Path,
         connect: Option<&str>,
-        every: u64,
+        recording: super::Recording,
         live: &crate::config::LiveConfig,
     ) -> std::io::Result<Self> {
         let builder = rerun::RecordingStreamBuilder::new("baryon");
@@ -80,8 +80,7 @@ impl RerunLogger {
         .map_err(to_io)?;
         Ok(Self {
             rec,
-            every: every.max(1),
-            max_points: live.cloud_max_points,
+            clock: super::RecordClock::new(recording),
             clock_myr_per_second: live.clock_myr_per_second,
         })
     }
@@ -132,10 +131,10 @@ impl Observer for RerunLogger {
     }
 
     fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
-        if !frame.report.step.is_multiple_of(self.every) {
+        let Some(budget) = self.clock.budget(frame.report.step, frame.report.time) else {
             return Ok(());
-        }
-        let s = frame.snapshot(self.max_points);
+        };
+        let s = frame.snapshot(budget);
         self.rec.set_time_sequence("step", s.step as i64);
         self.rec
             .set_duration_secs("sim_time", s.t_myr / self.clock_myr_per_second);
@@ -171,11 +170,6 @@ impl Observer for RerunLogger {
     }
 
     fn on_parameter(&mut self, c: &crate::params::Change) -> std::io::Result<()> {
-        if let ("live.cloud_max_points", crate::params::Value::Integer(k)) =
-            (c.name.as_str(), c.value)
-        {
-            self.max_points = k.max(1) as usize
-        }
         self.note(&format!("parameter {} = {}", c.name, c.value))
     }
 

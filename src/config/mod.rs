@@ -420,8 +420,16 @@ pub struct OutputConfig {
     pub mcap: bool,
     /// Record particles and time series to `run.rrd` for the Rerun viewer (default true).
     pub rerun: bool,
-    /// Record every this many steps to the MCAP and Rerun recordings (default 1).
+    /// Record every this many steps to the MCAP and Rerun recordings (default 1):
+    /// the stats and scalar topics.
     pub record_every: u64,
+    /// Particle clouds in the recordings every this much simulated time [Myr]
+    /// (default 1; 0: at every recorded step), in [0, 1e5]. The live topics
+    /// are not affected.
+    pub record_every_myr: f64,
+    /// Most points per recorded cloud, per species group (default 15 000; the
+    /// live topics have `live.cloud_max_points`), in [1, 1e7].
+    pub record_max_points: usize,
     /// Write `checkpoint.bin` every this many minutes of wall time (default 30;
     /// 0: only when the run ends or is interrupted), in [0, 1e5].
     pub checkpoint_every_minutes: f64,
@@ -445,6 +453,8 @@ impl Default for OutputConfig {
             mcap: true,
             rerun: true,
             record_every: 1,
+            record_every_myr: 1.0,
+            record_max_points: 15_000,
             checkpoint_every_minutes: 30.0,
             snapshot_every_myr: 0.0,
             galaxy_tables: false,
@@ -704,6 +714,13 @@ impl OutputConfig {
             1e5,
         )?;
         number_in("output.fourier_every_myr", self.fourier_every_myr, 0.0, 1e5)?;
+        number_in("output.record_every_myr", self.record_every_myr, 0.0, 1e5)?;
+        int_in(
+            "output.record_max_points",
+            self.record_max_points,
+            1,
+            10_000_000,
+        )?;
         #[cfg(not(feature = "hdf5"))]
         check(
             self.snapshot_every_myr == 0.0,

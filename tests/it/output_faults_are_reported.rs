@@ -103,3 +103,66 @@ fn unwritable_output_and_full_disk_are_reported() {
     assert!(cp.state.step > 0);
     std::fs::remove_file(saved).unwrap();
 }
+
+/// A recorded run on a disk that fills (a 72 MiB tmpfs, the clouds recorded
+/// every step) stops cleanly before it is full: the disk-space guard ends it
+/// with the free space and the way to continue named, the recordings are
+/// closed and the checkpoint fits in the reserve left for it (loadable).
+#[test]
+fn recorded_run_stops_before_the_disk_is_full() {
+    let _turn = crate::common::children();
+    let bin = env!("CARGO_BIN_EXE_baryon");
+    let out = tmp("guarded");
+    std::fs::create_dir_all(&out).unwrap();
+    let script = format!(
+        "mount -t tmpfs -o size=72m tmpfs '{0}' && \"$@\"; s=$?; cp '{0}/checkpoint.bin' '{0}.checkpoint' 2>/dev/null; \
+         ls -l '{0}' >&2; exit $s",
+        out.display()
+    );
+    let probe = Command::new("unshare")
+        .args(["-m", "--propagation", "private", "true"])
+        .status();
+    if !probe.is_ok_and(|s| s.success()) {
+        eprintln!("no private mount namespace here; disk-guard case skipped");
+        return;
+    }
+    let o = Command::new("unshare")
+        .args([
+            "-m",
+            "--propagation",
+            "private",
+            "sh",
+            "-c",
+            &script,
+            "sh",
+            bin,
+        ])
+        .args(["run", "config/plummer.toml", "--quiet", "--out"])
+        .arg(&out)
+        .args([
+            "--set",
+            "ic.n=3000",
+            "--set",
+            "live.enabled=false",
+            "--set",
+            "output.record_every_myr=0",
+            "--set",
+            "time.end_myr=1e5",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    println!("guarded: {err}");
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("MB are free in") && err.contains("--resume"),
+        "{err}"
+    );
+    assert!(!err.contains("No space left"), "{err}");
+    let mut cp_path = out.clone().into_os_string();
+    cp_path.push(".checkpoint");
+    let cp = baryon::io::checkpoint::load(std::path::Path::new(&cp_path))
+        .expect("the checkpoint was written in the output folder");
+    assert!(cp.state.step > 0);
+    std::fs::remove_file(&cp_path).ok();
+}
