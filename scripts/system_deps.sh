@@ -1,10 +1,23 @@
 #!/usr/bin/env bash
-# System libraries the default build links: HDF5 (snapshots, `hdf5` feature).
-# Installed with apt-get when missing; a no-op when they are there.
+# The system packages a fresh Debian machine needs, installed with apt-get
+# (through sudo when not root) only when missing; a no-op when they are there:
+# - a C compiler (zstd-sys and aws-lc-sys build C code): build-essential;
+# - HDF5 for the snapshots (`hdf5` feature): libhdf5-dev, pkg-config;
+# - python3-venv for the Python tools' virtual environment;
+# - iproute2 and util-linux (ip, unshare) for the DDS test's loopback-only namespace.
 set -euo pipefail
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+missing=()
+command -v cc >/dev/null || missing+=(build-essential)
 if [ ! -e /usr/include/hdf5/serial/hdf5.h ] && ! pkg-config --exists hdf5 2>/dev/null; then
-  echo "== installing libhdf5-dev (HDF5 snapshots)"
-  SUDO=""
-  [ "$(id -u)" -ne 0 ] && SUDO="sudo"
-  $SUDO apt-get update -qq && $SUDO apt-get install -y -qq libhdf5-dev pkg-config
+  missing+=(libhdf5-dev pkg-config)
+fi
+if ! python3 -c 'import ensurepip, venv' 2>/dev/null; then missing+=(python3-venv); fi
+command -v ip >/dev/null || missing+=(iproute2)
+command -v unshare >/dev/null || missing+=(util-linux)
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "== installing ${missing[*]}"
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq "${missing[@]}"
 fi

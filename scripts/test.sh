@@ -7,11 +7,7 @@ cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/baryon-target}"
 export CARGO_TERM_COLOR=never
 
-echo "== system tools for the DDS test's loopback-only namespace (unshare, ip)"
-if ! command -v ip >/dev/null || ! command -v unshare >/dev/null; then
-  apt-get update -qq && apt-get install -y -qq iproute2 util-linux
-fi
-
+echo "== system packages (C compiler, libhdf5-dev, python3-venv, iproute2, util-linux)"
 bash scripts/system_deps.sh
 
 echo "== python venv (.venv, scripts/requirements.txt)"

@@ -111,6 +111,7 @@ pub fn attach(
     let text = toml::to_string(cfg).map_err(std::io::Error::other)?;
     std::fs::write(&cfg_path, text).map_err(context(format!("writing {}", cfg_path.display())))?;
     let resume = opts.resume.then(|| (runner.sim.step, runner.sim.time()));
+    runner.exact_energies = cfg.output.exact_energies;
     runner.observers.extend(file_outputs(cfg, dir, resume)?);
     if opts.recordings && (cfg.output.mcap || cfg.output.rerun) {
         recordings(cfg, dir, runner, opts, &mut notes)?;

@@ -18,6 +18,11 @@ pub struct Runner {
     pub observers: Vec<Box<dyn Observer>>,
     /// Energies are computed every this many steps, and at synchronised steps.
     pub stats_every: u64,
+    /// Exact energies at every stats row (a potential walk of the inactive
+    /// particles); false: exact at synchronised steps and after a parameter
+    /// change, elsewhere from the potentials as last computed
+    /// ([`Simulation::energies_as_computed`]).
+    pub exact_energies: bool,
     /// True while `run.paused` holds the run between steps.
     pub paused: bool,
     /// Current value of every run-time parameter.
@@ -40,6 +45,7 @@ impl Runner {
             sim,
             observers: Vec::new(),
             stats_every: stats_every.max(1),
+            exact_energies: true,
             paused: false,
             parameters: Vec::new(),
             checkpoint: None,
@@ -138,10 +144,15 @@ impl Runner {
             }
             return Err(std::io::Error::other(e));
         }
-        let energies = (report.synchronised
-            || report.step.is_multiple_of(self.stats_every)
-            || !changes.is_empty())
-        .then(|| self.sim.energies());
+        let exact = report.synchronised || !changes.is_empty();
+        let energies =
+            if exact || (self.exact_energies && report.step.is_multiple_of(self.stats_every)) {
+                Some(self.sim.energies())
+            } else if report.step.is_multiple_of(self.stats_every) {
+                Some(self.sim.energies_as_computed())
+            } else {
+                None
+            };
         self.emit(report, energies, &changes)?;
         Ok(Some(report))
     }

@@ -413,7 +413,16 @@ fn cached_ic(path: &Path, make: impl FnOnce() -> Particles) -> Particles {
             return p;
         }
     }
+    tracing::info!(
+        "making the relaxed initial conditions (once: they are then kept in {}); the relaxation takes minutes at 3 x 40 000",
+        path.display()
+    );
+    let started = std::time::Instant::now();
     let p = make();
+    tracing::info!(
+        "initial conditions made in {:.0} s",
+        started.elapsed().as_secs_f64()
+    );
     if let Some(dir) = path.parent() {
         let _ = std::fs::create_dir_all(dir);
     }

@@ -10,10 +10,20 @@ names the rule, nothing changes).
 import csv
 import json
 import subprocess
+
+import pytest
 import sys
 
 from conftest import ROOT
 
+
+
+def _need_netns():
+    """Skip, saying why, where a loopback-only network namespace cannot be made
+    (it needs root or CAP_SYS_ADMIN): DDS discovery must not leave the machine."""
+    r = subprocess.run(["unshare", "-n", "true"], capture_output=True, text=True, timeout=30)
+    if r.returncode != 0:
+        pytest.skip(f"no network namespace here (unshare -n: {r.stderr.strip()}); the DDS test needs one")
 
 def test_rclpy_node_sees_topics_and_sets_parameters(baryon, tmp_path):
     script = f"""
@@ -29,6 +39,7 @@ timeout 90 "{sys.executable}" scripts/dds_peer.py --timeout 60 \\
     --set feedback.efficiency=0.2 > "{tmp_path}/peer.json"
 wait $B
 """
+    _need_netns()
     r = subprocess.run(["unshare", "-n", "bash", "-c", script], cwd=ROOT, capture_output=True,
                        text=True, timeout=180)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -66,6 +77,7 @@ timeout 90 "{sys.executable}" scripts/dds_peer.py --timeout 60 --cloud /baryon/g
 kill -INT $B
 wait $B
 """
+    _need_netns()
     r = subprocess.run(["unshare", "-n", "bash", "-c", script], cwd=ROOT, capture_output=True,
                        text=True, timeout=180)
     assert r.returncode == 0, r.stderr[-3000:]

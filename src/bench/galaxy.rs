@@ -1,15 +1,19 @@
-//! The fiducial galaxy's cost (`baryon bench galaxy`): wall time per simulated
-//! Myr with all the physics, how it grows with N, and the share of each part
-//! of the step and of the output (stats, diagnostics tables, snapshots).
+//! The fiducial galaxy's cost (`baryon bench galaxy`) as a user lives with it:
+//! the relaxed galaxy (its cached initial conditions) run once to a
+//! star-forming time and checkpointed, then timed over the next stretch with
+//! all the physics and the default outputs (stats.csv, tables, snapshots, the
+//! MCAP and Rerun recordings): wall time per simulated Myr, simulated Myr per
+//! wall minute, steps, mean active fraction, the share of each part of the
+//! step and of the output, and the peak memory per particle.
 
 use crate::config::Config;
-use crate::core::units::internal_to_myr;
+use crate::core::units::{internal_to_myr, myr_to_internal};
 use crate::runner::Runner;
 use std::path::Path;
 use std::time::Instant;
 
 /// Header of `galaxy.csv`.
-pub const GALAXY_HEADER: &str = "n_per_type,particles,steps,sim_myr,wall_s,wall_s_per_myr,gravity,hydro,h2_cooling_kick,star_formation_feedback,other_step,output";
+pub const GALAXY_HEADER: &str = "n_per_type,particles,from_myr,steps,sim_myr,wall_s,wall_s_per_myr,myr_per_wall_min,mean_active_fraction,gravity,hydro,h2_cooling_kick,star_formation_feedback,other_step,output,peak_bytes_per_particle";
 
 /// One row: shares are fractions of the wall time.
 #[derive(Clone, Debug, PartialEq)]
@@ -18,15 +22,22 @@ pub struct GalaxyRow {
     pub n_per_type: usize,
     /// All particles.
     pub particles: usize,
+    /// Simulated time the timed stretch starts at [Myr].
+    pub from_myr: f64,
     /// Steps taken.
     pub steps: u64,
     /// Simulated time covered [Myr].
     pub sim_myr: f64,
     /// Wall time [s].
     pub wall_s: f64,
+    /// Mean over the steps of the active particles' fraction.
+    pub mean_active_fraction: f64,
     /// Shares of the wall time: gravity, hydro, h2 + cooling + kicks,
     /// star formation + feedback, rest of the step, output.
     pub shares: [f64; 6],
+    /// The process's peak resident memory over the particles [bytes] (0 where
+    /// it cannot be read).
+    pub peak_bytes_per_particle: f64,
 }
 
 impl GalaxyRow {
@@ -34,35 +45,74 @@ impl GalaxyRow {
     pub fn csv(&self) -> String {
         let s: Vec<String> = self.shares.iter().map(|x| format!("{x:.4}")).collect();
         format!(
-            "{},{},{},{:.3},{:.2},{:.3},{}",
+            "{},{},{},{},{:.3},{:.2},{:.3},{:.1},{:.4},{},{:.0}",
             self.n_per_type,
             self.particles,
+            self.from_myr,
             self.steps,
             self.sim_myr,
             self.wall_s,
             self.wall_s / self.sim_myr,
-            s.join(",")
+            60.0 * self.sim_myr / self.wall_s,
+            self.mean_active_fraction,
+            s.join(","),
+            self.peak_bytes_per_particle
         )
     }
 }
 
-/// Runs `cfg` (the galaxy, initial conditions already made) for `myr` of
-/// simulated time with stats.csv, the diagnostics tables and snapshots
-/// written to `out`, timing each part.
-pub fn measure(cfg: &Config, myr: f64, out: &Path) -> std::io::Result<GalaxyRow> {
-    std::fs::create_dir_all(out)?;
-    let sim = crate::setup::simulation(cfg).map_err(|e| std::io::Error::other(e.to_string()))?;
-    let particles = sim.particles.len();
-    let mut runner = Runner::new(sim, cfg.output.stats_every);
-    runner.observers = crate::outputs::file_outputs(cfg, out, None)?;
-    runner.start()?;
-    // One step first, untimed: it builds the cooling table (once per process).
-    runner.tick()?;
+/// The process's peak resident set [bytes] (Linux `VmHWM`).
+fn peak_rss() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+/// The run of `cfg` at simulated time `from_myr`: read from `state_dir`'s
+/// checkpoint when an earlier bench left it, else run there (no outputs) from
+/// the initial conditions and checkpointed for the next time.
+fn window_start(cfg: &Config, from_myr: f64, state_dir: &Path) -> std::io::Result<Runner> {
+    let cp = state_dir.join("checkpoint.bin");
+    if let Ok(c) = crate::io::checkpoint::load(&cp) {
+        let mut r = Runner::new(
+            crate::core::sim::Simulation::from_state(c.state),
+            cfg.output.stats_every,
+        );
+        r.parameters = c.parameters;
+        return Ok(r);
+    }
+    let sim = crate::setup::simulation(cfg).map_err(super::config_error)?;
+    let mut runner = Runner::new(sim, cfg.output.stats_every).with_parameters_of(cfg);
+    let t_end = myr_to_internal(from_myr);
+    eprintln!(
+        "bench galaxy: running 3 x {} to {from_myr} Myr once (kept in {})",
+        runner.sim.particles.len() / 3,
+        cp.display()
+    );
+    while runner.sim.time() < t_end * (1.0 - 1e-12) {
+        runner.sim.step();
+    }
+    std::fs::create_dir_all(state_dir)?;
+    crate::io::checkpoint::save(&cp, &runner.sim, &runner.parameters)?;
+    Ok(runner)
+}
+
+/// Times `myr` of `runner`'s run with the default outputs of `cfg` written to
+/// `out` (the live node off: a bench must not take a port), each part timed.
+pub fn measure(cfg: &Config, mut runner: Runner, myr: f64, out: &Path) -> std::io::Result<GalaxyRow> {
+    let opts = crate::outputs::Options {
+        live: false,
+        checkpoints: false,
+        ..crate::outputs::Options::run()
+    };
+    crate::outputs::attach(cfg, out, &mut runner, &opts)?;
+    let particles = runner.sim.particles.len();
     let t0 = runner.sim.time();
-    let t_end = t0 + crate::core::units::myr_to_internal(myr);
+    let t_end = t0 + myr_to_internal(myr);
     let started = Instant::now();
     let mut parts = [0.0f64; 6];
-    let mut steps = 0;
+    let (mut steps, mut active) = (0u64, 0.0f64);
     while runner.sim.time() < t_end {
         let clock = Instant::now();
         let Some(r) = runner.tick()? else { continue };
@@ -75,6 +125,7 @@ pub fn measure(cfg: &Config, myr: f64, out: &Path) -> std::io::Result<GalaxyRow>
         parts[4] += t.total - t.gravity - t.hydro - t.h2_cooling_kick - t.star_formation_feedback;
         parts[5] += wall - t.total;
         steps += 1;
+        active += r.n_active as f64 / particles as f64;
     }
     for o in &mut runner.observers {
         o.finish()?;
@@ -83,56 +134,63 @@ pub fn measure(cfg: &Config, myr: f64, out: &Path) -> std::io::Result<GalaxyRow>
     Ok(GalaxyRow {
         n_per_type: particles / 3,
         particles,
+        from_myr: internal_to_myr(t0),
         steps,
         sim_myr: internal_to_myr(runner.sim.time() - t0),
         wall_s,
+        mean_active_fraction: active / steps.max(1) as f64,
         shares: parts.map(|x| x / wall_s),
+        peak_bytes_per_particle: peak_rss().map_or(0.0, |b| b / particles as f64),
     })
 }
 
-/// `baryon bench galaxy`: [`measure`] for each N of `ns` (default 10 000 …
-/// 160 000 per type) after `relax_myr` of relaxation, into `out/galaxy.csv`
-/// and the summary `out/galaxy.txt`.
-pub fn run(ns: Vec<usize>, myr: f64, relax_myr: f64, out: &Path) -> std::io::Result<()> {
+/// `baryon bench galaxy`: for each N of `ns` (default 3 × 10 000, 40 000,
+/// 160 000) the relaxed galaxy at `from_myr`, timed over `myr`, into
+/// `out/galaxy.csv` and the summary `out/galaxy.txt`. The state at `from_myr`
+/// is kept in `out/galaxy-state-N-from-T/` for the next bench.
+pub fn run(ns: Vec<usize>, myr: f64, from_myr: f64, out: &Path) -> std::io::Result<()> {
     let ns = if ns.is_empty() {
-        vec![10_000, 20_000, 40_000, 80_000, 160_000]
+        vec![10_000, 40_000, 160_000]
     } else {
         ns
     };
     let scene = super::scene("sb_galaxy.toml");
-    let stats_every = Config::load(&scene, &[])
-        .map_err(super::config_error)?
-        .output
-        .stats_every;
+    let base = Config::load(&scene, &[]).map_err(super::config_error)?;
     let mut table = super::Table::create(out, "galaxy.csv", GALAXY_HEADER, true)?;
     let mut txt = format!(
-        "config/sb_galaxy.toml, all modules, {myr} Myr per N after {relax_myr} Myr of relaxation, {} threads\n\
-         output: a stats.csv row every {stats_every} steps and at synchronised ones, diagnostics tables (m = 2 modes every Myr), a snapshot every 5 Myr\n\
-         {:>8} {:>9} {:>6} {:>9} {:>7} {:>7} {:>7} {:>9} {:>7} {:>7} {:>7}\n",
+        "config/sb_galaxy.toml (relaxed {} Myr, all modules, default outputs but the live node), timed over {myr} Myr from {from_myr} Myr, {} threads\n\
+         {:>8} {:>9} {:>6} {:>8} {:>9} {:>7} {:>7} {:>7} {:>7} {:>9} {:>7} {:>7} {:>8}\n",
+        match base.ic {
+            crate::config::IcConfig::SbGalaxy { relax_myr, .. } => relax_myr,
+            _ => 0.0,
+        },
         rayon::current_num_threads(),
-        "n/type", "particles", "steps", "s/Myr", "gravity", "sph", "h2+cool", "sf+fb", "other", "output", "vs first"
+        "n/type", "particles", "steps", "s/Myr", "Myr/min", "active", "gravity", "sph", "h2+cool", "sf+fb", "other", "output", "B/part"
     );
-    let mut base = None;
     for n in ns {
         let eps = crate::core::scene::galaxy::softening_for(3 * n);
         let sets = vec![
             format!("ic.n_per_type={n}"),
-            format!("ic.relax_myr={relax_myr}"),
             format!("gravity.softening_kpc={eps:.4}"),
-            "output.snapshot_every_myr=5".to_string(),
         ];
         let cfg = Config::load(&scene, &sets).map_err(super::config_error)?;
+        let state = out.join(format!("galaxy-state-{n}-from-{from_myr}"));
+        let runner = window_start(&cfg, from_myr, &state)?;
         let scratch = out.join(format!("galaxy-scratch-{n}"));
-        let row = measure(&cfg, myr, &scratch)?;
-        let per_myr = row.wall_s / row.sim_myr;
-        let b = *base.get_or_insert(per_myr);
+        let _ = std::fs::remove_dir_all(&scratch);
+        let row = measure(&cfg, runner, myr, &scratch)?;
         table.row(&row.csv())?;
         let s = row.shares;
         txt.push_str(&format!(
-            "{:>8} {:>9} {:>6} {:>9.2} {:>6.1}% {:>6.1}% {:>6.1}% {:>8.1}% {:>6.1}% {:>6.1}% {:>6.2}x\n",
-            row.n_per_type, row.particles, row.steps, per_myr,
+            "{:>8} {:>9} {:>6} {:>8.3} {:>9.1} {:>6.1}% {:>6.1}% {:>6.1}% {:>6.1}% {:>8.1}% {:>6.1}% {:>6.1}% {:>8.0}\n",
+            row.n_per_type,
+            row.particles,
+            row.steps,
+            row.wall_s / row.sim_myr,
+            60.0 * row.sim_myr / row.wall_s,
+            100.0 * row.mean_active_fraction,
             100.0 * s[0], 100.0 * s[1], 100.0 * s[2], 100.0 * s[3], 100.0 * s[4], 100.0 * s[5],
-            per_myr / b
+            row.peak_bytes_per_particle
         ));
         std::fs::remove_dir_all(&scratch)?;
     }

@@ -142,6 +142,64 @@ pub fn gravity_bench(
     rows
 }
 
+/// The AVX2 + FMA kernels against the portable ones on the same Plummer sphere
+/// of `n` particles (relative criterion α = 0.0025, all particles active):
+/// `rounds` alternating full passes of each, both cores busy alike. Returns
+/// (portable, AVX2) median walk times [s], interactions per pass, and the
+/// p99 relative force error of each against direct summation on a sample.
+pub fn kernel_comparison(n: usize, rounds: usize, shape: TreeShape) -> ([f64; 2], u64, [f64; 2]) {
+    let p = plummer(
+        &PlummerParams {
+            n,
+            mass: 1.0,
+            scale_radius: 1.0,
+            truncation: 30.0,
+        },
+        12345,
+    );
+    let h = support_for_epsilon(0.02 * (1e5 / n as f64).cbrt());
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(99);
+    let idx: Vec<usize> = (0..1000.min(n)).map(|_| rng.random_range(0..n)).collect();
+    let reference = direct_sum(&p.pos, &p.mass, &idx, h);
+    let tree = Tree::build(&p.pos, &p.mass, shape);
+    let (mut acc, mut pot) = (vec![DVec3::ZERO; n], vec![0.0; n]);
+    let geometric = Opening::Geometric { theta: 0.7 };
+    tree_gravity(&tree, geometric, h, None, None, &mut acc, &mut pot);
+    let old: Vec<f64> = acc.iter().map(|a| a.length()).collect();
+    let opening = Opening::Relative {
+        alpha: 0.0025,
+        theta_fallback: 0.7,
+    };
+    let mut times = [Vec::new(), Vec::new()];
+    let mut errs = [0.0; 2];
+    let mut interactions = 0;
+    for _ in 0..rounds {
+        for (k, portable) in [true, false].into_iter().enumerate() {
+            crate::core::tree::walk::use_portable_kernels(portable);
+            let t0 = Instant::now();
+            let stats = tree_gravity(&tree, opening, h, None, Some(&old), &mut acc, &mut pot);
+            times[k].push(t0.elapsed().as_secs_f64());
+            interactions = stats.interactions();
+            let e: Vec<f64> = idx
+                .iter()
+                .zip(&reference)
+                .map(|(&i, (a, _))| (acc[i] - *a).length() / a.length())
+                .collect();
+            errs[k] = percentiles(e)[2];
+        }
+    }
+    crate::core::tree::walk::use_portable_kernels(false);
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    (
+        [median(&mut times[0]), median(&mut times[1])],
+        interactions,
+        errs,
+    )
+}
+
 /// The criteria of the standard bench: θ in {0.2, 0.3, 0.5, 0.7, 0.9, 1.0}, and the
 /// relative criterion at α in {0.001, 0.0025, 0.005}.
 pub fn standard_openings() -> Vec<Opening> {
@@ -282,6 +340,20 @@ pub fn run(ns: Vec<usize>, sample: usize, out: &Path, shape: TreeShape) -> std::
     for line in verdict(&rows) {
         println!("{line}");
     }
+    let n_k = 131_072;
+    let (t, inter, err) = kernel_comparison(n_k, 5, shape);
+    let line = format!(
+        "kernels, Plummer {n_k}, relative 0.0025, 5 alternating passes: portable {:.3} s ({:.2e}/s, err_p99 {:.2e}), AVX2+FMA {:.3} s ({:.2e}/s, err_p99 {:.2e}): {:.2}x",
+        t[0],
+        inter as f64 / t[0],
+        err[0],
+        t[1],
+        inter as f64 / t[1],
+        err[1],
+        t[0] / t[1]
+    );
+    println!("{line}");
+    std::fs::write(out.join("gravity_kernels.txt"), format!("{line}\n"))?;
     let csv_path = table.close()?;
     println!("wrote {}", csv_path.display());
     let png = out.join("gravity.png");

@@ -45,19 +45,20 @@ pub enum BenchCommand {
         #[arg(long, default_value = baryon::bench::DEFAULT_OUT)]
         out: PathBuf,
     },
-    /// The fiducial galaxy with all the physics: wall time per simulated Myr
-    /// against N, and the share of gravity, SPH, H2/cooling, star formation and
-    /// feedback, and output.
+    /// The fiducial galaxy as users run it: relaxed, then timed in a
+    /// star-forming stretch with all the physics and the default outputs (s/Myr,
+    /// Myr per wall minute, steps, active fraction, shares, memory).
     Galaxy {
-        /// Particles per type (repeatable; default 10 000, 20 000, 40 000, 80 000, 160 000).
+        /// Particles per type (repeatable; default 10 000, 40 000, 160 000).
         #[arg(long = "n")]
         n: Vec<usize>,
-        /// Simulated time per configuration [Myr].
-        #[arg(long, default_value_t = 5.0)]
+        /// Simulated time timed per configuration [Myr].
+        #[arg(long, default_value_t = 20.0)]
         myr: f64,
-        /// Relaxation before timing [Myr] (0: time the unrelaxed initial conditions).
-        #[arg(long, default_value_t = 0.0)]
-        relax_myr: f64,
+        /// The timed stretch starts at this simulated time [Myr], after the
+        /// scene's relaxation (the state there is kept for the next bench).
+        #[arg(long, default_value_t = 100.0)]
+        from_myr: f64,
         /// Output folder for galaxy.csv and galaxy.txt (reports/bench for the committed report).
         #[arg(long, default_value = baryon::bench::DEFAULT_OUT)]
         out: PathBuf,
@@ -127,9 +128,9 @@ pub fn bench(c: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Galaxy {
             n,
             myr,
-            relax_myr,
+            from_myr,
             out,
-        } => b::galaxy::run(n, myr, relax_myr, &out)?,
+        } => b::galaxy::run(n, myr, from_myr, &out)?,
         BenchCommand::Convergence { n, myr, out } => b::convergence::run_scan(n, myr, &out)?,
         BenchCommand::All { out } => b::all(&out)?,
         BenchCommand::Live {

@@ -6,6 +6,7 @@ use baryon::config::Config;
 use baryon::core::units::{internal_to_myr, myr_to_internal};
 use baryon::runner::Runner;
 use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -17,6 +18,21 @@ pub fn run(
     quiet: bool,
     rerun_connect: Option<String>,
 ) -> anyhow::Result<()> {
+    if let Some(d) = &resume {
+        // Say what is missing before reading anything, and how to start again.
+        let cp = d.join("checkpoint.bin");
+        anyhow::ensure!(
+            cp.exists(),
+            "--resume {}: no checkpoint.bin there yet (one is written every output.checkpoint_every_minutes of wall time, on Ctrl-C and at the end of a run); start the run again with `baryon run SCENE.toml --out {}`{}",
+            d.display(),
+            d.display(),
+            if d.join("config.toml").exists() {
+                format!(" (its configuration is {})", d.join("config.toml").display())
+            } else {
+                String::new()
+            }
+        );
+    }
     let config_path = match (&path, &resume) {
         (Some(p), _) => p.clone(),
         (None, Some(d)) => d.join("config.toml"),
@@ -70,6 +86,10 @@ pub fn run(
     );
     let started = Instant::now();
     let end_myr = cfg.time.end_myr;
+    // Off a terminal (a batch job, a pipe, a launch file) the bar hides itself:
+    // a progress line every 10 s of wall time instead.
+    let lines = !quiet && !std::io::stderr().is_terminal();
+    let mut last_line = Instant::now();
     // SIGINT / SIGTERM end the run between steps; the recordings are then closed
     // properly (MCAP summary, flushed .rrd) and the exit code is 0.
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -82,10 +102,15 @@ pub fn run(
         let t = internal_to_myr(r.time);
         bar.set_position((1000.0 * t / end_myr).min(1000.0) as u64);
         let rate = r.step as f64 / started.elapsed().as_secs_f64();
-        bar.set_message(format!(
+        let msg = format!(
             "t = {t:.3} / {end_myr} Myr, step {}, {rate:.1} steps/s, {} active",
             r.step, r.n_active
-        ));
+        );
+        if lines && last_line.elapsed().as_secs_f64() >= 10.0 {
+            eprintln!("progress: {msg}");
+            last_line = Instant::now();
+        }
+        bar.set_message(msg);
     })?;
     bar.finish();
     if stop.load(std::sync::atomic::Ordering::Relaxed) {

@@ -416,6 +416,12 @@ pub struct OutputConfig {
     pub dir: Option<PathBuf>,
     /// Write a stats.csv row every this many steps, and at every synchronised step (default 1).
     pub stats_every: u64,
+    /// Exact energies in every stats row (default true: the tree is walked for
+    /// the potentials of the inactive particles at every row); false: exact at
+    /// synchronised steps and after a parameter change, elsewhere each
+    /// particle's potential as its last force computation left it (as SWIFT's
+    /// statistics do), which saves a tree walk per row.
+    pub exact_energies: bool,
     /// Record the published topics to `run.mcap` (default true).
     pub mcap: bool,
     /// Record particles and time series to `run.rrd` for the Rerun viewer (default true).
@@ -450,6 +456,7 @@ impl Default for OutputConfig {
         Self {
             dir: None,
             stats_every: 1,
+            exact_energies: true,
             mcap: true,
             rerun: true,
             record_every: 1,

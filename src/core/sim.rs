@@ -992,6 +992,25 @@ impl Simulation {
             .collect()
     }
 
+    /// Kinetic, potential and total energy and total momentum at the current
+    /// time, each particle's potential as its last force computation left it
+    /// (exact at a synchronised step; elsewhere the inactive particles'
+    /// potentials are as old as their steps, the convention of SWIFT's
+    /// statistics); no tree walk.
+    pub fn energies_as_computed(&self) -> Energies {
+        let vel = self.synchronous_velocities();
+        let mut e = Energies::of(&self.particles.mass, &vel, &self.particles.pot);
+        if self.has_thermal_gas() {
+            e.thermal = crate::core::hydro::sph::thermal_energy(
+                &self.particles,
+                &self.timeline,
+                self.ti_current,
+                self.gamma(),
+            );
+        }
+        e
+    }
+
     /// Kinetic, potential and total energy and total momentum at the current time;
     /// potentials of particles not active in the last step are recomputed on the
     /// current positions.

@@ -167,7 +167,7 @@ pub struct PointCloud2 {
     /// The points.
     #[serde(with = "serde_bytes")]
     pub data: Vec<u8>,
-    /// True: no invalid points.
+    /// True when no point has a NaN field.
     pub is_dense: bool,
 }
 
@@ -201,7 +201,9 @@ impl PointCloud2 {
             point_step: 4 * k as u32,
             row_step: 4 * (k * n) as u32,
             data,
-            is_dense: true,
+            // "True if there are no invalid points": a NaN field (a star
+            // without a metallicity) makes its point invalid.
+            is_dense: !values.iter().any(|v| v.is_nan()),
         }
     }
 

@@ -315,26 +315,187 @@ impl Drop for FlushDenormals {
     }
 }
 
+/// Forces the portable kernels (for the bench's side-by-side of the two).
+static PORTABLE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Uses the portable kernels (1/√ by square root and division, vectorised by
+/// the compiler for AVX2 where the CPU has it) instead of the AVX2 + FMA ones
+/// when `on`: the gravity bench times both in alternating windows.
+#[doc(hidden)]
+pub fn use_portable_kernels(on: bool) {
+    PORTABLE.store(on, std::sync::atomic::Ordering::Relaxed);
+}
+
 /// Evaluates one target against the three lists, picking the widest vector unit
 /// available at run time.
 fn eval_target(t: [f32; 3], lists: &Lists, h: f32) -> [f64; 4] {
     #[cfg(target_arch = "x86_64")]
-    {
+    if !PORTABLE.load(std::sync::atomic::Ordering::Relaxed) {
         // AVX2 first: on these Xeons the 512-bit divide and square root are
         // slower per lane than two 256-bit ones (measured 1.4e9 vs 8e8 cell
         // interactions/s on one core).
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
             // SAFETY: the CPU supports the features the function is compiled for.
             return unsafe { eval_target_avx2(t, lists, h) };
         }
     }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: as above.
+        return unsafe { eval_target_avx2_portable(t, lists, h) };
+    }
+    eval_target_generic(t, lists, h)
+}
+
+/// The portable kernels compiled for AVX2 (the compiler vectorises the lanes).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn eval_target_avx2_portable(t: [f32; 3], lists: &Lists, h: f32) -> [f64; 4] {
     eval_target_generic(t, lists, h)
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 unsafe fn eval_target_avx2(t: [f32; 3], lists: &Lists, h: f32) -> [f64; 4] {
-    eval_target_generic(t, lists, h)
+    let mut acc = [[0.0f32; LANES]; 4];
+    // The lists are padded to a multiple of LANES, as the kernels read them.
+    avx2::eval_far(t, &lists.far, &mut acc);
+    eval_near(t, &lists.near, h, &mut acc);
+    avx2::eval_cells(t, &lists.cells, &mut acc);
+    let mut out = [0.0f64; 4];
+    for (o, a) in out.iter_mut().zip(acc.iter()) {
+        *o = a.iter().map(|&v| v as f64).sum();
+    }
+    out
+}
+
+/// The far-particle and cell kernels in AVX2 + FMA: the same lanes and the
+/// same summation order as the portable ones (element s + j into lane j), with
+/// 1/√r² from the hardware estimate refined by one Newton step (relative
+/// error ~1e-7, at f32 precision) instead of a square root and a division,
+/// which cost ten times more cycles per lane on these cores.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::LANES;
+    use std::arch::x86_64::*;
+
+    /// 1/√x to f32 precision: rsqrt estimate (12 bits) and one Newton step.
+    #[inline(always)]
+    unsafe fn rsqrt(x: __m256) -> __m256 {
+        let y = _mm256_rsqrt_ps(x);
+        let xyy = _mm256_mul_ps(_mm256_mul_ps(x, y), y);
+        // y (3 − x y²) / 2
+        _mm256_mul_ps(
+            _mm256_mul_ps(_mm256_set1_ps(0.5), y),
+            _mm256_sub_ps(_mm256_set1_ps(3.0), xyy),
+        )
+    }
+
+    #[inline(always)]
+    unsafe fn load(v: &[f32], at: usize) -> __m256 {
+        debug_assert!(at + 8 <= v.len());
+        _mm256_loadu_ps(v.as_ptr().add(at))
+    }
+
+    /// Adds two halves of lane accumulators into `out`.
+    #[inline(always)]
+    unsafe fn merge(out: &mut [[f32; LANES]; 4], acc: &[[__m256; 2]; 4]) {
+        for (o, a) in out.iter_mut().zip(acc) {
+            let mut lanes = [0.0f32; LANES];
+            _mm256_storeu_ps(lanes.as_mut_ptr(), a[0]);
+            _mm256_storeu_ps(lanes.as_mut_ptr().add(8), a[1]);
+            for (x, y) in o.iter_mut().zip(lanes) {
+                *x += y;
+            }
+        }
+    }
+
+    /// Newtonian point masses: a −= m r/r³, φ −= m/r (G applied by the caller).
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn eval_far(t: [f32; 3], l: &[Vec<f32>; 4], out: &mut [[f32; LANES]; 4]) {
+        let (tx, ty, tz) = (
+            _mm256_set1_ps(t[0]),
+            _mm256_set1_ps(t[1]),
+            _mm256_set1_ps(t[2]),
+        );
+        let mut acc = [[_mm256_setzero_ps(); 2]; 4];
+        let n = l[0].len();
+        for s in (0..n).step_by(LANES) {
+            for (half, o) in [s, s + 8].into_iter().enumerate() {
+                let dx = _mm256_sub_ps(tx, load(&l[0], o));
+                let dy = _mm256_sub_ps(ty, load(&l[1], o));
+                let dz = _mm256_sub_ps(tz, load(&l[2], o));
+                let m = load(&l[3], o);
+                let r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
+                let rinv = rsqrt(r2);
+                let mr = _mm256_mul_ps(m, rinv);
+                let mr3 = _mm256_mul_ps(_mm256_mul_ps(mr, rinv), rinv);
+                acc[0][half] = _mm256_fnmadd_ps(mr3, dx, acc[0][half]);
+                acc[1][half] = _mm256_fnmadd_ps(mr3, dy, acc[1][half]);
+                acc[2][half] = _mm256_fnmadd_ps(mr3, dz, acc[2][half]);
+                acc[3][half] = _mm256_sub_ps(acc[3][half], mr);
+            }
+        }
+        merge(out, &acc);
+    }
+
+    /// Cells: monopole plus quadrupole of eq. 3.10 and its gradient.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn eval_cells(t: [f32; 3], c: &[Vec<f32>; 10], out: &mut [[f32; LANES]; 4]) {
+        let (tx, ty, tz) = (
+            _mm256_set1_ps(t[0]),
+            _mm256_set1_ps(t[1]),
+            _mm256_set1_ps(t[2]),
+        );
+        let mut acc = [[_mm256_setzero_ps(); 2]; 4];
+        let n = c[0].len();
+        for s in (0..n).step_by(LANES) {
+            for (half, o) in [s, s + 8].into_iter().enumerate() {
+                let dx = _mm256_sub_ps(tx, load(&c[0], o));
+                let dy = _mm256_sub_ps(ty, load(&c[1], o));
+                let dz = _mm256_sub_ps(tz, load(&c[2], o));
+                let m = load(&c[3], o);
+                let (qxx, qyy, qzz) = (load(&c[4], o), load(&c[5], o), load(&c[6], o));
+                let (qxy, qxz, qyz) = (load(&c[7], o), load(&c[8], o), load(&c[9], o));
+                let r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
+                let rinv = rsqrt(r2);
+                let rinv2 = _mm256_mul_ps(rinv, rinv);
+                let rinv3 = _mm256_mul_ps(rinv, rinv2);
+                let rinv5 = _mm256_mul_ps(rinv3, rinv2);
+                let qx = _mm256_fmadd_ps(qxz, dz, _mm256_fmadd_ps(qxy, dy, _mm256_mul_ps(qxx, dx)));
+                let qy = _mm256_fmadd_ps(qyz, dz, _mm256_fmadd_ps(qyy, dy, _mm256_mul_ps(qxy, dx)));
+                let qz = _mm256_fmadd_ps(qzz, dz, _mm256_fmadd_ps(qyz, dy, _mm256_mul_ps(qxz, dx)));
+                let rqr = _mm256_fmadd_ps(dz, qz, _mm256_fmadd_ps(dy, qy, _mm256_mul_ps(dx, qx)));
+                // radial = −m/r³ − 5/2 (r·Q·r)/r⁷
+                let radial = _mm256_fnmadd_ps(
+                    _mm256_mul_ps(_mm256_set1_ps(2.5), rqr),
+                    _mm256_mul_ps(rinv5, rinv2),
+                    _mm256_sub_ps(_mm256_setzero_ps(), _mm256_mul_ps(m, rinv3)),
+                );
+                acc[0][half] = _mm256_add_ps(
+                    acc[0][half],
+                    _mm256_fmadd_ps(radial, dx, _mm256_mul_ps(qx, rinv5)),
+                );
+                acc[1][half] = _mm256_add_ps(
+                    acc[1][half],
+                    _mm256_fmadd_ps(radial, dy, _mm256_mul_ps(qy, rinv5)),
+                );
+                acc[2][half] = _mm256_add_ps(
+                    acc[2][half],
+                    _mm256_fmadd_ps(radial, dz, _mm256_mul_ps(qz, rinv5)),
+                );
+                // φ −= m/r + (r·Q·r)/(2 r⁵)
+                let phi = _mm256_fmadd_ps(
+                    _mm256_mul_ps(_mm256_set1_ps(0.5), rqr),
+                    rinv5,
+                    _mm256_mul_ps(m, rinv),
+                );
+                acc[3][half] = _mm256_sub_ps(acc[3][half], phi);
+            }
+        }
+        merge(out, &acc);
+    }
 }
 
 #[inline(always)]
@@ -459,12 +620,13 @@ fn eval_cells(t: [f32; 3], c: &[Vec<f32>; 10], out: &mut [[f32; LANES]; 4]) {
 #[doc(hidden)]
 pub fn profile_split(tree: &Tree, opening: Opening, support_h: f64) -> (f64, f64, u64) {
     let mut lists = Lists::default();
+    let inactive = vec![false; tree.len()];
     let mut out = vec![[0.0f64; 4]; 4096];
     let (mut tw, mut te, mut ni) = (0.0, 0.0, 0u64);
     for &g in &tree.groups {
         let node = &tree.nodes[g as usize];
         let t0 = std::time::Instant::now();
-        let s = walk_group_lists_only(tree, g, opening, support_h, &mut lists);
+        let s = walk_group_lists_only(tree, &inactive, g, opening, support_h, &mut lists);
         let t1 = std::time::Instant::now();
         let centre = 0.5 * (node.lo + node.hi);
         let _ftz = FlushDenormals::new();
@@ -485,10 +647,16 @@ pub fn profile_split(tree: &Tree, opening: Opening, support_h: f64) -> (f64, f64
     (tw, te, ni)
 }
 
-fn walk_group_lists_only(tree: &Tree, g: u32, opening: Opening, h: f64, lists: &mut Lists) -> u64 {
+fn walk_group_lists_only(
+    tree: &Tree,
+    inactive: &[bool],
+    g: u32,
+    opening: Opening,
+    h: f64,
+    lists: &mut Lists,
+) -> u64 {
     let mut out = vec![[0.0f64; 4]; tree.nodes[g as usize].count as usize];
-    // Evaluate no target: pass an all-inactive mask.
-    let inactive = vec![false; tree.len()];
-    walk_group(tree, g, opening, h, Some(&inactive), None, lists, &mut out);
+    // Evaluate no target: an all-inactive mask.
+    walk_group(tree, g, opening, h, Some(inactive), None, lists, &mut out);
     (lists.cells[0].len() + lists.near[0].len() + lists.far[0].len()) as u64
 }

@@ -1,0 +1,27 @@
+//! Time per step against its number of active particles, from a checkpoint:
+//! `cargo run --release --example step_cost -- out/sb_galaxy/checkpoint.bin 200`
+//! prints step, n_active, wall [ms] and the timed parts, for the steps alone
+//! (no outputs, no energies).
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let path = std::path::PathBuf::from(args.next().expect("checkpoint path"));
+    let steps: usize = args.next().map_or(200, |s| s.parse().expect("steps"));
+    let cp = baryon::io::checkpoint::load(&path).expect("checkpoint");
+    let mut sim = baryon::core::sim::Simulation::from_state(cp.state);
+    println!("step,n_active,n_active_gas,total_ms,gravity_ms,hydro_ms,h2_cooling_kick_ms,sf_fb_ms");
+    for _ in 0..steps {
+        let r = sim.step();
+        let t = r.timings;
+        println!(
+            "{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3}",
+            r.step,
+            r.n_active,
+            r.n_active_gas,
+            1e3 * t.total,
+            1e3 * t.gravity,
+            1e3 * t.hydro,
+            1e3 * t.h2_cooling_kick,
+            1e3 * t.star_formation_feedback
+        );
+    }
+}
