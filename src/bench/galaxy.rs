@@ -100,7 +100,12 @@ fn window_start(cfg: &Config, from_myr: f64, state_dir: &Path) -> std::io::Resul
 
 /// Times `myr` of `runner`'s run with the default outputs of `cfg` written to
 /// `out` (the live node off: a bench must not take a port), each part timed.
-pub fn measure(cfg: &Config, mut runner: Runner, myr: f64, out: &Path) -> std::io::Result<GalaxyRow> {
+pub fn measure(
+    cfg: &Config,
+    mut runner: Runner,
+    myr: f64,
+    out: &Path,
+) -> std::io::Result<GalaxyRow> {
     let opts = crate::outputs::Options {
         live: false,
         checkpoints: false,
@@ -147,7 +152,7 @@ pub fn measure(cfg: &Config, mut runner: Runner, myr: f64, out: &Path) -> std::i
 /// `baryon bench galaxy`: for each N of `ns` (default 3 × 10 000, 40 000,
 /// 160 000) the relaxed galaxy at `from_myr`, timed over `myr`, into
 /// `out/galaxy.csv` and the summary `out/galaxy.txt`. The state at `from_myr`
-/// is kept in `out/galaxy-state-N-from-T/` for the next bench.
+/// is kept in `out/bench-state/galaxy-N-from-T/` for the next bench.
 pub fn run(ns: Vec<usize>, myr: f64, from_myr: f64, out: &Path) -> std::io::Result<()> {
     let ns = if ns.is_empty() {
         vec![10_000, 40_000, 160_000]
@@ -174,7 +179,9 @@ pub fn run(ns: Vec<usize>, myr: f64, from_myr: f64, out: &Path) -> std::io::Resu
             format!("gravity.softening_kpc={eps:.4}"),
         ];
         let cfg = Config::load(&scene, &sets).map_err(super::config_error)?;
-        let state = out.join(format!("galaxy-state-{n}-from-{from_myr}"));
+        // Kept beside the IC cache, not in `out` (which may be the committed reports/).
+        let state =
+            std::path::Path::new("out/bench-state").join(format!("galaxy-{n}-from-{from_myr}"));
         let runner = window_start(&cfg, from_myr, &state)?;
         let scratch = out.join(format!("galaxy-scratch-{n}"));
         let _ = std::fs::remove_dir_all(&scratch);

@@ -75,17 +75,7 @@ pub fn gravity_bench(
     openings: &[Opening],
     shape: TreeShape,
 ) -> Vec<GravityRow> {
-    let p = plummer(
-        &PlummerParams {
-            n,
-            mass: 1.0,
-            scale_radius: 1.0,
-            truncation: 30.0,
-        },
-        12345,
-    );
-    let eps = 0.02 * (1e5 / n as f64).cbrt();
-    let h = support_for_epsilon(eps);
+    let (p, h) = bench_sphere(n);
     let mut rng = rand_pcg::Pcg64::seed_from_u64(99);
     let idx: Vec<usize> = (0..sample.min(n)).map(|_| rng.random_range(0..n)).collect();
     let t0 = Instant::now();
@@ -142,12 +132,9 @@ pub fn gravity_bench(
     rows
 }
 
-/// The AVX2 + FMA kernels against the portable ones on the same Plummer sphere
-/// of `n` particles (relative criterion α = 0.0025, all particles active):
-/// `rounds` alternating full passes of each, both cores busy alike. Returns
-/// (portable, AVX2) median walk times [s], interactions per pass, and the
-/// p99 relative force error of each against direct summation on a sample.
-pub fn kernel_comparison(n: usize, rounds: usize, shape: TreeShape) -> ([f64; 2], u64, [f64; 2]) {
+/// The bench's Plummer sphere of `n` particles and its spline support h [kpc]
+/// (ε = 0.02 (1e5 / N)^(1/3)).
+fn bench_sphere(n: usize) -> (crate::core::particles::Particles, f64) {
     let p = plummer(
         &PlummerParams {
             n,
@@ -157,7 +144,16 @@ pub fn kernel_comparison(n: usize, rounds: usize, shape: TreeShape) -> ([f64; 2]
         },
         12345,
     );
-    let h = support_for_epsilon(0.02 * (1e5 / n as f64).cbrt());
+    (p, support_for_epsilon(0.02 * (1e5 / n as f64).cbrt()))
+}
+
+/// The AVX2 + FMA kernels against the portable ones on the same Plummer sphere
+/// of `n` particles (relative criterion α = 0.0025, all particles active):
+/// `rounds` alternating full passes of each, both cores busy alike. Returns
+/// (portable, AVX2) median walk times [s], interactions per pass, and the
+/// p99 relative force error of each against direct summation on a sample.
+pub fn kernel_comparison(n: usize, rounds: usize, shape: TreeShape) -> ([f64; 2], u64, [f64; 2]) {
+    let (p, h) = bench_sphere(n);
     let mut rng = rand_pcg::Pcg64::seed_from_u64(99);
     let idx: Vec<usize> = (0..1000.min(n)).map(|_| rng.random_range(0..n)).collect();
     let reference = direct_sum(&p.pos, &p.mass, &idx, h);

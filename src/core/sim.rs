@@ -998,8 +998,13 @@ impl Simulation {
     /// potentials are as old as their steps, the convention of SWIFT's
     /// statistics); no tree walk.
     pub fn energies_as_computed(&self) -> Energies {
+        self.energies_with(&self.particles.pot)
+    }
+
+    /// Energies and momentum at the current time with the potentials `pot`.
+    fn energies_with(&self, pot: &[f64]) -> Energies {
         let vel = self.synchronous_velocities();
-        let mut e = Energies::of(&self.particles.mass, &vel, &self.particles.pot);
+        let mut e = Energies::of(&self.particles.mass, &vel, pot);
         if self.has_thermal_gas() {
             e.thermal = crate::core::hydro::sph::thermal_energy(
                 &self.particles,
@@ -1023,17 +1028,7 @@ impl Simulation {
             self.gravity
                 .accelerations(&self.particles, Some(&stale), None, &mut acc, &mut pot);
         }
-        let vel = self.synchronous_velocities();
-        let mut e = Energies::of(&self.particles.mass, &vel, &pot);
-        if self.has_thermal_gas() {
-            e.thermal = crate::core::hydro::sph::thermal_energy(
-                &self.particles,
-                &self.timeline,
-                self.ti_current,
-                self.gamma(),
-            );
-        }
-        e
+        self.energies_with(&pot)
     }
 }
 
