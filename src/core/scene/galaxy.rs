@@ -388,8 +388,19 @@ pub fn relax(p: Particles, gp: &GalaxyParams) -> Particles {
     };
     let mut sim = Simulation::with_physics(p, physics, time, 0.0);
     let t_end = myr_to_internal(gp.relax_myr);
+    // A line every 10 s of wall time, for runs watched through a log.
+    let mut said = std::time::Instant::now();
     while sim.time() < t_end * (1.0 - 1e-12) {
         sim.step();
+        if said.elapsed().as_secs_f64() >= 10.0 {
+            tracing::info!(
+                "relaxing: t = {:.1} / {} Myr (step {})",
+                crate::core::units::internal_to_myr(sim.time()),
+                gp.relax_myr,
+                sim.step
+            );
+            said = std::time::Instant::now();
+        }
     }
     let vel = sim.synchronous_velocities();
     let mut p = sim.particles;
