@@ -7,7 +7,12 @@ fn main() {
     let path = std::path::PathBuf::from(args.next().expect("checkpoint path"));
     let steps: usize = args.next().map_or(200, |s| s.parse().expect("steps"));
     let cp = baryon::io::checkpoint::load(&path).expect("checkpoint");
-    let mut sim = baryon::core::sim::Simulation::from_state(cp.state);
+    let mut state = cp.state;
+    // GROUP_SIZE=N tries another tree group size (particles sharing a walk).
+    if let Some(g) = std::env::var("GROUP_SIZE").ok().and_then(|v| v.parse().ok()) {
+        state.gravity.params.shape.group_size = g;
+    }
+    let mut sim = baryon::core::sim::Simulation::from_state(state);
     println!("step,n_active,n_active_gas,total_ms,gravity_ms,hydro_ms,h2_cooling_kick_ms,sf_fb_ms");
     for _ in 0..steps {
         let r = sim.step();

@@ -19,7 +19,7 @@ from mcap.stream_reader import StreamReader
 from conftest import ROOT
 
 ARGS = ["--quiet", "--set", "ic.n=3000", "--set", "time.end_myr=100",
-        "--set", "output.checkpoint_every_minutes=0.005", "--set", "output.rerun=false",
+        "--set", "output.checkpoint_every_minutes=0.001", "--set", "output.rerun=false",
         # Clouds at every step, so that the MCAP fills chunks between the kills.
         "--set", "output.record_every_myr=0",
         "--set", "live.enabled=false"]
