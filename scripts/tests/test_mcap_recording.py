@@ -34,6 +34,8 @@ def record(baryon, out):
 
 
 def test_mcap_is_read_by_mcap_ros2_and_rosbags(baryon, tmp_path):
+    import time
+    started_ns = time.time_ns()
     path = record(baryon, tmp_path)
     rows = {int(r["step"]): r for r in csv.DictReader(open(tmp_path / "stats.csv"))}
     with open(path, "rb") as f:
@@ -49,9 +51,14 @@ def test_mcap_is_read_by_mcap_ros2_and_rosbags(baryon, tmp_path):
         assert summary.chunk_indexes and all(ci.compression == "zstd" for ci in summary.chunk_indexes)
         decoded = 0
         per_topic = Counter()
-        for _schema, channel, _msg, m in reader.iter_decoded_messages():
+        for _schema, channel, msg, m in reader.iter_decoded_messages():
             decoded += 1
             per_topic[channel.topic] += 1
+            if channel.topic == "/clock":
+                # Log times on a real clock: the recording's wall-clock start
+                # plus the simulated time at the clock scale (1 Myr per s).
+                offset = msg.log_time - (m.clock.sec * 1_000_000_000 + m.clock.nanosec)
+                assert started_ns <= offset <= time.time_ns(), (offset, started_ns)
             if channel.topic == "/baryon/stats":
                 row = rows[m.step]
                 assert abs(m.e_tot / float(row["e_tot"]) - 1) < 1e-10

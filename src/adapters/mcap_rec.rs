@@ -26,6 +26,9 @@ struct McapWriter {
     channels: BTreeMap<&'static str, u16>,
     sequence: u32,
     last_time: u64,
+    /// Wall-clock time of the recording's start [ns since the Unix epoch]: the
+    /// log times are this plus the simulated time at the clock scale.
+    epoch_ns: u64,
     clock_myr_per_second: f64,
     frame_id: String,
 }
@@ -153,6 +156,9 @@ impl McapWriter {
             channels,
             sequence: 0,
             last_time: 0,
+            epoch_ns: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_nanos() as u64),
             clock_myr_per_second: live.clock_myr_per_second,
             frame_id: live.frame_id.clone(),
         })
@@ -174,10 +180,12 @@ impl McapWriter {
         .map_err(to_io)
     }
 
-    /// Writes one snapshot; log time is the simulated time at the clock scale [ns].
+    /// Writes one snapshot. Its log and publish times are on a real clock, as
+    /// rosbag2 writes them: the wall-clock start of the recording plus the
+    /// simulated time at the clock scale [ns]; the messages keep the sim time.
     fn record(&mut self, s: &Snapshot) -> std::io::Result<()> {
         let stamp = s.stamp(self.clock_myr_per_second);
-        let t = stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64;
+        let t = self.epoch_ns + stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64;
         self.last_time = t;
         for ((key, _, ty), bytes) in TOPICS.iter().zip(s.encode(stamp, &self.frame_id)) {
             // A stats-only snapshot records no clouds (not empty ones).
