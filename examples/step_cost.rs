@@ -9,16 +9,20 @@ fn main() {
     let cp = baryon::io::checkpoint::load(&path).expect("checkpoint");
     let mut state = cp.state;
     // GROUP_SIZE=N tries another tree group size (particles sharing a walk).
-    if let Some(g) = std::env::var("GROUP_SIZE").ok().and_then(|v| v.parse().ok()) {
+    if let Some(g) = std::env::var("GROUP_SIZE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
         state.gravity.params.shape.group_size = g;
     }
     let mut sim = baryon::core::sim::Simulation::from_state(state);
-    println!("step,n_active,n_active_gas,total_ms,gravity_ms,hydro_ms,h2_cooling_kick_ms,sf_fb_ms");
+    println!("step,n_active,n_active_gas,total_ms,gravity_ms,hydro_ms,h2_cooling_kick_ms,sf_fb_ms,sph_prepare_ms,sph_density_ms,sph_forces_ms");
     for _ in 0..steps {
         let r = sim.step();
         let t = r.timings;
+        let sph = sim.hydro.as_ref().map_or([0.0; 3], |h| h.stats.seconds);
         println!(
-            "{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3}",
+            "{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3}",
             r.step,
             r.n_active,
             r.n_active_gas,
@@ -26,7 +30,10 @@ fn main() {
             1e3 * t.gravity,
             1e3 * t.hydro,
             1e3 * t.h2_cooling_kick,
-            1e3 * t.star_formation_feedback
+            1e3 * t.star_formation_feedback,
+            1e3 * sph[0],
+            1e3 * sph[1],
+            1e3 * sph[2]
         );
     }
 }

@@ -218,14 +218,19 @@ impl Hydro {
         let clock = std::time::Instant::now();
         let pred = Self::predict(p, tl, ti);
         let tree = Tree::build(&p.pos[..ng], &p.mass[..ng], self.params.shape);
-        let order: Vec<usize> = tree.order.iter().map(|&i| i as usize).collect();
+        // The gathers into tree order run over every gas particle each step:
+        // in parallel (element-wise, so the result is the same).
+        let order: Vec<usize> = tree.order.par_iter().map(|&i| i as usize).collect();
         let targets: Vec<usize> = (0..ng).filter(|&k| active[order[k]]).collect();
-        let mut h: Vec<f64> = order.iter().map(|&i| pred.h[i]).collect();
-        let mut rho: Vec<f64> = order.iter().map(|&i| pred.rho[i]).collect();
-        let mut f_grad: Vec<f64> = order.iter().map(|&i| p.gas.f_grad[i]).collect();
+        let gather = |f: &(dyn Fn(usize) -> f64 + Sync)| -> Vec<f64> {
+            order.par_iter().map(|&i| f(i)).collect()
+        };
+        let mut h = gather(&|i| pred.h[i]);
+        let mut rho = gather(&|i| pred.rho[i]);
+        let mut f_grad = gather(&|i| p.gas.f_grad[i]);
         let dp = self.density_params();
         let guesses: Vec<f64> = targets.iter().map(|&k| h[k]).collect();
-        let vel: Vec<DVec3> = order.iter().map(|&i| pred.vel[i]).collect();
+        let vel: Vec<DVec3> = order.par_iter().map(|&i| pred.vel[i]).collect();
         let t_tree = clock.elapsed().as_secs_f64();
         let dens = density_all(&tree, &self.boundary, &targets, &guesses, &dp, Some(&vel));
         let t_density = clock.elapsed().as_secs_f64();
@@ -238,11 +243,11 @@ impl Hydro {
         }
         let hmax = cell_h_max(&tree, &h);
         let (pressure, sound_speed): (Vec<f64>, Vec<f64>) = order
-            .iter()
+            .par_iter()
             .zip(&rho)
             .map(|(&i, &r)| self.pressure_and_sound_speed(pred.entropy[i], r))
             .unzip();
-        let bins: Vec<u8> = order.iter().map(|&i| p.time_bin[i]).collect();
+        let bins: Vec<u8> = order.par_iter().map(|&i| p.time_bin[i]).collect();
         let t_now = tl.time(ti);
         let decoupled: Vec<bool> = if p.gas.decoupled_until.iter().any(|&u| u > t_now) {
             order
@@ -263,7 +268,7 @@ impl Hydro {
             decoupled: &decoupled,
             boundary: self.boundary,
         };
-        let mut bal: Vec<f64> = order.iter().map(|&i| p.gas.balsara[i]).collect();
+        let mut bal = gather(&|i| p.gas.balsara[i]);
         for (&k, d) in targets.iter().zip(&dens) {
             bal[k] = balsara(d.div_v, d.curl_v.length(), sound_speed[k], h[k]);
         }
