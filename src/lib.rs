@@ -6,11 +6,11 @@
 //! with individual power-of-two time steps, driven by scene files.
 //!
 //! Layers, each importing only those above it: [`core`] is the numerical
-//! engine and imports no I/O; [`params`] the run-time parameter table;
-//! [`snapshot`] what is published of a state; [`observe`] the observer
-//! contract; [`config`] the scene files (data and validation); [`setup`]
-//! config → initial conditions and simulation; [`io`] the run's files;
-//! [`runner`] drives a run and hands each step to observers; [`adapters`] the
+//! engine and imports no I/O; [`config`] the scene files (data and
+//! validation); [`params`] the run-time parameter table; [`interfaces`] the
+//! ROS 2 messages; [`snapshot`] what is published of a state; [`observe`] the
+//! observer contract; [`io`] the run's files; [`setup`] config → initial
+//! conditions and simulation; [`runner`] drives a run and hands each step to observers; [`adapters`] the
 //! live nodes and recordings; [`outputs`] builds every output of a run in one
 //! place; [`bench`] the benchmark suites.
 

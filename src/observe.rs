@@ -3,7 +3,7 @@
 //! and the [`Cadence`] of simulated time on which most of them write. A leaf:
 //! it knows the core's state and the published [`Snapshot`], nothing of the run.
 
-use crate::core::diagnostics::Energies;
+use crate::core::diagnostics::{Census, Energies};
 use crate::core::sim::{Simulation, StepReport};
 use crate::params::Change;
 use crate::snapshot::Snapshot;
@@ -24,6 +24,7 @@ pub struct Frame<'a> {
     pub parameters: &'a [(String, f64)],
     /// The snapshot of this frame, built once for all observers that ask.
     cache: std::cell::RefCell<Vec<(usize, std::sync::Arc<Snapshot>)>>,
+    census: std::cell::OnceCell<Census>,
 }
 
 impl<'a> Frame<'a> {
@@ -44,7 +45,13 @@ impl<'a> Frame<'a> {
             changes,
             parameters,
             cache: Default::default(),
+            census: Default::default(),
         }
+    }
+
+    /// The global numbers of this frame's state, computed once for all observers.
+    pub fn census(&self) -> Census {
+        *self.census.get_or_init(|| self.sim.census())
     }
 
     /// The published form of this frame (stats and clouds of at most
@@ -57,6 +64,7 @@ impl<'a> Frame<'a> {
         let s = std::sync::Arc::new(Snapshot::new(
             self.sim,
             &self.report,
+            &self.census(),
             self.energies,
             self.wall_s,
             self.parameters,
@@ -112,24 +120,15 @@ impl Cadence {
         }
     }
 
-    /// The cadence of a run resumed at time `t` [internal]: as the
-    /// uninterrupted run has it after its step at `t`, next due at the first
-    /// multiple after `t`.
-    pub fn resumed(every: f64, t: f64) -> Self {
+    /// The cadence of a fresh run (`resume` `None`), or of one resumed at time
+    /// `resume` [internal]: as the uninterrupted run has it after its step
+    /// there, next due at the first multiple after it.
+    pub fn starting(every: f64, resume: Option<f64>) -> Self {
         let mut c = Self::new(every);
-        if every > 0.0 {
+        if let (Some(t), true) = (resume, every > 0.0) {
             c.next = ((t / every + 1e-9).floor() + 1.0) * every;
         }
         c
-    }
-
-    /// The cadence of a fresh run (`resume` `None`) or of one resumed at
-    /// time `resume` [internal].
-    pub fn starting(every: f64, resume: Option<f64>) -> Self {
-        match resume {
-            Some(t) => Self::resumed(every, t),
-            None => Self::new(every),
-        }
     }
 
     /// Whether time `t` reaches the next multiple after the last one fired.

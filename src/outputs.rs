@@ -37,16 +37,6 @@ impl Options {
             rerun_connect: None,
         }
     }
-
-    /// Files only (stats.csv, tables, snapshots): what a bench of the step writes.
-    pub fn files() -> Self {
-        Self {
-            live: false,
-            recordings: false,
-            checkpoints: false,
-            ..Self::run()
-        }
-    }
 }
 
 /// `error` with what was being done in front: `creating out/run.mcap: …`.
@@ -57,7 +47,7 @@ fn context(what: String) -> impl FnOnce(std::io::Error) -> std::io::Error {
 /// The files every run writes in `dir`: stats.csv, the HDF5 snapshots and the
 /// galaxy's diagnostics tables, as `cfg.output` asks; for a run resumed from
 /// the checkpoint of `resume` = (step, time [internal]) continued after it.
-pub fn file_outputs(
+fn file_outputs(
     cfg: &Config,
     dir: &Path,
     resume: Option<(u64, f64)>,
@@ -204,6 +194,7 @@ fn recordings(
         #[cfg(not(feature = "rerun"))]
         notes.push("output: this build has no `rerun` feature; no run.rrd is written".into());
     }
+    // Unused in the builds without one of the two features.
     let _ = (&file, &notes);
     Ok(())
 }
@@ -243,6 +234,7 @@ fn recording_estimate(cfg: &Config, runner: &Runner, free: Option<u64>) -> Strin
     let snap = crate::snapshot::Snapshot::new(
         sim,
         &report,
+        &sim.census(),
         None,
         0.0,
         &runner.parameters,
@@ -251,8 +243,18 @@ fn recording_estimate(cfg: &Config, runner: &Runner, free: Option<u64>) -> Strin
     let bytes = snap.encode(snap.stamp(1.0), &cfg.live.frame_id);
     // Both recordings hold the clouds (MCAP compresses them little: float noise).
     let recordings = (cfg.output.mcap as u64 + cfg.output.rerun as u64) as f64;
-    let cloud: usize = bytes[4..].iter().map(|b| b.len()).sum();
-    let scalars: usize = bytes[..4].iter().map(|b| b.len()).sum::<usize>() + 9 * 64;
+    use crate::interfaces::messages::{PointCloud2, RosMessage};
+    let is_cloud = |ty: &str| ty == PointCloud2::TYPE;
+    let size_of = |cloud: bool| -> usize {
+        crate::snapshot::TOPICS
+            .iter()
+            .zip(&bytes)
+            .filter(|((_, _, ty), _)| is_cloud(ty) == cloud)
+            .map(|(_, b)| b.len())
+            .sum()
+    };
+    // The scalars: the MCAP's stats topics and the Rerun plots (9 series, ~64 B each).
+    let (cloud, scalars) = (size_of(true), size_of(false) + 9 * 64);
     let per_myr = if cfg.output.record_every_myr > 0.0 {
         recordings * cloud as f64 / cfg.output.record_every_myr
     } else {

@@ -68,8 +68,8 @@ pub enum Apply {
     Sim(fn(&mut Simulation, f64)),
     /// The runner's own state (`run.paused`).
     Runner,
-    /// The observers only (the live node's rates and budgets), through
-    /// [`crate::observe::Observer::on_parameter`].
+    /// The observers only (the live node's rates and budgets), through their
+    /// `on_parameter`.
     Observers,
 }
 

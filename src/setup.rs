@@ -21,7 +21,6 @@ use crate::core::scene::slab::{h2_slab, SlabParams};
 use crate::core::scene::star_forming::{feedback_blast, sf_box, UniformGas};
 use crate::core::scene::Module;
 use crate::core::sim::{Physics, Simulation, TimeParams};
-use crate::core::space::Boundary;
 use crate::core::star_formation::SfParams;
 use crate::core::tree::walk::Opening;
 use crate::core::tree::TreeShape;
@@ -83,7 +82,7 @@ pub fn initial_state(cfg: &Config) -> Result<(Particles, f64), ConfigError> {
     if let IcConfig::File { path } = &cfg.ic {
         #[cfg(feature = "hdf5")]
         {
-            let l = crate::io::hdf5::read(path, cfg.hydro.gamma, &boundary(cfg))
+            let l = crate::io::hdf5::read(path, cfg.hydro.gamma, &cfg.ic.boundary())
                 .map_err(|e| ConfigError::InitialConditions(e.to_string()))?;
             return Ok((l.particles, l.time));
         }
@@ -329,7 +328,12 @@ fn listed(cfg: &Config, list: &[ListedParticle]) -> Particles {
         }
     }
     if !u.is_empty() {
-        crate::core::scene::gas::entropy_for_energies(&mut p, &boundary(cfg), cfg.hydro.gamma, &u);
+        crate::core::scene::gas::entropy_for_energies(
+            &mut p,
+            &cfg.ic.boundary(),
+            cfg.hydro.gamma,
+            &u,
+        );
     }
     p
 }
@@ -342,11 +346,6 @@ fn uniform_gas(cfg: &Config, n_side: usize, size: f64, n_h: f64, t: f64) -> Unif
         temperature_k: t,
         gamma: cfg.hydro.gamma,
     }
-}
-
-/// The boundary conditions of the scene: periodic for the test boxes, open otherwise.
-pub fn boundary(cfg: &Config) -> Boundary {
-    cfg.ic.boundary()
 }
 
 /// SPH parameters in internal units (`None` when the scene has no `hydro`).
@@ -372,7 +371,7 @@ pub fn physics(cfg: &Config) -> Physics {
         gravity_model,
         gravity,
         hydro: hydro_params(cfg),
-        boundary: boundary(cfg),
+        boundary: cfg.ic.boundary(),
         cooling_floor_k: cfg.has(Module::Cooling).then_some(cfg.cooling.floor_k),
         cooling_hd: cfg.cooling.hd,
         h2: cfg.has(Module::H2).then(|| cfg.h2),

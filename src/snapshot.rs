@@ -2,7 +2,7 @@
 //! particle clouds, built on the simulation thread from the state (cheap copies),
 //! encoded and sent elsewhere.
 
-use crate::core::diagnostics::Energies;
+use crate::core::diagnostics::{Census, Energies};
 use crate::core::particles::{Particles, Species};
 use crate::core::sim::{Simulation, StepReport};
 use crate::core::units::{internal_to_myr, n_h_cm3, temperature_k_h2, MASS_UNIT_MSUN};
@@ -202,19 +202,19 @@ fn star_cloud(p: &Particles, t: f64, max: usize) -> Cloud {
 
 impl Snapshot {
     /// What is published after step `report` of `sim`: the global statistics
-    /// (energies NaN where `energies` is `None`), the run-time `parameters`, and
+    /// (`census`; energies NaN where `energies` is `None`), the run-time `parameters`, and
     /// clouds of at most `max_points` points each (none at all for 0: a
     /// stats-only snapshot).
     pub fn new(
         sim: &Simulation,
         report: &StepReport,
+        c: &Census,
         energies: Option<Energies>,
         wall_s: f64,
         parameters: &[(String, f64)],
         max_points: usize,
     ) -> Snapshot {
         let p = &sim.particles;
-        let c = sim.census();
         let e = energies.map_or([f64::NAN; 4], |e| {
             [e.kinetic, e.potential, e.thermal, e.total()]
         });
@@ -238,29 +238,22 @@ impl Snapshot {
             parameter_names: parameters.iter().map(|(n, _)| n.clone()).collect(),
             parameter_values: parameters.iter().map(|(_, v)| *v).collect(),
         };
-        if max_points == 0 {
-            return Snapshot {
-                step: report.step,
-                t_myr: stats.t_myr,
-                stats,
-                gas: Cloud::default(),
-                stars: Cloud::default(),
-                dark_matter: Cloud::default(),
-                clouds: false,
-            };
-        }
+        let clouds = max_points > 0;
+        let built = |make: &dyn Fn() -> Cloud| if clouds { make() } else { Cloud::default() };
         Snapshot {
             step: report.step,
             t_myr: stats.t_myr,
             stats,
-            clouds: true,
-            gas: if sim.has_thermal_gas() {
-                gas_cloud(p, sim.gamma(), max_points)
-            } else {
-                cloud(p, &[Species::Gas], max_points)
-            },
-            stars: star_cloud(p, sim.time(), max_points),
-            dark_matter: cloud(p, &[Species::DarkMatter], max_points),
+            clouds,
+            gas: built(&|| {
+                if sim.has_thermal_gas() {
+                    gas_cloud(p, sim.gamma(), max_points)
+                } else {
+                    cloud(p, &[Species::Gas], max_points)
+                }
+            }),
+            stars: built(&|| star_cloud(p, sim.time(), max_points)),
+            dark_matter: built(&|| cloud(p, &[Species::DarkMatter], max_points)),
         }
     }
 }

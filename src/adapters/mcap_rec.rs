@@ -187,9 +187,9 @@ impl McapWriter {
         let stamp = s.stamp(self.clock_myr_per_second);
         let t = self.epoch_ns + stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64;
         self.last_time = t;
-        for ((key, _, ty), bytes) in TOPICS.iter().zip(s.encode(stamp, &self.frame_id)) {
-            // A stats-only snapshot records no clouds (not empty ones).
-            if s.clouds || *ty != crate::interfaces::messages::PointCloud2::TYPE {
+        for ((key, _, _), bytes) in TOPICS.iter().zip(s.encode(stamp, &self.frame_id)) {
+            // A stats-only snapshot has no cloud bytes: nothing is recorded for them.
+            if !bytes.is_empty() {
                 self.write(key, t, &bytes)?;
             }
         }

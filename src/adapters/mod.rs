@@ -1,7 +1,5 @@
 //! Observers that carry a run outward, each behind its cargo feature.
 
-#[cfg(all(feature = "ros2", feature = "mcap", feature = "rerun"))]
-pub mod bench_live;
 #[cfg(feature = "ros2")]
 pub mod dds_node;
 #[cfg(feature = "ros2")]

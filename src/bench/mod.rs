@@ -8,6 +8,8 @@ pub mod cooling;
 pub mod galaxy;
 pub mod gravity;
 pub mod hydro;
+#[cfg(all(feature = "ros2", feature = "mcap", feature = "rerun"))]
+pub mod live;
 pub mod starformation;
 
 use std::io::Write;

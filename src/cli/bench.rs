@@ -141,7 +141,7 @@ pub fn bench(c: BenchCommand) -> anyhow::Result<()> {
             out,
         } => {
             #[cfg(all(feature = "ros2", feature = "mcap", feature = "rerun"))]
-            baryon::adapters::bench_live::run(n, steps, points, &endpoint, &out)?;
+            baryon::bench::live::run(n, steps, points, &endpoint, &out)?;
             #[cfg(not(all(feature = "ros2", feature = "mcap", feature = "rerun")))]
             {
                 let _ = (n, steps, points, endpoint, out);

@@ -37,7 +37,7 @@ pub fn make_ic(path: PathBuf, set: Vec<String>, out: Option<PathBuf>) -> anyhow:
     if let Some(out) = out {
         #[cfg(feature = "hdf5")]
         {
-            baryon::core::scene::gas::fill_densities(&mut p, &baryon::setup::boundary(&cfg));
+            baryon::core::scene::gas::fill_densities(&mut p, &cfg.ic.boundary());
             let header = baryon::io::hdf5::Header {
                 time: 0.0,
                 step: 0,

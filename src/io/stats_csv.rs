@@ -50,7 +50,7 @@ impl Observer for StatsCsv {
             .iter()
             .map(|c| format!("{}={}", c.name, c.value))
             .collect();
-        let c = f.sim.census();
+        let c = f.census();
         writeln!(
             self.out,
             "{},{:.9e},{:.6e},{},{},{:.12e},{:.12e},{:.12e},{:.12e},{:.6e},{:.6e},{:.6e},{:.6e},{:.9e},{:.9e},{:.6e},{:.6e},{},{:.6e},{:.6e},{:.4},{}",

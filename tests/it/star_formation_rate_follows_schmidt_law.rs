@@ -184,7 +184,7 @@ fn unequal_masses_keep_the_kernel_mass() {
         "some gas lost mass to stars"
     );
     let target = cfg.hydro.neighbours * m0;
-    let boundary = baryon::setup::boundary(&cfg);
+    let boundary = cfg.ic.boundary();
     let mut worst = 0.0f64;
     for i in (0..ng).filter(|&i| sim.active()[i]) {
         let h = p.gas.h[i];

@@ -7,7 +7,7 @@
 //! and averaged. Each row gives the mean step time and the overhead against
 //! the baseline.
 
-use crate::bench::gravity::three_species_sphere;
+use super::gravity::three_species_sphere;
 use crate::config::Config;
 use crate::core::gravity::GravityModel;
 use crate::core::sim::Simulation;
@@ -97,7 +97,7 @@ pub fn live_bench(
     let bytes = received.load(Ordering::Relaxed);
 
     // The worst case: full clouds at every step.
-    let every_step = super::Recording {
+    let every_step = crate::adapters::Recording {
         every: 1,
         clouds_every_myr: 0.0,
         max_points: points,
@@ -157,7 +157,7 @@ pub fn run(
         3 * n
     );
     let rows = live_bench(n, steps, points, endpoint, out);
-    let mut csv = crate::bench::Table::create(
+    let mut csv = super::Table::create(
         out,
         "live.csv",
         "configuration,step_s,overhead,bytes_received",
