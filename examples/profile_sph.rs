@@ -26,6 +26,7 @@ fn main() {
                     .map(|s| s.parse().unwrap())
                     .unwrap_or(8),
                 group_size: 64,
+                ..Default::default()
             },
             ..Default::default()
         }),

@@ -19,6 +19,11 @@ fn main() {
     println!("step,n_active,n_active_gas,total_ms,gravity_ms,hydro_ms,h2_cooling_kick_ms,sf_fb_ms,sph_prepare_ms,sph_density_ms,sph_forces_ms");
     for _ in 0..steps {
         let r = sim.step();
+        let gas = sim.hydro.as_ref().map_or(0, |h| h.kept.builds);
+        eprintln!(
+            "step {} builds gravity {} gas {} stars formed {}",
+            r.step, sim.gravity.kept.builds, gas, r.stars_formed
+        );
         let t = r.timings;
         let sph = sim.hydro.as_ref().map_or([0.0; 3], |h| h.stats.seconds);
         println!(

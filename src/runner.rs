@@ -4,11 +4,16 @@
 
 use crate::core::diagnostics::Energies;
 use crate::core::particles::Species;
-use crate::core::sim::{Simulation, StepReport};
+use crate::core::sim::{SimState, Simulation, StepReport};
 use crate::observe::{named, Frame, Observer};
 use crate::params::{Apply, Change, Value};
 use std::sync::mpsc::{channel, Receiver, Sender};
 use std::time::{Duration, Instant};
+
+/// Steps between two copies of the last good state (while checkpoints are on):
+/// a failing step then loses at most this many steps, and the copy of the
+/// whole state is not paid at every step.
+pub const GUARD_EVERY: u64 = 32;
 
 /// A run with its observers.
 pub struct Runner {
@@ -30,8 +35,12 @@ pub struct Runner {
     /// Checkpoint file and wall-clock interval (`None`: no checkpoints); one is
     /// also written when the run ends, by Ctrl-C or at its end time.
     pub checkpoint: Option<(std::path::PathBuf, Option<Duration>)>,
-    /// Set when a step failed: the checkpoint then holds the state before it.
+    /// Set when a step failed: the checkpoint then holds the last good state.
     failed: bool,
+    /// The last good state and its parameter values, kept while checkpoints
+    /// are on: refreshed every [`GUARD_EVERY`] steps and after every parameter
+    /// change (a copy of the whole state, so not every step).
+    guard: Option<(SimState, Vec<(String, f64)>)>,
     started: Instant,
     commands: Receiver<Change>,
     sender: Sender<Change>,
@@ -50,6 +59,7 @@ impl Runner {
             parameters: Vec::new(),
             checkpoint: None,
             failed: false,
+            guard: None,
             started: Instant::now(),
             commands,
             sender,
@@ -127,18 +137,29 @@ impl Runner {
             std::thread::sleep(Duration::from_millis(20));
             return Ok(None);
         }
-        // With checkpoints on, the state before the step is kept so that a step
-        // that produces a non-finite value leaves the last good state on disk.
-        let before = self.checkpoint.as_ref().map(|_| self.sim.state());
+        // With checkpoints on, a recent good state is kept so that a step that
+        // produces a non-finite value leaves it on disk.
+        if self.checkpoint.is_some() {
+            let stale = self
+                .guard
+                .as_ref()
+                .is_none_or(|(g, _)| self.sim.step >= g.step + GUARD_EVERY);
+            if stale || !changes.is_empty() {
+                self.guard = Some((self.sim.state(), self.parameters.clone()));
+            }
+        }
         let report = self.sim.step();
         // A non-finite state is never handed to the observers.
         if let Err(e) = self.sim.check_finite() {
-            if let (Some((path, _)), Some(state)) = (&self.checkpoint, before) {
-                let saved =
-                    crate::io::checkpoint::save_state_anywhere(path, state, &self.parameters)?;
+            if let (Some((path, _)), Some((state, parameters))) =
+                (&self.checkpoint, self.guard.take())
+            {
+                let step = state.step;
+                let saved = crate::io::checkpoint::save_state_anywhere(path, state, &parameters)?;
                 self.failed = true;
                 return Err(std::io::Error::other(format!(
-                    "{e}; the state before this step is saved in {}",
+                    "{e}; the last good state (step {step}, {} step(s) before this one) is saved in {}",
+                    report.step - step,
                     saved.display()
                 )));
             }

@@ -57,6 +57,7 @@ pub fn gravity(cfg: &Config) -> (GravityModel, GravityParams) {
             shape: TreeShape {
                 leaf_size: g.leaf_size,
                 group_size: g.group_size,
+                rebuild_fraction: g.tree_rebuild_fraction,
             },
         },
     )
@@ -360,6 +361,10 @@ pub fn hydro_params(cfg: &Config) -> Option<HydroParams> {
         h_tolerance: h.h_tolerance,
         h_max: h.h_max_kpc,
         limiter_bins: (h.limiter_bins > 0).then_some(h.limiter_bins),
+        shape: TreeShape {
+            rebuild_fraction: cfg.gravity.tree_rebuild_fraction,
+            ..TreeShape::default()
+        },
         ..Default::default()
     })
 }

@@ -120,6 +120,7 @@ pub fn bench(c: BenchCommand) -> anyhow::Result<()> {
             baryon::core::tree::TreeShape {
                 leaf_size,
                 group_size,
+                ..Default::default()
             },
         )?,
         BenchCommand::Hydro { out } => b::hydro::run(&out)?,

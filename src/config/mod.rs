@@ -367,6 +367,11 @@ pub struct GravityConfig {
     pub leaf_size: usize,
     /// Largest number of particles sharing one walk (default 64).
     pub group_size: usize,
+    /// Rebuild the gravity and gas trees once forces were computed on them for
+    /// this fraction of their particles since the build, and refit them to the
+    /// drifted positions at the other steps (GADGET-2's
+    /// `TreeDomainUpdateFrequency`; default 0.1, in [0, 10]; 0 rebuilds every step).
+    pub tree_rebuild_fraction: f64,
 }
 
 impl Default for GravityConfig {
@@ -379,6 +384,7 @@ impl Default for GravityConfig {
             softening_kpc: 0.01,
             leaf_size: 8,
             group_size: 64,
+            tree_rebuild_fraction: crate::core::tree::DEFAULT_REBUILD_FRACTION,
         }
     }
 }
@@ -672,6 +678,11 @@ impl GravityConfig {
             "gravity.group_size",
             g.group_size,
             "an integer in [gravity.leaf_size, 4096]",
+        )?;
+        in_range(
+            "gravity.tree_rebuild_fraction",
+            g.tree_rebuild_fraction,
+            crate::core::tree::REBUILD_FRACTION_RANGE,
         )?;
         Ok(())
     }

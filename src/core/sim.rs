@@ -11,7 +11,7 @@ use crate::core::integrator::{allowed_bin, gravity_dt, ticks, TimeLine, MAX_BIN}
 use crate::core::particles::{GasFields, Particles, Species};
 use crate::core::space::Boundary;
 use crate::core::star_formation::{GasState, Outcome, SfParams};
-use crate::core::tree::morton;
+use crate::core::tree::{morton, KeptTree, TreeLayout};
 use crate::core::units::{GAMMA_MONATOMIC, MASS_UNIT_MSUN};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -168,8 +168,9 @@ pub struct NonFinite {
 }
 
 /// Everything a run needs to continue bit-identically: the particle state, the
-/// clock, the physics parameters as they are now (run-time changes included)
-/// and the totals. Derived state (trees, the cooling table) is rebuilt.
+/// clock, the physics parameters as they are now (run-time changes included),
+/// the totals, and the partitions of the kept trees (their moments and the
+/// cooling table are rebuilt).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SimState {
     /// All particles.
@@ -202,6 +203,19 @@ pub struct SimState {
     pub star_totals: StarTotals,
     /// Id of the next star.
     pub next_id: u64,
+    /// The kept trees' partitions.
+    pub trees: TreeStates,
+}
+
+/// The kept trees as a checkpoint holds them: each one's layout and the
+/// forces computed on it since its build (so the resumed run refits and
+/// rebuilds them at the same steps as the run it continues).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TreeStates {
+    /// The gravity tree over every particle.
+    pub gravity: Option<(TreeLayout, u64)>,
+    /// The gas tree.
+    pub gas: Option<(TreeLayout, u64)>,
 }
 
 /// The gravity solver as a checkpoint holds it.
@@ -423,6 +437,10 @@ impl Simulation {
             active: self.active.clone(),
             star_totals: self.star_totals,
             next_id: self.next_id,
+            trees: TreeStates {
+                gravity: self.gravity.kept.saved(),
+                gas: self.hydro.as_ref().and_then(|h| h.kept.saved()),
+            },
         }
     }
 
@@ -430,14 +448,31 @@ impl Simulation {
     /// step is the one the checkpointed run would have taken.
     pub fn from_state(s: SimState) -> Self {
         let gamma = s.hydro.map_or(GAMMA_MONATOMIC, |h| h.params.gamma);
+        let p = &s.particles;
+        let ng = p.count(Species::Gas);
         let hydro = s.hydro.map(|hs| {
-            let mut h = Hydro::new(hs.params, s.boundary, &s.particles);
+            let mut h = Hydro::new(hs.params, s.boundary, p);
             h.params = hs.params;
             h.kernel_mass = hs.kernel_mass;
+            h.kept = KeptTree::restored(
+                s.trees.gas.as_ref(),
+                &p.pos[..ng],
+                &p.mass[..ng],
+                hs.params.shape,
+            );
             h
         });
+        let mut gravity = Gravity::new(s.gravity.model, s.gravity.params);
+        if gravity.model == GravityModel::Tree {
+            gravity.kept = KeptTree::restored(
+                s.trees.gravity.as_ref(),
+                &p.pos,
+                &p.mass,
+                s.gravity.params.shape,
+            );
+        }
         Self {
-            gravity: Gravity::new(s.gravity.model, s.gravity.params),
+            gravity,
             hydro,
             cooling: s.cooling.map(|cs| {
                 let mut c = Cooling::with_options(cs.floor_k, cs.gamma, cs.hd, true);
@@ -531,6 +566,7 @@ impl Simulation {
             && self.step.is_multiple_of(self.time_params.reorder_every)
         {
             reorder_along_curve(&mut self.particles);
+            self.invalidate_trees();
         }
         let boundary = self.boundary;
         let p = &mut self.particles;
@@ -690,6 +726,13 @@ impl Simulation {
         if !converted.is_empty() {
             let perm = p.convert_gas_to_stars(&converted, t);
             self.active = perm.iter().map(|&k| self.active[k]).collect();
+            // The gravity tree keeps its cells (same positions and masses); the
+            // gas tree lost particles and is rebuilt.
+            let mut new_of_old = vec![0; perm.len()];
+            for (k, &old) in perm.iter().enumerate() {
+                new_of_old[old] = k;
+            }
+            self.gravity.kept.renumber(&new_of_old);
             let first = p.len() - converted.len();
             for (k, &(v, h, n_h, m)) in conv_info.iter().enumerate() {
                 let i = first + k;
@@ -951,7 +994,8 @@ impl Simulation {
     fn compute_forces(&mut self, timings: &mut StepTimings) -> Vec<u8> {
         let clock = std::time::Instant::now();
         let p = &mut self.particles;
-        self.gravity.prepare(p);
+        let n_active = self.active.iter().filter(|&&a| a).count();
+        self.gravity.update(p, n_active);
         let old: Vec<f64> = p.acc.iter().map(|a| a.length()).collect();
         // Inactive particles keep their accelerations; the gas prediction below
         // still reads the old ones from `p.acc`.
@@ -990,6 +1034,15 @@ impl Simulation {
                 p.vel[i] - p.acc[i] * (t_mid - t)
             })
             .collect()
+    }
+
+    /// Drops the kept gravity and gas trees (after the particles were
+    /// reordered): the next step builds them anew.
+    fn invalidate_trees(&mut self) {
+        self.gravity.kept.invalidate();
+        if let Some(h) = &mut self.hydro {
+            h.kept.invalidate();
+        }
     }
 
     /// Kinetic, potential and total energy and total momentum at the current

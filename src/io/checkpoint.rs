@@ -9,7 +9,7 @@ use std::io::Write;
 use std::path::Path;
 
 /// Format version written in every checkpoint.
-pub const VERSION: u32 = 1;
+pub const VERSION: u32 = 2;
 
 /// What a checkpoint holds.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -113,6 +113,19 @@ pub fn load(path: &Path) -> Result<Checkpoint, CheckpointError> {
         path: path.display().to_string(),
         source,
     })?;
+    // The version comes first (bincode's u32 prefix): an older file is named
+    // as such rather than failing somewhere inside the state.
+    if let Ok(v) = bincode::deserialize::<u32>(&bytes) {
+        if v != VERSION {
+            return Err(CheckpointError::Decode {
+                path: path.display().to_string(),
+                reason: format!(
+                    "written in format version {v} by another baryon; run it with that \
+                     version, or start again from the scene"
+                ),
+            });
+        }
+    }
     let cp: Checkpoint = bincode::deserialize(&bytes).map_err(|e| CheckpointError::Decode {
         path: path.display().to_string(),
         reason: e.to_string(),

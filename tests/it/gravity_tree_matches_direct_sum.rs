@@ -87,3 +87,64 @@ fn gravity_tree_matches_direct_sum() {
     println!("relative 0.0025: p99 {p99:.2e}");
     assert!(p99 < 0.01, "relative criterion p99 {p99}");
 }
+
+/// A tree refitted to moved particles (its cells kept, their moments and boxes
+/// recomputed) is as accurate as a tree built on the new positions: each
+/// particle moves along its velocity for 0.2 of the half-mass crossing time,
+/// then both trees are compared with the direct sum at θ = 0.7. The stale
+/// partition only costs more interactions.
+#[test]
+fn refitted_tree_keeps_its_accuracy() {
+    let mut p = plummer(
+        &PlummerParams {
+            n: 20_000,
+            mass: 1.0,
+            scale_radius: 1.0,
+            truncation: 30.0,
+        },
+        11,
+    );
+    let h = support_for_epsilon(0.01);
+    let mut tree = Tree::build(&p.pos, &p.mass, TreeShape::default());
+    // Plummer units here have G = 43007.1 and M = 1: the half-mass crossing
+    // time is ~ r_h / sqrt(G M / r_h) with r_h ~ 1.3.
+    let t_cross = 1.3 / (baryon::core::units::G / 1.3).sqrt();
+    for (x, v) in p.pos.iter_mut().zip(&p.vel) {
+        *x += *v * 0.2 * t_cross;
+    }
+    tree.refit(&p.pos, &p.mass);
+    let fresh = Tree::build(&p.pos, &p.mass, TreeShape::default());
+    let sample: Vec<usize> = (0..p.len()).step_by(17).collect();
+    let reference = direct_sum(&p.pos, &p.mass, &sample, h);
+    let n = p.len();
+    let err = |t: &Tree| {
+        let mut acc = vec![DVec3::ZERO; n];
+        let mut pot = vec![0.0; n];
+        let stats = tree_gravity(
+            t,
+            Opening::Geometric { theta: 0.7 },
+            h,
+            None,
+            None,
+            &mut acc,
+            &mut pot,
+        );
+        let e: Vec<f64> = sample
+            .iter()
+            .zip(&reference)
+            .map(|(&i, (a, _))| (acc[i] - *a).length() / a.length())
+            .collect();
+        (percentile(e, 0.99), stats.interactions())
+    };
+    let (refit, n_refit) = err(&tree);
+    let (built, n_built) = err(&fresh);
+    println!(
+        "theta 0.7 after 0.2 t_cross: p99 refitted {refit:.2e} ({n_refit} interactions), fresh {built:.2e} ({n_built})"
+    );
+    assert!(refit < 0.01, "refitted tree p99 {refit}");
+    assert!(refit < 1.5 * built, "refitted {refit} vs fresh {built}");
+    assert!(
+        n_refit >= n_built,
+        "a stale partition cannot walk fewer cells"
+    );
+}

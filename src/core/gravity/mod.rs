@@ -9,7 +9,7 @@ pub mod softening;
 
 use crate::core::particles::Particles;
 use crate::core::tree::walk::{tree_gravity, Opening, WalkStats};
-use crate::core::tree::{Tree, TreeShape};
+use crate::core::tree::{KeptTree, Tree, TreeShape};
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -50,15 +50,17 @@ pub enum GravityModel {
     Direct,
 }
 
-/// The gravity solver of a run: a model, its parameters, and the last tree built.
+/// The gravity solver of a run: a model, its parameters, and the tree kept
+/// between steps.
 #[derive(Clone, Debug)]
 pub struct Gravity {
     /// The model in use.
     pub model: GravityModel,
     /// Its parameters (may change between steps).
     pub params: GravityParams,
-    /// The tree of the last force computation (tree model only).
-    pub tree: Option<Tree>,
+    /// The tree of the last force computation (tree model only), rebuilt or
+    /// refitted each step.
+    pub kept: KeptTree,
     /// Counts of the last walk.
     pub last_walk: WalkStats,
 }
@@ -69,15 +71,32 @@ impl Gravity {
         Self {
             model,
             params,
-            tree: None,
+            kept: KeptTree::default(),
             last_walk: WalkStats::default(),
         }
     }
 
-    /// Rebuilds the tree (tree model) on the particles' current positions.
+    /// The tree of the last force computation (tree model only).
+    pub fn tree(&self) -> Option<&Tree> {
+        self.kept.tree.as_ref()
+    }
+
+    /// Builds the tree anew (tree model) on the particles' current positions.
     pub fn prepare(&mut self, p: &Particles) {
         if self.model == GravityModel::Tree {
-            self.tree = Some(Tree::build(&p.pos, &p.mass, self.params.shape));
+            self.kept.invalidate();
+            self.update(p, p.len());
+        }
+    }
+
+    /// Brings the tree (tree model) to the particles' current positions for a
+    /// step that computes `n_active` forces: refitted, or rebuilt when the
+    /// particles changed or enough were updated since the build
+    /// ([`TreeShape::rebuild_fraction`]).
+    pub fn update(&mut self, p: &Particles, n_active: usize) {
+        if self.model == GravityModel::Tree {
+            self.kept
+                .update(&p.pos, &p.mass, self.params.shape, n_active);
         }
     }
 
@@ -122,10 +141,10 @@ impl Gravity {
                 };
             }
             GravityModel::Tree => {
-                if self.tree.as_ref().is_none_or(|t| t.len() != p.len()) {
+                if self.kept.tree.as_ref().is_none_or(|t| t.len() != p.len()) {
                     self.prepare(p);
                 }
-                let tree = self.tree.as_ref().expect("tree prepared");
+                let tree = self.kept.tree.as_ref().expect("tree prepared");
                 self.last_walk =
                     tree_gravity(tree, self.params.opening, h, active, old_acc, acc, pot);
             }

@@ -22,6 +22,7 @@ impl Sources {
         let shape = TreeShape {
             leaf_size: 8,
             group_size: 8,
+            ..TreeShape::default()
         };
         Self {
             tree: Tree::build(pos, lum, shape),

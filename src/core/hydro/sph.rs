@@ -14,7 +14,7 @@ use crate::core::integrator::{TimeLine, MAX_BIN};
 use crate::core::particles::{Particles, Species};
 use crate::core::space::Boundary;
 use crate::core::tree::neighbours::for_each_pair;
-use crate::core::tree::{Tree, TreeShape};
+use crate::core::tree::{KeptTree, Tree, TreeShape};
 use crate::core::units::GAMMA_MONATOMIC;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -61,10 +61,7 @@ impl Default for HydroParams {
             h_tolerance: 1e-4,
             h_max: 1e3,
             limiter_bins: Some(2),
-            shape: TreeShape {
-                leaf_size: 8,
-                group_size: 64,
-            },
+            shape: TreeShape::default(),
         }
     }
 }
@@ -107,8 +104,11 @@ pub struct Hydro {
     pub kernel_mass: f64,
     /// Counts of the last force computation.
     pub stats: HydroStats,
-    /// The gas tree of the last force computation and tree-order smoothing lengths.
-    tree: Option<(Tree, Vec<f64>, Vec<f64>)>,
+    /// The gas tree, kept between steps (rebuilt or refitted each step).
+    pub kept: KeptTree,
+    /// Largest smoothing length per gas-tree cell and the tree-order smoothing
+    /// lengths of the last force computation [kpc] (empty before the first).
+    cells: (Vec<f64>, Vec<f64>),
 }
 
 impl Hydro {
@@ -127,13 +127,22 @@ impl Hydro {
             boundary,
             kernel_mass: params.n_ngb * mean,
             stats: HydroStats::default(),
-            tree: None,
+            kept: KeptTree::default(),
+            cells: (Vec::new(), Vec::new()),
         }
     }
 
     /// The gas tree of the last force computation (on the positions of that step).
     pub fn gas_tree(&self) -> Option<&Tree> {
-        self.tree.as_ref().map(|t| &t.0)
+        self.kept.tree.as_ref()
+    }
+
+    /// The gas tree with its per-cell largest and tree-order smoothing lengths,
+    /// once a force computation has filled them.
+    fn neighbour_tree(&self) -> Option<(&Tree, &[f64], &[f64])> {
+        let t = self.kept.tree.as_ref()?;
+        let (hmax, h) = &self.cells;
+        (hmax.len() == t.nodes.len() && h.len() == t.len()).then_some((t, hmax, h))
     }
 
     /// Density-solver parameters (the fixed kernel mass, tolerance, h_max).
@@ -211,13 +220,16 @@ impl Hydro {
         let mut acc = vec![DVec3::ZERO; ng];
         let mut min_bin = vec![MAX_BIN; ng];
         if ng == 0 {
-            self.tree = None;
+            self.kept.invalidate();
             self.stats = HydroStats::default();
             return (acc, min_bin);
         }
         let clock = std::time::Instant::now();
         let pred = Self::predict(p, tl, ti);
-        let tree = Tree::build(&p.pos[..ng], &p.mass[..ng], self.params.shape);
+        let n_active = active[..ng].iter().filter(|&&a| a).count();
+        self.kept
+            .update(&p.pos[..ng], &p.mass[..ng], self.params.shape, n_active);
+        let tree = self.kept.tree.as_ref().expect("gas tree");
         // The gathers into tree order run over every gas particle each step:
         // in parallel (element-wise, so the result is the same).
         let order: Vec<usize> = tree.order.par_iter().map(|&i| i as usize).collect();
@@ -301,7 +313,7 @@ impl Hydro {
             woken: 0,
             seconds: [t_tree, t_density - t_tree, t_forces - t_density],
         };
-        self.tree = Some((tree, hmax, h));
+        self.cells = (hmax, h);
         (acc, min_bin)
     }
 
@@ -319,7 +331,8 @@ impl Hydro {
     /// computation is within the limiter's bin difference (used at start-up,
     /// when every particle begins its step at once).
     pub fn limit_bins(&self, bins: &mut [u8]) {
-        let (Some(d), Some((tree, hmax, h))) = (self.params.limiter_bins, &self.tree) else {
+        let (Some(d), Some((tree, hmax, h))) = (self.params.limiter_bins, self.neighbour_tree())
+        else {
             return;
         };
         for _ in 0..64 {
@@ -349,7 +362,8 @@ impl Hydro {
     /// multiple as its new end (the earliest such end when several neighbours
     /// ask). Returns (particle, new end) pairs sorted by particle.
     pub fn wake_ups(&self, p: &Particles, active: &[bool], ti: u64) -> Vec<(usize, u64)> {
-        let (Some(d), Some((tree, hmax, h))) = (self.params.limiter_bins, &self.tree) else {
+        let (Some(d), Some((tree, hmax, h))) = (self.params.limiter_bins, self.neighbour_tree())
+        else {
             return Vec::new();
         };
         let asks: Vec<(usize, u64)> = (0..tree.len())

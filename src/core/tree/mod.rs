@@ -25,6 +25,10 @@ pub struct TreeShape {
     pub leaf_size: usize,
     /// A cell with at most this many particles whose parent has more is a group.
     pub group_size: usize,
+    /// Rebuild the tree once the particles whose forces were computed on it
+    /// since its build reach this fraction of all; refit it otherwise
+    /// (GADGET-2's `TreeDomainUpdateFrequency`; 0 rebuilds every step).
+    pub rebuild_fraction: f64,
 }
 
 impl Default for TreeShape {
@@ -32,6 +36,95 @@ impl Default for TreeShape {
         Self {
             leaf_size: 8,
             group_size: 64,
+            rebuild_fraction: DEFAULT_REBUILD_FRACTION,
+        }
+    }
+}
+
+/// Default [`TreeShape::rebuild_fraction`].
+pub const DEFAULT_REBUILD_FRACTION: f64 = 0.1;
+
+/// Allowed [`TreeShape::rebuild_fraction`] (dimensionless).
+pub const REBUILD_FRACTION_RANGE: crate::core::range::Range =
+    crate::core::range::Range::new(0.0, 10.0);
+
+/// A tree kept between steps: rebuilt when its particles changed or enough of
+/// them were updated, refitted to the new positions otherwise.
+#[derive(Clone, Debug, Default)]
+pub struct KeptTree {
+    /// The tree (`None` before the first step or after [`KeptTree::invalidate`]).
+    pub tree: Option<Tree>,
+    /// Forces computed on it since its build (particle count).
+    pub since_build: u64,
+    /// Builds so far.
+    pub builds: u64,
+    /// Refits so far.
+    pub refits: u64,
+}
+
+impl KeptTree {
+    /// The tree over `pos`, `mass` for a step that computes `n_active` forces:
+    /// a fresh build when there is none, the particle count changed, or the
+    /// forces since the last build plus these reach `shape.rebuild_fraction`
+    /// of the particles; otherwise the same cells refitted.
+    pub fn update(
+        &mut self,
+        pos: &[DVec3],
+        mass: &[f64],
+        shape: TreeShape,
+        n_active: usize,
+    ) -> &Tree {
+        let n = pos.len();
+        let limit = shape.rebuild_fraction * n as f64;
+        let rebuild = match &self.tree {
+            None => true,
+            Some(t) => t.len() != n || (self.since_build + n_active as u64) as f64 > limit,
+        };
+        if rebuild {
+            self.tree = Some(Tree::build(pos, mass, shape));
+            self.since_build = 0;
+            self.builds += 1;
+        } else {
+            self.tree.as_mut().expect("kept tree").refit(pos, mass);
+            self.since_build += n_active as u64;
+            self.refits += 1;
+        }
+        self.tree.as_ref().expect("kept tree")
+    }
+
+    /// Forgets the tree: the next update builds one.
+    pub fn invalidate(&mut self) {
+        self.tree = None;
+    }
+
+    /// Renumbers the kept tree's particles after a permutation of their arrays
+    /// (`new_of_old[i]`: the new index of old particle i).
+    pub fn renumber(&mut self, new_of_old: &[usize]) {
+        if let Some(t) = &mut self.tree {
+            t.renumber(new_of_old);
+        }
+    }
+
+    /// What a checkpoint keeps: the layout and the count since the build.
+    pub fn saved(&self) -> Option<(TreeLayout, u64)> {
+        self.tree.as_ref().map(|t| (t.layout(), self.since_build))
+    }
+
+    /// The kept tree of a checkpoint, refitted to `pos`, `mass` (the next
+    /// update refits it again, as the run that wrote the checkpoint would).
+    pub fn restored(
+        saved: Option<&(TreeLayout, u64)>,
+        pos: &[DVec3],
+        mass: &[f64],
+        shape: TreeShape,
+    ) -> Self {
+        match saved {
+            Some((layout, since)) if layout.order.len() == pos.len() => Self {
+                tree: Some(Tree::from_layout(layout, pos, mass, shape)),
+                since_build: *since,
+                ..Self::default()
+            },
+            _ => Self::default(),
         }
     }
 }
@@ -69,6 +162,16 @@ impl Node {
     pub fn is_leaf(&self) -> bool {
         self.child == NONE
     }
+}
+
+/// The partition of a tree, enough to rebuild its cells exactly (a checkpoint
+/// holds it so that a resumed run walks the same cells as the run it continues).
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TreeLayout {
+    /// Tree position k holds particle `order[k]`.
+    pub order: Vec<u32>,
+    /// Morton keys of the build, in tree order.
+    pub keys: Vec<u64>,
 }
 
 /// The tree over one set of particle positions and masses.
@@ -113,6 +216,67 @@ impl Tree {
         tree.split(0, n, 0, shape, false);
         tree.compute_moments();
         tree
+    }
+
+    /// The cells of a tree built earlier (its [`TreeLayout`]) over the current
+    /// positions and masses: the same nodes and groups as the tree the layout
+    /// came from, with moments and boxes from `pos` and `mass` (see [`Tree::refit`]).
+    pub fn from_layout(layout: &TreeLayout, pos: &[DVec3], mass: &[f64], shape: TreeShape) -> Tree {
+        assert_eq!(layout.order.len(), layout.keys.len());
+        let n = layout.order.len();
+        let mut tree = Tree {
+            order: layout.order.clone(),
+            keys: layout.keys.clone(),
+            ..Tree::default()
+        };
+        if n == 0 {
+            return tree;
+        }
+        tree.nodes.reserve(2 * n / shape.leaf_size.max(1) + 16);
+        tree.split(0, n, 0, shape, false);
+        tree.refit(pos, mass);
+        tree
+    }
+
+    /// Moves the tree to new positions and masses of the same particles (same
+    /// indices) without rebuilding it: the cells keep their particles, and
+    /// every moment and bounding box is recomputed exactly from `pos` and
+    /// `mass`. Walks on a refitted tree are as accurate as on a fresh one (the
+    /// criteria read the true boxes); they only open more cells as the boxes
+    /// of a stale partition grow and overlap (GADGET-2's dynamic tree update,
+    /// with exact moments instead of drifted ones). O(N), no sort.
+    pub fn refit(&mut self, pos: &[DVec3], mass: &[f64]) {
+        assert_eq!(pos.len(), self.order.len(), "refit with other particles");
+        assert_eq!(mass.len(), self.order.len(), "refit with other particles");
+        let order = &self.order;
+        self.pos.resize(order.len(), DVec3::ZERO);
+        self.mass.resize(order.len(), 0.0);
+        self.pos
+            .par_iter_mut()
+            .zip(self.mass.par_iter_mut())
+            .zip(order.par_iter())
+            .for_each(|((x, m), &i)| {
+                *x = pos[i as usize];
+                *m = mass[i as usize];
+            });
+        self.compute_moments();
+    }
+
+    /// What rebuilds these cells: the particle order and the Morton keys of
+    /// the build (the cells are a function of the keys alone).
+    pub fn layout(&self) -> TreeLayout {
+        TreeLayout {
+            order: self.order.clone(),
+            keys: self.keys.clone(),
+        }
+    }
+
+    /// Renumbers the particles after their arrays were permuted: `new_of_old[i]`
+    /// is the new index of old particle i. The cells keep their particles.
+    pub fn renumber(&mut self, new_of_old: &[usize]) {
+        for i in &mut self.order {
+            *i = new_of_old[*i as usize] as u32;
+        }
     }
 
     /// Appends the cell of tree range lo..hi at Morton `level` and its subtree.
@@ -287,6 +451,77 @@ mod tests {
     fn moments_match_direct_sums_over_cells() {
         let (pos, mass) = cloud(3000, 1);
         let tree = Tree::build(&pos, &mass, TreeShape::default());
+        assert_exact(&tree);
+    }
+
+    /// After the particles moved (most a little, some across the volume) and
+    /// changed mass, a refitted tree's moments and boxes are again the direct
+    /// sums over its cells, the cells keep their particles, and the tree
+    /// rebuilt from its layout (as a checkpoint restores it) is the same tree.
+    #[test]
+    fn refitted_tree_is_exact_and_restores_from_its_layout() {
+        let (pos, mass) = cloud(3000, 2);
+        let mut tree = Tree::build(&pos, &mass, TreeShape::default());
+        let cells: Vec<(u32, u32)> = tree.nodes.iter().map(|n| (n.first, n.count)).collect();
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let moved: Vec<DVec3> = pos
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| {
+                let step = if i % 100 == 0 { 0.8 } else { 0.01 };
+                x + step * DVec3::new(rng.random(), rng.random(), rng.random())
+            })
+            .collect();
+        let mass2: Vec<f64> = mass
+            .iter()
+            .map(|m| m * rng.random_range(0.5..1.0))
+            .collect();
+        tree.refit(&moved, &mass2);
+        assert_exact(&tree);
+        let after: Vec<(u32, u32)> = tree.nodes.iter().map(|n| (n.first, n.count)).collect();
+        assert_eq!(cells, after);
+        for (k, &i) in tree.order.iter().enumerate() {
+            assert_eq!(tree.pos[k], moved[i as usize]);
+        }
+        let restored = Tree::from_layout(&tree.layout(), &moved, &mass2, TreeShape::default());
+        assert_eq!(restored.groups, tree.groups);
+        for (a, b) in restored.nodes.iter().zip(&tree.nodes) {
+            assert_eq!(
+                (a.com, a.mass, a.quad, a.lo, a.hi),
+                (b.com, b.mass, b.quad, b.lo, b.hi)
+            );
+            assert_eq!(
+                (a.first, a.count, a.child, a.next),
+                (b.first, b.count, b.child, b.next)
+            );
+        }
+    }
+
+    /// A kept tree is rebuilt when the particle count changes or the forces
+    /// since its build pass the fraction, and refitted otherwise.
+    #[test]
+    fn kept_tree_rebuilds_by_the_fraction() {
+        let (pos, mass) = cloud(1000, 4);
+        let shape = TreeShape {
+            rebuild_fraction: 0.1,
+            ..TreeShape::default()
+        };
+        let mut kept = KeptTree::default();
+        kept.update(&pos, &mass, shape, 1000);
+        assert_eq!((kept.builds, kept.refits), (1, 0));
+        for _ in 0..4 {
+            kept.update(&pos, &mass, shape, 20);
+        }
+        assert_eq!((kept.builds, kept.refits, kept.since_build), (1, 4, 80));
+        kept.update(&pos, &mass, shape, 30); // 80 + 30 > 100
+        assert_eq!((kept.builds, kept.since_build), (2, 0));
+        kept.update(&pos[..999], &mass[..999], shape, 1);
+        assert_eq!(kept.builds, 3);
+    }
+
+    /// Every node's moments and box are the direct sums over its particles, the
+    /// groups tile the particle range in order, skip pointers close every subtree.
+    fn assert_exact(tree: &Tree) {
         for node in &tree.nodes {
             let r = node.first as usize..(node.first + node.count) as usize;
             let m: f64 = tree.mass[r.clone()].iter().sum();
@@ -310,7 +545,7 @@ mod tests {
             assert_eq!(node.first as usize, expect);
             expect += node.count as usize;
         }
-        assert_eq!(expect, 3000);
+        assert_eq!(expect, tree.len());
         assert_eq!(tree.nodes[0].next as usize, tree.nodes.len());
     }
 
