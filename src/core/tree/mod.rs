@@ -41,6 +41,9 @@ impl Default for TreeShape {
     }
 }
 
+/// A super-group holds at most this many times `group_size` particles.
+pub const SUPER_GROUP_FACTOR: usize = 8;
+
 /// Default [`TreeShape::rebuild_fraction`].
 pub const DEFAULT_REBUILD_FRACTION: f64 = 0.1;
 
@@ -164,6 +167,25 @@ impl Node {
     }
 }
 
+/// What a gravity walk reads of a cell at every visit, in one cache line
+/// (the full [`Node`] is read only for the cells a walk accepts or opens).
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(64))]
+pub struct WalkNode {
+    /// Centre of mass [kpc].
+    pub com: DVec3,
+    /// Mass [1e10 M☉].
+    pub mass: f64,
+    /// Largest side of the bounding box [kpc].
+    pub size: f64,
+    /// Largest distance from the centre of mass to a box corner [kpc].
+    pub rmax: f64,
+    /// First child, or [`NONE`] for a leaf.
+    pub child: u32,
+    /// Skip pointer.
+    pub next: u32,
+}
+
 /// The partition of a tree, enough to rebuild its cells exactly (a checkpoint
 /// holds it so that a resumed run walks the same cells as the run it continues).
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -187,8 +209,14 @@ pub struct Tree {
     pub nodes: Vec<Node>,
     /// Group cells, in depth-first order; their particle ranges tile 0..N in order.
     pub groups: Vec<u32>,
+    /// Super-group cells (at most [`SUPER_GROUP_FACTOR`] × `group_size`
+    /// particles, parent above): each holds whole groups, and their ranges tile
+    /// 0..N too. A walk decides the far cells once per super-group.
+    pub supers: Vec<u32>,
     /// Morton keys in tree order.
     pub keys: Vec<u64>,
+    /// The walk's view of `nodes`, same indices.
+    pub walk: Vec<WalkNode>,
 }
 
 impl Tree {
@@ -213,7 +241,7 @@ impl Tree {
         tree.pos = tree.order.iter().map(|&i| pos[i as usize]).collect();
         tree.mass = tree.order.iter().map(|&i| mass[i as usize]).collect();
         tree.nodes.reserve(2 * n / shape.leaf_size.max(1) + 16);
-        tree.split(0, n, 0, shape, false);
+        tree.split(0, n, 0, shape, false, false);
         tree.compute_moments();
         tree
     }
@@ -233,7 +261,7 @@ impl Tree {
             return tree;
         }
         tree.nodes.reserve(2 * n / shape.leaf_size.max(1) + 16);
-        tree.split(0, n, 0, shape, false);
+        tree.split(0, n, 0, shape, false, false);
         tree.refit(pos, mass);
         tree
     }
@@ -280,10 +308,19 @@ impl Tree {
     }
 
     /// Appends the cell of tree range lo..hi at Morton `level` and its subtree.
-    fn split(&mut self, lo: usize, hi: usize, level: u32, shape: TreeShape, in_group: bool) {
+    fn split(
+        &mut self,
+        lo: usize,
+        hi: usize,
+        level: u32,
+        shape: TreeShape,
+        in_group: bool,
+        in_super: bool,
+    ) {
         let count = hi - lo;
         let me = self.nodes.len();
         let is_group = !in_group && (count <= shape.group_size);
+        let is_super = !in_super && (count <= SUPER_GROUP_FACTOR * shape.group_size);
         // Find the level at which the range first splits into several octants
         // (cells with a single non-empty child are collapsed into their child).
         let mut level = level;
@@ -322,9 +359,19 @@ impl Tree {
         if is_group || (leaf && !in_group) {
             self.groups.push(me as u32);
         }
+        if is_super || (leaf && !in_super) {
+            self.supers.push(me as u32);
+        }
         if !leaf {
             for w in bounds.windows(2) {
-                self.split(w[0], w[1], level, shape, in_group || is_group);
+                self.split(
+                    w[0],
+                    w[1],
+                    level,
+                    shape,
+                    in_group || is_group,
+                    in_super || is_super,
+                );
             }
         }
         let end = self.nodes.len() as u32;
@@ -406,6 +453,15 @@ impl Tree {
             );
             node.rmax = far.length();
         }
+        self.walk.clear();
+        self.walk.extend(self.nodes.iter().map(|n| WalkNode {
+            com: n.com,
+            mass: n.mass,
+            size: n.size,
+            rmax: n.rmax,
+            child: n.child,
+            next: n.next,
+        }));
     }
 
     /// Number of particles in the tree.
@@ -485,6 +541,7 @@ mod tests {
         }
         let restored = Tree::from_layout(&tree.layout(), &moved, &mass2, TreeShape::default());
         assert_eq!(restored.groups, tree.groups);
+        assert_eq!(restored.supers, tree.supers);
         for (a, b) in restored.nodes.iter().zip(&tree.nodes) {
             assert_eq!(
                 (a.com, a.mass, a.quad, a.lo, a.hi),
@@ -541,6 +598,13 @@ mod tests {
         }
         let mut expect = 0;
         for &g in &tree.groups {
+            let node = &tree.nodes[g as usize];
+            assert_eq!(node.first as usize, expect);
+            expect += node.count as usize;
+        }
+        assert_eq!(expect, tree.len());
+        let mut expect = 0;
+        for &g in &tree.supers {
             let node = &tree.nodes[g as usize];
             assert_eq!(node.first as usize, expect);
             expect += node.count as usize;

@@ -11,7 +11,7 @@
 //! 16 independent lanes (a fixed summation order, so results do not depend on
 //! thread count); cells are summed with monopole and quadrupole (eq. 3.10).
 
-use super::{Tree, NONE};
+use super::{Tree, WalkNode, NONE};
 use crate::core::gravity::softening::spline_factors_f32;
 use crate::core::units::G;
 use glam::DVec3;
@@ -73,6 +73,7 @@ impl std::ops::AddAssign for WalkStats {
 }
 
 const LANES: usize = 16;
+const OPEN_FACTOR: f64 = 4.0;
 /// Coordinate given to padding entries (zero mass): far beyond any softening from
 /// the group centre, yet near enough that 1/r⁷ stays a normal f32 (denormals cost
 /// a microcode assist each, which made the kernels ten times slower).
@@ -111,11 +112,11 @@ impl Lists {
     }
 }
 
-/// Distance from point `p` to the box [lo, hi] (zero inside).
+/// Squared distance from point `p` to the box [lo, hi] (zero inside).
 #[inline]
-fn point_box_distance(p: DVec3, lo: DVec3, hi: DVec3) -> f64 {
+fn point_box_distance2(p: DVec3, lo: DVec3, hi: DVec3) -> f64 {
     let d = (lo - p).max(DVec3::ZERO).max(p - hi);
-    d.length()
+    d.length_squared()
 }
 
 /// Distance between boxes [alo, ahi] and [blo, bhi] (zero when they overlap).
@@ -144,23 +145,28 @@ pub fn tree_gravity(
         return WalkStats::default();
     }
     let is_active = |k: usize| active.is_none_or(|a| a[tree.order[k] as usize]);
-    // Tile a tree-order result buffer by the groups that have work to do.
+    // Tile a tree-order result buffer by the super-groups that have work to do.
     let mut buf = vec![[0.0f64; 4]; n];
-    let mut jobs: Vec<(u32, &mut [[f64; 4]])> = Vec::with_capacity(tree.groups.len());
+    let mut jobs: Vec<(u32, &[u32], &mut [[f64; 4]])> = Vec::with_capacity(tree.supers.len());
     let mut rest: &mut [[f64; 4]] = &mut buf;
-    for &g in &tree.groups {
-        let node = &tree.nodes[g as usize];
+    let mut groups: &[u32] = &tree.groups;
+    for &s in &tree.supers {
+        let node = &tree.nodes[s as usize];
         let (head, tail) = rest.split_at_mut(node.count as usize);
         rest = tail;
-        let r = node.first as usize..(node.first + node.count) as usize;
+        let end = node.first + node.count;
+        let inside = groups.partition_point(|&g| tree.nodes[g as usize].first < end);
+        let (mine, others) = groups.split_at(inside);
+        groups = others;
+        let r = node.first as usize..end as usize;
         if r.clone().any(is_active) {
-            jobs.push((g, head));
+            jobs.push((s, mine, head));
         }
     }
     let stats = jobs
         .into_par_iter()
-        .map_init(Lists::default, |lists, (g, out)| {
-            walk_group(tree, g, opening, support_h, active, old_acc, lists, out)
+        .map_init(Walker::default, |w, (s, groups, out)| {
+            w.walk_super(tree, s, groups, opening, support_h, active, old_acc, out)
         })
         .reduce(WalkStats::default, |mut a, b| {
             a += b;
@@ -176,72 +182,258 @@ pub fn tree_gravity(
     stats
 }
 
-#[allow(clippy::too_many_arguments)]
-fn walk_group(
-    tree: &Tree,
-    g: u32,
-    opening: Opening,
+/// The opening criterion of one walk level, in squared form (no square root
+/// per visited cell).
+#[derive(Clone, Copy)]
+struct Criterion {
+    /// θ² of the geometric criterion (0 for the relative one).
+    theta2: f64,
+    /// α |a|_min / G of the relative criterion (`None`: geometric).
+    relative: Option<f64>,
+    /// The softening support h [kpc].
     h: f64,
+}
+
+impl Criterion {
+    /// The criterion for targets whose smallest old acceleration is `amin`.
+    fn new(opening: Opening, amin: f64, h: f64) -> Self {
+        match opening {
+            Opening::Geometric { theta } => Self {
+                theta2: theta * theta,
+                relative: None,
+                h,
+            },
+            // Without an old acceleration the relative criterion has no scale: use θ.
+            Opening::Relative { theta_fallback, .. } if !(amin > 0.0 && amin.is_finite()) => Self {
+                theta2: theta_fallback * theta_fallback,
+                relative: None,
+                h,
+            },
+            Opening::Relative { alpha, .. } => Self {
+                theta2: 0.0,
+                relative: Some(alpha * amin / G),
+                h,
+            },
+        }
+    }
+
+    /// True when cell `w` may act as a multipole on every point of [lo, hi]:
+    /// its centre of mass beyond `rmax + h` from the box (the series converges,
+    /// no pair inside the softening) and the opening criterion met. Whatever
+    /// is accepted for a box is accepted for every box inside it.
+    #[inline(always)]
+    fn accepts(&self, w: &WalkNode, lo: DVec3, hi: DVec3) -> bool {
+        let d2 = point_box_distance2(w.com, lo, hi);
+        let reach = w.rmax + self.h;
+        d2 > reach * reach
+            && match self.relative {
+                None => w.size * w.size < self.theta2 * d2,
+                Some(scale) => w.mass * w.size * w.size <= scale * d2 * d2,
+            }
+    }
+}
+
+/// One thread's interaction lists and scratch, reused between super-groups.
+#[derive(Default)]
+struct Walker {
+    /// Cells accepted for the whole super-group (cells only).
+    shared: Lists,
+    /// The cells left for its groups to decide.
+    deferred: Vec<u32>,
+    /// One group's complete lists.
+    lists: Lists,
+    /// Tree positions of the active targets of one group.
+    targets: Vec<usize>,
+}
+
+impl Walker {
+    /// Forces on the active particles of super-group `s` (whose groups are
+    /// `groups`) into `out` (its tree-order range): one walk for the
+    /// super-group's box decides the cells that every one of its groups would
+    /// accept and the ones that are larger than the super-group, then each
+    /// group with active targets walks only the cells left. The lists are the
+    /// ones a walk per group would build (accepted cells are accepted for every
+    /// box inside), coordinates relative to the super-group centre.
+    #[allow(clippy::too_many_arguments)]
+    fn walk_super(
+        &mut self,
+        tree: &Tree,
+        s: u32,
+        groups: &[u32],
+        opening: Opening,
+        h: f64,
+        active: Option<&[bool]>,
+        old_acc: Option<&[f64]>,
+        out: &mut [[f64; 4]],
+    ) -> WalkStats {
+        let sn = &tree.nodes[s as usize];
+        let first = sn.first as usize;
+        let centre = 0.5 * (sn.lo + sn.hi);
+        self.prepare(tree, s, opening, h, active, old_acc);
+        let mut stats = WalkStats::default();
+        for &g in groups {
+            if !self.group_lists(tree, g, centre, opening, h, active, old_acc) {
+                continue;
+            }
+            let l = &self.lists;
+            let k = self.targets.len() as u64;
+            stats += WalkStats {
+                targets: k,
+                node_interactions: l.cells[0].len() as u64 * k,
+                particle_interactions: (l.near[0].len() + l.far[0].len()) as u64 * k,
+            };
+            self.lists.pad();
+            let _ftz = FlushDenormals::new();
+            for &k in &self.targets {
+                let t = tree.pos[k] - centre;
+                let r = eval_target([t.x as f32, t.y as f32, t.z as f32], &self.lists, h as f32);
+                out[k - first] = [r[0] * G, r[1] * G, r[2] * G, r[3] * G];
+            }
+        }
+        stats
+    }
+
+    /// The super-group walk: the cells accepted for the box of `s` (to
+    /// `shared`) and the roots left to its groups (to `deferred`).
+    fn prepare(
+        &mut self,
+        tree: &Tree,
+        s: u32,
+        opening: Opening,
+        h: f64,
+        active: Option<&[bool]>,
+        old_acc: Option<&[f64]>,
+    ) {
+        let sn = &tree.nodes[s as usize];
+        let range = sn.first as usize..(sn.first + sn.count) as usize;
+        let centre = 0.5 * (sn.lo + sn.hi);
+        let crit = Criterion::new(opening, smallest_old(tree, range, active, old_acc), h);
+        self.shared.clear();
+        self.deferred.clear();
+        let walk = &tree.walk;
+        let (s, s_end) = (s as usize, sn.next as usize);
+        let mut n = 0usize;
+        while n < walk.len() {
+            let w = &walk[n];
+            let ancestor = n < s && w.next as usize > s;
+            if w.mass == 0.0 {
+                n = w.next as usize;
+            } else if crit.accepts(w, sn.lo, sn.hi) {
+                push_cell(&mut self.shared, &tree.nodes[n], centre);
+                n = w.next as usize;
+            } else if w.child != NONE
+                && (ancestor || ((n < s || n >= s_end) && w.size > OPEN_FACTOR * sn.size))
+            {
+                // An ancestor of the super-group, or a cell larger than it: open here.
+                n = w.child as usize;
+            } else {
+                self.deferred.push(n as u32);
+                n = w.next as usize;
+            }
+        }
+    }
+
+    /// The complete lists of group `g` (after [`Walker::prepare`] of its
+    /// super-group, whose centre is `centre`) and its active targets; false
+    /// when it has none.
+    #[allow(clippy::too_many_arguments)]
+    fn group_lists(
+        &mut self,
+        tree: &Tree,
+        g: u32,
+        centre: DVec3,
+        opening: Opening,
+        h: f64,
+        active: Option<&[bool]>,
+        old_acc: Option<&[f64]>,
+    ) -> bool {
+        let gn = &tree.nodes[g as usize];
+        let range = gn.first as usize..(gn.first + gn.count) as usize;
+        self.targets.clear();
+        self.targets.extend(
+            range
+                .clone()
+                .filter(|&k| active.is_none_or(|a| a[tree.order[k] as usize])),
+        );
+        if self.targets.is_empty() {
+            return false;
+        }
+        let crit = Criterion::new(opening, smallest_old(tree, range, active, old_acc), h);
+        self.lists.clear();
+        for (to, from) in self.lists.cells.iter_mut().zip(&self.shared.cells) {
+            to.extend_from_slice(from);
+        }
+        for &root in &self.deferred {
+            walk_cells(
+                tree,
+                root as usize,
+                &crit,
+                gn.lo,
+                gn.hi,
+                centre,
+                &mut self.lists,
+            );
+        }
+        true
+    }
+}
+
+/// The smallest old acceleration among the active particles of a tree range
+/// (0 without old accelerations).
+fn smallest_old(
+    tree: &Tree,
+    range: std::ops::Range<usize>,
     active: Option<&[bool]>,
     old_acc: Option<&[f64]>,
-    lists: &mut Lists,
-    out: &mut [[f64; 4]],
-) -> WalkStats {
-    let group = &tree.nodes[g as usize];
-    let first = group.first as usize;
-    let range = first..first + group.count as usize;
-    let targets: Vec<usize> = range
-        .clone()
-        .filter(|&k| active.is_none_or(|a| a[tree.order[k] as usize]))
-        .collect();
-    let (glo, ghi) = (group.lo, group.hi);
-    let centre = 0.5 * (glo + ghi);
-    let amin = match old_acc {
-        Some(a) => targets
-            .iter()
-            .map(|&k| a[tree.order[k] as usize])
+) -> f64 {
+    match old_acc {
+        Some(a) => range
+            .filter(|&k| active.is_none_or(|m| m[tree.order[k] as usize]))
+            .map(|k| a[tree.order[k] as usize])
             .fold(f64::INFINITY, f64::min),
         None => 0.0,
-    };
-    // Without an old acceleration the relative criterion has no scale: use θ.
-    let opening = match opening {
-        Opening::Relative { theta_fallback, .. } if !(amin > 0.0 && amin.is_finite()) => {
-            Opening::Geometric {
-                theta: theta_fallback,
-            }
-        }
-        o => o,
-    };
-    lists.clear();
-    let nodes = &tree.nodes;
-    let mut n = 0usize;
-    while n < nodes.len() {
-        let node = &nodes[n];
-        if node.mass == 0.0 {
-            n = node.next as usize;
-            continue;
-        }
-        let d = point_box_distance(node.com, glo, ghi);
-        let accept = d > node.rmax + h
-            && match opening {
-                Opening::Geometric { theta } => node.size < theta * d,
-                Opening::Relative { alpha, .. } => {
-                    G * node.mass * node.size * node.size <= alpha * amin * d * d * d * d
-                }
-            };
-        if accept {
-            let c = &mut lists.cells;
-            let rel = node.com - centre;
-            c[0].push(rel.x as f32);
-            c[1].push(rel.y as f32);
-            c[2].push(rel.z as f32);
-            c[3].push(node.mass as f32);
-            for (j, q) in node.quad.iter().enumerate() {
-                c[4 + j].push(*q as f32);
-            }
-            n = node.next as usize;
-        } else if node.child == NONE {
-            let list = if box_box_distance(node.lo, node.hi, glo, ghi) > h {
+    }
+}
+
+/// Appends cell `node` to the cell list, relative to `centre`.
+#[inline]
+fn push_cell(lists: &mut Lists, node: &super::Node, centre: DVec3) {
+    let c = &mut lists.cells;
+    let rel = node.com - centre;
+    c[0].push(rel.x as f32);
+    c[1].push(rel.y as f32);
+    c[2].push(rel.z as f32);
+    c[3].push(node.mass as f32);
+    for (j, q) in node.quad.iter().enumerate() {
+        c[4 + j].push(*q as f32);
+    }
+}
+
+/// Walks the subtree of `root` for the group box [glo, ghi]: accepted cells to
+/// the cell list, the particles of the leaves it opens to the near list (within
+/// the softening of the box) or the far list, relative to `centre`.
+fn walk_cells(
+    tree: &Tree,
+    root: usize,
+    crit: &Criterion,
+    glo: DVec3,
+    ghi: DVec3,
+    centre: DVec3,
+    lists: &mut Lists,
+) {
+    let walk = &tree.walk;
+    let end = walk[root].next as usize;
+    let mut n = root;
+    while n < end {
+        let w = &walk[n];
+        if w.mass == 0.0 {
+            n = w.next as usize;
+        } else if crit.accepts(w, glo, ghi) {
+            push_cell(lists, &tree.nodes[n], centre);
+            n = w.next as usize;
+        } else if w.child == NONE {
+            let node = &tree.nodes[n];
+            let list = if box_box_distance(node.lo, node.hi, glo, ghi) > crit.h {
                 &mut lists.far
             } else {
                 &mut lists.near
@@ -253,24 +445,11 @@ fn walk_group(
                 list[2].push(rel.z as f32);
                 list[3].push(tree.mass[k] as f32);
             }
-            n = node.next as usize;
+            n = w.next as usize;
         } else {
-            n = node.child as usize;
+            n = w.child as usize;
         }
     }
-    let stats = WalkStats {
-        targets: targets.len() as u64,
-        node_interactions: (lists.cells[0].len() * targets.len()) as u64,
-        particle_interactions: ((lists.near[0].len() + lists.far[0].len()) * targets.len()) as u64,
-    };
-    lists.pad();
-    let _ftz = FlushDenormals::new();
-    for &k in &targets {
-        let t = tree.pos[k] - centre;
-        let r = eval_target([t.x as f32, t.y as f32, t.z as f32], lists, h as f32);
-        out[k - first] = [r[0] * G, r[1] * G, r[2] * G, r[3] * G];
-    }
-    stats
 }
 
 /// Sets the flush-to-zero and denormals-are-zero bits of MXCSR while alive and
@@ -361,7 +540,7 @@ unsafe fn eval_target_avx2(t: [f32; 3], lists: &Lists, h: f32) -> [f64; 4] {
     let mut acc = [[0.0f32; LANES]; 4];
     // The lists are padded to a multiple of LANES, as the kernels read them.
     avx2::eval_far(t, &lists.far, &mut acc);
-    eval_near(t, &lists.near, h, &mut acc);
+    avx2::eval_near(t, &lists.near, h, &mut acc);
     avx2::eval_cells(t, &lists.cells, &mut acc);
     let mut out = [0.0f64; 4];
     for (o, a) in out.iter_mut().zip(acc.iter()) {
@@ -435,6 +614,105 @@ mod avx2 {
                 acc[1][half] = _mm256_fnmadd_ps(mr3, dy, acc[1][half]);
                 acc[2][half] = _mm256_fnmadd_ps(mr3, dz, acc[2][half]);
                 acc[3][half] = _mm256_sub_ps(acc[3][half], mr);
+            }
+        }
+        merge(out, &acc);
+    }
+
+    /// Spline-softened point masses (eq. 3.13, the branches of
+    /// `spline_factors_f32` blended by mask); a source at zero distance (the
+    /// target itself) is skipped.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn eval_near(
+        t: [f32; 3],
+        l: &[Vec<f32>; 4],
+        h: f32,
+        out: &mut [[f32; LANES]; 4],
+    ) {
+        let (tx, ty, tz) = (
+            _mm256_set1_ps(t[0]),
+            _mm256_set1_ps(t[1]),
+            _mm256_set1_ps(t[2]),
+        );
+        let c = |v: f32| _mm256_set1_ps(v);
+        let hv = c(h);
+        let hinv = c(1.0 / h);
+        let h3 = c(h * h * h);
+        let h3inv = c(1.0 / (h * h * h));
+        let (half, one, zero) = (c(0.5), c(1.0), _mm256_setzero_ps());
+        let mut acc = [[_mm256_setzero_ps(); 2]; 4];
+        let n = l[0].len();
+        for s in (0..n).step_by(LANES) {
+            for (lane, o) in [s, s + 8].into_iter().enumerate() {
+                let dx = _mm256_sub_ps(tx, load(&l[0], o));
+                let dy = _mm256_sub_ps(ty, load(&l[1], o));
+                let dz = _mm256_sub_ps(tz, load(&l[2], o));
+                let r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
+                let valid = _mm256_cmp_ps::<_CMP_GT_OQ>(r2, zero);
+                let r2 = _mm256_blendv_ps(one, r2, valid);
+                let m = _mm256_and_ps(load(&l[3], o), valid);
+                let rinv = rsqrt(r2);
+                let u = _mm256_mul_ps(_mm256_mul_ps(r2, rinv), hinv);
+                let u2 = _mm256_mul_ps(u, u);
+                let rinv3 = _mm256_mul_ps(_mm256_mul_ps(rinv, rinv), rinv);
+                // u < 1/2
+                let g_in = _mm256_mul_ps(
+                    h3inv,
+                    _mm256_fmadd_ps(
+                        u2,
+                        _mm256_fmsub_ps(c(32.0), u, c(192.0 / 5.0)),
+                        c(32.0 / 3.0),
+                    ),
+                );
+                let p_in = _mm256_mul_ps(
+                    hinv,
+                    _mm256_fnmadd_ps(
+                        u2,
+                        _mm256_fmadd_ps(
+                            u2,
+                            _mm256_fmsub_ps(c(32.0 / 5.0), u, c(48.0 / 5.0)),
+                            c(16.0 / 3.0),
+                        ),
+                        c(14.0 / 5.0),
+                    ),
+                );
+                // 1/2 <= u < 1
+                let poly_g = _mm256_fmadd_ps(
+                    u,
+                    _mm256_fmadd_ps(
+                        u,
+                        _mm256_fmadd_ps(u, c(-32.0 / 3.0), c(192.0 / 5.0)),
+                        c(-48.0),
+                    ),
+                    c(64.0 / 3.0),
+                );
+                let g_mid = _mm256_mul_ps(
+                    h3inv,
+                    _mm256_fnmadd_ps(c(1.0 / 15.0), _mm256_mul_ps(rinv3, h3), poly_g),
+                );
+                let poly_p = _mm256_fmadd_ps(
+                    u2,
+                    _mm256_fmadd_ps(
+                        u,
+                        _mm256_fmadd_ps(
+                            u,
+                            _mm256_fmadd_ps(u, c(-32.0 / 15.0), c(48.0 / 5.0)),
+                            c(-16.0),
+                        ),
+                        c(32.0 / 3.0),
+                    ),
+                    _mm256_fmadd_ps(c(1.0 / 15.0), _mm256_mul_ps(rinv, hv), c(-16.0 / 5.0)),
+                );
+                let p_mid = _mm256_mul_ps(_mm256_sub_ps(zero, hinv), poly_p);
+                let inner = _mm256_cmp_ps::<_CMP_LT_OQ>(u, half);
+                let within = _mm256_cmp_ps::<_CMP_LT_OQ>(u, one);
+                let g = _mm256_blendv_ps(rinv3, _mm256_blendv_ps(g_mid, g_in, inner), within);
+                let p = _mm256_blendv_ps(rinv, _mm256_blendv_ps(p_mid, p_in, inner), within);
+                let mg = _mm256_mul_ps(m, g);
+                acc[0][lane] = _mm256_fnmadd_ps(mg, dx, acc[0][lane]);
+                acc[1][lane] = _mm256_fnmadd_ps(mg, dy, acc[1][lane]);
+                acc[2][lane] = _mm256_fnmadd_ps(mg, dz, acc[2][lane]);
+                acc[3][lane] = _mm256_fnmadd_ps(m, p, acc[3][lane]);
             }
         }
         merge(out, &acc);
@@ -619,44 +897,167 @@ fn eval_cells(t: [f32; 3], c: &[Vec<f32>; 10], out: &mut [[f32; LANES]; 4]) {
 /// evaluation: returns (walk seconds, evaluation seconds, interactions).
 #[doc(hidden)]
 pub fn profile_split(tree: &Tree, opening: Opening, support_h: f64) -> (f64, f64, u64) {
-    let mut lists = Lists::default();
-    let inactive = vec![false; tree.len()];
+    let mut w = Walker::default();
     let mut out = vec![[0.0f64; 4]; 4096];
     let (mut tw, mut te, mut ni) = (0.0, 0.0, 0u64);
-    for &g in &tree.groups {
-        let node = &tree.nodes[g as usize];
-        let t0 = std::time::Instant::now();
-        let s = walk_group_lists_only(tree, &inactive, g, opening, support_h, &mut lists);
+    for_each_group_lists(tree, opening, support_h, &mut w, |w, centre, dt| {
+        tw += dt;
         let t1 = std::time::Instant::now();
-        let centre = 0.5 * (node.lo + node.hi);
+        w.lists.pad();
         let _ftz = FlushDenormals::new();
-        for k in node.first as usize..(node.first + node.count) as usize {
+        for &k in &w.targets {
             let t = tree.pos[k] - centre;
             let r = eval_target(
                 [t.x as f32, t.y as f32, t.z as f32],
-                &lists,
+                &w.lists,
                 support_h as f32,
             );
-            out[(k - node.first as usize) % 4096] = r;
+            out[k % 4096] = r;
         }
         te += t1.elapsed().as_secs_f64();
-        tw += (t1 - t0).as_secs_f64();
-        ni += s * node.count as u64;
-    }
+        let l = &w.lists;
+        ni += (l.cells[0].len() + l.near[0].len() + l.far[0].len()) as u64 * w.targets.len() as u64;
+    });
     std::hint::black_box(&out);
     (tw, te, ni)
 }
 
-fn walk_group_lists_only(
+/// Builds every group's lists of a full pass (every particle a target) and
+/// hands them to `f` with the super-group centre and the seconds spent building.
+fn for_each_group_lists(
     tree: &Tree,
-    inactive: &[bool],
-    g: u32,
     opening: Opening,
     h: f64,
-    lists: &mut Lists,
-) -> u64 {
-    let mut out = vec![[0.0f64; 4]; tree.nodes[g as usize].count as usize];
-    // Evaluate no target: an all-inactive mask.
-    walk_group(tree, g, opening, h, Some(inactive), None, lists, &mut out);
-    (lists.cells[0].len() + lists.near[0].len() + lists.far[0].len()) as u64
+    w: &mut Walker,
+    mut f: impl FnMut(&mut Walker, DVec3, f64),
+) {
+    let mut groups: &[u32] = &tree.groups;
+    for &s in &tree.supers {
+        let sn = &tree.nodes[s as usize];
+        let end = sn.first + sn.count;
+        let inside = groups.partition_point(|&g| tree.nodes[g as usize].first < end);
+        let (mine, others) = groups.split_at(inside);
+        groups = others;
+        let centre = 0.5 * (sn.lo + sn.hi);
+        let t0 = std::time::Instant::now();
+        w.prepare(tree, s, opening, h, None, None);
+        let mut dt = t0.elapsed().as_secs_f64();
+        for &g in mine {
+            let t0 = std::time::Instant::now();
+            w.group_lists(tree, g, centre, opening, h, None, None);
+            dt += t0.elapsed().as_secs_f64();
+            f(w, centre, dt);
+            dt = 0.0;
+        }
+    }
+}
+
+/// Interaction-list lengths of a full pass, summed over the targets: (cells,
+/// near particles within the softening of the group, far particles).
+#[doc(hidden)]
+pub fn list_composition(tree: &Tree, opening: Opening, support_h: f64) -> (u64, u64, u64) {
+    let mut w = Walker::default();
+    let (mut c, mut nn, mut f) = (0u64, 0u64, 0u64);
+    for_each_group_lists(tree, opening, support_h, &mut w, |w, _, _| {
+        let k = w.targets.len() as u64;
+        c += w.lists.cells[0].len() as u64 * k;
+        nn += w.lists.near[0].len() as u64 * k;
+        f += w.lists.far[0].len() as u64 * k;
+    });
+    (c, nn, f)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The AVX2 kernels (rsqrt with a Newton step, branches blended by mask)
+    /// give the portable kernels' sums to f32 precision, for near particles
+    /// spanning every branch of the spline (and one at zero distance), far
+    /// particles and quadrupole cells.
+    #[test]
+    fn avx2_kernels_match_portable_ones() {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if !(std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma"))
+            {
+                return;
+            }
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+            let h = 0.6f32;
+            let mut lists = Lists::default();
+            let mut push = |v: &mut [Vec<f32>], x: [f32; 3], rest: &[f32]| {
+                for (c, val) in v.iter_mut().zip(x.iter().chain(rest)) {
+                    c.push(*val);
+                }
+            };
+            let t = [0.1f32, -0.2, 0.05];
+            push(&mut lists.near, t, &[1.0]);
+            for _ in 0..200 {
+                let r = rng.random_range(0.0..1.5 * h);
+                let d = DVec3::new(rng.random(), rng.random(), rng.random()) - 0.5;
+                let x =
+                    DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64) + d.normalize() * r as f64;
+                push(
+                    &mut lists.near,
+                    [x.x as f32, x.y as f32, x.z as f32],
+                    &[rng.random_range(0.1..1.0)],
+                );
+            }
+            for _ in 0..100 {
+                let x: [f32; 3] = [
+                    rng.random_range(2.0..5.0),
+                    rng.random_range(-3.0..3.0),
+                    rng.random(),
+                ];
+                push(&mut lists.far, x, &[rng.random_range(0.1..1.0)]);
+                let q: Vec<f32> = (0..7)
+                    .map(|k| {
+                        if k == 0 {
+                            5.0
+                        } else {
+                            rng.random_range(-0.5..0.5)
+                        }
+                    })
+                    .collect();
+                push(&mut lists.cells, [x[1] + 4.0, x[0], x[2]], &q);
+            }
+            lists.pad();
+            let portable = eval_target_generic(t, &lists, h);
+            // SAFETY: the features were detected above.
+            let fast = unsafe { eval_target_avx2(t, &lists, h) };
+            let scale: f64 = portable[..3].iter().map(|a| a * a).sum::<f64>().sqrt();
+            for k in 0..3 {
+                assert!(
+                    (fast[k] - portable[k]).abs() < 1e-5 * scale,
+                    "{k}: {fast:?} {portable:?}"
+                );
+            }
+            assert!(
+                (fast[3] - portable[3]).abs() < 1e-5 * portable[3].abs(),
+                "{fast:?} {portable:?}"
+            );
+            // Each list alone, so that one kernel's error cannot hide behind another's sum.
+            for which in 0..3 {
+                let mut one = Lists::default();
+                match which {
+                    0 => one.near = lists.near.clone(),
+                    1 => one.far = lists.far.clone(),
+                    _ => one.cells = lists.cells.clone(),
+                }
+                let a = eval_target_generic(t, &one, h);
+                // SAFETY: as above.
+                let b = unsafe { eval_target_avx2(t, &one, h) };
+                let s: f64 = a.iter().map(|x| x * x).sum::<f64>().sqrt();
+                for k in 0..4 {
+                    assert!(
+                        (a[k] - b[k]).abs() < 2e-6 * s,
+                        "list {which} component {k}: {a:?} {b:?}"
+                    );
+                }
+            }
+        }
+    }
 }
