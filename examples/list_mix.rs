@@ -15,6 +15,12 @@ fn main() {
     }
     let tree = baryon::core::tree::Tree::build(&p.pos, &p.mass, g.shape);
     let h = baryon::core::gravity::softening::support_for_epsilon(g.softening);
+    let mut t2 = tree.clone();
+    let build = time_min(|| {
+        std::hint::black_box(baryon::core::tree::Tree::build(&p.pos, &p.mass, g.shape));
+    });
+    let refit = time_min(|| t2.refit(&p.pos, &p.mass));
+    println!("build {:.2} ms, refit {:.2} ms", 1e3 * build, 1e3 * refit);
     let (c, nn, f) = baryon::core::tree::walk::list_composition(&tree, g.opening, h);
     let n = p.len() as f64;
     println!(
@@ -35,4 +41,15 @@ fn main() {
         "one thread: walk {tw:.3} s, evaluation {te:.3} s, {:.2e} interactions/s in evaluation",
         ni as f64 / te
     );
+}
+
+#[allow(dead_code)]
+fn time_min(mut f: impl FnMut()) -> f64 {
+    let mut best = f64::INFINITY;
+    for _ in 0..7 {
+        let t = std::time::Instant::now();
+        f();
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    best
 }

@@ -72,7 +72,11 @@ fn peak_rss() -> Option<f64> {
 /// The run of `cfg` at simulated time `from_myr`: read from `state_dir`'s
 /// checkpoint when an earlier bench left it, else run there (no outputs) from
 /// the initial conditions and checkpointed for the next time.
-fn window_start(cfg: &Config, from_myr: f64, state_dir: &Path) -> std::io::Result<Runner> {
+pub(super) fn window_start(
+    cfg: &Config,
+    from_myr: f64,
+    state_dir: &Path,
+) -> std::io::Result<Runner> {
     let cp = state_dir.join("checkpoint.bin");
     if let Ok(c) = crate::io::checkpoint::load(&cp) {
         let mut r = Runner::new(
@@ -149,6 +153,22 @@ pub fn measure(
     })
 }
 
+/// The fiducial scene at `n` particles per type, softened by eq. 5.14.
+pub(super) fn fiducial(n: usize) -> std::io::Result<Config> {
+    let eps = crate::core::scene::galaxy::softening_for(3 * n);
+    let sets = vec![
+        format!("ic.n_per_type={n}"),
+        format!("gravity.softening_kpc={eps:.4}"),
+    ];
+    Config::load(&super::scene("sb_galaxy.toml"), &sets).map_err(super::config_error)
+}
+
+/// Where the state of the `n`-per-type galaxy at `from_myr` is kept (beside
+/// the IC cache, not in the bench output, which may be the committed reports/).
+pub(super) fn state_dir(n: usize, from_myr: f64) -> std::path::PathBuf {
+    Path::new("out/bench-state").join(format!("galaxy-{n}-from-{from_myr}"))
+}
+
 /// `baryon bench galaxy`: for each N of `ns` (default 3 × 10 000, 40 000,
 /// 160 000) the relaxed galaxy at `from_myr`, timed over `myr`, into
 /// `out/galaxy.csv` and the summary `out/galaxy.txt`. The state at `from_myr`
@@ -173,19 +193,12 @@ pub fn run(ns: Vec<usize>, myr: f64, from_myr: f64, out: &Path) -> std::io::Resu
         "n/type", "particles", "steps", "s/Myr", "Myr/min", "active", "gravity", "sph", "h2+cool", "sf+fb", "other", "output", "B/part"
     );
     for n in ns {
-        let eps = crate::core::scene::galaxy::softening_for(3 * n);
-        let sets = vec![
-            format!("ic.n_per_type={n}"),
-            format!("gravity.softening_kpc={eps:.4}"),
-        ];
-        let cfg = Config::load(&scene, &sets).map_err(super::config_error)?;
-        // Kept beside the IC cache, not in `out` (which may be the committed reports/).
-        let state =
-            std::path::Path::new("out/bench-state").join(format!("galaxy-{n}-from-{from_myr}"));
-        let runner = window_start(&cfg, from_myr, &state)?;
+        let cfg = fiducial(n)?;
+        let runner = window_start(&cfg, from_myr, &state_dir(n, from_myr))?;
         let scratch = out.join(format!("galaxy-scratch-{n}"));
         let _ = std::fs::remove_dir_all(&scratch);
-        let row = measure(&cfg, runner, myr, &scratch)?;
+        let mut row = measure(&cfg, runner, myr, &scratch)?;
+        row.n_per_type = n;
         table.row(&row.csv())?;
         let s = row.shares;
         txt.push_str(&format!(

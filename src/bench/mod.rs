@@ -11,6 +11,7 @@ pub mod hydro;
 #[cfg(all(feature = "ros2", feature = "mcap", feature = "rerun"))]
 pub mod live;
 pub mod starformation;
+pub mod steps;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

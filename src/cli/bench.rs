@@ -45,6 +45,20 @@ pub enum BenchCommand {
         #[arg(long, default_value = baryon::bench::DEFAULT_OUT)]
         out: PathBuf,
     },
+    /// One step's cost against its number of active particles (1 to all) on
+    /// the relaxed fiducial galaxy, trees kept vs rebuilt every step.
+    Steps {
+        /// Particles per type.
+        #[arg(long, default_value_t = 40_000)]
+        n: usize,
+        /// The state timed is the galaxy at this simulated time [Myr] (the one
+        /// `bench galaxy` keeps).
+        #[arg(long, default_value_t = 100.0)]
+        from_myr: f64,
+        /// Output folder for steps.csv and steps.txt.
+        #[arg(long, default_value = baryon::bench::DEFAULT_OUT)]
+        out: std::path::PathBuf,
+    },
     /// The fiducial galaxy as users run it: relaxed, then timed in a
     /// star-forming stretch with all the physics and the default outputs (s/Myr,
     /// Myr per wall minute, steps, active fraction, shares, memory).
@@ -126,6 +140,7 @@ pub fn bench(c: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Hydro { out } => b::hydro::run(&out)?,
         BenchCommand::Cooling { out } => b::cooling::run(&out)?,
         BenchCommand::Starformation { out } => b::starformation::run(&out)?,
+        BenchCommand::Steps { n, from_myr, out } => b::steps::run(n, from_myr, &out)?,
         BenchCommand::Galaxy {
             n,
             myr,

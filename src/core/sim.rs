@@ -996,27 +996,27 @@ impl Simulation {
         let p = &mut self.particles;
         let n_active = self.active.iter().filter(|&&a| a).count();
         self.gravity.update(p, n_active);
-        let old: Vec<f64> = p.acc.iter().map(|a| a.length()).collect();
-        // Inactive particles keep their accelerations; the gas prediction below
-        // still reads the old ones from `p.acc`.
-        let mut acc = p.acc.clone();
-        let mut pot = std::mem::take(&mut p.pot);
-        self.gravity
-            .accelerations(p, Some(&self.active), Some(&old), &mut acc, &mut pot);
-        p.pot = pot;
+        // Results come per active particle: the inactive keep their
+        // accelerations, and the gas prediction below still reads the old ones
+        // from `p.acc`.
+        let old_acc = |i: usize| p.acc[i].length();
+        let gravity = self.gravity.at(p, Some(&self.active), Some(&old_acc));
         timings.gravity = clock.elapsed().as_secs_f64();
         let clock = std::time::Instant::now();
         let mut min_ngb = Vec::new();
+        let mut hydro_acc = Vec::new();
         if let Some(h) = &mut self.hydro {
-            let (hydro_acc, bins) = h.forces(p, &self.timeline, self.ti_current, &self.active);
-            for (i, a) in hydro_acc.iter().enumerate() {
-                if self.active[i] {
-                    acc[i] += *a;
-                }
-            }
-            min_ngb = bins;
+            (hydro_acc, min_ngb) = h.forces(p, &self.timeline, self.ti_current, &self.active);
         }
-        p.acc = acc;
+        for (i, r) in gravity {
+            let i = i as usize;
+            let a = DVec3::new(r[0], r[1], r[2]);
+            p.acc[i] = match hydro_acc.get(i) {
+                Some(h) => a + *h,
+                None => a,
+            };
+            p.pot[i] = r[3];
+        }
         timings.hydro = clock.elapsed().as_secs_f64();
         min_ngb
     }

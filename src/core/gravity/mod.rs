@@ -8,7 +8,7 @@ pub mod direct;
 pub mod softening;
 
 use crate::core::particles::Particles;
-use crate::core::tree::walk::{tree_gravity, Opening, WalkStats};
+use crate::core::tree::walk::{gravity_at, OldAcc, Opening, WalkStats};
 use crate::core::tree::{KeptTree, Tree, TreeShape};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -111,42 +111,58 @@ impl Gravity {
         acc: &mut [DVec3],
         pot: &mut [f64],
     ) {
+        let old = old_acc.map(|a| move |i: usize| a[i]);
+        let old: Option<&OldAcc<'_>> = old.as_ref().map(|f| f as &OldAcc<'_>);
+        for (i, r) in self.at(p, active, old) {
+            acc[i as usize] = DVec3::new(r[0], r[1], r[2]);
+            pot[i as usize] = r[3];
+        }
+    }
+
+    /// Accelerations and potentials at the active particles (all when `active`
+    /// is `None`): (particle index, [a_x, a_y, a_z, φ]) for each [internal
+    /// units, (km/s)²], at a cost in proportion to their number; `old_acc`
+    /// gives |a| of a particle for the relative criterion.
+    pub fn at(
+        &mut self,
+        p: &Particles,
+        active: Option<&[bool]>,
+        old_acc: Option<&OldAcc<'_>>,
+    ) -> Vec<(u32, [f64; 4])> {
         let h = softening::support_for_epsilon(self.params.softening);
-        match self.model {
-            GravityModel::None => {
-                for i in 0..p.len() {
-                    if active.is_none_or(|a| a[i]) {
-                        acc[i] = DVec3::ZERO;
-                        pot[i] = 0.0;
-                    }
-                }
+        let targets = || -> Vec<u32> {
+            match active {
+                None => (0..p.len() as u32).collect(),
+                Some(a) => (0..p.len() as u32).filter(|&i| a[i as usize]).collect(),
             }
+        };
+        match self.model {
+            GravityModel::None => targets().into_iter().map(|i| (i, [0.0; 4])).collect(),
             GravityModel::Direct => {
-                let targets: Vec<usize> = (0..p.len())
-                    .filter(|&i| active.is_none_or(|a| a[i]))
-                    .collect();
-                let res: Vec<(DVec3, f64)> = targets
+                let targets = targets();
+                let res: Vec<(u32, [f64; 4])> = targets
                     .par_iter()
-                    .map(|&i| direct::direct_at(&p.pos, &p.mass, p.pos[i], h))
+                    .map(|&i| {
+                        let (a, ph) = direct::direct_at(&p.pos, &p.mass, p.pos[i as usize], h);
+                        (i, [a.x, a.y, a.z, ph])
+                    })
                     .collect();
-                for (&i, (a, ph)) in targets.iter().zip(res) {
-                    acc[i] = a;
-                    pot[i] = ph;
-                }
                 let n = targets.len() as u64;
                 self.last_walk = WalkStats {
                     targets: n,
                     node_interactions: 0,
                     particle_interactions: n * p.len() as u64,
                 };
+                res
             }
             GravityModel::Tree => {
                 if self.kept.tree.as_ref().is_none_or(|t| t.len() != p.len()) {
                     self.prepare(p);
                 }
                 let tree = self.kept.tree.as_ref().expect("tree prepared");
-                self.last_walk =
-                    tree_gravity(tree, self.params.opening, h, active, old_acc, acc, pot);
+                let (res, stats) = gravity_at(tree, self.params.opening, h, active, old_acc);
+                self.last_walk = stats;
+                res
             }
         }
     }

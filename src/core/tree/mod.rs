@@ -201,6 +201,8 @@ pub struct TreeLayout {
 pub struct Tree {
     /// Tree position k holds particle `order[k]`.
     pub order: Vec<u32>,
+    /// Particle i is at tree position `slot[i]` (the inverse of `order`).
+    pub slot: Vec<u32>,
     /// Positions in tree order [kpc].
     pub pos: Vec<DVec3>,
     /// Masses in tree order [1e10 M☉].
@@ -237,6 +239,7 @@ impl Tree {
         // Keys with the index as tie-break are unique, so the order is deterministic.
         keyed.par_sort_unstable();
         tree.order = keyed.iter().map(|&(_, i)| i).collect();
+        tree.fill_slots();
         tree.keys = keyed.iter().map(|&(k, _)| k).collect();
         tree.pos = tree.order.iter().map(|&i| pos[i as usize]).collect();
         tree.mass = tree.order.iter().map(|&i| mass[i as usize]).collect();
@@ -257,6 +260,7 @@ impl Tree {
             keys: layout.keys.clone(),
             ..Tree::default()
         };
+        tree.fill_slots();
         if n == 0 {
             return tree;
         }
@@ -304,6 +308,15 @@ impl Tree {
     pub fn renumber(&mut self, new_of_old: &[usize]) {
         for i in &mut self.order {
             *i = new_of_old[*i as usize] as u32;
+        }
+        self.fill_slots();
+    }
+
+    /// `slot` from `order`.
+    fn fill_slots(&mut self) {
+        self.slot = vec![0; self.order.len()];
+        for (k, &i) in self.order.iter().enumerate() {
+            self.slot[i as usize] = k as u32;
         }
     }
 
@@ -378,90 +391,53 @@ impl Tree {
         self.nodes[me].next = end;
     }
 
-    /// Mass, centre of mass, quadrupole and bounding box of every cell: leaves
-    /// from their particles in parallel, then parents from children, bottom-up.
+    /// Mass, centre of mass, quadrupole and bounding box of every cell, bottom-up
+    /// (leaves from their particles, parents from children): each
+    /// super-group's subtree in parallel, then the cells above them.
     fn compute_moments(&mut self) {
-        let pos = &self.pos;
-        let mass = &self.mass;
-        self.nodes.par_iter_mut().for_each(|node| {
-            if node.child == NONE {
-                let r = node.first as usize..(node.first + node.count) as usize;
-                let mut m = 0.0;
-                let mut mx = DVec3::ZERO;
-                let mut lo = DVec3::splat(f64::INFINITY);
-                let mut hi = DVec3::splat(f64::NEG_INFINITY);
-                for k in r.clone() {
-                    m += mass[k];
-                    mx += pos[k] * mass[k];
-                    lo = lo.min(pos[k]);
-                    hi = hi.max(pos[k]);
+        let (pos, mass) = (&self.pos, &self.mass);
+        // Bottom-up within each super-group's subtree in parallel (the subtrees
+        // are disjoint ranges of the depth-first array), then the few cells
+        // above them.
+        let mut parts: Vec<(usize, &mut [Node])> = Vec::with_capacity(self.supers.len());
+        let mut rest: &mut [Node] = &mut self.nodes;
+        let mut at = 0usize;
+        let mut above: Vec<usize> = Vec::new();
+        for &sp in &self.supers {
+            let sp = sp as usize;
+            let end = rest[sp - at].next as usize;
+            above.extend(at..sp);
+            let (_, tail) = std::mem::take(&mut rest).split_at_mut(sp - at);
+            let (mine, tail) = tail.split_at_mut(end - sp);
+            parts.push((sp, mine));
+            rest = tail;
+            at = end;
+        }
+        above.extend(at..at + rest.len());
+        // Every leaf lies in a super-group: its moments come from its particles.
+        parts.into_par_iter().for_each(|(base, nodes)| {
+            for i in (0..nodes.len()).rev() {
+                if nodes[i].child == NONE {
+                    leaf_moments(&mut nodes[i], pos, mass);
                 }
-                let com = if m > 0.0 { mx / m } else { 0.5 * (lo + hi) };
-                let mut q = [0.0; 6];
-                for k in r {
-                    add_point_quadrupole(&mut q, pos[k] - com, mass[k]);
-                }
-                node.mass = m;
-                node.com = com;
-                node.quad = q;
-                node.lo = lo;
-                node.hi = hi;
+                combine_children(nodes, base, i);
             }
         });
-        for i in (0..self.nodes.len()).rev() {
-            if self.nodes[i].child == NONE {
-                continue;
-            }
-            let mut m = 0.0;
-            let mut mx = DVec3::ZERO;
-            let mut lo = DVec3::splat(f64::INFINITY);
-            let mut hi = DVec3::splat(f64::NEG_INFINITY);
-            let mut c = self.nodes[i].child as usize;
-            let end = self.nodes[i].next as usize;
-            while c < end {
-                let ch = &self.nodes[c];
-                m += ch.mass;
-                mx += ch.com * ch.mass;
-                lo = lo.min(ch.lo);
-                hi = hi.max(ch.hi);
-                c = ch.next as usize;
-            }
-            let com = if m > 0.0 { mx / m } else { 0.5 * (lo + hi) };
-            let mut q = [0.0; 6];
-            let mut c = self.nodes[i].child as usize;
-            while c < end {
-                let ch = &self.nodes[c];
-                for (a, b) in q.iter_mut().zip(ch.quad) {
-                    *a += b;
-                }
-                add_point_quadrupole(&mut q, ch.com - com, ch.mass);
-                c = ch.next as usize;
-            }
-            let node = &mut self.nodes[i];
-            node.mass = m;
-            node.com = com;
-            node.quad = q;
-            node.lo = lo;
-            node.hi = hi;
+        for &i in above.iter().rev() {
+            combine_children(&mut self.nodes, 0, i);
         }
-        for node in &mut self.nodes {
-            node.size = (node.hi - node.lo).max_element();
-            let far = DVec3::new(
-                (node.com.x - node.lo.x).max(node.hi.x - node.com.x),
-                (node.com.y - node.lo.y).max(node.hi.y - node.com.y),
-                (node.com.z - node.lo.z).max(node.hi.z - node.com.z),
-            );
-            node.rmax = far.length();
-        }
-        self.walk.clear();
-        self.walk.extend(self.nodes.iter().map(|n| WalkNode {
-            com: n.com,
-            mass: n.mass,
-            size: n.size,
-            rmax: n.rmax,
-            child: n.child,
-            next: n.next,
-        }));
+        self.walk = self
+            .nodes
+            .par_iter()
+            .map(|n| WalkNode {
+                com: n.com,
+                mass: n.mass,
+                size: n.size,
+                rmax: n.rmax,
+                child: n.child,
+                next: n.next,
+            })
+            .collect();
     }
 
     /// Number of particles in the tree.
@@ -473,6 +449,79 @@ impl Tree {
     pub fn is_empty(&self) -> bool {
         self.pos.is_empty()
     }
+}
+
+/// Mass, centre of mass, quadrupole and box of a leaf from its particles
+/// (tree-order `pos`, `mass`).
+fn leaf_moments(node: &mut Node, pos: &[DVec3], mass: &[f64]) {
+    let r = node.first as usize..(node.first + node.count) as usize;
+    let mut m = 0.0;
+    let mut mx = DVec3::ZERO;
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for k in r.clone() {
+        m += mass[k];
+        mx += pos[k] * mass[k];
+        lo = lo.min(pos[k]);
+        hi = hi.max(pos[k]);
+    }
+    let com = if m > 0.0 { mx / m } else { 0.5 * (lo + hi) };
+    let mut q = [0.0; 6];
+    for k in r {
+        add_point_quadrupole(&mut q, pos[k] - com, mass[k]);
+    }
+    node.mass = m;
+    node.com = com;
+    node.quad = q;
+    node.lo = lo;
+    node.hi = hi;
+}
+
+/// Completes cell `i` of `nodes` (a slice of the node array that starts at
+/// node `base` and holds the cell's subtree): an internal cell's moments and
+/// box from its children's, then, for every cell, its size and `rmax`.
+fn combine_children(nodes: &mut [Node], base: usize, i: usize) {
+    if nodes[i].child != NONE {
+        let mut m = 0.0;
+        let mut mx = DVec3::ZERO;
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        let end = nodes[i].next as usize - base;
+        let mut c = nodes[i].child as usize - base;
+        while c < end {
+            let ch = &nodes[c];
+            m += ch.mass;
+            mx += ch.com * ch.mass;
+            lo = lo.min(ch.lo);
+            hi = hi.max(ch.hi);
+            c = ch.next as usize - base;
+        }
+        let com = if m > 0.0 { mx / m } else { 0.5 * (lo + hi) };
+        let mut q = [0.0; 6];
+        let mut c = nodes[i].child as usize - base;
+        while c < end {
+            let ch = &nodes[c];
+            for (a, b) in q.iter_mut().zip(ch.quad) {
+                *a += b;
+            }
+            add_point_quadrupole(&mut q, ch.com - com, ch.mass);
+            c = ch.next as usize - base;
+        }
+        let node = &mut nodes[i];
+        node.mass = m;
+        node.com = com;
+        node.quad = q;
+        node.lo = lo;
+        node.hi = hi;
+    }
+    let node = &mut nodes[i];
+    node.size = (node.hi - node.lo).max_element();
+    let far = DVec3::new(
+        (node.com.x - node.lo.x).max(node.hi.x - node.com.x),
+        (node.com.y - node.lo.y).max(node.hi.y - node.com.y),
+        (node.com.z - node.lo.z).max(node.hi.z - node.com.z),
+    );
+    node.rmax = far.length();
 }
 
 /// Adds the quadrupole m (3 d dᵀ − |d|² I) of a point mass at offset `d` (eq. 3.11).

@@ -140,46 +140,84 @@ pub fn tree_gravity(
     acc: &mut [DVec3],
     pot: &mut [f64],
 ) -> WalkStats {
+    let old = old_acc.map(|a| move |i: usize| a[i]);
+    let old: Option<&OldAcc<'_>> = old.as_ref().map(|f| f as &OldAcc<'_>);
+    let (res, stats) = gravity_at(tree, opening, support_h, active, old);
+    for (i, r) in res {
+        acc[i as usize] = DVec3::new(r[0], r[1], r[2]);
+        pot[i as usize] = r[3];
+    }
+    stats
+}
+
+/// The old acceleration |a| of particle i [internal units], for the relative criterion.
+pub type OldAcc<'a> = dyn Fn(usize) -> f64 + Sync + 'a;
+
+/// Tree gravity at the active particles (all when `active` is `None`):
+/// (particle index, [a_x, a_y, a_z, φ]) for each, in tree order, and the
+/// walk's counts. Costs what the active particles cost: the super-groups
+/// holding none are not visited, nothing is done per inactive particle.
+pub fn gravity_at(
+    tree: &Tree,
+    opening: Opening,
+    support_h: f64,
+    active: Option<&[bool]>,
+    old_acc: Option<&OldAcc<'_>>,
+) -> (Vec<(u32, [f64; 4])>, WalkStats) {
     let n = tree.len();
     if n == 0 {
-        return WalkStats::default();
+        return (Vec::new(), WalkStats::default());
     }
-    let is_active = |k: usize| active.is_none_or(|a| a[tree.order[k] as usize]);
-    // Tile a tree-order result buffer by the super-groups that have work to do.
-    let mut buf = vec![[0.0f64; 4]; n];
-    let mut jobs: Vec<(u32, &[u32], &mut [[f64; 4]])> = Vec::with_capacity(tree.supers.len());
-    let mut rest: &mut [[f64; 4]] = &mut buf;
+    // Tree positions of the targets, ascending.
+    let targets: Vec<u32> = match active {
+        None => (0..n as u32).collect(),
+        Some(a) => {
+            let mut t: Vec<u32> = a
+                .par_iter()
+                .enumerate()
+                .filter(|(_, &on)| on)
+                .map(|(i, _)| tree.slot[i])
+                .collect();
+            t.par_sort_unstable();
+            t
+        }
+    };
+    // One job per super-group with targets: its groups and its targets.
+    let mut jobs: Vec<(u32, &[u32], &[u32])> = Vec::new();
     let mut groups: &[u32] = &tree.groups;
+    let mut rest: &[u32] = &targets;
     for &s in &tree.supers {
+        if rest.is_empty() {
+            break;
+        }
         let node = &tree.nodes[s as usize];
-        let (head, tail) = rest.split_at_mut(node.count as usize);
-        rest = tail;
         let end = node.first + node.count;
         let inside = groups.partition_point(|&g| tree.nodes[g as usize].first < end);
         let (mine, others) = groups.split_at(inside);
         groups = others;
-        let r = node.first as usize..end as usize;
-        if r.clone().any(is_active) {
-            jobs.push((s, mine, head));
+        let k = rest.partition_point(|&t| t < end);
+        if k > 0 {
+            jobs.push((s, mine, &rest[..k]));
+            rest = &rest[k..];
         }
     }
-    let stats = jobs
+    let per_job: Vec<(Vec<(u32, [f64; 4])>, WalkStats)> = jobs
         .into_par_iter()
-        .map_init(Walker::default, |w, (s, groups, out)| {
-            w.walk_super(tree, s, groups, opening, support_h, active, old_acc, out)
+        .map_init(Walker::default, |w, (s, groups, targets)| {
+            let mut out = Vec::with_capacity(targets.len());
+            let stats = w.walk_super(
+                tree, s, groups, targets, opening, support_h, old_acc, &mut out,
+            );
+            (out, stats)
         })
-        .reduce(WalkStats::default, |mut a, b| {
-            a += b;
-            a
-        });
-    for (k, r) in buf.iter().enumerate() {
-        if is_active(k) {
-            let i = tree.order[k] as usize;
-            acc[i] = DVec3::new(r[0], r[1], r[2]);
-            pot[i] = r[3];
-        }
+        .collect();
+    let mut stats = WalkStats::default();
+    let mut res = Vec::with_capacity(targets.len());
+    for (out, st) in per_job {
+        stats += st;
+        res.extend(out);
     }
-    stats
+    (res, stats)
 }
 
 /// The opening criterion of one walk level, in squared form (no square root
@@ -242,41 +280,45 @@ struct Walker {
     deferred: Vec<u32>,
     /// One group's complete lists.
     lists: Lists,
-    /// Tree positions of the active targets of one group.
-    targets: Vec<usize>,
 }
 
 impl Walker {
-    /// Forces on the active particles of super-group `s` (whose groups are
-    /// `groups`) into `out` (its tree-order range): one walk for the
-    /// super-group's box decides the cells that every one of its groups would
-    /// accept and the ones that are larger than the super-group, then each
-    /// group with active targets walks only the cells left. The lists are the
-    /// ones a walk per group would build (accepted cells are accepted for every
-    /// box inside), coordinates relative to the super-group centre.
+    /// Forces on the targets (ascending tree positions) of super-group `s`
+    /// (whose groups are `groups`), appended to `out` as (particle, result):
+    /// one walk for the super-group's box decides the cells that every one of
+    /// its groups would accept and opens the ones much larger than it, then
+    /// each group with targets walks only the cells left. The lists are the
+    /// ones a walk per group would build (what is accepted for a box is
+    /// accepted for every box inside), but for the large cells opened early;
+    /// coordinates relative to the super-group centre.
     #[allow(clippy::too_many_arguments)]
     fn walk_super(
         &mut self,
         tree: &Tree,
         s: u32,
         groups: &[u32],
+        targets: &[u32],
         opening: Opening,
         h: f64,
-        active: Option<&[bool]>,
-        old_acc: Option<&[f64]>,
-        out: &mut [[f64; 4]],
+        old_acc: Option<&OldAcc<'_>>,
+        out: &mut Vec<(u32, [f64; 4])>,
     ) -> WalkStats {
         let sn = &tree.nodes[s as usize];
-        let first = sn.first as usize;
         let centre = 0.5 * (sn.lo + sn.hi);
-        self.prepare(tree, s, opening, h, active, old_acc);
+        self.prepare(tree, s, targets, opening, h, old_acc);
         let mut stats = WalkStats::default();
+        let mut rest = targets;
         for &g in groups {
-            if !self.group_lists(tree, g, centre, opening, h, active, old_acc) {
+            let gn = &tree.nodes[g as usize];
+            let k = rest.partition_point(|&t| t < gn.first + gn.count);
+            let (mine, others) = rest.split_at(k);
+            rest = others;
+            if mine.is_empty() {
                 continue;
             }
+            self.group_lists(tree, g, mine, centre, opening, h, old_acc);
             let l = &self.lists;
-            let k = self.targets.len() as u64;
+            let k = mine.len() as u64;
             stats += WalkStats {
                 targets: k,
                 node_interactions: l.cells[0].len() as u64 * k,
@@ -284,10 +326,13 @@ impl Walker {
             };
             self.lists.pad();
             let _ftz = FlushDenormals::new();
-            for &k in &self.targets {
-                let t = tree.pos[k] - centre;
+            for &k in mine {
+                let t = tree.pos[k as usize] - centre;
                 let r = eval_target([t.x as f32, t.y as f32, t.z as f32], &self.lists, h as f32);
-                out[k - first] = [r[0] * G, r[1] * G, r[2] * G, r[3] * G];
+                out.push((
+                    tree.order[k as usize],
+                    [r[0] * G, r[1] * G, r[2] * G, r[3] * G],
+                ));
             }
         }
         stats
@@ -299,15 +344,14 @@ impl Walker {
         &mut self,
         tree: &Tree,
         s: u32,
+        targets: &[u32],
         opening: Opening,
         h: f64,
-        active: Option<&[bool]>,
-        old_acc: Option<&[f64]>,
+        old_acc: Option<&OldAcc<'_>>,
     ) {
         let sn = &tree.nodes[s as usize];
-        let range = sn.first as usize..(sn.first + sn.count) as usize;
         let centre = 0.5 * (sn.lo + sn.hi);
-        let crit = Criterion::new(opening, smallest_old(tree, range, active, old_acc), h);
+        let crit = Criterion::new(opening, smallest_old(tree, targets, old_acc), h);
         self.shared.clear();
         self.deferred.clear();
         let walk = &tree.walk;
@@ -324,7 +368,7 @@ impl Walker {
             } else if w.child != NONE
                 && (ancestor || ((n < s || n >= s_end) && w.size > OPEN_FACTOR * sn.size))
             {
-                // An ancestor of the super-group, or a cell larger than it: open here.
+                // An ancestor of the super-group, or a cell much larger than it: open here.
                 n = w.child as usize;
             } else {
                 self.deferred.push(n as u32);
@@ -333,32 +377,21 @@ impl Walker {
         }
     }
 
-    /// The complete lists of group `g` (after [`Walker::prepare`] of its
-    /// super-group, whose centre is `centre`) and its active targets; false
-    /// when it has none.
+    /// The complete lists of group `g` for its `targets` (after
+    /// [`Walker::prepare`] of its super-group, whose centre is `centre`).
     #[allow(clippy::too_many_arguments)]
     fn group_lists(
         &mut self,
         tree: &Tree,
         g: u32,
+        targets: &[u32],
         centre: DVec3,
         opening: Opening,
         h: f64,
-        active: Option<&[bool]>,
-        old_acc: Option<&[f64]>,
-    ) -> bool {
+        old_acc: Option<&OldAcc<'_>>,
+    ) {
         let gn = &tree.nodes[g as usize];
-        let range = gn.first as usize..(gn.first + gn.count) as usize;
-        self.targets.clear();
-        self.targets.extend(
-            range
-                .clone()
-                .filter(|&k| active.is_none_or(|a| a[tree.order[k] as usize])),
-        );
-        if self.targets.is_empty() {
-            return false;
-        }
-        let crit = Criterion::new(opening, smallest_old(tree, range, active, old_acc), h);
+        let crit = Criterion::new(opening, smallest_old(tree, targets, old_acc), h);
         self.lists.clear();
         for (to, from) in self.lists.cells.iter_mut().zip(&self.shared.cells) {
             to.extend_from_slice(from);
@@ -374,22 +407,16 @@ impl Walker {
                 &mut self.lists,
             );
         }
-        true
     }
 }
 
-/// The smallest old acceleration among the active particles of a tree range
-/// (0 without old accelerations).
-fn smallest_old(
-    tree: &Tree,
-    range: std::ops::Range<usize>,
-    active: Option<&[bool]>,
-    old_acc: Option<&[f64]>,
-) -> f64 {
+/// The smallest old acceleration among the targets (tree positions; 0
+/// without old accelerations).
+fn smallest_old(tree: &Tree, targets: &[u32], old_acc: Option<&OldAcc<'_>>) -> f64 {
     match old_acc {
-        Some(a) => range
-            .filter(|&k| active.is_none_or(|m| m[tree.order[k] as usize]))
-            .map(|k| a[tree.order[k] as usize])
+        Some(a) => targets
+            .iter()
+            .map(|&k| a(tree.order[k as usize] as usize))
             .fold(f64::INFINITY, f64::min),
         None => 0.0,
     }
@@ -900,37 +927,46 @@ pub fn profile_split(tree: &Tree, opening: Opening, support_h: f64) -> (f64, f64
     let mut w = Walker::default();
     let mut out = vec![[0.0f64; 4]; 4096];
     let (mut tw, mut te, mut ni) = (0.0, 0.0, 0u64);
-    for_each_group_lists(tree, opening, support_h, &mut w, |w, centre, dt| {
-        tw += dt;
-        let t1 = std::time::Instant::now();
-        w.lists.pad();
-        let _ftz = FlushDenormals::new();
-        for &k in &w.targets {
-            let t = tree.pos[k] - centre;
-            let r = eval_target(
-                [t.x as f32, t.y as f32, t.z as f32],
-                &w.lists,
-                support_h as f32,
-            );
-            out[k % 4096] = r;
-        }
-        te += t1.elapsed().as_secs_f64();
-        let l = &w.lists;
-        ni += (l.cells[0].len() + l.near[0].len() + l.far[0].len()) as u64 * w.targets.len() as u64;
-    });
+    for_each_group_lists(
+        tree,
+        opening,
+        support_h,
+        &mut w,
+        |w, targets, centre, dt| {
+            tw += dt;
+            let t1 = std::time::Instant::now();
+            w.lists.pad();
+            let _ftz = FlushDenormals::new();
+            for &k in targets {
+                let t = tree.pos[k as usize] - centre;
+                let r = eval_target(
+                    [t.x as f32, t.y as f32, t.z as f32],
+                    &w.lists,
+                    support_h as f32,
+                );
+                out[k as usize % 4096] = r;
+            }
+            te += t1.elapsed().as_secs_f64();
+            let l = &w.lists;
+            ni +=
+                (l.cells[0].len() + l.near[0].len() + l.far[0].len()) as u64 * targets.len() as u64;
+        },
+    );
     std::hint::black_box(&out);
     (tw, te, ni)
 }
 
 /// Builds every group's lists of a full pass (every particle a target) and
-/// hands them to `f` with the super-group centre and the seconds spent building.
+/// hands them to `f` with the group's targets, the super-group centre and the
+/// seconds spent building.
 fn for_each_group_lists(
     tree: &Tree,
     opening: Opening,
     h: f64,
     w: &mut Walker,
-    mut f: impl FnMut(&mut Walker, DVec3, f64),
+    mut f: impl FnMut(&mut Walker, &[u32], DVec3, f64),
 ) {
+    let all: Vec<u32> = (0..tree.len() as u32).collect();
     let mut groups: &[u32] = &tree.groups;
     for &s in &tree.supers {
         let sn = &tree.nodes[s as usize];
@@ -940,13 +976,22 @@ fn for_each_group_lists(
         groups = others;
         let centre = 0.5 * (sn.lo + sn.hi);
         let t0 = std::time::Instant::now();
-        w.prepare(tree, s, opening, h, None, None);
+        w.prepare(
+            tree,
+            s,
+            &all[sn.first as usize..end as usize],
+            opening,
+            h,
+            None,
+        );
         let mut dt = t0.elapsed().as_secs_f64();
         for &g in mine {
+            let gn = &tree.nodes[g as usize];
+            let targets = &all[gn.first as usize..(gn.first + gn.count) as usize];
             let t0 = std::time::Instant::now();
-            w.group_lists(tree, g, centre, opening, h, None, None);
+            w.group_lists(tree, g, targets, centre, opening, h, None);
             dt += t0.elapsed().as_secs_f64();
-            f(w, centre, dt);
+            f(w, targets, centre, dt);
             dt = 0.0;
         }
     }
@@ -958,8 +1003,8 @@ fn for_each_group_lists(
 pub fn list_composition(tree: &Tree, opening: Opening, support_h: f64) -> (u64, u64, u64) {
     let mut w = Walker::default();
     let (mut c, mut nn, mut f) = (0u64, 0u64, 0u64);
-    for_each_group_lists(tree, opening, support_h, &mut w, |w, _, _| {
-        let k = w.targets.len() as u64;
+    for_each_group_lists(tree, opening, support_h, &mut w, |w, targets, _, _| {
+        let k = targets.len() as u64;
         c += w.lists.cells[0].len() as u64 * k;
         nn += w.lists.near[0].len() as u64 * k;
         f += w.lists.far[0].len() as u64 * k;
