@@ -10,7 +10,7 @@
 
 use super::kernel;
 use crate::core::space::Boundary;
-use crate::core::tree::neighbours::for_each_within_in;
+use crate::core::tree::neighbours::{candidates_near_box, for_each_within_in};
 use crate::core::tree::Tree;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -99,6 +99,29 @@ pub fn density_at_excluding(
     vel: Option<(&[DVec3], DVec3)>,
     exclude: Option<usize>,
 ) -> DensityResult {
+    density_with_pool(tree, boundary, x, h0, p, vel, exclude, None)
+}
+
+/// The first search radius of [`density_at`] from the guess `h0` [kpc].
+fn first_reach(h0: f64, p: &DensityParams) -> f64 {
+    let h = h0.clamp(1e-12, p.h_max);
+    (h * SEARCH_FACTOR).min(p.h_max.max(h))
+}
+
+/// [`density_at_excluding`], the first search taken from `pool`: candidates
+/// shared by a box holding `x` that a search of radius `pool.1` from any point
+/// of the box would find (from [`candidates_near_box`], open boundaries).
+#[allow(clippy::too_many_arguments)]
+fn density_with_pool(
+    tree: &Tree,
+    boundary: &Boundary,
+    x: DVec3,
+    h0: f64,
+    p: &DensityParams,
+    vel: Option<(&[DVec3], DVec3)>,
+    exclude: Option<usize>,
+    mut pool: Option<(&[u32], f64)>,
+) -> DensityResult {
     let target = p.kernel_mass;
     let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
     let mut h = h0.clamp(1e-12, p.h_max);
@@ -110,11 +133,25 @@ pub fn density_at_excluding(
         if h > reach || list.is_empty() {
             reach = (h * SEARCH_FACTOR).min(p.h_max.max(h));
             list.clear();
-            for_each_within_in(tree, boundary, x, reach, |k, d, r2| {
-                if Some(k) != exclude {
-                    list.push(Candidate { k, d, r2 })
+            match pool.take().filter(|&(_, r)| reach <= r) {
+                // The same candidates in the same order as the walk below.
+                Some((cands, _)) => {
+                    let r2max = reach * reach;
+                    for &k in cands {
+                        let k = k as usize;
+                        let d = x - tree.pos[k];
+                        let r2 = d.length_squared();
+                        if r2 < r2max && Some(k) != exclude {
+                            list.push(Candidate { k, d, r2 });
+                        }
+                    }
                 }
-            });
+                None => for_each_within_in(tree, boundary, x, reach, |k, d, r2| {
+                    if Some(k) != exclude {
+                        list.push(Candidate { k, d, r2 })
+                    }
+                }),
+            }
         }
         let (mut rho, mut drho, mut n) = (0.0, 0.0, 0u32);
         let h2 = h * h;
@@ -195,12 +232,55 @@ pub fn density_all(
     p: &DensityParams,
     vel: Option<&[DVec3]>,
 ) -> Vec<DensityResult> {
-    targets
-        .par_iter()
-        .zip(guesses)
-        .map(|(&k, &h0)| {
-            let v = vel.map(|v| (v, v[k]));
-            density_at(tree, boundary, tree.pos[k], h0, p, v)
+    if *boundary != Boundary::Open {
+        return targets
+            .par_iter()
+            .zip(guesses)
+            .map(|(&k, &h0)| {
+                let v = vel.map(|v| (v, v[k]));
+                density_at(tree, boundary, tree.pos[k], h0, p, v)
+            })
+            .collect();
+    }
+    // One candidate walk per tree group with targets (ascending tree
+    // positions), shared by its targets' first searches.
+    let mut jobs: Vec<(u32, &[usize], &[f64])> = Vec::new();
+    let (mut rest, mut rest_h) = (targets, guesses);
+    for &grp in &tree.groups {
+        let node = &tree.nodes[grp as usize];
+        let k = rest.partition_point(|&t| t < (node.first + node.count) as usize);
+        if k > 0 {
+            jobs.push((grp, &rest[..k], &rest_h[..k]));
+            (rest, rest_h) = (&rest[k..], &rest_h[k..]);
+        }
+    }
+    if !rest.is_empty() {
+        // Not ascending: no groups to share.
+        return targets
+            .par_iter()
+            .zip(guesses)
+            .map(|(&k, &h0)| {
+                let v = vel.map(|v| (v, v[k]));
+                density_at(tree, boundary, tree.pos[k], h0, p, v)
+            })
+            .collect();
+    }
+    let per_group: Vec<Vec<DensityResult>> = jobs
+        .into_par_iter()
+        .map_init(Vec::new, |pool: &mut Vec<u32>, (grp, mine, h0s)| {
+            let node = &tree.nodes[grp as usize];
+            let r = h0s.iter().map(|&h0| first_reach(h0, p)).fold(0.0, f64::max);
+            pool.clear();
+            candidates_near_box(tree, node.lo, node.hi, |_| r, pool);
+            mine.iter()
+                .zip(h0s)
+                .map(|(&k, &h0)| {
+                    let v = vel.map(|v| (v, v[k]));
+                    let x = tree.pos[k];
+                    density_with_pool(tree, boundary, x, h0, p, v, None, Some((pool, r)))
+                })
+                .collect()
         })
-        .collect()
+        .collect();
+    per_group.into_iter().flatten().collect()
 }

@@ -11,7 +11,7 @@
 
 use super::kernel;
 use crate::core::space::Boundary;
-use crate::core::tree::neighbours::for_each_pair;
+use crate::core::tree::neighbours::{candidates_near_box, for_each_pair, for_each_pair_among};
 use crate::core::tree::{Tree, NONE};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -117,48 +117,79 @@ pub fn hydro_forces(
             )
         })
         .unzip();
-    targets
-        .par_iter()
-        .map(|&i| {
-            let mut out = HydroForce {
-                v_sig_max: 2.0 * g.sound_speed[i],
-                min_ngb_bin: g.time_bin[i],
-                ..Default::default()
-            };
-            let rhoi = g.rho[i];
-            let mut visc_heat = 0.0;
-            let off = |k: usize| !g.decoupled.is_empty() && g.decoupled[k];
-            let i_off = off(i);
-            for_each_pair(tree, &g.boundary, hmax, g.h, i, |j, rij, r| {
-                out.min_ngb_bin = out.min_ngb_bin.min(g.time_bin[j]);
-                let inv_r = 1.0 / r;
-                let dwi = kernel::dw_dr_over_r(r, inv_r, inv_h[i]);
-                let m = tree.mass[j];
-                out.grad_rho += rij * (m * (g.rho[j] - rhoi) * dwi);
-                if i_off || off(j) {
-                    return;
-                }
-                let dwj = kernel::dw_dr_over_r(r, inv_r, inv_h[j]);
-                let vr = (g.vel[i] - g.vel[j]).dot(rij);
-                let w = (vr * inv_r).min(0.0);
-                let v_sig = g.sound_speed[i] + g.sound_speed[j] - 3.0 * w;
-                out.v_sig_max = out.v_sig_max.max(v_sig);
-                let mut pi_ij = 0.0;
-                if w < 0.0 {
-                    let f = if visc.balsara {
-                        0.5 * (balsara_f[i] + balsara_f[j])
-                    } else {
-                        1.0
-                    };
-                    pi_ij = -visc.alpha * v_sig * w / (rhoi + g.rho[j]) * f;
-                }
-                let dw_mean = 0.5 * (dwi + dwj);
-                out.acc -= rij * (m * (term[i] * dwi + term[j] * dwj + pi_ij * dw_mean));
-                visc_heat += m * pi_ij * vr * dw_mean;
-            });
-            out.grad_rho /= rhoi;
-            out.da_dt = 0.5 * (visc.gamma - 1.0) / rhoi.powf(visc.gamma - 1.0) * visc_heat;
-            out
+    let pair_force = |i: usize, among: Option<&[u32]>| {
+        let mut out = HydroForce {
+            v_sig_max: 2.0 * g.sound_speed[i],
+            min_ngb_bin: g.time_bin[i],
+            ..Default::default()
+        };
+        let rhoi = g.rho[i];
+        let mut visc_heat = 0.0;
+        let off = |k: usize| !g.decoupled.is_empty() && g.decoupled[k];
+        let i_off = off(i);
+        let mut pair = |j: usize, rij: DVec3, r: f64| {
+            out.min_ngb_bin = out.min_ngb_bin.min(g.time_bin[j]);
+            let inv_r = 1.0 / r;
+            let dwi = kernel::dw_dr_over_r(r, inv_r, inv_h[i]);
+            let m = tree.mass[j];
+            out.grad_rho += rij * (m * (g.rho[j] - rhoi) * dwi);
+            if i_off || off(j) {
+                return;
+            }
+            let dwj = kernel::dw_dr_over_r(r, inv_r, inv_h[j]);
+            let vr = (g.vel[i] - g.vel[j]).dot(rij);
+            let w = (vr * inv_r).min(0.0);
+            let v_sig = g.sound_speed[i] + g.sound_speed[j] - 3.0 * w;
+            out.v_sig_max = out.v_sig_max.max(v_sig);
+            let mut pi_ij = 0.0;
+            if w < 0.0 {
+                let f = if visc.balsara {
+                    0.5 * (balsara_f[i] + balsara_f[j])
+                } else {
+                    1.0
+                };
+                pi_ij = -visc.alpha * v_sig * w / (rhoi + g.rho[j]) * f;
+            }
+            let dw_mean = 0.5 * (dwi + dwj);
+            out.acc -= rij * (m * (term[i] * dwi + term[j] * dwj + pi_ij * dw_mean));
+            visc_heat += m * pi_ij * vr * dw_mean;
+        };
+        match among {
+            Some(c) => for_each_pair_among(tree, c, g.h, i, &mut pair),
+            None => for_each_pair(tree, &g.boundary, hmax, g.h, i, &mut pair),
+        }
+        out.grad_rho /= rhoi;
+        out.da_dt = 0.5 * (visc.gamma - 1.0) / rhoi.powf(visc.gamma - 1.0) * visc_heat;
+        out
+    };
+    if g.boundary != Boundary::Open {
+        // Through the periodic images: one walk per target.
+        return targets.par_iter().map(|&i| pair_force(i, None)).collect();
+    }
+    // One candidate walk per tree group with targets, shared by its targets
+    // (the same pairs, in the same order, as a walk per target).
+    let mut jobs: Vec<(u32, &[usize])> = Vec::new();
+    let mut rest = targets;
+    for &grp in &tree.groups {
+        let node = &tree.nodes[grp as usize];
+        let k = rest.partition_point(|&t| t < (node.first + node.count) as usize);
+        if k > 0 {
+            jobs.push((grp, &rest[..k]));
+            rest = &rest[k..];
+        }
+    }
+    debug_assert!(rest.is_empty(), "targets ascending in tree order");
+    let per_group: Vec<Vec<HydroForce>> = jobs
+        .into_par_iter()
+        .map_init(Vec::new, |candidates: &mut Vec<u32>, (grp, mine)| {
+            let node = &tree.nodes[grp as usize];
+            let h_box = mine.iter().map(|&i| g.h[i]).fold(0.0, f64::max);
+            candidates.clear();
+            candidates_near_box(tree, node.lo, node.hi, |n| h_box.max(hmax[n]), candidates);
+            mine.iter()
+                .map(|&i| pair_force(i, Some(candidates)))
+                .collect()
         })
-        .collect()
+        .collect();
+    per_group.into_iter().flatten().collect()
 }
