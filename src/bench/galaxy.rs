@@ -153,6 +153,55 @@ pub fn measure(
     })
 }
 
+/// The cost of the default outputs on the galaxy itself: `runner`'s run in
+/// windows of `window_myr`, alternately with every output of `cfg` attached
+/// (written to `out`) and with none (on, off, off, on, ...: the order
+/// balances the galaxy's evolution), `pairs` pairs of windows, the same
+/// worker threads throughout. Returns (s/Myr with outputs, s/Myr without).
+pub fn output_overhead(
+    cfg: &Config,
+    mut runner: Runner,
+    window_myr: f64,
+    pairs: usize,
+    out: &Path,
+) -> std::io::Result<(f64, f64)> {
+    let opts = crate::outputs::Options {
+        live: false,
+        checkpoints: false,
+        ..crate::outputs::Options::run()
+    };
+    crate::outputs::attach(cfg, out, &mut runner, &opts)?;
+    let mut outputs = std::mem::take(&mut runner.observers);
+    // [on, off]: (wall s, simulated Myr)
+    let mut sums = [(0.0f64, 0.0f64); 2];
+    for w in 0..2 * pairs {
+        let on = matches!(w % 4, 0 | 3);
+        if on {
+            runner.observers = std::mem::take(&mut outputs);
+        }
+        let t0 = runner.sim.time();
+        let t_end = t0 + myr_to_internal(window_myr);
+        let started = Instant::now();
+        while runner.sim.time() < t_end {
+            runner.tick()?;
+        }
+        if on {
+            // The recordings' writers finish their window's work inside it.
+            for o in &mut runner.observers {
+                o.flush()?;
+            }
+            outputs = std::mem::take(&mut runner.observers);
+        }
+        let slot = &mut sums[usize::from(!on)];
+        slot.0 += started.elapsed().as_secs_f64();
+        slot.1 += internal_to_myr(runner.sim.time() - t0);
+    }
+    for o in &mut outputs {
+        o.finish()?;
+    }
+    Ok((sums[0].0 / sums[0].1, sums[1].0 / sums[1].1))
+}
+
 /// The fiducial scene at `n` particles per type, softened by eq. 5.14.
 pub(super) fn fiducial(n: usize) -> std::io::Result<Config> {
     let eps = crate::core::scene::galaxy::softening_for(3 * n);
@@ -173,7 +222,13 @@ pub(super) fn state_dir(n: usize, from_myr: f64) -> std::path::PathBuf {
 /// 160 000) the relaxed galaxy at `from_myr`, timed over `myr`, into
 /// `out/galaxy.csv` and the summary `out/galaxy.txt`. The state at `from_myr`
 /// is kept in `out/bench-state/galaxy-N-from-T/` for the next bench.
-pub fn run(ns: Vec<usize>, myr: f64, from_myr: f64, out: &Path) -> std::io::Result<()> {
+pub fn run(
+    ns: Vec<usize>,
+    myr: f64,
+    from_myr: f64,
+    overhead_myr: f64,
+    out: &Path,
+) -> std::io::Result<()> {
     let ns = if ns.is_empty() {
         vec![10_000, 40_000, 160_000]
     } else {
@@ -213,6 +268,18 @@ pub fn run(ns: Vec<usize>, myr: f64, from_myr: f64, out: &Path) -> std::io::Resu
             row.peak_bytes_per_particle
         ));
         std::fs::remove_dir_all(&scratch)?;
+        if overhead_myr > 0.0 {
+            let runner = window_start(&cfg, from_myr, &state_dir(n, from_myr))?;
+            let (pairs, window) = (4, overhead_myr / 8.0);
+            let (on, off) = output_overhead(&cfg, runner, window, pairs, &scratch)?;
+            txt.push_str(&format!(
+                "{:>8}  outputs on vs off in {} alternating windows of {window} Myr from {from_myr} Myr: {on:.3} vs {off:.3} s/Myr, overhead {:+.1}%\n",
+                n,
+                2 * pairs,
+                100.0 * (on / off - 1.0)
+            ));
+            std::fs::remove_dir_all(&scratch)?;
+        }
     }
     let path = table.close()?;
     std::fs::write(out.join("galaxy.txt"), &txt)?;

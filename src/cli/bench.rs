@@ -73,6 +73,10 @@ pub enum BenchCommand {
         /// scene's relaxation (the state there is kept for the next bench).
         #[arg(long, default_value_t = 100.0)]
         from_myr: f64,
+        /// Then this much simulated time [Myr] from the same state in eight
+        /// alternating windows with the outputs on and off: their overhead (0 skips).
+        #[arg(long, default_value_t = 16.0)]
+        overhead_myr: f64,
         /// Output folder for galaxy.csv and galaxy.txt (reports/bench for the committed report).
         #[arg(long, default_value = baryon::bench::DEFAULT_OUT)]
         out: PathBuf,
@@ -145,8 +149,9 @@ pub fn bench(c: BenchCommand) -> anyhow::Result<()> {
             n,
             myr,
             from_myr,
+            overhead_myr,
             out,
-        } => b::galaxy::run(n, myr, from_myr, &out)?,
+        } => b::galaxy::run(n, myr, from_myr, overhead_myr, &out)?,
         BenchCommand::Convergence { n, myr, out } => b::convergence::run_scan(n, myr, &out)?,
         BenchCommand::All { out } => b::all(&out)?,
         BenchCommand::Live {

@@ -181,19 +181,9 @@ impl Hydro {
     pub fn predict(p: &Particles, tl: &TimeLine, ti: u64) -> Predicted {
         let ng = p.count(Species::Gas);
         let t = tl.time(ti);
-        let g = &p.gas;
         let items: Vec<(DVec3, f64, f64, f64)> = (0..ng)
             .into_par_iter()
-            .map(|i| {
-                let t_beg = tl.time(p.ti_begin[i]);
-                let t_mid = 0.5 * (t_beg + tl.time(p.ti_end[i]));
-                let vel = p.vel[i] + p.acc[i] * (t - t_mid);
-                // Strong cooling extrapolated past its kick would drive A below
-                // zero; as GADGET-2 does, the prediction keeps at least half of A.
-                let a = (g.entropy[i] + g.da_dt[i] * (t - t_mid)).max(0.5 * g.entropy[i]);
-                let x = g.div_v[i] * (t - t_beg);
-                (vel, a, g.rho[i] * (-x).exp(), g.h[i] * (x / 3.0).exp())
-            })
+            .map(|i| predicted(p, tl, t, i))
             .collect();
         let mut out = Predicted::default();
         for (v, a, r, h) in items {
@@ -225,24 +215,27 @@ impl Hydro {
             return (acc, min_bin);
         }
         let clock = std::time::Instant::now();
-        let pred = Self::predict(p, tl, ti);
         let n_active = active[..ng].iter().filter(|&&a| a).count();
         self.kept
             .update(&p.pos[..ng], &p.mass[..ng], self.params.shape, n_active);
         let tree = self.kept.tree.as_ref().expect("gas tree");
-        // The gathers into tree order run over every gas particle each step:
-        // in parallel (element-wise, so the result is the same).
+        // The prediction and the gathers into tree order in one parallel pass
+        // over every gas particle (element-wise, so the result is the same).
         let order: Vec<usize> = tree.order.par_iter().map(|&i| i as usize).collect();
         let targets: Vec<usize> = (0..ng).filter(|&k| active[order[k]]).collect();
-        let gather = |f: &(dyn Fn(usize) -> f64 + Sync)| -> Vec<f64> {
-            order.par_iter().map(|&i| f(i)).collect()
-        };
-        let mut h = gather(&|i| pred.h[i]);
-        let mut rho = gather(&|i| pred.rho[i]);
-        let mut f_grad = gather(&|i| p.gas.f_grad[i]);
+        let t_now = tl.time(ti);
+        let ((vel, entropy), (mut rho, (mut h, mut f_grad))): (
+            (Vec<DVec3>, Vec<f64>),
+            (Vec<f64>, (Vec<f64>, Vec<f64>)),
+        ) = order
+            .par_iter()
+            .map(|&i| {
+                let (v, a, r, hh) = predicted(p, tl, t_now, i);
+                ((v, a), (r, (hh, p.gas.f_grad[i])))
+            })
+            .unzip();
         let dp = self.density_params();
         let guesses: Vec<f64> = targets.iter().map(|&k| h[k]).collect();
-        let vel: Vec<DVec3> = order.par_iter().map(|&i| pred.vel[i]).collect();
         let t_tree = clock.elapsed().as_secs_f64();
         let dens = density_all(&tree, &self.boundary, &targets, &guesses, &dp, Some(&vel));
         let t_density = clock.elapsed().as_secs_f64();
@@ -254,13 +247,12 @@ impl Hydro {
             h_iterations += d.iterations as u64;
         }
         let hmax = cell_h_max(&tree, &h);
-        let (pressure, sound_speed): (Vec<f64>, Vec<f64>) = order
+        let (pressure, sound_speed): (Vec<f64>, Vec<f64>) = entropy
             .par_iter()
             .zip(&rho)
-            .map(|(&i, &r)| self.pressure_and_sound_speed(pred.entropy[i], r))
+            .map(|(&a, &r)| self.pressure_and_sound_speed(a, r))
             .unzip();
         let bins: Vec<u8> = order.par_iter().map(|&i| p.time_bin[i]).collect();
-        let t_now = tl.time(ti);
         let decoupled: Vec<bool> = if p.gas.decoupled_until.iter().any(|&u| u > t_now) {
             order
                 .iter()
@@ -280,7 +272,7 @@ impl Hydro {
             decoupled: &decoupled,
             boundary: self.boundary,
         };
-        let mut bal = gather(&|i| p.gas.balsara[i]);
+        let mut bal: Vec<f64> = order.par_iter().map(|&i| p.gas.balsara[i]).collect();
         for (&k, d) in targets.iter().zip(&dens) {
             bal[k] = balsara(d.div_v, d.curl_v.length(), sound_speed[k], h[k]);
         }
@@ -398,6 +390,22 @@ impl Hydro {
     pub fn thermal_energy(&self, p: &Particles, tl: &TimeLine, ti: u64) -> f64 {
         thermal_energy(p, tl, ti, self.params.gamma)
     }
+}
+
+/// Gas particle i predicted to time `t` [internal]: velocity and entropy from
+/// the middle of its step with the last derivatives (eqs. 4.4, 4.7), density
+/// and smoothing length from its start with ∇·v (eqs. 4.5, 4.6).
+#[inline]
+fn predicted(p: &Particles, tl: &TimeLine, t: f64, i: usize) -> (DVec3, f64, f64, f64) {
+    let g = &p.gas;
+    let t_beg = tl.time(p.ti_begin[i]);
+    let t_mid = 0.5 * (t_beg + tl.time(p.ti_end[i]));
+    let vel = p.vel[i] + p.acc[i] * (t - t_mid);
+    // Strong cooling extrapolated past its kick would drive A below
+    // zero; as GADGET-2 does, the prediction keeps at least half of A.
+    let a = (g.entropy[i] + g.da_dt[i] * (t - t_mid)).max(0.5 * g.entropy[i]);
+    let x = g.div_v[i] * (t - t_beg);
+    (vel, a, g.rho[i] * (-x).exp(), g.h[i] * (x / 3.0).exp())
 }
 
 /// Thermal energy of the gas at integer time `ti` [1e10 M☉ (km/s)²] for
