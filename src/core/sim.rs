@@ -358,41 +358,38 @@ impl Simulation {
             h.limit_bins(&mut bins[..ng]);
         }
         let tl = sim.timeline;
-        let kicks: Vec<(u8, f64)> = bins.iter().map(|&b| (b, 0.5 * tl.dt(b))).collect();
-        let all = vec![true; n];
-        sim.apply_kicks(&kicks, &all, 0);
+        let kicks: Vec<Kick> = bins
+            .iter()
+            .enumerate()
+            .map(|(i, &b)| (i, b, 0.5 * tl.dt(b)))
+            .collect();
+        sim.apply_kicks(&kicks, 0);
         sim
     }
 
-    /// Kicks the flagged particles by kicks[i] = (new bin, kick length), starting
+    /// Kicks the particles of `kicks` = (index, new bin, kick length), starting
     /// their new step at `ti`; the gas entropies (viscosity and cooling) in parallel.
-    fn apply_kicks(&mut self, kicks: &[(u8, f64)], active: &[bool], ti: u64) {
+    fn apply_kicks(&mut self, kicks: &[Kick], ti: u64) {
         let ng = self.particles.count(Species::Gas);
         let hydro = self.hydro.is_some();
         let cooling = self.cooling.as_ref();
         let g = &self.particles.gas;
         let t = self.timeline.time(ti);
-        let entropy: Vec<(f64, f64)> = (0..ng)
-            .into_par_iter()
-            .map(|i| {
-                if active[i] {
-                    // Thermal feedback switches cooling off for a while.
-                    let c = cooling.filter(|_| g.cooling_off_until[i] <= t);
-                    entropy_kick(g, i, kicks[i].1, hydro, c)
-                } else {
-                    (g.entropy[i], g.da_dt[i])
-                }
+        let gas = kicks.partition_point(|k| k.0 < ng);
+        let entropy: Vec<(f64, f64)> = kicks[..gas]
+            .par_iter()
+            .map(|&(i, _, dt)| {
+                // Thermal feedback switches cooling off for a while.
+                let c = cooling.filter(|_| g.cooling_off_until[i] <= t);
+                entropy_kick(g, i, dt, hydro, c)
             })
             .collect();
         let p = &mut self.particles;
-        for (i, &(a, da)) in entropy.iter().enumerate() {
+        for (&(i, _, _), &(a, da)) in kicks.iter().zip(&entropy) {
             p.gas.entropy[i] = a;
             p.gas.da_dt[i] = da;
         }
-        for (i, &(bin, kick)) in kicks.iter().enumerate() {
-            if !active[i] {
-                continue;
-            }
+        for &(i, bin, kick) in kicks {
             p.vel[i] += p.acc[i] * kick;
             p.time_bin[i] = bin;
             p.ti_begin[i] = ti;
@@ -589,32 +586,28 @@ impl Simulation {
     /// Bins: the new bin and kick length of each active particle — the bin its
     /// criteria ask for (eq. 4.1, the Courant step), at most `limiter_bins`
     /// above its shortest neighbour's, then as the timeline allows (seed fig. 4.2).
-    fn new_bins(&self, ti: u64, min_ngb: &[u8]) -> Vec<(u8, f64)> {
+    fn new_bins(&self, ti: u64, min_ngb: &[u8]) -> Vec<Kick> {
         let ng = self.particles.count(Species::Gas);
         let limiter = self.hydro.as_ref().and_then(|h| h.params.limiter_bins);
         let tl = self.timeline;
         let p = &self.particles;
         (0..p.len())
+            .filter(|&i| self.active[i])
             .map(|i| {
-                if !self.active[i] {
-                    return (0, 0.0);
-                }
                 let mut want = tl.bin_for(self.wanted_dt(i));
                 if let (Some(d), true) = (limiter, i < ng) {
                     want = want.min(min_ngb[i].saturating_add(d));
                 }
                 let dt_old = tl.time(ti) - tl.time(p.ti_begin[i]);
                 let new = allowed_bin(p.time_bin[i], want, ti);
-                (new, 0.5 * (dt_old + tl.dt(new)))
+                (i, new, 0.5 * (dt_old + tl.dt(new)))
             })
             .collect()
     }
 
     /// Kicks: closes the old half step and opens the new one of the active particles.
-    fn kick_active(&mut self, kicks: &[(u8, f64)], ti: u64) {
-        let active = std::mem::take(&mut self.active);
-        self.apply_kicks(kicks, &active, ti);
-        self.active = active;
+    fn kick_active(&mut self, kicks: &[Kick], ti: u64) {
+        self.apply_kicks(kicks, ti);
     }
 
     /// Wake-ups: gas whose step ends too far after a kicked neighbour's (the
@@ -1112,6 +1105,9 @@ fn entropy_kick(
         _ => (g.entropy[i] + visc * dt, g.da_dt[i]),
     }
 }
+
+/// One particle's kick: index, new bin, kick length [internal time].
+type Kick = (usize, u8, f64);
 
 /// Sorts each species block of `p` along the Morton curve of the whole set.
 pub fn reorder_along_curve(p: &mut Particles) {
