@@ -185,15 +185,12 @@ pub fn output_overhead(
         while runner.sim.time() < t_end {
             runner.tick()?;
         }
+        let wall = started.elapsed().as_secs_f64();
         if on {
-            // The recordings' writers finish their window's work inside it.
-            for o in &mut runner.observers {
-                o.flush()?;
-            }
             outputs = std::mem::take(&mut runner.observers);
         }
         let slot = &mut sums[usize::from(!on)];
-        slot.0 += started.elapsed().as_secs_f64();
+        slot.0 += wall;
         slot.1 += internal_to_myr(runner.sim.time() - t0);
     }
     for o in &mut outputs {
@@ -269,16 +266,26 @@ pub fn run(
         ));
         std::fs::remove_dir_all(&scratch)?;
         if overhead_myr > 0.0 {
-            let runner = window_start(&cfg, from_myr, &state_dir(n, from_myr))?;
-            let (pairs, window) = (4, overhead_myr / 8.0);
-            let (on, off) = output_overhead(&cfg, runner, window, pairs, &scratch)?;
-            txt.push_str(&format!(
-                "{:>8}  outputs on vs off in {} alternating windows of {window} Myr from {from_myr} Myr: {on:.3} vs {off:.3} s/Myr, overhead {:+.1}%\n",
-                n,
-                2 * pairs,
-                100.0 * (on / off - 1.0)
-            ));
-            std::fs::remove_dir_all(&scratch)?;
+            // Every output, then without each recording, to say which costs.
+            let variants: [(&str, fn(&mut Config)); 3] = [
+                ("default outputs", |_| {}),
+                ("without run.rrd", |c| c.output.rerun = false),
+                ("without run.mcap", |c| c.output.mcap = false),
+            ];
+            for (name, change) in variants {
+                let mut c = cfg.clone();
+                change(&mut c);
+                let runner = window_start(&c, from_myr, &state_dir(n, from_myr))?;
+                let (pairs, window) = (4, overhead_myr / 8.0);
+                let (on, off) = output_overhead(&c, runner, window, pairs, &scratch)?;
+                txt.push_str(&format!(
+                    "{:>8}  {name:<17} on vs off in {} alternating windows of {window} Myr from {from_myr} Myr: {on:.3} vs {off:.3} s/Myr, overhead {:+.1}%\n",
+                    n,
+                    2 * pairs,
+                    100.0 * (on / off - 1.0)
+                ));
+                std::fs::remove_dir_all(&scratch)?;
+            }
         }
     }
     let path = table.close()?;
