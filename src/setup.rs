@@ -365,7 +365,6 @@ pub fn hydro_params(cfg: &Config) -> Option<HydroParams> {
             rebuild_fraction: cfg.gravity.tree_rebuild_fraction,
             ..TreeShape::default()
         },
-        ..Default::default()
     })
 }
 
@@ -379,7 +378,7 @@ pub fn physics(cfg: &Config) -> Physics {
         boundary: cfg.ic.boundary(),
         cooling_floor_k: cfg.has(Module::Cooling).then_some(cfg.cooling.floor_k),
         cooling_hd: cfg.cooling.hd,
-        h2: cfg.has(Module::H2).then(|| cfg.h2),
+        h2: cfg.has(Module::H2).then_some(cfg.h2),
         star_formation: cfg.has(Module::StarFormation).then(|| {
             let c = &cfg.star_formation;
             SfParams {

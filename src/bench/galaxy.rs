@@ -267,7 +267,8 @@ pub fn run(
         std::fs::remove_dir_all(&scratch)?;
         if overhead_myr > 0.0 {
             // Every output, then without each recording, to say which costs.
-            let variants: [(&str, fn(&mut Config)); 3] = [
+            type Variant = (&'static str, fn(&mut Config));
+            let variants: [Variant; 3] = [
                 ("default outputs", |_| {}),
                 ("without run.rrd", |c| c.output.rerun = false),
                 ("without run.mcap", |c| c.output.mcap = false),

@@ -232,15 +232,19 @@ pub fn density_all(
     p: &DensityParams,
     vel: Option<&[DVec3]>,
 ) -> Vec<DensityResult> {
-    if *boundary != Boundary::Open {
-        return targets
+    // Through periodic images, or without ascending targets: a walk per target.
+    let per_target = || {
+        targets
             .par_iter()
             .zip(guesses)
             .map(|(&k, &h0)| {
                 let v = vel.map(|v| (v, v[k]));
                 density_at(tree, boundary, tree.pos[k], h0, p, v)
             })
-            .collect();
+            .collect()
+    };
+    if *boundary != Boundary::Open {
+        return per_target();
     }
     // One candidate walk per tree group with targets (ascending tree
     // positions), shared by its targets' first searches.
@@ -255,15 +259,7 @@ pub fn density_all(
         }
     }
     if !rest.is_empty() {
-        // Not ascending: no groups to share.
-        return targets
-            .par_iter()
-            .zip(guesses)
-            .map(|(&k, &h0)| {
-                let v = vel.map(|v| (v, v[k]));
-                density_at(tree, boundary, tree.pos[k], h0, p, v)
-            })
-            .collect();
+        return per_target();
     }
     let per_group: Vec<Vec<DensityResult>> = jobs
         .into_par_iter()

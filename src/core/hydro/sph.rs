@@ -224,6 +224,7 @@ impl Hydro {
         let order: Vec<usize> = tree.order.par_iter().map(|&i| i as usize).collect();
         let targets: Vec<usize> = (0..ng).filter(|&k| active[order[k]]).collect();
         let t_now = tl.time(ti);
+        #[allow(clippy::type_complexity)]
         let ((vel, entropy), (mut rho, (mut h, mut f_grad))): (
             (Vec<DVec3>, Vec<f64>),
             (Vec<f64>, (Vec<f64>, Vec<f64>)),
@@ -237,7 +238,7 @@ impl Hydro {
         let dp = self.density_params();
         let guesses: Vec<f64> = targets.iter().map(|&k| h[k]).collect();
         let t_tree = clock.elapsed().as_secs_f64();
-        let dens = density_all(&tree, &self.boundary, &targets, &guesses, &dp, Some(&vel));
+        let dens = density_all(tree, &self.boundary, &targets, &guesses, &dp, Some(&vel));
         let t_density = clock.elapsed().as_secs_f64();
         let mut h_iterations = 0u64;
         for (&k, d) in targets.iter().zip(&dens) {
@@ -246,7 +247,7 @@ impl Hydro {
             f_grad[k] = d.f_grad;
             h_iterations += d.iterations as u64;
         }
-        let hmax = cell_h_max(&tree, &h);
+        let hmax = cell_h_max(tree, &h);
         let (pressure, sound_speed): (Vec<f64>, Vec<f64>) = entropy
             .par_iter()
             .zip(&rho)
@@ -281,7 +282,7 @@ impl Hydro {
             gamma: self.params.gamma,
             balsara: self.params.balsara,
         };
-        let forces = hydro_forces(&tree, &hmax, &view, &bal, &visc, &targets);
+        let forces = hydro_forces(tree, &hmax, &view, &bal, &visc, &targets);
         let g = &mut p.gas;
         for ((&k, d), f) in targets.iter().zip(&dens).zip(&forces) {
             let i = order[k];

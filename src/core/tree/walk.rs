@@ -201,7 +201,8 @@ pub fn gravity_at(
             rest = &rest[k..];
         }
     }
-    let per_job: Vec<(Vec<(u32, [f64; 4])>, WalkStats)> = jobs
+    type JobResult = (Vec<(u32, [f64; 4])>, WalkStats);
+    let per_job: Vec<JobResult> = jobs
         .into_par_iter()
         .map_init(Walker::default, |w, (s, groups, targets)| {
             let mut out = Vec::with_capacity(targets.len());
@@ -1033,7 +1034,7 @@ mod tests {
             let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
             let h = 0.6f32;
             let mut lists = Lists::default();
-            let mut push = |v: &mut [Vec<f32>], x: [f32; 3], rest: &[f32]| {
+            let push = |v: &mut [Vec<f32>], x: [f32; 3], rest: &[f32]| {
                 for (c, val) in v.iter_mut().zip(x.iter().chain(rest)) {
                     c.push(*val);
                 }
