@@ -75,7 +75,7 @@ pub enum BenchCommand {
         from_myr: f64,
         /// Then this much simulated time [Myr] from the same state in eight
         /// alternating windows with the outputs on and off: their overhead (0 skips).
-        #[arg(long, default_value_t = 16.0)]
+        #[arg(long, default_value_t = 48.0)]
         overhead_myr: f64,
         /// Output folder for galaxy.csv and galaxy.txt (reports/bench for the committed report).
         #[arg(long, default_value = baryon::bench::DEFAULT_OUT)]
