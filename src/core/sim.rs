@@ -549,7 +549,7 @@ impl Simulation {
         });
         timed(&mut t.h2_cooling_kick, || self.update_h2());
         let kicks = self.new_bins(ti, &min_ngb);
-        timed(&mut t.h2_cooling_kick, || self.kick_active(&kicks, ti));
+        timed(&mut t.h2_cooling_kick, || self.apply_kicks(&kicks, ti));
         let woken = self.wake_ups(ti, fb_wake);
         t.total = started.elapsed().as_secs_f64();
         self.report(n_active, woken, &births, mass_formed, dt_drift, t)
@@ -603,11 +603,6 @@ impl Simulation {
                 (i, new, 0.5 * (dt_old + tl.dt(new)))
             })
             .collect()
-    }
-
-    /// Kicks: closes the old half step and opens the new one of the active particles.
-    fn kick_active(&mut self, kicks: &[Kick], ti: u64) {
-        self.apply_kicks(kicks, ti);
     }
 
     /// Wake-ups: gas whose step ends too far after a kicked neighbour's (the

@@ -102,10 +102,14 @@ pub fn density_at_excluding(
     density_with_pool(tree, boundary, x, h0, p, vel, exclude, None)
 }
 
+/// The radius [kpc] within which candidates are gathered for smoothing length h.
+fn search_reach(h: f64, p: &DensityParams) -> f64 {
+    (h * SEARCH_FACTOR).min(p.h_max.max(h))
+}
+
 /// The first search radius of [`density_at`] from the guess `h0` [kpc].
 fn first_reach(h0: f64, p: &DensityParams) -> f64 {
-    let h = h0.clamp(1e-12, p.h_max);
-    (h * SEARCH_FACTOR).min(p.h_max.max(h))
+    search_reach(h0.clamp(1e-12, p.h_max), p)
 }
 
 /// [`density_at_excluding`], the first search taken from `pool`: candidates
@@ -131,7 +135,7 @@ fn density_with_pool(
     loop {
         it += 1;
         if h > reach || list.is_empty() {
-            reach = (h * SEARCH_FACTOR).min(p.h_max.max(h));
+            reach = search_reach(h, p);
             list.clear();
             match pool.take().filter(|&(_, r)| reach <= r) {
                 // The same candidates in the same order as the walk below.
@@ -248,22 +252,13 @@ pub fn density_all(
     }
     // One candidate walk per tree group with targets (ascending tree
     // positions), shared by its targets' first searches.
-    let mut jobs: Vec<(u32, &[usize], &[f64])> = Vec::new();
-    let (mut rest, mut rest_h) = (targets, guesses);
-    for &grp in &tree.groups {
-        let node = &tree.nodes[grp as usize];
-        let k = rest.partition_point(|&t| t < (node.first + node.count) as usize);
-        if k > 0 {
-            jobs.push((grp, &rest[..k], &rest_h[..k]));
-            (rest, rest_h) = (&rest[k..], &rest_h[k..]);
-        }
-    }
-    if !rest.is_empty() {
+    let Some(jobs) = tree.split_by_cells(&tree.groups, targets, |t| t) else {
         return per_target();
-    }
+    };
     let per_group: Vec<Vec<DensityResult>> = jobs
         .into_par_iter()
-        .map_init(Vec::new, |pool: &mut Vec<u32>, (grp, mine, h0s)| {
+        .map_init(Vec::new, |pool: &mut Vec<u32>, (grp, range)| {
+            let (mine, h0s) = (&targets[range.clone()], &guesses[range]);
             let node = &tree.nodes[grp as usize];
             let r = h0s.iter().map(|&h0| first_reach(h0, p)).fold(0.0, f64::max);
             pool.clear();

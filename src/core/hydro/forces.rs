@@ -168,20 +168,13 @@ pub fn hydro_forces(
     }
     // One candidate walk per tree group with targets, shared by its targets
     // (the same pairs, in the same order, as a walk per target).
-    let mut jobs: Vec<(u32, &[usize])> = Vec::new();
-    let mut rest = targets;
-    for &grp in &tree.groups {
-        let node = &tree.nodes[grp as usize];
-        let k = rest.partition_point(|&t| t < (node.first + node.count) as usize);
-        if k > 0 {
-            jobs.push((grp, &rest[..k]));
-            rest = &rest[k..];
-        }
-    }
-    debug_assert!(rest.is_empty(), "targets ascending in tree order");
+    let jobs = tree
+        .split_by_cells(&tree.groups, targets, |t| t)
+        .expect("targets ascending in tree order");
     let per_group: Vec<Vec<HydroForce>> = jobs
         .into_par_iter()
-        .map_init(Vec::new, |candidates: &mut Vec<u32>, (grp, mine)| {
+        .map_init(Vec::new, |candidates: &mut Vec<u32>, (grp, range)| {
+            let mine = &targets[range];
             let node = &tree.nodes[grp as usize];
             let h_box = mine.iter().map(|&i| g.h[i]).fold(0.0, f64::max);
             candidates.clear();

@@ -440,6 +440,44 @@ impl Tree {
             .collect();
     }
 
+    /// The cells of `cells` (depth-first, their ranges tiling the tree order:
+    /// `groups` or `supers`) that hold items of `sorted`, each with the range
+    /// of `sorted` it holds; `at(t)` is item t's tree position. `None` when
+    /// the positions are not ascending.
+    pub fn split_by_cells<T: Copy>(
+        &self,
+        cells: &[u32],
+        sorted: &[T],
+        at: impl Fn(T) -> usize,
+    ) -> Option<Vec<(u32, std::ops::Range<usize>)>> {
+        let mut out = Vec::new();
+        let mut from = 0;
+        for &c in cells {
+            if from == sorted.len() {
+                break;
+            }
+            let node = &self.nodes[c as usize];
+            let end = (node.first + node.count) as usize;
+            let k = from + sorted[from..].partition_point(|&t| at(t) < end);
+            if k > from {
+                out.push((c, from..k));
+                from = k;
+            }
+        }
+        (from == sorted.len()).then_some(out)
+    }
+
+    /// The groups inside cell `s` (a super-group or any cell holding whole groups).
+    pub fn groups_in(&self, s: u32) -> &[u32] {
+        let node = &self.nodes[s as usize];
+        let first = |g: &u32| self.nodes[*g as usize].first;
+        let lo = self.groups.partition_point(|g| first(g) < node.first);
+        let hi = self
+            .groups
+            .partition_point(|g| first(g) < node.first + node.count);
+        &self.groups[lo..hi]
+    }
+
     /// Number of particles in the tree.
     pub fn len(&self) -> usize {
         self.pos.len()
@@ -645,20 +683,24 @@ mod tests {
                 assert!(tree.pos[k].cmpge(node.lo).all() && tree.pos[k].cmple(node.hi).all());
             }
         }
-        let mut expect = 0;
-        for &g in &tree.groups {
-            let node = &tree.nodes[g as usize];
-            assert_eq!(node.first as usize, expect);
-            expect += node.count as usize;
+        for cells in [&tree.groups, &tree.supers] {
+            let mut expect = 0;
+            for &g in cells {
+                let node = &tree.nodes[g as usize];
+                assert_eq!(node.first as usize, expect);
+                expect += node.count as usize;
+            }
+            assert_eq!(expect, tree.len());
         }
-        assert_eq!(expect, tree.len());
-        let mut expect = 0;
-        for &g in &tree.supers {
-            let node = &tree.nodes[g as usize];
-            assert_eq!(node.first as usize, expect);
-            expect += node.count as usize;
+        for &s in &tree.supers {
+            let node = &tree.nodes[s as usize];
+            let inside: u32 = tree
+                .groups_in(s)
+                .iter()
+                .map(|&g| tree.nodes[g as usize].count)
+                .sum();
+            assert_eq!(inside, node.count, "a super-group holds whole groups");
         }
-        assert_eq!(expect, tree.len());
         assert_eq!(tree.nodes[0].next as usize, tree.nodes.len());
     }
 

@@ -20,6 +20,7 @@ pub fn for_each_within_in(
         walk(
             tree,
             y,
+            y,
             |_| radius,
             |k| {
                 let d = y - tree.pos[k];
@@ -48,6 +49,7 @@ pub fn for_each_pair(
     for &y in boundary.images(tree.pos[i], reach).as_slice() {
         walk(
             tree,
+            y,
             y,
             |n| hi.max(hmax[n]),
             |j| {
@@ -78,21 +80,7 @@ pub fn candidates_near_box(
     reach: impl Fn(usize) -> f64,
     out: &mut Vec<u32>,
 ) {
-    let nodes = &tree.nodes;
-    let mut n = 0usize;
-    while n < nodes.len() {
-        let node = &nodes[n];
-        let d = (node.lo - hi).max(DVec3::ZERO).max(lo - node.hi);
-        let r = reach(n);
-        if d.length_squared() >= r * r {
-            n = node.next as usize;
-        } else if node.child == NONE {
-            out.extend(node.first..node.first + node.count);
-            n = node.next as usize;
-        } else {
-            n = node.child as usize;
-        }
-    }
+    walk(tree, lo, hi, reach, |k| out.push(k as u32));
 }
 
 /// [`for_each_pair`] over shared candidates from [`candidates_near_box`] with
@@ -119,14 +107,20 @@ pub fn for_each_pair_among(
 }
 
 /// Stackless depth-first walk: visits every particle of every leaf whose bounding
-/// box comes closer to `x` than `reach(node)`.
+/// box comes closer to the box [lo, hi] (a point when lo = hi) than `reach(node)`.
 #[inline]
-fn walk(tree: &Tree, x: DVec3, reach: impl Fn(usize) -> f64, mut visit: impl FnMut(usize)) {
+fn walk(
+    tree: &Tree,
+    lo: DVec3,
+    hi: DVec3,
+    reach: impl Fn(usize) -> f64,
+    mut visit: impl FnMut(usize),
+) {
     let nodes = &tree.nodes;
     let mut n = 0usize;
     while n < nodes.len() {
         let node = &nodes[n];
-        let d = (node.lo - x).max(DVec3::ZERO).max(x - node.hi);
+        let d = (node.lo - hi).max(DVec3::ZERO).max(lo - node.hi);
         let r = reach(n);
         if d.length_squared() >= r * r {
             n = node.next as usize;

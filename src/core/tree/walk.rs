@@ -183,24 +183,12 @@ pub fn gravity_at(
         }
     };
     // One job per super-group with targets: its groups and its targets.
-    let mut jobs: Vec<(u32, &[u32], &[u32])> = Vec::new();
-    let mut groups: &[u32] = &tree.groups;
-    let mut rest: &[u32] = &targets;
-    for &s in &tree.supers {
-        if rest.is_empty() {
-            break;
-        }
-        let node = &tree.nodes[s as usize];
-        let end = node.first + node.count;
-        let inside = groups.partition_point(|&g| tree.nodes[g as usize].first < end);
-        let (mine, others) = groups.split_at(inside);
-        groups = others;
-        let k = rest.partition_point(|&t| t < end);
-        if k > 0 {
-            jobs.push((s, mine, &rest[..k]));
-            rest = &rest[k..];
-        }
-    }
+    let jobs: Vec<(u32, &[u32], &[u32])> = tree
+        .split_by_cells(&tree.supers, &targets, |t| t as usize)
+        .expect("targets sorted")
+        .into_iter()
+        .map(|(s, r)| (s, tree.groups_in(s), &targets[r]))
+        .collect();
     type JobResult = (Vec<(u32, [f64; 4])>, WalkStats);
     let per_job: Vec<JobResult> = jobs
         .into_par_iter()
@@ -308,15 +296,9 @@ impl Walker {
         let centre = 0.5 * (sn.lo + sn.hi);
         self.prepare(tree, s, targets, opening, h, old_acc);
         let mut stats = WalkStats::default();
-        let mut rest = targets;
-        for &g in groups {
-            let gn = &tree.nodes[g as usize];
-            let k = rest.partition_point(|&t| t < gn.first + gn.count);
-            let (mine, others) = rest.split_at(k);
-            rest = others;
-            if mine.is_empty() {
-                continue;
-            }
+        let per_group = tree.split_by_cells(groups, targets, |t| t as usize);
+        for (g, r) in per_group.expect("targets sorted") {
+            let mine = &targets[r];
             self.group_lists(tree, g, mine, centre, opening, h, old_acc);
             let l = &self.lists;
             let k = mine.len() as u64;
@@ -605,6 +587,30 @@ mod avx2 {
         _mm256_loadu_ps(v.as_ptr().add(at))
     }
 
+    /// The target's coordinates in all 8 lanes.
+    #[inline(always)]
+    unsafe fn splat(t: [f32; 3]) -> [__m256; 3] {
+        [
+            _mm256_set1_ps(t[0]),
+            _mm256_set1_ps(t[1]),
+            _mm256_set1_ps(t[2]),
+        ]
+    }
+
+    /// Target minus entries o..o + 8 of a list (x, y, z first) and its square.
+    #[inline(always)]
+    unsafe fn separation(
+        t: &[__m256; 3],
+        l: &[Vec<f32>],
+        o: usize,
+    ) -> (__m256, __m256, __m256, __m256) {
+        let dx = _mm256_sub_ps(t[0], load(&l[0], o));
+        let dy = _mm256_sub_ps(t[1], load(&l[1], o));
+        let dz = _mm256_sub_ps(t[2], load(&l[2], o));
+        let r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
+        (dx, dy, dz, r2)
+    }
+
     /// Adds two halves of lane accumulators into `out`.
     #[inline(always)]
     unsafe fn merge(out: &mut [[f32; LANES]; 4], acc: &[[__m256; 2]; 4]) {
@@ -621,20 +627,13 @@ mod avx2 {
     /// Newtonian point masses: a −= m r/r³, φ −= m/r (G applied by the caller).
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn eval_far(t: [f32; 3], l: &[Vec<f32>; 4], out: &mut [[f32; LANES]; 4]) {
-        let (tx, ty, tz) = (
-            _mm256_set1_ps(t[0]),
-            _mm256_set1_ps(t[1]),
-            _mm256_set1_ps(t[2]),
-        );
+        let t = splat(t);
         let mut acc = [[_mm256_setzero_ps(); 2]; 4];
         let n = l[0].len();
         for s in (0..n).step_by(LANES) {
             for (half, o) in [s, s + 8].into_iter().enumerate() {
-                let dx = _mm256_sub_ps(tx, load(&l[0], o));
-                let dy = _mm256_sub_ps(ty, load(&l[1], o));
-                let dz = _mm256_sub_ps(tz, load(&l[2], o));
+                let (dx, dy, dz, r2) = separation(&t, l, o);
                 let m = load(&l[3], o);
-                let r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
                 let rinv = rsqrt(r2);
                 let mr = _mm256_mul_ps(m, rinv);
                 let mr3 = _mm256_mul_ps(_mm256_mul_ps(mr, rinv), rinv);
@@ -657,11 +656,7 @@ mod avx2 {
         h: f32,
         out: &mut [[f32; LANES]; 4],
     ) {
-        let (tx, ty, tz) = (
-            _mm256_set1_ps(t[0]),
-            _mm256_set1_ps(t[1]),
-            _mm256_set1_ps(t[2]),
-        );
+        let t = splat(t);
         let c = |v: f32| _mm256_set1_ps(v);
         let hv = c(h);
         let hinv = c(1.0 / h);
@@ -672,10 +667,7 @@ mod avx2 {
         let n = l[0].len();
         for s in (0..n).step_by(LANES) {
             for (lane, o) in [s, s + 8].into_iter().enumerate() {
-                let dx = _mm256_sub_ps(tx, load(&l[0], o));
-                let dy = _mm256_sub_ps(ty, load(&l[1], o));
-                let dz = _mm256_sub_ps(tz, load(&l[2], o));
-                let r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
+                let (dx, dy, dz, r2) = separation(&t, l, o);
                 let valid = _mm256_cmp_ps::<_CMP_GT_OQ>(r2, zero);
                 let r2 = _mm256_blendv_ps(one, r2, valid);
                 let m = _mm256_and_ps(load(&l[3], o), valid);
@@ -749,22 +741,15 @@ mod avx2 {
     /// Cells: monopole plus quadrupole of eq. 3.10 and its gradient.
     #[target_feature(enable = "avx2,fma")]
     pub(super) unsafe fn eval_cells(t: [f32; 3], c: &[Vec<f32>; 10], out: &mut [[f32; LANES]; 4]) {
-        let (tx, ty, tz) = (
-            _mm256_set1_ps(t[0]),
-            _mm256_set1_ps(t[1]),
-            _mm256_set1_ps(t[2]),
-        );
+        let t = splat(t);
         let mut acc = [[_mm256_setzero_ps(); 2]; 4];
         let n = c[0].len();
         for s in (0..n).step_by(LANES) {
             for (half, o) in [s, s + 8].into_iter().enumerate() {
-                let dx = _mm256_sub_ps(tx, load(&c[0], o));
-                let dy = _mm256_sub_ps(ty, load(&c[1], o));
-                let dz = _mm256_sub_ps(tz, load(&c[2], o));
+                let (dx, dy, dz, r2) = separation(&t, c, o);
                 let m = load(&c[3], o);
                 let (qxx, qyy, qzz) = (load(&c[4], o), load(&c[5], o), load(&c[6], o));
                 let (qxy, qxz, qyz) = (load(&c[7], o), load(&c[8], o), load(&c[9], o));
-                let r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_mul_ps(dx, dx)));
                 let rinv = rsqrt(r2);
                 let rinv2 = _mm256_mul_ps(rinv, rinv);
                 let rinv3 = _mm256_mul_ps(rinv, rinv2);
@@ -968,13 +953,10 @@ fn for_each_group_lists(
     mut f: impl FnMut(&mut Walker, &[u32], DVec3, f64),
 ) {
     let all: Vec<u32> = (0..tree.len() as u32).collect();
-    let mut groups: &[u32] = &tree.groups;
     for &s in &tree.supers {
         let sn = &tree.nodes[s as usize];
         let end = sn.first + sn.count;
-        let inside = groups.partition_point(|&g| tree.nodes[g as usize].first < end);
-        let (mine, others) = groups.split_at(inside);
-        groups = others;
+        let mine = tree.groups_in(s);
         let centre = 0.5 * (sn.lo + sn.hi);
         let t0 = std::time::Instant::now();
         w.prepare(
