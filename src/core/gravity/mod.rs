@@ -9,7 +9,7 @@ pub mod softening;
 
 use crate::core::particles::Particles;
 use crate::core::tree::walk::{gravity_at, OldAcc, Opening, WalkStats};
-use crate::core::tree::{KeptTree, Tree, TreeShape};
+use crate::core::tree::{KeptTree, TreeShape};
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -74,11 +74,6 @@ impl Gravity {
             kept: KeptTree::default(),
             last_walk: WalkStats::default(),
         }
-    }
-
-    /// The tree of the last force computation (tree model only).
-    pub fn tree(&self) -> Option<&Tree> {
-        self.kept.tree.as_ref()
     }
 
     /// Builds the tree anew (tree model) on the particles' current positions.
