@@ -12,10 +12,12 @@
 //! observer contract; [`io`] the run's files; [`setup`] config → initial
 //! conditions and simulation; [`runner`] drives a run and hands each step to observers; [`adapters`] the
 //! live nodes and recordings; [`outputs`] builds every output of a run in one
-//! place; [`bench`] the benchmark suites.
+//! place; [`branch`] forks a run into variants run in lockstep; [`bench`]
+//! the benchmark suites.
 
 pub mod adapters;
 pub mod bench;
+pub mod branch;
 pub mod config;
 pub mod core;
 pub mod interfaces;

@@ -42,6 +42,7 @@ pub struct Runner {
     /// change (a copy of the whole state, so not every step).
     guard: Option<(SimState, Vec<(String, f64)>)>,
     started: Instant,
+    last_checkpoint: Instant,
     commands: Receiver<Change>,
     sender: Sender<Change>,
 }
@@ -61,6 +62,7 @@ impl Runner {
             failed: false,
             guard: None,
             started: Instant::now(),
+            last_checkpoint: Instant::now(),
             commands,
             sender,
         }
@@ -198,6 +200,26 @@ impl Runner {
         Ok(())
     }
 
+    /// True once simulated time `t_end` [internal] is reached.
+    pub fn reached(&self, t_end: f64) -> bool {
+        self.sim.time() >= t_end * (1.0 - 1e-12)
+    }
+
+    /// Flushes the observers and writes the checkpoint when its wall-clock
+    /// interval has passed since the last one.
+    pub fn checkpoint_if_due(&mut self) -> std::io::Result<()> {
+        if let Some((path, Some(every))) = &self.checkpoint {
+            if self.last_checkpoint.elapsed() >= *every {
+                self.observers
+                    .iter_mut()
+                    .try_for_each(|o| o.flush().map_err(|e| named(o.as_ref(), e)))?;
+                crate::io::checkpoint::save(path, &self.sim, &self.parameters)?;
+                self.last_checkpoint = Instant::now();
+            }
+        }
+        Ok(())
+    }
+
     /// Runs until simulated time `t_end` [internal] or until `stop` is set (Ctrl-C),
     /// calling `progress` after each step; the observers are finished either way
     /// (recordings closed, files flushed).
@@ -208,10 +230,7 @@ impl Runner {
         mut progress: impl FnMut(&StepReport),
     ) -> std::io::Result<()> {
         let mut result = Ok(());
-        let mut last_checkpoint = Instant::now();
-        while self.sim.time() < t_end * (1.0 - 1e-12)
-            && !stop.load(std::sync::atomic::Ordering::Relaxed)
-        {
+        while !self.reached(t_end) && !stop.load(std::sync::atomic::Ordering::Relaxed) {
             match self.tick() {
                 Ok(Some(r)) => progress(&r),
                 Ok(None) => {}
@@ -220,24 +239,20 @@ impl Runner {
                     break;
                 }
             }
-            if let Some((path, Some(every))) = &self.checkpoint {
-                if last_checkpoint.elapsed() >= *every {
-                    // A failure here ends the loop like a failed step: the
-                    // recordings are still closed and the state saved below.
-                    let flushed = self
-                        .observers
-                        .iter_mut()
-                        .try_for_each(|o| o.flush().map_err(|e| named(o.as_ref(), e)));
-                    if let Err(e) = flushed.and_then(|()| {
-                        crate::io::checkpoint::save(path, &self.sim, &self.parameters)
-                    }) {
-                        result = Err(e);
-                        break;
-                    }
-                    last_checkpoint = Instant::now();
-                }
+            // A failure here ends the loop like a failed step: the recordings
+            // are still closed and the state saved by `end`.
+            if let Err(e) = self.checkpoint_if_due() {
+                result = Err(e);
+                break;
             }
         }
+        self.end(result)
+    }
+
+    /// Ends the run that stopped with `result`: the checkpoint of the state
+    /// reached (after a failed step, [`Runner::tick`] saved the one before it)
+    /// and every observer finished (recordings closed) whatever stopped it.
+    pub fn end(&mut self, mut result: std::io::Result<()>) -> std::io::Result<()> {
         // The state at the end; after a failed step tick() saved the one before it.
         if let (Some((path, _)), false) = (&self.checkpoint, self.failed) {
             let saved = crate::io::checkpoint::save_state_anywhere(
@@ -269,8 +284,9 @@ impl Runner {
                 (Err(e), Err(e2)) => Err(std::io::Error::new(e.kind(), format!("{e}; {e2}"))),
             };
         }
-        // The recordings are closed whatever stopped the loop.
-        for o in &mut self.observers {
+        // The recordings are closed whatever stopped the loop (and let go:
+        // a live node's endpoint is free again once this returns).
+        for mut o in std::mem::take(&mut self.observers) {
             let finished = o.finish().map_err(|e| named(o.as_ref(), e));
             if result.is_ok() {
                 result = finished;

@@ -50,6 +50,16 @@ enum Command {
         /// Also stream the Rerun recording to a viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
         #[arg(long, value_name = "URL")]
         rerun_connect: Option<String>,
+        /// Fork the run at this simulated time [Myr] into `base` (the run as
+        /// it is) and each --variant, side by side in OUT/<variant>/.
+        #[arg(long, value_name = "MYR")]
+        branch_at_myr: Option<f64>,
+        /// A variant: [NAME:]KEY=VALUE[,KEY=VALUE...], KEY a run-time physics
+        /// parameter (feedback.efficiency=0.1) or a module switch (h2=off);
+        /// repeatable. Without --branch-at-myr, with --resume: continue that
+        /// run with one variant's overrides.
+        #[arg(long = "variant", value_name = "SPEC")]
+        variants: Vec<String>,
     },
     /// Make a scene's initial conditions (for the galaxy: sample, relax and
     /// store them in ic.cache_dir, so that runs start at once).
@@ -117,12 +127,23 @@ fn main() {
             quiet,
             dds,
             rerun_connect,
+            branch_at_myr,
+            variants,
         } => {
             let mut set = set;
             if dds {
                 set.push("live.dds=true".into());
             }
-            run::run(config, resume, set, out, quiet, rerun_connect)
+            run::run(run::Args {
+                path: config,
+                resume,
+                set,
+                out,
+                quiet,
+                rerun_connect,
+                branch_at_myr,
+                variants,
+            })
         }
         Command::Bench(c) => bench::bench(c),
         Command::Interfaces(c) => interfaces::interfaces(c),

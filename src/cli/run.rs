@@ -1,7 +1,10 @@
 //! `baryon run`: a scene from its file, or a run resumed from its checkpoint,
-//! with every output its configuration asks for and a progress bar.
+//! with every output its configuration asks for and a progress bar; branched
+//! into variants at `--branch-at-myr`, or continued with one variant's
+//! overrides (`--resume DIR --variant ...`).
 
 use anyhow::Context;
+use baryon::branch::{Branch, Manifest, Variant};
 use baryon::config::Config;
 use baryon::core::units::{internal_to_myr, myr_to_internal};
 use baryon::runner::Runner;
@@ -10,14 +13,37 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
 
-pub fn run(
-    path: Option<PathBuf>,
-    resume: Option<PathBuf>,
-    set: Vec<String>,
-    out: Option<PathBuf>,
-    quiet: bool,
-    rerun_connect: Option<String>,
-) -> anyhow::Result<()> {
+/// What `baryon run` was asked.
+pub struct Args {
+    /// Scene file (not with `resume`).
+    pub path: Option<PathBuf>,
+    /// Folder of the run to continue.
+    pub resume: Option<PathBuf>,
+    /// `--set KEY=VALUE` overrides.
+    pub set: Vec<String>,
+    /// Output folder.
+    pub out: Option<PathBuf>,
+    /// No progress bar.
+    pub quiet: bool,
+    /// Rerun viewer to stream to.
+    pub rerun_connect: Option<String>,
+    /// Simulated time of the branch [Myr].
+    pub branch_at_myr: Option<f64>,
+    /// `--variant` texts.
+    pub variants: Vec<String>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let Args {
+        path,
+        resume,
+        set,
+        out,
+        quiet,
+        rerun_connect,
+        branch_at_myr,
+        variants,
+    } = args;
     if let Some(d) = &resume {
         // Say what is missing before reading anything, and how to start again.
         let cp = d.join("checkpoint.bin");
@@ -33,12 +59,77 @@ pub fn run(
             }
         );
     }
+    if let Some(d) = &resume {
+        if let Some(manifest) = Manifest::read(d)? {
+            anyhow::ensure!(
+                branch_at_myr.is_none() && variants.is_empty(),
+                "--resume {}: this run was branched at step {} ({:.3} Myr) into {}; it resumes as it is (no --branch-at-myr or --variant)",
+                d.display(),
+                manifest.step,
+                manifest.time_myr,
+                names(&manifest)
+            );
+            let opts = baryon::outputs::Options {
+                resume: true,
+                rerun_connect,
+                ..baryon::outputs::Options::run()
+            };
+            let (branches, notes) = baryon::branch::resume(d, &manifest, &set, &opts)
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            eprintln!(
+                "resume: the variants {} of {} from their checkpoints",
+                names(&manifest),
+                d.display()
+            );
+            for n in notes {
+                eprintln!("{n}");
+            }
+            return run_branches(branches, quiet, &*stop_on_signal()?);
+        }
+    }
+    anyhow::ensure!(
+        branch_at_myr.is_none() || !variants.is_empty(),
+        "--branch-at-myr needs at least one --variant"
+    );
+    // A refused variant is said and left out; the others go on.
+    let given = variants.len();
+    let variants: Vec<Variant> = variants
+        .iter()
+        .filter_map(|t| match Variant::parse(t) {
+            Ok(v) => Some(v),
+            Err(e) => {
+                eprintln!("variant {t} refused: {e}");
+                None
+            }
+        })
+        .collect();
+    let in_place = branch_at_myr.is_none() && given > 0;
+    anyhow::ensure!(
+        !in_place || (resume.is_some() && given == 1),
+        "--variant without --branch-at-myr continues a resumed run with one variant's overrides (--resume DIR --variant ...); a fresh run takes its values from --set, and several variants need --branch-at-myr"
+    );
     let config_path = match (&path, &resume) {
         (Some(p), _) => p.clone(),
         (None, Some(d)) => d.join("config.toml"),
         (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
     };
-    let cfg = Config::load(&config_path, &set)?;
+    let mut cfg = Config::load(&config_path, &set)?;
+    // Variants the scene cannot take (a range, a module rule) are refused now,
+    // not after the stretch before the branch.
+    let variants: Vec<Variant> = variants
+        .into_iter()
+        .filter(|v| match v.config(&cfg) {
+            Ok(_) => true,
+            Err(e) => {
+                eprintln!("variant {} ({}) refused: {e}", v.name, v.text);
+                false
+            }
+        })
+        .collect();
+    anyhow::ensure!(
+        !in_place || !variants.is_empty(),
+        "the run is not resumed: its one --variant was refused (above)"
+    );
     let dir = out.unwrap_or_else(|| match &resume {
         Some(d) => d.clone(),
         None => cfg.output_dir(),
@@ -53,11 +144,22 @@ pub fn run(
                 internal_to_myr(cp.state.timeline.time(cp.state.ti_current)),
                 d.join("checkpoint.bin").display()
             );
-            let mut r = Runner::new(
-                baryon::core::sim::Simulation::from_state(cp.state),
-                cfg.output.stats_every,
-            );
-            r.parameters = cp.parameters;
+            let (sim, parameters) = match variants.first().filter(|_| in_place) {
+                Some(v) => {
+                    let (sim, parameters, vcfg) = v
+                        .apply(cp.state, &cp.parameters, &cfg)
+                        .map_err(|e| anyhow::anyhow!("variant {} refused: {e}", v.text))?;
+                    eprintln!("resume: with the variant {} ({})", v.name, v.text);
+                    cfg = vcfg;
+                    (sim, parameters)
+                }
+                None => (
+                    baryon::core::sim::Simulation::from_state(cp.state),
+                    cp.parameters,
+                ),
+            };
+            let mut r = Runner::new(sim, cfg.output.stats_every);
+            r.parameters = parameters;
             r
         }
         None => Runner::new(baryon::setup::simulation(&cfg)?, cfg.output.stats_every)
@@ -90,15 +192,19 @@ pub fn run(
     // a progress line every 10 s of wall time instead.
     let lines = !quiet && !std::io::stderr().is_terminal();
     let mut last_line = Instant::now();
-    // SIGINT / SIGTERM end the run between steps; the recordings are then closed
-    // properly (MCAP summary, flushed .rrd) and the exit code is 0.
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::Relaxed))
-            .context("installing the SIGINT/SIGTERM handler")?;
+    if given > 0 && variants.is_empty() && branch_at_myr.is_some() {
+        eprintln!("branch: every variant was refused; the run goes on unbranched");
     }
-    runner.run_until(t_end, &stop, |r| {
+    let stop = stop_on_signal()?;
+    // The trunk runs to the branch (or the end), then forks.
+    let branch_at = branch_at_myr
+        .filter(|_| !variants.is_empty())
+        .map(myr_to_internal)
+        .filter(|&t| t < t_end);
+    if branch_at_myr.is_some() && branch_at.is_none() && !variants.is_empty() {
+        eprintln!("branch: --branch-at-myr is at or after time.end_myr = {end_myr} Myr; the run is not branched");
+    }
+    runner.run_until(branch_at.unwrap_or(t_end), &stop, |r| {
         let t = internal_to_myr(r.time);
         bar.set_position((1000.0 * t / end_myr).min(1000.0) as u64);
         let rate = r.step as f64 / started.elapsed().as_secs_f64();
@@ -113,6 +219,37 @@ pub fn run(
         bar.set_message(msg);
     })?;
     bar.finish();
+    if branch_at.is_some() && !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        let opts = baryon::outputs::Options {
+            resume: true,
+            ..opts
+        };
+        let (branches, notes) = baryon::branch::fork(
+            &runner.sim.state(),
+            &runner.parameters,
+            &cfg,
+            &dir,
+            &variants,
+            &opts,
+        )?;
+        eprintln!(
+            "branch: step {} at t = {:.3} Myr into {} in {}/<variant>/ (the state at the branch in {})",
+            runner.sim.step,
+            internal_to_myr(runner.sim.time()),
+            branches
+                .iter()
+                .map(|b| b.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            dir.display(),
+            dir.join("checkpoint.bin").display()
+        );
+        for n in notes {
+            eprintln!("{n}");
+        }
+        drop(runner);
+        return run_branches(branches, quiet, &stop);
+    }
     if stop.load(std::sync::atomic::Ordering::Relaxed) {
         eprintln!(
             "interrupted: recordings closed, checkpoint in {} (continue with baryon run --resume {})",
@@ -126,6 +263,87 @@ pub fn run(
         internal_to_myr(runner.sim.time()),
         started.elapsed().as_secs_f64(),
         dir.display()
+    );
+    Ok(())
+}
+
+/// SIGINT / SIGTERM end the run between steps; the recordings are then closed
+/// properly (MCAP summary, flushed .rrd) and the exit code is 0.
+fn stop_on_signal() -> anyhow::Result<std::sync::Arc<std::sync::atomic::AtomicBool>> {
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
+        .context("installing the SIGINT/SIGTERM handler")?;
+    Ok(stop)
+}
+
+/// The variants' names, for messages.
+fn names(m: &Manifest) -> String {
+    m.variant
+        .iter()
+        .map(|v| v.name.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Runs the branches in lockstep with one progress bar (the branch furthest
+/// behind), then says how each ended; an error names the branches that failed.
+fn run_branches(
+    mut branches: Vec<Branch>,
+    quiet: bool,
+    stop: &std::sync::atomic::AtomicBool,
+) -> anyhow::Result<()> {
+    let started = Instant::now();
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(1000)
+    };
+    let end = branches.iter().map(|b| b.t_end).fold(0.0, f64::max);
+    let mut times: Vec<f64> = branches.iter().map(|b| b.runner.sim.time()).collect();
+    let lines = !quiet && !std::io::stderr().is_terminal();
+    let mut last_line = Instant::now();
+    let k = branches.len();
+    baryon::branch::run_lockstep(&mut branches, stop, |i, r| {
+        times[i] = r.time;
+        let t = times.iter().copied().fold(f64::INFINITY, f64::min);
+        bar.set_position((1000.0 * t / end).min(1000.0) as u64);
+        let msg = format!(
+            "{k} variants at t >= {:.3} / {:.1} Myr",
+            internal_to_myr(t),
+            internal_to_myr(end)
+        );
+        if lines && last_line.elapsed().as_secs_f64() >= 10.0 {
+            eprintln!("progress: {msg}");
+            last_line = Instant::now();
+        }
+        bar.set_message(msg);
+    });
+    bar.finish();
+    let mut failed = Vec::new();
+    for b in &mut branches {
+        match b.outcome.take().unwrap_or(Ok(())) {
+            Ok(()) => eprintln!(
+                "done [{}]: {} steps to t = {:.3} Myr; output in {}",
+                b.name,
+                b.runner.sim.step,
+                internal_to_myr(b.runner.sim.time()),
+                b.dir.display()
+            ),
+            Err(e) => {
+                eprintln!("failed [{}]: {e}", b.name);
+                failed.push(b.name.clone());
+            }
+        }
+    }
+    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+        eprintln!("interrupted: every variant's recordings closed and checkpoint written (continue with baryon run --resume on the branched run's folder)");
+    }
+    eprintln!("branches done in {:.2} s", started.elapsed().as_secs_f64());
+    anyhow::ensure!(
+        failed.is_empty(),
+        "the variant(s) {} stopped on an error (above); the others ran to their end",
+        failed.join(", ")
     );
     Ok(())
 }

@@ -2,6 +2,7 @@
 //! once). Each module opens with a `//!` stating its invariant and why its
 //! tolerance is what it is; `cargo test --test it MODULE` runs one.
 
+mod branches_match_resumed_runs;
 mod cli_run_writes_stats;
 mod common;
 mod config_errors_name_the_key;
