@@ -188,7 +188,9 @@ impl Variant {
         let listed: Vec<String> = modules.iter().map(|m| format!("{m:?}")).collect();
         sets.push(format!("scene.modules=[{}]", listed.join(", ")));
         let text = toml::to_string(base).map_err(|e| e.to_string())?;
-        let cfg = Config::from_toml(&text, &sets).map_err(|e| e.to_string())?;
+        let mut cfg = Config::from_toml(&text, &sets).map_err(|e| e.to_string())?;
+        // A variant is not forked again when its folder is resumed.
+        cfg.branch = Default::default();
         for o in &self.overrides {
             if let Override::Param { name, value } = *o {
                 crate::params::validate(&cfg, name, Value::Double(value))?;
@@ -502,5 +504,67 @@ pub fn run_lockstep(
     }
     for b in branches.iter_mut().filter(|b| b.outcome.is_none()) {
         b.outcome = Some(b.runner.end(Ok(())));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Names are made of the overrides, switches and values parse, and each
+    /// kind of bad variant is refused with its reason.
+    #[test]
+    fn variants_parse_or_say_why_not() {
+        let v = Variant::parse("feedback.efficiency=0.1, h2=off").unwrap();
+        assert_eq!(v.name, "feedback_efficiency_0p1__no_h2");
+        assert_eq!(
+            v.overrides,
+            [
+                Override::Param {
+                    name: "feedback.efficiency",
+                    value: 0.1
+                },
+                Override::Module {
+                    module: Module::H2,
+                    on: false
+                }
+            ]
+        );
+        assert_eq!(Variant::parse("hot:hydro.courant=0.2").unwrap().name, "hot");
+        for (text, reason) in [
+            ("hydro=off", "cannot be switched in a branch"),
+            ("h2=maybe", "takes on or off"),
+            ("nope=1", "unknown variant key nope"),
+            ("run.paused=true", "not a physics parameter"),
+            ("feedback.efficiency=lots", "takes a number"),
+            ("base:h2=off", "not `base`"),
+            ("9lives:h2=off", "a letter, then"),
+            ("x:", "changes nothing"),
+        ] {
+            let e = Variant::parse(text).unwrap_err();
+            assert!(e.contains(reason), "{text}: {e}");
+        }
+    }
+
+    /// The seed's grid file: seven variants besides base, each a valid
+    /// variant of the scene, with the modules and values of ch. 5's runs.
+    #[test]
+    fn the_grid_scene_is_the_seeds_grid() {
+        let cfg = Config::load(Path::new("config/sb_galaxy_grid.toml"), &[]).unwrap();
+        assert_eq!(cfg.branch.at_myr, Some(0.0));
+        let mut grid = vec![(0.01, true)];
+        for t in &cfg.branch.variants {
+            let v = Variant::parse(t).unwrap();
+            let c = v.config(&cfg).unwrap();
+            assert!(c.branch.variants.is_empty(), "a variant does not fork again");
+            grid.push((c.feedback.efficiency, c.has(Module::H2)));
+        }
+        grid.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        let mut seed: Vec<(f64, bool)> = [0.0, 0.01, 0.1, 0.4]
+            .iter()
+            .flat_map(|&a| [(a, false), (a, true)])
+            .collect();
+        seed.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        assert_eq!(grid, seed);
     }
 }

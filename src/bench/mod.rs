@@ -3,6 +3,7 @@
 //! module holds its measurement and its driver (`run`), which writes its tables
 //! through [`Table`] into `out/bench` unless told otherwise.
 
+pub mod branching;
 pub mod convergence;
 pub mod cooling;
 pub mod galaxy;

@@ -59,6 +59,22 @@ pub enum BenchCommand {
         #[arg(long, default_value = baryon::bench::DEFAULT_OUT)]
         out: std::path::PathBuf,
     },
+    /// Branching: base + 2 variants of the fiducial galaxy forked from one
+    /// run against the same variants run separately (wall time, equal states).
+    Branching {
+        /// Particles per type.
+        #[arg(long, default_value_t = 10_000)]
+        n: usize,
+        /// The shared stretch before the fork [Myr].
+        #[arg(long, default_value_t = 20.0)]
+        shared_myr: f64,
+        /// Each variant's run after the fork [Myr].
+        #[arg(long, default_value_t = 10.0)]
+        after_myr: f64,
+        /// Output folder for branching.txt.
+        #[arg(long, default_value = baryon::bench::DEFAULT_OUT)]
+        out: PathBuf,
+    },
     /// The fiducial galaxy as users run it: relaxed, then timed in a
     /// star-forming stretch with all the physics and the default outputs (s/Myr,
     /// Myr per wall minute, steps, active fraction, shares, memory).
@@ -145,6 +161,12 @@ pub fn bench(c: BenchCommand) -> anyhow::Result<()> {
         BenchCommand::Cooling { out } => b::cooling::run(&out)?,
         BenchCommand::Starformation { out } => b::starformation::run(&out)?,
         BenchCommand::Steps { n, from_myr, out } => b::steps::run(n, from_myr, &out)?,
+        BenchCommand::Branching {
+            n,
+            shared_myr,
+            after_myr,
+            out,
+        } => b::branching::run(n, shared_myr, after_myr, &out)?,
         BenchCommand::Galaxy {
             n,
             myr,

@@ -87,6 +87,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             return run_branches(branches, quiet, &*stop_on_signal()?);
         }
     }
+    let config_path = match (&path, &resume) {
+        (Some(p), _) => p.clone(),
+        (None, Some(d)) => d.join("config.toml"),
+        (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
+    };
+    let mut cfg = Config::load(&config_path, &set)?;
+    // The command line's fork, or else the scene's [branch].
+    let (branch_at_myr, variants) = if branch_at_myr.is_none() && variants.is_empty() {
+        (cfg.branch.at_myr, cfg.branch.variants.clone())
+    } else {
+        (branch_at_myr, variants)
+    };
     anyhow::ensure!(
         branch_at_myr.is_none() || !variants.is_empty(),
         "--branch-at-myr needs at least one --variant"
@@ -108,12 +120,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         !in_place || (resume.is_some() && given == 1),
         "--variant without --branch-at-myr continues a resumed run with one variant's overrides (--resume DIR --variant ...); a fresh run takes its values from --set, and several variants need --branch-at-myr"
     );
-    let config_path = match (&path, &resume) {
-        (Some(p), _) => p.clone(),
-        (None, Some(d)) => d.join("config.toml"),
-        (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
-    };
-    let mut cfg = Config::load(&config_path, &set)?;
     // Variants the scene cannot take (a range, a module rule) are refused now,
     // not after the stretch before the branch.
     let variants: Vec<Variant> = variants

@@ -149,6 +149,36 @@ pub struct Config {
     /// The live node: topics, endpoints, rates.
     #[serde(default)]
     pub live: LiveConfig,
+    /// A fork of the run into variants (none by default).
+    #[serde(default)]
+    pub branch: BranchConfig,
+}
+
+/// `[branch]`: fork the run at one time into `base` and variants, as
+/// `baryon run --branch-at-myr T --variant ...` does (the command line wins).
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct BranchConfig {
+    /// Simulated time of the fork [Myr] (none: no fork).
+    pub at_myr: Option<f64>,
+    /// The variants, each `[NAME:]KEY=VALUE[,KEY=VALUE...]` (run-time physics
+    /// parameters and module switches `h2 = on|off`, ...).
+    pub variants: Vec<String>,
+}
+
+impl BranchConfig {
+    /// Checks `[branch]`: a time ≥ 0 with at least one variant, or neither.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if let Some(t) = self.at_myr {
+            check(t.is_finite() && t >= 0.0, "branch.at_myr", t, "a time >= 0 [Myr]")?;
+        }
+        check(
+            self.at_myr.is_some() == !self.variants.is_empty(),
+            "branch.variants",
+            format!("{:?}", self.variants),
+            "at least one variant with branch.at_myr, none without it",
+        )
+    }
 }
 
 /// Allowed `live.publish_every` [steps].
@@ -822,6 +852,7 @@ impl Config {
         self.gravity.validate()?;
         self.time.validate()?;
         self.output.validate()?;
+        self.branch.validate()?;
         self.module_rules()
     }
 
