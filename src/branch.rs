@@ -32,6 +32,9 @@ pub const SWITCHABLE: [Module; 4] = [
     Module::Feedback,
 ];
 
+/// Run-time parameter values, `(name, value)`, as a runner and a checkpoint hold them.
+pub type Values = Vec<(String, f64)>;
+
 /// One change a variant makes to the state it branches from.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Override {
@@ -210,7 +213,7 @@ impl Variant {
         mut state: SimState,
         parameters: &[(String, f64)],
         base: &Config,
-    ) -> Result<(Simulation, Vec<(String, f64)>, Config), String> {
+    ) -> Result<(Simulation, Values, Config), String> {
         let cfg = self.config(base)?;
         let physics = crate::setup::physics(&cfg);
         let gamma = state

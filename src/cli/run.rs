@@ -226,10 +226,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     })?;
     bar.finish();
     if branch_at.is_some() && !stop.load(std::sync::atomic::Ordering::Relaxed) {
-        let opts = baryon::outputs::Options {
-            resume: true,
-            ..opts
-        };
         let (branches, notes) = baryon::branch::fork(
             &runner.sim.state(),
             &runner.parameters,

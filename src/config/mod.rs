@@ -173,7 +173,7 @@ impl BranchConfig {
             check(t.is_finite() && t >= 0.0, "branch.at_myr", t, "a time >= 0 [Myr]")?;
         }
         check(
-            self.at_myr.is_some() == !self.variants.is_empty(),
+            self.at_myr.is_some() != self.variants.is_empty(),
             "branch.variants",
             format!("{:?}", self.variants),
             "at least one variant with branch.at_myr, none without it",
