@@ -180,6 +180,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         eprintln!("{note}");
     }
     if resume.is_none() {
+        // A fresh run in the folder of an older branched one is not branched
+        // (until it forks itself): `--resume` must not find the old variants.
+        let stale = dir.join(baryon::branch::MANIFEST);
+        if stale.exists() {
+            std::fs::remove_file(&stale)
+                .with_context(|| format!("removing the old {}", stale.display()))?;
+        }
         runner.start()?;
     }
     let bar = if quiet {
