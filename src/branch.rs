@@ -413,7 +413,10 @@ pub fn fork(
     let all = std::iter::once(Variant::base()).chain(variants.iter().cloned());
     for v in all {
         if branches.iter().any(|b| b.name == v.name) {
-            notes.push(format!("variant {} refused: a variant of that name exists", v.name));
+            notes.push(format!(
+                "variant {} refused: a variant of that name exists",
+                v.name
+            ));
             continue;
         }
         let (sim, values, cfg) = match v.apply(state.clone(), parameters, base) {
@@ -424,8 +427,9 @@ pub fn fork(
             }
         };
         let vdir = dir.join(&v.name);
-        seed_folder(dir, &vdir)
-            .map_err(|e| std::io::Error::new(e.kind(), format!("preparing {}: {e}", vdir.display())))?;
+        seed_folder(dir, &vdir).map_err(|e| {
+            std::io::Error::new(e.kind(), format!("preparing {}: {e}", vdir.display()))
+        })?;
         let (branch, n) = branch_runner(&v.name, sim, values, &cfg, &vdir, opts)?;
         if let Some((path, _)) = &branch.runner.checkpoint {
             crate::io::checkpoint::save(path, &branch.runner.sim, &branch.runner.parameters)?;
@@ -559,7 +563,10 @@ mod tests {
         for t in &cfg.branch.variants {
             let v = Variant::parse(t).unwrap();
             let c = v.config(&cfg).unwrap();
-            assert!(c.branch.variants.is_empty(), "a variant does not fork again");
+            assert!(
+                c.branch.variants.is_empty(),
+                "a variant does not fork again"
+            );
             grid.push((c.feedback.efficiency, c.has(Module::H2)));
         }
         grid.sort_by(|a, b| a.partial_cmp(b).unwrap());

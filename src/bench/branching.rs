@@ -52,8 +52,14 @@ pub fn run(n: usize, shared_myr: f64, after_myr: f64, out: &Path) -> std::io::Re
             checkpoints: false,
             ..crate::outputs::Options::run()
         };
-        let (mut branches, _) =
-            fork(&trunk.sim.state(), &trunk.parameters, &cfg, &dir, &variants, &opts)?;
+        let (mut branches, _) = fork(
+            &trunk.sim.state(),
+            &trunk.parameters,
+            &cfg,
+            &dir,
+            &variants,
+            &opts,
+        )?;
         for b in &mut branches {
             b.t_end = t_end;
         }

@@ -27,40 +27,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Run a scene file.
-    Run {
-        /// Scene file, e.g. config/sb_galaxy.toml (not with --resume).
-        #[arg(required_unless_present = "resume")]
-        config: Option<PathBuf>,
-        /// Continue the run in DIR from its checkpoint.bin (its config.toml,
-        /// with --set overrides such as a later time.end_myr).
-        #[arg(long, value_name = "DIR", conflicts_with = "config")]
-        resume: Option<PathBuf>,
-        /// Override a key, e.g. --set gravity.opening_angle=0.5 (repeatable).
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-        /// Output folder (default: output.dir, or out/<scene name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
-        /// Also publish over DDS (same as --set live.dds=true).
-        #[arg(long)]
-        dds: bool,
-        /// Also stream the Rerun recording to a viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
-        #[arg(long, value_name = "URL")]
-        rerun_connect: Option<String>,
-        /// Fork the run at this simulated time [Myr] into `base` (the run as
-        /// it is) and each --variant, side by side in OUT/<variant>/.
-        #[arg(long, value_name = "MYR")]
-        branch_at_myr: Option<f64>,
-        /// A variant: [NAME:]KEY=VALUE[,KEY=VALUE...], KEY a run-time physics
-        /// parameter (feedback.efficiency=0.1) or a module switch (h2=off);
-        /// repeatable. Without --branch-at-myr, with --resume: continue that
-        /// run with one variant's overrides.
-        #[arg(long = "variant", value_name = "SPEC")]
-        variants: Vec<String>,
-    },
+    Run(run::Args),
     /// Make a scene's initial conditions (for the galaxy: sample, relax and
     /// store them in ic.cache_dir, so that runs start at once).
     Ic {
@@ -119,32 +86,7 @@ fn main() {
             .expect("thread pool");
     }
     let result = match cli.command {
-        Command::Run {
-            config,
-            resume,
-            set,
-            out,
-            quiet,
-            dds,
-            rerun_connect,
-            branch_at_myr,
-            variants,
-        } => {
-            let mut set = set;
-            if dds {
-                set.push("live.dds=true".into());
-            }
-            run::run(run::Args {
-                path: config,
-                resume,
-                set,
-                out,
-                quiet,
-                rerun_connect,
-                branch_at_myr,
-                variants,
-            })
-        }
+        Command::Run(args) => run::run(args),
         Command::Bench(c) => bench::bench(c),
         Command::Interfaces(c) => interfaces::interfaces(c),
         Command::Ic {

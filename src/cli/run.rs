@@ -14,36 +14,96 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 /// What `baryon run` was asked.
+#[derive(clap::Args)]
 pub struct Args {
-    /// Scene file (not with `resume`).
-    pub path: Option<PathBuf>,
-    /// Folder of the run to continue.
-    pub resume: Option<PathBuf>,
-    /// `--set KEY=VALUE` overrides.
-    pub set: Vec<String>,
-    /// Output folder.
-    pub out: Option<PathBuf>,
+    /// Scene file, e.g. config/sb_galaxy.toml (not with --resume).
+    #[arg(required_unless_present = "resume")]
+    config: Option<PathBuf>,
+    /// Continue the run in DIR from its checkpoint.bin (its config.toml,
+    /// with --set overrides such as a later time.end_myr).
+    #[arg(long, value_name = "DIR", conflicts_with = "config")]
+    resume: Option<PathBuf>,
+    /// Override a key, e.g. --set gravity.opening_angle=0.5 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Output folder (default: output.dir, or out/<scene name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
     /// No progress bar.
-    pub quiet: bool,
-    /// Rerun viewer to stream to.
-    pub rerun_connect: Option<String>,
-    /// Simulated time of the branch [Myr].
-    pub branch_at_myr: Option<f64>,
-    /// `--variant` texts.
-    pub variants: Vec<String>,
+    #[arg(long)]
+    quiet: bool,
+    /// Also publish over DDS (same as --set live.dds=true).
+    #[arg(long)]
+    dds: bool,
+    /// Also stream the Rerun recording to a viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
+    #[arg(long, value_name = "URL")]
+    rerun_connect: Option<String>,
+    /// Fork the run at this simulated time [Myr] into `base` (the run as
+    /// it is) and each --variant, side by side in OUT/<variant>/.
+    #[arg(long, value_name = "MYR")]
+    branch_at_myr: Option<f64>,
+    /// A variant: [NAME:]KEY=VALUE[,KEY=VALUE...], KEY a run-time physics
+    /// parameter (feedback.efficiency=0.1) or a module switch (h2=off);
+    /// repeatable. Without --branch-at-myr, with --resume: continue that
+    /// run with one variant's overrides.
+    #[arg(long = "variant", value_name = "SPEC")]
+    variants: Vec<String>,
+}
+
+/// The progress bar on a terminal; off one (a batch job, a pipe, a launch
+/// file) the bar hides itself and a line is written every 10 s of wall time.
+struct Progress {
+    bar: ProgressBar,
+    lines: bool,
+    last_line: Instant,
+}
+
+impl Progress {
+    fn new(quiet: bool) -> Self {
+        let bar = if quiet {
+            ProgressBar::hidden()
+        } else {
+            ProgressBar::new(1000)
+        };
+        bar.set_style(
+            ProgressStyle::with_template("{bar:30} {msg} ETA {eta}")
+                .expect("template")
+                .progress_chars("=> "),
+        );
+        Self {
+            bar,
+            lines: !quiet && !std::io::stderr().is_terminal(),
+            last_line: Instant::now(),
+        }
+    }
+
+    /// Shows `msg` with the bar at `fraction` of the run.
+    fn show(&mut self, fraction: f64, msg: String) {
+        self.bar
+            .set_position((1000.0 * fraction).clamp(0.0, 1000.0) as u64);
+        if self.lines && self.last_line.elapsed().as_secs_f64() >= 10.0 {
+            eprintln!("progress: {msg}");
+            self.last_line = Instant::now();
+        }
+        self.bar.set_message(msg);
+    }
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let Args {
-        path,
+        config: path,
         resume,
-        set,
+        mut set,
         out,
         quiet,
+        dds,
         rerun_connect,
         branch_at_myr,
         variants,
     } = args;
+    if dds {
+        set.push("live.dds=true".into());
+    }
     if let Some(d) = &resume {
         // Say what is missing before reading anything, and how to start again.
         let cp = d.join("checkpoint.bin");
@@ -189,22 +249,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         runner.start()?;
     }
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(1000)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {msg} ETA {eta}")
-            .expect("template")
-            .progress_chars("=> "),
-    );
+    let mut progress = Progress::new(quiet);
     let started = Instant::now();
     let end_myr = cfg.time.end_myr;
-    // Off a terminal (a batch job, a pipe, a launch file) the bar hides itself:
-    // a progress line every 10 s of wall time instead.
-    let lines = !quiet && !std::io::stderr().is_terminal();
-    let mut last_line = Instant::now();
     if given > 0 && variants.is_empty() && branch_at_myr.is_some() {
         eprintln!("branch: every variant was refused; the run goes on unbranched");
     }
@@ -219,19 +266,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     runner.run_until(branch_at.unwrap_or(t_end), &stop, |r| {
         let t = internal_to_myr(r.time);
-        bar.set_position((1000.0 * t / end_myr).min(1000.0) as u64);
         let rate = r.step as f64 / started.elapsed().as_secs_f64();
         let msg = format!(
             "t = {t:.3} / {end_myr} Myr, step {}, {rate:.1} steps/s, {} active",
             r.step, r.n_active
         );
-        if lines && last_line.elapsed().as_secs_f64() >= 10.0 {
-            eprintln!("progress: {msg}");
-            last_line = Instant::now();
-        }
-        bar.set_message(msg);
+        progress.show(t / end_myr, msg);
     })?;
-    bar.finish();
+    progress.bar.finish();
     if branch_at.is_some() && !stop.load(std::sync::atomic::Ordering::Relaxed) {
         let (branches, notes) = baryon::branch::fork(
             &runner.sim.state(),
@@ -303,32 +345,21 @@ fn run_branches(
     stop: &std::sync::atomic::AtomicBool,
 ) -> anyhow::Result<()> {
     let started = Instant::now();
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(1000)
-    };
+    let mut progress = Progress::new(quiet);
     let end = branches.iter().map(|b| b.t_end).fold(0.0, f64::max);
     let mut times: Vec<f64> = branches.iter().map(|b| b.runner.sim.time()).collect();
-    let lines = !quiet && !std::io::stderr().is_terminal();
-    let mut last_line = Instant::now();
     let k = branches.len();
     baryon::branch::run_lockstep(&mut branches, stop, |i, r| {
         times[i] = r.time;
         let t = times.iter().copied().fold(f64::INFINITY, f64::min);
-        bar.set_position((1000.0 * t / end).min(1000.0) as u64);
         let msg = format!(
             "{k} variants at t >= {:.3} / {:.1} Myr",
             internal_to_myr(t),
             internal_to_myr(end)
         );
-        if lines && last_line.elapsed().as_secs_f64() >= 10.0 {
-            eprintln!("progress: {msg}");
-            last_line = Instant::now();
-        }
-        bar.set_message(msg);
+        progress.show(t / end, msg);
     });
-    bar.finish();
+    progress.bar.finish();
     let mut failed = Vec::new();
     for b in &mut branches {
         match b.outcome.take().unwrap_or(Ok(())) {

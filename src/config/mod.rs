@@ -170,7 +170,12 @@ impl BranchConfig {
     /// Checks `[branch]`: a time ≥ 0 with at least one variant, or neither.
     pub fn validate(&self) -> Result<(), ConfigError> {
         if let Some(t) = self.at_myr {
-            check(t.is_finite() && t >= 0.0, "branch.at_myr", t, "a time >= 0 [Myr]")?;
+            check(
+                t.is_finite() && t >= 0.0,
+                "branch.at_myr",
+                t,
+                "a time >= 0 [Myr]",
+            )?;
         }
         check(
             self.at_myr.is_some() != self.variants.is_empty(),

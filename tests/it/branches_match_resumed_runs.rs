@@ -14,21 +14,7 @@ use baryon::io::checkpoint::{load, Checkpoint};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-const COMMON: [&str; 13] = [
-    "--quiet",
-    "--set",
-    "live.enabled=false",
-    "--set",
-    "ic.n_per_type=2000",
-    "--set",
-    "ic.relax_myr=0",
-    "--set",
-    "gravity.softening_kpc=0.5",
-    "--set",
-    "output.mcap=false",
-    "--set",
-    "output.rerun=false",
-];
+use crate::common::SMALL_GALAXY as COMMON;
 
 fn baryon(args: &[&str]) -> std::process::Output {
     let o = Command::new(env!("CARGO_BIN_EXE_baryon"))
@@ -128,28 +114,56 @@ fn branches_match_resumed_runs() {
     }
     let resume = |dir: &Path, variant: &str| {
         let d = dir.to_str().unwrap();
-        let args = ["run", "--resume", d, "--set", "time.end_myr=8", "--variant", variant];
+        let args = [
+            "run",
+            "--resume",
+            d,
+            "--set",
+            "time.end_myr=8",
+            "--variant",
+            variant,
+        ];
         baryon(&args);
     };
     resume(&b, fb);
     resume(&c, "h2=off");
     fresh(&straight, "8", &[]);
     let (va, vb, vc) = (state(&a.join("fb")), state(&b), state(&c));
-    assert!(va.state.step > at_branch.state.step + 3, "the variants ran on");
+    assert!(
+        va.state.step > at_branch.state.step + 3,
+        "the variants ran on"
+    );
     assert!(va == vb, "variant fb differs from its resumed run");
-    assert!(state(&a.join("no_h2")) == vc, "variant no_h2 differs from its resumed run");
-    assert!(state(&a.join("base")) == state(&straight), "base differs from the unbranched run");
+    assert!(
+        state(&a.join("no_h2")) == vc,
+        "variant no_h2 differs from its resumed run"
+    );
+    assert!(
+        state(&a.join("base")) == state(&straight),
+        "base differs from the unbranched run"
+    );
     // The overrides took effect, and only in their variant.
     let p = |cp: &Checkpoint, n: &str| cp.parameters.iter().find(|(k, _)| k == n).map(|x| x.1);
     assert_eq!(p(&va, "feedback.efficiency"), Some(0.3));
     assert_eq!(p(&va, "h2.uv_scale"), Some(5.0));
-    assert_eq!(p(&state(&a.join("base")), "feedback.efficiency"), Some(0.01));
+    assert_eq!(
+        p(&state(&a.join("base")), "feedback.efficiency"),
+        Some(0.01)
+    );
     assert_eq!(va.state.feedback.unwrap().efficiency, 0.3);
     assert!(vc.state.h2.is_none() && p(&vc, "h2.uv_scale").is_none());
-    let ng = vc.state.particles.count(baryon::core::particles::Species::Gas);
-    assert!(vc.state.particles.gas.h2_fraction[..ng].iter().all(|&f| f == 0.0));
+    let ng = vc
+        .state
+        .particles
+        .count(baryon::core::particles::Species::Gas);
+    assert!(vc.state.particles.gas.h2_fraction[..ng]
+        .iter()
+        .all(|&f| f == 0.0));
     let base_h2 = &state(&a.join("base")).state.particles.gas.h2_fraction;
-    assert!(base_h2.iter().any(|&f| f > 0.0), "H2 forms in the base variant");
+    assert!(
+        base_h2.iter().any(|&f| f > 0.0),
+        "H2 forms in the base variant"
+    );
     // Each variant's folder reads as a whole run: the trunk's rows, then its own.
     assert_eq!(rows(&a.join("fb")), rows(&b));
     assert_eq!(rows(&a.join("base")), rows(&straight));
@@ -192,7 +206,11 @@ fn killed_branched_run_resumes_every_variant() {
         .spawn()
         .unwrap();
     // Kill once every variant has checkpointed past the branch (bounded wait).
-    let names = ["base", "feedback_efficiency_0p2", "no_star_formation__no_feedback"];
+    let names = [
+        "base",
+        "feedback_efficiency_0p2",
+        "no_star_formation__no_feedback",
+    ];
     let started = std::time::Instant::now();
     let past_branch = || {
         let Ok(Some(m)) = baryon::branch::Manifest::read(&killed) else {
@@ -203,8 +221,14 @@ fn killed_branched_run_resumes_every_variant() {
         })
     };
     while !past_branch() {
-        assert!(started.elapsed().as_secs() < 120, "no checkpoint past the branch");
-        assert!(child.try_wait().unwrap().is_none(), "the run ended before the kill");
+        assert!(
+            started.elapsed().as_secs() < 120,
+            "no checkpoint past the branch"
+        );
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before the kill"
+        );
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     child.kill().unwrap();
@@ -216,13 +240,20 @@ fn killed_branched_run_resumes_every_variant() {
     baryon(&["run", "--resume", killed.to_str().unwrap()]);
     let a: Vec<String> = args(&whole);
     let a: Vec<&str> = a.iter().map(String::as_str).collect();
-    let o = Command::new(env!("CARGO_BIN_EXE_baryon")).args(&a).output().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_baryon"))
+        .args(&a)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     for (n, stop) in names.iter().zip(stopped) {
         let (k, w) = (state(&killed.join(n)), state(&whole.join(n)));
         assert!(k.state.step > stop, "{n} resumed and ran on");
         assert!(k == w, "variant {n} differs after kill -9 and resume");
-        assert_eq!(rows(&killed.join(n)), rows(&whole.join(n)), "{n}: stats.csv");
+        assert_eq!(
+            rows(&killed.join(n)),
+            rows(&whole.join(n)),
+            "{n}: stats.csv"
+        );
     }
     let cp = state(&whole.join(names[2]));
     assert!(cp.state.star_formation.is_none() && cp.state.feedback.is_none());
@@ -274,12 +305,24 @@ fn failing_variant_stops_alone() {
         }
     });
     let dt_max = branches[0].runner.sim.timeline.dt_max;
-    assert!(ahead <= dt_max, "a branch ran {ahead} ahead (a step is at most {dt_max})");
-    let err = branches[1].outcome.as_ref().unwrap().as_ref().unwrap_err().to_string();
+    assert!(
+        ahead <= dt_max,
+        "a branch ran {ahead} ahead (a step is at most {dt_max})"
+    );
+    let err = branches[1]
+        .outcome
+        .as_ref()
+        .unwrap()
+        .as_ref()
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("non-finite"), "{err}");
     for i in [0, 2] {
         assert!(branches[i].outcome.as_ref().unwrap().is_ok());
-        assert!(branches[i].runner.reached(t_end), "branch {i} reached its end");
+        assert!(
+            branches[i].runner.reached(t_end),
+            "branch {i} reached its end"
+        );
         let theta = [0.5, 0.9, 0.3][i];
         assert_eq!(
             branches[i].runner.sim.gravity.params.opening,

@@ -73,21 +73,7 @@ fn resumed_cli_run_matches_an_uninterrupted_one() {
     let _turn = crate::common::children();
     let base = std::env::temp_dir().join(format!("baryon-restart-{}", std::process::id()));
     let (a, b) = (base.join("straight"), base.join("resumed"));
-    let common = [
-        "--quiet",
-        "--set",
-        "live.enabled=false",
-        "--set",
-        "ic.n_per_type=2000",
-        "--set",
-        "ic.relax_myr=0",
-        "--set",
-        "gravity.softening_kpc=0.5",
-        "--set",
-        "output.mcap=false",
-        "--set",
-        "output.rerun=false",
-    ];
+    let common = crate::common::SMALL_GALAXY;
     let run = |dir: &std::path::Path, end: &str, resume: bool| {
         let end = format!("time.end_myr={end}");
         let mut args = vec!["run"];

@@ -32,3 +32,21 @@ pub fn children() -> std::sync::RwLockReadGuard<'static, ()> {
 pub fn hdf5_files() -> std::sync::RwLockWriteGuard<'static, ()> {
     TURNS.write().unwrap_or_else(|e| e.into_inner())
 }
+
+/// `baryon run` arguments for a small, quick Sb galaxy (3 × 2000, no
+/// relaxation, no live node or recordings) that still forms stars.
+pub const SMALL_GALAXY: [&str; 13] = [
+    "--quiet",
+    "--set",
+    "live.enabled=false",
+    "--set",
+    "ic.n_per_type=2000",
+    "--set",
+    "ic.relax_myr=0",
+    "--set",
+    "gravity.softening_kpc=0.5",
+    "--set",
+    "output.mcap=false",
+    "--set",
+    "output.rerun=false",
+];
