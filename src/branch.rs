@@ -363,20 +363,21 @@ fn seed_folder(from: &Path, to: &Path) -> std::io::Result<()> {
 }
 
 /// A variant's runner with every output `opts` asks for in `dir` (continued
-/// as a resumed run's), the live node only for [`BASE`]. Returns the notes
-/// to tell the user, prefixed with the variant's name.
+/// as a resumed run's when `resume`, else new), the live node only for
+/// [`BASE`]. Returns the notes to tell the user, prefixed with the variant's name.
 fn branch_runner(
     name: &str,
     sim: Simulation,
-    parameters: Vec<(String, f64)>,
+    parameters: Values,
     cfg: &Config,
     dir: &Path,
     opts: &Options,
+    resume: bool,
 ) -> std::io::Result<(Branch, Vec<String>)> {
     let mut runner = Runner::new(sim, cfg.output.stats_every);
     runner.parameters = parameters;
     let opts = Options {
-        resume: true,
+        resume,
         live: opts.live && name == BASE,
         ..opts.clone()
     };
@@ -394,14 +395,24 @@ fn branch_runner(
     Ok((branch, notes))
 }
 
-/// Forks the state `state` with run-time `parameters` of the run of `base`
-/// in `dir` into [`BASE`] and `variants`, each in `dir/<name>/` with its
-/// outputs and a checkpoint at the branch step, and writes the manifest. A
-/// variant that cannot be applied is refused with its reason in the notes
-/// and the others go on.
+/// What a fork starts its variants from.
+#[derive(Clone, Copy, Debug)]
+pub enum Origin<'a> {
+    /// A run's state and its run-time parameter values at the branch step.
+    State(&'a SimState, &'a [(String, f64)]),
+    /// The scene's initial conditions: each variant a fresh run of its own
+    /// configuration (a fork at the start, as the seed's grid is run), so a
+    /// variant equals `baryon run` of the scene with its values set.
+    Start,
+}
+
+/// Forks the run of `base` in `dir` from `origin` into [`BASE`] and
+/// `variants`, each in `dir/<name>/` with its outputs (from a state: seeded
+/// with the trunk's files and continued) and a checkpoint at once, and writes
+/// the manifest. A variant that cannot be made is refused with its reason in
+/// the notes and the others go on.
 pub fn fork(
-    state: &SimState,
-    parameters: &[(String, f64)],
+    origin: Origin,
     base: &Config,
     dir: &Path,
     variants: &[Variant],
@@ -419,7 +430,18 @@ pub fn fork(
             ));
             continue;
         }
-        let (sim, values, cfg) = match v.apply(state.clone(), parameters, base) {
+        let made = match origin {
+            Origin::State(state, parameters) => v.apply(state.clone(), parameters, base),
+            Origin::Start => v.config(base).and_then(|cfg| {
+                let sim = crate::setup::simulation(&cfg).map_err(|e| e.to_string())?;
+                let values = crate::params::initial_values(&cfg)
+                    .into_iter()
+                    .map(|(n, x)| (n.to_string(), x.as_f64()))
+                    .collect();
+                Ok((sim, values, cfg))
+            }),
+        };
+        let (sim, values, cfg) = match made {
             Ok(x) => x,
             Err(e) => {
                 notes.push(format!("variant {} ({}) refused: {e}", v.name, v.text));
@@ -427,10 +449,16 @@ pub fn fork(
             }
         };
         let vdir = dir.join(&v.name);
-        seed_folder(dir, &vdir).map_err(|e| {
-            std::io::Error::new(e.kind(), format!("preparing {}: {e}", vdir.display()))
-        })?;
-        let (branch, n) = branch_runner(&v.name, sim, values, &cfg, &vdir, opts)?;
+        let resume = matches!(origin, Origin::State(..));
+        if resume {
+            seed_folder(dir, &vdir).map_err(|e| {
+                std::io::Error::new(e.kind(), format!("preparing {}: {e}", vdir.display()))
+            })?;
+        }
+        let (mut branch, n) = branch_runner(&v.name, sim, values, &cfg, &vdir, opts, resume)?;
+        if !resume {
+            branch.runner.start()?;
+        }
         if let Some((path, _)) = &branch.runner.checkpoint {
             crate::io::checkpoint::save(path, &branch.runner.sim, &branch.runner.parameters)?;
         }
@@ -441,12 +469,14 @@ pub fn fork(
         });
         branches.push(branch);
     }
+    let sim = branches.first().map(|b| &b.runner.sim);
     let manifest = Manifest {
-        step: state.step,
-        time_myr: crate::core::units::internal_to_myr(state.timeline.time(state.ti_current)),
+        step: sim.map_or(0, |s| s.step),
+        time_myr: sim.map_or(0.0, |s| crate::core::units::internal_to_myr(s.time())),
         variant: entries,
     };
     let text = toml::to_string(&manifest).map_err(std::io::Error::other)?;
+    std::fs::create_dir_all(dir)?;
     std::fs::write(dir.join(MANIFEST), text)?;
     Ok((branches, notes))
 }
@@ -466,7 +496,7 @@ pub fn resume(
         let cfg = Config::load(&vdir.join("config.toml"), sets)?;
         let cp = crate::io::checkpoint::load(&vdir.join("checkpoint.bin"))?;
         let sim = Simulation::from_state(cp.state);
-        let (b, n) = branch_runner(&e.name, sim, cp.parameters, &cfg, &vdir, opts)?;
+        let (b, n) = branch_runner(&e.name, sim, cp.parameters, &cfg, &vdir, opts, true)?;
         branches.push(b);
         notes.extend(n);
     }

@@ -7,7 +7,7 @@
 //! variants' bit for bit: the bench checks that too. Order: branched,
 //! separate, branched (the machine's drift shows as the two branched times).
 
-use crate::branch::{fork, run_lockstep, Variant};
+use crate::branch::{fork, run_lockstep, Origin, Variant};
 use crate::core::units::myr_to_internal;
 use crate::runner::Runner;
 use std::path::Path;
@@ -53,8 +53,7 @@ pub fn run(n: usize, shared_myr: f64, after_myr: f64, out: &Path) -> std::io::Re
             ..crate::outputs::Options::run()
         };
         let (mut branches, _) = fork(
-            &trunk.sim.state(),
-            &trunk.parameters,
+            Origin::State(&trunk.sim.state(), &trunk.parameters),
             &cfg,
             &dir,
             &variants,

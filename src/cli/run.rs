@@ -4,7 +4,7 @@
 //! overrides (`--resume DIR --variant ...`).
 
 use anyhow::Context;
-use baryon::branch::{Branch, Manifest, Variant};
+use baryon::branch::{Branch, Manifest, Origin, Variant};
 use baryon::config::Config;
 use baryon::core::units::{internal_to_myr, myr_to_internal};
 use baryon::runner::Runner;
@@ -201,6 +201,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => cfg.output_dir(),
     });
     let t_end = myr_to_internal(cfg.time.end_myr);
+    // A fork at (or before) the start: every variant a fresh run of its own
+    // configuration from the initial conditions (loaded once, then cached).
+    if let (None, Some(at)) = (&resume, branch_at_myr.filter(|_| !variants.is_empty())) {
+        let (_, t_begin) = baryon::setup::initial_state(&cfg)?;
+        if myr_to_internal(at) <= t_begin {
+            let opts = baryon::outputs::Options {
+                rerun_connect,
+                ..baryon::outputs::Options::run()
+            };
+            let (branches, notes) =
+                baryon::branch::fork(Origin::Start, &cfg, &dir, &variants, &opts)?;
+            eprintln!(
+                "branch: at the start into {}, each a fresh run of its own configuration in {}/<variant>/",
+                branch_names(&branches),
+                dir.display()
+            );
+            for n in notes {
+                eprintln!("{n}");
+            }
+            return run_branches(branches, quiet, &*stop_on_signal()?);
+        }
+    }
     let mut runner = match &resume {
         Some(d) => {
             let cp = baryon::io::checkpoint::load(&d.join("checkpoint.bin"))?;
@@ -276,8 +298,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     progress.bar.finish();
     if branch_at.is_some() && !stop.load(std::sync::atomic::Ordering::Relaxed) {
         let (branches, notes) = baryon::branch::fork(
-            &runner.sim.state(),
-            &runner.parameters,
+            Origin::State(&runner.sim.state(), &runner.parameters),
             &cfg,
             &dir,
             &variants,
@@ -287,11 +308,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "branch: step {} at t = {:.3} Myr into {} in {}/<variant>/ (the state at the branch in {})",
             runner.sim.step,
             internal_to_myr(runner.sim.time()),
-            branches
-                .iter()
-                .map(|b| b.name.as_str())
-                .collect::<Vec<_>>()
-                .join(", "),
+            branch_names(&branches),
             dir.display(),
             dir.join("checkpoint.bin").display()
         );
@@ -326,6 +343,12 @@ fn stop_on_signal() -> anyhow::Result<std::sync::Arc<std::sync::atomic::AtomicBo
     ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
         .context("installing the SIGINT/SIGTERM handler")?;
     Ok(stop)
+}
+
+/// The branches' names, for messages.
+fn branch_names(branches: &[Branch]) -> String {
+    let names: Vec<&str> = branches.iter().map(|b| b.name.as_str()).collect();
+    names.join(", ")
 }
 
 /// The variants' names, for messages.

@@ -330,3 +330,47 @@ fn failing_variant_stops_alone() {
         );
     }
 }
+
+/// A fork at the start (the seed's grid) makes each variant a fresh run of
+/// its own configuration: equal, to the bit and row for row, to `baryon run`
+/// of the scene with the variant's values set (here H2 off from the first
+/// step, which a fork of a started state could not give).
+#[test]
+fn fork_at_start_equals_fresh_runs() {
+    let _turn = crate::common::children();
+    let base = scratch("start");
+    let (a, f, plain) = (base.join("grid"), base.join("fresh"), base.join("plain"));
+    fresh(
+        &a,
+        "3",
+        &[
+            "--branch-at-myr",
+            "0",
+            "--variant",
+            "x:feedback.efficiency=0.3,h2=off",
+        ],
+    );
+    fresh(
+        &f,
+        "3",
+        &[
+            "--set",
+            "feedback.efficiency=0.3",
+            "--set",
+            r#"scene.modules=["gravity", "hydro", "star_formation", "feedback", "cooling"]"#,
+        ],
+    );
+    fresh(&plain, "3", &[]);
+    assert!(
+        state(&a.join("x")) == state(&f),
+        "variant x differs from its fresh run"
+    );
+    assert!(
+        state(&a.join("base")) == state(&plain),
+        "base differs from the plain run"
+    );
+    assert_eq!(rows(&a.join("x")), rows(&f));
+    assert_eq!(rows(&a.join("base")), rows(&plain));
+    assert!(state(&f).state.h2.is_none() && state(&f).state.step > 2);
+    std::fs::remove_dir_all(&base).ok();
+}
