@@ -11,10 +11,16 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def typestore():
-    """ROS 2 Jazzy types plus baryon_msgs/msg/GalaxyStats from msgs/."""
+    """ROS 2 Jazzy types plus baryon_msgs' messages from msgs/*.msg and the
+    halves of its services from msgs/*.srv (as rosbags names them,
+    `baryon_msgs/msg/<Srv>_Request` and `_Response`)."""
     ts = get_typestore(Stores.ROS2_JAZZY)
     for msg in sorted((ROOT / "msgs").glob("*.msg")):
         ts.register(get_types_from_msg(msg.read_text(), f"baryon_msgs/msg/{msg.stem}"))
+    for srv in sorted((ROOT / "msgs").glob("*.srv")):
+        request, response = srv.read_text().split("\n---\n")
+        ts.register(get_types_from_msg(request, f"baryon_msgs/msg/{srv.stem}_Request"))
+        ts.register(get_types_from_msg(response, f"baryon_msgs/msg/{srv.stem}_Response"))
     return ts
 
 
@@ -146,6 +152,14 @@ def parameter_value(ts, value):
     else:
         raise TypeError(f"unsupported parameter value {value!r}")
     return PV(**kw)
+
+
+def branch(session, ts, variants, node="/baryon", domain=0, timeout=30.0):
+    """Forks the running galaxy into `variants` (each `[NAME:]KEY=VALUE,...`)
+    through `<node>/branch`; returns the response (accepted, refused, step, time_myr)."""
+    Req = ts.types["baryon_msgs/msg/Branch_Request"]
+    return call_service(session, ts, domain, f"{node}/branch", "baryon_msgs/srv/Branch",
+                        Req(variants=list(variants)), timeout=timeout)
 
 
 def set_parameter(session, ts, name, value, node="/baryon", domain=0):

@@ -18,7 +18,7 @@ use crate::runner::Runner;
 use std::path::{Path, PathBuf};
 
 /// The variant that continues the run as it was (no overrides).
-pub const BASE: &str = "base";
+pub const BASE: &str = crate::config::BASE_VARIANT;
 
 /// The file in a branched run's folder that lists its variants.
 pub const MANIFEST: &str = "branches.toml";
@@ -286,11 +286,11 @@ impl Variant {
 }
 
 /// What `branches.toml` holds: where and how a run was branched.
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Manifest {
-    /// Step of the branch.
+    /// Step of the first fork.
     pub step: u64,
-    /// Simulated time of the branch [Myr].
+    /// Simulated time of the first fork [Myr].
     pub time_myr: f64,
     /// The variants, each in the folder of its name.
     pub variant: Vec<ManifestEntry>,
@@ -303,6 +303,12 @@ pub struct ManifestEntry {
     pub name: String,
     /// Its overrides as given (empty for [`BASE`]).
     pub overrides: String,
+    /// Step it was forked at (from `base`'s state).
+    #[serde(default)]
+    pub step: u64,
+    /// Simulated time it was forked at [Myr].
+    #[serde(default)]
+    pub time_myr: f64,
 }
 
 impl Manifest {
@@ -316,6 +322,12 @@ impl Manifest {
         toml::from_str(&text)
             .map(Some)
             .map_err(|e| std::io::Error::other(format!("reading {}: {e}", path.display())))
+    }
+
+    fn write(&self, dir: &Path) -> std::io::Result<()> {
+        let text = toml::to_string(self).map_err(std::io::Error::other)?;
+        std::fs::create_dir_all(dir)?;
+        crate::io::checkpoint::write_atomically(&dir.join(MANIFEST), text.as_bytes())
     }
 }
 
@@ -333,10 +345,10 @@ pub struct Branch {
     pub outcome: Option<std::io::Result<()>>,
 }
 
-/// Copies what the trunk in `from` wrote up to the branch into the variant
-/// folder `to` (stats.csv, the diagnostics tables, the snapshots as hard
-/// links where the file system allows), so that the folder reads as a whole
-/// run; its outputs then continue these files as a resumed run does.
+/// Copies what the run in `from` wrote up to now into the variant folder
+/// `to` (stats.csv, the diagnostics tables, the snapshots as hard links
+/// where the file system allows), so that the folder reads as a whole run;
+/// its outputs then continue these files as a resumed run does.
 fn seed_folder(from: &Path, to: &Path) -> std::io::Result<()> {
     std::fs::create_dir_all(to)?;
     for entry in std::fs::read_dir(from)? {
@@ -362,145 +374,444 @@ fn seed_folder(from: &Path, to: &Path) -> std::io::Result<()> {
     Ok(())
 }
 
-/// A variant's runner with every output `opts` asks for in `dir` (continued
-/// as a resumed run's when `resume`, else new), the live node only for
-/// [`BASE`]. Returns the notes to tell the user, prefixed with the variant's name.
-fn branch_runner(
-    name: &str,
-    sim: Simulation,
-    parameters: Values,
-    cfg: &Config,
-    dir: &Path,
-    opts: &Options,
-    resume: bool,
-) -> std::io::Result<(Branch, Vec<String>)> {
-    let mut runner = Runner::new(sim, cfg.output.stats_every);
-    runner.parameters = parameters;
-    let opts = Options {
-        resume,
-        live: opts.live && name == BASE,
-        ..opts.clone()
-    };
-    let notes = crate::outputs::attach(cfg, dir, &mut runner, &opts)?
-        .into_iter()
-        .map(|n| format!("[{name}] {n}"))
-        .collect();
-    let branch = Branch {
-        name: name.to_string(),
-        dir: dir.to_path_buf(),
-        t_end: crate::core::units::myr_to_internal(cfg.time.end_myr),
-        runner,
-        outcome: None,
-    };
-    Ok((branch, notes))
+/// A run and, once it is forked, its variants side by side: `base` (the
+/// run as it was, which keeps its live node `/baryon` and its place in the
+/// recordings) first, then each variant with its node `/baryon/<name>` and
+/// its subtree of the same recordings, each with its folder `DIR/<name>/`.
+/// Unforked, the one branch is the run itself in `DIR`.
+pub struct Family {
+    /// The branches; the first is the run, then `base`.
+    pub branches: Vec<Branch>,
+    /// The outputs they share.
+    pub shared: Shared,
+    /// The run's folder.
+    pub dir: PathBuf,
+    /// The scene configuration of the run (the variants' base).
+    pub scene: Config,
+    /// Whether the run has been forked.
+    pub forked: bool,
+    checkpoints: bool,
+    manifest: Manifest,
 }
 
-/// What a fork starts its variants from.
-#[derive(Clone, Copy, Debug)]
-pub enum Origin<'a> {
-    /// A run's state and its run-time parameter values at the branch step.
-    State(&'a SimState, &'a [(String, f64)]),
-    /// The scene's initial conditions: each variant a fresh run of its own
-    /// configuration (a fork at the start, as the seed's grid is run), so a
-    /// variant equals `baryon run` of the scene with its values set.
-    Start,
+/// What a fork did: the variants made and those refused with the reason.
+#[derive(Clone, Debug, Default)]
+pub struct Forked {
+    /// Names of the variants made.
+    pub accepted: Vec<String>,
+    /// `SPEC: reason` of each variant refused.
+    pub refused: Vec<String>,
+    /// Step of the state they start from.
+    pub step: u64,
+    /// Simulated time of that state [Myr].
+    pub time_myr: f64,
+    /// What each new variant's outputs say (where they publish).
+    pub notes: Vec<String>,
 }
 
-/// Forks the run of `base` in `dir` from `origin` into [`BASE`] and
-/// `variants`, each in `dir/<name>/` with its outputs (from a state: seeded
-/// with the trunk's files and continued) and a checkpoint at once, and writes
-/// the manifest. A variant that cannot be made is refused with its reason in
-/// the notes and the others go on.
-pub fn fork(
-    origin: Origin,
-    base: &Config,
-    dir: &Path,
-    variants: &[Variant],
-    opts: &Options,
-) -> std::io::Result<(Vec<Branch>, Vec<String>)> {
-    let mut notes = Vec::new();
-    let mut branches: Vec<Branch> = Vec::new();
-    let mut entries = Vec::new();
-    let all = std::iter::once(Variant::base()).chain(variants.iter().cloned());
-    for v in all {
-        if branches.iter().any(|b| b.name == v.name) {
-            notes.push(format!(
-                "variant {} refused: a variant of that name exists",
-                v.name
-            ));
-            continue;
+impl Family {
+    /// The run `runner` of `scene` in `dir`, with the shared outputs
+    /// [`crate::outputs::attach_run`] gave it, not yet forked.
+    pub fn new(runner: Runner, shared: Shared, scene: &Config, dir: &Path, opts: &Options) -> Self {
+        let mut f = Self::empty(shared, scene, dir, opts);
+        f.branches.push(Branch {
+            name: BASE.into(),
+            dir: dir.to_path_buf(),
+            t_end: crate::core::units::myr_to_internal(scene.time.end_myr),
+            runner,
+            outcome: None,
+        });
+        f
+    }
+
+    fn empty(shared: Shared, scene: &Config, dir: &Path, opts: &Options) -> Self {
+        Self {
+            branches: Vec::new(),
+            shared,
+            dir: dir.to_path_buf(),
+            scene: scene.clone(),
+            forked: false,
+            checkpoints: opts.checkpoints,
+            manifest: Manifest::default(),
         }
-        let made = match origin {
-            Origin::State(state, parameters) => v.apply(state.clone(), parameters, base),
-            Origin::Start => v.config(base).and_then(|cfg| {
-                let sim = crate::setup::simulation(&cfg).map_err(|e| e.to_string())?;
-                let values = crate::params::initial_values(&cfg)
-                    .into_iter()
-                    .map(|(n, x)| (n.to_string(), x.as_f64()))
-                    .collect();
-                Ok((sim, values, cfg))
-            }),
-        };
-        let (sim, values, cfg) = match made {
-            Ok(x) => x,
-            Err(e) => {
-                notes.push(format!("variant {} ({}) refused: {e}", v.name, v.text));
+    }
+
+    /// Forks the running `base` at its current step into `variants` (each
+    /// `[NAME:]KEY=VALUE,...`; refused ones are said with their reason and
+    /// the others made). The first fork moves the run's folder files to
+    /// `DIR/base/` (continued there from the trunk's) and writes the state at
+    /// the branch to `DIR/checkpoint.bin`; every variant's folder is seeded
+    /// with `base`'s files so far.
+    pub fn fork(&mut self, variants: &[String]) -> std::io::Result<Forked> {
+        let mut out = Forked::default();
+        let mut made = Vec::new();
+        for text in variants {
+            let v = match Variant::parse(text) {
+                Ok(v) => v,
+                Err(e) => {
+                    out.refused.push(format!("{text}: {e}"));
+                    continue;
+                }
+            };
+            if self.branches.iter().any(|b| b.name == v.name)
+                || made.iter().any(|m: &Variant| m.name == v.name)
+            {
+                out.refused
+                    .push(format!("{text}: a variant named {} exists", v.name));
                 continue;
             }
-        };
-        let vdir = dir.join(&v.name);
-        let resume = matches!(origin, Origin::State(..));
-        if resume {
-            seed_folder(dir, &vdir).map_err(|e| {
+            if let Err(e) = v.config(&self.scene) {
+                out.refused.push(format!("{text}: {e}"));
+                continue;
+            }
+            made.push(v);
+        }
+        if made.is_empty() {
+            let sim = &self.branches[0].runner.sim;
+            out.step = sim.step;
+            out.time_myr = crate::core::units::internal_to_myr(sim.time());
+            return Ok(out);
+        }
+        if !self.forked {
+            self.move_base()?;
+        }
+        let base = &mut self.branches[0];
+        // base's folder covers its state: the variants start from its files.
+        base.runner.flush()?;
+        let state = base.runner.sim.state();
+        let parameters = base.runner.parameters.clone();
+        let base_dir = base.dir.clone();
+        let t_end = base.t_end;
+        out.step = state.step;
+        out.time_myr = crate::core::units::internal_to_myr(state.timeline.time(state.ti_current));
+        for v in made {
+            let (sim, values, cfg) = v
+                .apply(state.clone(), &parameters, &self.scene)
+                .map_err(std::io::Error::other)?;
+            let vdir = self.dir.join(&v.name);
+            seed_folder(&base_dir, &vdir).map_err(|e| {
                 std::io::Error::new(e.kind(), format!("preparing {}: {e}", vdir.display()))
             })?;
+            let mut runner = Runner::resumed(sim, values, cfg.output.stats_every);
+            let notes = self.shared.attach_variant(
+                &v.name,
+                &cfg,
+                &vdir,
+                &mut runner,
+                true,
+                self.checkpoints,
+            )?;
+            out.notes
+                .extend(notes.into_iter().map(|n| format!("[{}] {n}", v.name)));
+            if let Some((path, _)) = &runner.checkpoint {
+                crate::io::checkpoint::save(path, &runner.sim, &runner.parameters)?;
+            }
+            self.manifest.variant.push(ManifestEntry {
+                name: v.name.clone(),
+                overrides: v.text.clone(),
+                step: out.step,
+                time_myr: out.time_myr,
+            });
+            out.accepted.push(v.name.clone());
+            self.branches.push(Branch {
+                name: v.name,
+                dir: vdir,
+                runner,
+                t_end: t_end.min(crate::core::units::myr_to_internal(cfg.time.end_myr)),
+                outcome: None,
+            });
         }
-        let (mut branch, n) = branch_runner(&v.name, sim, values, &cfg, &vdir, opts, resume)?;
-        if !resume {
-            branch.runner.start()?;
-        }
-        if let Some((path, _)) = &branch.runner.checkpoint {
-            crate::io::checkpoint::save(path, &branch.runner.sim, &branch.runner.parameters)?;
-        }
-        notes.extend(n);
-        entries.push(ManifestEntry {
-            name: v.name.clone(),
-            overrides: v.text.clone(),
-        });
-        branches.push(branch);
+        self.manifest.write(&self.dir)?;
+        Ok(out)
     }
-    let sim = branches.first().map(|b| &b.runner.sim);
-    let manifest = Manifest {
-        step: sim.map_or(0, |s| s.step),
-        time_myr: sim.map_or(0.0, |s| crate::core::units::internal_to_myr(s.time())),
-        variant: entries,
-    };
-    let text = toml::to_string(&manifest).map_err(std::io::Error::other)?;
-    std::fs::create_dir_all(dir)?;
-    std::fs::write(dir.join(MANIFEST), text)?;
-    Ok((branches, notes))
+
+    /// The first fork: the trunk's state at the branch in `DIR/checkpoint.bin`,
+    /// its folder files ended, and `base` continuing them in `DIR/base/`.
+    fn move_base(&mut self) -> std::io::Result<()> {
+        let base = &mut self.branches[0];
+        let bdir = self.dir.join(BASE);
+        base.runner.end_folder()?;
+        seed_folder(&self.dir, &bdir).map_err(|e| {
+            std::io::Error::new(e.kind(), format!("preparing {}: {e}", bdir.display()))
+        })?;
+        crate::outputs::attach_folder(
+            &self.scene,
+            &bdir,
+            &mut base.runner,
+            true,
+            self.checkpoints,
+        )?;
+        if let Some((path, _)) = &base.runner.checkpoint {
+            crate::io::checkpoint::save(path, &base.runner.sim, &base.runner.parameters)?;
+        }
+        base.dir = bdir;
+        let sim = &base.runner.sim;
+        self.manifest = Manifest {
+            step: sim.step,
+            time_myr: crate::core::units::internal_to_myr(sim.time()),
+            variant: vec![ManifestEntry {
+                name: BASE.into(),
+                overrides: String::new(),
+                step: sim.step,
+                time_myr: crate::core::units::internal_to_myr(sim.time()),
+            }],
+        };
+        self.forked = true;
+        Ok(())
+    }
+
+    /// A fork at the start: `base` and each variant a fresh run of its own
+    /// configuration from the initial conditions (the seed's grid), so a
+    /// variant equals `baryon run` of the scene with its values set. The
+    /// shared outputs are the run's, in `dir`; each variant's folder is
+    /// `dir/<name>/`.
+    pub fn fork_at_start(
+        scene: &Config,
+        dir: &Path,
+        variants: &[String],
+        opts: &Options,
+    ) -> std::io::Result<(Self, Forked)> {
+        let fresh = |cfg: &Config| -> std::io::Result<Runner> {
+            let sim = crate::setup::simulation(cfg).map_err(std::io::Error::other)?;
+            Ok(Runner::new(sim, cfg.output.stats_every).with_parameters_of(cfg))
+        };
+        let mut runner = fresh(scene)?;
+        let (shared, mut notes) = crate::outputs::attach_shared(scene, dir, &mut runner, opts)?;
+        let mut family = Self::new(runner, shared, scene, dir, opts);
+        let bdir = dir.join(BASE);
+        let base = &mut family.branches[0];
+        crate::outputs::attach_folder(scene, &bdir, &mut base.runner, false, opts.checkpoints)?;
+        base.runner.start()?;
+        base.dir = bdir;
+        family.forked = true;
+        family.manifest.variant.push(ManifestEntry {
+            name: BASE.into(),
+            overrides: String::new(),
+            step: 0,
+            time_myr: crate::core::units::internal_to_myr(base.runner.sim.time()),
+        });
+        let mut out = Forked {
+            time_myr: crate::core::units::internal_to_myr(base.runner.sim.time()),
+            ..Default::default()
+        };
+        family.manifest.time_myr = out.time_myr;
+        for text in variants {
+            let made = Variant::parse(text).and_then(|v| {
+                if v.name == BASE || family.branches.iter().any(|b| b.name == v.name) {
+                    return Err(format!("a variant named {} exists", v.name));
+                }
+                let cfg = v.config(scene)?;
+                Ok((v, cfg))
+            });
+            let (v, cfg) = match made {
+                Ok(x) => x,
+                Err(e) => {
+                    out.refused.push(format!("{text}: {e}"));
+                    continue;
+                }
+            };
+            let vdir = dir.join(&v.name);
+            let mut runner = fresh(&cfg)?;
+            let n = family.shared.attach_variant(
+                &v.name,
+                &cfg,
+                &vdir,
+                &mut runner,
+                false,
+                opts.checkpoints,
+            )?;
+            notes.extend(n.into_iter().map(|n| format!("[{}] {n}", v.name)));
+            runner.start()?;
+            family.manifest.variant.push(ManifestEntry {
+                name: v.name.clone(),
+                overrides: v.text.clone(),
+                step: 0,
+                time_myr: out.time_myr,
+            });
+            out.accepted.push(v.name.clone());
+            family.branches.push(Branch {
+                name: v.name,
+                dir: vdir,
+                t_end: crate::core::units::myr_to_internal(cfg.time.end_myr),
+                runner,
+                outcome: None,
+            });
+        }
+        for b in &mut family.branches {
+            if let Some((path, _)) = &b.runner.checkpoint {
+                crate::io::checkpoint::save(path, &b.runner.sim, &b.runner.parameters)?;
+            }
+        }
+        family.manifest.write(dir)?;
+        out.notes = notes;
+        Ok((family, out))
+    }
+
+    /// Resumes every variant of the branched run in `dir` from its own
+    /// checkpoint (`sets` overriding each one's configuration, e.g. the end
+    /// time); the shared recordings start anew in `dir` as a resumed run's
+    /// (`run-from-step-N`, N `base`'s step).
+    pub fn resume(
+        dir: &Path,
+        manifest: Manifest,
+        sets: &[String],
+        opts: &Options,
+    ) -> Result<(Self, Vec<String>), Box<dyn std::error::Error + Send + Sync>> {
+        let mut family: Option<Self> = None;
+        let mut notes = Vec::new();
+        for e in &manifest.variant {
+            let vdir = dir.join(&e.name);
+            let cfg = Config::load(&vdir.join("config.toml"), sets)?;
+            let cp = crate::io::checkpoint::load(&vdir.join("checkpoint.bin"))?;
+            let sim = Simulation::from_state(cp.state);
+            let mut runner = Runner::resumed(sim, cp.parameters, cfg.output.stats_every);
+            let f = match &mut family {
+                None => {
+                    // base: the run's shared outputs, its files in dir/base.
+                    let (shared, n) = crate::outputs::attach_shared(&cfg, dir, &mut runner, opts)?;
+                    notes.extend(n);
+                    let mut f = Self::empty(shared, &cfg, dir, opts);
+                    f.forked = true;
+                    crate::outputs::attach_folder(
+                        &cfg,
+                        &vdir,
+                        &mut runner,
+                        true,
+                        opts.checkpoints,
+                    )?;
+                    family.insert(f)
+                }
+                Some(f) => {
+                    let n = f.shared.attach_variant(
+                        &e.name,
+                        &cfg,
+                        &vdir,
+                        &mut runner,
+                        true,
+                        opts.checkpoints,
+                    )?;
+                    notes.extend(n.into_iter().map(|n| format!("[{}] {n}", e.name)));
+                    f
+                }
+            };
+            f.branches.push(Branch {
+                name: e.name.clone(),
+                dir: vdir.clone(),
+                t_end: crate::core::units::myr_to_internal(cfg.time.end_myr),
+                runner,
+                outcome: None,
+            });
+        }
+        let mut family = family.ok_or("the manifest lists no variant")?;
+        family.manifest = manifest;
+        Ok((family, notes))
+    }
+
+    /// Runs the family to its end: [`run_lockstep`], with a fork at the
+    /// first step at or after `scheduled` = (time [internal], variants) and
+    /// at each branch request of the live service (answered with what was
+    /// forked, or refused).
+    pub fn run(
+        &mut self,
+        stop: &std::sync::atomic::AtomicBool,
+        mut scheduled: Option<(f64, Vec<String>)>,
+        requests: Option<&BranchRequests>,
+        mut on_fork: impl FnMut(&Forked),
+        mut progress: impl FnMut(&[Branch], usize, &StepReport),
+    ) -> std::io::Result<()> {
+        loop {
+            if let Some((t, _)) = &scheduled {
+                if self.branches[0].runner.reached(*t)
+                    || self.branches[0].runner.reached(self.branches[0].t_end)
+                {
+                    let (_, variants) = scheduled.take().expect("scheduled");
+                    if !self.branches[0].runner.reached(self.branches[0].t_end) {
+                        let f = self.fork(&variants)?;
+                        on_fork(&f);
+                    }
+                }
+            }
+            #[cfg(feature = "ros2")]
+            if let Some(rx) = requests {
+                while let Ok((request, answer)) = rx.try_recv() {
+                    let f = if self.branches[0].outcome.is_some() {
+                        Forked {
+                            refused: request
+                                .variants
+                                .iter()
+                                .map(|v| format!("{v}: base has ended"))
+                                .collect(),
+                            ..Default::default()
+                        }
+                    } else {
+                        self.fork(&request.variants)?
+                    };
+                    on_fork(&f);
+                    let _ = answer.send(crate::interfaces::messages::BranchResponse {
+                        accepted: f.accepted.clone(),
+                        refused: f.refused.clone(),
+                        step: f.step,
+                        time_myr: f.time_myr,
+                    });
+                }
+            }
+            #[cfg(not(feature = "ros2"))]
+            let _ = requests;
+            let until = scheduled.as_ref().map(|(t, _)| *t);
+            if !step_furthest_behind(&mut self.branches, stop, until, &mut progress) {
+                break;
+            }
+        }
+        for b in self.branches.iter_mut().filter(|b| b.outcome.is_none()) {
+            b.outcome = Some(b.runner.end(Ok(())));
+        }
+        Ok(())
+    }
 }
 
-/// Resumes every variant of the branched run in `dir` from its own
-/// checkpoint (`sets` overriding each one's configuration, e.g. the end time).
-pub fn resume(
-    dir: &Path,
-    manifest: &Manifest,
-    sets: &[String],
-    opts: &Options,
-) -> Result<(Vec<Branch>, Vec<String>), Box<dyn std::error::Error + Send + Sync>> {
-    let mut branches = Vec::new();
-    let mut notes = Vec::new();
-    for e in &manifest.variant {
-        let vdir = dir.join(&e.name);
-        let cfg = Config::load(&vdir.join("config.toml"), sets)?;
-        let cp = crate::io::checkpoint::load(&vdir.join("checkpoint.bin"))?;
-        let sim = Simulation::from_state(cp.state);
-        let (b, n) = branch_runner(&e.name, sim, cp.parameters, &cfg, &vdir, opts, true)?;
-        branches.push(b);
-        notes.extend(n);
+pub use crate::outputs::BranchRequests;
+use crate::outputs::Shared;
+
+/// Steps the running branch furthest behind in simulated time (ties to the
+/// first listed; `base` not past `until`, a fork scheduled there), ending it
+/// alone if its step fails; false when none is left to step or `stop` is set.
+fn step_furthest_behind(
+    branches: &mut [Branch],
+    stop: &std::sync::atomic::AtomicBool,
+    until: Option<f64>,
+    progress: &mut impl FnMut(&[Branch], usize, &StepReport),
+) -> bool {
+    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+        return false;
     }
-    Ok((branches, notes))
+    let next = branches
+        .iter()
+        .enumerate()
+        .filter(|(i, b)| {
+            b.outcome.is_none()
+                && !b.runner.reached(b.t_end)
+                && (*i > 0 || until.is_none_or(|t| !b.runner.reached(t)))
+        })
+        .min_by(|(i, a), (j, b)| {
+            a.runner
+                .sim
+                .time()
+                .total_cmp(&b.runner.sim.time())
+                .then(i.cmp(j))
+        })
+        .map(|(i, _)| i);
+    let Some(i) = next else { return false };
+    let b = &mut branches[i];
+    let stepped = b.runner.tick().and_then(|r| {
+        b.runner.checkpoint_if_due()?;
+        Ok(r)
+    });
+    match stepped {
+        Ok(Some(r)) => progress(branches, i, &r),
+        Ok(None) => {}
+        Err(e) => b.outcome = Some(b.runner.end(Err(e))),
+    }
+    true
 }
 
 /// Runs every branch to its end time in lockstep of simulated time: the
@@ -514,31 +825,12 @@ pub fn run_lockstep(
     stop: &std::sync::atomic::AtomicBool,
     mut progress: impl FnMut(usize, &StepReport),
 ) {
-    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
-        let next = branches
-            .iter()
-            .enumerate()
-            .filter(|(_, b)| b.outcome.is_none() && !b.runner.reached(b.t_end))
-            .min_by(|(i, a), (j, b)| {
-                a.runner
-                    .sim
-                    .time()
-                    .total_cmp(&b.runner.sim.time())
-                    .then(i.cmp(j))
-            })
-            .map(|(i, _)| i);
-        let Some(i) = next else { break };
-        let b = &mut branches[i];
-        let stepped = b.runner.tick().and_then(|r| {
-            if let Some(r) = r {
-                progress(i, &r);
-            }
-            b.runner.checkpoint_if_due()
-        });
-        if let Err(e) = stepped {
-            b.outcome = Some(b.runner.end(Err(e)));
-        }
-    }
+    while step_furthest_behind(
+        branches,
+        stop,
+        None,
+        &mut |_: &[Branch], i, r: &StepReport| progress(i, r),
+    ) {}
     for b in branches.iter_mut().filter(|b| b.outcome.is_none()) {
         b.outcome = Some(b.runner.end(Ok(())));
     }

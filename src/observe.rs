@@ -96,6 +96,13 @@ pub trait Observer {
     fn on_parameter(&mut self, _change: &Change) -> std::io::Result<()> {
         Ok(())
     }
+    /// True for an output of the whole run rather than of its folder (the
+    /// live node, the MCAP and Rerun recordings): at a fork it stays with the
+    /// run's `base` variant, where the folder's files end and start anew in
+    /// the variant's folder.
+    fn shared(&self) -> bool {
+        false
+    }
 }
 
 /// An observer's error with its name in front, e.g. `stats.csv: No space left on device`.

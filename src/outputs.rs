@@ -81,6 +81,86 @@ fn file_outputs(
     Ok(out)
 }
 
+/// The outputs of a run that outlive a fork and that its variants share: the
+/// Zenoh session (the run's node, then one node per variant), the MCAP file
+/// and the Rerun recording in the run's folder. Made by [`attach_run`];
+/// [`Shared::attach_variant`] gives a variant its part of each.
+pub struct Shared {
+    #[cfg(feature = "ros2")]
+    zenoh: Option<crate::adapters::zenoh_node::ZenohHub>,
+    #[cfg(feature = "mcap")]
+    mcap: Option<crate::adapters::mcap_rec::McapRecording>,
+    #[cfg(feature = "rerun")]
+    rerun: Option<crate::adapters::rerun_log::RerunRecording>,
+}
+
+/// The branch requests of the live service: each the variants asked for and
+/// where the answer goes.
+#[cfg(feature = "ros2")]
+pub type BranchRequests = std::sync::mpsc::Receiver<crate::adapters::zenoh_node::BranchCall>;
+/// The branch requests of the live service (none in a build without `ros2`).
+#[cfg(not(feature = "ros2"))]
+pub type BranchRequests = ();
+
+impl Shared {
+    /// The live service's branch requests (once; `None` without a live node).
+    #[cfg(feature = "ros2")]
+    pub fn branch_requests(&mut self) -> Option<BranchRequests> {
+        self.zenoh.as_mut().and_then(|z| z.branch_requests())
+    }
+
+    /// The live service's branch requests (none: this build has no `ros2`).
+    #[cfg(not(feature = "ros2"))]
+    pub fn branch_requests(&mut self) -> Option<BranchRequests> {
+        None
+    }
+
+    /// Gives `runner`, the variant `name` of the branched run (configuration
+    /// `cfg`), its node `/<node>/<name>` in the run's Zenoh session and its
+    /// subtree of the run's recordings, and its folder's files in `dir`
+    /// (continued from its step when `resume`). Returns the notes to tell.
+    pub fn attach_variant(
+        &mut self,
+        name: &str,
+        cfg: &Config,
+        dir: &Path,
+        runner: &mut Runner,
+        resume: bool,
+        checkpoints: bool,
+    ) -> std::io::Result<Vec<String>> {
+        let mut notes = Vec::new();
+        #[cfg(feature = "ros2")]
+        if let Some(z) = &mut self.zenoh {
+            let node = z
+                .node(Some(name), cfg, runner.commands())
+                .map_err(std::io::Error::other)?;
+            notes.push(format!(
+                "live: node /{}/{name} publishing {}/{name}/{{gas,stars,dark_matter,sfr,h2_fraction,stats}} over zenoh{}",
+                cfg.live.node_name,
+                cfg.live.topic_prefix,
+                if cfg.live.dds { " (not on DDS: DDS has the run's own node)" } else { "" }
+            ));
+            runner.observers.push(Box::new(node));
+        }
+        let recording = crate::adapters::Recording::of(&cfg.output);
+        #[cfg(feature = "mcap")]
+        if let Some(m) = &mut self.mcap {
+            runner
+                .observers
+                .push(Box::new(m.recorder(Some(name), recording)?));
+        }
+        #[cfg(feature = "rerun")]
+        if let Some(r) = &mut self.rerun {
+            runner
+                .observers
+                .push(Box::new(r.logger(Some(name), recording)?));
+        }
+        let _ = recording;
+        attach_folder(cfg, dir, runner, resume, checkpoints)?;
+        Ok(notes)
+    }
+}
+
 /// Builds every output `opts` asks for into `runner` for the run of `cfg` in
 /// `dir`, creating the folder. The live node comes first, so that a taken
 /// endpoint is refused before any file is written. Returns the lines to tell
@@ -91,46 +171,112 @@ pub fn attach(
     runner: &mut Runner,
     opts: &Options,
 ) -> std::io::Result<Vec<String>> {
-    let mut notes = Vec::new();
-    if opts.live && cfg.live.enabled {
-        live(cfg, runner, &mut notes)?;
+    attach_run(cfg, dir, runner, opts).map(|(_, notes)| notes)
+}
+
+/// [`attach`], keeping the outputs a fork shares ([`Shared`]): the run's
+/// node and recordings become its `base` variant's, and each variant gets
+/// its part of them.
+pub fn attach_run(
+    cfg: &Config,
+    dir: &Path,
+    runner: &mut Runner,
+    opts: &Options,
+) -> std::io::Result<(Shared, Vec<String>)> {
+    let (shared, mut notes) = attach_shared(cfg, dir, runner, opts)?;
+    attach_folder(cfg, dir, runner, opts.resume, opts.checkpoints)?;
+    if opts.recordings && (cfg.output.mcap || cfg.output.rerun) {
+        let guard = DiskGuard::new(dir, &runner.sim);
+        notes.push(recording_estimate(cfg, runner, guard.free_bytes()));
     }
+    Ok((shared, notes))
+}
+
+/// The outputs of the run as a whole, for `runner` as the run itself (or a
+/// branched run's `base`): its live node(s) and the recordings in `dir`
+/// (`run.mcap`, `run.rrd`, or `run-from-step-N` when resumed), as `opts`
+/// asks. The live node comes first, so that a taken endpoint is refused
+/// before any file is written.
+pub fn attach_shared(
+    cfg: &Config,
+    dir: &Path,
+    runner: &mut Runner,
+    opts: &Options,
+) -> std::io::Result<(Shared, Vec<String>)> {
+    let mut notes = Vec::new();
+    let mut shared = Shared {
+        #[cfg(feature = "ros2")]
+        zenoh: None,
+        #[cfg(feature = "mcap")]
+        mcap: None,
+        #[cfg(feature = "rerun")]
+        rerun: None,
+    };
+    if opts.live && cfg.live.enabled {
+        live(cfg, runner, &mut shared, &mut notes)?;
+    }
+    std::fs::create_dir_all(dir)
+        .map_err(context(format!("creating output folder {}", dir.display())))?;
+    if opts.recordings && (cfg.output.mcap || cfg.output.rerun) {
+        recordings(cfg, dir, runner, opts, &mut shared, &mut notes)?;
+    }
+    Ok((shared, notes))
+}
+
+/// The files of one run folder `dir` (its config.toml, stats.csv, the tables
+/// and snapshots, the disk guard, checkpoint.bin), continued after the
+/// runner's step when `resume`.
+pub fn attach_folder(
+    cfg: &Config,
+    dir: &Path,
+    runner: &mut Runner,
+    resume: bool,
+    checkpoints: bool,
+) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)
         .map_err(context(format!("creating output folder {}", dir.display())))?;
     let cfg_path = dir.join("config.toml");
     let text = toml::to_string(cfg).map_err(std::io::Error::other)?;
     std::fs::write(&cfg_path, text).map_err(context(format!("writing {}", cfg_path.display())))?;
-    let resume = opts.resume.then(|| (runner.sim.step, runner.sim.time()));
+    let resume = resume.then(|| (runner.sim.step, runner.sim.time()));
     runner.exact_energies = cfg.output.exact_energies;
     runner.observers.extend(file_outputs(cfg, dir, resume)?);
-    if opts.recordings && (cfg.output.mcap || cfg.output.rerun) {
-        recordings(cfg, dir, runner, opts, &mut notes)?;
+    if cfg.output.mcap || cfg.output.rerun {
         let guard = DiskGuard::new(dir, &runner.sim);
         guard.check()?;
-        notes.push(recording_estimate(cfg, runner, guard.free_bytes()));
         runner.observers.push(Box::new(guard));
     }
-    if opts.checkpoints {
+    runner.checkpoint = checkpoints.then(|| {
         let every = cfg.output.checkpoint_every_minutes;
-        runner.checkpoint = Some((
+        (
             dir.join("checkpoint.bin"),
             (every > 0.0).then(|| std::time::Duration::from_secs_f64(every * 60.0)),
-        ));
-    }
-    Ok(notes)
+        )
+    });
+    Ok(())
 }
 
-/// The Zenoh node, and the DDS node when `live.dds`.
-fn live(cfg: &Config, runner: &mut Runner, notes: &mut Vec<String>) -> std::io::Result<()> {
+/// The run's Zenoh node, and its DDS node when `live.dds`.
+fn live(
+    cfg: &Config,
+    runner: &mut Runner,
+    shared: &mut Shared,
+    notes: &mut Vec<String>,
+) -> std::io::Result<()> {
     #[cfg(feature = "ros2")]
     {
         use crate::config::ZenohMode;
-        let node = crate::adapters::zenoh_node::start(cfg, runner.commands())
+        let mut hub =
+            crate::adapters::zenoh_node::ZenohHub::open(cfg).map_err(std::io::Error::other)?;
+        let node = hub
+            .node(None, cfg, runner.commands())
             .map_err(std::io::Error::other)?;
+        shared.zenoh = Some(hub);
         notes.push(format!(
-            "live: node /{} publishing {}/{{gas,stars,dark_matter,sfr,h2_fraction,stats}} and /clock over zenoh ({} {})",
+            "live: node /{} publishing {}/{{gas,stars,dark_matter,sfr,h2_fraction,stats}} and /clock, serving /{}/branch, over zenoh ({} {})",
             cfg.live.node_name,
             cfg.live.topic_prefix,
+            cfg.live.node_name,
             cfg.live.zenoh_mode.name(),
             match cfg.live.zenoh_mode {
                 ZenohMode::Peer => cfg.live.zenoh_listen.join(", "),
@@ -147,7 +293,7 @@ fn live(cfg: &Config, runner: &mut Runner, notes: &mut Vec<String>) -> std::io::
     }
     #[cfg(not(feature = "ros2"))]
     {
-        let _ = (cfg, runner);
+        let _ = (cfg, runner, shared);
         notes.push("live: this build has no `ros2` feature; nothing is published".into());
     }
     Ok(())
@@ -159,6 +305,7 @@ fn recordings(
     dir: &Path,
     runner: &mut Runner,
     opts: &Options,
+    shared: &mut Shared,
     notes: &mut Vec<String>,
 ) -> std::io::Result<()> {
     let suffix = if opts.resume {
@@ -167,35 +314,39 @@ fn recordings(
         String::new()
     };
     let file = |ext: &str| -> PathBuf { dir.join(format!("run{suffix}.{ext}")) };
+    let recording = crate::adapters::Recording::of(&cfg.output);
     if cfg.output.mcap {
         #[cfg(feature = "mcap")]
-        runner.observers.push(Box::new(
-            crate::adapters::mcap_rec::McapRecorder::create(
-                &file("mcap"),
-                crate::adapters::Recording::of(&cfg.output),
-                &cfg.live,
-            )
-            .map_err(context(format!("creating {}/run.mcap", dir.display())))?,
-        ));
+        {
+            let creating = context(format!("creating {}", file("mcap").display()));
+            let mut m = crate::adapters::mcap_rec::McapRecording::create(&file("mcap"), &cfg.live)
+                .map_err(creating)?;
+            runner
+                .observers
+                .push(Box::new(m.recorder(None, recording)?));
+            shared.mcap = Some(m);
+        }
         #[cfg(not(feature = "mcap"))]
         notes.push("output: this build has no `mcap` feature; no run.mcap is written".into());
     }
     if cfg.output.rerun {
         #[cfg(feature = "rerun")]
-        runner.observers.push(Box::new(
-            crate::adapters::rerun_log::RerunLogger::create(
+        {
+            let creating = context(format!("creating {}", file("rrd").display()));
+            let mut r = crate::adapters::rerun_log::RerunRecording::create(
                 &file("rrd"),
                 opts.rerun_connect.as_deref(),
-                crate::adapters::Recording::of(&cfg.output),
                 &cfg.live,
             )
-            .map_err(context(format!("creating {}/run.rrd", dir.display())))?,
-        ));
+            .map_err(creating)?;
+            runner.observers.push(Box::new(r.logger(None, recording)?));
+            shared.rerun = Some(r);
+        }
         #[cfg(not(feature = "rerun"))]
         notes.push("output: this build has no `rerun` feature; no run.rrd is written".into());
     }
     // Unused in the builds without one of the two features.
-    let _ = (&file, &notes);
+    let _ = (&file, &notes, &recording, &shared);
     Ok(())
 }
 

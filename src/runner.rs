@@ -68,6 +68,18 @@ impl Runner {
         }
     }
 
+    /// Wraps a simulation continued from a saved state with its run-time
+    /// parameter `values`; it starts running (`run.paused` held a live
+    /// session, not the state).
+    pub fn resumed(sim: Simulation, mut values: Vec<(String, f64)>, stats_every: u64) -> Self {
+        if let Some(p) = values.iter_mut().find(|(n, _)| n == "run.paused") {
+            p.1 = 0.0;
+        }
+        let mut r = Self::new(sim, stats_every);
+        r.parameters = values;
+        r
+    }
+
     /// Starts the run-time parameters at the values the scene `cfg` gives them.
     pub fn with_parameters_of(mut self, cfg: &crate::config::Config) -> Self {
         self.parameters = crate::params::initial_values(cfg)
@@ -210,12 +222,37 @@ impl Runner {
     pub fn checkpoint_if_due(&mut self) -> std::io::Result<()> {
         if let Some((path, Some(every))) = &self.checkpoint {
             if self.last_checkpoint.elapsed() >= *every {
-                self.observers
-                    .iter_mut()
-                    .try_for_each(|o| o.flush().map_err(|e| named(o.as_ref(), e)))?;
-                crate::io::checkpoint::save(path, &self.sim, &self.parameters)?;
+                let path = path.clone();
+                self.flush()?;
+                crate::io::checkpoint::save(&path, &self.sim, &self.parameters)?;
                 self.last_checkpoint = Instant::now();
             }
+        }
+        Ok(())
+    }
+
+    /// Writes what every observer buffers (the files then cover the state).
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        self.observers
+            .iter_mut()
+            .try_for_each(|o| o.flush().map_err(|e| named(o.as_ref(), e)))
+    }
+
+    /// Ends the run's folder outputs where the run goes on elsewhere (a
+    /// fork: the run continues as the `base` variant in its own folder): the
+    /// checkpoint of the state now, and every observer of the folder
+    /// finished; the shared ones ([`Observer::shared`]: the live node, the
+    /// recordings) stay, and no checkpoint is written until a new one is set.
+    pub fn end_folder(&mut self) -> std::io::Result<()> {
+        if let Some((path, _)) = self.checkpoint.take() {
+            crate::io::checkpoint::save(&path, &self.sim, &self.parameters)?;
+        }
+        let (shared, folder): (Vec<_>, Vec<_>) = std::mem::take(&mut self.observers)
+            .into_iter()
+            .partition(|o| o.shared());
+        self.observers = shared;
+        for mut o in folder {
+            o.finish().map_err(|e| named(o.as_ref(), e))?;
         }
         Ok(())
     }

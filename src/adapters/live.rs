@@ -191,6 +191,10 @@ impl Observer for LiveNode {
         }
         Ok(())
     }
+
+    fn shared(&self) -> bool {
+        true
+    }
 }
 
 impl Drop for LiveNode {

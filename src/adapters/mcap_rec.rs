@@ -23,7 +23,11 @@ const OFFERED_QOS: &str = "- history: 1\n  depth: 10\n  reliability: 1\n  durabi
 /// The MCAP file being written (owned by the writer thread).
 struct McapWriter {
     writer: Option<mcap::Writer<BufWriter<File>>>,
-    channels: BTreeMap<&'static str, u16>,
+    /// Schema ids by message type.
+    schemas: BTreeMap<&'static str, u16>,
+    /// Channel ids by (source, topic key): a source is one variant of a
+    /// branched run (0, the run itself, on the scene's topics).
+    channels: BTreeMap<(usize, &'static str), u16>,
     sequence: u32,
     last_time: u64,
     /// Wall-clock time of the recording's start [ns since the Unix epoch]: the
@@ -35,16 +39,34 @@ struct McapWriter {
 
 /// What the writer thread is asked to write.
 enum Job {
-    Snapshot(std::sync::Arc<Snapshot>),
-    Parameter(String),
+    /// Declare the channels of a source under a topic prefix (`/baryon`,
+    /// `/baryon/<variant>`); `clock`: also `/clock` (one source has it).
+    Source(usize, String, bool),
+    Snapshot(usize, std::sync::Arc<Snapshot>),
+    Parameter(usize, String),
     /// Close the open chunk and flush the file (at a checkpoint).
     Flush,
 }
 
-/// Records the run to MCAP, as an observer.
+/// The writer thread of one MCAP file and the way to it, shared by the
+/// recorders of every variant of a run; the last recorder to finish closes it.
+struct Shared {
+    jobs: std::sync::mpsc::SyncSender<Job>,
+    worker: std::sync::Mutex<Option<std::thread::JoinHandle<std::io::Result<()>>>>,
+}
+
+/// One MCAP file of a run (`run.mcap`), from which each variant's recorder is made.
+pub struct McapRecording {
+    shared: std::sync::Weak<Shared>,
+    first: Option<std::sync::Arc<Shared>>,
+    sources: usize,
+    prefix: String,
+}
+
+/// Records one run (or one variant of a branched run) to MCAP, as an observer.
 pub struct McapRecorder {
-    jobs: Option<std::sync::mpsc::SyncSender<Job>>,
-    worker: Option<std::thread::JoinHandle<std::io::Result<()>>>,
+    shared: Option<std::sync::Arc<Shared>>,
+    source: usize,
     clock: super::RecordClock,
 }
 
@@ -52,10 +74,12 @@ fn to_io(e: mcap::McapError) -> std::io::Error {
     std::io::Error::other(e.to_string())
 }
 
-/// The topics recorded: short key, full topic name, message type.
-pub fn recorded_topics(prefix: &str) -> Vec<(&'static str, String, &'static str)> {
+/// The topics recorded under `prefix`: short key, full topic name, message
+/// type (`/clock` only when `clock`).
+pub fn recorded_topics(prefix: &str, clock: bool) -> Vec<(&'static str, String, &'static str)> {
     TOPICS
         .iter()
+        .filter(|(key, _, _)| clock || *key != "clock")
         .map(|&(key, name, ty)| (key, topic_name(prefix, name), ty))
         .chain([(
             "parameter_changes",
@@ -65,14 +89,9 @@ pub fn recorded_topics(prefix: &str) -> Vec<(&'static str, String, &'static str)
         .collect()
 }
 
-impl McapRecorder {
-    /// Creates `path`, declares the schemas and channels, and starts the writer
-    /// thread; `recording` says which steps are recorded, and with clouds.
-    pub fn create(
-        path: &Path,
-        recording: super::Recording,
-        live: &crate::config::LiveConfig,
-    ) -> std::io::Result<Self> {
+impl McapRecording {
+    /// Creates `path` and starts its writer thread.
+    pub fn create(path: &Path, live: &crate::config::LiveConfig) -> std::io::Result<Self> {
         let mut w = McapWriter::create(path, live)?;
         let (tx, rx) = std::sync::mpsc::sync_channel::<Job>(4);
         let worker = std::thread::Builder::new()
@@ -80,30 +99,88 @@ impl McapRecorder {
             .spawn(move || {
                 for job in rx {
                     match job {
-                        Job::Snapshot(s) => w.record(&s)?,
-                        Job::Parameter(text) => w.parameter(&text)?,
+                        Job::Source(k, prefix, clock) => w.source(k, &prefix, clock)?,
+                        Job::Snapshot(k, s) => w.record(k, &s)?,
+                        Job::Parameter(k, text) => w.parameter(k, &text)?,
                         Job::Flush => w.flush()?,
                     }
                 }
                 w.finish()
             })?;
+        let shared = std::sync::Arc::new(Shared {
+            jobs: tx,
+            worker: std::sync::Mutex::new(Some(worker)),
+        });
         Ok(Self {
-            jobs: Some(tx),
-            worker: Some(worker),
-            clock: super::RecordClock::new(recording),
+            shared: std::sync::Arc::downgrade(&shared),
+            first: Some(shared),
+            sources: 0,
+            prefix: live.topic_prefix.clone(),
         })
+    }
+
+    /// The recorder of the run itself (`variant` `None`: the scene's topics
+    /// and `/clock`) or of one variant (its topics under `<prefix>/<variant>`);
+    /// `recording` says which steps it records, and with clouds. Fails once
+    /// every recorder made before has finished (the file is closed).
+    pub fn recorder(
+        &mut self,
+        variant: Option<&str>,
+        recording: super::Recording,
+    ) -> std::io::Result<McapRecorder> {
+        let shared = match self.first.take() {
+            Some(s) => s,
+            None => self
+                .shared
+                .upgrade()
+                .ok_or_else(|| std::io::Error::other("the MCAP recording is closed"))?,
+        };
+        let source = self.sources;
+        self.sources += 1;
+        let prefix = match variant {
+            None => self.prefix.clone(),
+            Some(v) => format!("{}/{v}", self.prefix),
+        };
+        let mut r = McapRecorder {
+            shared: Some(shared),
+            source,
+            clock: super::RecordClock::new(recording),
+        };
+        r.send(Job::Source(source, prefix, variant.is_none()))?;
+        Ok(r)
+    }
+}
+
+impl McapRecorder {
+    /// Creates `path` with the one recorder of a run; `recording` says which
+    /// steps are recorded, and with clouds.
+    pub fn create(
+        path: &Path,
+        recording: super::Recording,
+        live: &crate::config::LiveConfig,
+    ) -> std::io::Result<Self> {
+        McapRecording::create(path, live)?.recorder(None, recording)
     }
 
     /// Hands a job to the writer thread; if it has stopped, returns its error.
     fn send(&mut self, job: Job) -> std::io::Result<()> {
-        let sent = self.jobs.as_ref().is_some_and(|t| t.send(job).is_ok());
+        let sent = self
+            .shared
+            .as_ref()
+            .is_some_and(|s| s.jobs.send(job).is_ok());
         if sent {
             Ok(())
         } else {
-            self.jobs = None;
-            match self.worker.take().map(|w| w.join()) {
-                Some(Ok(Err(e))) => Err(e),
-                _ => Err(std::io::Error::other("the MCAP writer thread has stopped")),
+            match self
+                .shared
+                .take()
+                .and_then(|s| s.worker.lock().ok()?.take())
+            {
+                Some(w) => match w.join() {
+                    Ok(Err(e)) => Err(e),
+                    _ => Err(std::io::Error::other("the MCAP writer thread has stopped")),
+                },
+                None => Err(std::io::Error::other("the MCAP writer thread has stopped")),
             }
         }
     }
@@ -121,39 +198,17 @@ impl McapWriter {
 
     fn create(path: &Path, live: &crate::config::LiveConfig) -> std::io::Result<Self> {
         let file = BufWriter::new(File::create(path)?);
-        let mut w = mcap::WriteOptions::new()
+        let w = mcap::WriteOptions::new()
             .profile("ros2")
             .library(concat!("baryon ", env!("CARGO_PKG_VERSION")))
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(4 << 20))
             .create(file)
             .map_err(to_io)?;
-        let mut schemas: BTreeMap<&'static str, u16> = BTreeMap::new();
-        let mut channels = BTreeMap::new();
-        for (key, topic, ty) in recorded_topics(&live.topic_prefix) {
-            let sid = match schemas.get(ty) {
-                Some(&id) => id,
-                None => {
-                    let text = mcap_schema(ty).map_err(std::io::Error::other)?;
-                    let id = w
-                        .add_schema(ty, "ros2msg", text.as_bytes())
-                        .map_err(to_io)?;
-                    schemas.insert(ty, id);
-                    id
-                }
-            };
-            let mut meta = BTreeMap::new();
-            meta.insert("offered_qos_profiles".to_string(), OFFERED_QOS.to_string());
-            meta.insert(
-                "topic_type_hash".to_string(),
-                type_hash(ty).map_err(std::io::Error::other)?,
-            );
-            let cid = w.add_channel(sid, &topic, "cdr", &meta).map_err(to_io)?;
-            channels.insert(key, cid);
-        }
         Ok(Self {
             writer: Some(w),
-            channels,
+            schemas: BTreeMap::new(),
+            channels: BTreeMap::new(),
             sequence: 0,
             last_time: 0,
             epoch_ns: std::time::SystemTime::now()
@@ -164,8 +219,44 @@ impl McapWriter {
         })
     }
 
-    fn write(&mut self, key: &'static str, log_time: u64, data: &[u8]) -> std::io::Result<()> {
-        let cid = self.channels[key];
+    /// Declares the schemas (once) and the channels of source `k` under `prefix`.
+    fn source(&mut self, k: usize, prefix: &str, clock: bool) -> std::io::Result<()> {
+        let w = self.writer.as_mut().expect("writer open");
+        for (key, topic, ty) in recorded_topics(prefix, clock) {
+            let sid = match self.schemas.get(ty) {
+                Some(&id) => id,
+                None => {
+                    let text = mcap_schema(ty).map_err(std::io::Error::other)?;
+                    let id = w
+                        .add_schema(ty, "ros2msg", text.as_bytes())
+                        .map_err(to_io)?;
+                    self.schemas.insert(ty, id);
+                    id
+                }
+            };
+            let mut meta = BTreeMap::new();
+            meta.insert("offered_qos_profiles".to_string(), OFFERED_QOS.to_string());
+            meta.insert(
+                "topic_type_hash".to_string(),
+                type_hash(ty).map_err(std::io::Error::other)?,
+            );
+            let cid = w.add_channel(sid, &topic, "cdr", &meta).map_err(to_io)?;
+            self.channels.insert((k, key), cid);
+        }
+        Ok(())
+    }
+
+    fn write(
+        &mut self,
+        k: usize,
+        key: &'static str,
+        log_time: u64,
+        data: &[u8],
+    ) -> std::io::Result<()> {
+        // A source without the channel (a variant's /clock) records nothing there.
+        let Some(&cid) = self.channels.get(&(k, key)) else {
+            return Ok(());
+        };
         self.sequence += 1;
         let w = self.writer.as_mut().expect("writer open");
         w.write_to_known_channel(
@@ -180,28 +271,27 @@ impl McapWriter {
         .map_err(to_io)
     }
 
-    /// Writes one snapshot. Its log and publish times are on a real clock, as
-    /// rosbag2 writes them: the wall-clock start of the recording plus the
-    /// simulated time at the clock scale [ns]; the messages keep the sim time.
-    fn record(&mut self, s: &Snapshot) -> std::io::Result<()> {
+    /// Writes one snapshot of source `k`. Its log and publish times are on a
+    /// real clock, as rosbag2 writes them: the wall-clock start of the
+    /// recording plus the simulated time at the clock scale [ns]; the
+    /// messages keep the sim time.
+    fn record(&mut self, k: usize, s: &Snapshot) -> std::io::Result<()> {
         let stamp = s.stamp(self.clock_myr_per_second);
         let t = self.epoch_ns + stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64;
         self.last_time = t;
         for ((key, _, _), bytes) in TOPICS.iter().zip(s.encode(stamp, &self.frame_id)) {
             // A stats-only snapshot has no cloud bytes: nothing is recorded for them.
             if !bytes.is_empty() {
-                self.write(key, t, &bytes)?;
+                self.write(k, key, t, &bytes)?;
             }
         }
         Ok(())
     }
-}
 
-impl McapWriter {
-    /// Records a parameter change at the time of the last snapshot.
-    fn parameter(&mut self, text: &str) -> std::io::Result<()> {
+    /// Records a parameter change of source `k` at the time of the last snapshot.
+    fn parameter(&mut self, k: usize, text: &str) -> std::io::Result<()> {
         let msg = StringMsg { data: text.into() };
-        self.write("parameter_changes", self.last_time, &msg.to_cdr())
+        self.write(k, "parameter_changes", self.last_time, &msg.to_cdr())
     }
 
     /// Writes the summary and closes the file.
@@ -220,13 +310,17 @@ impl Observer for McapRecorder {
 
     fn on_frame(&mut self, frame: &Frame) -> std::io::Result<()> {
         if let Some(budget) = self.clock.budget(frame.report.step, frame.report.time) {
-            self.send(Job::Snapshot(frame.snapshot(budget)))?;
+            let job = Job::Snapshot(self.source, frame.snapshot(budget));
+            self.send(job)?;
         }
         Ok(())
     }
 
     fn on_parameter(&mut self, c: &crate::params::Change) -> std::io::Result<()> {
-        self.send(Job::Parameter(format!("{}={}", c.name, c.value)))
+        self.send(Job::Parameter(
+            self.source,
+            format!("{}={}", c.name, c.value),
+        ))
     }
 
     fn flush(&mut self) -> std::io::Result<()> {
@@ -234,12 +328,25 @@ impl Observer for McapRecorder {
     }
 
     fn finish(&mut self) -> std::io::Result<()> {
-        self.jobs = None;
-        match self.worker.take().map(|w| w.join()) {
+        // The last recorder of the file closes it: its thread ends when the
+        // last sender is gone, then its result is this recorder's.
+        let Some(shared) = self.shared.take() else {
+            return Ok(());
+        };
+        let Ok(shared) = std::sync::Arc::try_unwrap(shared) else {
+            return Ok(());
+        };
+        let Shared { jobs, worker } = shared;
+        drop(jobs);
+        match worker.into_inner().ok().flatten().map(|w| w.join()) {
             Some(Ok(r)) => r,
             Some(Err(_)) => Err(std::io::Error::other("the MCAP writer thread panicked")),
             None => Ok(()),
         }
+    }
+
+    fn shared(&self) -> bool {
+        true
     }
 }
 

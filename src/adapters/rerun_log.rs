@@ -2,15 +2,29 @@
 //! global time series as `Scalars`, parameter changes as `TextLog` entries, on a
 //! `step` sequence timeline and a `sim_time` duration timeline (1 s = the clock
 //! scale, 1 Myr by default), with a blueprint that opens on the 3D view and the
-//! plots. Logged from the simulation thread, the one that sets the time.
+//! plots; a branched run's variants in one recording, each under its own
+//! entity subtree, side by side. Logged from the simulation thread, the one
+//! that sets the time (Rerun's time is per thread and per recording).
 
 use crate::observe::{Frame, Observer};
 use crate::snapshot::Cloud;
 use std::path::Path;
 
-/// Records the run to a Rerun `.rrd` file (and optionally a live viewer).
+/// One Rerun recording of a run (`run.rrd`, and a viewer when connected),
+/// from which each variant's logger is made: the run (or a branched run's
+/// `base`) at the root of the entity tree, each other variant under
+/// `/variants/<name>/`; the blueprint is sent again as variants are added.
+pub struct RerunRecording {
+    rec: rerun::RecordingStream,
+    variants: Vec<String>,
+    clock_myr_per_second: f64,
+}
+
+/// Records the run (or one variant of a branched run) to Rerun, as an observer.
 pub struct RerunLogger {
     rec: rerun::RecordingStream,
+    /// Entity path prefix: empty for the run itself, `variants/<name>/` for a variant.
+    prefix: String,
     clock: super::RecordClock,
     clock_myr_per_second: f64,
 }
@@ -26,14 +40,26 @@ const SPECIES: [(&str, [u8; 4], f32); 3] = [
     ("particles/dark_matter", [170, 120, 210, 90], 0.03),
 ];
 
-impl RerunLogger {
+/// The plots a branched run overlays, one line per variant: title and the
+/// series' entity below a variant's root.
+const COMPARED: [(&str, &str); 4] = [
+    ("star formation rate [Msun/yr]", "stats/sfr/sfr_msun_per_yr"),
+    ("gas mass [Msun]", "stats/mass/gas_msun"),
+    ("H2 fraction", "stats/fraction/h2"),
+    ("cold gas fraction", "stats/fraction/cold"),
+];
+
+/// The entity prefix of `variant` (`None`: the run itself, at the root).
+pub fn entity_prefix(variant: Option<&str>) -> String {
+    variant.map_or(String::new(), |v| format!("variants/{v}/"))
+}
+
+impl RerunRecording {
     /// Creates `path` (and connects to a viewer at `connect`, a `rerun+http://…/proxy`
-    /// URL, when given) and sends the blueprint; `recording` says which steps
-    /// are logged, and with clouds.
+    /// URL, when given) and sends the blueprint of the run alone.
     pub fn create(
         path: &Path,
         connect: Option<&str>,
-        recording: super::Recording,
         live: &crate::config::LiveConfig,
     ) -> std::io::Result<Self> {
         let builder = rerun::RecordingStreamBuilder::new("baryon");
@@ -47,42 +73,126 @@ impl RerunLogger {
                 rec
             }
         };
+        let r = Self {
+            rec,
+            variants: Vec::new(),
+            clock_myr_per_second: live.clock_myr_per_second,
+        };
+        r.send_blueprint()?;
+        Ok(r)
+    }
+
+    /// The logger of the run itself (`variant` `None`) or of one variant
+    /// (then the blueprint shows it beside the others); `recording` says
+    /// which steps it logs, and with clouds.
+    pub fn logger(
+        &mut self,
+        variant: Option<&str>,
+        recording: super::Recording,
+    ) -> std::io::Result<RerunLogger> {
+        let prefix = entity_prefix(variant);
+        if let Some(v) = variant {
+            self.variants.push(v.to_string());
+            self.send_blueprint()?;
+            // Each line of the overlaid plots is named after its variant.
+            let mut named = vec![(v, prefix.clone())];
+            if self.variants.len() == 1 {
+                named.push((crate::config::BASE_VARIANT, entity_prefix(None)));
+            }
+            for (label, p) in named {
+                for (_, series) in COMPARED {
+                    self.rec
+                        .log_static(
+                            format!("{p}{series}"),
+                            &rerun::SeriesLines::new().with_names([label]),
+                        )
+                        .map_err(to_io)?;
+                }
+            }
+        }
+        Ok(RerunLogger {
+            rec: self.rec.clone(),
+            prefix,
+            clock: super::RecordClock::new(recording),
+            clock_myr_per_second: self.clock_myr_per_second,
+        })
+    }
+
+    /// The blueprint: the run alone opens on its 3D view and its plots; a
+    /// branched run lays the variants' 3D views side by side (`base` first)
+    /// above the plots of SFR, gas mass, H2 and cold fractions with one line
+    /// per variant.
+    fn send_blueprint(&self) -> std::io::Result<()> {
         use rerun::blueprint::{
             Blueprint, BlueprintActivation, Horizontal, Spatial3DView, TimeSeriesView, Vertical,
         };
-        let bp = Blueprint::new(Horizontal::new([
-            Spatial3DView::new("galaxy")
-                .with_origin("/particles")
+        let bp = if self.variants.is_empty() {
+            Blueprint::new(Horizontal::new([
+                Spatial3DView::new("galaxy")
+                    .with_origin("/particles")
+                    .into(),
+                Vertical::new([
+                    TimeSeriesView::new("energy [1e10 Msun (km/s)^2]")
+                        .with_origin("/stats/energy")
+                        .into(),
+                    TimeSeriesView::new("star formation rate [Msun/yr]")
+                        .with_origin("/stats/sfr")
+                        .into(),
+                    TimeSeriesView::new("fractions")
+                        .with_origin("/stats/fraction")
+                        .into(),
+                    TimeSeriesView::new("masses [Msun]")
+                        .with_origin("/stats/mass")
+                        .into(),
+                ])
                 .into(),
-            Vertical::new([
-                TimeSeriesView::new("energy [1e10 Msun (km/s)^2]")
-                    .with_origin("/stats/energy")
-                    .into(),
-                TimeSeriesView::new("star formation rate [Msun/yr]")
-                    .with_origin("/stats/sfr")
-                    .into(),
-                TimeSeriesView::new("fractions")
-                    .with_origin("/stats/fraction")
-                    .into(),
-                TimeSeriesView::new("masses [Msun]")
-                    .with_origin("/stats/mass")
-                    .into(),
-            ])
-            .into(),
-        ]));
+            ]))
+        } else {
+            let all: Vec<(String, String)> =
+                std::iter::once((crate::config::BASE_VARIANT.to_string(), entity_prefix(None)))
+                    .chain(
+                        self.variants
+                            .iter()
+                            .map(|v| (v.clone(), entity_prefix(Some(v)))),
+                    )
+                    .collect();
+            let views = all.iter().map(|(name, prefix)| {
+                Spatial3DView::new(name.as_str())
+                    .with_origin(format!("/{prefix}particles"))
+                    .into()
+            });
+            let plots = COMPARED.iter().map(|(title, series)| {
+                TimeSeriesView::new(*title)
+                    .with_origin("/")
+                    .with_contents(all.iter().map(|(_, p)| format!("+ /{p}{series}")))
+                    .into()
+            });
+            Blueprint::new(Vertical::new([
+                Horizontal::new(views).into(),
+                Horizontal::new(plots).into(),
+            ]))
+        };
         bp.send(
-            &rec,
+            &self.rec,
             BlueprintActivation {
                 make_active: true,
                 make_default: true,
             },
         )
-        .map_err(to_io)?;
-        Ok(Self {
-            rec,
-            clock: super::RecordClock::new(recording),
-            clock_myr_per_second: live.clock_myr_per_second,
-        })
+        .map_err(to_io)
+    }
+}
+
+impl RerunLogger {
+    /// Creates `path` with the one logger of a run (and connects to a viewer
+    /// at `connect` when given); `recording` says which steps are logged.
+    pub fn create(
+        path: &Path,
+        connect: Option<&str>,
+        recording: super::Recording,
+        live: &crate::config::LiveConfig,
+    ) -> std::io::Result<Self> {
+        RerunRecording::create(path, connect, live)?.logger(None, recording)
     }
 
     fn points(
@@ -114,13 +224,15 @@ impl RerunLogger {
                 color[0], color[1], color[2], color[3],
             )]),
         };
-        self.rec.log(entity, &pts).map_err(to_io)
+        self.rec
+            .log(format!("{}{entity}", self.prefix), &pts)
+            .map_err(to_io)
     }
 
     /// Logs a text entry (e.g. a parameter change) at the current time.
     pub fn note(&self, text: &str) -> std::io::Result<()> {
         self.rec
-            .log("events", &rerun::TextLog::new(text))
+            .log(format!("{}events", self.prefix), &rerun::TextLog::new(text))
             .map_err(to_io)
     }
 }
@@ -163,7 +275,10 @@ impl Observer for RerunLogger {
         }
         for (entity, v) in series {
             self.rec
-                .log(entity, &rerun::Scalars::single(v))
+                .log(
+                    format!("{}{entity}", self.prefix),
+                    &rerun::Scalars::single(v),
+                )
                 .map_err(to_io)?;
         }
         Ok(())
@@ -175,5 +290,9 @@ impl Observer for RerunLogger {
 
     fn finish(&mut self) -> std::io::Result<()> {
         self.rec.flush_blocking().map_err(to_io)
+    }
+
+    fn shared(&self) -> bool {
+        true
     }
 }

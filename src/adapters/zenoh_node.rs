@@ -15,6 +15,7 @@
 
 use super::live::{node_options, LiveError, LiveNode, Transport};
 use crate::config::{Config, LiveConfig};
+use crate::interfaces::messages::{BranchRequest, BranchResponse, RosMessage};
 use crate::interfaces::{dds_type_name, type_hash};
 use crate::params::Change;
 use crate::snapshot::{topic_name, Snapshot, TOPICS};
@@ -100,6 +101,7 @@ fn mangle(name: &str) -> String {
 
 fn declare(
     node: &Node,
+    node_id: u64,
     session: &zenoh::Session,
     cfg: &LiveConfig,
     entity_id: u64,
@@ -119,7 +121,7 @@ fn declare(
         .map_err(|e| err(e.to_string()))?;
     let name = node.name();
     let token_key = format!(
-        "@ros2_lv/{}/{}/0/{entity_id}/MP/%/{}/{}/{}/{dds}/{hash}/{QOS_RELIABLE_KEEP_LAST_10}",
+        "@ros2_lv/{}/{}/{node_id}/{entity_id}/MP/%/{}/{}/{}/{dds}/{hash}/{QOS_RELIABLE_KEEP_LAST_10}",
         cfg.domain_id,
         session.zid(),
         mangle(name.namespace()),
@@ -202,6 +204,7 @@ impl RawPublisher {
             let id = FIRST_TOPIC_ENTITY_ID + 1 + self.topics.len() as u64;
             let t = declare(
                 &self.node,
+                0,
                 self._context.session(),
                 &self.cfg,
                 id,
@@ -215,76 +218,286 @@ impl RawPublisher {
     }
 }
 
-/// Everything the sender thread owns.
-struct Sender {
-    _context: Context,
-    _node: Node,
-    topics: Vec<Topic>,
-    cfg: LiveConfig,
+/// A branch request from the live service: the variants asked for, and
+/// where the run sends its answer once it has forked (between two steps).
+pub type BranchCall = (BranchRequest, mpsc::Sender<BranchResponse>);
+
+/// One call of the branch service waiting for the run's answer.
+struct PendingCall {
+    query: zenoh::query::Query,
+    attachment: Vec<u8>,
+    answer: mpsc::Receiver<BranchResponse>,
 }
 
-impl Sender {
-    fn open(scene: &Config, commands: mpsc::Sender<Change>) -> Result<Sender, LiveError> {
-        let cfg = &scene.live;
-        let context = open_context(cfg)?;
-        let node_name =
-            NodeName::new("/", &cfg.node_name).map_err(|e| LiveError::Config(e.to_string()))?;
-        let armed = Arc::new(AtomicBool::new(false));
-        let node = context
-            .new_node(node_name, node_options(scene, commands, armed.clone()))
-            .map_err(|e| LiveError::Declare {
-                what: format!("node /{}", cfg.node_name),
-                reason: e.to_string(),
-            })?;
-        armed.store(true, Ordering::Release);
-        let session = context.session();
-        let topics = TOPICS
-            .iter()
-            .enumerate()
-            .map(|(k, (_, name, ty))| {
-                let topic = topic_name(&cfg.topic_prefix, name);
-                declare(
-                    &node,
-                    session,
-                    cfg,
-                    FIRST_TOPIC_ENTITY_ID + 1 + k as u64,
-                    &topic,
-                    ty,
-                )
-            })
-            .collect::<Result<Vec<Topic>, LiveError>>()?;
-        Ok(Sender {
-            _context: context,
-            _node: node,
-            topics,
-            cfg: cfg.clone(),
+/// The run's `<node>/branch` service (`baryon_msgs/srv/Branch`), served the
+/// way rmw_zenoh serves one: a complete queryable on the service's key with
+/// its RIHS01 hash and a liveliness token; each request goes to the run and
+/// its reply, when the run has answered, echoes the request's sequence
+/// number and client GID.
+struct BranchService {
+    queryable: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
+    _token: zenoh::liveliness::LivelinessToken,
+    calls: mpsc::Sender<BranchCall>,
+    pending: std::sync::Mutex<Vec<PendingCall>>,
+}
+
+/// The service's request attachment as its reply carries it: the client's
+/// sequence number and GID, a fresh time stamp.
+fn reply_attachment(request: &[u8]) -> Option<Vec<u8>> {
+    if request.len() < 33 || request[16] != 16 {
+        return None;
+    }
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i64);
+    let mut a = request[..33].to_vec();
+    a[8..16].copy_from_slice(&now.to_le_bytes());
+    Some(a)
+}
+
+impl BranchService {
+    fn declare(
+        node: &Node,
+        node_id: u64,
+        session: &zenoh::Session,
+        cfg: &LiveConfig,
+        calls: mpsc::Sender<BranchCall>,
+    ) -> Result<Self, LiveError> {
+        let service = format!("/{}/branch", cfg.node_name);
+        let ty = "baryon_msgs/srv/Branch";
+        let err = |reason: String| LiveError::Declare {
+            what: format!("{service} ({ty})"),
+            reason,
+        };
+        let hash = type_hash(ty).map_err(err)?;
+        let dds = dds_type_name(ty);
+        let key = format!(
+            "{}/{}/{dds}/{hash}",
+            cfg.domain_id,
+            service.trim_matches('/')
+        );
+        let queryable = session
+            .declare_queryable(key)
+            .complete(true)
+            .wait()
+            .map_err(|e| err(e.to_string()))?;
+        let name = node.name();
+        let token_key = format!(
+            "@ros2_lv/{}/{}/{node_id}/{}/SS/%/{}/{}/{}/{dds}/{hash}/{QOS_RELIABLE_KEEP_LAST_10}",
+            cfg.domain_id,
+            session.zid(),
+            FIRST_TOPIC_ENTITY_ID + 100,
+            mangle(name.namespace()),
+            mangle(name.base_name()),
+            mangle(&service),
+        );
+        let token = session
+            .liveliness()
+            .declare_token(token_key)
+            .wait()
+            .map_err(|e| err(e.to_string()))?;
+        Ok(Self {
+            queryable,
+            _token: token,
+            calls,
+            pending: Default::default(),
         })
+    }
+
+    /// Hands new requests to the run and replies to those it has answered
+    /// (an error reply if the run ended first or the request is malformed).
+    fn spin(&self) {
+        let Ok(mut pending) = self.pending.lock() else {
+            return;
+        };
+        while let Ok(Some(query)) = self.queryable.try_recv() {
+            let request = query
+                .payload()
+                .map(|p| p.to_bytes().to_vec())
+                .and_then(|b| BranchRequest::from_cdr(&b).ok());
+            let attachment = query
+                .attachment()
+                .and_then(|a| reply_attachment(&a.to_bytes()));
+            let (Some(request), Some(attachment)) = (request, attachment) else {
+                let _ = query
+                    .reply_err("not a baryon_msgs/srv/Branch request with an rmw_zenoh attachment")
+                    .wait();
+                continue;
+            };
+            let (tx, answer) = mpsc::channel();
+            if self.calls.send((request, tx)).is_err() {
+                let _ = query.reply_err("this run takes no branch requests").wait();
+                continue;
+            }
+            pending.push(PendingCall {
+                query,
+                attachment,
+                answer,
+            });
+        }
+        pending.retain(|p| {
+            let reply = match p.answer.try_recv() {
+                Err(mpsc::TryRecvError::Empty) => return true,
+                Ok(response) => p
+                    .query
+                    .reply(p.query.key_expr().clone(), response.to_cdr())
+                    .attachment(p.attachment.clone())
+                    .wait(),
+                Err(mpsc::TryRecvError::Disconnected) => p
+                    .query
+                    .reply_err("the run ended before it could branch")
+                    .wait(),
+            };
+            if let Err(e) = reply {
+                tracing::warn!("replying to a branch request: {e}");
+            }
+            false
+        });
+    }
+}
+
+/// Everything the sender thread of one node owns.
+struct Sender {
+    _context: Context,
+    node: Node,
+    /// The topics of [`TOPICS`], in order (`None`: not published by this
+    /// node, a variant's `/clock`).
+    topics: Vec<Option<Topic>>,
+    cfg: LiveConfig,
+    branch: Option<BranchService>,
+}
+
+/// The Zenoh session of a run and the nodes in it: the run's own node
+/// (`/<node_name>`, with `/clock` and the branch service) and, once the run
+/// is branched, one node per variant (`/<node_name>/<variant>`, its topics
+/// under `<topic_prefix>/<variant>/`, its own parameter services).
+pub struct ZenohHub {
+    context: Context,
+    /// Nodes made so far: ros2-client numbers a context's nodes 0, 1, 2, …
+    /// in the order they are made, and the topics' tokens carry that id.
+    nodes: u64,
+    calls: mpsc::Sender<BranchCall>,
+    requests: Option<mpsc::Receiver<BranchCall>>,
+}
+
+impl ZenohHub {
+    /// Opens the Zenoh session of `scene`'s `[live]` (its threads below the
+    /// simulation, [`super::priority`]).
+    pub fn open(scene: &Config) -> Result<Self, LiveError> {
+        let context = super::priority::in_background(|| open_context(&scene.live))?;
+        let (calls, requests) = mpsc::channel();
+        Ok(Self {
+            context,
+            nodes: 0,
+            calls,
+            requests: Some(requests),
+        })
+    }
+
+    /// The branch requests of the live service, for the loop that runs the
+    /// run (once; `None` after).
+    pub fn branch_requests(&mut self) -> Option<mpsc::Receiver<BranchCall>> {
+        self.requests.take()
+    }
+
+    /// Declares a node with its parameter services (validated against
+    /// `scene`, accepted changes sent to `commands`) and its topics, and
+    /// starts its sender thread: the run's own (`variant` `None`) or one
+    /// variant's. Errors surface here.
+    pub fn node(
+        &mut self,
+        variant: Option<&str>,
+        scene: &Config,
+        commands: mpsc::Sender<Change>,
+    ) -> Result<LiveNode, LiveError> {
+        let cfg = &scene.live;
+        let (namespace, base, prefix) = match variant {
+            None => (
+                "/".to_string(),
+                cfg.node_name.clone(),
+                cfg.topic_prefix.clone(),
+            ),
+            Some(v) => (
+                format!("/{}", cfg.node_name),
+                v.to_string(),
+                format!("{}/{v}", cfg.topic_prefix),
+            ),
+        };
+        let node_id = self.nodes;
+        let calls = self.calls.clone();
+        let context = self.context.clone();
+        let sender = super::priority::in_background(|| -> Result<Sender, LiveError> {
+            let node_name =
+                NodeName::new(&namespace, &base).map_err(|e| LiveError::Config(e.to_string()))?;
+            let armed = Arc::new(AtomicBool::new(false));
+            let node = context
+                .new_node(node_name, node_options(scene, commands, armed.clone()))
+                .map_err(|e| LiveError::Declare {
+                    what: format!(
+                        "node {}",
+                        NodeName::new(&namespace, &base)
+                            .map_or_else(|_| base.clone(), |n| n.fully_qualified_name())
+                    ),
+                    reason: e.to_string(),
+                })?;
+            armed.store(true, Ordering::Release);
+            let session = context.session();
+            let mut topics = Vec::new();
+            for (k, (key, name, ty)) in TOPICS.iter().enumerate() {
+                if variant.is_some() && *key == "clock" {
+                    topics.push(None);
+                    continue;
+                }
+                let topic = topic_name(&prefix, name);
+                let id = FIRST_TOPIC_ENTITY_ID + 1 + k as u64;
+                topics.push(Some(declare(&node, node_id, session, cfg, id, &topic, ty)?));
+            }
+            let branch = match variant {
+                None => Some(BranchService::declare(&node, node_id, session, cfg, calls)?),
+                Some(_) => None,
+            };
+            Ok(Sender {
+                _context: context.clone(),
+                node,
+                topics,
+                cfg: cfg.clone(),
+                branch,
+            })
+        });
+        // The id is taken once ros2-client has made the node.
+        self.nodes += 1;
+        let sender = sender?;
+        Ok(super::priority::in_background(|| {
+            LiveNode::start("baryon-zenoh", sender, cfg)
+        }))
     }
 }
 
 impl Transport for Sender {
     fn spin(&self) {
-        if let Some(p) = self._node.parameter_server() {
+        if let Some(p) = self.node.parameter_server() {
             p.spin_once();
+        }
+        if let Some(b) = &self.branch {
+            b.spin();
         }
     }
 
     fn send(&self, s: &Snapshot) {
         let stamp = s.stamp(self.cfg.clock_myr_per_second);
         for (topic, bytes) in self.topics.iter().zip(s.encode(stamp, &self.cfg.frame_id)) {
-            topic.put(bytes);
+            if let Some(t) = topic {
+                t.put(bytes);
+            }
         }
     }
 }
 
-/// Opens the Zenoh session, declares the node (with its parameter services) and
-/// its topics — errors surface here, at start — and starts the sender thread;
-/// accepted parameter changes go to `commands`.
+/// Opens the Zenoh session, declares the run's node (with its parameter and
+/// branch services) and its topics — errors surface here, at start — and
+/// starts the sender thread; accepted parameter changes go to `commands`.
 /// Every thread of the node (Zenoh runtime, sender) runs below the simulation
 /// ([`super::priority`]).
 pub fn start(scene: &Config, commands: mpsc::Sender<Change>) -> Result<LiveNode, LiveError> {
-    super::priority::in_background(|| {
-        let sender = Sender::open(scene, commands)?;
-        Ok(LiveNode::start("baryon-zenoh", sender, &scene.live))
-    })
+    ZenohHub::open(scene)?.node(None, scene, commands)
 }

@@ -7,7 +7,7 @@
 //! variants' bit for bit: the bench checks that too. Order: branched,
 //! separate, branched (the machine's drift shows as the two branched times).
 
-use crate::branch::{fork, run_lockstep, Origin, Variant};
+use crate::branch::{Family, Variant};
 use crate::core::units::myr_to_internal;
 use crate::runner::Runner;
 use std::path::Path;
@@ -45,24 +45,22 @@ pub fn run(n: usize, shared_myr: f64, after_myr: f64, out: &Path) -> std::io::Re
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir)?;
         let t0 = Instant::now();
-        let trunk = start()?;
+        let mut trunk = start()?;
         let opts = crate::outputs::Options {
             live: false,
             recordings: false,
             checkpoints: false,
             ..crate::outputs::Options::run()
         };
-        let (mut branches, _) = fork(
-            Origin::State(&trunk.sim.state(), &trunk.parameters),
-            &cfg,
-            &dir,
-            &variants,
-            &opts,
-        )?;
-        for b in &mut branches {
+        let (shared, _) = crate::outputs::attach_shared(&cfg, &dir, &mut trunk, &opts)?;
+        let mut family = Family::new(trunk, shared, &cfg, &dir, &opts);
+        let texts: Vec<String> = VARIANTS.iter().map(|t| t.to_string()).collect();
+        family.fork(&texts)?;
+        for b in &mut family.branches {
             b.t_end = t_end;
         }
-        run_lockstep(&mut branches, &stop, |_, _| {});
+        family.run(&stop, None, None, |_| {}, |_, _, _| {})?;
+        let mut branches = std::mem::take(&mut family.branches);
         let wall = t0.elapsed().as_secs_f64();
         let mut states = Vec::new();
         for b in &mut branches {

@@ -4,7 +4,7 @@
 //! overrides (`--resume DIR --variant ...`).
 
 use anyhow::Context;
-use baryon::branch::{Branch, Manifest, Origin, Variant};
+use baryon::branch::{Family, Forked, Manifest, Variant};
 use baryon::config::Config;
 use baryon::core::units::{internal_to_myr, myr_to_internal};
 use baryon::runner::Runner;
@@ -134,17 +134,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 rerun_connect,
                 ..baryon::outputs::Options::run()
             };
-            let (branches, notes) = baryon::branch::resume(d, &manifest, &set, &opts)
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let listed = names(&manifest);
+            let (family, notes) =
+                Family::resume(d, manifest, &set, &opts).map_err(|e| anyhow::anyhow!("{e}"))?;
             eprintln!(
-                "resume: the variants {} of {} from their checkpoints",
-                names(&manifest),
+                "resume: the variants {listed} of {} from their checkpoints",
                 d.display()
             );
             for n in notes {
                 eprintln!("{n}");
             }
-            return run_branches(branches, quiet, &*stop_on_signal()?);
+            return run_family(family, None, quiet, &*stop_on_signal()?);
         }
     }
     let config_path = match (&path, &resume) {
@@ -201,6 +201,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         None => cfg.output_dir(),
     });
     let t_end = myr_to_internal(cfg.time.end_myr);
+    let texts: Vec<String> = variants.iter().map(|v| v.text.clone()).collect();
     // A fork at (or before) the start: every variant a fresh run of its own
     // configuration from the initial conditions (loaded once, then cached).
     if let (None, Some(at)) = (&resume, branch_at_myr.filter(|_| !variants.is_empty())) {
@@ -210,17 +211,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 rerun_connect,
                 ..baryon::outputs::Options::run()
             };
-            let (branches, notes) =
-                baryon::branch::fork(Origin::Start, &cfg, &dir, &variants, &opts)?;
-            eprintln!(
-                "branch: at the start into {}, each a fresh run of its own configuration in {}/<variant>/",
-                branch_names(&branches),
-                dir.display()
+            let (family, forked) = Family::fork_at_start(&cfg, &dir, &texts, &opts)?;
+            say_fork(
+                &forked,
+                &dir,
+                " (the start)",
+                ", each a fresh run of its own configuration",
             );
-            for n in notes {
-                eprintln!("{n}");
-            }
-            return run_branches(branches, quiet, &*stop_on_signal()?);
+            return run_family(family, None, quiet, &*stop_on_signal()?);
         }
     }
     let mut runner = match &resume {
@@ -246,9 +244,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     cp.parameters,
                 ),
             };
-            let mut r = Runner::new(sim, cfg.output.stats_every);
-            r.parameters = parameters;
-            r
+            Runner::resumed(sim, parameters, cfg.output.stats_every)
         }
         None => Runner::new(baryon::setup::simulation(&cfg)?, cfg.output.stats_every)
             .with_parameters_of(&cfg),
@@ -258,7 +254,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rerun_connect,
         ..baryon::outputs::Options::run()
     };
-    for note in baryon::outputs::attach(&cfg, &dir, &mut runner, &opts)? {
+    let (shared, notes) = baryon::outputs::attach_run(&cfg, &dir, &mut runner, &opts)?;
+    for note in notes {
         eprintln!("{note}");
     }
     if resume.is_none() {
@@ -271,68 +268,46 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         runner.start()?;
     }
-    let mut progress = Progress::new(quiet);
-    let started = Instant::now();
-    let end_myr = cfg.time.end_myr;
     if given > 0 && variants.is_empty() && branch_at_myr.is_some() {
         eprintln!("branch: every variant was refused; the run goes on unbranched");
     }
-    let stop = stop_on_signal()?;
-    // The trunk runs to the branch (or the end), then forks.
+    // The run goes to the branch (or the end), then forks.
     let branch_at = branch_at_myr
         .filter(|_| !variants.is_empty())
         .map(myr_to_internal)
         .filter(|&t| t < t_end);
     if branch_at_myr.is_some() && branch_at.is_none() && !variants.is_empty() {
-        eprintln!("branch: --branch-at-myr is at or after time.end_myr = {end_myr} Myr; the run is not branched");
-    }
-    runner.run_until(branch_at.unwrap_or(t_end), &stop, |r| {
-        let t = internal_to_myr(r.time);
-        let rate = r.step as f64 / started.elapsed().as_secs_f64();
-        let msg = format!(
-            "t = {t:.3} / {end_myr} Myr, step {}, {rate:.1} steps/s, {} active",
-            r.step, r.n_active
-        );
-        progress.show(t / end_myr, msg);
-    })?;
-    progress.bar.finish();
-    if branch_at.is_some() && !stop.load(std::sync::atomic::Ordering::Relaxed) {
-        let (branches, notes) = baryon::branch::fork(
-            Origin::State(&runner.sim.state(), &runner.parameters),
-            &cfg,
-            &dir,
-            &variants,
-            &opts,
-        )?;
         eprintln!(
-            "branch: step {} at t = {:.3} Myr into {} in {}/<variant>/ (the state at the branch in {})",
-            runner.sim.step,
-            internal_to_myr(runner.sim.time()),
-            branch_names(&branches),
-            dir.display(),
-            dir.join("checkpoint.bin").display()
+            "branch: --branch-at-myr is at or after time.end_myr = {} Myr; the run is not branched",
+            cfg.time.end_myr
         );
-        for n in notes {
-            eprintln!("{n}");
-        }
-        drop(runner);
-        return run_branches(branches, quiet, &stop);
     }
-    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+    let family = Family::new(runner, shared, &cfg, &dir, &opts);
+    run_family(
+        family,
+        branch_at.map(|t| (t, texts)),
+        quiet,
+        &*stop_on_signal()?,
+    )
+}
+
+/// Says what a fork made and refused.
+fn say_fork(f: &Forked, dir: &std::path::Path, when: &str, how: &str) {
+    for r in &f.refused {
+        eprintln!("variant {r} (refused)");
+    }
+    if !f.accepted.is_empty() {
         eprintln!(
-            "interrupted: recordings closed, checkpoint in {} (continue with baryon run --resume {})",
-            dir.join("checkpoint.bin").display(),
+            "branch: at step {}, t = {:.3} Myr{when}, into {}{how}; in {}/<variant>/",
+            f.step,
+            f.time_myr,
+            f.accepted.join(", "),
             dir.display()
         );
     }
-    eprintln!(
-        "done: {} steps to t = {:.3} Myr in {:.2} s; output in {}",
-        runner.sim.step,
-        internal_to_myr(runner.sim.time()),
-        started.elapsed().as_secs_f64(),
-        dir.display()
-    );
-    Ok(())
+    for n in &f.notes {
+        eprintln!("{n}");
+    }
 }
 
 /// SIGINT / SIGTERM end the run between steps; the recordings are then closed
@@ -345,12 +320,6 @@ fn stop_on_signal() -> anyhow::Result<std::sync::Arc<std::sync::atomic::AtomicBo
     Ok(stop)
 }
 
-/// The branches' names, for messages.
-fn branch_names(branches: &[Branch]) -> String {
-    let names: Vec<&str> = branches.iter().map(|b| b.name.as_str()).collect();
-    names.join(", ")
-}
-
 /// The variants' names, for messages.
 fn names(m: &Manifest) -> String {
     m.variant
@@ -360,31 +329,81 @@ fn names(m: &Manifest) -> String {
         .join(", ")
 }
 
-/// Runs the branches in lockstep with one progress bar (the branch furthest
-/// behind), then says how each ended; an error names the branches that failed.
-fn run_branches(
-    mut branches: Vec<Branch>,
+/// Runs the run (forked at `scheduled`, and wherever the live service asks)
+/// with one progress bar (the branch furthest behind), then says how each
+/// branch ended; an error names the branches that failed.
+fn run_family(
+    mut family: Family,
+    scheduled: Option<(f64, Vec<String>)>,
     quiet: bool,
     stop: &std::sync::atomic::AtomicBool,
 ) -> anyhow::Result<()> {
     let started = Instant::now();
     let mut progress = Progress::new(quiet);
-    let end = branches.iter().map(|b| b.t_end).fold(0.0, f64::max);
-    let mut times: Vec<f64> = branches.iter().map(|b| b.runner.sim.time()).collect();
-    let k = branches.len();
-    baryon::branch::run_lockstep(&mut branches, stop, |i, r| {
-        times[i] = r.time;
-        let t = times.iter().copied().fold(f64::INFINITY, f64::min);
-        let msg = format!(
-            "{k} variants at t >= {:.3} / {:.1} Myr",
-            internal_to_myr(t),
-            internal_to_myr(end)
-        );
-        progress.show(t / end, msg);
-    });
+    let requests = family.shared.branch_requests();
+    let dir = family.dir.clone();
+    let steps0: Vec<u64> = family.branches.iter().map(|b| b.runner.sim.step).collect();
+    let step0 = steps0.iter().copied().min().unwrap_or(0);
+    let bar = progress.bar.clone();
+    family.run(
+        stop,
+        scheduled,
+        requests.as_ref(),
+        |f| {
+            bar.suspend(|| say_fork(f, &dir, "", ""));
+        },
+        |branches, _, r| {
+            let end = branches.iter().map(|b| b.t_end).fold(0.0, f64::max);
+            let t = branches
+                .iter()
+                .filter(|b| b.outcome.is_none())
+                .map(|b| b.runner.sim.time())
+                .fold(f64::INFINITY, f64::min)
+                .min(r.time);
+            let msg = if branches.len() == 1 {
+                let rate = (r.step - step0) as f64 / started.elapsed().as_secs_f64();
+                format!(
+                    "t = {:.3} / {} Myr, step {}, {rate:.1} steps/s, {} active",
+                    internal_to_myr(t),
+                    internal_to_myr(end),
+                    r.step,
+                    r.n_active
+                )
+            } else {
+                format!(
+                    "{} variants at t >= {:.3} / {:.1} Myr",
+                    branches.len(),
+                    internal_to_myr(t),
+                    internal_to_myr(end)
+                )
+            };
+            progress.show(t / end, msg);
+        },
+    )?;
     progress.bar.finish();
+    let interrupted = stop.load(std::sync::atomic::Ordering::Relaxed);
     let mut failed = Vec::new();
-    for b in &mut branches {
+    if !family.forked {
+        let b = &mut family.branches[0];
+        let outcome = b.outcome.take().unwrap_or(Ok(()));
+        outcome?;
+        if interrupted {
+            eprintln!(
+                "interrupted: recordings closed, checkpoint in {} (continue with baryon run --resume {})",
+                b.dir.join("checkpoint.bin").display(),
+                b.dir.display()
+            );
+        }
+        eprintln!(
+            "done: {} steps to t = {:.3} Myr in {:.2} s; output in {}",
+            b.runner.sim.step,
+            internal_to_myr(b.runner.sim.time()),
+            started.elapsed().as_secs_f64(),
+            b.dir.display()
+        );
+        return Ok(());
+    }
+    for b in &mut family.branches {
         match b.outcome.take().unwrap_or(Ok(())) {
             Ok(()) => eprintln!(
                 "done [{}]: {} steps to t = {:.3} Myr; output in {}",
@@ -399,7 +418,7 @@ fn run_branches(
             }
         }
     }
-    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+    if interrupted {
         eprintln!("interrupted: every variant's recordings closed and checkpoint written (continue with baryon run --resume on the branched run's folder)");
     }
     eprintln!("branches done in {:.2} s", started.elapsed().as_secs_f64());

@@ -154,6 +154,10 @@ pub struct Config {
     pub branch: BranchConfig,
 }
 
+/// The variant of a branched run that continues the run as it was (no
+/// overrides): its folder, its line in the recordings' plots.
+pub const BASE_VARIANT: &str = "base";
+
 /// `[branch]`: fork the run at one time into `base` and variants, as
 /// `baryon run --branch-at-myr T --variant ...` does (the command line wins).
 #[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]

@@ -271,6 +271,57 @@ impl RosMessage for GalaxyStats {
     const TYPE: &'static str = "baryon_msgs/msg/GalaxyStats";
 }
 
+/// `baryon_msgs/msg/BranchComparison`: one row per variant of a branched run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BranchComparison {
+    /// Stamp (the simulated time at the clock scale) and frame.
+    pub header: Header,
+    /// The time the rows are taken at [Myr].
+    pub t_myr: f64,
+    /// The variants' names, base first.
+    pub variant: Vec<String>,
+    /// Star formation rates averaged over 10 Myr [M☉/yr].
+    pub sfr_msun_per_yr: Vec<f64>,
+    /// Gas masses [M☉].
+    pub gas_mass_msun: Vec<f64>,
+    /// H2 mass fractions of the gas hydrogen.
+    pub h2_fraction: Vec<f64>,
+    /// Mass fractions of gas below 1000 K.
+    pub cold_fraction: Vec<f64>,
+}
+
+impl RosMessage for BranchComparison {
+    const TYPE: &'static str = "baryon_msgs/msg/BranchComparison";
+}
+
+/// The request of `baryon_msgs/srv/Branch`: the variants to fork into.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BranchRequest {
+    /// Each `[NAME:]KEY=VALUE[,KEY=VALUE...]`, as `baryon run --variant` takes it.
+    pub variants: Vec<String>,
+}
+
+impl RosMessage for BranchRequest {
+    const TYPE: &'static str = "baryon_msgs/srv/Branch_Request";
+}
+
+/// The response of `baryon_msgs/srv/Branch`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct BranchResponse {
+    /// The variants forked, by name.
+    pub accepted: Vec<String>,
+    /// The variants refused, each `SPEC: reason`.
+    pub refused: Vec<String>,
+    /// Step of the fork.
+    pub step: u64,
+    /// Simulated time of the fork [Myr].
+    pub time_myr: f64,
+}
+
+impl RosMessage for BranchResponse {
+    const TYPE: &'static str = "baryon_msgs/srv/Branch_Response";
+}
+
 /// Sample messages with every field set, for the interop tests
 /// (`baryon interfaces samples`).
 pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
@@ -326,6 +377,25 @@ pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
             }
             .to_cdr(),
         ),
+        (
+            BranchComparison::TYPE,
+            BranchComparison {
+                header: Header {
+                    stamp: Time {
+                        sec: 100,
+                        nanosec: 0,
+                    },
+                    frame_id: "galaxy".into(),
+                },
+                t_myr: 100.0,
+                variant: vec!["base".into(), "no_h2".into()],
+                sfr_msun_per_yr: vec![2.0, 1.5],
+                gas_mass_msun: vec![8.5e9, 8.75e9],
+                h2_fraction: vec![0.25, 0.0],
+                cold_fraction: vec![0.5, 0.375],
+            }
+            .to_cdr(),
+        ),
     ]
 }
 
@@ -345,6 +415,9 @@ mod tests {
                 "rosgraph_msgs/msg/Clock" => Clock::from_cdr(&bytes).unwrap().to_cdr(),
                 "sensor_msgs/msg/PointCloud2" => PointCloud2::from_cdr(&bytes).unwrap().to_cdr(),
                 "baryon_msgs/msg/GalaxyStats" => GalaxyStats::from_cdr(&bytes).unwrap().to_cdr(),
+                "baryon_msgs/msg/BranchComparison" => {
+                    BranchComparison::from_cdr(&bytes).unwrap().to_cdr()
+                }
                 _ => unreachable!(),
             };
             assert_eq!(again, bytes, "{ty}");

@@ -55,6 +55,29 @@ pub const DEFINITIONS: &[MsgDef] = &[
         name: "baryon_msgs/msg/GalaxyStats",
         text: include_str!("../../msgs/GalaxyStats.msg"),
     },
+    MsgDef {
+        name: "baryon_msgs/msg/BranchComparison",
+        text: include_str!("../../msgs/BranchComparison.msg"),
+    },
+    // In every service's event message (REP-2016); rosidl types the .msg's
+    // `char[16] client_gid` as uint8[16].
+    MsgDef {
+        name: "service_msgs/msg/ServiceEventInfo",
+        text: "uint8 event_type\nbuiltin_interfaces/Time stamp\nuint8[16] client_gid\nint64 sequence_number\n",
+    },
+];
+
+/// Every service definition baryon knows (`.srv` text: request `---` response).
+pub const SERVICES: &[MsgDef] = &[
+    MsgDef {
+        name: "baryon_msgs/srv/Branch",
+        text: include_str!("../../msgs/Branch.srv"),
+    },
+    // The service of ROS 2's tutorials, whose Jazzy hash checks the service hashing.
+    MsgDef {
+        name: "example_interfaces/srv/AddTwoInts",
+        text: "int64 a\nint64 b\n---\nint64 sum\n",
+    },
 ];
 
 /// The definition of a full name.
@@ -171,10 +194,56 @@ fn package_of(name: &str) -> &str {
     name.split('/').next().unwrap_or("")
 }
 
-/// The fields of a known definition.
+/// A nested field of type `ty` (`capacity` > 0: a sequence of at most that many).
+fn nested_field(name: &str, ty: String, capacity: u64) -> Field {
+    Field {
+        name: name.into(),
+        ty: FieldType {
+            type_id: if capacity > 0 { 1 + 96 } else { 1 },
+            capacity,
+            string_capacity: 0,
+            nested_type_name: ty,
+        },
+    }
+}
+
+/// The fields of a known definition: a message, or a part of a service as
+/// REP-2016 describes it (`pkg/srv/S` holds `request_message`,
+/// `response_message` and `event_message`; `S_Event` holds the event info
+/// and at most one request and one response).
 pub fn fields_of(name: &str) -> Result<Vec<Field>, String> {
-    let def = definition(name).ok_or_else(|| format!("unknown message type {name}"))?;
-    parse_fields(def.text, package_of(name))
+    if let Some(def) = definition(name) {
+        return parse_fields(def.text, package_of(name));
+    }
+    let unknown = || format!("unknown message type {name}");
+    let srv = |n: &str| SERVICES.iter().find(|d| d.name == n);
+    if srv(name).is_some() {
+        return Ok(["request_message", "response_message", "event_message"]
+            .iter()
+            .zip(["_Request", "_Response", "_Event"])
+            .map(|(f, part)| nested_field(f, format!("{name}{part}"), 0))
+            .collect());
+    }
+    for part in ["_Request", "_Response", "_Event"] {
+        let Some(base) = name.strip_suffix(part) else {
+            continue;
+        };
+        let def = srv(base).ok_or_else(unknown)?;
+        let (request, response) = def
+            .text
+            .split_once("\n---")
+            .ok_or_else(|| format!("{base}: no `---` between request and response"))?;
+        return match part {
+            "_Request" => parse_fields(request, package_of(name)),
+            "_Response" => parse_fields(response, package_of(name)),
+            _ => Ok(vec![
+                nested_field("info", "service_msgs/msg/ServiceEventInfo".into(), 0),
+                nested_field("request", format!("{base}_Request"), 1),
+                nested_field("response", format!("{base}_Response"), 1),
+            ]),
+        };
+    }
+    Err(unknown())
 }
 
 /// Every type `name` depends on, directly or not, sorted by name.
@@ -242,7 +311,7 @@ pub fn hashable_json(name: &str) -> Result<String, String> {
     ))
 }
 
-/// The `RIHS01_<sha256 hex>` type hash of a known message type.
+/// The `RIHS01_<sha256 hex>` type hash of a known message or service type.
 pub fn type_hash(name: &str) -> Result<String, String> {
     let digest = Sha256::digest(hashable_json(name)?.as_bytes());
     let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
@@ -284,6 +353,21 @@ mod tests {
         assert!(type_hash("std_msgs/msg/Float64")
             .unwrap()
             .starts_with("RIHS01_705b"));
+    }
+
+    /// A service's hash covers its request, response and event messages:
+    /// AddTwoInts' is the one in Jazzy's installed
+    /// `example_interfaces/srv/AddTwoInts.json`.
+    #[test]
+    fn service_hash_is_jazzys() {
+        assert_eq!(
+            type_hash("example_interfaces/srv/AddTwoInts").unwrap(),
+            "RIHS01_e118de6bf5eeb66a2491b5bda11202e7b68f198d6f67922cf30364858239c81a"
+        );
+        assert_eq!(
+            fields_of("baryon_msgs/srv/Branch_Response").unwrap().len(),
+            4
+        );
     }
 
     /// Constants and comments are not fields; arrays and nested types are typed.

@@ -97,8 +97,10 @@ fn encode(state: SimState, parameters: &[(String, f64)]) -> std::io::Result<Vec<
 }
 
 /// Writes `bytes` to `path` through a synced temporary file renamed over it.
-fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = path.with_extension("bin.tmp");
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".tmp");
+    let tmp = path.with_file_name(name);
     {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
