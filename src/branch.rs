@@ -191,9 +191,7 @@ impl Variant {
         let listed: Vec<String> = modules.iter().map(|m| format!("{m:?}")).collect();
         sets.push(format!("scene.modules=[{}]", listed.join(", ")));
         let text = toml::to_string(base).map_err(|e| e.to_string())?;
-        let mut cfg = Config::from_toml(&text, &sets).map_err(|e| e.to_string())?;
-        // A variant is not forked again when its folder is resumed.
-        cfg.branch = Default::default();
+        let cfg = unbranched(&Config::from_toml(&text, &sets).map_err(|e| e.to_string())?);
         for o in &self.overrides {
             if let Override::Param { name, value } = *o {
                 crate::params::validate(&cfg, name, Value::Double(value))?;
@@ -285,6 +283,18 @@ impl Variant {
     }
 }
 
+/// `cfg` without its fork (`[branch]` keeps only its comparison interval):
+/// the configuration in a variant's folder, which is not forked again when
+/// the folder is resumed.
+pub fn unbranched(cfg: &Config) -> Config {
+    let mut c = cfg.clone();
+    c.branch = crate::config::BranchConfig {
+        compare_every_myr: cfg.branch.compare_every_myr,
+        ..Default::default()
+    };
+    c
+}
+
 /// What `branches.toml` holds: where and how a run was branched.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Manifest {
@@ -374,6 +384,131 @@ fn seed_folder(from: &Path, to: &Path) -> std::io::Result<()> {
     Ok(())
 }
 
+/// The variants side by side every `branch.compare_every_myr`: each
+/// branch's row (SFR, gas mass, H2 and cold fractions) at its first step at
+/// or after each multiple of the interval, sent (to `/baryon/comparison`,
+/// the MCAP and `comparison.csv`) once every branch that runs then has
+/// passed it, so that the rows of one message are of one time.
+struct Compare {
+    every: f64,
+    /// The same interval [Myr], the rows' times its exact multiples.
+    every_myr: f64,
+    /// Per branch: its cadence and the time it joined [internal].
+    cadence: Vec<(crate::observe::Cadence, f64)>,
+    /// Rows waiting for the slowest branch, by multiple.
+    rows: std::collections::BTreeMap<u64, Vec<(usize, [f64; 4])>>,
+    csv: std::io::BufWriter<std::fs::File>,
+}
+
+/// The header of `comparison.csv`.
+const COMPARISON_HEADER: &str =
+    "t_myr,variant,sfr_msun_per_yr,gas_mass_msun,h2_fraction,cold_fraction";
+
+impl Compare {
+    /// `dir/comparison.csv` anew, or (`resumed_at`, the earliest time the
+    /// branches resume from [internal]) continued with the rows up to then.
+    fn open(dir: &Path, every_myr: f64, resumed_at: Option<f64>) -> std::io::Result<Self> {
+        let path = dir.join("comparison.csv");
+        let csv = match resumed_at {
+            None => crate::io::create_csv(&path, COMPARISON_HEADER),
+            Some(t) => {
+                let t_myr = crate::core::units::internal_to_myr(t);
+                crate::io::continue_csv(&path, COMPARISON_HEADER, |first| {
+                    first
+                        .parse::<f64>()
+                        .is_ok_and(|x| x <= t_myr * (1.0 + 1e-12))
+                })
+            }
+        }
+        .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", path.display())))?;
+        Ok(Self {
+            every: crate::core::units::myr_to_internal(every_myr),
+            every_myr,
+            cadence: Vec::new(),
+            rows: Default::default(),
+            csv,
+        })
+    }
+
+    /// A branch joins at time `t` [internal]: its first row at the next multiple after it.
+    fn join(&mut self, t: f64) {
+        let c = crate::observe::Cadence::starting(self.every, Some(t));
+        self.cadence.push((c, t));
+    }
+
+    /// After a step of branch `i`: its row, if a multiple has come.
+    fn after_step(&mut self, i: usize, b: &Branch) {
+        let t = b.runner.sim.time();
+        let Some((cadence, _)) = self.cadence.get_mut(i) else {
+            return;
+        };
+        if cadence.due(t) {
+            let c = b.runner.sim.census();
+            let row = [
+                c.sfr_msun_per_yr,
+                c.gas_mass_msun,
+                c.h2_fraction,
+                c.cold_fraction,
+            ];
+            self.rows
+                .entry(cadence.index(t))
+                .or_default()
+                .push((i, row));
+        }
+    }
+
+    /// Sends every multiple all branches have passed (or ended before, or
+    /// joined after), in order.
+    fn send(
+        &mut self,
+        branches: &[Branch],
+        scene: &Config,
+        shared: &mut Shared,
+    ) -> std::io::Result<()> {
+        use crate::interfaces::messages::{BranchComparison, Header, RosMessage, Time};
+        use std::io::Write;
+        while let Some((&k, _)) = self.rows.first_key_value() {
+            let t = k as f64 * self.every;
+            let passed = branches.iter().enumerate().all(|(j, b)| {
+                let joined = self.cadence.get(j).map_or(f64::INFINITY, |c| c.1);
+                b.outcome.is_some()
+                    || b.runner.reached(b.t_end)
+                    || joined > t
+                    || b.runner.sim.time() >= t - 1e-9 * self.every
+            });
+            if !passed {
+                break;
+            }
+            let mut rows = self.rows.pop_first().map(|(_, r)| r).unwrap_or_default();
+            rows.sort_by_key(|r| r.0);
+            let t_myr = k as f64 * self.every_myr;
+            let mut msg = BranchComparison {
+                header: Header {
+                    stamp: Time::from_secs_f64(t_myr / scene.live.clock_myr_per_second),
+                    frame_id: scene.live.frame_id.clone(),
+                },
+                t_myr,
+                ..Default::default()
+            };
+            for (j, r) in rows {
+                writeln!(
+                    self.csv,
+                    "{t_myr:.9e},{},{:.9e},{:.9e},{:.9e},{:.9e}",
+                    branches[j].name, r[0], r[1], r[2], r[3]
+                )?;
+                msg.variant.push(branches[j].name.clone());
+                msg.sfr_msun_per_yr.push(r[0]);
+                msg.gas_mass_msun.push(r[1]);
+                msg.h2_fraction.push(r[2]);
+                msg.cold_fraction.push(r[3]);
+            }
+            self.csv.flush()?;
+            shared.compare(t_myr, msg.to_cdr())?;
+        }
+        Ok(())
+    }
+}
+
 /// A run and, once it is forked, its variants side by side: `base` (the
 /// run as it was, which keeps its live node `/baryon` and its place in the
 /// recordings) first, then each variant with its node `/baryon/<name>` and
@@ -392,6 +527,7 @@ pub struct Family {
     pub forked: bool,
     checkpoints: bool,
     manifest: Manifest,
+    compare: Option<Compare>,
 }
 
 /// What a fork did: the variants made and those refused with the reason.
@@ -433,6 +569,7 @@ impl Family {
             forked: false,
             checkpoints: opts.checkpoints,
             manifest: Manifest::default(),
+            compare: None,
         }
     }
 
@@ -475,6 +612,7 @@ impl Family {
         if !self.forked {
             self.move_base()?;
         }
+        let t_now = self.branches[0].runner.sim.time();
         let base = &mut self.branches[0];
         // base's folder covers its state: the variants start from its files.
         base.runner.flush()?;
@@ -520,6 +658,9 @@ impl Family {
                 t_end: t_end.min(crate::core::units::myr_to_internal(cfg.time.end_myr)),
                 outcome: None,
             });
+            if let Some(c) = &mut self.compare {
+                c.join(t_now);
+            }
         }
         self.manifest.write(&self.dir)?;
         Ok(out)
@@ -535,7 +676,7 @@ impl Family {
             std::io::Error::new(e.kind(), format!("preparing {}: {e}", bdir.display()))
         })?;
         crate::outputs::attach_folder(
-            &self.scene,
+            &unbranched(&self.scene),
             &bdir,
             &mut base.runner,
             true,
@@ -557,6 +698,10 @@ impl Family {
             }],
         };
         self.forked = true;
+        let t = base.runner.sim.time();
+        let mut c = Compare::open(&self.dir, self.scene.branch.compare_every_myr, None)?;
+        c.join(t);
+        self.compare = Some(c);
         Ok(())
     }
 
@@ -580,7 +725,13 @@ impl Family {
         let mut family = Self::new(runner, shared, scene, dir, opts);
         let bdir = dir.join(BASE);
         let base = &mut family.branches[0];
-        crate::outputs::attach_folder(scene, &bdir, &mut base.runner, false, opts.checkpoints)?;
+        crate::outputs::attach_folder(
+            &unbranched(scene),
+            &bdir,
+            &mut base.runner,
+            false,
+            opts.checkpoints,
+        )?;
         base.runner.start()?;
         base.dir = bdir;
         family.forked = true;
@@ -637,11 +788,18 @@ impl Family {
                 outcome: None,
             });
         }
+        let mut c = Compare::open(dir, scene.branch.compare_every_myr, None)?;
         for b in &mut family.branches {
             if let Some((path, _)) = &b.runner.checkpoint {
                 crate::io::checkpoint::save(path, &b.runner.sim, &b.runner.parameters)?;
             }
+            // The initial state is on a multiple: its row is the first.
+            c.cadence
+                .push((crate::observe::Cadence::new(c.every), b.runner.sim.time()));
+            let i = c.cadence.len() - 1;
+            c.after_step(i, b);
         }
+        family.compare = Some(c);
         family.manifest.write(dir)?;
         out.notes = notes;
         Ok((family, out))
@@ -704,6 +862,16 @@ impl Family {
         }
         let mut family = family.ok_or("the manifest lists no variant")?;
         family.manifest = manifest;
+        let t0 = family
+            .branches
+            .iter()
+            .map(|b| b.runner.sim.time())
+            .fold(f64::INFINITY, f64::min);
+        let mut c = Compare::open(dir, family.scene.branch.compare_every_myr, Some(t0))?;
+        for b in &family.branches {
+            c.join(b.runner.sim.time());
+        }
+        family.compare = Some(c);
         Ok((family, notes))
     }
 
@@ -758,12 +926,30 @@ impl Family {
             #[cfg(not(feature = "ros2"))]
             let _ = requests;
             let until = scheduled.as_ref().map(|(t, _)| *t);
-            if !step_furthest_behind(&mut self.branches, stop, until, &mut progress) {
+            let compare = &mut self.compare;
+            let stepped = step_furthest_behind(
+                &mut self.branches,
+                stop,
+                until,
+                &mut |b: &[Branch], i, r: &StepReport| {
+                    if let Some(c) = compare.as_mut() {
+                        c.after_step(i, &b[i]);
+                    }
+                    progress(b, i, r)
+                },
+            );
+            if let Some(c) = &mut self.compare {
+                c.send(&self.branches, &self.scene, &mut self.shared)?;
+            }
+            if !stepped {
                 break;
             }
         }
         for b in self.branches.iter_mut().filter(|b| b.outcome.is_none()) {
             b.outcome = Some(b.runner.end(Ok(())));
+        }
+        if let Some(c) = &mut self.compare {
+            c.send(&self.branches, &self.scene, &mut self.shared)?;
         }
         Ok(())
     }

@@ -115,6 +115,22 @@ impl Shared {
         None
     }
 
+    /// Publishes and records one comparison of the variants (CDR of a
+    /// `baryon_msgs/msg/BranchComparison` at simulated time `t_myr`).
+    pub fn compare(&mut self, t_myr: f64, cdr: Vec<u8>) -> std::io::Result<()> {
+        // Unused in the builds without the features.
+        let _ = (&t_myr, &cdr);
+        #[cfg(feature = "ros2")]
+        if let Some(z) = &self.zenoh {
+            z.publish_comparison(cdr.clone());
+        }
+        #[cfg(feature = "mcap")]
+        if let Some(m) = &self.mcap {
+            m.comparison(t_myr, cdr)?;
+        }
+        Ok(())
+    }
+
     /// Gives `runner`, the variant `name` of the branched run (configuration
     /// `cfg`), its node `/<node>/<name>` in the run's Zenoh session and its
     /// subtree of the run's recordings, and its folder's files in `dir`

@@ -58,6 +58,11 @@ def test_branch_service_forks_the_live_run(baryon, tmp_path):
                 ts.deserialize_cdr(sample.payload.to_bytes(), "baryon_msgs/msg/GalaxyStats"))
 
         sub = session.declare_subscriber("0/baryon/**/baryon_msgs::msg::dds_::GalaxyStats_/*", on_stats)
+        comparisons = []
+        cmp_sub = session.declare_subscriber(
+            "0/baryon/comparison/baryon_msgs::msg::dds_::BranchComparison_/*",
+            lambda sample: comparisons.append(ts.deserialize_cdr(
+                sample.payload.to_bytes(), "baryon_msgs/msg/BranchComparison")))
         deadline = node.deadline
         # Held between steps while the variants are set up.
         assert retry(lambda: set_parameter(session, ts, "run.paused", True), deadline) == (True, "")
@@ -86,6 +91,7 @@ def test_branch_service_forks_the_live_run(baryon, tmp_path):
         assert set_parameter(session, ts, "run.paused", False) == (True, "")
         node.wait()
         sub.undeclare()
+        cmp_sub.undeclare()
         session.close()
     finally:
         node.kill()
@@ -115,12 +121,39 @@ def test_branch_service_forks_the_live_run(baryon, tmp_path):
 
     # One MCAP with every variant's topics.
     from mcap.reader import make_reader
+    recorded = {}
     with open(out / "run.mcap", "rb") as f:
-        topics = {c.topic for _s, c, _m in make_reader(f).iter_messages()}
+        for _s, c, m in make_reader(f).iter_messages():
+            recorded.setdefault(c.topic, []).append(m.data)
+    topics = set(recorded)
     for v in ["", "/fb", "/no_h2"]:
         for t in ["gas", "stats", "sfr", "h2_fraction"]:
             assert f"/baryon{v}/{t}" in topics, (v, t, topics)
     assert "/baryon/fb/parameter_changes" in topics
+
+    # The comparison: one row per variant at the first step at or after each
+    # Myr after the fork, the same numbers as each variant's own stats topic
+    # then (recorded at every step), on /baryon/comparison, in the MCAP and
+    # in comparison.csv.
+    def decode(data, ty):
+        return ts.deserialize_cdr(bytes(data), ty)
+    compared = [decode(d, "baryon_msgs/msg/BranchComparison") for d in recorded["/baryon/comparison"]]
+    assert len(compared) >= 10 and [list(r.variant) for r in compared] == [["base", "fb", "no_h2"]] * len(compared)
+    assert [r.t_myr for r in compared] == sorted(set(r.t_myr for r in compared))
+    assert all(r.t_myr == round(r.t_myr) and r.t_myr > answer.time_myr for r in compared)
+    assert [r.t_myr for r in comparisons] == [r.t_myr for r in compared]
+    own = {v: [decode(d, "baryon_msgs/msg/GalaxyStats") for d in recorded[f"/baryon{p}/stats"]]
+           for v, p in [("base", ""), ("fb", "/fb"), ("no_h2", "/no_h2")]}
+    for r in compared:
+        for j, v in enumerate(r.variant):
+            first = next(m for m in own[v] if m.t_myr >= r.t_myr - 1e-9)
+            got = (r.sfr_msun_per_yr[j], r.gas_mass_msun[j], r.h2_fraction[j], r.cold_fraction[j])
+            assert got == (first.sfr_msun_per_yr, first.gas_mass_msun, first.h2_fraction,
+                           first.cold_fraction), (v, r.t_myr)
+    table = list(csv.DictReader(open(out / "comparison.csv")))
+    assert [(float(x["t_myr"]), x["variant"]) for x in table] == \
+        [(r.t_myr, v) for r in compared for v in r.variant]
+    assert all(float(x["h2_fraction"]) == 0.0 for x in table if x["variant"] == "no_h2")
 
     # One Rerun recording: a subtree per variant, their 3D views side by side.
     subprocess.run([RERUN, "analytics", "disable"], check=True, capture_output=True, timeout=60)

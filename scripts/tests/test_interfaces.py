@@ -28,10 +28,14 @@ STANDARD = [
 ]
 
 
+CUSTOM = ["baryon_msgs/msg/GalaxyStats", "baryon_msgs/msg/BranchComparison"]
+
+
 def typestore():
     ts = get_typestore(Stores.ROS2_JAZZY)
-    text = (ROOT / "msgs/GalaxyStats.msg").read_text()
-    ts.register(get_types_from_msg(text, "baryon_msgs/msg/GalaxyStats"))
+    for name in CUSTOM:
+        text = (ROOT / f"msgs/{name.split('/')[-1]}.msg").read_text()
+        ts.register(get_types_from_msg(text, name))
     return ts
 
 
@@ -60,7 +64,30 @@ def test_custom_message_hash_matches_rosbags(baryon):
     ts = typestore()
     for name in STANDARD:  # rosbags' algorithm agrees with the wheels too
         assert ts.hash_rihs01(name) == wheel_hash(name)
-    assert rust_hashes(baryon)["baryon_msgs/msg/GalaxyStats"] == ts.hash_rihs01("baryon_msgs/msg/GalaxyStats")
+    for name in CUSTOM:
+        assert rust_hashes(baryon)[name] == ts.hash_rihs01(name), name
+
+
+def test_service_hash_matches_rosidl(baryon, tmp_path):
+    """baryon_msgs/srv/Branch hashed by rosidl's own generator (the .srv
+    converted to IDL by rosidl_adapter, then rosidl_generator_type_description
+    with Jazzy's builtin_interfaces and service_msgs descriptions)."""
+    from rosidl_adapter.srv import convert_srv_to_idl
+    from rosidl_generator_type_description import generate_type_hash
+
+    pkg = tmp_path / "baryon_msgs"
+    (pkg / "srv").mkdir(parents=True)
+    (pkg / "srv" / "Branch.srv").write_text((ROOT / "msgs/Branch.srv").read_text())
+    idl = convert_srv_to_idl(pkg, "baryon_msgs", Path("srv/Branch.srv"), tmp_path / "idl")
+    share = Path(sys.prefix) / "share"
+    args = {"package_name": "baryon_msgs", "output_dir": str(tmp_path / "out"),
+            "idl_tuples": [f"{tmp_path / 'idl'}:{idl.relative_to(tmp_path / 'idl')}"],
+            "include_paths": [f"{p}:{share / p}" for p in ["builtin_interfaces", "service_msgs"]]}
+    (tmp_path / "args.json").write_text(json.dumps(args))
+    generate_type_hash(str(tmp_path / "args.json"))
+    doc = json.loads((tmp_path / "out/srv/Branch.json").read_text())
+    want = {h["type_name"]: h["hash_string"] for h in doc["type_hashes"]}["baryon_msgs/srv/Branch"]
+    assert rust_hashes(baryon)["baryon_msgs/srv/Branch"] == want
 
 
 def test_cdr_bytes_match_rosbags(baryon):
@@ -69,6 +96,7 @@ def test_cdr_bytes_match_rosbags(baryon):
     assert set(samples) == {
         "std_msgs/msg/Float64", "rosgraph_msgs/msg/Clock",
         "sensor_msgs/msg/PointCloud2", "baryon_msgs/msg/GalaxyStats",
+        "baryon_msgs/msg/BranchComparison",
     }
     for name, hexbytes in samples.items():
         raw = bytes.fromhex(hexbytes)

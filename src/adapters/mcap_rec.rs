@@ -35,6 +35,8 @@ struct McapWriter {
     epoch_ns: u64,
     clock_myr_per_second: f64,
     frame_id: String,
+    /// `<prefix>/comparison` and its channel, once declared.
+    comparison: (String, Option<u16>),
 }
 
 /// What the writer thread is asked to write.
@@ -44,6 +46,8 @@ enum Job {
     Source(usize, String, bool),
     Snapshot(usize, std::sync::Arc<Snapshot>),
     Parameter(usize, String),
+    /// A `baryon_msgs/msg/BranchComparison` (CDR) at a simulated time [Myr].
+    Comparison(f64, Vec<u8>),
     /// Close the open chunk and flush the file (at a checkpoint).
     Flush,
 }
@@ -102,6 +106,7 @@ impl McapRecording {
                         Job::Source(k, prefix, clock) => w.source(k, &prefix, clock)?,
                         Job::Snapshot(k, s) => w.record(k, &s)?,
                         Job::Parameter(k, text) => w.parameter(k, &text)?,
+                        Job::Comparison(t, cdr) => w.comparison(t, &cdr)?,
                         Job::Flush => w.flush()?,
                     }
                 }
@@ -117,6 +122,17 @@ impl McapRecording {
             sources: 0,
             prefix: live.topic_prefix.clone(),
         })
+    }
+
+    /// Records a `baryon_msgs/msg/BranchComparison` (CDR) of simulated time
+    /// `t_myr` on `<prefix>/comparison` (nothing once the file is closed).
+    pub fn comparison(&self, t_myr: f64, cdr: Vec<u8>) -> std::io::Result<()> {
+        if let Some(s) = self.shared.upgrade() {
+            s.jobs
+                .send(Job::Comparison(t_myr, cdr))
+                .map_err(|_| std::io::Error::other("the MCAP writer thread has stopped"))?;
+        }
+        Ok(())
     }
 
     /// The recorder of the run itself (`variant` `None`: the scene's topics
@@ -216,34 +232,57 @@ impl McapWriter {
                 .map_or(0, |d| d.as_nanos() as u64),
             clock_myr_per_second: live.clock_myr_per_second,
             frame_id: live.frame_id.clone(),
+            comparison: (format!("{}/comparison", live.topic_prefix), None),
         })
     }
 
-    /// Declares the schemas (once) and the channels of source `k` under `prefix`.
-    fn source(&mut self, k: usize, prefix: &str, clock: bool) -> std::io::Result<()> {
+    /// Declares the schema of `ty` (once) and a channel `topic` of it, with
+    /// rosbag2's metadata; returns the channel id.
+    fn channel(&mut self, topic: &str, ty: &'static str) -> std::io::Result<u16> {
         let w = self.writer.as_mut().expect("writer open");
+        let sid = match self.schemas.get(ty) {
+            Some(&id) => id,
+            None => {
+                let text = mcap_schema(ty).map_err(std::io::Error::other)?;
+                let id = w
+                    .add_schema(ty, "ros2msg", text.as_bytes())
+                    .map_err(to_io)?;
+                self.schemas.insert(ty, id);
+                id
+            }
+        };
+        let mut meta = BTreeMap::new();
+        meta.insert("offered_qos_profiles".to_string(), OFFERED_QOS.to_string());
+        meta.insert(
+            "topic_type_hash".to_string(),
+            type_hash(ty).map_err(std::io::Error::other)?,
+        );
+        w.add_channel(sid, topic, "cdr", &meta).map_err(to_io)
+    }
+
+    /// Declares the channels of source `k` under `prefix`.
+    fn source(&mut self, k: usize, prefix: &str, clock: bool) -> std::io::Result<()> {
         for (key, topic, ty) in recorded_topics(prefix, clock) {
-            let sid = match self.schemas.get(ty) {
-                Some(&id) => id,
-                None => {
-                    let text = mcap_schema(ty).map_err(std::io::Error::other)?;
-                    let id = w
-                        .add_schema(ty, "ros2msg", text.as_bytes())
-                        .map_err(to_io)?;
-                    self.schemas.insert(ty, id);
-                    id
-                }
-            };
-            let mut meta = BTreeMap::new();
-            meta.insert("offered_qos_profiles".to_string(), OFFERED_QOS.to_string());
-            meta.insert(
-                "topic_type_hash".to_string(),
-                type_hash(ty).map_err(std::io::Error::other)?,
-            );
-            let cid = w.add_channel(sid, &topic, "cdr", &meta).map_err(to_io)?;
+            let cid = self.channel(&topic, ty)?;
             self.channels.insert((k, key), cid);
         }
         Ok(())
+    }
+
+    /// Records a comparison of the variants at simulated time `t_myr`.
+    fn comparison(&mut self, t_myr: f64, cdr: &[u8]) -> std::io::Result<()> {
+        use crate::interfaces::messages::BranchComparison;
+        let cid = match self.comparison.1 {
+            Some(c) => c,
+            None => {
+                let topic = self.comparison.0.clone();
+                let c = self.channel(&topic, BranchComparison::TYPE)?;
+                self.comparison.1 = Some(c);
+                c
+            }
+        };
+        let t = self.epoch_ns + (t_myr / self.clock_myr_per_second * 1e9) as u64;
+        self.put(cid, t, cdr)
     }
 
     fn write(
@@ -257,6 +296,11 @@ impl McapWriter {
         let Some(&cid) = self.channels.get(&(k, key)) else {
             return Ok(());
         };
+        self.put(cid, log_time, data)
+    }
+
+    /// Writes one message on channel `cid` logged (and published) at `log_time` [ns].
+    fn put(&mut self, cid: u16, log_time: u64, data: &[u8]) -> std::io::Result<()> {
         self.sequence += 1;
         let w = self.writer.as_mut().expect("writer open");
         w.write_to_known_channel(

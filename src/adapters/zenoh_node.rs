@@ -378,6 +378,9 @@ pub struct ZenohHub {
     nodes: u64,
     calls: mpsc::Sender<BranchCall>,
     requests: Option<mpsc::Receiver<BranchCall>>,
+    /// `<topic_prefix>/comparison` on the run's node, published from the
+    /// run's thread once per comparison interval.
+    comparison: Option<Topic>,
 }
 
 impl ZenohHub {
@@ -391,7 +394,16 @@ impl ZenohHub {
             nodes: 0,
             calls,
             requests: Some(requests),
+            comparison: None,
         })
+    }
+
+    /// Publishes a `baryon_msgs/msg/BranchComparison` (CDR) on
+    /// `<topic_prefix>/comparison` (nothing before the run's node exists).
+    pub fn publish_comparison(&self, cdr: Vec<u8>) {
+        if let Some(t) = &self.comparison {
+            t.put(cdr);
+        }
     }
 
     /// The branch requests of the live service, for the loop that runs the
@@ -426,47 +438,60 @@ impl ZenohHub {
         let node_id = self.nodes;
         let calls = self.calls.clone();
         let context = self.context.clone();
-        let sender = super::priority::in_background(|| -> Result<Sender, LiveError> {
-            let node_name =
-                NodeName::new(&namespace, &base).map_err(|e| LiveError::Config(e.to_string()))?;
-            let armed = Arc::new(AtomicBool::new(false));
-            let node = context
-                .new_node(node_name, node_options(scene, commands, armed.clone()))
-                .map_err(|e| LiveError::Declare {
-                    what: format!(
-                        "node {}",
-                        NodeName::new(&namespace, &base)
-                            .map_or_else(|_| base.clone(), |n| n.fully_qualified_name())
-                    ),
-                    reason: e.to_string(),
-                })?;
-            armed.store(true, Ordering::Release);
-            let session = context.session();
-            let mut topics = Vec::new();
-            for (k, (key, name, ty)) in TOPICS.iter().enumerate() {
-                if variant.is_some() && *key == "clock" {
-                    topics.push(None);
-                    continue;
+        let made =
+            super::priority::in_background(|| -> Result<(Sender, Option<Topic>), LiveError> {
+                let node_name = NodeName::new(&namespace, &base)
+                    .map_err(|e| LiveError::Config(e.to_string()))?;
+                let armed = Arc::new(AtomicBool::new(false));
+                let node = context
+                    .new_node(node_name, node_options(scene, commands, armed.clone()))
+                    .map_err(|e| LiveError::Declare {
+                        what: format!(
+                            "node {}",
+                            NodeName::new(&namespace, &base)
+                                .map_or_else(|_| base.clone(), |n| n.fully_qualified_name())
+                        ),
+                        reason: e.to_string(),
+                    })?;
+                armed.store(true, Ordering::Release);
+                let session = context.session();
+                let mut topics = Vec::new();
+                for (k, (key, name, ty)) in TOPICS.iter().enumerate() {
+                    if variant.is_some() && *key == "clock" {
+                        topics.push(None);
+                        continue;
+                    }
+                    let topic = topic_name(&prefix, name);
+                    let id = FIRST_TOPIC_ENTITY_ID + 1 + k as u64;
+                    topics.push(Some(declare(&node, node_id, session, cfg, id, &topic, ty)?));
                 }
-                let topic = topic_name(&prefix, name);
-                let id = FIRST_TOPIC_ENTITY_ID + 1 + k as u64;
-                topics.push(Some(declare(&node, node_id, session, cfg, id, &topic, ty)?));
-            }
-            let branch = match variant {
-                None => Some(BranchService::declare(&node, node_id, session, cfg, calls)?),
-                Some(_) => None,
-            };
-            Ok(Sender {
-                _context: context.clone(),
-                node,
-                topics,
-                cfg: cfg.clone(),
-                branch,
-            })
-        });
+                let (branch, comparison) = match variant {
+                    None => {
+                        let ty = crate::interfaces::messages::BranchComparison::TYPE;
+                        let topic = format!("{prefix}/comparison");
+                        let id = FIRST_TOPIC_ENTITY_ID + 1 + TOPICS.len() as u64;
+                        (
+                            Some(BranchService::declare(&node, node_id, session, cfg, calls)?),
+                            Some(declare(&node, node_id, session, cfg, id, &topic, ty)?),
+                        )
+                    }
+                    Some(_) => (None, None),
+                };
+                let sender = Sender {
+                    _context: context.clone(),
+                    node,
+                    topics,
+                    cfg: cfg.clone(),
+                    branch,
+                };
+                Ok((sender, comparison))
+            });
         // The id is taken once ros2-client has made the node.
         self.nodes += 1;
-        let sender = sender?;
+        let (sender, comparison) = made?;
+        if comparison.is_some() {
+            self.comparison = comparison;
+        }
         Ok(super::priority::in_background(|| {
             LiveNode::start("baryon-zenoh", sender, cfg)
         }))

@@ -4,7 +4,7 @@ use clap::Subcommand;
 
 #[derive(Subcommand)]
 pub enum InterfacesCommand {
-    /// `TYPE RIHS01_…` for every message type.
+    /// `TYPE RIHS01_…` for every message and service type.
     Hashes,
     /// `TYPE HEX` of a sample CDR encoding of every published type.
     Samples,
@@ -19,7 +19,7 @@ pub fn interfaces(c: InterfacesCommand) -> anyhow::Result<()> {
     use baryon::interfaces;
     match c {
         InterfacesCommand::Hashes => {
-            for d in interfaces::DEFINITIONS {
+            for d in interfaces::DEFINITIONS.iter().chain(interfaces::SERVICES) {
                 println!(
                     "{} {}",
                     d.name,

@@ -160,7 +160,7 @@ pub const BASE_VARIANT: &str = "base";
 
 /// `[branch]`: fork the run at one time into `base` and variants, as
 /// `baryon run --branch-at-myr T --variant ...` does (the command line wins).
-#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct BranchConfig {
     /// Simulated time of the fork [Myr] (none: no fork).
@@ -168,6 +168,19 @@ pub struct BranchConfig {
     /// The variants, each `[NAME:]KEY=VALUE[,KEY=VALUE...]` (run-time physics
     /// parameters and module switches `h2 = on|off`, ...).
     pub variants: Vec<String>,
+    /// The variants side by side on `/baryon/comparison` and in
+    /// `comparison.csv` every this much simulated time [Myr] (default 1), in (0, 1e5].
+    pub compare_every_myr: f64,
+}
+
+impl Default for BranchConfig {
+    fn default() -> Self {
+        Self {
+            at_myr: None,
+            variants: Vec::new(),
+            compare_every_myr: 1.0,
+        }
+    }
 }
 
 impl BranchConfig {
@@ -181,6 +194,12 @@ impl BranchConfig {
                 "a time >= 0 [Myr]",
             )?;
         }
+        check(
+            self.compare_every_myr > 0.0 && self.compare_every_myr <= 1e5,
+            "branch.compare_every_myr",
+            self.compare_every_myr,
+            "a time in (0, 1e5] [Myr]",
+        )?;
         check(
             self.at_myr.is_some() != self.variants.is_empty(),
             "branch.variants",
