@@ -13,6 +13,12 @@ checked with numbers:
 One command (runs that already reached their end are not redone):
   .venv/bin/python scripts/sb_galaxy_report.py [--n 10000] [--end 500] [--jobs 2]
   .venv/bin/python scripts/sb_galaxy_report.py --report-only   # just the report
+
+Or the report of a branched run of the grid (`baryon run
+config/sb_galaxy_grid.toml`: the eight runs as variants of one run, each
+folder named by its variant; which run a variant is comes from its own
+config.toml):
+  .venv/bin/python scripts/sb_galaxy_report.py --grid out/sb_galaxy_grid [--out DIR]
 """
 import argparse
 import csv
@@ -59,6 +65,22 @@ def runs(args):
         out.append((f"uv{uv:g}", "config/sb_galaxy.toml",
                     [f"h2.uv_scale={uv}", "feedback.efficiency=0.01", "output.snapshot_every_myr=0",
                      "output.galaxy_tables=false"], args.uv_end))
+    return out
+
+
+def grid_runs(grid):
+    """The runs of a branched grid's folder: report name -> (folder, end
+    time), from each variant's config.toml (alpha_fb and whether H2 is on)."""
+    import tomllib
+
+    manifest = tomllib.loads((grid / "branches.toml").read_text())
+    out = {}
+    for v in manifest["variant"]:
+        d = grid / v["name"]
+        cfg = tomllib.loads((d / "config.toml").read_text())
+        a = cfg["feedback"]["efficiency"]
+        h2 = "h2" in cfg["scene"]["modules"]
+        out[f"{'h2' if h2 else 'noh2'}_afb{a:g}"] = (d, cfg["time"]["end_myr"], cfg["ic"].get("n_per_type"))
     return out
 
 
@@ -133,6 +155,11 @@ def outer_new_stars(d):
     return float(m[q["r_in_kpc"] >= 10.0].sum()), float(m.sum())
 
 
+def relative(a, b):
+    """(a - b) / b, NaN where b is 0 (nothing to compare with yet)."""
+    return (a - b) / b if b else float("nan")
+
+
 def verdict(holds, difference, noise):
     """'holds' / 'does not hold', or 'no difference at this resolution' when
     the relative difference is below the noise level."""
@@ -150,17 +177,22 @@ def report(args):
     import matplotlib.pyplot as plt
 
     rd = args.out
+    rd.mkdir(parents=True, exist_ok=True)
     runs_dir = rd / "runs"
+    if args.grid:
+        folders = {name: (d, end) for name, (d, end, _) in grid_runs(args.grid).items()}
+    else:
+        folders = {name: (runs_dir / name, end) for name, _, _, end in runs(args)}
     data = {}
-    for name, _, _, end in runs(args):
-        d = runs_dir / name
+    for name, (d, end) in folders.items():
         if (d / "stats.csv").exists():
             s = plot_run.read_csv(d / "stats.csv")
             if s:
                 ok = np.array([str(w) != "nan" for w in s["wall_s"]])
                 data[name] = ({k: v[ok] for k, v in s.items()}, d, end)
     lines = ["# The Sb galaxy: the seed's chapter 5 at the live resolution", ""]
-    lines.append(f"Produced by `scripts/sb_galaxy_report.py --n {args.n} --end {args.end}`: "
+    how = f"--grid {args.grid}" if args.grid else f"--n {args.n} --end {args.end}"
+    lines.append(f"Produced by `scripts/sb_galaxy_report.py {how}`: "
                  f"3 x {args.n} particles (the seed: 3 x 400 000), softening {softening(args.n) * 1000:.0f} pc "
                  "(eq. 5.14), the fiducial parameters of `config/sb_galaxy.toml` (c* = 0.1, n_H,min = 0.1 cm^-3, "
                  "N_g->* = 4, floor 100 K, kinetic momentum feedback, H2 with UV x 50) and "
@@ -223,7 +255,7 @@ def report(args):
             t = min(s1["t_myr"][-1], s2["t_myr"][-1])
             g1 = np.interp(t, s1["t_myr"], s1["gas_mass_msun"]) / s1["gas_mass_msun"][0]
             g2 = np.interp(t, s2["t_myr"], s2["gas_mass_msun"]) / s2["gas_mass_msun"][0]
-            v = verdict(g1 < g2, (g1 - g2) / g2, 0.01)
+            v = verdict(g1 < g2, relative(g1, g2), 0.01)
             lines.append(f"- alpha_fb = {a:g}: gas left at {t:.0f} Myr {g1:.4f} with H2, {g2:.4f} without -> **{v}**.")
     lines.append("")
     # Finding 3: outer-disc star formation.
@@ -234,7 +266,7 @@ def report(args):
             (o1, t1), (o2, t2) = outer_new_stars(data[k1][1]), outer_new_stars(data[k2][1])
             lines.append(f"- alpha_fb = {a:g}: new stars at R > 10 kpc at the last snapshot {o1:.3g} Msun "
                          f"({o1 / max(t1, 1e-30):.1%} of all new stars) with H2, {o2:.3g} Msun "
-                         f"({o2 / max(t2, 1e-30):.1%}) without -> **{verdict(o1 > o2, (o1 - o2) / o2, 0.05)}**.")
+                         f"({o2 / max(t2, 1e-30):.1%}) without -> **{verdict(o1 > o2, relative(o1, o2), 0.05)}**.")
     lines.append("")
     # Finding 4: KS correlations.
     lines.append("## 4. H2 tracks the SFR better than HI (Kennicutt-Schmidt grid, 40 x 20 cells)")
@@ -280,7 +312,12 @@ def main():
     ap.add_argument("--threads", type=int, default=1, help="threads per run (default 1)")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "report")
     ap.add_argument("--report-only", action="store_true", help="only write the report from what has run")
+    ap.add_argument("--grid", type=Path, help="report on this branched run of config/sb_galaxy_grid.toml")
     args = ap.parse_args()
+    if args.grid:
+        n = {n for _, _, n in grid_runs(args.grid).values()}
+        args.n = n.pop() if len(n) == 1 and None not in n else args.n
+        args.report_only = True
     (args.out / "runs").mkdir(parents=True, exist_ok=True)
     if not args.report_only:
         with ThreadPoolExecutor(args.jobs) as ex:
