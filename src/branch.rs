@@ -581,28 +581,7 @@ impl Family {
     /// with `base`'s files so far.
     pub fn fork(&mut self, variants: &[String]) -> std::io::Result<Forked> {
         let mut out = Forked::default();
-        let mut made = Vec::new();
-        for text in variants {
-            let v = match Variant::parse(text) {
-                Ok(v) => v,
-                Err(e) => {
-                    out.refused.push(format!("{text}: {e}"));
-                    continue;
-                }
-            };
-            if self.branches.iter().any(|b| b.name == v.name)
-                || made.iter().any(|m: &Variant| m.name == v.name)
-            {
-                out.refused
-                    .push(format!("{text}: a variant named {} exists", v.name));
-                continue;
-            }
-            if let Err(e) = v.config(&self.scene) {
-                out.refused.push(format!("{text}: {e}"));
-                continue;
-            }
-            made.push(v);
-        }
+        let made = self.admit(variants, &mut out);
         if made.is_empty() {
             let sim = &self.branches[0].runner.sim;
             out.step = sim.step;
@@ -664,6 +643,27 @@ impl Family {
         }
         self.manifest.write(&self.dir)?;
         Ok(out)
+    }
+
+    /// The variants of `texts` that parse, are new and that the scene can
+    /// take; the others go to `out.refused` with their reason.
+    fn admit(&self, texts: &[String], out: &mut Forked) -> Vec<Variant> {
+        let mut made: Vec<Variant> = Vec::new();
+        for text in texts {
+            let admitted = Variant::parse(text).and_then(|v| {
+                if self.branches.iter().any(|b| b.name == v.name)
+                    || made.iter().any(|m| m.name == v.name)
+                {
+                    return Err(format!("a variant named {} exists", v.name));
+                }
+                v.config(&self.scene).map(|_| v)
+            });
+            match admitted {
+                Ok(v) => made.push(v),
+                Err(e) => out.refused.push(format!("{text}: {e}")),
+            }
+        }
+        made
     }
 
     /// The first fork: the trunk's state at the branch in `DIR/checkpoint.bin`,
@@ -746,21 +746,8 @@ impl Family {
             ..Default::default()
         };
         family.manifest.time_myr = out.time_myr;
-        for text in variants {
-            let made = Variant::parse(text).and_then(|v| {
-                if v.name == BASE || family.branches.iter().any(|b| b.name == v.name) {
-                    return Err(format!("a variant named {} exists", v.name));
-                }
-                let cfg = v.config(scene)?;
-                Ok((v, cfg))
-            });
-            let (v, cfg) = match made {
-                Ok(x) => x,
-                Err(e) => {
-                    out.refused.push(format!("{text}: {e}"));
-                    continue;
-                }
-            };
+        for v in family.admit(variants, &mut out) {
+            let cfg = v.config(scene).map_err(std::io::Error::other)?;
             let vdir = dir.join(&v.name);
             let mut runner = fresh(&cfg)?;
             let n = family.shared.attach_variant(
@@ -902,12 +889,13 @@ impl Family {
             #[cfg(feature = "ros2")]
             if let Some(rx) = requests {
                 while let Ok((request, answer)) = rx.try_recv() {
-                    let f = if self.branches[0].outcome.is_some() {
+                    let base = &self.branches[0];
+                    let f = if base.outcome.is_some() || base.runner.reached(base.t_end) {
                         Forked {
                             refused: request
                                 .variants
                                 .iter()
-                                .map(|v| format!("{v}: base has ended"))
+                                .map(|v| format!("{v}: base has reached its end"))
                                 .collect(),
                             ..Default::default()
                         }

@@ -144,6 +144,9 @@ impl Shared {
         resume: bool,
         checkpoints: bool,
     ) -> std::io::Result<Vec<String>> {
+        // Unused in the builds without the features.
+        let _ = name;
+        #[cfg_attr(not(feature = "ros2"), allow(unused_mut))]
         let mut notes = Vec::new();
         #[cfg(feature = "ros2")]
         if let Some(z) = &mut self.zenoh {
