@@ -287,6 +287,7 @@ fn live(
         use crate::config::ZenohMode;
         let mut hub =
             crate::adapters::zenoh_node::ZenohHub::open(cfg).map_err(std::io::Error::other)?;
+        notes.extend(hub.joined().map(String::from));
         let node = hub
             .node(None, cfg, runner.commands())
             .map_err(std::io::Error::other)?;

@@ -30,3 +30,46 @@ def test_client_mode_through_a_router(baryon, tmp_path):
         sub.undeclare()
         router.close()
     assert len(got) >= 10 and all(t == "std_msgs/msg/Float64" and v == 0.0 for t, v in got)
+
+
+def test_peer_joins_a_router_on_its_listen_endpoint(baryon, tmp_path):
+    """A router (rmw_zenohd's role) already listening on the node's listen
+    endpoint (by default tcp/127.0.0.1:7447, the port rmw_zenohd binds): the
+    node does as an rmw_zenoh node does — a peer connected to the router,
+    listening on a free port of its own — instead of failing on the taken
+    port, and the router's subscribers and a set_parameters call through it
+    reach it. A second node on the same endpoint joins the same way."""
+    from baryon_ros import service_typestore, set_parameter
+    endpoint = free_endpoint()
+    router = zenoh_session("router", endpoint, listen=True)
+    ts = service_typestore()
+    got = {}
+    sub = router.declare_subscriber("0/**/sfr/**", lambda s: got.setdefault(parse_key(s.key_expr)[1], []).append(1))
+    nodes = []
+    try:
+        for k, name in enumerate(["baryon", "second"]):
+            nodes.append(Node([baryon, "run", "config/plummer.toml", "--quiet", "--out", str(tmp_path / name),
+                               "--set", "ic.n=1000", "--set", "time.end_myr=400",
+                               "--set", f'live.node_name="{name}"', "--set", f'live.topic_prefix="/{name}"',
+                               "--set", f'live.zenoh_listen=["{endpoint}"]']))
+        deadline = time.time() + 30
+        answer = None
+        while answer is None and time.time() < deadline:
+            try:
+                answer = set_parameter(router, ts, "live.publish_every", 2, node="/second")
+            except TimeoutError:
+                time.sleep(0.2)
+        for n in nodes:
+            err = n.wait()
+            assert "connected to it" in err, err
+        time.sleep(0.2)
+    finally:
+        sub.undeclare()
+        router.close()
+        for n in nodes:
+            n.kill()
+    assert answer == (True, "")
+    assert len(got.get("/baryon/sfr", [])) >= 10 and len(got.get("/second/sfr", [])) >= 10, \
+        {k: len(v) for k, v in got.items()}
+    changes = [r for r in open(tmp_path / "second" / "stats.csv") if "live.publish_every=2" in r]
+    assert changes

@@ -55,6 +55,47 @@ pub fn zenoh_config(cfg: &LiveConfig) -> Result<zenoh::Config, LiveError> {
     Ok(c)
 }
 
+/// Whether something already listens on the TCP endpoint `tcp/HOST:PORT`
+/// (a connection is accepted within 300 ms).
+fn listened(endpoint: &str) -> bool {
+    use std::net::ToSocketAddrs;
+    let Some(addr) = endpoint.strip_prefix("tcp/") else {
+        return false;
+    };
+    let addr = addr.split('#').next().unwrap_or(addr);
+    addr.to_socket_addrs()
+        .ok()
+        .and_then(|mut a| a.next())
+        .is_some_and(|a| {
+            std::net::TcpStream::connect_timeout(&a, std::time::Duration::from_millis(300)).is_ok()
+        })
+}
+
+/// The `[live]` section as the session opens it: a peer whose first listen
+/// endpoint is already taken — by a router (`rmw_zenohd` binds
+/// tcp/127.0.0.1:7447, the default) or another node — does as an rmw_zenoh
+/// node does: it connects to that endpoint and listens on a free port of
+/// the same host. Returns the note saying so, if it did.
+pub fn joined(cfg: &LiveConfig) -> (LiveConfig, Option<String>) {
+    let first = cfg.zenoh_listen.first().cloned();
+    match first {
+        Some(e) if cfg.zenoh_mode == crate::config::ZenohMode::Peer && listened(&e) => {
+            let host = e
+                .strip_prefix("tcp/")
+                .and_then(|a| a.rsplit_once(':'))
+                .map_or("127.0.0.1", |(h, _)| h);
+            let mut c = cfg.clone();
+            c.zenoh_listen = vec![format!("tcp/{host}:0")];
+            c.zenoh_connect.insert(0, e.clone());
+            let note = format!(
+                "live: a Zenoh router or node already listens on {e}: connected to it as a peer (as rmw_zenoh nodes do), listening on a free port of {host}"
+            );
+            (c, Some(note))
+        }
+        _ => (cfg.clone(), None),
+    }
+}
+
 /// One topic: publisher, liveliness token, GID and sequence number.
 struct Topic {
     publisher: zenoh::pubsub::Publisher<'static>,
@@ -144,7 +185,7 @@ fn declare(
     })
 }
 
-/// Opens the ros2-client Zenoh context of a `[live]` section.
+/// Opens the ros2-client Zenoh context of a `[live]` section (as [`joined`] makes it).
 fn open_context(cfg: &LiveConfig) -> Result<Context, LiveError> {
     let zc = zenoh_config(cfg)?;
     Context::with_options(
@@ -171,7 +212,7 @@ pub struct RawPublisher {
 impl RawPublisher {
     /// Opens the session and declares the node.
     pub fn open(cfg: &LiveConfig) -> Result<Self, LiveError> {
-        let context = open_context(cfg)?;
+        let context = open_context(&joined(cfg).0)?;
         let node_name =
             NodeName::new("/", &cfg.node_name).map_err(|e| LiveError::Config(e.to_string()))?;
         let node = context
@@ -381,13 +422,15 @@ pub struct ZenohHub {
     /// `<topic_prefix>/comparison` on the run's node, published from the
     /// run's thread once per comparison interval.
     comparison: Option<Topic>,
+    joined: Option<String>,
 }
 
 impl ZenohHub {
     /// Opens the Zenoh session of `scene`'s `[live]` (its threads below the
     /// simulation, [`super::priority`]).
     pub fn open(scene: &Config) -> Result<Self, LiveError> {
-        let context = super::priority::in_background(|| open_context(&scene.live))?;
+        let (live, joined) = joined(&scene.live);
+        let context = super::priority::in_background(|| open_context(&live))?;
         let (calls, requests) = mpsc::channel();
         Ok(Self {
             context,
@@ -395,7 +438,14 @@ impl ZenohHub {
             calls,
             requests: Some(requests),
             comparison: None,
+            joined,
         })
+    }
+
+    /// What the session did differently from the configuration (it joined a
+    /// router or node already on its listen endpoint), to tell the user.
+    pub fn joined(&self) -> Option<&str> {
+        self.joined.as_deref()
     }
 
     /// Publishes a `baryon_msgs/msg/BranchComparison` (CDR) on

@@ -227,6 +227,8 @@ pub struct LiveConfig {
     /// or `"client"` (connects to a router at `zenoh_connect`).
     pub zenoh_mode: ZenohMode,
     /// Endpoints a peer listens on (default `["tcp/127.0.0.1:7447"]`; loopback only by default).
+    /// If a router (rmw_zenohd binds that port) or another node already listens on the first,
+    /// the node connects to it and listens on a free port of the same host, as rmw_zenoh nodes do.
     pub zenoh_listen: Vec<String>,
     /// Endpoints to connect to (a `zenohd` router in client mode; default none).
     pub zenoh_connect: Vec<String>,
