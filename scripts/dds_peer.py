@@ -3,7 +3,7 @@
 subscribes /baryon/sfr, /baryon/dark_matter and /clock, then sets parameters
 through /baryon/set_parameters, and prints what it saw as one JSON line.
 
-usage: dds_peer.py [--timeout 60] [--set NAME=VALUE]...
+usage: dds_peer.py [--timeout 60] [--node /baryon] [--sfr /baryon/sfr] [--set NAME=VALUE]...
 Run it where baryon runs with --dds (the tests use a loopback-only namespace).
 """
 import argparse
@@ -34,11 +34,13 @@ def main():
     ap.add_argument("--timeout", type=float, default=60.0)
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--cloud", default="/baryon/dark_matter", help="cloud topic to watch")
+    ap.add_argument("--sfr", default="/baryon/sfr", help="SFR topic to watch")
+    ap.add_argument("--node", default="/baryon", help="node whose parameters are set")
     a = ap.parse_args()
     rclpy.init()
     node = rclpy.create_node("baryon_dds_peer")
     seen = {"sfr": [], "clock": [], "cloud_width": [], "cloud_fields": [], "results": []}
-    node.create_subscription(Float64, "/baryon/sfr", lambda m: seen["sfr"].append(m.data), 10)
+    node.create_subscription(Float64, a.sfr, lambda m: seen["sfr"].append(m.data), 10)
     node.create_subscription(Clock, "/clock", lambda m: seen["clock"].append(
         m.clock.sec + m.clock.nanosec * 1e-9), 10)
 
@@ -50,7 +52,7 @@ def main():
     deadline = time.time() + a.timeout
     while time.time() < deadline and (len(seen["sfr"]) < 3 or not seen["cloud_width"]):
         rclpy.spin_once(node, timeout_sec=0.1)
-    client = node.create_client(SetParameters, "/baryon/set_parameters")
+    client = node.create_client(SetParameters, f"{a.node}/set_parameters")
     if client.wait_for_service(timeout_sec=max(1.0, deadline - time.time())):
         for spec in a.set:
             name, v = spec.split("=", 1)

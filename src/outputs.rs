@@ -157,9 +157,14 @@ impl Shared {
                 "live: node /{}/{name} publishing {}/{name}/{{gas,stars,dark_matter,sfr,h2_fraction,stats}} over zenoh{}",
                 cfg.live.node_name,
                 cfg.live.topic_prefix,
-                if cfg.live.dds { " (not on DDS: DDS has the run's own node)" } else { "" }
+                if cfg.live.dds { " and DDS" } else { "" }
             ));
             runner.observers.push(Box::new(node));
+            if cfg.live.dds {
+                let node = crate::adapters::dds_node::start(cfg, Some(name), runner.commands())
+                    .map_err(std::io::Error::other)?;
+                runner.observers.push(Box::new(node));
+            }
         }
         let recording = crate::adapters::Recording::of(&cfg.output);
         #[cfg(feature = "mcap")]
@@ -305,7 +310,7 @@ fn live(
         ));
         runner.observers.push(Box::new(node));
         if cfg.live.dds {
-            let node = crate::adapters::dds_node::start(cfg, runner.commands())
+            let node = crate::adapters::dds_node::start(cfg, None, runner.commands())
                 .map_err(std::io::Error::other)?;
             notes.push(format!("live: also on DDS, domain {}", cfg.live.domain_id));
             runner.observers.push(Box::new(node));

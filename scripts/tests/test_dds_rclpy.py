@@ -93,3 +93,35 @@ wait $B
     changes = [row["param_changes"] for row in rows if row["param_changes"]]
     assert changes == ["feedback.efficiency=0.25"], changes
     assert float(rows[-1]["stars_formed"]) > 0 and float(rows[-1]["feedback_energy_erg"]) > 0
+
+
+def test_rclpy_sees_and_steers_a_variant(baryon, tmp_path):
+    """A branched run over DDS: the variant's node /baryon/fb publishes
+    /baryon/fb/sfr and /baryon/fb/dark_matter, and a parameter set through
+    /baryon/fb/set_parameters changes that variant only (its stats.csv; base's
+    has no change)."""
+    script = f"""
+set -e
+ip link set lo up
+ip link set lo multicast on
+ip route add 224.0.0.0/4 dev lo
+"{baryon}" run config/plummer.toml --quiet --dds --out "{tmp_path}" \\
+    --set ic.n=2000 --set time.end_myr=300 --set 'live.zenoh_listen=["tcp/127.0.0.1:7447"]' \\
+    --branch-at-myr 1 --variant fb:gravity.opening_angle=0.5 &
+B=$!
+timeout 90 "{sys.executable}" scripts/dds_peer.py --timeout 60 --node /baryon/fb --sfr /baryon/fb/sfr \\
+    --cloud /baryon/fb/dark_matter --set gravity.opening_angle=0.55 > "{tmp_path}/peer.json"
+wait $B
+"""
+    _need_netns()
+    r = subprocess.run(["unshare", "-n", "bash", "-c", script], cwd=ROOT, capture_output=True,
+                       text=True, timeout=180)
+    assert r.returncode == 0, r.stderr[-3000:]
+    seen = json.loads((tmp_path / "peer.json").read_text())
+    assert len(seen["sfr"]) >= 3 and seen["cloud_width"] and seen["cloud_width"][-1] == 2000
+    assert seen["results"] == [["gravity.opening_angle", "0.55", True, ""]]
+
+    def changes(d):
+        return [row["param_changes"] for row in csv.DictReader(open(d / "stats.csv")) if row["param_changes"]]
+    assert changes(tmp_path / "fb") == ["gravity.opening_angle=0.55"]
+    assert changes(tmp_path / "base") == []

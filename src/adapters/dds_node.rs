@@ -24,7 +24,8 @@ fn qos() -> QosProfile {
 
 struct DdsSender {
     _node: Node,
-    clock: Publisher<Clock>,
+    /// `/clock` (the run's node only; a variant's has none).
+    clock: Option<Publisher<Clock>>,
     stats: Publisher<GalaxyStats>,
     sfr: Publisher<Float64>,
     h2: Publisher<Float64>,
@@ -60,19 +61,41 @@ fn publisher<M: serde::Serialize>(
 
 /// Creates the DDS participant, the node with its parameter services (spun on
 /// their own thread) and the writers, then starts the sender thread; all of
-/// them run below the simulation ([`super::priority`]).
-pub fn start(scene: &Config, commands: mpsc::Sender<Change>) -> Result<LiveNode, LiveError> {
-    super::priority::in_background(|| start_here(scene, commands))
+/// them run below the simulation ([`super::priority`]). `variant` `None`:
+/// the run's node `/<node_name>` with `/clock`; else a variant's node
+/// `/<node_name>/<variant>`, its topics under `<topic_prefix>/<variant>`.
+pub fn start(
+    scene: &Config,
+    variant: Option<&str>,
+    commands: mpsc::Sender<Change>,
+) -> Result<LiveNode, LiveError> {
+    super::priority::in_background(|| start_here(scene, variant, commands))
 }
 
-fn start_here(scene: &Config, commands: mpsc::Sender<Change>) -> Result<LiveNode, LiveError> {
+fn start_here(
+    scene: &Config,
+    variant: Option<&str>,
+    commands: mpsc::Sender<Change>,
+) -> Result<LiveNode, LiveError> {
     let cfg = &scene.live;
     let context = Context::with_options(ContextOptions::new().domain_id(cfg.domain_id))
         .map_err(|e| err("DDS participant", e))?;
     let armed = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let (namespace, base, prefix) = match variant {
+        None => (
+            "/".to_string(),
+            cfg.node_name.clone(),
+            cfg.topic_prefix.clone(),
+        ),
+        Some(v) => (
+            format!("/{}", cfg.node_name),
+            v.to_string(),
+            format!("{}/{v}", cfg.topic_prefix),
+        ),
+    };
     let mut node = context
         .new_node(
-            NodeName::new("/", &cfg.node_name).map_err(|e| LiveError::Config(e.to_string()))?,
+            NodeName::new(&namespace, &base).map_err(|e| LiveError::Config(e.to_string()))?,
             node_options(scene, commands, armed.clone()),
         )
         .map_err(|e| err("DDS node", e))?;
@@ -86,9 +109,12 @@ fn start_here(scene: &Config, commands: mpsc::Sender<Change>) -> Result<LiveNode
             }
         })
         .expect("spawn the DDS spinner thread");
-    let p = &cfg.topic_prefix;
+    let p = &prefix;
     let sender = DdsSender {
-        clock: publisher(&mut node, p, 0)?,
+        clock: match variant {
+            None => Some(publisher(&mut node, p, 0)?),
+            Some(_) => None,
+        },
         stats: publisher(&mut node, p, 1)?,
         sfr: publisher(&mut node, p, 2)?,
         h2: publisher(&mut node, p, 3)?,
@@ -114,7 +140,9 @@ impl Transport for DdsSender {
                 tracing::warn!("DDS publish of {what} failed");
             }
         };
-        warn("clock", self.clock.publish(Clock { clock: stamp }).is_ok());
+        if let Some(clock) = &self.clock {
+            warn("clock", clock.publish(Clock { clock: stamp }).is_ok());
+        }
         warn("stats", self.stats.publish(s.stats.clone()).is_ok());
         warn(
             "sfr",
