@@ -232,7 +232,8 @@ pub struct LiveConfig {
     pub zenoh_listen: Vec<String>,
     /// Endpoints to connect to (a `zenohd` router in client mode; default none).
     pub zenoh_connect: Vec<String>,
-    /// ROS domain id, the first chunk of every key expression (default 0), in [0, 232].
+    /// ROS domain id, the first chunk of every key expression (default `ROS_DOMAIN_ID`
+    /// from the environment, else 0), in [0, 232].
     pub domain_id: u16,
     /// Node name (default `baryon`).
     pub node_name: String,
@@ -852,6 +853,7 @@ impl Config {
         for o in overrides {
             apply_override(&mut table, o)?;
         }
+        Self::domain_from_environment(&mut table, std::env::var("ROS_DOMAIN_ID").ok().as_deref())?;
         let cfg: Config =
             serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
                 let key = e.path().to_string();
@@ -866,6 +868,35 @@ impl Config {
             })?;
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// `live.domain_id` from `ROS_DOMAIN_ID` (as every ROS 2 node takes it) where
+    /// neither the file nor an override sets it; an empty variable is unset.
+    fn domain_from_environment(
+        table: &mut toml::Table,
+        env: Option<&str>,
+    ) -> Result<(), ConfigError> {
+        let Some(text) = env.map(str::trim).filter(|t| !t.is_empty()) else {
+            return Ok(());
+        };
+        let live = table
+            .entry("live")
+            .or_insert_with(|| toml::Value::Table(Default::default()));
+        let Some(live) = live.as_table_mut() else {
+            return Ok(());
+        };
+        if live.contains_key("domain_id") {
+            return Ok(());
+        }
+        let id: u16 = text.parse().ok().filter(|&d| d <= 232).ok_or_else(|| {
+            invalid(
+                "ROS_DOMAIN_ID (environment)",
+                text,
+                "an integer in [0, 232]",
+            )
+        })?;
+        live.insert("domain_id".into(), toml::Value::Integer(id.into()));
+        Ok(())
     }
 
     /// Checks every value against its allowed range, section by section, then

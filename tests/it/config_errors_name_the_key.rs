@@ -128,3 +128,45 @@ fn cli_exits_2_on_a_bad_config_and_writes_nothing() {
     );
     assert!(!out.exists(), "nothing may be written for a refused config");
 }
+
+/// `ROS_DOMAIN_ID` sets `live.domain_id` as for every ROS 2 node, unless the
+/// scene or `--set` gives one; a value ROS 2 cannot use is refused naming
+/// the variable. Read back from the run's resolved config.toml.
+#[test]
+fn ros_domain_id_comes_from_the_environment() {
+    let _turn = crate::common::children();
+    let out = std::env::temp_dir().join(format!("baryon-domain-{}", std::process::id()));
+    let run = |env: &str, extra: &[&str]| {
+        let _ = std::fs::remove_dir_all(&out);
+        let o = Command::new(env!("CARGO_BIN_EXE_baryon"))
+            .args(["run", "config/plummer.toml", "--quiet", "--set", "ic.n=200"])
+            .args(["--set", "time.end_myr=0.5", "--set", "live.enabled=false"])
+            .args(extra)
+            .arg("--out")
+            .arg(&out)
+            .env("ROS_DOMAIN_ID", env)
+            .output()
+            .unwrap();
+        let cfg = std::fs::read_to_string(out.join("config.toml")).ok();
+        let id = cfg.and_then(|c| {
+            baryon::config::Config::from_toml(&c, &[])
+                .ok()
+                .map(|c| c.live.domain_id)
+        });
+        (
+            o.status.code(),
+            id,
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    assert_eq!(run("7", &[]).1, Some(7));
+    assert_eq!(run("", &[]).1, Some(0));
+    assert_eq!(run("7", &["--set", "live.domain_id=3"]).1, Some(3));
+    let (code, id, stderr) = run("300", &[]);
+    assert_eq!((code, id), (Some(2), None));
+    assert!(
+        stderr.contains("ROS_DOMAIN_ID") && stderr.contains("[0, 232]"),
+        "{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
