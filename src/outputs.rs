@@ -154,9 +154,9 @@ impl Shared {
                 .node(Some(name), cfg, runner.commands())
                 .map_err(std::io::Error::other)?;
             notes.push(format!(
-                "live: node /{}/{name} publishing {}/{name}/{{gas,stars,dark_matter,sfr,h2_fraction,stats}} over zenoh{}",
-                cfg.live.node_name,
-                cfg.live.topic_prefix,
+                "live: node {}/{name} publishing {}/{name}/{{gas,stars,dark_matter,sfr,h2_fraction,stats}} over zenoh{}",
+                cfg.live.node_fqn(),
+                cfg.live.prefix(),
                 if cfg.live.dds { " and DDS" } else { "" }
             ));
             runner.observers.push(Box::new(node));
@@ -298,10 +298,10 @@ fn live(
             .map_err(std::io::Error::other)?;
         shared.zenoh = Some(hub);
         notes.push(format!(
-            "live: node /{} publishing {}/{{gas,stars,dark_matter,sfr,h2_fraction,stats}} and /clock, serving /{}/branch, over zenoh ({} {})",
-            cfg.live.node_name,
-            cfg.live.topic_prefix,
-            cfg.live.node_name,
+            "live: node {} publishing {}/{{gas,stars,dark_matter,sfr,h2_fraction,stats}} and /clock, serving {}/branch, over zenoh ({} {})",
+            cfg.live.node_fqn(),
+            cfg.live.prefix(),
+            cfg.live.node_fqn(),
             cfg.live.zenoh_mode.name(),
             match cfg.live.zenoh_mode {
                 ZenohMode::Peer => cfg.live.zenoh_listen.join(", "),

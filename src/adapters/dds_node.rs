@@ -62,8 +62,8 @@ fn publisher<M: serde::Serialize>(
 /// Creates the DDS participant, the node with its parameter services (spun on
 /// their own thread) and the writers, then starts the sender thread; all of
 /// them run below the simulation ([`super::priority`]). `variant` `None`:
-/// the run's node `/<node_name>` with `/clock`; else a variant's node
-/// `/<node_name>/<variant>`, its topics under `<topic_prefix>/<variant>`.
+/// the run's node with `/clock`; else a variant's node `<node>/<variant>`
+/// ([`crate::config::LiveConfig::node_of`]).
 pub fn start(
     scene: &Config,
     variant: Option<&str>,
@@ -81,18 +81,7 @@ fn start_here(
     let context = Context::with_options(ContextOptions::new().domain_id(cfg.domain_id))
         .map_err(|e| err("DDS participant", e))?;
     let armed = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let (namespace, base, prefix) = match variant {
-        None => (
-            "/".to_string(),
-            cfg.node_name.clone(),
-            cfg.topic_prefix.clone(),
-        ),
-        Some(v) => (
-            format!("/{}", cfg.node_name),
-            v.to_string(),
-            format!("{}/{v}", cfg.topic_prefix),
-        ),
-    };
+    let (namespace, base, prefix) = cfg.node_of(variant);
     let mut node = context
         .new_node(
             NodeName::new(&namespace, &base).map_err(|e| LiveError::Config(e.to_string()))?,

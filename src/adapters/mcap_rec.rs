@@ -120,7 +120,7 @@ impl McapRecording {
             shared: std::sync::Arc::downgrade(&shared),
             first: Some(shared),
             sources: 0,
-            prefix: live.topic_prefix.clone(),
+            prefix: live.prefix(),
         })
     }
 
@@ -232,7 +232,7 @@ impl McapWriter {
                 .map_or(0, |d| d.as_nanos() as u64),
             clock_myr_per_second: live.clock_myr_per_second,
             frame_id: live.frame_id.clone(),
-            comparison: (format!("{}/comparison", live.topic_prefix), None),
+            comparison: (format!("{}/comparison", live.prefix()), None),
         })
     }
 

@@ -213,8 +213,8 @@ impl RawPublisher {
     /// Opens the session and declares the node.
     pub fn open(cfg: &LiveConfig) -> Result<Self, LiveError> {
         let context = open_context(&joined(cfg).0)?;
-        let node_name =
-            NodeName::new("/", &cfg.node_name).map_err(|e| LiveError::Config(e.to_string()))?;
+        let node_name = NodeName::new(&cfg.namespace, &cfg.node_name)
+            .map_err(|e| LiveError::Config(e.to_string()))?;
         let node = context
             .new_node(
                 node_name,
@@ -223,7 +223,7 @@ impl RawPublisher {
                     .start_parameter_services(false),
             )
             .map_err(|e| LiveError::Declare {
-                what: format!("node /{}", cfg.node_name),
+                what: format!("node {}", cfg.node_fqn()),
                 reason: e.to_string(),
             })?;
         Ok(Self {
@@ -304,7 +304,7 @@ impl BranchService {
         cfg: &LiveConfig,
         calls: mpsc::Sender<BranchCall>,
     ) -> Result<Self, LiveError> {
-        let service = format!("/{}/branch", cfg.node_name);
+        let service = format!("{}/branch", cfg.node_fqn());
         let ty = "baryon_msgs/srv/Branch";
         let err = |reason: String| LiveError::Declare {
             what: format!("{service} ({ty})"),
@@ -473,18 +473,7 @@ impl ZenohHub {
         commands: mpsc::Sender<Change>,
     ) -> Result<LiveNode, LiveError> {
         let cfg = &scene.live;
-        let (namespace, base, prefix) = match variant {
-            None => (
-                "/".to_string(),
-                cfg.node_name.clone(),
-                cfg.topic_prefix.clone(),
-            ),
-            Some(v) => (
-                format!("/{}", cfg.node_name),
-                v.to_string(),
-                format!("{}/{v}", cfg.topic_prefix),
-            ),
-        };
+        let (namespace, base, prefix) = cfg.node_of(variant);
         let node_id = self.nodes;
         let calls = self.calls.clone();
         let context = self.context.clone();

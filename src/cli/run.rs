@@ -48,6 +48,41 @@ pub struct Args {
     /// run with one variant's overrides.
     #[arg(long = "variant", value_name = "SPEC")]
     variants: Vec<String>,
+    /// ROS 2 arguments, last on the line as for any ROS node (`ros2 launch`
+    /// passes them): `--ros-args -r __ns:=/NS -r __node:=NAME`.
+    #[arg(long = "ros-args", num_args = 0.., allow_hyphen_values = true, value_name = "ARG")]
+    ros_args: Vec<String>,
+}
+
+/// The `--set` overrides of ROS 2 arguments: `-r`/`--remap` of `__ns` and
+/// `__node` (`__name`); anything else is refused naming it.
+fn ros_remaps(args: &[String]) -> anyhow::Result<Vec<String>> {
+    let mut sets = Vec::new();
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--" => break,
+            "--ros-args" => {}
+            "-r" | "--remap" => {
+                let rule = it.next().ok_or_else(|| anyhow::anyhow!("--ros-args {a}: a remap FROM:=TO is missing"))?;
+                let (from, to) = rule
+                    .split_once(":=")
+                    .ok_or_else(|| anyhow::anyhow!("--ros-args {a} {rule}: expected FROM:=TO"))?;
+                let key = match from {
+                    "__ns" => "live.namespace",
+                    "__node" | "__name" => "live.node_name",
+                    _ => anyhow::bail!(
+                        "--ros-args {a} {rule}: baryon takes the remaps of __ns and __node; its topics move with them (live.topic_prefix sets them apart)"
+                    ),
+                };
+                sets.push(format!("{key}={to:?}"));
+            }
+            other => anyhow::bail!(
+                "--ros-args {other}: baryon takes -r __ns:=/NS and -r __node:=NAME (parameters are set with --set or over set_parameters)"
+            ),
+        }
+    }
+    Ok(sets)
 }
 
 /// The progress bar on a terminal; off one (a batch job, a pipe, a launch
@@ -100,7 +135,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rerun_connect,
         branch_at_myr,
         variants,
+        ros_args,
     } = args;
+    set.extend(ros_remaps(&ros_args)?);
     if dds {
         set.push("live.dds=true".into());
     }

@@ -235,9 +235,13 @@ pub struct LiveConfig {
     /// ROS domain id, the first chunk of every key expression (default `ROS_DOMAIN_ID`
     /// from the environment, else 0), in [0, 232].
     pub domain_id: u16,
-    /// Node name (default `baryon`).
+    /// Node name (default `baryon`; `--ros-args -r __node:=NAME` sets it).
     pub node_name: String,
-    /// Prefix of the topics (default `/baryon`: `/baryon/gas`, `/baryon/sfr`, ...).
+    /// Namespace of the node (default `/`; `--ros-args -r __ns:=/NS` sets it).
+    pub namespace: String,
+    /// Prefix of the topics: `~` (default) the node's full name (`/baryon/gas`,
+    /// `/NS/baryon/gas` in a namespace), a relative name under the namespace,
+    /// or an absolute one as it is.
     pub topic_prefix: String,
     /// Publish every this many steps (default 1).
     pub publish_every: u64,
@@ -261,7 +265,8 @@ impl Default for LiveConfig {
             zenoh_connect: vec![],
             domain_id: 0,
             node_name: "baryon".into(),
-            topic_prefix: "/baryon".into(),
+            namespace: "/".into(),
+            topic_prefix: "~".into(),
             publish_every: 1,
             publish_every_myr: 0.0,
             cloud_max_points: 50_000,
@@ -660,8 +665,76 @@ impl LiveConfig {
             hi as usize,
         )?;
         number_in("live.publish_every_myr", self.publish_every_myr, 0.0, 1e5)?;
+        let token = |t: &str| {
+            let mut c = t.chars();
+            c.next()
+                .is_some_and(|f| f.is_ascii_alphabetic() || f == '_')
+                && c.all(|x| x.is_ascii_alphanumeric() || x == '_')
+        };
+        let path = |p: &str| p.split('/').all(token);
+        check(
+            token(&self.node_name),
+            "live.node_name",
+            &self.node_name,
+            "a ROS name: a letter or _, then letters, digits or _",
+        )?;
+        check(
+            self.namespace == "/" || self.namespace.strip_prefix('/').is_some_and(|n| path(n)),
+            "live.namespace",
+            &self.namespace,
+            "/ or an absolute ROS namespace such as /lab/run1",
+        )?;
+        check(
+            self.topic_prefix == "~"
+                || path(
+                    self.topic_prefix
+                        .strip_prefix('/')
+                        .unwrap_or(&self.topic_prefix),
+                ),
+            "live.topic_prefix",
+            &self.topic_prefix,
+            "~ (the node's full name), or a relative or absolute ROS name",
+        )?;
         Ok(())
     }
+
+    /// The node's full name, e.g. `/baryon` or `/lab/baryon`.
+    pub fn node_fqn(&self) -> String {
+        join_ros(&self.namespace, &self.node_name)
+    }
+
+    /// The resolved prefix of the topics (`~` the node's full name, a
+    /// relative one under the namespace).
+    pub fn prefix(&self) -> String {
+        match self.topic_prefix.as_str() {
+            "~" => self.node_fqn(),
+            p if p.starts_with('/') => p.to_string(),
+            p => join_ros(&self.namespace, p),
+        }
+    }
+
+    /// The node of the run itself (`variant` `None`) or of one variant of a
+    /// branched run: its namespace, its name and its topics' prefix (a
+    /// variant's node is `<node>/<variant>`, its topics under `<prefix>/<variant>`).
+    pub fn node_of(&self, variant: Option<&str>) -> (String, String, String) {
+        match variant {
+            None => (
+                self.namespace.clone(),
+                self.node_name.clone(),
+                self.prefix(),
+            ),
+            Some(v) => (
+                self.node_fqn(),
+                v.to_string(),
+                format!("{}/{v}", self.prefix()),
+            ),
+        }
+    }
+}
+
+/// `ns` and `name` joined as ROS names are (`/` + `a` = `/a`, `/x` + `a` = `/x/a`).
+fn join_ros(ns: &str, name: &str) -> String {
+    format!("{}/{name}", ns.trim_end_matches('/'))
 }
 
 impl StarFormationConfig {
