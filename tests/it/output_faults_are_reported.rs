@@ -10,7 +10,11 @@ use std::process::Command;
 fn tmp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("baryon-faults-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
+    // Process ids come round again: what an earlier run left here goes.
+    let p = d.join(name);
+    let _ = std::fs::remove_file(&p);
+    let _ = std::fs::remove_dir_all(&p);
+    p
 }
 
 const ARGS: [&str; 10] = [
