@@ -126,17 +126,21 @@ def test_branch_service_forks_the_live_run(baryon, tmp_path):
         for _s, c, m in make_reader(f).iter_messages():
             recorded.setdefault(c.topic, []).append(m.data)
     topics = set(recorded)
+
+    def decode(data, ty):
+        return ts.deserialize_cdr(bytes(data), ty)
     for v in ["", "/fb", "/no_h2"]:
         for t in ["gas", "stats", "sfr", "h2_fraction"]:
             assert f"/baryon{v}/{t}" in topics, (v, t, topics)
-    assert "/baryon/fb/parameter_changes" in topics
+    events = [(e.node, p.name, p.value.double_value)
+              for e in (decode(d, "rcl_interfaces/msg/ParameterEvent") for d in recorded["/parameter_events"])
+              for p in e.changed_parameters if p.name != "run.paused"]
+    assert events == [("/baryon/fb", "gravity.opening_angle", 0.5)], events
 
     # The comparison: one row per variant at the first step at or after each
     # Myr after the fork, the same numbers as each variant's own stats topic
     # then (recorded at every step), on /baryon/comparison, in the MCAP and
     # in comparison.csv.
-    def decode(data, ty):
-        return ts.deserialize_cdr(bytes(data), ty)
     compared = [decode(d, "baryon_msgs/msg/BranchComparison") for d in recorded["/baryon/comparison"]]
     assert len(compared) >= 10 and [list(r.variant) for r in compared] == [["base", "fb", "no_h2"]] * len(compared)
     assert [r.t_myr for r in compared] == sorted(set(r.t_myr for r in compared))

@@ -25,6 +25,7 @@ STANDARD = [
     "sensor_msgs/msg/PointField",
     "sensor_msgs/msg/PointCloud2",
     "rosgraph_msgs/msg/Clock",
+    "rcl_interfaces/msg/ParameterEvent",
 ]
 
 
@@ -96,7 +97,7 @@ def test_cdr_bytes_match_rosbags(baryon):
     assert set(samples) == {
         "std_msgs/msg/Float64", "rosgraph_msgs/msg/Clock",
         "sensor_msgs/msg/PointCloud2", "baryon_msgs/msg/GalaxyStats",
-        "baryon_msgs/msg/BranchComparison",
+        "baryon_msgs/msg/BranchComparison", "rcl_interfaces/msg/ParameterEvent",
     }
     for name, hexbytes in samples.items():
         raw = bytes.fromhex(hexbytes)

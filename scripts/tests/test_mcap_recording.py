@@ -22,7 +22,7 @@ from conftest import ROOT, cloud_records  # noqa: E402
 from collections import Counter  # noqa: E402
 
 TOPICS = {"/clock", "/baryon/stats", "/baryon/sfr", "/baryon/h2_fraction",
-          "/baryon/gas", "/baryon/stars", "/baryon/dark_matter", "/baryon/parameter_changes"}
+          "/baryon/gas", "/baryon/stars", "/baryon/dark_matter"}
 
 
 def record(baryon, out):

@@ -77,6 +77,9 @@ def test_set_parameters_over_zenoh(baryon, tmp_path):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     with open(tmp_path / "run.mcap", "rb") as f:
-        texts = [m.data for _s, c, _m, m in make_reader(f, decoder_factories=[DecoderFactory()])
-                 .iter_decoded_messages(topics=["/baryon/parameter_changes"])]
-    assert texts == ["gravity.opening_angle=0.5", "live.publish_every=2"]
+        recorded = [m for _s, c, _m, m in make_reader(f, decoder_factories=[DecoderFactory()])
+                    .iter_decoded_messages(topics=["/parameter_events"])]
+    # Recorded as published live: rcl_interfaces/msg/ParameterEvent naming the node.
+    assert [(m.node, p.name, p.value.type, p.value.double_value or p.value.integer_value)
+            for m in recorded for p in m.changed_parameters] == \
+        [("/baryon", "gravity.opening_angle", 3, 0.5), ("/baryon", "live.publish_every", 2, 2)]

@@ -8,7 +8,7 @@
 //! channel: a recording must be complete, so a slow disk slows the run (back
 //! pressure) rather than losing messages.
 
-use crate::interfaces::messages::{RosMessage, StringMsg};
+use crate::interfaces::messages::RosMessage;
 use crate::interfaces::{mcap_schema, type_hash};
 use crate::observe::{Frame, Observer};
 use crate::snapshot::{topic_name, Snapshot, TOPICS};
@@ -29,7 +29,12 @@ struct McapWriter {
     /// branched run (0, the run itself, on the scene's topics).
     channels: BTreeMap<(usize, &'static str), u16>,
     sequence: u32,
-    last_time: u64,
+    /// Log time of each source's last snapshot [ns].
+    last_time: BTreeMap<usize, u64>,
+    /// Each source's node, by its full name.
+    nodes: BTreeMap<usize, String>,
+    /// The `/parameter_events` channel, once declared.
+    events: Option<u16>,
     /// Wall-clock time of the recording's start [ns since the Unix epoch]: the
     /// log times are this plus the simulated time at the clock scale.
     epoch_ns: u64,
@@ -42,10 +47,12 @@ struct McapWriter {
 /// What the writer thread is asked to write.
 enum Job {
     /// Declare the channels of a source under a topic prefix (`/baryon`,
-    /// `/baryon/<variant>`); `clock`: also `/clock` (one source has it).
-    Source(usize, String, bool),
+    /// `/baryon/<variant>`), its node's full name; `clock`: also `/clock`
+    /// (one source has it).
+    Source(usize, String, String, bool),
     Snapshot(usize, std::sync::Arc<Snapshot>),
-    Parameter(usize, String),
+    /// A parameter change of a source, at the time of its last snapshot.
+    Parameter(usize, crate::params::Change),
     /// A `baryon_msgs/msg/BranchComparison` (CDR) at a simulated time [Myr].
     Comparison(f64, Vec<u8>),
     /// Close the open chunk and flush the file (at a checkpoint).
@@ -64,7 +71,7 @@ pub struct McapRecording {
     shared: std::sync::Weak<Shared>,
     first: Option<std::sync::Arc<Shared>>,
     sources: usize,
-    prefix: String,
+    live: crate::config::LiveConfig,
 }
 
 /// Records one run (or one variant of a branched run) to MCAP, as an observer.
@@ -85,11 +92,6 @@ pub fn recorded_topics(prefix: &str, clock: bool) -> Vec<(&'static str, String, 
         .iter()
         .filter(|(key, _, _)| clock || *key != "clock")
         .map(|&(key, name, ty)| (key, topic_name(prefix, name), ty))
-        .chain([(
-            "parameter_changes",
-            format!("{prefix}/parameter_changes"),
-            StringMsg::TYPE,
-        )])
         .collect()
 }
 
@@ -103,9 +105,9 @@ impl McapRecording {
             .spawn(move || {
                 for job in rx {
                     match job {
-                        Job::Source(k, prefix, clock) => w.source(k, &prefix, clock)?,
+                        Job::Source(k, prefix, node, clock) => w.source(k, &prefix, node, clock)?,
                         Job::Snapshot(k, s) => w.record(k, &s)?,
-                        Job::Parameter(k, text) => w.parameter(k, &text)?,
+                        Job::Parameter(k, change) => w.parameter(k, &change)?,
                         Job::Comparison(t, cdr) => w.comparison(t, &cdr)?,
                         Job::Flush => w.flush()?,
                     }
@@ -120,7 +122,7 @@ impl McapRecording {
             shared: std::sync::Arc::downgrade(&shared),
             first: Some(shared),
             sources: 0,
-            prefix: live.prefix(),
+            live: live.clone(),
         })
     }
 
@@ -153,16 +155,14 @@ impl McapRecording {
         };
         let source = self.sources;
         self.sources += 1;
-        let prefix = match variant {
-            None => self.prefix.clone(),
-            Some(v) => format!("{}/{v}", self.prefix),
-        };
+        let (ns, name, prefix) = self.live.node_of(variant);
+        let node = format!("{}/{name}", ns.trim_end_matches('/'));
         let mut r = McapRecorder {
             shared: Some(shared),
             source,
             clock: super::RecordClock::new(recording),
         };
-        r.send(Job::Source(source, prefix, variant.is_none()))?;
+        r.send(Job::Source(source, prefix, node, variant.is_none()))?;
         Ok(r)
     }
 }
@@ -226,7 +226,9 @@ impl McapWriter {
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
             sequence: 0,
-            last_time: 0,
+            last_time: BTreeMap::new(),
+            nodes: BTreeMap::new(),
+            events: None,
             epoch_ns: std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0, |d| d.as_nanos() as u64),
@@ -261,7 +263,8 @@ impl McapWriter {
     }
 
     /// Declares the channels of source `k` under `prefix`.
-    fn source(&mut self, k: usize, prefix: &str, clock: bool) -> std::io::Result<()> {
+    fn source(&mut self, k: usize, prefix: &str, node: String, clock: bool) -> std::io::Result<()> {
+        self.nodes.insert(k, node);
         for (key, topic, ty) in recorded_topics(prefix, clock) {
             let cid = self.channel(&topic, ty)?;
             self.channels.insert((k, key), cid);
@@ -322,7 +325,7 @@ impl McapWriter {
     fn record(&mut self, k: usize, s: &Snapshot) -> std::io::Result<()> {
         let stamp = s.stamp(self.clock_myr_per_second);
         let t = self.epoch_ns + stamp.sec as u64 * 1_000_000_000 + stamp.nanosec as u64;
-        self.last_time = t;
+        self.last_time.insert(k, t);
         for ((key, _, _), bytes) in TOPICS.iter().zip(s.encode(stamp, &self.frame_id)) {
             // A stats-only snapshot has no cloud bytes: nothing is recorded for them.
             if !bytes.is_empty() {
@@ -332,10 +335,41 @@ impl McapWriter {
         Ok(())
     }
 
-    /// Records a parameter change of source `k` at the time of the last snapshot.
-    fn parameter(&mut self, k: usize, text: &str) -> std::io::Result<()> {
-        let msg = StringMsg { data: text.into() };
-        self.write(k, "parameter_changes", self.last_time, &msg.to_cdr())
+    /// Records a parameter change of source `k` on `/parameter_events`, as
+    /// the node publishes it live (an `rcl_interfaces/msg/ParameterEvent`
+    /// naming the node), at the time of the source's last snapshot.
+    fn parameter(&mut self, k: usize, c: &crate::params::Change) -> std::io::Result<()> {
+        use crate::interfaces::messages::{Parameter, ParameterEvent, ParameterValue, Time};
+        use crate::params::Value;
+        let cid = match self.events {
+            Some(c) => c,
+            None => {
+                let c = self.channel("/parameter_events", ParameterEvent::TYPE)?;
+                self.events = Some(c);
+                c
+            }
+        };
+        let mut value = ParameterValue::default();
+        match c.value {
+            Value::Bool(b) => (value.kind, value.bool_value) = (1, b),
+            Value::Integer(i) => (value.kind, value.integer_value) = (2, i),
+            Value::Double(x) => (value.kind, value.double_value) = (3, x),
+        }
+        let t = self.last_time.get(&k).copied().unwrap_or(self.epoch_ns);
+        let since = t.saturating_sub(self.epoch_ns);
+        let msg = ParameterEvent {
+            stamp: Time {
+                sec: (since / 1_000_000_000) as i32,
+                nanosec: (since % 1_000_000_000) as u32,
+            },
+            node: self.nodes.get(&k).cloned().unwrap_or_default(),
+            changed_parameters: vec![Parameter {
+                name: c.name.clone(),
+                value,
+            }],
+            ..Default::default()
+        };
+        self.put(cid, t, &msg.to_cdr())
     }
 
     /// Writes the summary and closes the file.
@@ -361,10 +395,7 @@ impl Observer for McapRecorder {
     }
 
     fn on_parameter(&mut self, c: &crate::params::Change) -> std::io::Result<()> {
-        self.send(Job::Parameter(
-            self.source,
-            format!("{}={}", c.name, c.value),
-        ))
+        self.send(Job::Parameter(self.source, c.clone()))
     }
 
     fn flush(&mut self) -> std::io::Result<()> {

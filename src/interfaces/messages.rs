@@ -271,6 +271,63 @@ impl RosMessage for GalaxyStats {
     const TYPE: &'static str = "baryon_msgs/msg/GalaxyStats";
 }
 
+/// `rcl_interfaces/msg/ParameterValue`: one of its typed fields set, `kind` saying which.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ParameterValue {
+    /// 1 bool, 2 integer, 3 double (rcl_interfaces/msg/ParameterType).
+    pub kind: u8,
+    /// The value of a bool parameter.
+    pub bool_value: bool,
+    /// The value of an integer parameter.
+    pub integer_value: i64,
+    /// The value of a double parameter.
+    pub double_value: f64,
+    /// The value of a string parameter.
+    pub string_value: String,
+    /// The value of a byte-array parameter.
+    pub byte_array_value: Vec<u8>,
+    /// The value of a bool-array parameter.
+    pub bool_array_value: Vec<bool>,
+    /// The value of an integer-array parameter.
+    pub integer_array_value: Vec<i64>,
+    /// The value of a double-array parameter.
+    pub double_array_value: Vec<f64>,
+    /// The value of a string-array parameter.
+    pub string_array_value: Vec<String>,
+}
+
+impl RosMessage for ParameterValue {
+    const TYPE: &'static str = "rcl_interfaces/msg/ParameterValue";
+}
+
+/// `rcl_interfaces/msg/Parameter`: a name and its value.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Parameter {
+    /// Parameter name.
+    pub name: String,
+    /// Its value.
+    pub value: ParameterValue,
+}
+
+/// `rcl_interfaces/msg/ParameterEvent`: what `/parameter_events` carries.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ParameterEvent {
+    /// When it happened (baryon: the simulated time at the clock scale).
+    pub stamp: Time,
+    /// Full name of the node.
+    pub node: String,
+    /// Parameters declared.
+    pub new_parameters: Vec<Parameter>,
+    /// Parameters changed.
+    pub changed_parameters: Vec<Parameter>,
+    /// Parameters removed.
+    pub deleted_parameters: Vec<Parameter>,
+}
+
+impl RosMessage for ParameterEvent {
+    const TYPE: &'static str = "rcl_interfaces/msg/ParameterEvent";
+}
+
 /// `baryon_msgs/msg/BranchComparison`: one row per variant of a branched run.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct BranchComparison {
@@ -378,6 +435,26 @@ pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
             .to_cdr(),
         ),
         (
+            ParameterEvent::TYPE,
+            ParameterEvent {
+                stamp: Time {
+                    sec: 7,
+                    nanosec: 250_000_000,
+                },
+                node: "/baryon/fb".into(),
+                changed_parameters: vec![Parameter {
+                    name: "gravity.opening_angle".into(),
+                    value: ParameterValue {
+                        kind: 3,
+                        double_value: 0.5,
+                        ..Default::default()
+                    },
+                }],
+                ..Default::default()
+            }
+            .to_cdr(),
+        ),
+        (
             BranchComparison::TYPE,
             BranchComparison {
                 header: Header {
@@ -415,6 +492,9 @@ mod tests {
                 "rosgraph_msgs/msg/Clock" => Clock::from_cdr(&bytes).unwrap().to_cdr(),
                 "sensor_msgs/msg/PointCloud2" => PointCloud2::from_cdr(&bytes).unwrap().to_cdr(),
                 "baryon_msgs/msg/GalaxyStats" => GalaxyStats::from_cdr(&bytes).unwrap().to_cdr(),
+                "rcl_interfaces/msg/ParameterEvent" => {
+                    ParameterEvent::from_cdr(&bytes).unwrap().to_cdr()
+                }
                 "baryon_msgs/msg/BranchComparison" => {
                     BranchComparison::from_cdr(&bytes).unwrap().to_cdr()
                 }

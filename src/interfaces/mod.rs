@@ -52,6 +52,18 @@ pub const DEFINITIONS: &[MsgDef] = &[
         text: "builtin_interfaces/Time clock\n",
     },
     MsgDef {
+        name: "rcl_interfaces/msg/ParameterValue",
+        text: "uint8 type\nbool bool_value\nint64 integer_value\nfloat64 double_value\nstring string_value\nbyte[] byte_array_value\nbool[] bool_array_value\nint64[] integer_array_value\nfloat64[] double_array_value\nstring[] string_array_value\n",
+    },
+    MsgDef {
+        name: "rcl_interfaces/msg/Parameter",
+        text: "string name\nParameterValue value\n",
+    },
+    MsgDef {
+        name: "rcl_interfaces/msg/ParameterEvent",
+        text: "builtin_interfaces/Time stamp\nstring node\nParameter[] new_parameters\nParameter[] changed_parameters\nParameter[] deleted_parameters\n",
+    },
+    MsgDef {
         name: "baryon_msgs/msg/GalaxyStats",
         text: include_str!("../../msgs/GalaxyStats.msg"),
     },
