@@ -679,7 +679,7 @@ impl LiveConfig {
             "a ROS name: a letter or _, then letters, digits or _",
         )?;
         check(
-            self.namespace == "/" || self.namespace.strip_prefix('/').is_some_and(|n| path(n)),
+            self.namespace == "/" || self.namespace.strip_prefix('/').is_some_and(&path),
             "live.namespace",
             &self.namespace,
             "/ or an absolute ROS namespace such as /lab/run1",
