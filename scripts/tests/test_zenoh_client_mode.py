@@ -73,3 +73,45 @@ def test_peer_joins_a_router_on_its_listen_endpoint(baryon, tmp_path):
         {k: len(v) for k, v in got.items()}
     changes = [r for r in open(tmp_path / "second" / "stats.csv") if "live.publish_every=2" in r]
     assert changes
+
+
+def test_zenoh_config_file_and_rmw_zenoh_variables(baryon, tmp_path):
+    """A standard Zenoh JSON5 file (`--zenoh-config`, or ZENOH_SESSION_CONFIG_URI
+    as rmw_zenoh reads it) sets the session, and ZENOH_CONFIG_OVERRIDE's
+    `key=value` entries apply on top: a client on the endpoint they name
+    receives the topics (the scene's own listen endpoint is not used)."""
+    import json
+    import os
+    from baryon_ros import zenoh_client
+    e1, e2 = free_endpoint(), free_endpoint()
+    conf = tmp_path / "session.json5"
+    conf.write_text(json.dumps({"mode": "peer", "listen": {"endpoints": [e1]},
+                                "scouting": {"multicast": {"enabled": False}}}))
+    ts = typestore()
+    for how, endpoint, env, extra in [
+            ("file", e1, {}, ["--zenoh-config", str(conf)]),
+            ("uri+override", e2, {"ZENOH_SESSION_CONFIG_URI": str(conf),
+                                  "ZENOH_CONFIG_OVERRIDE": f'listen/endpoints=["{e2}"]'}, [])]:
+        got = []
+        os.environ.update(env)
+        try:
+            node = Node([baryon, "run", "config/plummer.toml", "--quiet", "--out", str(tmp_path / how),
+                         "--set", "ic.n=1000", "--set", "time.end_myr=400", *extra])
+        finally:
+            for k in env:
+                del os.environ[k]
+        try:
+            session = zenoh_client(endpoint)
+            sub = session.declare_subscriber("0/baryon/sfr/**", lambda s: got.append(
+                ts.deserialize_cdr(s.payload.to_bytes(), "std_msgs/msg/Float64").data))
+            node.wait()
+            sub.undeclare()
+            session.close()
+        finally:
+            node.kill()
+        assert len(got) >= 10, (how, len(got))
+    import subprocess
+    r = subprocess.run([baryon, "run", "config/plummer.toml", "--quiet", "--out", str(tmp_path / "bad"),
+                        "--zenoh-config", str(tmp_path / "missing.json5")], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode != 0 and "missing.json5" in r.stderr, r.stderr

@@ -34,24 +34,65 @@ pub const QOS_RELIABLE_KEEP_LAST_10: &str = "::,10:,:,:,,";
 /// node's own entities (parameter services), so they never collide.
 const FIRST_TOPIC_ENTITY_ID: u64 = 1000;
 
-/// The Zenoh session configuration of a `[live]` section: peer or client mode,
-/// its endpoints, multicast scouting off (nothing leaves the configured endpoints).
+/// The configuration file of the session: `live.zenoh_config`, else
+/// `ZENOH_SESSION_CONFIG_URI` (as rmw_zenoh reads it).
+fn config_file(cfg: &LiveConfig) -> Option<String> {
+    cfg.zenoh_config.clone().or_else(|| {
+        std::env::var("ZENOH_SESSION_CONFIG_URI")
+            .ok()
+            .filter(|s| !s.trim().is_empty())
+    })
+}
+
+/// The Zenoh session configuration of a `[live]` section: a standard JSON5
+/// file when one is given ([`config_file`]; multicast scouting off unless it
+/// mentions it), else peer or client mode on its endpoints with multicast
+/// scouting off (nothing leaves the configured endpoints); then the
+/// `key=value;...` entries of `ZENOH_CONFIG_OVERRIDE`, as rmw_zenoh applies them.
 pub fn zenoh_config(cfg: &LiveConfig) -> Result<zenoh::Config, LiveError> {
-    let mut c = zenoh::Config::default();
-    let list = |v: &[String]| {
-        let quoted: Vec<String> = v.iter().map(|e| format!("\"{e}\"")).collect();
-        format!("[{}]", quoted.join(", "))
-    };
     let set = |c: &mut zenoh::Config, k: &str, v: &str| {
         c.insert_json5(k, v)
             .map_err(|e| LiveError::Config(format!("{k} = {v}: {e}")))
     };
-    set(&mut c, "mode", &format!("\"{}\"", cfg.zenoh_mode.name()))?;
-    if cfg.zenoh_mode == crate::config::ZenohMode::Peer {
-        set(&mut c, "listen/endpoints", &list(&cfg.zenoh_listen))?;
+    let mut c = match config_file(cfg) {
+        Some(path) => {
+            let text = std::fs::read_to_string(&path).map_err(|e| {
+                LiveError::Config(format!("reading the Zenoh configuration {path}: {e}"))
+            })?;
+            let mut c = zenoh::Config::from_file(&path)
+                .map_err(|e| LiveError::Config(format!("the Zenoh configuration {path}: {e}")))?;
+            if !text.contains("multicast") {
+                set(&mut c, "scouting/multicast/enabled", "false")?;
+            }
+            c
+        }
+        None => {
+            let mut c = zenoh::Config::default();
+            let list = |v: &[String]| {
+                let quoted: Vec<String> = v.iter().map(|e| format!("\"{e}\"")).collect();
+                format!("[{}]", quoted.join(", "))
+            };
+            set(&mut c, "mode", &format!("\"{}\"", cfg.zenoh_mode.name()))?;
+            if cfg.zenoh_mode == crate::config::ZenohMode::Peer {
+                set(&mut c, "listen/endpoints", &list(&cfg.zenoh_listen))?;
+            }
+            set(&mut c, "connect/endpoints", &list(&cfg.zenoh_connect))?;
+            set(&mut c, "scouting/multicast/enabled", "false")?;
+            c
+        }
+    };
+    if let Ok(overrides) = std::env::var("ZENOH_CONFIG_OVERRIDE") {
+        for entry in overrides
+            .split(';')
+            .map(str::trim)
+            .filter(|e| !e.is_empty())
+        {
+            let (k, v) = entry.split_once('=').ok_or_else(|| {
+                LiveError::Config(format!("ZENOH_CONFIG_OVERRIDE: `{entry}` is not key=value"))
+            })?;
+            set(&mut c, k.trim(), v.trim())?;
+        }
     }
-    set(&mut c, "connect/endpoints", &list(&cfg.zenoh_connect))?;
-    set(&mut c, "scouting/multicast/enabled", "false")?;
     Ok(c)
 }
 
@@ -78,6 +119,9 @@ fn listened(endpoint: &str) -> bool {
 /// the same host. Returns the note saying so, if it did.
 pub fn joined(cfg: &LiveConfig) -> (LiveConfig, Option<String>) {
     let first = cfg.zenoh_listen.first().cloned();
+    if config_file(cfg).is_some() {
+        return (cfg.clone(), None);
+    }
     match first {
         Some(e) if cfg.zenoh_mode == crate::config::ZenohMode::Peer && listened(&e) => {
             let host = e

@@ -35,6 +35,10 @@ pub struct Args {
     /// Also publish over DDS (same as --set live.dds=true).
     #[arg(long)]
     dds: bool,
+    /// A standard Zenoh JSON5 configuration for the live session (same as
+    /// --set live.zenoh_config=FILE; ZENOH_SESSION_CONFIG_URI otherwise).
+    #[arg(long, value_name = "FILE")]
+    zenoh_config: Option<PathBuf>,
     /// Also stream the Rerun recording to a viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
     #[arg(long, value_name = "URL")]
     rerun_connect: Option<String>,
@@ -132,6 +136,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         out,
         quiet,
         dds,
+        zenoh_config,
         rerun_connect,
         branch_at_myr,
         variants,
@@ -140,6 +145,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     set.extend(ros_remaps(&ros_args)?);
     if dds {
         set.push("live.dds=true".into());
+    }
+    if let Some(f) = zenoh_config {
+        let f = f
+            .canonicalize()
+            .with_context(|| format!("--zenoh-config {}", f.display()))?;
+        set.push(format!("live.zenoh_config={:?}", f.display().to_string()));
     }
     if let Some(d) = &resume {
         // Say what is missing before reading anything, and how to start again.

@@ -232,6 +232,12 @@ pub struct LiveConfig {
     pub zenoh_listen: Vec<String>,
     /// Endpoints to connect to (a `zenohd` router in client mode; default none).
     pub zenoh_connect: Vec<String>,
+    /// A standard Zenoh JSON5 configuration file for the session (default none;
+    /// `ZENOH_SESSION_CONFIG_URI` as rmw_zenoh reads it; `--zenoh-config FILE`):
+    /// it replaces `zenoh_mode`, `zenoh_listen` and `zenoh_connect`, multicast
+    /// scouting stays off unless it says otherwise; `ZENOH_CONFIG_OVERRIDE`
+    /// (`key=value;...`) applies on top either way.
+    pub zenoh_config: Option<String>,
     /// ROS domain id, the first chunk of every key expression (default `ROS_DOMAIN_ID`
     /// from the environment, else 0), in [0, 232].
     pub domain_id: u16,
@@ -263,6 +269,7 @@ impl Default for LiveConfig {
             zenoh_mode: ZenohMode::Peer,
             zenoh_listen: vec!["tcp/127.0.0.1:7447".into()],
             zenoh_connect: vec![],
+            zenoh_config: None,
             domain_id: 0,
             node_name: "baryon".into(),
             namespace: "/".into(),
