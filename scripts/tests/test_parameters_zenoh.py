@@ -30,6 +30,9 @@ def test_set_parameters_over_zenoh(baryon, tmp_path):
         session = zenoh_client(endpoint)
         sub = session.declare_subscriber("0/baryon/stats/**", lambda s: stats.append(
             ts.deserialize_cdr(s.payload.to_bytes(), parse_key(s.key_expr)[2])))
+        logs = []
+        log_sub = session.declare_subscriber("0/rosout/**", lambda s: logs.append(
+            ts.deserialize_cdr(s.payload.to_bytes(), "rcl_interfaces/msg/Log")))
         events = []
         ev_sub = session.declare_subscriber("0/parameter_events/**", lambda s: events.append(
             ts.deserialize_cdr(s.payload.to_bytes(), "rcl_interfaces/msg/ParameterEvent")))
@@ -45,6 +48,7 @@ def test_set_parameters_over_zenoh(baryon, tmp_path):
         node.wait()
         sub.undeclare()
         ev_sub.undeclare()
+        log_sub.undeclare()
         session.close()
     finally:
         node.kill()
@@ -59,6 +63,14 @@ def test_set_parameters_over_zenoh(baryon, tmp_path):
     ok, reason = answers[("gravity.opening_angle", True)]
     assert not ok
     assert answers[("live.publish_every", 2)][0]
+    # Each refusal is also a warning on the node's /rosout (rcl_interfaces/msg/Log, WARN = 30).
+    warned = [(m.level, m.name, m.msg) for m in logs]
+    assert any(lv == 30 and name == "baryon" and "gravity.opening_angle" in msg and "out of range" in msg
+               for lv, name, msg in warned), warned
+    # (an unknown name and a wrong type are refused by ros2-client before baryon's check)
+    assert [msg.split(" refused")[0] for _, _, msg in warned] == [
+        "parameter change gravity.opening_angle = 3",
+        "parameter change feedback.efficiency = 0.1"], warned
     changed_events = [(p.name, p.value.double_value) for e in events for p in e.changed_parameters]
     assert ("gravity.opening_angle", 0.5) in changed_events, changed_events
     assert all(e.node == "/baryon" for e in events)

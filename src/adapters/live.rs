@@ -77,6 +77,17 @@ pub fn node_options(
     commands: mpsc::Sender<Change>,
     armed: Arc<AtomicBool>,
 ) -> NodeOptions {
+    node_options_warning(scene, commands, armed, None)
+}
+
+/// [`node_options`], each refused change also sent to `warnings` as a line
+/// (for the node's `/rosout`).
+pub fn node_options_warning(
+    scene: &Config,
+    commands: mpsc::Sender<Change>,
+    armed: Arc<AtomicBool>,
+    warnings: Option<mpsc::Sender<String>>,
+) -> NodeOptions {
     let mut o = NodeOptions::new().enable_rosout(false);
     for (name, v) in params::declared_values(scene) {
         o = o.declare_parameter(name, to_ros(v));
@@ -93,7 +104,20 @@ pub fn node_options(
             params::validate(&cfg, name, value).map(Some)
         }
     };
-    let validate = check.clone();
+    let warnings = std::sync::Mutex::new(warnings);
+    let validate = {
+        let check = check.clone();
+        move |name: &str, v: &ParameterValue| -> Result<Option<Value>, String> {
+            let checked = check(name, v);
+            if let (Err(why), Ok(w)) = (&checked, warnings.lock()) {
+                if let Some(w) = w.as_ref() {
+                    let shown = from_ros(v).map_or_else(|| format!("{v:?}"), |x| x.to_string());
+                    let _ = w.send(format!("parameter change {name} = {shown} refused: {why}"));
+                }
+            }
+            checked
+        }
+    };
     let commands = std::sync::Mutex::new(commands);
     let action = move |name: &str, v: &ParameterValue| -> Result<(), String> {
         let Some(value) = check(name, v)? else {

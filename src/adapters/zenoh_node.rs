@@ -13,7 +13,7 @@
 //! a queue of two snapshots: a slow network or subscriber drops old
 //! frames and never stalls a step.
 
-use super::live::{node_options, LiveError, LiveNode, Transport};
+use super::live::{LiveError, LiveNode, Transport};
 use crate::config::{Config, LiveConfig};
 use crate::interfaces::messages::{BranchRequest, BranchResponse, RosMessage};
 use crate::interfaces::{dds_type_name, type_hash};
@@ -450,6 +450,8 @@ struct Sender {
     topics: Vec<Option<Topic>>,
     cfg: LiveConfig,
     branch: Option<BranchService>,
+    /// Lines for the node's `/rosout` (refused parameter changes).
+    warnings: mpsc::Receiver<String>,
 }
 
 /// The Zenoh session of a run and the nodes in it: the run's own node
@@ -521,13 +523,23 @@ impl ZenohHub {
         let node_id = self.nodes;
         let calls = self.calls.clone();
         let context = self.context.clone();
+        let (warn_tx, warnings) = mpsc::channel();
         let made =
             super::priority::in_background(|| -> Result<(Sender, Option<Topic>), LiveError> {
                 let node_name = NodeName::new(&namespace, &base)
                     .map_err(|e| LiveError::Config(e.to_string()))?;
                 let armed = Arc::new(AtomicBool::new(false));
                 let node = context
-                    .new_node(node_name, node_options(scene, commands, armed.clone()))
+                    .new_node(
+                        node_name,
+                        super::live::node_options_warning(
+                            scene,
+                            commands,
+                            armed.clone(),
+                            Some(warn_tx),
+                        )
+                        .enable_rosout(true),
+                    )
                     .map_err(|e| LiveError::Declare {
                         what: format!(
                             "node {}",
@@ -566,6 +578,7 @@ impl ZenohHub {
                     topics,
                     cfg: cfg.clone(),
                     branch,
+                    warnings,
                 };
                 Ok((sender, comparison))
             });
@@ -588,6 +601,12 @@ impl Transport for Sender {
         }
         if let Some(b) = &self.branch {
             b.spin();
+        }
+        for w in self.warnings.try_iter() {
+            match self.node.logger() {
+                Some(l) => l.warn(&w),
+                None => tracing::warn!("{w}"),
+            }
         }
     }
 
