@@ -96,6 +96,9 @@ pub trait Observer {
     fn on_parameter(&mut self, _change: &Change) -> std::io::Result<()> {
         Ok(())
     }
+    /// Called once when the run ends, before [`Observer::finish`], with the
+    /// error that stopped it (`None`: it reached its end or was interrupted).
+    fn on_end(&mut self, _error: Option<&std::io::Error>) {}
     /// True for an output of the whole run rather than of its folder (the
     /// live node, the MCAP and Rerun recordings): at a fork it stays with the
     /// run's `base` variant, where the folder's files end and start anew in

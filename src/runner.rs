@@ -324,6 +324,7 @@ impl Runner {
         // The recordings are closed whatever stopped the loop (and let go:
         // a live node's endpoint is free again once this returns).
         for mut o in std::mem::take(&mut self.observers) {
+            o.on_end(result.as_ref().err());
             let finished = o.finish().map_err(|e| named(o.as_ref(), e));
             if result.is_ok() {
                 result = finished;

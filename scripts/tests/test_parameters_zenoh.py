@@ -68,7 +68,8 @@ def test_set_parameters_over_zenoh(baryon, tmp_path):
     assert any(lv == 30 and name == "baryon" and "gravity.opening_angle" in msg and "out of range" in msg
                for lv, name, msg in warned), warned
     # (an unknown name and a wrong type are refused by ros2-client before baryon's check)
-    assert [msg.split(" refused")[0] for _, _, msg in warned] == [
+    assert (20, "baryon", "the run ended") in warned, warned
+    assert [msg.split(" refused")[0] for lv, _, msg in warned if lv == 30] == [
         "parameter change gravity.opening_angle = 3",
         "parameter change feedback.efficiency = 0.1"], warned
     changed_events = [(p.name, p.value.double_value) for e in events for p in e.changed_parameters]

@@ -86,7 +86,7 @@ pub fn node_options_warning(
     scene: &Config,
     commands: mpsc::Sender<Change>,
     armed: Arc<AtomicBool>,
-    warnings: Option<mpsc::Sender<String>>,
+    warnings: Option<mpsc::Sender<(u8, String)>>,
 ) -> NodeOptions {
     let mut o = NodeOptions::new().enable_rosout(false);
     for (name, v) in params::declared_values(scene) {
@@ -112,7 +112,10 @@ pub fn node_options_warning(
             if let (Err(why), Ok(w)) = (&checked, warnings.lock()) {
                 if let Some(w) = w.as_ref() {
                     let shown = from_ros(v).map_or_else(|| format!("{v:?}"), |x| x.to_string());
-                    let _ = w.send(format!("parameter change {name} = {shown} refused: {why}"));
+                    let _ = w.send((
+                        LOG_WARN,
+                        format!("parameter change {name} = {shown} refused: {why}"),
+                    ));
                 }
             }
             checked
@@ -143,7 +146,16 @@ pub struct LiveNode {
     cfg: LiveConfig,
     /// Publication slot (⌊t / publish_every_myr⌋) of the last frame published.
     last_slot: Option<i64>,
+    /// Lines for the node's `/rosout`: (level, text), levels as rcl_interfaces/msg/Log's.
+    log: Option<mpsc::Sender<(u8, String)>>,
 }
+
+/// `/rosout` levels (rcl_interfaces/msg/Log).
+pub const LOG_INFO: u8 = 20;
+/// Warning level.
+pub const LOG_WARN: u8 = 30;
+/// Error level.
+pub const LOG_ERROR: u8 = 40;
 
 impl LiveNode {
     /// Starts the sender thread `name` around an opened transport.
@@ -152,13 +164,17 @@ impl LiveNode {
         let q = queue.clone();
         let worker = std::thread::Builder::new()
             .name(name.into())
-            .spawn(move || loop {
-                transport.spin();
-                match q.pop(Duration::from_millis(10)) {
-                    Some(s) => transport.send(&s),
-                    None if q.is_closed() => break,
-                    None => {}
+            .spawn(move || {
+                loop {
+                    transport.spin();
+                    match q.pop(Duration::from_millis(10)) {
+                        Some(s) => transport.send(&s),
+                        None if q.is_closed() => break,
+                        None => {}
+                    }
                 }
+                // What was logged as the run ended still goes out.
+                transport.spin();
             })
             .expect("spawn a sender thread");
         LiveNode {
@@ -166,7 +182,14 @@ impl LiveNode {
             worker: Some(worker),
             cfg: cfg.clone(),
             last_slot: None,
+            log: None,
         }
+    }
+
+    /// Tells the node's `/rosout` how the run ended, through `log`.
+    pub fn with_log(mut self, log: mpsc::Sender<(u8, String)>) -> Self {
+        self.log = Some(log);
+        self
     }
 
     /// Snapshots dropped because the sender fell behind.
@@ -214,6 +237,16 @@ impl Observer for LiveNode {
             let _ = w.join();
         }
         Ok(())
+    }
+
+    fn on_end(&mut self, error: Option<&std::io::Error>) {
+        if let Some(log) = &self.log {
+            let line = match error {
+                Some(e) => (LOG_ERROR, format!("the run stopped: {e}")),
+                None => (LOG_INFO, "the run ended".to_string()),
+            };
+            let _ = log.send(line);
+        }
     }
 
     fn shared(&self) -> bool {

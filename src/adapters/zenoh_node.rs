@@ -450,8 +450,8 @@ struct Sender {
     topics: Vec<Option<Topic>>,
     cfg: LiveConfig,
     branch: Option<BranchService>,
-    /// Lines for the node's `/rosout` (refused parameter changes).
-    warnings: mpsc::Receiver<String>,
+    /// Lines for the node's `/rosout` (refused parameter changes, how the run ended).
+    warnings: mpsc::Receiver<(u8, String)>,
 }
 
 /// The Zenoh session of a run and the nodes in it: the run's own node
@@ -536,7 +536,7 @@ impl ZenohHub {
                             scene,
                             commands,
                             armed.clone(),
-                            Some(warn_tx),
+                            Some(warn_tx.clone()),
                         )
                         .enable_rosout(true),
                     )
@@ -589,7 +589,7 @@ impl ZenohHub {
             self.comparison = comparison;
         }
         Ok(super::priority::in_background(|| {
-            LiveNode::start("baryon-zenoh", sender, cfg)
+            LiveNode::start("baryon-zenoh", sender, cfg).with_log(warn_tx)
         }))
     }
 }
@@ -602,10 +602,12 @@ impl Transport for Sender {
         if let Some(b) = &self.branch {
             b.spin();
         }
-        for w in self.warnings.try_iter() {
-            match self.node.logger() {
-                Some(l) => l.warn(&w),
-                None => tracing::warn!("{w}"),
+        for (level, line) in self.warnings.try_iter() {
+            match (self.node.logger(), level) {
+                (Some(l), super::live::LOG_ERROR) => l.error(&line),
+                (Some(l), super::live::LOG_WARN) => l.warn(&line),
+                (Some(l), _) => l.info(&line),
+                (None, _) => tracing::info!("{line}"),
             }
         }
     }
