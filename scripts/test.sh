@@ -11,10 +11,7 @@ echo "== system packages (C compiler, libhdf5-dev, python3-venv, iproute2, util-
 bash scripts/system_deps.sh
 
 echo "== python venv (.venv, scripts/requirements.txt)"
-if [ ! -x .venv/bin/python ]; then
-  python3 -m venv .venv
-fi
-.venv/bin/python -m pip install -q --disable-pip-version-check -r scripts/requirements.txt
+bash scripts/venv.sh
 
 echo "== the core builds alone (no default features)"
 cargo build --release --no-default-features --lib
@@ -24,5 +21,4 @@ cargo build --release --bins
 cargo test --release
 
 echo "== python tests (loopback only; Rerun analytics off)"
-.venv/bin/rerun analytics disable >/dev/null
 .venv/bin/python -m pytest -q scripts/tests
