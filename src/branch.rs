@@ -875,16 +875,16 @@ impl Family {
         mut progress: impl FnMut(&[Branch], usize, &StepReport),
     ) -> std::io::Result<()> {
         loop {
-            if let Some((t, _)) = &scheduled {
-                if self.branches[0].runner.reached(*t)
-                    || self.branches[0].runner.reached(self.branches[0].t_end)
-                {
-                    let (_, variants) = scheduled.take().expect("scheduled");
-                    if !self.branches[0].runner.reached(self.branches[0].t_end) {
-                        let f = self.fork(&variants)?;
-                        on_fork(&f);
-                    }
-                }
+            // The scheduled fork, at base's first step at or after its time
+            // (none once base has reached its end).
+            let base = &self.branches[0].runner;
+            let end = self.branches[0].t_end;
+            if let Some((_, variants)) = scheduled
+                .take_if(|(t, _)| base.reached(*t))
+                .filter(|_| !base.reached(end))
+            {
+                let f = self.fork(&variants)?;
+                on_fork(&f);
             }
             #[cfg(feature = "ros2")]
             if let Some(rx) = requests {

@@ -25,12 +25,18 @@ def _need_netns():
     if r.returncode != 0:
         pytest.skip(f"no network namespace here (unshare -n: {r.stderr.strip()}); the DDS test needs one")
 
+def _in_netns(script):
+    """Runs the bash `script` in a loopback-only network namespace (lo up with
+    multicast and a 224.0.0.0/4 route, what DDS discovery needs), or skips."""
+    _need_netns()
+    setup = "set -e\nip link set lo up\nip link set lo multicast on\nip route add 224.0.0.0/4 dev lo\n"
+    r = subprocess.run(["unshare", "-n", "bash", "-c", setup + script], cwd=ROOT, capture_output=True,
+                       text=True, timeout=180)
+    assert r.returncode == 0, r.stderr[-3000:]
+
+
 def test_rclpy_node_sees_topics_and_sets_parameters(baryon, tmp_path):
     script = f"""
-set -e
-ip link set lo up
-ip link set lo multicast on
-ip route add 224.0.0.0/4 dev lo
 "{baryon}" run config/plummer.toml --quiet --dds --out "{tmp_path}" \\
     --set ic.n=2000 --set time.end_myr=400 --set 'live.zenoh_listen=["tcp/127.0.0.1:7447"]' &
 B=$!
@@ -39,10 +45,7 @@ timeout 90 "{sys.executable}" scripts/dds_peer.py --timeout 60 \\
     --set feedback.efficiency=0.2 > "{tmp_path}/peer.json"
 wait $B
 """
-    _need_netns()
-    r = subprocess.run(["unshare", "-n", "bash", "-c", script], cwd=ROOT, capture_output=True,
-                       text=True, timeout=180)
-    assert r.returncode == 0, r.stderr[-3000:]
+    _in_netns(script)
     seen = json.loads((tmp_path / "peer.json").read_text())
     assert len(seen["sfr"]) >= 3 and all(v == 0.0 for v in seen["sfr"])
     assert seen["cloud_width"] and seen["cloud_width"][-1] == 2000
@@ -63,10 +66,6 @@ def test_rclpy_sets_feedback_efficiency_on_a_star_forming_scene(baryon, tmp_path
     zero, the gas cloud with its thermal fields, feedback.efficiency accepted
     (recorded in stats.csv) and an out-of-range value refused with a reason."""
     script = f"""
-set -e
-ip link set lo up
-ip link set lo multicast on
-ip route add 224.0.0.0/4 dev lo
 "{baryon}" run config/sf_box.toml --quiet --dds --out "{tmp_path}" \\
     --set ic.n_side=10 --set time.end_myr=5000 \\
     --set 'scene.modules=["hydro", "star_formation", "feedback"]' \\
@@ -77,10 +76,7 @@ timeout 90 "{sys.executable}" scripts/dds_peer.py --timeout 60 --cloud /baryon/g
 kill -INT $B
 wait $B
 """
-    _need_netns()
-    r = subprocess.run(["unshare", "-n", "bash", "-c", script], cwd=ROOT, capture_output=True,
-                       text=True, timeout=180)
-    assert r.returncode == 0, r.stderr[-3000:]
+    _in_netns(script)
     seen = json.loads((tmp_path / "peer.json").read_text())
     assert len(seen["sfr"]) >= 3 and max(seen["sfr"]) > 0.0
     assert seen["cloud_fields"][:4] == ["x", "y", "z", "mass_msun"]
@@ -101,10 +97,6 @@ def test_rclpy_sees_and_steers_a_variant(baryon, tmp_path):
     /baryon/fb/set_parameters changes that variant only (its stats.csv; base's
     has no change)."""
     script = f"""
-set -e
-ip link set lo up
-ip link set lo multicast on
-ip route add 224.0.0.0/4 dev lo
 "{baryon}" run config/plummer.toml --quiet --dds --out "{tmp_path}" \\
     --set ic.n=2000 --set time.end_myr=300 --set 'live.zenoh_listen=["tcp/127.0.0.1:7447"]' \\
     --branch-at-myr 1 --variant fb:gravity.opening_angle=0.5 &
@@ -113,10 +105,7 @@ timeout 90 "{sys.executable}" scripts/dds_peer.py --timeout 60 --node /baryon/fb
     --cloud /baryon/fb/dark_matter --set gravity.opening_angle=0.55 > "{tmp_path}/peer.json"
 wait $B
 """
-    _need_netns()
-    r = subprocess.run(["unshare", "-n", "bash", "-c", script], cwd=ROOT, capture_output=True,
-                       text=True, timeout=180)
-    assert r.returncode == 0, r.stderr[-3000:]
+    _in_netns(script)
     seen = json.loads((tmp_path / "peer.json").read_text())
     assert len(seen["sfr"]) >= 3 and seen["cloud_width"] and seen["cloud_width"][-1] == 2000
     assert seen["results"] == [["gravity.opening_angle", "0.55", True, ""]]

@@ -85,7 +85,7 @@ fn start_here(
     let mut node = context
         .new_node(
             NodeName::new(&namespace, &base).map_err(|e| LiveError::Config(e.to_string()))?,
-            node_options(scene, commands, armed.clone()),
+            node_options(scene, commands, armed.clone(), None),
         )
         .map_err(|e| err("DDS node", e))?;
     armed.store(true, std::sync::atomic::Ordering::Release);

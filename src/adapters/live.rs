@@ -71,18 +71,9 @@ fn to_ros(v: Value) -> ParameterValue {
 /// declared with its current value; the validator refuses a change with baryon's
 /// reason, the set action queues it for the runner (applied between steps).
 /// ros2-client runs both on the declared values too, while the node is built:
-/// until `armed` is set they accept those without queueing anything.
+/// until `armed` is set they accept those without queueing anything. Each
+/// change refused also goes to `warnings` as a line (for the node's `/rosout`).
 pub fn node_options(
-    scene: &Config,
-    commands: mpsc::Sender<Change>,
-    armed: Arc<AtomicBool>,
-) -> NodeOptions {
-    node_options_warning(scene, commands, armed, None)
-}
-
-/// [`node_options`], each refused change also sent to `warnings` as a line
-/// (for the node's `/rosout`).
-pub fn node_options_warning(
     scene: &Config,
     commands: mpsc::Sender<Change>,
     armed: Arc<AtomicBool>,

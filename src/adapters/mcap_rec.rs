@@ -33,15 +33,16 @@ struct McapWriter {
     last_time: BTreeMap<usize, u64>,
     /// Each source's node, by its full name.
     nodes: BTreeMap<usize, String>,
-    /// The `/parameter_events` channel, once declared.
-    events: Option<u16>,
+    /// The run-wide channels (`/parameter_events`, `<prefix>/comparison`)
+    /// by topic, declared on their first message.
+    run_channels: BTreeMap<String, u16>,
     /// Wall-clock time of the recording's start [ns since the Unix epoch]: the
     /// log times are this plus the simulated time at the clock scale.
     epoch_ns: u64,
     clock_myr_per_second: f64,
     frame_id: String,
-    /// `<prefix>/comparison` and its channel, once declared.
-    comparison: (String, Option<u16>),
+    /// The run's topic prefix (of `<prefix>/comparison`).
+    prefix: String,
 }
 
 /// What the writer thread is asked to write.
@@ -228,13 +229,13 @@ impl McapWriter {
             sequence: 0,
             last_time: BTreeMap::new(),
             nodes: BTreeMap::new(),
-            events: None,
+            run_channels: BTreeMap::new(),
             epoch_ns: std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0, |d| d.as_nanos() as u64),
             clock_myr_per_second: live.clock_myr_per_second,
             frame_id: live.frame_id.clone(),
-            comparison: (format!("{}/comparison", live.prefix()), None),
+            prefix: live.prefix(),
         })
     }
 
@@ -262,6 +263,16 @@ impl McapWriter {
         w.add_channel(sid, topic, "cdr", &meta).map_err(to_io)
     }
 
+    /// The channel of a run-wide `topic` of type `ty`, declared the first time.
+    fn run_channel(&mut self, topic: &str, ty: &'static str) -> std::io::Result<u16> {
+        if let Some(&c) = self.run_channels.get(topic) {
+            return Ok(c);
+        }
+        let c = self.channel(topic, ty)?;
+        self.run_channels.insert(topic.to_string(), c);
+        Ok(c)
+    }
+
     /// Declares the channels of source `k` under `prefix`.
     fn source(&mut self, k: usize, prefix: &str, node: String, clock: bool) -> std::io::Result<()> {
         self.nodes.insert(k, node);
@@ -275,15 +286,8 @@ impl McapWriter {
     /// Records a comparison of the variants at simulated time `t_myr`.
     fn comparison(&mut self, t_myr: f64, cdr: &[u8]) -> std::io::Result<()> {
         use crate::interfaces::messages::BranchComparison;
-        let cid = match self.comparison.1 {
-            Some(c) => c,
-            None => {
-                let topic = self.comparison.0.clone();
-                let c = self.channel(&topic, BranchComparison::TYPE)?;
-                self.comparison.1 = Some(c);
-                c
-            }
-        };
+        let topic = format!("{}/comparison", self.prefix);
+        let cid = self.run_channel(&topic, BranchComparison::TYPE)?;
         let t = self.epoch_ns + (t_myr / self.clock_myr_per_second * 1e9) as u64;
         self.put(cid, t, cdr)
     }
@@ -341,14 +345,7 @@ impl McapWriter {
     fn parameter(&mut self, k: usize, c: &crate::params::Change) -> std::io::Result<()> {
         use crate::interfaces::messages::{Parameter, ParameterEvent, ParameterValue, Time};
         use crate::params::Value;
-        let cid = match self.events {
-            Some(c) => c,
-            None => {
-                let c = self.channel("/parameter_events", ParameterEvent::TYPE)?;
-                self.events = Some(c);
-                c
-            }
-        };
+        let cid = self.run_channel("/parameter_events", ParameterEvent::TYPE)?;
         let mut value = ParameterValue::default();
         match c.value {
             Value::Bool(b) => (value.kind, value.bool_value) = (1, b),

@@ -59,7 +59,7 @@ pub fn zenoh_config(cfg: &LiveConfig) -> Result<zenoh::Config, LiveError> {
             let text = std::fs::read_to_string(&path).map_err(|e| {
                 LiveError::Config(format!("reading the Zenoh configuration {path}: {e}"))
             })?;
-            let mut c = zenoh::Config::from_file(&path)
+            let mut c = zenoh::Config::from_json5(&text)
                 .map_err(|e| LiveError::Config(format!("the Zenoh configuration {path}: {e}")))?;
             if !text.contains("multicast") {
                 set(&mut c, "scouting/multicast/enabled", "false")?;
@@ -176,6 +176,34 @@ impl Topic {
     }
 }
 
+/// Declares the liveliness token rmw_zenoh gives an entity of `node` (kind
+/// `MP` publisher, `SS` service server) named `name`, of DDS type `dds` with
+/// `hash`; returns it with its key (a publisher's GID is the key's digest).
+#[allow(clippy::too_many_arguments)]
+fn entity_token(
+    session: &zenoh::Session,
+    cfg: &LiveConfig,
+    node: &Node,
+    node_id: u64,
+    entity_id: u64,
+    kind: &str,
+    name: &str,
+    dds: &str,
+    hash: &str,
+) -> zenoh::Result<(zenoh::liveliness::LivelinessToken, String)> {
+    let n = node.name();
+    let key = format!(
+        "@ros2_lv/{}/{}/{node_id}/{entity_id}/{kind}/%/{}/{}/{}/{dds}/{hash}/{QOS_RELIABLE_KEEP_LAST_10}",
+        cfg.domain_id,
+        session.zid(),
+        mangle(n.namespace()),
+        mangle(n.base_name()),
+        mangle(name),
+    );
+    let token = session.liveliness().declare_token(key.clone()).wait()?;
+    Ok((token, key))
+}
+
 fn mangle(name: &str) -> String {
     if name.is_empty() {
         "%".into()
@@ -204,20 +232,10 @@ fn declare(
         .declare_publisher(key)
         .wait()
         .map_err(|e| err(e.to_string()))?;
-    let name = node.name();
-    let token_key = format!(
-        "@ros2_lv/{}/{}/{node_id}/{entity_id}/MP/%/{}/{}/{}/{dds}/{hash}/{QOS_RELIABLE_KEEP_LAST_10}",
-        cfg.domain_id,
-        session.zid(),
-        mangle(name.namespace()),
-        mangle(name.base_name()),
-        mangle(topic),
-    );
-    let token = session
-        .liveliness()
-        .declare_token(token_key.clone())
-        .wait()
-        .map_err(|e| err(e.to_string()))?;
+    let (token, token_key) = entity_token(
+        session, cfg, node, node_id, entity_id, "MP", topic, &dds, &hash,
+    )
+    .map_err(|e| err(e.to_string()))?;
     let digest = Sha256::digest(token_key.as_bytes());
     let mut gid = [0u8; 16];
     gid.copy_from_slice(&digest[..16]);
@@ -366,21 +384,18 @@ impl BranchService {
             .complete(true)
             .wait()
             .map_err(|e| err(e.to_string()))?;
-        let name = node.name();
-        let token_key = format!(
-            "@ros2_lv/{}/{}/{node_id}/{}/SS/%/{}/{}/{}/{dds}/{hash}/{QOS_RELIABLE_KEEP_LAST_10}",
-            cfg.domain_id,
-            session.zid(),
+        let (token, _) = entity_token(
+            session,
+            cfg,
+            node,
+            node_id,
             FIRST_TOPIC_ENTITY_ID + 100,
-            mangle(name.namespace()),
-            mangle(name.base_name()),
-            mangle(&service),
-        );
-        let token = session
-            .liveliness()
-            .declare_token(token_key)
-            .wait()
-            .map_err(|e| err(e.to_string()))?;
+            "SS",
+            &service,
+            &dds,
+            &hash,
+        )
+        .map_err(|e| err(e.to_string()))?;
         Ok(Self {
             queryable,
             _token: token,
@@ -532,7 +547,7 @@ impl ZenohHub {
                 let node = context
                     .new_node(
                         node_name,
-                        super::live::node_options_warning(
+                        super::live::node_options(
                             scene,
                             commands,
                             armed.clone(),
@@ -541,11 +556,7 @@ impl ZenohHub {
                         .enable_rosout(true),
                     )
                     .map_err(|e| LiveError::Declare {
-                        what: format!(
-                            "node {}",
-                            NodeName::new(&namespace, &base)
-                                .map_or_else(|_| base.clone(), |n| n.fully_qualified_name())
-                        ),
+                        what: format!("node {}/{base}", namespace.trim_end_matches('/')),
                         reason: e.to_string(),
                     })?;
                 armed.store(true, Ordering::Release);

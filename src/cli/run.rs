@@ -390,8 +390,12 @@ fn run_family(
     let mut progress = Progress::new(quiet);
     let requests = family.shared.branch_requests();
     let dir = family.dir.clone();
-    let steps0: Vec<u64> = family.branches.iter().map(|b| b.runner.sim.step).collect();
-    let step0 = steps0.iter().copied().min().unwrap_or(0);
+    let step0 = family
+        .branches
+        .iter()
+        .map(|b| b.runner.sim.step)
+        .min()
+        .unwrap_or(0);
     let bar = progress.bar.clone();
     family.run(
         stop,
