@@ -11,13 +11,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def typestore():
-    """ROS 2 Jazzy types plus baryon_msgs' messages from msgs/*.msg and the
-    halves of its services from msgs/*.srv (as rosbags names them,
+    """ROS 2 Jazzy types plus baryon_msgs' messages from msgs/msg/*.msg and the
+    halves of its services from msgs/srv/*.srv (as rosbags names them,
     `baryon_msgs/msg/<Srv>_Request` and `_Response`)."""
     ts = get_typestore(Stores.ROS2_JAZZY)
-    for msg in sorted((ROOT / "msgs").glob("*.msg")):
+    for msg in sorted((ROOT / "msgs" / "msg").glob("*.msg")):
         ts.register(get_types_from_msg(msg.read_text(), f"baryon_msgs/msg/{msg.stem}"))
-    for srv in sorted((ROOT / "msgs").glob("*.srv")):
+    for srv in sorted((ROOT / "msgs" / "srv").glob("*.srv")):
         request, response = srv.read_text().split("\n---\n")
         ts.register(get_types_from_msg(request, f"baryon_msgs/msg/{srv.stem}_Request"))
         ts.register(get_types_from_msg(response, f"baryon_msgs/msg/{srv.stem}_Response"))
@@ -98,6 +98,10 @@ SERVICE_TYPES = {
     "rcl_interfaces/msg/GetParameters_Request": "string[] names",
     "rcl_interfaces/msg/GetParameters_Response": "rcl_interfaces/msg/ParameterValue[] values",
     "rcl_interfaces/msg/ListParameters_Request": "string[] prefixes\nuint64 depth",
+    "rcl_interfaces/msg/DescribeParameters_Request": "string[] names",
+    "rcl_interfaces/msg/DescribeParameters_Response": "rcl_interfaces/msg/ParameterDescriptor[] descriptors",
+    "rcl_interfaces/msg/GetParameterTypes_Request": "string[] names",
+    "rcl_interfaces/msg/GetParameterTypes_Response": "uint8[] types",
     "rcl_interfaces/msg/ListParameters_Response": "rcl_interfaces/msg/ListParametersResult result",
 }
 
@@ -170,3 +174,19 @@ def set_parameter(session, ts, name, value, node="/baryon", domain=0):
                         Req(parameters=[Param(name=name, value=parameter_value(ts, value))]))
     r = resp.results[0]
     return bool(r.successful), r.reason
+
+
+def describe_parameters(session, ts, names, node="/baryon", domain=0):
+    """The rcl_interfaces/msg/ParameterDescriptor of each name (type,
+    description, ranges, read-only flag), through `<node>/describe_parameters`."""
+    Req = ts.types["rcl_interfaces/msg/DescribeParameters_Request"]
+    return call_service(session, ts, domain, f"{node}/describe_parameters",
+                        "rcl_interfaces/srv/DescribeParameters", Req(names=list(names))).descriptors
+
+
+def parameter_types(session, ts, names, node="/baryon", domain=0):
+    """The rcl_interfaces ParameterType of each name (0: not set), through
+    `<node>/get_parameter_types`."""
+    Req = ts.types["rcl_interfaces/msg/GetParameterTypes_Request"]
+    return [int(t) for t in call_service(session, ts, domain, f"{node}/get_parameter_types",
+                                         "rcl_interfaces/srv/GetParameterTypes", Req(names=list(names))).types]

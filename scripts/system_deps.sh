@@ -3,7 +3,8 @@
 # (through sudo when not root) only when missing; a no-op when they are there:
 # - a C compiler (zstd-sys and aws-lc-sys build C code): build-essential;
 # - HDF5 for the snapshots (`hdf5` feature): libhdf5-dev, pkg-config;
-# - python3-venv for the Python tools' virtual environment;
+# - python3-venv for the Python tools' virtual environment, and Python's C
+#   headers (python3-dev) and cmake to build the baryon_msgs package;
 # - iproute2 and util-linux (ip, unshare) for the DDS test's loopback-only namespace.
 set -euo pipefail
 SUDO=""
@@ -14,6 +15,11 @@ if [ ! -e /usr/include/hdf5/serial/hdf5.h ] && ! pkg-config --exists hdf5 2>/dev
   missing+=(libhdf5-dev pkg-config)
 fi
 if ! python3 -c 'import ensurepip, venv' 2>/dev/null; then missing+=(python3-venv); fi
+if ! python3 -c 'import os, sysconfig; assert os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h"))' 2>/dev/null; then
+  missing+=(python3-dev)
+fi
+command -v cmake >/dev/null || missing+=(cmake)
+command -v c++ >/dev/null || missing+=(g++)
 command -v ip >/dev/null || missing+=(iproute2)
 command -v unshare >/dev/null || missing+=(util-linux)
 if [ ${#missing[@]} -gt 0 ]; then

@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/baryon-target}"
 export CARGO_TERM_COLOR=never
 
-echo "== system packages (C compiler, libhdf5-dev, python3-venv, iproute2, util-linux)"
+echo "== system packages (C/C++ compilers, cmake, libhdf5-dev, python3-venv/-dev, iproute2, util-linux)"
 bash scripts/system_deps.sh
 
 echo "== python venv (.venv, scripts/requirements.txt)"

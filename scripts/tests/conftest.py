@@ -1,5 +1,6 @@
 """Shared fixtures: where the baryon binary and the project root are."""
 import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -79,3 +80,21 @@ def cloud_records(rows, every_myr=1.0):
     multiple of `every_myr` of simulated time (the run starts on one)."""
     import math
     return len({math.floor(float(r["t_myr"]) / every_myr + 1e-9) for r in rows})
+
+
+def need_netns():
+    """Skip, saying why, where a loopback-only network namespace cannot be made
+    (it needs root or CAP_SYS_ADMIN): DDS discovery must not leave the machine."""
+    r = subprocess.run(["unshare", "-n", "true"], capture_output=True, text=True, timeout=30)
+    if r.returncode != 0:
+        pytest.skip(f"no network namespace here (unshare -n: {r.stderr.strip()}); the DDS test needs one")
+
+
+def in_netns(script):
+    """Runs the bash `script` in a loopback-only network namespace (lo up with
+    multicast and a 224.0.0.0/4 route, what DDS discovery needs), or skips."""
+    need_netns()
+    setup = "set -e\nip link set lo up\nip link set lo multicast on\nip route add 224.0.0.0/4 dev lo\n"
+    r = subprocess.run(["unshare", "-n", "bash", "-c", setup + script], cwd=ROOT, capture_output=True,
+                       text=True, timeout=180)
+    assert r.returncode == 0, r.stderr[-3000:]

@@ -9,30 +9,11 @@ names the rule, nothing changes).
 """
 import csv
 import json
-import subprocess
 
-import pytest
 import sys
 
-from conftest import ROOT
+from conftest import in_netns as _in_netns
 
-
-
-def _need_netns():
-    """Skip, saying why, where a loopback-only network namespace cannot be made
-    (it needs root or CAP_SYS_ADMIN): DDS discovery must not leave the machine."""
-    r = subprocess.run(["unshare", "-n", "true"], capture_output=True, text=True, timeout=30)
-    if r.returncode != 0:
-        pytest.skip(f"no network namespace here (unshare -n: {r.stderr.strip()}); the DDS test needs one")
-
-def _in_netns(script):
-    """Runs the bash `script` in a loopback-only network namespace (lo up with
-    multicast and a 224.0.0.0/4 route, what DDS discovery needs), or skips."""
-    _need_netns()
-    setup = "set -e\nip link set lo up\nip link set lo multicast on\nip route add 224.0.0.0/4 dev lo\n"
-    r = subprocess.run(["unshare", "-n", "bash", "-c", setup + script], cwd=ROOT, capture_output=True,
-                       text=True, timeout=180)
-    assert r.returncode == 0, r.stderr[-3000:]
 
 
 def test_rclpy_node_sees_topics_and_sets_parameters(baryon, tmp_path):

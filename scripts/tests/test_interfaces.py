@@ -4,7 +4,7 @@ References, independent of baryon's Rust code:
 - the `type_hashes` in the type-description JSON files shipped by the
   `ros-jazzy-*` wheels (what rosidl generated for Jazzy);
 - rosbags' own REP-2016 implementation (`Typestore.hash_rihs01`), which also
-  hashes the custom baryon_msgs/msg/GalaxyStats from msgs/GalaxyStats.msg;
+  hashes the custom baryon_msgs/msg/GalaxyStats from msgs/msg/GalaxyStats.msg;
 - rosbags' CDR serializer: decoding baryon's bytes and re-encoding them with
   rosbags must give the same bytes.
 """
@@ -35,7 +35,7 @@ CUSTOM = ["baryon_msgs/msg/GalaxyStats", "baryon_msgs/msg/BranchComparison"]
 def typestore():
     ts = get_typestore(Stores.ROS2_JAZZY)
     for name in CUSTOM:
-        text = (ROOT / f"msgs/{name.split('/')[-1]}.msg").read_text()
+        text = (ROOT / f"msgs/msg/{name.split('/')[-1]}.msg").read_text()
         ts.register(get_types_from_msg(text, name))
     return ts
 
@@ -78,7 +78,7 @@ def test_service_hash_matches_rosidl(baryon, tmp_path):
 
     pkg = tmp_path / "baryon_msgs"
     (pkg / "srv").mkdir(parents=True)
-    (pkg / "srv" / "Branch.srv").write_text((ROOT / "msgs/Branch.srv").read_text())
+    (pkg / "srv" / "Branch.srv").write_text((ROOT / "msgs/srv/Branch.srv").read_text())
     idl = convert_srv_to_idl(pkg, "baryon_msgs", Path("srv/Branch.srv"), tmp_path / "idl")
     share = Path(sys.prefix) / "share"
     args = {"package_name": "baryon_msgs", "output_dir": str(tmp_path / "out"),

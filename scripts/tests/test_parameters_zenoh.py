@@ -8,13 +8,21 @@ Reference: the run's own outputs (stats.csv, /baryon/stats, run.mcap) after the
 calls; loopback only, every loop bounded in time.
 """
 import csv
+import re
+import subprocess
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from baryon_ros import parse_key, service_typestore, set_parameter, zenoh_client  # noqa: E402
-from conftest import Node, free_endpoint  # noqa: E402
+from baryon_ros import (describe_parameters, parameter_types, parse_key, service_typestore,  # noqa: E402
+                        set_parameter, zenoh_client)
+from conftest import ROOT, Node, free_endpoint  # noqa: E402
+
+
+def reason_range(reason):
+    """The [min, max] a refusal names."""
+    return re.search(r"out of range \[([^,]+), ([^\]]+)\]", reason).groups()
 
 
 def test_set_parameters_over_zenoh(baryon, tmp_path):
@@ -45,6 +53,13 @@ def test_set_parameters_over_zenoh(baryon, tmp_path):
                     break
                 except TimeoutError:
                     time.sleep(0.2)
+        names = ["gravity.opening_angle", "live.publish_every", "feedback.efficiency", "run.paused",
+                 "no.such_parameter"]
+        described = describe_parameters(session, ts, names)
+        types = parameter_types(session, ts, names)
+        cli = subprocess.run([sys.executable, "scripts/set_param.py", "--connect", endpoint,
+                              "--describe", "gravity.opening_angle"], cwd=ROOT, capture_output=True,
+                             text=True, timeout=30)
         node.wait()
         sub.undeclare()
         ev_sub.undeclare()
@@ -63,15 +78,28 @@ def test_set_parameters_over_zenoh(baryon, tmp_path):
     ok, reason = answers[("gravity.opening_angle", True)]
     assert not ok
     assert answers[("live.publish_every", 2)][0]
+    # Described as validated: the range in the refusal is the descriptor's.
+    d = {x.name: x for x in described}
+    lo, hi = map(float, reason_range(answers[("gravity.opening_angle", 3.0)][1]))
+    theta = d["gravity.opening_angle"]
+    assert theta.type == 3 and not theta.read_only and "opening angle" in theta.description
+    assert [(r.from_value, r.to_value) for r in theta.floating_point_range] == [(lo, hi)]
+    assert d["live.publish_every"].type == 2 and d["live.publish_every"].integer_range[0].from_value == 1
+    assert d["feedback.efficiency"].read_only and "does not enable" in d["feedback.efficiency"].additional_constraints
+    assert types == [3, 2, 3, 1, 0]
+    assert cli.returncode == 0, cli.stderr
+    assert "Parameter name: gravity.opening_angle\n  Type: double" in cli.stdout
+    assert f"Min value: {lo}" in cli.stdout and f"Max value: {hi}" in cli.stdout
     # Each refusal is also a warning on the node's /rosout (rcl_interfaces/msg/Log, WARN = 30).
     warned = [(m.level, m.name, m.msg) for m in logs]
     assert any(lv == 30 and name == "baryon" and "gravity.opening_angle" in msg and "out of range" in msg
                for lv, name, msg in warned), warned
-    # (an unknown name and a wrong type are refused by ros2-client before baryon's check)
     assert (20, "baryon", "the run ended") in warned, warned
     assert [msg.split(" refused")[0] for lv, _, msg in warned if lv == 30] == [
         "parameter change gravity.opening_angle = 3",
-        "parameter change feedback.efficiency = 0.1"], warned
+        "parameter change feedback.efficiency = 0.1",
+        "parameter change no.such_parameter = 1",
+        "parameter change gravity.opening_angle = true"], warned
     changed_events = [(p.name, p.value.double_value) for e in events for p in e.changed_parameters]
     assert ("gravity.opening_angle", 0.5) in changed_events, changed_events
     assert all(e.node == "/baryon" for e in events)

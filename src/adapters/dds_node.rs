@@ -5,6 +5,7 @@
 //! subscription is reliable and refuses a best-effort writer.
 
 use super::live::{node_options, LiveError, LiveNode, Transport};
+use super::param_server::{Dds, ParamServices, Params};
 use crate::config::Config;
 use crate::interfaces::messages::{Clock, Float64, GalaxyStats, Header, PointCloud2};
 use crate::params::Change;
@@ -15,7 +16,7 @@ use ros2_client::{MessageTypeName, Name, NodeName, QosProfile};
 use std::sync::mpsc;
 
 /// The DDS writers' QoS: reliable, volatile, keep last 10.
-fn qos() -> QosProfile {
+pub(super) fn qos() -> QosProfile {
     QosProfile::publisher_default()
         .reliability_reliable(WhenFull::DEFAULT)
         .durability(Durability::Volatile)
@@ -24,6 +25,8 @@ fn qos() -> QosProfile {
 
 struct DdsSender {
     _node: Node,
+    /// The node's parameter services (answered between sends).
+    params: ParamServices<Dds>,
     /// `/clock` (the run's node only; a variant's has none).
     clock: Option<Publisher<Clock>>,
     stats: Publisher<GalaxyStats>,
@@ -59,8 +62,8 @@ fn publisher<M: serde::Serialize>(
         .map_err(|e| err(&topic, e))
 }
 
-/// Creates the DDS participant, the node with its parameter services (spun on
-/// their own thread) and the writers, then starts the sender thread; all of
+/// Creates the DDS participant, the node (its discovery spun on a thread of
+/// its own), its parameter services (answered by the sender thread) and the writers, then starts the sender thread; all of
 /// them run below the simulation ([`super::priority`]). `variant` `None`:
 /// the run's node with `/clock`; else a variant's node `<node>/<variant>`
 /// ([`crate::config::LiveConfig::node_of`]).
@@ -80,15 +83,13 @@ fn start_here(
     let cfg = &scene.live;
     let context = Context::with_options(ContextOptions::new().domain_id(cfg.domain_id))
         .map_err(|e| err("DDS participant", e))?;
-    let armed = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let (namespace, base, prefix) = cfg.node_of(variant);
+    let name = NodeName::new(&namespace, &base).map_err(|e| LiveError::Config(e.to_string()))?;
+    let fqn = name.fully_qualified_name();
     let mut node = context
-        .new_node(
-            NodeName::new(&namespace, &base).map_err(|e| LiveError::Config(e.to_string()))?,
-            node_options(scene, commands, armed.clone(), None),
-        )
+        .new_node(name, node_options(false))
         .map_err(|e| err("DDS node", e))?;
-    armed.store(true, std::sync::atomic::Ordering::Release);
+    let params = ParamServices::declare(&mut node, Params::new(&fqn, scene, commands, None))?;
     let spinner = node.spinner().map_err(|e| err("DDS spinner", e))?;
     std::thread::Builder::new()
         .name("baryon-dds-spin".into())
@@ -113,6 +114,7 @@ fn start_here(
             publisher(&mut node, p, 6)?,
         ],
         _node: node,
+        params,
         frame_id: cfg.frame_id.clone(),
         clock_myr_per_second: cfg.clock_myr_per_second,
     };
@@ -120,10 +122,13 @@ fn start_here(
 }
 
 impl Transport for DdsSender {
-    fn spin(&self) {}
+    fn spin(&self) {
+        self.params.spin();
+    }
 
     fn send(&self, s: &Snapshot) {
         let stamp = s.stamp(self.clock_myr_per_second);
+        self.params.set_stamp(stamp.sec, stamp.nanosec);
         let warn = |what: &str, ok: bool| {
             if !ok {
                 tracing::warn!("DDS publish of {what} failed");

@@ -1,15 +1,14 @@
 //! What the Zenoh and DDS nodes share: the observer that snapshots a frame and
 //! hands it to a sender thread through a [`DropOldest`] queue (a slow network
-//! or subscriber drops old frames and never stalls a step), and the ROS 2
-//! parameter declarations with baryon's validation.
+//! or subscriber drops old frames and never stalls a step), and the node
+//! options.
 
 use super::queue::DropOldest;
-use crate::config::{Config, LiveConfig};
+use crate::config::LiveConfig;
 use crate::observe::{Frame, Observer};
-use crate::params::{self, Change, Value};
+use crate::params::{Change, Value};
 use crate::snapshot::Snapshot;
-use ros2_client::{NodeOptions, ParameterValue};
-use std::sync::atomic::{AtomicBool, Ordering};
+use ros2_client::NodeOptions;
 use std::sync::mpsc;
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -49,85 +48,12 @@ pub trait Transport: Send + 'static {
     fn send(&self, s: &Snapshot);
 }
 
-/// A ROS parameter value as a baryon one (`None` for types baryon never takes).
-fn from_ros(v: &ParameterValue) -> Option<Value> {
-    match v {
-        ParameterValue::Double(x) => Some(Value::Double(*x)),
-        ParameterValue::Integer(i) => Some(Value::Integer(*i)),
-        ParameterValue::Boolean(b) => Some(Value::Bool(*b)),
-        _ => None,
-    }
-}
-
-fn to_ros(v: Value) -> ParameterValue {
-    match v {
-        Value::Double(x) => ParameterValue::Double(x),
-        Value::Integer(i) => ParameterValue::Integer(i),
-        Value::Bool(b) => ParameterValue::Boolean(b),
-    }
-}
-
-/// Node options: rosout off, parameter services on, every run-time parameter
-/// declared with its current value; the validator refuses a change with baryon's
-/// reason, the set action queues it for the runner (applied between steps).
-/// ros2-client runs both on the declared values too, while the node is built:
-/// until `armed` is set they accept those without queueing anything. Each
-/// change refused also goes to `warnings` as a line (for the node's `/rosout`).
-pub fn node_options(
-    scene: &Config,
-    commands: mpsc::Sender<Change>,
-    armed: Arc<AtomicBool>,
-    warnings: Option<mpsc::Sender<(u8, String)>>,
-) -> NodeOptions {
-    let mut o = NodeOptions::new().enable_rosout(false);
-    for (name, v) in params::declared_values(scene) {
-        o = o.declare_parameter(name, to_ros(v));
-    }
-    let check = {
-        let cfg = scene.clone();
-        let armed = armed.clone();
-        move |name: &str, v: &ParameterValue| -> Result<Option<Value>, String> {
-            if !armed.load(Ordering::Acquire) {
-                return Ok(None);
-            }
-            let value =
-                from_ros(v).ok_or_else(|| format!("{name}: unsupported parameter type {v:?}"))?;
-            params::validate(&cfg, name, value).map(Some)
-        }
-    };
-    let warnings = std::sync::Mutex::new(warnings);
-    let validate = {
-        let check = check.clone();
-        move |name: &str, v: &ParameterValue| -> Result<Option<Value>, String> {
-            let checked = check(name, v);
-            if let (Err(why), Ok(w)) = (&checked, warnings.lock()) {
-                if let Some(w) = w.as_ref() {
-                    let shown = from_ros(v).map_or_else(|| format!("{v:?}"), |x| x.to_string());
-                    let _ = w.send((
-                        LOG_WARN,
-                        format!("parameter change {name} = {shown} refused: {why}"),
-                    ));
-                }
-            }
-            checked
-        }
-    };
-    let commands = std::sync::Mutex::new(commands);
-    let action = move |name: &str, v: &ParameterValue| -> Result<(), String> {
-        let Some(value) = check(name, v)? else {
-            return Ok(());
-        };
-        commands
-            .lock()
-            .map_err(|_| "the run has ended".to_string())?
-            .send(Change {
-                name: name.to_string(),
-                value,
-            })
-            .map_err(|_| "the run has ended".to_string())
-    };
-    o.parameter_validator(Box::new(move |n, v| validate(n, v).map(|_| ())))
-        .parameter_set_action(Box::new(action))
+/// Node options: rosout as asked, ros2-client's own parameter services off
+/// (baryon serves them, [`super::param_server`], with its descriptors).
+pub fn node_options(rosout: bool) -> NodeOptions {
+    NodeOptions::new()
+        .enable_rosout(rosout)
+        .start_parameter_services(false)
 }
 
 /// A live node as an observer of the run.

@@ -7,6 +7,8 @@ pub mod live;
 #[cfg(feature = "mcap")]
 pub mod mcap_rec;
 #[cfg(feature = "ros2")]
+pub mod param_server;
+#[cfg(feature = "ros2")]
 pub mod priority;
 pub mod queue;
 #[cfg(feature = "rerun")]

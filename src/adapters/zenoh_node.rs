@@ -14,6 +14,7 @@
 //! frames and never stalls a step.
 
 use super::live::{LiveError, LiveNode, Transport};
+use super::param_server::{ParamServices, Params, Zenoh};
 use crate::config::{Config, LiveConfig};
 use crate::interfaces::messages::{BranchRequest, BranchResponse, RosMessage};
 use crate::interfaces::{dds_type_name, type_hash};
@@ -22,9 +23,8 @@ use crate::snapshot::{topic_name, Snapshot, TOPICS};
 use ros2_client::zenoh::{Context, ContextOptions, Node};
 use ros2_client::{NodeName, NodeOptions};
 use sha2::{Digest, Sha256};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc;
-use std::sync::Arc;
 use zenoh::Wait;
 
 /// QoS of every publisher in rmw_zenoh's compact form: reliable, volatile, keep last 10.
@@ -460,6 +460,8 @@ impl BranchService {
 struct Sender {
     _context: Context,
     node: Node,
+    /// The node's parameter services.
+    params: ParamServices<Zenoh>,
     /// The topics of [`TOPICS`], in order (`None`: not published by this
     /// node, a variant's `/clock`).
     topics: Vec<Option<Topic>>,
@@ -543,23 +545,17 @@ impl ZenohHub {
             super::priority::in_background(|| -> Result<(Sender, Option<Topic>), LiveError> {
                 let node_name = NodeName::new(&namespace, &base)
                     .map_err(|e| LiveError::Config(e.to_string()))?;
-                let armed = Arc::new(AtomicBool::new(false));
-                let node = context
-                    .new_node(
-                        node_name,
-                        super::live::node_options(
-                            scene,
-                            commands,
-                            armed.clone(),
-                            Some(warn_tx.clone()),
-                        )
-                        .enable_rosout(true),
-                    )
+                let fqn = node_name.fully_qualified_name();
+                let mut node = context
+                    .new_node(node_name, super::live::node_options(true))
                     .map_err(|e| LiveError::Declare {
                         what: format!("node {}/{base}", namespace.trim_end_matches('/')),
                         reason: e.to_string(),
                     })?;
-                armed.store(true, Ordering::Release);
+                let params = ParamServices::declare(
+                    &mut node,
+                    Params::new(&fqn, scene, commands, Some(warn_tx.clone())),
+                )?;
                 let session = context.session();
                 let mut topics = Vec::new();
                 for (k, (key, name, ty)) in TOPICS.iter().enumerate() {
@@ -586,6 +582,7 @@ impl ZenohHub {
                 let sender = Sender {
                     _context: context.clone(),
                     node,
+                    params,
                     topics,
                     cfg: cfg.clone(),
                     branch,
@@ -607,9 +604,7 @@ impl ZenohHub {
 
 impl Transport for Sender {
     fn spin(&self) {
-        if let Some(p) = self.node.parameter_server() {
-            p.spin_once();
-        }
+        self.params.spin();
         if let Some(b) = &self.branch {
             b.spin();
         }
@@ -625,6 +620,7 @@ impl Transport for Sender {
 
     fn send(&self, s: &Snapshot) {
         let stamp = s.stamp(self.cfg.clock_myr_per_second);
+        self.params.set_stamp(stamp.sec, stamp.nanosec);
         for (topic, bytes) in self.topics.iter().zip(s.encode(stamp, &self.cfg.frame_id)) {
             if let Some(t) = topic {
                 t.put(bytes);

@@ -226,7 +226,7 @@ impl RosMessage for PointCloud2 {
     const TYPE: &'static str = "sensor_msgs/msg/PointCloud2";
 }
 
-/// `baryon_msgs/msg/GalaxyStats` (see `msgs/GalaxyStats.msg` for units).
+/// `baryon_msgs/msg/GalaxyStats` (see `msgs/msg/GalaxyStats.msg` for units).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct GalaxyStats {
     /// Simulated time [Myr].

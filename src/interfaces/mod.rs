@@ -6,7 +6,7 @@
 //!
 //! The standard definitions are the field lines of the ROS 2 Jazzy packages
 //! (`builtin_interfaces`, `std_msgs`, `sensor_msgs`, `rosgraph_msgs`), comments
-//! dropped; the custom one is `msgs/GalaxyStats.msg`.
+//! dropped; the custom one is `msgs/msg/GalaxyStats.msg`.
 
 pub mod messages;
 
@@ -65,11 +65,11 @@ pub const DEFINITIONS: &[MsgDef] = &[
     },
     MsgDef {
         name: "baryon_msgs/msg/GalaxyStats",
-        text: include_str!("../../msgs/GalaxyStats.msg"),
+        text: include_str!("../../msgs/msg/GalaxyStats.msg"),
     },
     MsgDef {
         name: "baryon_msgs/msg/BranchComparison",
-        text: include_str!("../../msgs/BranchComparison.msg"),
+        text: include_str!("../../msgs/msg/BranchComparison.msg"),
     },
     // In every service's event message (REP-2016); rosidl types the .msg's
     // `char[16] client_gid` as uint8[16].
@@ -83,7 +83,7 @@ pub const DEFINITIONS: &[MsgDef] = &[
 pub const SERVICES: &[MsgDef] = &[
     MsgDef {
         name: "baryon_msgs/srv/Branch",
-        text: include_str!("../../msgs/Branch.srv"),
+        text: include_str!("../../msgs/srv/Branch.srv"),
     },
     // The service of ROS 2's tutorials, whose Jazzy hash checks the service hashing.
     MsgDef {
