@@ -5,8 +5,8 @@ error against run time, so that a user can choose the accuracy knobs.
 
 Usage: accuracy_report.py BENCH_DIR out/report/accuracy.md
 """
+import argparse
 import csv
-import sys
 from pathlib import Path
 
 import matplotlib
@@ -67,7 +67,11 @@ def plot_grouped(rows, png, x, y, group, title, xlabel, ylabel):
 
 
 def main():
-    bench, md = Path(sys.argv[1]), Path(sys.argv[2])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("bench", type=Path, help="the folder of `baryon bench all`'s tables")
+    ap.add_argument("md", type=Path, help="the report to write, e.g. out/report/accuracy.md")
+    a = ap.parse_args()
+    bench, md = a.bench, a.md
     md.parent.mkdir(parents=True, exist_ok=True)
     plots = md.parent
     out = ["# Accuracy against run time", "",

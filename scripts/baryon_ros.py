@@ -7,7 +7,9 @@ from pathlib import Path
 import numpy as np
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
-ROOT = Path(__file__).resolve().parents[1]
+# baryon_msgs' definitions: msgs/ beside this module (the repository's
+# msgs/ through the scripts/msgs link, or the installed package's copy).
+MSGS = Path(__file__).resolve().parent / "msgs"
 
 
 def typestore():
@@ -15,9 +17,9 @@ def typestore():
     halves of its services from msgs/srv/*.srv (as rosbags names them,
     `baryon_msgs/msg/<Srv>_Request` and `_Response`)."""
     ts = get_typestore(Stores.ROS2_JAZZY)
-    for msg in sorted((ROOT / "msgs" / "msg").glob("*.msg")):
+    for msg in sorted((MSGS / "msg").glob("*.msg")):
         ts.register(get_types_from_msg(msg.read_text(), f"baryon_msgs/msg/{msg.stem}"))
-    for srv in sorted((ROOT / "msgs" / "srv").glob("*.srv")):
+    for srv in sorted((MSGS / "srv").glob("*.srv")):
         request, response = srv.read_text().split("\n---\n")
         ts.register(get_types_from_msg(request, f"baryon_msgs/msg/{srv.stem}_Request"))
         ts.register(get_types_from_msg(response, f"baryon_msgs/msg/{srv.stem}_Response"))

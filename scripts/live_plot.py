@@ -11,7 +11,10 @@ import time
 
 import matplotlib
 
-from baryon_ros import cloud_to_numpy, parse_key, typestore, zenoh_client
+try:  # installed as baryon_tools, or run from scripts/
+    from .baryon_ros import cloud_to_numpy, parse_key, typestore, zenoh_client
+except ImportError:
+    from baryon_ros import cloud_to_numpy, parse_key, typestore, zenoh_client
 
 
 def main():

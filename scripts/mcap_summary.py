@@ -4,7 +4,7 @@ counts and time span, decoded with mcap-ros2-support.
 
 usage: mcap_summary.py out/<run>/run.mcap
 """
-import sys
+import argparse
 from collections import Counter
 
 from mcap.reader import make_reader
@@ -23,9 +23,9 @@ def summary(path):
 
 
 def main():
-    if len(sys.argv) != 2:
-        sys.exit(__doc__)
-    header, s, counts = summary(sys.argv[1])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("mcap", help="a run's recording, e.g. out/sb_galaxy/run.mcap")
+    header, s, counts = summary(ap.parse_args().mcap)
     st = s.statistics
     print(f"profile {header.profile!r}, library {header.library!r}")
     print(f"{st.message_count} messages, {st.channel_count} channels, "

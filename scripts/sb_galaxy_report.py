@@ -23,6 +23,7 @@ config.toml):
 import argparse
 import csv
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -31,19 +32,35 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
-import plot_run  # noqa: E402
+
+
+def project_root():
+    """The baryon checkout whose config/ the runs use: $BARYON_ROOT, else the
+    repository this module is in, else the working directory."""
+    if os.environ.get("BARYON_ROOT"):
+        return Path(os.environ["BARYON_ROOT"])
+    here = Path(__file__).resolve().parents[1]
+    return here if (here / "config" / "sb_galaxy.toml").exists() else Path.cwd()
+
+
+ROOT = project_root()
+try:  # installed as baryon_tools, or run from scripts/
+    from . import plot_run
+except ImportError:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import plot_run  # noqa: E402
 
 ALPHAS = [0.0, 0.01, 0.1, 0.4]
 UV_SCALES = [0.05, 0.5, 5.0, 50.0]
 
 
 def baryon_bin():
+    """$BARYON_BIN, else the release build in the cargo target, else `baryon` on PATH."""
     if os.environ.get("BARYON_BIN"):
         return os.environ["BARYON_BIN"]
     target = os.environ.get("CARGO_TARGET_DIR", str(Path.home() / ".cache/baryon-target"))
-    return str(Path(target) / "release" / "baryon")
+    built = Path(target) / "release" / "baryon"
+    return str(built) if built.exists() else (shutil.which("baryon") or str(built))
 
 
 def softening(n):

@@ -11,7 +11,10 @@ are strict, so write a double as 10.0, not 10.
 import argparse
 import sys
 
-from baryon_ros import describe_parameters, service_typestore, set_parameter, zenoh_client
+try:  # installed as baryon_tools, or run from scripts/
+    from .baryon_ros import describe_parameters, service_typestore, set_parameter, zenoh_client
+except ImportError:
+    from baryon_ros import describe_parameters, service_typestore, set_parameter, zenoh_client
 
 TYPES = {0: "not set", 1: "boolean", 2: "integer", 3: "double", 4: "string"}
 

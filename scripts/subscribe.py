@@ -7,7 +7,10 @@ usage: subscribe.py [--connect tcp/127.0.0.1:7447] [--domain 0] [--seconds 10]
 import argparse
 import time
 
-from baryon_ros import cloud_to_numpy, parse_key, typestore, zenoh_client
+try:  # installed as baryon_tools, or run from scripts/
+    from .baryon_ros import cloud_to_numpy, parse_key, typestore, zenoh_client
+except ImportError:
+    from baryon_ros import cloud_to_numpy, parse_key, typestore, zenoh_client
 
 
 def main():

@@ -62,7 +62,7 @@ fn file_outputs(
     if cfg.output.snapshot_every_myr > 0.0 {
         out.push(Box::new(crate::io::hdf5::SnapshotWriter::new(
             dir,
-            cfg.output.snapshot_every_myr,
+            cfg,
             resume.map(|(_, t)| t),
         )));
     }

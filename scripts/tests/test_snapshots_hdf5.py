@@ -1,6 +1,7 @@
-"""HDF5 snapshots of a galaxy run are read by h5py and pynbody as GADGET/SWIFT
-files with the right units; the diagnostics tables are drawn by plot_run.py;
-the pattern speed of a synthetic rotating bar is recovered from its m = 2 phase.
+"""HDF5 snapshots of a galaxy run are read by h5py, pynbody, swiftsimio and yt
+with the right units and carry their provenance; the diagnostics tables are
+drawn by plot_run.py; the pattern speed of a synthetic rotating bar is
+recovered from its m = 2 phase.
 
 References: the run's own stats.csv (masses), the internal unit definitions
 (kpc, 1e10 Msun, km/s), and an analytic rotating pattern.
@@ -11,6 +12,7 @@ import sys
 
 import h5py
 import numpy as np
+import pytest
 
 from conftest import ROOT
 
@@ -26,15 +28,25 @@ KPC_CM = 3.085678e21
 MASS_G = 1.989e43
 
 
-def test_snapshots_read_by_h5py_and_pynbody(baryon, tmp_path):
-    out = tmp_path / "run"
-    subprocess.run(
-        [baryon, "run", "config/sb_galaxy.toml", "--quiet", "--out", str(out),
-         "--set", "ic.n_per_type=1500", "--set", "ic.relax_myr=0",
-         "--set", "gravity.softening_kpc=0.6", "--set", "time.end_myr=12",
-         "--set", "output.snapshot_every_myr=5", "--set", "output.galaxy_tables=true", "--set", "output.stats_every=1",
-         "--set", "live.enabled=false", "--set", "output.mcap=false", "--set", "output.rerun=false"],
-        cwd=ROOT, check=True, timeout=300)
+RUN_ARGS = ["run", "config/sb_galaxy.toml", "--quiet",
+            "--set", "ic.n_per_type=1500", "--set", "ic.relax_myr=0",
+            "--set", "gravity.softening_kpc=0.6", "--set", "time.end_myr=12",
+            "--set", "output.snapshot_every_myr=5", "--set", "output.galaxy_tables=true",
+            "--set", "output.stats_every=1", "--set", "live.enabled=false",
+            "--set", "output.mcap=false", "--set", "output.rerun=false"]
+TIME_S = KPC_CM / 1e5
+
+
+@pytest.fixture(scope="module")
+def galaxy_run(tmp_path_factory):
+    from conftest import baryon_bin
+    out = tmp_path_factory.mktemp("galaxy") / "run"
+    subprocess.run([baryon_bin(), *RUN_ARGS, "--out", str(out)], cwd=ROOT, check=True, timeout=300)
+    return out
+
+
+def test_snapshots_read_by_h5py_and_pynbody(galaxy_run, tmp_path):
+    out = galaxy_run
     snaps = sorted(out.glob("snapshot_*.hdf5"))
     assert [s.name for s in snaps] == ["snapshot_0000.hdf5", "snapshot_0001.hdf5", "snapshot_0002.hdf5"]
     stats = {int(r["step"]): r for r in csv.DictReader(open(out / "stats.csv"))}
@@ -43,16 +55,17 @@ def test_snapshots_read_by_h5py_and_pynbody(baryon, tmp_path):
         n = hd["NumPart_Total"]
         assert n[0] == f["PartType0/Masses"].shape[0] and n[1] == 1500
         assert n[2] + n[3] == 1500
-        assert 9.999 <= hd["Time"] * 977.79 < 12.6
+        assert 9.999 <= hd["Time"][0] * 977.79 < 12.6
         for k in range(5):
             if n[k]:
                 g = f[f"PartType{k}"]
                 assert g["Coordinates"].shape == (n[k], 3) and g["Velocities"].shape == (n[k], 3)
                 assert g["ParticleIDs"].dtype == np.uint64
-        assert f["PartType0/Coordinates"].attrs["CGSConversionFactor"] == KPC_CM
-        assert f["Units"].attrs["Unit length in cgs (U_L)"] == KPC_CM
+        assert f["PartType0/Coordinates"].attrs[
+            "Conversion factor to CGS (not including cosmological corrections)"][0] == KPC_CM
+        assert f["Units"].attrs["Unit length in cgs (U_L)"][0] == KPC_CM
         gas_mass = f["PartType0/Masses"][:].sum() * 1e10
-        step = int(hd["Step"])
+        step = int(hd["Step"][0])
         if step in stats:
             assert abs(gas_mass / float(stats[step]["gas_mass_msun"]) - 1) < 1e-6
         pos = f["PartType0/Coordinates"][:]
@@ -82,6 +95,74 @@ print("pynbody ok")
     assert set(written) == {"global.png", "profiles.png", "phase.png", "ks.png", "fourier.png", "vertical.png"}
     for w in written:
         assert (out / "plots" / w).stat().st_size > 10_000
+
+
+def test_snapshots_read_by_swiftsimio_and_yt_with_provenance(galaxy_run, baryon):
+    """swiftsimio (SWIFT's reader) and yt (its GADGET frontend, through
+    baryon_snap.yt_load) read the same values as h5py times the internal unit
+    definitions; the Provenance group names the code, commit, command line,
+    seed and configuration of the run."""
+    import tomllib
+
+    import swiftsimio
+    import unyt
+
+    from baryon_snap import yt_load
+    snap = sorted(galaxy_run.glob("snapshot_*.hdf5"))[-1]
+    with h5py.File(snap) as f:
+        rho = f["PartType0/Density"][:] * MASS_G / KPC_CM**3
+        u = f["PartType0/InternalEnergy"][:] * 1e10
+        h = f["PartType0/SmoothingLength"][:] * KPC_CM
+        pos = f["PartType0/Coordinates"][:] * KPC_CM
+        birth = f["PartType4/StellarFormationTime"][:] * TIME_S
+        t = f["Header"].attrs["Time"][0] * TIME_S
+        prov = dict(f["Provenance"].attrs)
+        n4 = f["Header"].attrs["NumPart_Total"][4]
+    assert n4 > 0, "the galaxy formed no star: no birth times to read"
+
+    d = swiftsimio.load(str(snap))
+
+    def same(arr, cgs, unit):
+        """The values as stored (h5py's), times the unit: swiftsimio rounds
+        each base unit to 5 significant figures (find_nearest_base_unit)."""
+        raw = cgs / float((1 * arr.units).to_value(unit))
+        assert np.allclose(arr.value, raw, rtol=5e-5, atol=0)
+        return np.asarray(arr.value)
+
+    with h5py.File(snap) as f:
+        stored = {k: f[k][:] for k in ["PartType0/Density", "PartType0/InternalEnergy",
+                                       "PartType0/SmoothingLength", "PartType4/StellarFormationTime"]}
+    assert np.array_equal(same(d.gas.densities, rho, "g/cm**3"), stored["PartType0/Density"])
+    assert np.array_equal(same(d.gas.internal_energies, u, "cm**2/s**2"), stored["PartType0/InternalEnergy"])
+    same(d.gas.coordinates, pos, "cm")
+    # SWIFT's h is the support over its kernel gamma.
+    assert np.allclose(d.gas.smoothing_lengths.value * 1.825742, stored["PartType0/SmoothingLength"],
+                       rtol=1e-12, atol=0)
+    assert np.array_equal(same(d.stars.birth_times, birth, "s"), stored["PartType4/StellarFormationTime"])
+    assert abs(d.metadata.time.to_value("s") / t - 1) < 5e-5
+    assert d.metadata.gas_gamma == pytest.approx(5 / 3)
+    assert d.metadata.run_name == "sb_galaxy"
+
+    ds = yt_load(snap)
+    ad = ds.all_data()
+    assert np.allclose(ad["PartType0", "Density"].to_value("g/cm**3"), rho, rtol=1e-10, atol=0)
+    assert np.allclose(ad["PartType0", "InternalEnergy"].to_value("cm**2/s**2"), u, rtol=1e-10, atol=0)
+    assert np.allclose(ad["PartType0", "Coordinates"].to_value("cm"), pos, rtol=1e-10, atol=0)
+    assert abs(float(ds.current_time.to_value("s")) / t - 1) < 1e-10
+    # The domain holds every particle, centred on the galaxy.
+    lo, hi = ds.domain_left_edge.to_value("cm"), ds.domain_right_edge.to_value("cm")
+    assert np.all(lo <= pos.min(axis=0)) and np.all(pos.max(axis=0) <= hi)
+    assert np.allclose(lo, -hi)
+    assert ad["gas", "temperature"].min() > 0 * unyt.K
+
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    assert prov["Git Revision"] in (head, "unknown")
+    assert prov["Code Version"] == subprocess.run([baryon, "--version"], capture_output=True,
+                                                  text=True).stdout.split()[-1]
+    assert prov["Command line"].split(" ", 1)[1].startswith(" ".join(RUN_ARGS)), prov["Command line"]
+    written = tomllib.loads((galaxy_run / "config.toml").read_text())
+    assert tomllib.loads(prov["Configuration"]) == written
+    assert int(prov["Run seed"][0]) == written["scene"]["seed"]
 
 
 def test_pattern_speed_of_a_rotating_bar():

@@ -41,10 +41,7 @@ pub fn make_ic(path: PathBuf, set: Vec<String>, out: Option<PathBuf>) -> anyhow:
             let header = baryon::io::hdf5::Header {
                 time: 0.0,
                 step: 0,
-                gamma: cfg.hydro.gamma,
-                star_formation: cfg.has(baryon::core::scene::Module::StarFormation),
-                cooling: cfg.has(baryon::core::scene::Module::Cooling),
-                feedback: cfg.has(baryon::core::scene::Module::Feedback),
+                cfg: &cfg,
             };
             baryon::io::hdf5::write(&out, &p, &header)?;
             println!(

@@ -90,21 +90,66 @@ const TYPES: [Species; 5] = [
     Species::NewStars,
 ];
 
-/// Run information written to the `Header` group.
+/// Run information written to the `Header` group and the SWIFT metadata groups.
 #[derive(Clone, Copy, Debug)]
-pub struct Header {
+pub struct Header<'a> {
     /// Simulated time [internal time units].
     pub time: f64,
     /// Step number.
     pub step: u64,
-    /// Adiabatic index of the gas.
-    pub gamma: f64,
-    /// Star formation on (GADGET's `Flag_Sfr`).
-    pub star_formation: bool,
-    /// Cooling on (`Flag_Cooling`).
-    pub cooling: bool,
-    /// Feedback on (`Flag_Feedback`).
-    pub feedback: bool,
+    /// The run's resolved configuration: physics flags, γ, the `Parameters`
+    /// and `Provenance` groups.
+    pub cfg: &'a crate::config::Config,
+}
+
+/// The cubic spline's support over SWIFT's smoothing length h (SWIFT's
+/// "Kernel gamma"): `SmoothingLengths` is baryon's support divided by it.
+pub const SWIFT_KERNEL_GAMMA: f64 = 1.825742;
+
+/// How the binary was made and run, for the `Provenance` group: code version,
+/// git commit (at build time), the command line.
+pub fn provenance() -> [(&'static str, String); 3] {
+    let quote = |a: String| {
+        if a.is_empty() || a.contains(|c: char| c.is_whitespace() || "'\"$\\".contains(c)) {
+            format!("'{}'", a.replace('\'', "'\\''"))
+        } else {
+            a
+        }
+    };
+    [
+        ("Code Version", env!("CARGO_PKG_VERSION").to_string()),
+        ("Git Revision", env!("BARYON_GIT_COMMIT").to_string()),
+        (
+            "Command line",
+            std::env::args().map(quote).collect::<Vec<_>>().join(" "),
+        ),
+    ]
+}
+
+/// The configuration as SWIFT's `Parameters` group holds its own: one string
+/// attribute per key, `section:key` (nested tables joined with `:`).
+fn flat_parameters(cfg: &crate::config::Config) -> Vec<(String, String)> {
+    fn walk(prefix: &str, v: &toml::Value, out: &mut Vec<(String, String)>) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, v) in t {
+                    let key = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}:{k}")
+                    };
+                    walk(&key, v, out);
+                }
+            }
+            toml::Value::String(s) => out.push((prefix.to_string(), s.clone())),
+            other => out.push((prefix.to_string(), other.to_string())),
+        }
+    }
+    let mut out = vec![];
+    if let Ok(v) = toml::Value::try_from(cfg) {
+        walk("", &v, &mut out);
+    }
+    out
 }
 
 fn lib(path: &Path) -> impl Fn(hdf5::Error) -> Hdf5Error + '_ {
@@ -127,58 +172,128 @@ pub fn write(path: &Path, p: &Particles, header: &Header) -> Result<(), Hdf5Erro
 }
 
 fn write_to(path: &Path, p: &Particles, h: &Header) -> Result<(), Hdf5Error> {
+    use crate::core::scene::Module;
     let e = lib(path);
     let f = hdf5::File::create(path).map_err(&e)?;
+    let cfg = h.cfg;
     let counts: Vec<u32> = (0..6)
         .map(|k| TYPES.get(k).map_or(0, |&s| p.count(s) as u32))
         .collect();
+    // An isolated galaxy has no box: BoxSize is the side of the cube centred
+    // on the origin that holds every particle (yt's bounding box, SWIFT's cell).
+    let extent = p
+        .pos
+        .iter()
+        .fold(0.0f64, |m, x| m.max(x.abs().max_element()));
+    let box_size = if extent > 0.0 {
+        2.0 * extent * (1.0 + 1e-6)
+    } else {
+        1.0
+    };
     let hd = f.create_group("Header").map_err(&e)?;
+    // SWIFT's layout: numbers as one-element arrays (GADGET readers take both).
     attr_slice(&hd, "NumPart_ThisFile", &counts).map_err(&e)?;
     attr_slice(&hd, "NumPart_Total", &counts).map_err(&e)?;
     attr_slice(&hd, "NumPart_Total_HighWord", &[0u32; 6]).map_err(&e)?;
     attr_slice(&hd, "MassTable", &[0.0f64; 6]).map_err(&e)?;
+    attr_slice(&hd, "InitialMassTable", &[0.0f64; 6]).map_err(&e)?;
+    let present: Vec<i32> = counts.iter().map(|&c| (c > 0) as i32).collect();
+    attr_slice(&hd, "CanHaveTypes", &present).map_err(&e)?;
+    attr_slice(&hd, "BoxSize", &[box_size; 3]).map_err(&e)?;
     for (name, v) in [
         ("Time", h.time),
         ("Redshift", 0.0),
-        ("BoxSize", 0.0),
+        ("Scale-factor", 1.0),
         ("Omega0", 0.0),
         ("OmegaLambda", 0.0),
         ("HubbleParam", 1.0),
-        ("Gamma", h.gamma),
+        ("Gamma", cfg.hydro.gamma),
+        // GADGET's unit names, as yt's `unit_base` takes them.
         ("UnitLength_in_cm", KPC_CM),
         ("UnitMass_in_g", MASS_UNIT_G),
         ("UnitVelocity_in_cm_per_s", KMS_CM_S),
     ] {
-        attr(&hd, name, v).map_err(&e)?;
+        attr_slice(&hd, name, &[v]).map_err(&e)?;
     }
     for (name, v) in [
-        ("NumFilesPerSnapshot", 1i32),
-        ("Flag_Sfr", h.star_formation as i32),
-        ("Flag_Cooling", h.cooling as i32),
-        ("Flag_Feedback", h.feedback as i32),
+        ("Dimension", 3i32),
+        ("NumFilesPerSnapshot", 1),
+        ("ThisFile", 0),
+        ("Flag_Entropy_ICs", 0),
+        ("Flag_Sfr", cfg.has(Module::StarFormation) as i32),
+        ("Flag_Cooling", cfg.has(Module::Cooling) as i32),
+        ("Flag_Feedback", cfg.has(Module::Feedback) as i32),
         ("Flag_StellarAge", 1),
         ("Flag_Metals", 1),
         ("Flag_DoublePrecision", 1),
     ] {
-        attr(&hd, name, v).map_err(&e)?;
+        attr_slice(&hd, name, &[v]).map_err(&e)?;
     }
-    attr(&hd, "Step", h.step).map_err(&e)?;
-    text(&hd, "Code", "baryon").map_err(&e)?;
-    let units = f.create_group("Units").map_err(&e)?;
+    attr_slice(&hd, "Step", &[h.step]).map_err(&e)?;
     for (name, v) in [
-        ("Unit length in cgs (U_L)", KPC_CM),
-        ("Unit mass in cgs (U_M)", MASS_UNIT_G),
-        ("Unit time in cgs (U_t)", TIME_UNIT_S),
-        ("Unit current in cgs (U_I)", 1.0),
-        ("Unit temperature in cgs (U_T)", 1.0),
-        // GADGET's names, which pynbody reads from this group.
-        ("UnitLength_in_cm", KPC_CM),
-        ("UnitMass_in_g", MASS_UNIT_G),
-        ("UnitVelocity_in_cm_per_s", KMS_CM_S),
-        ("UnitTime_in_s", TIME_UNIT_S),
+        ("Code", "baryon"),
+        ("RunName", cfg.scene.name.as_str()),
+        ("OutputType", "FullVolume"),
+        ("SelectOutput", "Default"),
     ] {
-        attr(&units, name, v).map_err(&e)?;
+        ascii(&hd, name, v).map_err(&e)?;
     }
+    // SWIFT's unit groups: its five names only (swiftsimio reads nothing else there).
+    for group in ["Units", "InternalCodeUnits"] {
+        let units = f.create_group(group).map_err(&e)?;
+        for (name, v) in [
+            ("Unit length in cgs (U_L)", KPC_CM),
+            ("Unit mass in cgs (U_M)", MASS_UNIT_G),
+            ("Unit time in cgs (U_t)", TIME_UNIT_S),
+            ("Unit current in cgs (U_I)", 1.0),
+            ("Unit temperature in cgs (U_T)", 1.0),
+        ] {
+            attr_slice(&units, name, &[v]).map_err(&e)?;
+        }
+    }
+    let cosmo = f.create_group("Cosmology").map_err(&e)?;
+    attr_slice(&cosmo, "Cosmological run", &[0i32]).map_err(&e)?;
+    for (name, v) in [("Scale-factor", 1.0), ("Redshift", 0.0)] {
+        attr_slice(&cosmo, name, &[v]).map_err(&e)?;
+    }
+    let policy = f.create_group("Policy").map_err(&e)?;
+    for (name, m) in [
+        ("self gravity", Module::Gravity),
+        ("hydrodynamics", Module::Hydro),
+        ("cooling", Module::Cooling),
+        ("star formation", Module::StarFormation),
+        ("feedback", Module::Feedback),
+        ("molecular hydrogen", Module::H2),
+    ] {
+        attr_slice(&policy, name, &[cfg.has(m) as i32]).map_err(&e)?;
+    }
+    let hydro = f.create_group("HydroScheme").map_err(&e)?;
+    attr_slice(&hydro, "Adiabatic index", &[cfg.hydro.gamma]).map_err(&e)?;
+    attr_slice(&hydro, "Kernel gamma", &[SWIFT_KERNEL_GAMMA]).map_err(&e)?;
+    ascii(
+        &hydro,
+        "Scheme",
+        "Entropy-conserving SPH (Springel & Hernquist 2002)",
+    )
+    .map_err(&e)?;
+    ascii(&hydro, "Kernel function", "Cubic spline (M4)").map_err(&e)?;
+    let params = f.create_group("Parameters").map_err(&e)?;
+    for (k, v) in flat_parameters(cfg) {
+        text(&params, &k, &v).map_err(&e)?;
+    }
+    let code = f.create_group("Code").map_err(&e)?;
+    ascii(&code, "Code", "baryon").map_err(&e)?;
+    let prov = f.create_group("Provenance").map_err(&e)?;
+    for (name, v) in provenance() {
+        if name != "Command line" {
+            ascii(&code, name, &v).map_err(&e)?;
+        }
+        text(&prov, name, &v).map_err(&e)?;
+    }
+    attr_slice(&prov, "Run seed", &[cfg.scene.seed]).map_err(&e)?;
+    let toml = toml::to_string(cfg).unwrap_or_default();
+    text(&prov, "Configuration", &toml).map_err(&e)?;
+    cells(&f, p, box_size).map_err(&e)?;
     for (k, &s) in TYPES.iter().enumerate() {
         let r = p.range(s);
         if r.is_empty() {
@@ -214,7 +329,7 @@ fn write_to(path: &Path, p: &Particles, h: &Header) -> Result<(), Hdf5Error> {
             Species::Gas => {
                 let gas = &p.gas;
                 let u: Vec<f64> = (0..n)
-                    .map(|i| Hydro::u_from_entropy(h.gamma, gas.entropy[i], gas.rho[i]))
+                    .map(|i| Hydro::u_from_entropy(cfg.hydro.gamma, gas.entropy[i], gas.rho[i]))
                     .collect();
                 let z: Vec<f64> = gas.metallicity.iter().map(|&f| metal_fraction(f)).collect();
                 for (name, v, cgs, what) in [
@@ -263,6 +378,27 @@ fn write_to(path: &Path, p: &Particles, h: &Header) -> Result<(), Hdf5Error> {
                 ] {
                     dataset(&g, name, &v[..n], &[n], cgs, what).map_err(&e)?;
                 }
+                // SWIFT's names for the same data (hard links: no copy), and
+                // its smoothing length h = support / kernel gamma.
+                link_swift(
+                    &g,
+                    &[
+                        ("Density", "Densities"),
+                        ("InternalEnergy", "InternalEnergies"),
+                        ("Metallicity", "MetalMassFractions"),
+                    ],
+                )
+                .map_err(&e)?;
+                let h_swift: Vec<f64> = gas.h[..n].iter().map(|h| h / SWIFT_KERNEL_GAMMA).collect();
+                dataset(
+                    &g,
+                    "SmoothingLengths",
+                    &h_swift,
+                    &[n],
+                    KPC_CM,
+                    "SWIFT's smoothing length h = kernel support / kernel gamma (1.825742, cubic spline) [kpc]",
+                )
+                .map_err(&e)?;
             }
             Species::NewStars => {
                 let z: Vec<f64> = p
@@ -289,6 +425,14 @@ fn write_to(path: &Path, p: &Particles, h: &Header) -> Result<(), Hdf5Error> {
                     "metal mass fraction inherited from the gas",
                 )
                 .map_err(&e)?;
+                link_swift(
+                    &g,
+                    &[
+                        ("StellarFormationTime", "BirthTimes"),
+                        ("Metallicity", "MetalMassFractions"),
+                    ],
+                )
+                .map_err(&e)?;
             }
             _ => {}
         }
@@ -306,11 +450,7 @@ fn feh_of(z: f64) -> f64 {
     (z / SOLAR_METAL_MASS_FRACTION).log10()
 }
 
-fn attr<T: hdf5::H5Type>(g: &hdf5::Group, name: &str, v: T) -> hdf5::Result<()> {
-    g.new_attr::<T>().create(name)?.write_scalar(&v)
-}
-
-fn attr_slice<T: hdf5::H5Type>(g: &hdf5::Group, name: &str, v: &[T]) -> hdf5::Result<()> {
+fn attr_slice<T: hdf5::H5Type>(g: &hdf5::Location, name: &str, v: &[T]) -> hdf5::Result<()> {
     g.new_attr::<T>().shape(v.len()).create(name)?.write_raw(v)
 }
 
@@ -321,7 +461,69 @@ fn text(loc: &hdf5::Location, name: &str, v: &str) -> hdf5::Result<()> {
         .write_scalar(&s)
 }
 
-/// A dataset of `shape` with SWIFT's and pynbody's unit attributes.
+/// SWIFT's single top-level cell holding every particle (pynbody's SWIFT
+/// reader and swiftsimio's masks read `Cells`): centred on the origin.
+fn cells(f: &hdf5::File, p: &Particles, box_size: f64) -> hdf5::Result<()> {
+    let c = f.create_group("Cells")?;
+    let meta = c.create_group("Meta-data")?;
+    attr_slice(&meta, "dimension", &[1i32; 3])?;
+    attr_slice(&meta, "size", &[box_size; 3])?;
+    attr_slice(&meta, "nr_cells", &[1i32])?;
+    c.new_dataset::<f64>()
+        .shape([1, 3])
+        .create("Centres")?
+        .write_raw(&[0.0f64; 3])?;
+    for sub in ["Counts", "OffsetsInFile", "Files"] {
+        let g = c.create_group(sub)?;
+        for (k, &s) in TYPES.iter().enumerate() {
+            let n = p.count(s) as i64;
+            if n > 0 {
+                let v = if sub == "Counts" { n } else { 0 };
+                g.new_dataset::<i64>()
+                    .shape([1])
+                    .create(format!("PartType{k}").as_str())?
+                    .write_raw(&[v])?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Hard links under SWIFT's dataset names (`(gadget, swift)` pairs).
+fn link_swift(g: &hdf5::Group, names: &[(&str, &str)]) -> hdf5::Result<()> {
+    for (from, to) in names {
+        g.link_hard(from, to)?;
+    }
+    Ok(())
+}
+
+/// A short string as a fixed-length ASCII attribute (what SWIFT writes, and
+/// what yt's readers decode).
+fn ascii(loc: &hdf5::Location, name: &str, v: &str) -> hdf5::Result<()> {
+    let s = hdf5::types::FixedAscii::<256>::from_ascii(v.as_bytes())
+        .map_err(|e| hdf5::Error::from(format!("{name}: {e}")))?;
+    loc.new_attr::<hdf5::types::FixedAscii<256>>()
+        .create(name)?
+        .write_scalar(&s)
+}
+
+/// The exponents of (U_M, U_L, U_t) of a cgs conversion factor, for SWIFT's
+/// unit attributes (swiftsimio and pynbody rebuild the unit from them).
+fn exponents(cgs: f64) -> [f64; 3] {
+    [
+        (KPC_CM, [0.0, 1.0, 0.0]),
+        (KMS_CM_S, [0.0, 1.0, -1.0]),
+        (MASS_UNIT_G, [1.0, 0.0, 0.0]),
+        (DENSITY_UNIT_CGS, [1.0, -3.0, 0.0]),
+        (ENERGY_PER_MASS_UNIT_CGS, [0.0, 2.0, -2.0]),
+        (TIME_UNIT_S, [0.0, 0.0, 1.0]),
+    ]
+    .iter()
+    .find(|(c, _)| *c == cgs && cgs != 1.0)
+    .map_or([0.0; 3], |(_, x)| *x)
+}
+
+/// A dataset of `shape` with SWIFT's unit attributes.
 fn dataset<T: hdf5::H5Type>(
     g: &hdf5::Group,
     name: &str,
@@ -333,31 +535,46 @@ fn dataset<T: hdf5::H5Type>(
     let d = g.new_dataset::<T>().shape(shape).create(name)?;
     d.write_raw(v)?;
     text(&d, "Description", what)?;
-    // The unit in the form pynbody parses (EAGLE's VarDescription).
-    let unit = [
-        (KPC_CM, "U_L"),
-        (KMS_CM_S, "U_V"),
-        (MASS_UNIT_G, "U_M"),
-        (DENSITY_UNIT_CGS, "U_M U_L^-3 "),
-        (ENERGY_PER_MASS_UNIT_CGS, "U_V^2 "),
-        (TIME_UNIT_S, "U_T"),
-    ]
-    .iter()
-    .find(|(c, _)| *c == cgs && cgs != 1.0)
-    .map_or("", |(_, u)| u);
-    text(&d, "VarDescription", &format!("{what}: {unit}"))?;
+    let [m, l, t] = exponents(cgs);
+    let expression = [("U_M", m), ("U_L", l), ("U_t", t)]
+        .iter()
+        .filter(|(_, x)| *x != 0.0)
+        .map(|(u, x)| format!("{u}^{x}"))
+        .collect::<Vec<_>>()
+        .join(" ");
+    text(
+        &d,
+        "Expression for physical CGS units",
+        &format!("{expression} [ cgs ]"),
+    )?;
     for (a, x) in [
+        ("U_M exponent", m),
+        ("U_L exponent", l),
+        ("U_t exponent", t),
+        ("U_I exponent", 0.0),
+        ("U_T exponent", 0.0),
+        ("a-scale exponent", 0.0),
+        ("h-scale exponent", 0.0),
         (
             "Conversion factor to CGS (not including cosmological corrections)",
             cgs,
         ),
-        ("CGSConversionFactor", cgs),
-        ("h-scale-exponent", 0.0),
-        ("aexp-scale-exponent", 0.0),
+        (
+            "Conversion factor to physical CGS (including cosmological corrections)",
+            cgs,
+        ),
     ] {
-        d.new_attr::<f64>().create(a)?.write_scalar(&x)?;
+        attr_slice(&d, a, &[x])?;
     }
+    attr_slice(&d, "Value stored as physical", &[1i32])?;
+    attr_slice(&d, "Property can be converted to comoving", &[0i32])?;
     Ok(())
+}
+
+/// A number attribute, scalar (GADGET) or one-element array (SWIFT).
+fn number(g: &hdf5::Group, name: &str) -> Option<f64> {
+    let a = g.attr(name).ok()?;
+    a.read_raw::<f64>().ok()?.first().copied()
 }
 
 /// Unit conversions from a file's units to the internal ones.
@@ -370,7 +587,7 @@ struct Scale {
 
 impl Scale {
     fn of(f: &hdf5::File) -> Self {
-        let get = |g: &hdf5::Group, n: &str| g.attr(n).and_then(|a| a.read_scalar::<f64>()).ok();
+        let get = |g: &hdf5::Group, n: &str| number(g, n);
         let internal = Scale {
             length: 1.0,
             mass: 1.0,
@@ -429,8 +646,7 @@ pub fn read(path: &Path, gamma: f64, boundary: &Boundary) -> Result<Loaded, Hdf5
         .unwrap_or_default();
     let time = header
         .as_ref()
-        .and_then(|h| h.attr("Time").ok())
-        .and_then(|a| a.read_scalar::<f64>().ok())
+        .and_then(|h| number(h, "Time"))
         .unwrap_or(0.0)
         * sc.time;
     let total: Option<Vec<u64>> = header
@@ -716,32 +932,36 @@ impl Reader<'_> {
 pub struct SnapshotWriter {
     dir: PathBuf,
     cadence: crate::observe::Cadence,
+    /// The run's configuration, for the files' metadata and provenance.
+    cfg: crate::config::Config,
 }
 
 impl SnapshotWriter {
-    /// Snapshots every `every_myr` of simulated time into `dir`, for a run
+    /// Snapshots every `cfg.output.snapshot_every_myr` of simulated time into `dir`, for a run
     /// resumed at time `resume` [internal] the first after it.
-    pub fn new(dir: &Path, every_myr: f64, resume: Option<f64>) -> Self {
-        let every = crate::core::units::myr_to_internal(every_myr);
+    pub fn new(dir: &Path, cfg: &crate::config::Config, resume: Option<f64>) -> Self {
+        let every = crate::core::units::myr_to_internal(cfg.output.snapshot_every_myr);
         Self {
             dir: dir.to_path_buf(),
             cadence: crate::observe::Cadence::starting(every, resume),
+            cfg: cfg.clone(),
         }
     }
 }
 
-/// Writes the state of `sim` to `path`.
-pub fn write_simulation(path: &Path, sim: &crate::core::sim::Simulation) -> Result<(), Hdf5Error> {
+/// Writes the state of `sim`, a run of `cfg`, to `path`.
+pub fn write_simulation(
+    path: &Path,
+    sim: &crate::core::sim::Simulation,
+    cfg: &crate::config::Config,
+) -> Result<(), Hdf5Error> {
     write(
         path,
         &sim.particles,
         &Header {
             time: sim.time(),
             step: sim.step,
-            gamma: sim.gamma(),
-            star_formation: sim.star_formation.is_some(),
-            cooling: sim.cooling.is_some(),
-            feedback: sim.feedback.is_some(),
+            cfg,
         },
     )
 }
@@ -759,6 +979,6 @@ impl crate::observe::Observer for SnapshotWriter {
         let path = self
             .dir
             .join(format!("snapshot_{:04}.hdf5", self.cadence.index(t)));
-        write_simulation(&path, f.sim).map_err(std::io::Error::other)
+        write_simulation(&path, f.sim, &self.cfg).map_err(std::io::Error::other)
     }
 }

@@ -89,7 +89,7 @@ fn hdf5_snapshot_round_trips() {
         }
         let gamma = sim.gamma();
         let path = tmp(&format!("{}.hdf5", cfg.scene.name));
-        write_simulation(&path, &sim).unwrap();
+        write_simulation(&path, &sim, &cfg).unwrap();
         let back = read(&path, gamma, &cfg.ic.boundary()).unwrap();
         assert_eq!(back.time, sim.time(), "{file}: header Time");
         let (a, b) = (rows(&sim.particles, gamma), rows(&back.particles, gamma));
