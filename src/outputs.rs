@@ -22,8 +22,8 @@ pub struct Options {
     pub recordings: bool,
     /// `checkpoint.bin` every `output.checkpoint_every_minutes` and at the end.
     pub checkpoints: bool,
-    /// Also stream the Rerun recording to a viewer at this URL.
-    pub rerun_connect: Option<String>,
+    /// Where the Rerun recording also goes: a viewer to stream to, or served.
+    pub rerun_viewer: crate::adapters::Viewer,
 }
 
 impl Options {
@@ -34,7 +34,7 @@ impl Options {
             live: true,
             recordings: true,
             checkpoints: true,
-            rerun_connect: None,
+            rerun_viewer: crate::adapters::Viewer::None,
         }
     }
 }
@@ -360,7 +360,7 @@ fn recordings(
             let creating = context(format!("creating {}", file("rrd").display()));
             let mut r = crate::adapters::rerun_log::RerunRecording::create(
                 &file("rrd"),
-                opts.rerun_connect.as_deref(),
+                &opts.rerun_viewer,
                 &cfg.live,
             )
             .map_err(creating)?;

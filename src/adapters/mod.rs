@@ -16,6 +16,19 @@ pub mod rerun_log;
 #[cfg(feature = "ros2")]
 pub mod zenoh_node;
 
+/// Where the Rerun recording goes besides `run.rrd`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum Viewer {
+    /// Only the file.
+    #[default]
+    None,
+    /// Also streamed to a viewer listening at this `rerun+http://…/proxy` URL.
+    Connect(String),
+    /// Also served at this `IP:PORT` (gRPC) for viewers to connect to
+    /// (`rerun --connect rerun+http://IP:PORT/proxy`), late ones included.
+    Serve(String),
+}
+
 /// What the recordings (MCAP, Rerun) keep of a run, as `[output]` says.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Recording {

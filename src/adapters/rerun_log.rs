@@ -6,6 +6,7 @@
 //! entity subtree, side by side. Logged from the simulation thread, the one
 //! that sets the time (Rerun's time is per thread and per recording).
 
+pub use super::Viewer;
 use crate::observe::{Frame, Observer};
 use crate::snapshot::Cloud;
 use std::path::Path;
@@ -54,22 +55,39 @@ pub fn entity_prefix(variant: Option<&str>) -> String {
     variant.map_or(String::new(), |v| format!("variants/{v}/"))
 }
 
+/// The history a served recording keeps for viewers that connect late [bytes]:
+/// the oldest data goes first beyond it (static data never).
+pub const SERVE_HISTORY_BYTES: u64 = 512 << 20;
+
 impl RerunRecording {
-    /// Creates `path` (and connects to a viewer at `connect`, a `rerun+http://…/proxy`
-    /// URL, when given) and sends the blueprint of the run alone.
+    /// Creates `path` (and streams to, or serves for, a viewer as `viewer`
+    /// says) and sends the blueprint of the run alone.
     pub fn create(
         path: &Path,
-        connect: Option<&str>,
+        viewer: &Viewer,
         live: &crate::config::LiveConfig,
     ) -> std::io::Result<Self> {
         let builder = rerun::RecordingStreamBuilder::new("baryon");
-        let rec = match connect {
-            None => builder.save(path).map_err(to_io)?,
-            Some(url) => {
+        let rec = match viewer {
+            Viewer::None => builder.save(path).map_err(to_io)?,
+            Viewer::Connect(url) => {
                 let rec = builder.connect_grpc_opts(url.to_string()).map_err(to_io)?;
                 let file = rerun::sink::FileSink::new(path).map_err(to_io)?;
                 let grpc = rerun::sink::GrpcSink::new(url.parse().map_err(to_io)?);
                 rec.set_sinks((file, grpc));
+                rec
+            }
+            Viewer::Serve(addr) => {
+                let (ip, port) = serve_address(addr)?;
+                let rec = builder.save(path).map_err(to_io)?;
+                let file = rerun::sink::FileSink::new(path).map_err(to_io)?;
+                let options = rerun::ServerOptions {
+                    memory_limit: rerun::MemoryLimit::from_bytes(SERVE_HISTORY_BYTES),
+                    ..Default::default()
+                };
+                let server = rerun::grpc_server::GrpcServerSink::new(&ip, port, options)
+                    .map_err(|e| to_io(format!("--rerun-serve {addr}: {e}")))?;
+                rec.set_sinks((file, server));
                 rec
             }
         };
@@ -110,6 +128,13 @@ impl RerunRecording {
                 }
             }
         }
+        // The galaxy's disc lies in the x-y plane: z up in the 3D views.
+        self.rec
+            .log_static(
+                format!("{prefix}particles"),
+                &rerun::ViewCoordinates::RIGHT_HAND_Z_UP(),
+            )
+            .map_err(to_io)?;
         Ok(RerunLogger {
             rec: self.rec.clone(),
             prefix,
@@ -183,16 +208,30 @@ impl RerunRecording {
     }
 }
 
+/// `IP:PORT` of a served recording, checked free now (the server binds it in
+/// the background, where a taken port would go unnoticed).
+fn serve_address(addr: &str) -> std::io::Result<(String, u16)> {
+    let bad = |why: String| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("--rerun-serve {addr}: {why} (expected IP:PORT, e.g. 127.0.0.1:9876)"),
+        )
+    };
+    let sock: std::net::SocketAddr = addr.parse().map_err(|e| bad(format!("{e}")))?;
+    std::net::TcpListener::bind(sock).map_err(|e| bad(format!("cannot listen there: {e}")))?;
+    Ok((sock.ip().to_string(), sock.port()))
+}
+
 impl RerunLogger {
-    /// Creates `path` with the one logger of a run (and connects to a viewer
-    /// at `connect` when given); `recording` says which steps are logged.
+    /// Creates `path` with the one logger of a run (and a viewer as `viewer`
+    /// says); `recording` says which steps are logged.
     pub fn create(
         path: &Path,
-        connect: Option<&str>,
+        viewer: &Viewer,
         recording: super::Recording,
         live: &crate::config::LiveConfig,
     ) -> std::io::Result<Self> {
-        RerunRecording::create(path, connect, live)?.logger(None, recording)
+        RerunRecording::create(path, viewer, live)?.logger(None, recording)
     }
 
     fn points(
@@ -224,8 +263,17 @@ impl RerunLogger {
                 color[0], color[1], color[2], color[3],
             )]),
         };
+        // Every other field of the cloud (mass, n_H, T, h, H2 fraction, age,
+        // [Fe/H]) as a per-point component, shown when a point is selected;
+        // logged with the points, in one row.
+        let mut fields = rerun::AnyValues::default();
+        for (j, name) in cloud.names.iter().enumerate().skip(3) {
+            let v = cloud.values.chunks_exact(k).map(|c| c[j] as f64);
+            fields = fields.with_component::<rerun::components::Scalar>(*name, v);
+        }
+        let row: [&dyn rerun::AsComponents; 2] = [&pts, &fields];
         self.rec
-            .log(format!("{}{entity}", self.prefix), &pts)
+            .log(format!("{}{entity}", self.prefix), &row)
             .map_err(to_io)
     }
 

@@ -111,7 +111,7 @@ pub fn live_bench(
     let mcap_s = step_time(&cfg, n, steps, Some(Box::new(mcap)));
     let rerun = crate::adapters::rerun_log::RerunLogger::create(
         &dir.join("bench.rrd"),
-        None,
+        &crate::adapters::Viewer::None,
         every_step,
         &cfg.live,
     )

@@ -40,8 +40,13 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
     /// Also stream the Rerun recording to a viewer, e.g. rerun+http://127.0.0.1:9876/proxy.
-    #[arg(long, value_name = "URL")]
+    #[arg(long, value_name = "URL", conflicts_with = "rerun_serve")]
     rerun_connect: Option<String>,
+    /// Also serve the Rerun recording (--rerun-serve, or --rerun-serve=IP:PORT; default 127.0.0.1:9876) for
+    /// viewers to connect to: `rerun --connect rerun+http://127.0.0.1:9876/proxy`
+    /// (late viewers get the last 512 MiB of history).
+    #[arg(long, value_name = "IP:PORT", num_args = 0..=1, require_equals = true, default_missing_value = "127.0.0.1:9876")]
+    rerun_serve: Option<String>,
     /// Fork the run at this simulated time [Myr] into `base` (the run as
     /// it is) and each --variant, side by side in OUT/<variant>/.
     #[arg(long, value_name = "MYR")]
@@ -138,10 +143,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         dds,
         zenoh_config,
         rerun_connect,
+        rerun_serve,
         branch_at_myr,
         variants,
         ros_args,
     } = args;
+    let rerun_viewer = match (rerun_connect, rerun_serve) {
+        (Some(url), _) => baryon::adapters::Viewer::Connect(url),
+        (None, Some(addr)) => baryon::adapters::Viewer::Serve(addr),
+        (None, None) => baryon::adapters::Viewer::None,
+    };
     set.extend(ros_remaps(&ros_args)?);
     if dds {
         set.push("live.dds=true".into());
@@ -179,7 +190,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             );
             let opts = baryon::outputs::Options {
                 resume: true,
-                rerun_connect,
+                rerun_viewer: rerun_viewer.clone(),
                 ..baryon::outputs::Options::run()
             };
             let listed = names(&manifest);
@@ -256,7 +267,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let (_, t_begin) = baryon::setup::initial_state(&cfg)?;
         if myr_to_internal(at) <= t_begin {
             let opts = baryon::outputs::Options {
-                rerun_connect,
+                rerun_viewer: rerun_viewer.clone(),
                 ..baryon::outputs::Options::run()
             };
             let (family, forked) = Family::fork_at_start(&cfg, &dir, &texts, &opts)?;
@@ -299,7 +310,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let opts = baryon::outputs::Options {
         resume: resume.is_some(),
-        rerun_connect,
+        rerun_viewer,
         ..baryon::outputs::Options::run()
     };
     let (shared, notes) = baryon::outputs::attach_run(&cfg, &dir, &mut runner, &opts)?;
