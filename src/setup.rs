@@ -186,6 +186,7 @@ fn generated(cfg: &Config) -> Particles {
             n_per_type,
             toomre_q,
             disc_r_max_kpc,
+            component_masses,
             gas_temperature_k,
             metallicity_feh,
             metallicity_gradient_dex_per_kpc,
@@ -202,6 +203,7 @@ fn generated(cfg: &Config) -> Particles {
                 softening: cfg.gravity.softening_kpc,
                 seed: cfg.scene.seed,
                 relax_myr: *relax_myr,
+                masses: *component_masses,
                 ..Default::default()
             };
             if *relax_myr > 0.0 {

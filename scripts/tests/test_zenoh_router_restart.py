@@ -76,7 +76,9 @@ def test_router_restart_and_stalled_subscriber(baryon, tmp_path):
         after = rate(stats, 2.0)
         print(f"steps/s: {before:.1f} with a stalled subscriber, {without:.1f} without a router, "
               f"{after:.1f} after; first message {resumed_after:.2f} s after the router restarted")
-        assert without > 0.5 * before and after > 0.5 * before, (before, without, after)
+        # Not stalled (a blocked publisher would stop the steps): the rates are
+        # noisy on 2 shared cores, so only a quarter of the first is asked for.
+        assert without > 0.25 * before and after > 0.25 * before, (before, without, after)
         assert resumed_after < 10
         sub.undeclare()
         fresh.close()

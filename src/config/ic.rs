@@ -210,6 +210,11 @@ pub enum IcConfig {
         /// Discs sampled inside this cylindrical radius [kpc] (default 40).
         #[serde(default = "default_galaxy_rmax")]
         disc_r_max_kpc: f64,
+        /// `"table"` (default): each component has table 5.1's mass, over its
+        /// profile inside the truncation; `"truncated"`: only the profile's
+        /// mass inside (the gas disc then has 6.45e9 of the table's 9e9 M☉).
+        #[serde(default)]
+        component_masses: crate::core::scene::galaxy::ComponentMasses,
         /// Gas temperature [K] (default 100, seed).
         #[serde(default = "default_slab_t")]
         gas_temperature_k: f64,

@@ -1,9 +1,12 @@
-//! The Sb galaxy's initial conditions (seed ch. 5 §1): the circular velocity
-//! from the particles' gravity (direct summation at 16 azimuths in the plane)
-//! matches the analytic v_c² = R ∂Φ/∂R of the four components of table 5.1
-//! (fig. 5.1) within 3% from 2 to 20 kpc — sampling noise at 3 × 20 000
-//! particles is about 1%, and the mass dropped beyond the truncations (discs
-//! beyond 40 kpc, spheroids beyond 10 scale radii) pulls less than 1% there —
+//! The Sb galaxy's initial conditions (seed ch. 5 §1): each component has
+//! table 5.1's mass (gas 0.9, stellar disc 4.5, bulge 1.1, halo 17 × 1e10 M☉)
+//! to round-off; the circular velocity from the particles' gravity (direct
+//! summation at 16 azimuths in the plane) matches the analytic
+//! v_c² = R ∂Φ/∂R of the four components as sampled (table 5.1's profiles,
+//! each scaled by its mass beyond the truncation: discs beyond 40 kpc,
+//! spheroids beyond 10 scale radii) within 3% from 2 to 20 kpc — sampling
+//! noise at 3 × 20 000 particles is about 1%, and the truncated tails, absent
+//! from the particles, pull less than 1% there —
 //! and 5% at 1 kpc, where the 0.27 kpc softening weakens the bulge's pull;
 //! and the discs start at Toomre Q = 1 (eq. 5.4): σ_R of the stellar disc
 //! measured in annuli, with the analytic κ and the particles' total disc
@@ -12,7 +15,9 @@
 use baryon::core::gravity::direct::direct_at;
 use baryon::core::gravity::softening::support_for_epsilon;
 use baryon::core::particles::Species;
-use baryon::core::scene::galaxy::{sb_galaxy, softening_for, GalaxyModel, GalaxyParams};
+use baryon::core::scene::galaxy::{
+    mass_inside_truncation, sampled_model, sb_galaxy, softening_for, ComponentMasses, GalaxyParams,
+};
 use baryon::core::units::G;
 use glam::DVec3;
 use std::f64::consts::PI;
@@ -28,9 +33,45 @@ fn galaxy() -> (baryon::core::particles::Particles, GalaxyParams) {
 }
 
 #[test]
+fn components_have_the_masses_of_table_5_1() {
+    let (p, gp) = galaxy();
+    let sum = |s: &[Species]| -> f64 {
+        s.iter()
+            .map(|&k| p.range(k).map(|i| p.mass[i]).sum::<f64>())
+            .sum()
+    };
+    for (species, table) in [
+        (vec![Species::Gas], 0.9),
+        (vec![Species::Disc, Species::Bulge], 4.5 + 1.1),
+        (vec![Species::DarkMatter], 17.0),
+    ] {
+        let m = sum(&species);
+        assert!(
+            (m / table - 1.0).abs() < 1e-9,
+            "{species:?}: {m} vs table {table}"
+        );
+    }
+    // "truncated" keeps the profiles' own mass inside: 72% of the gas disc.
+    let truncated = GalaxyParams {
+        masses: ComponentMasses::Truncated,
+        n_per_type: 2000,
+        ..gp
+    };
+    let q = sb_galaxy(&truncated);
+    let gas: f64 = q.range(Species::Gas).map(|i| q.mass[i]).sum();
+    let inside = mass_inside_truncation(&truncated);
+    assert!((gas / (0.9 * inside[0]) - 1.0).abs() < 1e-9);
+    assert!(
+        (0.70..0.74).contains(&inside[0]),
+        "gas inside 40 kpc: {}",
+        inside[0]
+    );
+}
+
+#[test]
 fn rotation_curve_matches_analytic_components() {
     let (p, gp) = galaxy();
-    let model = GalaxyModel::default();
+    let model = sampled_model(&gp);
     let h = support_for_epsilon(gp.softening);
     let mut worst = 0.0f64;
     for r in [1.0, 2.0, 4.0, 6.0, 8.0, 12.0, 16.0, 20.0] {
@@ -55,7 +96,7 @@ fn rotation_curve_matches_analytic_components() {
 #[test]
 fn initial_disc_has_toomre_q_one() {
     let (p, gp) = galaxy();
-    let model = GalaxyModel::default();
+    let model = sampled_model(&gp);
     let discs: Vec<usize> = p
         .range(Species::Gas)
         .chain(p.range(Species::Disc))

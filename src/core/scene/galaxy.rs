@@ -239,6 +239,22 @@ pub struct GalaxyParams {
     pub seed: u64,
     /// Relaxation with gravity alone before the start [Myr] (seed ch. 5 §1.4: 300).
     pub relax_myr: f64,
+    /// How the mass beyond the truncations is handled.
+    pub masses: ComponentMasses,
+}
+
+/// The component masses of the sampled galaxy.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ComponentMasses {
+    /// Each component has table 5.1's mass, spread over its profile inside
+    /// the truncation (the profile scaled by the mass beyond it: the gas disc
+    /// by 1 / 0.72 at R < 40 kpc, the stellar disc by 1 / 0.88).
+    #[default]
+    Table,
+    /// Each component keeps only its profile's mass inside the truncation
+    /// (the gas disc 6.45e9 M☉ of table 5.1's 0.9e10).
+    Truncated,
 }
 
 impl Default for GalaxyParams {
@@ -255,6 +271,7 @@ impl Default for GalaxyParams {
             softening: softening_for(3 * 40_000),
             seed: 1,
             relax_myr: 0.0,
+            masses: ComponentMasses::Table,
         }
     }
 }
@@ -268,6 +285,37 @@ pub fn softening_for(n_total: usize) -> f64 {
 /// exactly: cells of a (R, z) grid chosen by their mass bound, then rejection
 /// inside the cell against its largest density (ρ falls with R and |z|, so at
 /// its inner corner). Also returns the mass inside those bounds [1e10 M☉].
+/// The fraction of each component's mass inside its truncation (gas, halo,
+/// disc, bulge), as the sampling bounds it.
+pub fn mass_inside_truncation(gp: &GalaxyParams) -> [f64; 4] {
+    let m = &gp.model;
+    let disc = |d: &MiyamotoNagai| {
+        sample_disc(d, 0, gp.disc_r_max, &mut rand_pcg::Pcg64::seed_from_u64(0)).1 / d.mass
+    };
+    let sphere = |c: f64| c.powi(3) / (1.0 + c * c).powf(1.5);
+    [
+        disc(&m.gas),
+        sphere(gp.sphere_truncation),
+        disc(&m.disc),
+        sphere(gp.sphere_truncation),
+    ]
+}
+
+/// The model the sampled particles follow inside the truncations: table
+/// 5.1's ([`GalaxyModel::default`]) with each mass divided by its fraction
+/// inside for [`ComponentMasses::Table`], the table's itself for `Truncated`.
+pub fn sampled_model(gp: &GalaxyParams) -> GalaxyModel {
+    let mut m = gp.model;
+    if gp.masses == ComponentMasses::Table {
+        let [gas, halo, disc, bulge] = mass_inside_truncation(gp);
+        m.gas.mass /= gas;
+        m.halo.mass /= halo;
+        m.disc.mass /= disc;
+        m.bulge.mass /= bulge;
+    }
+    m
+}
+
 fn sample_disc<R: Rng>(d: &MiyamotoNagai, n: usize, r_max: f64, rng: &mut R) -> (Vec<DVec3>, f64) {
     let (nr, nz) = (300usize, 300usize);
     let z_max = (30.0 * d.b).max(5.0);
@@ -321,14 +369,21 @@ fn sample_sphere<R: Rng>(s: &PlummerSphere, n: usize, c: f64, rng: &mut R) -> (V
 
 /// The galaxy's particles (gas, dark matter, disc, bulge), centred and at rest.
 pub fn sb_galaxy(gp: &GalaxyParams) -> Particles {
+    // The particles follow the sampled model inside the truncations (its
+    // velocities too); their masses sum to its mass there.
+    let sampled = GalaxyParams {
+        model: sampled_model(gp),
+        ..*gp
+    };
+    let gp = &sampled;
     let m = &gp.model;
     let mut rng = rand_pcg::Pcg64::seed_from_u64(gp.seed);
     let n = gp.n_per_type;
     let stars = m.disc.mass + m.bulge.mass;
     let n_bulge = ((n as f64) * m.bulge.mass / stars).round() as usize;
     let n_disc = n - n_bulge;
-    // Each component is its analytic profile inside the truncation; the mass
-    // beyond is dropped (particle masses are the truncated mass over N).
+    // Each component is its (sampled) profile inside the truncation; the mass
+    // beyond is dropped (particle masses are the mass inside over N).
     let (gas_pos, gas_mass) = sample_disc(&m.gas, n, gp.disc_r_max, &mut rng);
     let (halo_pos, halo_mass) = sample_sphere(&m.halo, n, gp.sphere_truncation, &mut rng);
     let (disc_pos, disc_mass) = sample_disc(&m.disc, n_disc, gp.disc_r_max, &mut rng);
