@@ -51,7 +51,9 @@ except ImportError:
     import plot_run  # noqa: E402
 
 ALPHAS = [0.0, 0.01, 0.1, 0.4]
-UV_SCALES = [0.05, 0.5, 5.0, 50.0]
+# The seed tunes the UV factor (ch. 5 3.1); its f_H2 is logarithmic in it, so the
+# scan spans seven decades.
+UV_SCALES = [1e-5, 1e-4, 1e-3, 0.05, 0.5, 5.0, 50.0]
 
 
 def baryon_bin():
@@ -296,17 +298,15 @@ def report(args):
                          f"**{verdict(r_h2 > r_hi, r_h2 - r_hi, 0.05)}**.")
     lines.append("")
     h2_end = [data[k][0]["h2_fraction"][-1] for k in data if k.startswith("h2_")]
+    scan = sorted((float(k[2:]), data[k][0]["h2_fraction"][-1]) for k in data if k.startswith("uv"))
     if h2_end:
         lines += ["## Reading", "",
-                  f"The runs with H2 end with a global H2 mass fraction of {min(h2_end):.4f}-{max(h2_end):.4f} "
-                  "(the UV scan: the table's uv rows and the third panel above), where the seed's fig. 5.9 has "
-                  "tens of percent at 3 x 400 000 particles. At 3 x 10 000 the SPH densities stay near "
-                  "0.1-1 cm^-3, so chi = uv_scale x 71 G0'/n_H (KMT08 with the local density) is large and the "
-                  "dust column Sigma = rho^2/|grad rho| small: the gas is almost all atomic and the H2 cooling "
-                  "has little to act on. The H2 and no-H2 runs therefore differ by less than their noise, and "
-                  "findings 2-4 cannot be tested at this resolution; finding 1 (feedback) does not depend on H2 "
-                  "and is reproduced. Closing the gap needs the seed's resolution (or a sub-grid clumping "
-                  "factor on n_H in chi), not a different UV scale: even x 0.05 leaves the fraction below 3%.", ""]
+                  f"The runs with H2 end with a global H2 mass fraction of {min(h2_end):.4f}-{max(h2_end):.4f}, "
+                  "where the seed's fig. 5.9 has tens of percent at 3 x 400 000 particles. The UV scan at "
+                  "alpha_fb = 0.01 (final H2 fraction per h2.uv_scale: "
+                  + ", ".join(f"{uv:g}: {f:.3f}" for uv, f in scan)
+                  + ") shows how far the seed's tuning of the factor (ch. 5 3.1) has to go: f_H2 is "
+                  "logarithmic in it, since chi enters KMT through ln(1 + ...).", ""]
     # Per-run diagnostic plots for the fiducial pair.
     for k in ("h2_afb0.01", "noh2_afb0.01"):
         if k in data:
