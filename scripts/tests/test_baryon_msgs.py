@@ -79,10 +79,12 @@ def test_rclpy_receives_stats_and_describes_parameters(baryon, msgs_ws, tmp_path
     script = f"""
 source "{msgs_ws}/install/setup.bash"
 "{baryon}" run config/plummer.toml --quiet --dds --out "{tmp_path}" \\
-    --set ic.n=2000 --set time.end_myr=300 --set 'live.zenoh_listen=["tcp/127.0.0.1:7447"]' &
+    --set ic.n=2000 --set time.end_myr=100000 --set 'live.zenoh_listen=["tcp/127.0.0.1:7447"]' &
 B=$!
 timeout 90 "{sys.executable}" scripts/dds_peer.py --timeout 60 --stats {describe} \\
     --set gravity.opening_angle=1.2 --set gravity.opening_angle=1.2000001 > "{tmp_path}/peer.json"
+# The run goes on until the peer is done (DDS discovery of each service takes a while).
+kill -INT $B
 wait $B
 """
     in_netns(script)
