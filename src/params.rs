@@ -148,7 +148,7 @@ pub const SPECS: &[Spec] = &[
         name: "h2.uv_scale",
         kind: double(crate::core::h2::UV_SCALE_RANGE),
         unit: "",
-        description: "factor on chi, the young stars' UV field over the gas density (dimensionless; seed fiducial 50)",
+        description: "factor on chi, the young stars' UV field over the gas density (dimensionless; the galaxy scenes tuned to 3e-3)",
         needs: Some(Module::H2),
         initial: |c| Value::Double(c.h2.uv_scale),
         apply: Apply::Sim(|s, x| {

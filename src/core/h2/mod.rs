@@ -21,7 +21,8 @@ pub const UV_SCALE_RANGE: crate::core::range::Range = crate::core::range::Range:
 #[serde(deny_unknown_fields, default)]
 pub struct H2Params {
     /// Factor on χ, the UV field over density (default 50, the seed's
-    /// fiducial), in [`UV_SCALE_RANGE`].
+    /// number; the galaxy scenes use 3e-3, tuned as the seed tunes it:
+    /// `reports/sb_galaxy/h2_scan.md`), in [`UV_SCALE_RANGE`].
     pub uv_scale: f64,
     /// FUV (6–13.6 eV) luminosity of a young star particle per unit mass
     /// [erg s⁻¹ M☉⁻¹] (default 1e36), in [0, 1e40].
