@@ -67,8 +67,13 @@ def main():
                                       or (a.stats and len(seen["stats"]) < 3)):
         rclpy.spin_once(node, timeout_sec=0.1)
 
+    clients = {}
+
     def call(srv, name, req):
-        client = node.create_client(srv, f"{a.node}/{name}")
+        """The response of `<node>/<name>` to `req`, or None (no service or no reply by the deadline)."""
+        if name not in clients:
+            clients[name] = node.create_client(srv, f"{a.node}/{name}")
+        client = clients[name]
         if not client.wait_for_service(timeout_sec=max(1.0, deadline - time.time())):
             return None
         fut = client.call_async(req)
@@ -84,16 +89,12 @@ def main():
             "integer_range": [[x.from_value, x.to_value] for x in d.integer_range]} for d in r.descriptors]
         r = call(GetParameterTypes, "get_parameter_types", GetParameterTypes.Request(names=a.describe))
         seen["types"] = [] if r is None else list(r.types)
-    client = node.create_client(SetParameters, f"{a.node}/set_parameters")
-    if client.wait_for_service(timeout_sec=max(1.0, deadline - time.time())):
-        for spec in a.set:
-            name, v = spec.split("=", 1)
-            req = SetParameters.Request(parameters=[Parameter(name=name, value=value(v))])
-            fut = client.call_async(req)
-            rclpy.spin_until_future_complete(node, fut, timeout_sec=max(1.0, deadline - time.time()))
-            r = fut.result()
-            seen["results"].append([name, v, bool(r.results[0].successful), r.results[0].reason]
-                                   if r else [name, v, None, "no response"])
+    for spec in a.set:
+        name, v = spec.split("=", 1)
+        r = call(SetParameters, "set_parameters",
+                 SetParameters.Request(parameters=[Parameter(name=name, value=value(v))]))
+        seen["results"].append([name, v, bool(r.results[0].successful), r.results[0].reason]
+                               if r else [name, v, None, "no response"])
     # Keep listening a little, so the next stats after the change are produced.
     end = time.time() + 1.0
     while time.time() < end:

@@ -128,7 +128,7 @@ impl Transport for DdsSender {
 
     fn send(&self, s: &Snapshot) {
         let stamp = s.stamp(self.clock_myr_per_second);
-        self.params.set_stamp(stamp.sec, stamp.nanosec);
+        self.params.set_stamp(stamp);
         let warn = |what: &str, ok: bool| {
             if !ok {
                 tracing::warn!("DDS publish of {what} failed");

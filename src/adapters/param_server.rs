@@ -52,9 +52,19 @@ fn from_raw(v: &raw::ParameterValue) -> Option<Value> {
     }
 }
 
+/// The `rcl_interfaces` type of a value (`NOT_SET` for none).
+fn type_of(v: Option<Value>) -> u8 {
+    match v {
+        Some(Value::Double(_)) => ParameterType::DOUBLE,
+        Some(Value::Integer(_)) => ParameterType::INTEGER,
+        Some(Value::Bool(_)) => ParameterType::BOOL,
+        None => ParameterType::NOT_SET,
+    }
+}
+
 fn to_raw(v: Option<Value>) -> raw::ParameterValue {
     let mut r = raw::ParameterValue {
-        ptype: ParameterType::NOT_SET,
+        ptype: type_of(v),
         boolean_value: false,
         int_value: 0,
         double_value: 0.0,
@@ -66,22 +76,18 @@ fn to_raw(v: Option<Value>) -> raw::ParameterValue {
         string_array: vec![],
     };
     match v {
-        Some(Value::Double(x)) => (r.ptype, r.double_value) = (ParameterType::DOUBLE, x),
-        Some(Value::Integer(i)) => (r.ptype, r.int_value) = (ParameterType::INTEGER, i),
-        Some(Value::Bool(b)) => (r.ptype, r.boolean_value) = (ParameterType::BOOL, b),
+        Some(Value::Double(x)) => r.double_value = x,
+        Some(Value::Integer(i)) => r.int_value = i,
+        Some(Value::Bool(b)) => r.boolean_value = b,
         None => {}
     }
     r
 }
 
-fn type_of(v: Option<Value>) -> u8 {
-    to_raw(v).ptype
-}
-
-fn result(outcome: &Result<(), String>) -> raw::SetParametersResult {
+fn result<T>(outcome: &Result<T, String>) -> raw::SetParametersResult {
     raw::SetParametersResult {
         successful: outcome.is_ok(),
-        reason: outcome.clone().err().unwrap_or_default(),
+        reason: outcome.as_ref().err().cloned().unwrap_or_default(),
     }
 }
 
@@ -112,8 +118,8 @@ impl Params {
     }
 
     /// Sets the stamp of later events (the simulated time of the frame sent).
-    pub fn set_stamp(&mut self, sec: i32, nanosec: u32) {
-        self.stamp = Time::new(sec, nanosec);
+    pub fn set_stamp(&mut self, t: crate::interfaces::messages::Time) {
+        self.stamp = Time::new(t.sec, t.nanosec);
     }
 
     fn value(&self, name: &str) -> Option<Value> {
@@ -308,7 +314,7 @@ impl Params {
                 .check(p)
                 .inspect_err(|why| self.warn(p, why))
                 .and_then(|v| self.apply(vec![(p.name.clone(), v)]));
-            results.push(result(&outcome.as_ref().map(|_| ()).map_err(Clone::clone)));
+            results.push(result(&outcome));
             changed.extend(outcome.unwrap_or_default());
         }
         (SetParametersResponse { results }, self.event(changed))
@@ -330,14 +336,10 @@ impl Params {
             })
             .collect();
         let applied = checked.and_then(|c| self.apply(c));
-        let outcome = applied.as_ref().map(|_| ()).map_err(Clone::clone);
-        let event = self.event(applied.unwrap_or_default());
-        (
-            SetParametersAtomicallyResponse {
-                result: result(&outcome),
-            },
-            event,
-        )
+        let response = SetParametersAtomicallyResponse {
+            result: result(&applied),
+        };
+        (response, self.event(applied.unwrap_or_default()))
     }
 }
 
@@ -524,8 +526,8 @@ impl<M: Middleware> ParamServices<M> {
     }
 
     /// Sets the stamp of later events.
-    pub fn set_stamp(&self, sec: i32, nanosec: u32) {
-        self.params.borrow_mut().set_stamp(sec, nanosec);
+    pub fn set_stamp(&self, t: crate::interfaces::messages::Time) {
+        self.params.borrow_mut().set_stamp(t);
     }
 
     /// Answers every pending request; publishes the events of accepted changes.

@@ -68,29 +68,25 @@ impl RerunRecording {
         live: &crate::config::LiveConfig,
     ) -> std::io::Result<Self> {
         let builder = rerun::RecordingStreamBuilder::new("baryon");
+        let file = || rerun::sink::FileSink::new(path).map_err(to_io);
         let rec = match viewer {
-            Viewer::None => builder.save(path).map_err(to_io)?,
+            Viewer::None => builder.save(path),
             Viewer::Connect(url) => {
-                let rec = builder.connect_grpc_opts(url.to_string()).map_err(to_io)?;
-                let file = rerun::sink::FileSink::new(path).map_err(to_io)?;
                 let grpc = rerun::sink::GrpcSink::new(url.parse().map_err(to_io)?);
-                rec.set_sinks((file, grpc));
-                rec
+                builder.set_sinks((file()?, grpc))
             }
             Viewer::Serve(addr) => {
                 let (ip, port) = serve_address(addr)?;
-                let rec = builder.save(path).map_err(to_io)?;
-                let file = rerun::sink::FileSink::new(path).map_err(to_io)?;
                 let options = rerun::ServerOptions {
                     memory_limit: rerun::MemoryLimit::from_bytes(SERVE_HISTORY_BYTES),
                     ..Default::default()
                 };
                 let server = rerun::grpc_server::GrpcServerSink::new(&ip, port, options)
                     .map_err(|e| to_io(format!("--rerun-serve {addr}: {e}")))?;
-                rec.set_sinks((file, server));
-                rec
+                builder.set_sinks((file()?, server))
             }
-        };
+        }
+        .map_err(to_io)?;
         let r = Self {
             rec,
             variants: Vec::new(),

@@ -620,7 +620,7 @@ impl Transport for Sender {
 
     fn send(&self, s: &Snapshot) {
         let stamp = s.stamp(self.cfg.clock_myr_per_second);
-        self.params.set_stamp(stamp.sec, stamp.nanosec);
+        self.params.set_stamp(stamp);
         for (topic, bytes) in self.topics.iter().zip(s.encode(stamp, &self.cfg.frame_id)) {
             if let Some(t) = topic {
                 t.put(bytes);
