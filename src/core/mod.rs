@@ -2,6 +2,7 @@
 
 pub mod cooling;
 pub mod diagnostics;
+pub mod domain;
 pub mod feedback;
 pub mod gravity;
 pub mod h2;

@@ -8,6 +8,51 @@
 
 use glam::DVec3;
 
+/// Applies a closure to each field of a [`StarFields`] (one argument: `&mut`
+/// field) or to each field pair of two (`&mut` field of the first, `&` of the
+/// second): the one list of the star fields.
+macro_rules! star_fields {
+    ($a:expr, |$f:ident| $body:expr) => {
+        star_fields!(@each $a, |$f| $body; birth_time, metallicity)
+    };
+    ($a:expr, $b:expr, |$o:ident, $f:ident| $body:expr) => {
+        star_fields!(@pair $a, $b, |$o, $f| $body; birth_time, metallicity)
+    };
+    (@each $a:expr, |$f:ident| $body:expr; $($name:ident),*) => {
+        $({ let $f = &mut $a.$name; $body; })*
+    };
+    (@pair $a:expr, $b:expr, |$o:ident, $f:ident| $body:expr; $($name:ident),*) => {
+        $({ let $o = &mut $a.$name; let $f = &$b.$name; $body; })*
+    };
+}
+
+/// As [`star_fields!`], for the fields of a [`GasFields`].
+macro_rules! gas_fields {
+    ($a:expr, |$f:ident| $body:expr) => {
+        star_fields!(@each $a, |$f| $body; entropy, da_dt, rho, h, f_grad, div_v, curl_v,
+            grad_rho, balsara, v_sig_max, n_ngb, metallicity, h2_fraction, initial_mass,
+            cooling_off_until, decoupled_until)
+    };
+    ($a:expr, $b:expr, |$o:ident, $f:ident| $body:expr) => {
+        star_fields!(@pair $a, $b, |$o, $f| $body; entropy, da_dt, rho, h, f_grad, div_v,
+            curl_v, grad_rho, balsara, v_sig_max, n_ngb, metallicity, h2_fraction,
+            initial_mass, cooling_off_until, decoupled_until)
+    };
+}
+
+/// As [`star_fields!`], for the per-particle arrays of [`Particles`] (every
+/// species).
+macro_rules! particle_fields {
+    ($a:expr, |$f:ident| $body:expr) => {
+        star_fields!(@each $a, |$f| $body; id, mass, pos, vel, acc, pot, time_bin, ti_begin,
+            ti_end)
+    };
+    ($a:expr, $b:expr, |$o:ident, $f:ident| $body:expr) => {
+        star_fields!(@pair $a, $b, |$o, $f| $body; id, mass, pos, vel, acc, pot, time_bin,
+            ti_begin, ti_end)
+    };
+}
+
 /// The particle types, in storage order.
 #[derive(
     Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
@@ -89,8 +134,19 @@ pub struct StarFields {
 
 impl StarFields {
     fn permute(&mut self, perm: &[usize]) {
-        gather(&mut self.birth_time, perm);
-        gather(&mut self.metallicity, perm);
+        star_fields!(self, |f| gather(f, perm));
+    }
+
+    /// The entries at `idx` (block indices), in that order.
+    fn select(&self, idx: &[usize]) -> Self {
+        let mut out = Self::default();
+        star_fields!(out, self, |o, f| *o = idx.iter().map(|&i| f[i]).collect());
+        out
+    }
+
+    /// Appends `other`'s entries after these.
+    fn append(&mut self, other: &Self) {
+        star_fields!(self, other, |o, f| o.extend_from_slice(f));
     }
 }
 
@@ -153,22 +209,19 @@ impl GasFields {
     }
 
     fn permute(&mut self, perm: &[usize]) {
-        gather(&mut self.entropy, perm);
-        gather(&mut self.da_dt, perm);
-        gather(&mut self.rho, perm);
-        gather(&mut self.h, perm);
-        gather(&mut self.f_grad, perm);
-        gather(&mut self.div_v, perm);
-        gather(&mut self.curl_v, perm);
-        gather(&mut self.grad_rho, perm);
-        gather(&mut self.balsara, perm);
-        gather(&mut self.v_sig_max, perm);
-        gather(&mut self.n_ngb, perm);
-        gather(&mut self.metallicity, perm);
-        gather(&mut self.h2_fraction, perm);
-        gather(&mut self.initial_mass, perm);
-        gather(&mut self.cooling_off_until, perm);
-        gather(&mut self.decoupled_until, perm);
+        gas_fields!(self, |f| gather(f, perm));
+    }
+
+    /// The entries at `idx` (gas indices), in that order.
+    fn select(&self, idx: &[usize]) -> Self {
+        let mut out = Self::default();
+        gas_fields!(out, self, |o, f| *o = idx.iter().map(|&i| f[i]).collect());
+        out
+    }
+
+    /// Appends `other`'s entries after these.
+    fn append(&mut self, other: &Self) {
+        gas_fields!(self, other, |o, f| o.extend_from_slice(f));
     }
 }
 
@@ -291,16 +344,7 @@ impl Particles {
         }
         let kept = ng - which.len();
         self.gas.permute(&perm[..kept]);
-        for v in [&mut self.mass, &mut self.pot] {
-            gather(v, &perm);
-        }
-        gather(&mut self.id, &perm);
-        gather(&mut self.pos, &perm);
-        gather(&mut self.vel, &perm);
-        gather(&mut self.acc, &perm);
-        gather(&mut self.time_bin, &perm);
-        gather(&mut self.ti_begin, &perm);
-        gather(&mut self.ti_end, &perm);
+        particle_fields!(self, |f| gather(f, &perm));
         self.counts[Species::Gas as usize] = kept;
         self.counts[Species::NewStars as usize] += which.len();
         perm
@@ -323,6 +367,45 @@ impl Particles {
         self.ti_begin.insert(at, 0);
         self.ti_end.insert(at, 0);
         self.counts[s as usize] += 1;
+    }
+
+    /// The particles at `idx` (ascending indices), every field kept, in their
+    /// species blocks (a rank's share of a domain decomposition).
+    pub fn select(&self, idx: &[usize]) -> Particles {
+        debug_assert!(idx.windows(2).all(|w| w[0] < w[1]), "indices not ascending");
+        let ng = self.count(Species::Gas);
+        let stars = self.range(Species::NewStars);
+        let mut out = Particles::default();
+        for s in Species::ALL {
+            let r = self.range(s);
+            out.counts[s as usize] = idx.iter().filter(|i| r.contains(i)).count();
+        }
+        let n_gas = out.counts[Species::Gas as usize];
+        out.gas = self.gas.select(&idx[..n_gas]);
+        let first_star = idx.len() - out.counts[Species::NewStars as usize];
+        let star_idx: Vec<usize> = idx[first_star..].iter().map(|&i| i - stars.start).collect();
+        out.stars = self.stars.select(&star_idx);
+        debug_assert!(idx[..n_gas].iter().all(|&i| i < ng));
+        particle_fields!(out, self, |o, f| *o = idx.iter().map(|&i| f[i]).collect());
+        out
+    }
+
+    /// The particles of `parts` in one set: species block by species block,
+    /// each block the parts' blocks in order (the receiving side of a migration).
+    pub fn concat(parts: &[Particles]) -> Particles {
+        let mut out = Particles::default();
+        for part in parts {
+            out.gas.append(&part.gas);
+            out.stars.append(&part.stars);
+        }
+        for s in Species::ALL {
+            for part in parts {
+                let r = part.range(s);
+                particle_fields!(out, part, |o, f| o.extend_from_slice(&f[r.clone()]));
+                out.counts[s as usize] += r.len();
+            }
+        }
+        out
     }
 
     /// Total mass [1e10 M☉].
@@ -352,15 +435,7 @@ impl Particles {
         debug_assert!(perm[r.clone()].iter().all(|&i| r.contains(&i)));
         let local: Vec<usize> = perm[r.clone()].iter().map(|&i| i - r.start).collect();
         self.stars.permute(&local);
-        gather(&mut self.id, perm);
-        gather(&mut self.mass, perm);
-        gather(&mut self.pos, perm);
-        gather(&mut self.vel, perm);
-        gather(&mut self.acc, perm);
-        gather(&mut self.pot, perm);
-        gather(&mut self.time_bin, perm);
-        gather(&mut self.ti_begin, perm);
-        gather(&mut self.ti_end, perm);
+        particle_fields!(self, |f| gather(f, perm));
     }
 
     /// Centre of mass [kpc].

@@ -10,6 +10,7 @@
 
 pub mod morton;
 pub mod neighbours;
+pub mod remote;
 pub mod walk;
 
 use glam::DVec3;

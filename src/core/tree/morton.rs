@@ -38,6 +38,12 @@ pub fn bounding_cube(pos: &[DVec3]) -> (DVec3, f64) {
         (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
         |(lo, hi), p| (lo.min(*p), hi.max(*p)),
     );
+    cube_around(lo, hi)
+}
+
+/// The cube `(corner, side)` around the box [lo, hi], slightly enlarged (as
+/// [`bounding_cube`]; a multi-process run takes the union of every rank's box).
+pub fn cube_around(lo: DVec3, hi: DVec3) -> (DVec3, f64) {
     let centre = 0.5 * (lo + hi);
     let mut side = (hi - lo).max_element();
     if side.is_nan() || side <= 0.0 {

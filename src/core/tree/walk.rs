@@ -81,7 +81,7 @@ const PAD_COORD: f32 = 1.0e4;
 
 /// Interaction lists of one group, reused between groups by each thread.
 #[derive(Default)]
-struct Lists {
+pub(super) struct Lists {
     /// Particles that may be within the softening of a target: x, y, z, m.
     near: [Vec<f32>; 4],
     /// Particles beyond the softening of every target: x, y, z, m.
@@ -91,13 +91,22 @@ struct Lists {
 }
 
 impl Lists {
-    fn clear(&mut self) {
+    /// The interactions of `k` targets with these lists (before padding).
+    pub(super) fn stats(&self, k: u64) -> WalkStats {
+        WalkStats {
+            targets: k,
+            node_interactions: self.cells[0].len() as u64 * k,
+            particle_interactions: (self.near[0].len() + self.far[0].len()) as u64 * k,
+        }
+    }
+
+    pub(super) fn clear(&mut self) {
         self.near.iter_mut().for_each(Vec::clear);
         self.far.iter_mut().for_each(Vec::clear);
         self.cells.iter_mut().for_each(Vec::clear);
     }
 
-    fn pad(&mut self) {
+    pub(super) fn pad(&mut self) {
         fn pad_list(v: &mut [Vec<f32>]) {
             while !v[0].len().is_multiple_of(LANES) {
                 v[0].push(PAD_COORD);
@@ -164,9 +173,29 @@ pub fn gravity_at(
     active: Option<&[bool]>,
     old_acc: Option<&OldAcc<'_>>,
 ) -> (Vec<(u32, [f64; 4])>, WalkStats) {
+    let (res, stats, _) = gravity_at_with(tree, opening, support_h, active, old_acc, &[]);
+    (res, stats)
+}
+
+/// [`gravity_at`] with the other ranks' tree summaries (`remote`, see
+/// [`super::remote`]): their cells each group accepts join its list, and the
+/// ones it must open are returned as exports (offsets into the result) for
+/// their owners to finish.
+pub(super) fn gravity_at_with(
+    tree: &Tree,
+    opening: Opening,
+    support_h: f64,
+    active: Option<&[bool]>,
+    old_acc: Option<&OldAcc<'_>>,
+    remote: &[super::remote::Summary],
+) -> (
+    Vec<(u32, [f64; 4])>,
+    WalkStats,
+    Vec<super::remote::PendingExport>,
+) {
     let n = tree.len();
     if n == 0 {
-        return (Vec::new(), WalkStats::default());
+        return (Vec::new(), WalkStats::default(), Vec::new());
     }
     // Tree positions of the targets, ascending.
     let targets: Vec<u32> = match active {
@@ -189,30 +218,47 @@ pub fn gravity_at(
         .into_iter()
         .map(|(s, r)| (s, tree.groups_in(s), &targets[r]))
         .collect();
-    type JobResult = (Vec<(u32, [f64; 4])>, WalkStats);
+    type JobResult = (
+        Vec<(u32, [f64; 4])>,
+        WalkStats,
+        Vec<super::remote::PendingExport>,
+    );
     let per_job: Vec<JobResult> = jobs
         .into_par_iter()
         .map_init(Walker::default, |w, (s, groups, targets)| {
             let mut out = Vec::with_capacity(targets.len());
+            let mut exports = Vec::new();
             let stats = w.walk_super(
-                tree, s, groups, targets, opening, support_h, old_acc, &mut out,
+                tree,
+                s,
+                groups,
+                targets,
+                (opening, support_h, old_acc),
+                (remote, &mut exports),
+                &mut out,
             );
-            (out, stats)
+            (out, stats, exports)
         })
         .collect();
     let mut stats = WalkStats::default();
     let mut res = Vec::with_capacity(targets.len());
-    for (out, st) in per_job {
+    let mut exports = Vec::new();
+    for (out, st, ex) in per_job {
         stats += st;
+        let offset = res.len() as u32;
+        exports.extend(ex.into_iter().map(|mut e| {
+            e.first += offset;
+            e
+        }));
         res.extend(out);
     }
-    (res, stats)
+    (res, stats, exports)
 }
 
 /// The opening criterion of one walk level, in squared form (no square root
 /// per visited cell).
 #[derive(Clone, Copy)]
-struct Criterion {
+pub(super) struct Criterion {
     /// θ² of the geometric criterion (0 for the relative one).
     theta2: f64,
     /// α |a|_min / G of the relative criterion (`None`: geometric).
@@ -223,7 +269,7 @@ struct Criterion {
 
 impl Criterion {
     /// The criterion for targets whose smallest old acceleration is `amin`.
-    fn new(opening: Opening, amin: f64, h: f64) -> Self {
+    pub(super) fn new(opening: Opening, amin: f64, h: f64) -> Self {
         match opening {
             Opening::Geometric { theta } => Self {
                 theta2: theta * theta,
@@ -249,7 +295,7 @@ impl Criterion {
     /// no pair inside the softening) and the opening criterion met. Whatever
     /// is accepted for a box is accepted for every box inside it.
     #[inline(always)]
-    fn accepts(&self, w: &WalkNode, lo: DVec3, hi: DVec3) -> bool {
+    pub(super) fn accepts(&self, w: &WalkNode, lo: DVec3, hi: DVec3) -> bool {
         let d2 = point_box_distance2(w.com, lo, hi);
         let reach = w.rmax + self.h;
         d2 > reach * reach
@@ -280,16 +326,20 @@ impl Walker {
     /// ones a walk per group would build (what is accepted for a box is
     /// accepted for every box inside), but for the large cells opened early;
     /// coordinates relative to the super-group centre.
-    #[allow(clippy::too_many_arguments)]
+    /// With other ranks (`remote` non-empty) each group also walks their
+    /// summaries: the cells it accepts join its list, the ones it must open
+    /// become an export to their owner.
     fn walk_super(
         &mut self,
         tree: &Tree,
         s: u32,
         groups: &[u32],
         targets: &[u32],
-        opening: Opening,
-        h: f64,
-        old_acc: Option<&OldAcc<'_>>,
+        (opening, h, old_acc): (Opening, f64, Option<&OldAcc<'_>>),
+        (remote, exports): (
+            &[super::remote::Summary],
+            &mut Vec<super::remote::PendingExport>,
+        ),
         out: &mut Vec<(u32, [f64; 4])>,
     ) -> WalkStats {
         let sn = &tree.nodes[s as usize];
@@ -300,13 +350,24 @@ impl Walker {
         for (g, r) in per_group.expect("targets sorted") {
             let mine = &targets[r];
             self.group_lists(tree, g, mine, centre, opening, h, old_acc);
-            let l = &self.lists;
-            let k = mine.len() as u64;
-            stats += WalkStats {
-                targets: k,
-                node_interactions: l.cells[0].len() as u64 * k,
-                particle_interactions: (l.near[0].len() + l.far[0].len()) as u64 * k,
-            };
+            if !remote.is_empty() {
+                let gn = &tree.nodes[g as usize];
+                let amin = smallest_old(tree, mine, old_acc);
+                let crit = Criterion::new(opening, amin, h);
+                for summary in remote {
+                    let roots = summary.walk(&crit, gn.lo, gn.hi, centre, &mut self.lists);
+                    if !roots.is_empty() {
+                        exports.push(super::remote::PendingExport::new(
+                            summary.rank,
+                            (centre, gn.lo, gn.hi, amin),
+                            roots,
+                            mine.iter().map(|&k| tree.pos[k as usize]),
+                            out.len() as u32,
+                        ));
+                    }
+                }
+            }
+            stats += self.lists.stats(mine.len() as u64);
             self.lists.pad();
             let _ftz = FlushDenormals::new();
             for &k in mine {
@@ -408,13 +469,26 @@ fn smallest_old(tree: &Tree, targets: &[u32], old_acc: Option<&OldAcc<'_>>) -> f
 /// Appends cell `node` to the cell list, relative to `centre`.
 #[inline]
 fn push_cell(lists: &mut Lists, node: &super::Node, centre: DVec3) {
+    push_multipole(lists, node.com, node.mass, &node.quad, centre);
+}
+
+/// Appends a multipole (centre of mass [kpc], mass, quadrupole) to the cell
+/// list, relative to `centre`.
+#[inline]
+pub(super) fn push_multipole(
+    lists: &mut Lists,
+    com: DVec3,
+    mass: f64,
+    quad: &[f64; 6],
+    centre: DVec3,
+) {
     let c = &mut lists.cells;
-    let rel = node.com - centre;
+    let rel = com - centre;
     c[0].push(rel.x as f32);
     c[1].push(rel.y as f32);
     c[2].push(rel.z as f32);
-    c[3].push(node.mass as f32);
-    for (j, q) in node.quad.iter().enumerate() {
+    c[3].push(mass as f32);
+    for (j, q) in quad.iter().enumerate() {
         c[4 + j].push(*q as f32);
     }
 }
@@ -422,7 +496,7 @@ fn push_cell(lists: &mut Lists, node: &super::Node, centre: DVec3) {
 /// Walks the subtree of `root` for the group box [glo, ghi]: accepted cells to
 /// the cell list, the particles of the leaves it opens to the near list (within
 /// the softening of the box) or the far list, relative to `centre`.
-fn walk_cells(
+pub(super) fn walk_cells(
     tree: &Tree,
     root: usize,
     crit: &Criterion,
@@ -468,14 +542,14 @@ fn walk_cells(
 /// microcode assist: with the bits set the evaluation ran 5.7× faster (1.5e8 →
 /// 8.3e8 interactions/s on one core) for contributions below 1e-38 that do not
 /// matter at f32 precision. Deterministic: the same bits on every thread.
-struct FlushDenormals {
+pub(super) struct FlushDenormals {
     #[cfg(target_arch = "x86_64")]
     saved: u32,
 }
 
 impl FlushDenormals {
     #[inline]
-    fn new() -> Self {
+    pub(super) fn new() -> Self {
         #[cfg(target_arch = "x86_64")]
         {
             let mut saved: u32 = 0;
@@ -517,7 +591,7 @@ pub fn use_portable_kernels(on: bool) {
 
 /// Evaluates one target against the three lists, picking the widest vector unit
 /// available at run time.
-fn eval_target(t: [f32; 3], lists: &Lists, h: f32) -> [f64; 4] {
+pub(super) fn eval_target(t: [f32; 3], lists: &Lists, h: f32) -> [f64; 4] {
     #[cfg(target_arch = "x86_64")]
     if !PORTABLE.load(std::sync::atomic::Ordering::Relaxed) {
         // AVX2 first: on these Xeons the 512-bit divide and square root are

@@ -1,0 +1,442 @@
+//! Tree gravity over ranks (GADGET-2's scheme, seed ch. 4 §1.1): each rank
+//! walks its own tree and the *summaries* of the others' — the top cells of
+//! each rank's tree, with their multipoles, known to every rank after one
+//! all-gather per force computation. A summary cell a group accepts acts on it
+//! as any cell; one it must open is *exported*: the group's box, its smallest
+//! old acceleration and its targets go to the cell's owner, which walks its
+//! subtree for them with the same criterion and sends the partial forces back.
+//! Every interaction is thus decided by the opening criterion of the one-rank
+//! walk, so the force error does not depend on the number of ranks; partial
+//! forces are added in rank order, so a given number of ranks gives the same
+//! bits whatever the thread count.
+
+use super::walk::{
+    eval_target, gravity_at_with, push_multipole, walk_cells, Criterion, FlushDenormals, Lists,
+    OldAcc, Opening, WalkStats,
+};
+use super::{Tree, WalkNode, NONE};
+use crate::core::domain::{self, Comm};
+use crate::core::units::G;
+use glam::DVec3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// A summary cell holds at most `max(SUMMARY_MIN, N / SUMMARY_CELLS)`
+/// particles: a few hundred cells per rank, some tens of kB to all-gather.
+const SUMMARY_CELLS: usize = 512;
+/// See [`SUMMARY_CELLS`].
+const SUMMARY_MIN: usize = 64;
+
+/// One cell of a rank's summary.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+pub struct SummaryNode {
+    /// Centre of mass [kpc].
+    pub com: [f64; 3],
+    /// Mass [1e10 M☉].
+    pub mass: f64,
+    /// Largest side of the particles' box [kpc].
+    pub size: f64,
+    /// Largest distance from the centre of mass to a box corner [kpc].
+    pub rmax: f64,
+    /// Quadrupole about the centre of mass, xx yy zz xy xz yz [1e10 M☉ kpc²].
+    pub quad: [f64; 6],
+    /// First child in the summary, or [`NONE`]: a cell only its owner can open.
+    pub child: u32,
+    /// Skip pointer in the summary.
+    pub next: u32,
+    /// The cell's index in its owner's tree.
+    pub local: u32,
+}
+
+/// The top cells of one rank's tree, depth-first with skip pointers.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Summary {
+    /// The owning rank.
+    pub rank: usize,
+    /// Its cells (empty when the rank has no particles).
+    pub nodes: Vec<SummaryNode>,
+}
+
+impl Summary {
+    /// The summary of `tree`, owned by `rank`: every cell with more than the
+    /// summary limit of particles is opened, down to cells at or below it.
+    pub fn of(tree: &Tree, rank: usize) -> Summary {
+        let mut s = Summary {
+            rank,
+            nodes: Vec::new(),
+        };
+        if tree.nodes.is_empty() {
+            return s;
+        }
+        let limit = SUMMARY_MIN.max(tree.len() / SUMMARY_CELLS);
+        s.add(tree, 0, limit as u32);
+        s
+    }
+
+    fn add(&mut self, tree: &Tree, n: usize, limit: u32) {
+        let node = &tree.nodes[n];
+        let at = self.nodes.len();
+        self.nodes.push(SummaryNode {
+            com: node.com.to_array(),
+            mass: node.mass,
+            size: node.size,
+            rmax: node.rmax,
+            quad: node.quad,
+            child: NONE,
+            next: 0,
+            local: n as u32,
+        });
+        if !node.is_leaf() && node.count > limit {
+            self.nodes[at].child = self.nodes.len() as u32;
+            let mut c = node.child as usize;
+            while c < node.next as usize {
+                self.add(tree, c, limit);
+                c = tree.nodes[c].next as usize;
+            }
+        }
+        self.nodes[at].next = self.nodes.len() as u32;
+    }
+
+    /// Walks the summary for a group box [lo, hi]: the cells `crit` accepts go
+    /// to the cell list (relative to `centre`); returns the owner's cells the
+    /// group must open.
+    pub(super) fn walk(
+        &self,
+        crit: &Criterion,
+        lo: DVec3,
+        hi: DVec3,
+        centre: DVec3,
+        lists: &mut Lists,
+    ) -> Vec<u32> {
+        let mut roots = Vec::new();
+        let mut n = 0usize;
+        while n < self.nodes.len() {
+            let s = &self.nodes[n];
+            let w = WalkNode {
+                com: DVec3::from_array(s.com),
+                mass: s.mass,
+                size: s.size,
+                rmax: s.rmax,
+                child: s.child,
+                next: s.next,
+            };
+            if s.mass == 0.0 {
+                n = s.next as usize;
+            } else if crit.accepts(&w, lo, hi) {
+                push_multipole(lists, w.com, s.mass, &s.quad, centre);
+                n = s.next as usize;
+            } else if s.child != NONE {
+                n = s.child as usize;
+            } else {
+                roots.push(s.local);
+                n = s.next as usize;
+            }
+        }
+        roots
+    }
+}
+
+/// A group's request to another rank, as sent.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Export {
+    /// Centre the coordinates of the lists are taken from [kpc].
+    pub centre: [f64; 3],
+    /// The group's box [kpc].
+    pub lo: [f64; 3],
+    /// See `lo`.
+    pub hi: [f64; 3],
+    /// The group's smallest old acceleration (the relative criterion's scale).
+    pub amin: f64,
+    /// The owner's cells to open.
+    pub roots: Vec<u32>,
+    /// Target positions [kpc].
+    pub targets: Vec<[f64; 3]>,
+}
+
+/// An export and where its results go.
+#[derive(Clone, Debug)]
+pub struct PendingExport {
+    /// The rank it goes to.
+    pub rank: usize,
+    /// What is sent.
+    pub export: Export,
+    /// Index in the walk's results of its first target (the others follow).
+    pub first: u32,
+}
+
+impl PendingExport {
+    /// An export to `rank` of the group (centre, box lo, box hi, amin), the
+    /// owner's cells `roots`, and its targets' positions, whose results start
+    /// at `first`.
+    pub(super) fn new(
+        rank: usize,
+        (centre, lo, hi, amin): (DVec3, DVec3, DVec3, f64),
+        roots: Vec<u32>,
+        targets: impl Iterator<Item = DVec3>,
+        first: u32,
+    ) -> Self {
+        Self {
+            rank,
+            export: Export {
+                centre: centre.to_array(),
+                lo: lo.to_array(),
+                hi: hi.to_array(),
+                amin,
+                roots,
+                targets: targets.map(|t| t.to_array()).collect(),
+            },
+            first,
+        }
+    }
+}
+
+/// The partial forces of this rank's particles on the targets of `imports`
+/// ([a_x, a_y, a_z, φ] per target, in order), each walked from its roots with
+/// the criterion of its group.
+fn serve(
+    tree: &Tree,
+    opening: Opening,
+    h: f64,
+    imports: &[Export],
+) -> (Vec<Vec<[f64; 4]>>, WalkStats) {
+    let done: Vec<(Vec<[f64; 4]>, WalkStats)> = imports
+        .par_iter()
+        .map_init(Lists::default, |lists, e| {
+            let crit = Criterion::new(opening, e.amin, h);
+            let (centre, lo, hi) = (
+                DVec3::from_array(e.centre),
+                DVec3::from_array(e.lo),
+                DVec3::from_array(e.hi),
+            );
+            lists.clear();
+            for &root in &e.roots {
+                walk_cells(tree, root as usize, &crit, lo, hi, centre, lists);
+            }
+            // The targets are counted by their own rank.
+            let stats = WalkStats {
+                targets: 0,
+                ..lists.stats(e.targets.len() as u64)
+            };
+            lists.pad();
+            let _ftz = FlushDenormals::new();
+            let out = e
+                .targets
+                .iter()
+                .map(|t| {
+                    let r = DVec3::from_array(*t) - centre;
+                    let f = eval_target([r.x as f32, r.y as f32, r.z as f32], lists, h as f32);
+                    [f[0] * G, f[1] * G, f[2] * G, f[3] * G]
+                })
+                .collect();
+            (out, stats)
+        })
+        .collect();
+    let mut stats = WalkStats::default();
+    let out = done
+        .into_iter()
+        .map(|(o, s)| {
+            stats += s;
+            o
+        })
+        .collect();
+    (out, stats)
+}
+
+/// What the exchange of one force computation cost this rank.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ExchangeStats {
+    /// Groups sent to other ranks.
+    pub exported: u64,
+    /// Groups walked for other ranks.
+    pub imported: u64,
+    /// Bytes sent (summaries, exports and results).
+    pub bytes_sent: u64,
+}
+
+/// Tree gravity at this rank's active particles with every rank's particles
+/// as sources (collective: every rank calls it for the same step). As
+/// [`super::walk::gravity_at`]: (particle index, [a_x, a_y, a_z, φ]) in tree
+/// order and the interactions this rank evaluated.
+pub fn gravity_over_ranks(
+    comm: &dyn Comm,
+    tree: &Tree,
+    opening: Opening,
+    support_h: f64,
+    active: Option<&[bool]>,
+    old_acc: Option<&OldAcc<'_>>,
+) -> (Vec<(u32, [f64; 4])>, WalkStats, ExchangeStats) {
+    let k = comm.size();
+    let me = comm.rank();
+    let mine = Summary::of(tree, me);
+    let summary_bytes = domain::encode(&mine);
+    let others: Vec<Summary> = comm
+        .all_gather(&summary_bytes)
+        .iter()
+        .map(|b| domain::decode::<Summary>(b))
+        .filter(|s| s.rank != me && !s.nodes.is_empty())
+        .collect();
+    let (mut res, mut stats, pending) =
+        gravity_at_with(tree, opening, support_h, active, old_acc, &others);
+    // Exports per destination, in the order the walk made them.
+    let mut outgoing: Vec<Vec<Export>> = vec![Vec::new(); k];
+    let mut back: Vec<Vec<u32>> = vec![Vec::new(); k];
+    for p in pending {
+        back[p.rank].push(p.first);
+        outgoing[p.rank].push(p.export);
+    }
+    let mut xs = ExchangeStats {
+        exported: outgoing.iter().map(|v| v.len() as u64).sum(),
+        bytes_sent: summary_bytes.len() as u64 * (k as u64 - 1),
+        ..ExchangeStats::default()
+    };
+    let out_bytes: Vec<Vec<u8>> = outgoing.iter().map(|v| domain::encode(v)).collect();
+    xs.bytes_sent += out_bytes.iter().map(|b| b.len() as u64).sum::<u64>();
+    let incoming: Vec<Vec<Export>> = comm
+        .all_to_all(&out_bytes)
+        .iter()
+        .map(|b| domain::decode(b))
+        .collect();
+    xs.imported = incoming.iter().map(|v| v.len() as u64).sum();
+    // Serve every rank's imports at once (one parallel loop), then split back.
+    let flat: Vec<Export> = incoming.iter().flatten().cloned().collect();
+    let (results, served) = serve(tree, opening, support_h, &flat);
+    stats += served;
+    let mut results = results.into_iter();
+    let replies: Vec<Vec<u8>> = incoming
+        .iter()
+        .map(|v| {
+            let r: Vec<Vec<[f64; 4]>> = results.by_ref().take(v.len()).collect();
+            domain::encode(&r)
+        })
+        .collect();
+    xs.bytes_sent += replies.iter().map(|b| b.len() as u64).sum::<u64>();
+    let answers = comm.all_to_all(&replies);
+    // Partial forces added rank after rank.
+    for (rank, bytes) in answers.iter().enumerate() {
+        let answer: Vec<Vec<[f64; 4]>> = domain::decode(bytes);
+        assert_eq!(
+            answer.len(),
+            back[rank].len(),
+            "rank {rank} answered other exports"
+        );
+        for (first, forces) in back[rank].iter().zip(answer) {
+            for (j, f) in forces.iter().enumerate() {
+                let r = &mut res[*first as usize + j].1;
+                for c in 0..4 {
+                    r[c] += f[c];
+                }
+            }
+        }
+    }
+    (res, stats, xs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::domain::{decompose, migrate, testing::on_ranks, OneRank};
+    use crate::core::gravity::direct::direct_at;
+    use crate::core::particles::Particles;
+    use crate::core::scene::plummer::{plummer, PlummerParams};
+    use crate::core::tree::{walk::gravity_at, TreeShape};
+
+    /// Relative force errors against the direct sum, sorted, for forces by id.
+    fn errors(whole: &Particles, forces: &[(u64, [f64; 4])], h: f64) -> Vec<f64> {
+        let mut e: Vec<f64> = forces
+            .iter()
+            .map(|(id, f)| {
+                let i = whole.id.iter().position(|x| x == id).expect("id");
+                let (a, _) = direct_at(&whole.pos, &whole.mass, whole.pos[i], h);
+                (DVec3::new(f[0], f[1], f[2]) - a).length() / a.length()
+            })
+            .collect();
+        e.sort_by(f64::total_cmp);
+        e
+    }
+
+    /// The forces of K = 2 and 3 ranks, each on its own segment of the curve,
+    /// against the direct sum: every particle gets one force, and the error
+    /// distribution (median, 99th percentile) is the one-rank walk's, for
+    /// both opening criteria; on one rank the exchange is the plain walk, bit
+    /// for bit.
+    #[test]
+    fn forces_over_ranks_have_the_one_rank_error() {
+        let whole = plummer(
+            &PlummerParams {
+                n: 4000,
+                mass: 1.0,
+                scale_radius: 1.0,
+                truncation: 10.0,
+            },
+            3,
+        );
+        let h = 0.02;
+        let shape = TreeShape::default();
+        for opening in [
+            Opening::Geometric { theta: 0.7 },
+            Opening::Relative {
+                alpha: 0.005,
+                theta_fallback: 0.7,
+            },
+        ] {
+            let old: Vec<f64> = (0..whole.len())
+                .map(|i| {
+                    direct_at(&whole.pos, &whole.mass, whole.pos[i], h)
+                        .0
+                        .length()
+                })
+                .collect();
+            let run = |c: &dyn Comm, p: &Particles| -> Vec<(u64, [f64; 4])> {
+                let tree = Tree::build(&p.pos, &p.mass, shape);
+                let ids = &p.id;
+                let old_of = |i: usize| {
+                    let id = ids[i];
+                    old[whole.id.iter().position(|&x| x == id).expect("id")]
+                };
+                let (res, _, _) = gravity_over_ranks(c, &tree, opening, h, None, Some(&old_of));
+                res.into_iter()
+                    .map(|(i, f)| (p.id[i as usize], f))
+                    .collect()
+            };
+            let one = run(&OneRank, &whole);
+            let tree = Tree::build(&whole.pos, &whole.mass, shape);
+            let old_whole = |i: usize| old[i];
+            let (plain, _) = gravity_at(&tree, opening, h, None, Some(&old_whole));
+            let plain: Vec<(u64, [f64; 4])> = plain
+                .into_iter()
+                .map(|(i, f)| (whole.id[i as usize], f))
+                .collect();
+            assert_eq!(one, plain, "one rank is the plain walk");
+            let e1 = errors(&whole, &one, h);
+            for k in [2, 3] {
+                let per_rank = on_ranks(k, |c| {
+                    let idx: Vec<usize> = (c.rank()..whole.len()).step_by(k).collect();
+                    let mine = whole.select(&idx);
+                    let d = decompose(c, &mine.pos, &vec![1.0; mine.len()]);
+                    let mine = migrate(c, &mine, &d);
+                    assert!(
+                        mine.len() > whole.len() / (2 * k),
+                        "rank {} too light",
+                        c.rank()
+                    );
+                    run(c, &mine)
+                });
+                let all: Vec<(u64, [f64; 4])> = per_rank.into_iter().flatten().collect();
+                let mut ids: Vec<u64> = all.iter().map(|(id, _)| *id).collect();
+                ids.sort_unstable();
+                ids.dedup();
+                assert_eq!(ids.len(), whole.len(), "K = {k}: one force per particle");
+                let ek = errors(&whole, &all, h);
+                let q = |e: &[f64], f: f64| e[((e.len() - 1) as f64 * f) as usize];
+                for f in [0.5, 0.99] {
+                    assert!(
+                        q(&ek, f) < 1.3 * q(&e1, f) && q(&ek, f) > 0.5 * q(&e1, f),
+                        "{opening:?}, K = {k}: error quantile {f} {} against {} on one rank",
+                        q(&ek, f),
+                        q(&e1, f)
+                    );
+                }
+            }
+        }
+    }
+}
