@@ -1050,8 +1050,10 @@ mod tests {
     }
 
     /// The seed's grid file: seven variants besides base, each a valid
-    /// variant of the scene, with the modules and values of ch. 5's runs.
+    /// variant of the scene, with the modules and values of ch. 5's runs
+    /// (the scene writes snapshots: a build with HDF5).
     #[test]
+    #[cfg(feature = "hdf5")]
     fn the_grid_scene_is_the_seeds_grid() {
         let cfg = Config::load(Path::new("config/sb_galaxy_grid.toml"), &[]).unwrap();
         assert_eq!(cfg.branch.at_myr, Some(0.0));
