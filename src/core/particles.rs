@@ -45,11 +45,11 @@ macro_rules! gas_fields {
 macro_rules! particle_fields {
     ($a:expr, |$f:ident| $body:expr) => {
         star_fields!(@each $a, |$f| $body; id, mass, pos, vel, acc, pot, time_bin, ti_begin,
-            ti_end)
+            ti_end, grav_cost)
     };
     ($a:expr, $b:expr, |$o:ident, $f:ident| $body:expr) => {
         star_fields!(@pair $a, $b, |$o, $f| $body; id, mass, pos, vel, acc, pot, time_bin,
-            ti_begin, ti_end)
+            ti_begin, ti_end, grav_cost)
     };
 }
 
@@ -116,6 +116,9 @@ pub struct Particles {
     /// Integer time at which the current step ends [ticks]: `ti_begin + 2^time_bin`,
     /// or earlier when the time-step limiter woke the particle up.
     pub ti_end: Vec<u64>,
+    /// Interactions of the particle's last gravity computation on its own
+    /// rank (GADGET-2's `GravCost`): the work that cuts the domains.
+    pub grav_cost: Vec<u32>,
     /// The SPH state of the gas block (index i is particle i, for i < the gas count).
     pub gas: GasFields,
     /// The state of the new-star block (index k is particle `range(NewStars).start + k`).
@@ -366,6 +369,7 @@ impl Particles {
         self.time_bin.insert(at, 0);
         self.ti_begin.insert(at, 0);
         self.ti_end.insert(at, 0);
+        self.grav_cost.insert(at, 0);
         self.counts[s as usize] += 1;
     }
 
@@ -378,7 +382,7 @@ impl Particles {
         let mut out = Particles::default();
         for s in Species::ALL {
             let r = self.range(s);
-            out.counts[s as usize] = idx.iter().filter(|i| r.contains(i)).count();
+            out.counts[s as usize] = idx.iter().filter(|&&i| r.contains(&i)).count();
         }
         let n_gas = out.counts[Species::Gas as usize];
         out.gas = self.gas.select(&idx[..n_gas]);

@@ -3,6 +3,7 @@
 
 use crate::core::cooling::Cooling;
 use crate::core::diagnostics::Energies;
+use crate::core::domain::{self, Comm};
 use crate::core::feedback::{Birth, FeedbackModel, FeedbackParams};
 use crate::core::gravity::{Gravity, GravityModel, GravityParams};
 use crate::core::h2::{H2Params, H2};
@@ -15,6 +16,7 @@ use crate::core::tree::{morton, KeptTree, TreeLayout};
 use crate::core::units::{GAMMA_MONATOMIC, MASS_UNIT_MSUN};
 use glam::DVec3;
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// Time-integration parameters.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -118,6 +120,28 @@ pub struct Physics {
 }
 
 impl Physics {
+    /// The first part of this physics that a run over several ranks cannot
+    /// do yet (`None`: all of it): issue 16 distributes tree gravity first.
+    pub fn not_distributed(&self) -> Option<&'static str> {
+        if self.hydro.is_some() {
+            Some("hydro (SPH)")
+        } else if self.cooling_floor_k.is_some() {
+            Some("cooling")
+        } else if self.h2.is_some() {
+            Some("h2")
+        } else if self.star_formation.is_some() {
+            Some("star_formation")
+        } else if self.feedback.is_some() {
+            Some("feedback")
+        } else if self.gravity_model == GravityModel::Direct {
+            Some("the direct-sum gravity model (use the tree)")
+        } else if self.boundary != Boundary::Open {
+            Some("a periodic box")
+        } else {
+            None
+        }
+    }
+
     /// SPH alone (no gravity, no cooling) with the given boundaries.
     pub fn gas_only(boundary: Boundary, hydro: HydroParams) -> Self {
         Self {
@@ -148,6 +172,11 @@ impl Physics {
         }
     }
 }
+
+/// On several ranks, the domains are cut again when one rank's share of the
+/// work exceeds the mean by this factor (checked at the reordering steps,
+/// `time.reorder_every`; see `Simulation::rebalance`).
+pub const REBALANCE_AT: f64 = 1.1;
 
 /// A non-finite value found in the particle state after a step.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -282,6 +311,11 @@ pub struct Simulation {
     pub step: u64,
     /// Which particles were active in the last step.
     active: Vec<bool>,
+    /// The ranks of a multi-process run (`None`: one process); this rank
+    /// holds its domain's particles only.
+    comm: Option<Arc<dyn Comm>>,
+    /// Times the domains were cut again since the start.
+    pub rebalances: u64,
 }
 
 impl Simulation {
@@ -304,13 +338,38 @@ impl Simulation {
     /// Starts a run at time `t_begin` [internal]: orders particles along the curve,
     /// computes every force, assigns bins and applies the opening half kick.
     pub fn with_physics(
-        mut particles: Particles,
+        particles: Particles,
         physics: Physics,
         time_params: TimeParams,
         t_begin: f64,
     ) -> Self {
+        Self::with_physics_on(particles, physics, time_params, t_begin, None)
+    }
+
+    /// [`Simulation::with_physics`] over the ranks of `comm` (every rank
+    /// passes the same `particles`; each keeps its domain's, the Morton
+    /// segments cut for equal counts), or on one process with `None`.
+    /// Panics where [`Physics::not_distributed`] names a module.
+    pub fn with_physics_on(
+        mut particles: Particles,
+        physics: Physics,
+        time_params: TimeParams,
+        t_begin: f64,
+        comm: Option<Arc<dyn Comm>>,
+    ) -> Self {
         for x in &mut particles.pos {
             *x = physics.boundary.wrap(*x);
+        }
+        let next_id = particles.id.iter().max().map_or(0, |m| m + 1);
+        let comm = comm.filter(|c| c.size() > 1);
+        if let Some(c) = &comm {
+            if let Some(what) = physics.not_distributed() {
+                panic!("{what} does not run over ranks yet");
+            }
+            let mine: Vec<usize> = (c.rank()..particles.len()).step_by(c.size()).collect();
+            let mine = particles.select(&mine);
+            let d = domain::decompose(&**c, &mine.pos, &vec![1.0; mine.len()]);
+            particles = domain::migrate(&**c, &mine, &d);
         }
         reorder_along_curve(&mut particles);
         let n = particles.len();
@@ -318,10 +377,11 @@ impl Simulation {
             .hydro
             .map(|h| Hydro::new(h, physics.boundary, &particles));
         let gamma = physics.hydro.map_or(GAMMA_MONATOMIC, |h| h.gamma);
-        let next_id = particles.id.iter().max().map_or(0, |m| m + 1);
+        let mut gravity = Gravity::new(physics.gravity_model, physics.gravity);
+        gravity.comm = comm.clone();
         let mut sim = Self {
             particles,
-            gravity: Gravity::new(physics.gravity_model, physics.gravity),
+            gravity,
             hydro,
             cooling: physics
                 .cooling_floor_k
@@ -340,6 +400,8 @@ impl Simulation {
             ti_current: 0,
             step: 0,
             active: vec![true; n],
+            comm,
+            rebalances: 0,
         };
         sim.particles.time_bin.fill(MAX_BIN);
         sim.particles.ti_begin.fill(0);
@@ -488,7 +550,71 @@ impl Simulation {
             step: s.step,
             active: s.active,
             particles: s.particles,
+            comm: None,
+            rebalances: 0,
         }
+    }
+
+    /// The ranks of this run (`None`: one process).
+    pub fn comm(&self) -> Option<&dyn Comm> {
+        self.comm.as_deref()
+    }
+
+    /// Element-wise sums over the ranks, in rank order (`v` itself on one process).
+    pub fn sum_over_ranks(&self, v: &[f64]) -> Vec<f64> {
+        match self.comm() {
+            Some(c) => domain::sum_all(c, v),
+            None => v.to_vec(),
+        }
+    }
+
+    /// The smallest value over the ranks.
+    pub fn min_over_ranks(&self, v: u64) -> u64 {
+        self.comm().map_or(v, |c| domain::min_all(c, v))
+    }
+
+    /// The sum of a count over the ranks.
+    pub fn count_over_ranks(&self, v: u64) -> u64 {
+        self.comm().map_or(v, |c| domain::count_all(c, v))
+    }
+
+    /// Number of particles on every rank.
+    pub fn global_len(&self) -> usize {
+        self.count_over_ranks(self.particles.len() as u64) as usize
+    }
+
+    /// On several ranks, at a reordering step: each particle's work per unit
+    /// time is the interactions of its last force computation (on every
+    /// rank) times 2^−bin; its weight is half its share of that work and half
+    /// its share of the particles (GADGET-2 also balances memory against
+    /// work). When one rank's weight exceeds the mean by [`REBALANCE_AT`],
+    /// the curve is cut again for equal weights and the particles migrate.
+    /// Returns true when they moved.
+    fn rebalance(&mut self) -> bool {
+        let Some(c) = self.comm.clone() else {
+            return false;
+        };
+        let p = &self.particles;
+        let rate: Vec<f64> = p
+            .time_bin
+            .iter()
+            .zip(&p.grav_cost)
+            .map(|(&b, &c)| (c.max(1) as f64) * (-(b as f64)).exp2())
+            .collect();
+        let sums = self.sum_over_ranks(&[p.len() as f64, rate.iter().sum()]);
+        let weight: Vec<f64> = rate
+            .iter()
+            .map(|r| 0.5 / sums[0] + 0.5 * r / sums[1])
+            .collect();
+        let held = domain::gather_all(&*c, &weight.iter().sum::<f64>());
+        let mean = held.iter().sum::<f64>() / held.len() as f64;
+        if held.iter().all(|&w| w <= REBALANCE_AT * mean) {
+            return false;
+        }
+        let d = domain::decompose(&*c, &p.pos, &weight);
+        self.particles = domain::migrate(&*c, p, &d);
+        self.rebalances += 1;
+        true
     }
 
     /// The step particle i asks for after its force computation: the gravity
@@ -526,10 +652,11 @@ impl Simulation {
     /// Integer time at which the next particles end their step.
     pub fn ti_next_kick(&self) -> u64 {
         let p = &self.particles;
-        (0..p.len())
+        let mine = (0..p.len())
             .map(|i| p.ti_end[i])
             .min()
-            .unwrap_or(self.ti_current + ticks(MAX_BIN))
+            .unwrap_or(self.ti_current + ticks(MAX_BIN));
+        self.min_over_ranks(mine)
     }
 
     /// Advances to the next kick time and kicks the particles whose step ends
@@ -562,6 +689,7 @@ impl Simulation {
         if self.time_params.reorder_every > 0
             && self.step.is_multiple_of(self.time_params.reorder_every)
         {
+            self.rebalance();
             reorder_along_curve(&mut self.particles);
             self.invalidate_trees();
         }
@@ -641,15 +769,25 @@ impl Simulation {
     ) -> StepReport {
         let p = &self.particles;
         let ng = p.count(Species::Gas);
-        let min_bin = p.time_bin.iter().copied().min().unwrap_or(MAX_BIN);
+        let min_bin = p.time_bin.iter().copied().min().unwrap_or(MAX_BIN) as u64;
+        let min_bin = self.min_over_ranks(min_bin) as u8;
+        let n_active_gas = self.active[..ng].iter().filter(|&&a| a).count();
+        // One collective for the step's counts (on several ranks).
+        let counts = self.sum_over_ranks(&[
+            n_active as f64,
+            p.len() as f64,
+            self.gravity.last_walk.interactions() as f64,
+            n_active_gas as f64,
+        ]);
+        let n_active = counts[0] as usize;
         StepReport {
             step: self.step,
             time: self.time(),
             dt_min: self.timeline.dt(min_bin),
             n_active,
-            synchronised: n_active == p.len(),
-            interactions: self.gravity.last_walk.interactions(),
-            n_active_gas: self.active[..ng].iter().filter(|&&a| a).count(),
+            synchronised: n_active == counts[1] as usize,
+            interactions: counts[2] as u64,
+            n_active_gas: counts[3] as usize,
             woken,
             stars_formed: births.len(),
             mass_formed,
@@ -897,13 +1035,25 @@ impl Simulation {
         let mass_of = |ss: &[Species]| -> f64 {
             p.indices_of(ss).map(|i| p.mass[i]).sum::<f64>() * MASS_UNIT_MSUN
         };
+        let gas = mass_of(&[Species::Gas]);
+        // The fractions are mass-weighted over the gas: summed over ranks
+        // weighted by each rank's gas mass.
+        let s = self.sum_over_ranks(&[
+            gas,
+            mass_of(&[Species::Disc, Species::Bulge, Species::NewStars]),
+            mass_of(&[Species::NewStars]),
+            self.sfr_msun_per_yr(crate::core::star_formation::SFR_WINDOW_MYR),
+            crate::core::h2::global_fraction(p) * gas,
+            self.cold_gas_fraction() * gas,
+        ]);
+        let per_gas = |x: f64| if s[0] > 0.0 { x / s[0] } else { 0.0 };
         crate::core::diagnostics::Census {
-            gas_mass_msun: mass_of(&[Species::Gas]),
-            star_mass_msun: mass_of(&[Species::Disc, Species::Bulge, Species::NewStars]),
-            new_star_mass_msun: mass_of(&[Species::NewStars]),
-            sfr_msun_per_yr: self.sfr_msun_per_yr(crate::core::star_formation::SFR_WINDOW_MYR),
-            h2_fraction: crate::core::h2::global_fraction(p),
-            cold_fraction: self.cold_gas_fraction(),
+            gas_mass_msun: s[0],
+            star_mass_msun: s[1],
+            new_star_mass_msun: s[2],
+            sfr_msun_per_yr: s[3],
+            h2_fraction: per_gas(s[4]),
+            cold_fraction: per_gas(s[5]),
         }
     }
 
@@ -960,18 +1110,35 @@ impl Simulation {
                 i >= p.count(Species::Gas) || p.gas.entropy[i].is_finite()
             }),
         ];
-        for (quantity, module, ok) in checks {
+        // (check, lowest id, its species, count) of this rank's first failing check.
+        let mut found: Option<(usize, u64, usize, usize)> = None;
+        for (k, (_, _, ok)) in checks.iter().enumerate() {
             let bad: Vec<usize> = (0..p.len()).filter(|&i| !ok(p, i)).collect();
             if let Some(&first) = bad.iter().min_by_key(|&&i| p.id[i]) {
-                return Err(NonFinite {
-                    step: self.step,
-                    id: p.id[first],
-                    species: p.species_of(first).name(),
-                    quantity,
-                    module,
-                    count: bad.len(),
-                });
+                found = Some((k, p.id[first], p.species_of(first) as usize, bad.len()));
+                break;
             }
+        }
+        // Every rank learns of a failure anywhere (and stops with the same
+        // message): the earliest check failing on any rank, its lowest id.
+        if let Some(c) = self.comm() {
+            let all: Vec<Option<(usize, u64, usize, usize)>> = domain::gather_all(c, &found);
+            let first = all.iter().flatten().min_by_key(|f| (f.0, f.1)).copied();
+            found = first.map(|(k, id, sp, _)| {
+                let count = all.iter().flatten().filter(|f| f.0 == k).map(|f| f.3).sum();
+                (k, id, sp, count)
+            });
+        }
+        if let Some((k, id, species, count)) = found {
+            let (quantity, module, _) = checks[k];
+            return Err(NonFinite {
+                step: self.step,
+                id,
+                species: Species::ALL[species].name(),
+                quantity,
+                module,
+                count,
+            });
         }
         Ok(())
     }
@@ -995,6 +1162,10 @@ impl Simulation {
         let mut hydro_acc = Vec::new();
         if let Some(h) = &mut self.hydro {
             (hydro_acc, min_ngb) = h.forces(p, &self.timeline, self.ti_current, &self.active);
+        }
+        let costs = std::mem::take(&mut self.gravity.last_costs);
+        for (&(i, _), &c) in gravity.iter().zip(&costs) {
+            p.grav_cost[i as usize] = c;
         }
         for (i, r) in gravity {
             let i = i as usize;
@@ -1054,6 +1225,16 @@ impl Simulation {
                 self.gamma(),
             );
         }
+        if self.comm.is_some() {
+            let m = e.momentum;
+            let s = self.sum_over_ranks(&[e.kinetic, e.potential, e.thermal, m.x, m.y, m.z]);
+            e = Energies {
+                kinetic: s[0],
+                potential: s[1],
+                thermal: s[2],
+                momentum: DVec3::new(s[3], s[4], s[5]),
+            };
+        }
         e
     }
 
@@ -1064,7 +1245,8 @@ impl Simulation {
         let n = self.particles.len();
         let stale: Vec<bool> = self.active.iter().map(|a| !a).collect();
         let mut pot = self.particles.pot.clone();
-        if stale.iter().any(|&s| s) {
+        let n_stale = stale.iter().filter(|&&s| s).count() as u64;
+        if self.count_over_ranks(n_stale) > 0 {
             let mut acc = vec![DVec3::ZERO; n];
             self.gravity
                 .accelerations(&self.particles, Some(&stale), None, &mut acc, &mut pot);

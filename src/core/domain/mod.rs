@@ -280,12 +280,12 @@ pub mod testing {
     }
 
     /// Runs `f` on K thread ranks and returns each rank's result, in rank order.
-    pub fn on_ranks<T: Send>(k: usize, f: impl Fn(&ThreadRank) -> T + Sync) -> Vec<T> {
+    pub fn on_ranks<T: Send>(k: usize, f: impl Fn(std::sync::Arc<dyn Comm>) -> T + Sync) -> Vec<T> {
         std::thread::scope(|sc| {
             let f = &f;
             let handles: Vec<_> = ranks(k)
                 .into_iter()
-                .map(|c| sc.spawn(move || f(&c)))
+                .map(|c| sc.spawn(move || f(std::sync::Arc::new(c))))
                 .collect();
             handles
                 .into_iter()
@@ -330,8 +330,8 @@ mod tests {
             // Each rank starts with an arbitrary third (interleaved).
             let idx: Vec<usize> = (c.rank()..whole.len()).step_by(k).collect();
             let mine = whole.select(&idx);
-            let d = decompose(c, &mine.pos, &mine.mass);
-            let after = migrate(c, &mine, &d);
+            let d = decompose(&*c, &mine.pos, &mine.mass);
+            let after = migrate(&*c, &mine, &d);
             (d, after)
         });
         let d = &results[0].0;

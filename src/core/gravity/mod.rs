@@ -8,7 +8,7 @@ pub mod direct;
 pub mod softening;
 
 use crate::core::particles::Particles;
-use crate::core::tree::walk::{gravity_at, OldAcc, Opening, WalkStats};
+use crate::core::tree::walk::{gravity_at_with, OldAcc, Opening, WalkStats};
 use crate::core::tree::{KeptTree, TreeShape};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -61,8 +61,17 @@ pub struct Gravity {
     /// The tree of the last force computation (tree model only), rebuilt or
     /// refitted each step.
     pub kept: KeptTree,
-    /// Counts of the last walk.
+    /// Counts of the last walk (on several ranks: this rank's interactions,
+    /// its own targets' and those walked for other ranks).
     pub last_walk: WalkStats,
+    /// The ranks of a multi-process run (`None`: one process): the tree
+    /// model then takes its sources from every rank ([`crate::core::tree::remote`]).
+    pub comm: Option<std::sync::Arc<dyn crate::core::domain::Comm>>,
+    /// What the last force computation exchanged with the other ranks.
+    pub last_exchange: crate::core::tree::remote::ExchangeStats,
+    /// Interactions of each force the last tree computation returned, in
+    /// its order (empty for the other models).
+    pub last_costs: Vec<u32>,
 }
 
 impl Gravity {
@@ -73,6 +82,9 @@ impl Gravity {
             params,
             kept: KeptTree::default(),
             last_walk: WalkStats::default(),
+            comm: None,
+            last_exchange: Default::default(),
+            last_costs: Vec::new(),
         }
     }
 
@@ -155,9 +167,28 @@ impl Gravity {
                     self.prepare(p);
                 }
                 let tree = self.kept.tree.as_ref().expect("tree prepared");
-                let (res, stats) = gravity_at(tree, self.params.opening, h, active, old_acc);
+                let (res, stats) = match &self.comm {
+                    Some(c) => {
+                        let (res, stats, xs) = crate::core::tree::remote::gravity_over_ranks(
+                            &**c,
+                            tree,
+                            self.params.opening,
+                            h,
+                            active,
+                            old_acc,
+                        );
+                        self.last_exchange = xs;
+                        (res, stats)
+                    }
+                    None => {
+                        let (res, stats, _) =
+                            gravity_at_with(tree, self.params.opening, h, active, old_acc, &[]);
+                        (res, stats)
+                    }
+                };
                 self.last_walk = stats;
-                res
+                self.last_costs = res.costs;
+                res.forces
             }
         }
     }

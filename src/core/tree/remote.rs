@@ -11,8 +11,8 @@
 //! bits whatever the thread count.
 
 use super::walk::{
-    eval_target, gravity_at_with, push_multipole, walk_cells, Criterion, FlushDenormals, Lists,
-    OldAcc, Opening, WalkStats,
+    eval_target, gravity_at_with, push_multipole, walk_cells, Criterion, FlushDenormals, Forces,
+    Lists, OldAcc, Opening, WalkStats,
 };
 use super::{Tree, WalkNode, NONE};
 use crate::core::domain::{self, Comm};
@@ -190,16 +190,15 @@ impl PendingExport {
     }
 }
 
+/// What an owner sends back for one export: the partial force on each
+/// target, and the interactions per target it took.
+type Answer = (Vec<[f64; 4]>, u32);
+
 /// The partial forces of this rank's particles on the targets of `imports`
 /// ([a_x, a_y, a_z, φ] per target, in order), each walked from its roots with
 /// the criterion of its group.
-fn serve(
-    tree: &Tree,
-    opening: Opening,
-    h: f64,
-    imports: &[Export],
-) -> (Vec<Vec<[f64; 4]>>, WalkStats) {
-    let done: Vec<(Vec<[f64; 4]>, WalkStats)> = imports
+fn serve(tree: &Tree, opening: Opening, h: f64, imports: &[Export]) -> (Vec<Answer>, WalkStats) {
+    let done: Vec<(Answer, WalkStats)> = imports
         .par_iter()
         .map_init(Lists::default, |lists, e| {
             let crit = Criterion::new(opening, e.amin, h);
@@ -217,6 +216,7 @@ fn serve(
                 targets: 0,
                 ..lists.stats(e.targets.len() as u64)
             };
+            let cost = lists.stats(1).interactions() as u32;
             lists.pad();
             let _ftz = FlushDenormals::new();
             let out = e
@@ -228,7 +228,7 @@ fn serve(
                     [f[0] * G, f[1] * G, f[2] * G, f[3] * G]
                 })
                 .collect();
-            (out, stats)
+            ((out, cost), stats)
         })
         .collect();
     let mut stats = WalkStats::default();
@@ -256,7 +256,8 @@ pub struct ExchangeStats {
 /// Tree gravity at this rank's active particles with every rank's particles
 /// as sources (collective: every rank calls it for the same step). As
 /// [`super::walk::gravity_at`]: (particle index, [a_x, a_y, a_z, φ]) in tree
-/// order and the interactions this rank evaluated.
+/// order with each one's local interactions, and the interactions this rank
+/// evaluated (its targets' and other ranks').
 pub fn gravity_over_ranks(
     comm: &dyn Comm,
     tree: &Tree,
@@ -264,7 +265,7 @@ pub fn gravity_over_ranks(
     support_h: f64,
     active: Option<&[bool]>,
     old_acc: Option<&OldAcc<'_>>,
-) -> (Vec<(u32, [f64; 4])>, WalkStats, ExchangeStats) {
+) -> (Forces, WalkStats, ExchangeStats) {
     let k = comm.size();
     let me = comm.rank();
     let mine = Summary::of(tree, me);
@@ -305,26 +306,29 @@ pub fn gravity_over_ranks(
     let replies: Vec<Vec<u8>> = incoming
         .iter()
         .map(|v| {
-            let r: Vec<Vec<[f64; 4]>> = results.by_ref().take(v.len()).collect();
+            let r: Vec<Answer> = results.by_ref().take(v.len()).collect();
             domain::encode(&r)
         })
         .collect();
     xs.bytes_sent += replies.iter().map(|b| b.len() as u64).sum::<u64>();
     let answers = comm.all_to_all(&replies);
-    // Partial forces added rank after rank.
+    // Partial forces added rank after rank; the owners' interactions count
+    // in the targets' costs (the work their domain cut balances).
     for (rank, bytes) in answers.iter().enumerate() {
-        let answer: Vec<Vec<[f64; 4]>> = domain::decode(bytes);
+        let answer: Vec<Answer> = domain::decode(bytes);
         assert_eq!(
             answer.len(),
             back[rank].len(),
             "rank {rank} answered other exports"
         );
-        for (first, forces) in back[rank].iter().zip(answer) {
+        for (first, (forces, cost)) in back[rank].iter().zip(answer) {
             for (j, f) in forces.iter().enumerate() {
-                let r = &mut res[*first as usize + j].1;
+                let at = *first as usize + j;
+                let r = &mut res.forces[at].1;
                 for c in 0..4 {
                     r[c] += f[c];
                 }
+                res.costs[at] = res.costs[at].saturating_add(cost);
             }
         }
     }
@@ -394,7 +398,8 @@ mod tests {
                     old[whole.id.iter().position(|&x| x == id).expect("id")]
                 };
                 let (res, _, _) = gravity_over_ranks(c, &tree, opening, h, None, Some(&old_of));
-                res.into_iter()
+                res.forces
+                    .into_iter()
                     .map(|(i, f)| (p.id[i as usize], f))
                     .collect()
             };

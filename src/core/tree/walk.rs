@@ -174,28 +174,34 @@ pub fn gravity_at(
     old_acc: Option<&OldAcc<'_>>,
 ) -> (Vec<(u32, [f64; 4])>, WalkStats) {
     let (res, stats, _) = gravity_at_with(tree, opening, support_h, active, old_acc, &[]);
-    (res, stats)
+    (res.forces, stats)
+}
+
+/// What [`gravity_at_with`] computed: forces (as [`gravity_at`]) and the
+/// interactions of each, in the same order.
+#[derive(Default)]
+pub struct Forces {
+    /// (particle index, [a_x, a_y, a_z, φ]).
+    pub forces: Vec<(u32, [f64; 4])>,
+    /// Interactions evaluated for each on this rank.
+    pub costs: Vec<u32>,
 }
 
 /// [`gravity_at`] with the other ranks' tree summaries (`remote`, see
 /// [`super::remote`]): their cells each group accepts join its list, and the
 /// ones it must open are returned as exports (offsets into the result) for
 /// their owners to finish.
-pub(super) fn gravity_at_with(
+pub(crate) fn gravity_at_with(
     tree: &Tree,
     opening: Opening,
     support_h: f64,
     active: Option<&[bool]>,
     old_acc: Option<&OldAcc<'_>>,
     remote: &[super::remote::Summary],
-) -> (
-    Vec<(u32, [f64; 4])>,
-    WalkStats,
-    Vec<super::remote::PendingExport>,
-) {
+) -> (Forces, WalkStats, Vec<super::remote::PendingExport>) {
     let n = tree.len();
     if n == 0 {
-        return (Vec::new(), WalkStats::default(), Vec::new());
+        return (Forces::default(), WalkStats::default(), Vec::new());
     }
     // Tree positions of the targets, ascending.
     let targets: Vec<u32> = match active {
@@ -218,15 +224,14 @@ pub(super) fn gravity_at_with(
         .into_iter()
         .map(|(s, r)| (s, tree.groups_in(s), &targets[r]))
         .collect();
-    type JobResult = (
-        Vec<(u32, [f64; 4])>,
-        WalkStats,
-        Vec<super::remote::PendingExport>,
-    );
+    type JobResult = (Forces, WalkStats, Vec<super::remote::PendingExport>);
     let per_job: Vec<JobResult> = jobs
         .into_par_iter()
         .map_init(Walker::default, |w, (s, groups, targets)| {
-            let mut out = Vec::with_capacity(targets.len());
+            let mut out = Forces {
+                forces: Vec::with_capacity(targets.len()),
+                costs: Vec::with_capacity(targets.len()),
+            };
             let mut exports = Vec::new();
             let stats = w.walk_super(
                 tree,
@@ -241,16 +246,20 @@ pub(super) fn gravity_at_with(
         })
         .collect();
     let mut stats = WalkStats::default();
-    let mut res = Vec::with_capacity(targets.len());
+    let mut res = Forces {
+        forces: Vec::with_capacity(targets.len()),
+        costs: Vec::with_capacity(targets.len()),
+    };
     let mut exports = Vec::new();
     for (out, st, ex) in per_job {
         stats += st;
-        let offset = res.len() as u32;
+        let offset = res.forces.len() as u32;
         exports.extend(ex.into_iter().map(|mut e| {
             e.first += offset;
             e
         }));
-        res.extend(out);
+        res.forces.extend(out.forces);
+        res.costs.extend(out.costs);
     }
     (res, stats, exports)
 }
@@ -340,7 +349,7 @@ impl Walker {
             &[super::remote::Summary],
             &mut Vec<super::remote::PendingExport>,
         ),
-        out: &mut Vec<(u32, [f64; 4])>,
+        out: &mut Forces,
     ) -> WalkStats {
         let sn = &tree.nodes[s as usize];
         let centre = 0.5 * (sn.lo + sn.hi);
@@ -362,21 +371,23 @@ impl Walker {
                             (centre, gn.lo, gn.hi, amin),
                             roots,
                             mine.iter().map(|&k| tree.pos[k as usize]),
-                            out.len() as u32,
+                            out.forces.len() as u32,
                         ));
                     }
                 }
             }
+            let cost = self.lists.stats(1).interactions() as u32;
             stats += self.lists.stats(mine.len() as u64);
             self.lists.pad();
             let _ftz = FlushDenormals::new();
             for &k in mine {
                 let t = tree.pos[k as usize] - centre;
                 let r = eval_target([t.x as f32, t.y as f32, t.z as f32], &self.lists, h as f32);
-                out.push((
+                out.forces.push((
                     tree.order[k as usize],
                     [r[0] * G, r[1] * G, r[2] * G, r[3] * G],
                 ));
+                out.costs.push(cost);
             }
         }
         stats
