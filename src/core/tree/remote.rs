@@ -417,14 +417,14 @@ mod tests {
                 let per_rank = on_ranks(k, |c| {
                     let idx: Vec<usize> = (c.rank()..whole.len()).step_by(k).collect();
                     let mine = whole.select(&idx);
-                    let d = decompose(c, &mine.pos, &vec![1.0; mine.len()]);
-                    let mine = migrate(c, &mine, &d);
+                    let d = decompose(&*c, &mine.pos, &vec![1.0; mine.len()]);
+                    let mine = migrate(&*c, &mine, &d);
                     assert!(
                         mine.len() > whole.len() / (2 * k),
                         "rank {} too light",
                         c.rank()
                     );
-                    run(c, &mine)
+                    run(&*c, &mine)
                 });
                 let all: Vec<(u64, [f64; 4])> = per_rank.into_iter().flatten().collect();
                 let mut ids: Vec<u64> = all.iter().map(|(id, _)| *id).collect();
