@@ -13,7 +13,8 @@
 //! conditions and simulation; [`runner`] drives a run and hands each step to observers; [`adapters`] the
 //! live nodes and recordings; [`outputs`] builds every output of a run in one
 //! place; [`branch`] forks a run into variants run in lockstep; [`bench`]
-//! the benchmark suites.
+//! the benchmark suites; [`ranks`] (feature `mpi`) the processes of a run
+//! under `mpirun`, beside [`io`].
 
 pub mod adapters;
 pub mod bench;
@@ -25,6 +26,8 @@ pub mod io;
 pub mod observe;
 pub mod outputs;
 pub mod params;
+#[cfg(feature = "mpi")]
+pub mod ranks;
 pub mod reference;
 pub mod runner;
 pub mod setup;

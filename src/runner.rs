@@ -123,20 +123,22 @@ impl Runner {
     /// Shows the initial state to the observers (as step 0).
     pub fn start(&mut self) -> std::io::Result<()> {
         let energies = Some(self.sim.energies());
+        let p = &self.sim.particles;
+        let min_bin = p.time_bin.iter().copied().min().map_or(u64::MAX, u64::from);
+        let min_bin = self.sim.min_over_ranks(min_bin);
+        let counts = self.sim.sum_over_ranks(&[
+            p.len() as f64,
+            self.sim.gravity.last_walk.interactions() as f64,
+            p.count(Species::Gas) as f64,
+        ]);
         let report = StepReport {
             step: 0,
             time: self.sim.time(),
-            dt_min: self
-                .sim
-                .particles
-                .time_bin
-                .iter()
-                .map(|&b| self.sim.timeline.dt(b))
-                .fold(f64::INFINITY, f64::min),
-            n_active: self.sim.particles.len(),
+            dt_min: u8::try_from(min_bin).map_or(f64::INFINITY, |b| self.sim.timeline.dt(b)),
+            n_active: counts[0] as usize,
             synchronised: true,
-            interactions: self.sim.gravity.last_walk.interactions(),
-            n_active_gas: self.sim.particles.count(Species::Gas),
+            interactions: counts[1] as u64,
+            n_active_gas: counts[2] as usize,
             woken: 0,
             ..Default::default()
         };
@@ -206,6 +208,11 @@ impl Runner {
             changes,
             &self.parameters,
         );
+        // Over ranks the census is collective: every rank takes it on the
+        // rows stats.csv writes (rank 0's observers then read it).
+        if self.sim.comm().is_some() && energies.is_some() {
+            frame.census();
+        }
         for o in &mut self.observers {
             o.on_frame(&frame).map_err(|e| named(o.as_ref(), e))?;
         }
@@ -267,20 +274,31 @@ impl Runner {
         mut progress: impl FnMut(&StepReport),
     ) -> std::io::Result<()> {
         let mut result = Ok(());
-        while !self.reached(t_end) && !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        while !self.reached(t_end) {
+            let stopping = stop.load(std::sync::atomic::Ordering::Relaxed);
+            // Over ranks, every rank stops at the same step: when any was
+            // interrupted or failed (its error is its own; the others say which
+            // rank ended the run).
+            let why = self.sim.sum_over_ranks(&[stopping as u8 as f64, result.is_err() as u8 as f64]);
+            if why[1] > 0.0 && result.is_ok() {
+                result = Err(std::io::Error::other(
+                    "another rank failed (its message is above); every rank stops",
+                ));
+            }
+            if why[0] > 0.0 || why[1] > 0.0 {
+                break;
+            }
             match self.tick() {
                 Ok(Some(r)) => progress(&r),
                 Ok(None) => {}
-                Err(e) => {
-                    result = Err(e);
-                    break;
-                }
+                Err(e) => result = Err(e),
             }
             // A failure here ends the loop like a failed step: the recordings
             // are still closed and the state saved by `end`.
-            if let Err(e) = self.checkpoint_if_due() {
-                result = Err(e);
-                break;
+            if result.is_ok() {
+                if let Err(e) = self.checkpoint_if_due() {
+                    result = Err(e);
+                }
             }
         }
         self.end(result)

@@ -4,6 +4,8 @@
 mod bench;
 mod ic;
 mod interfaces;
+#[cfg(feature = "mpi")]
+mod ranks;
 mod replay;
 mod run;
 

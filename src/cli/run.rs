@@ -148,6 +148,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         variants,
         ros_args,
     } = args;
+    // Under mpirun (feature `mpi`): MPI starts here and ends when run()
+    // returns; one process runs as without it.
+    #[cfg(feature = "mpi")]
+    let _mpi = if baryon::ranks::under_mpirun() {
+        use baryon::core::domain::Comm;
+        let comm = baryon::ranks::MpiComm::init().context("starting MPI under mpirun")?;
+        if comm.size() > 1 {
+            let branching = branch_at_myr.is_some() || !variants.is_empty();
+            let viewer = rerun_connect.is_some() || rerun_serve.is_some();
+            if let Some(what) = crate::ranks::refused(resume.is_some(), branching, viewer, dds) {
+                anyhow::bail!("a run over {} processes does not take {what} yet", comm.size());
+            }
+            let config = path.context("a scene file is needed")?;
+            set.extend(ros_remaps(&ros_args)?);
+            return crate::ranks::run(std::sync::Arc::new(comm), &config, set, out, quiet);
+        }
+        Some(comm)
+    } else {
+        None
+    };
     let rerun_viewer = match (rerun_connect, rerun_serve) {
         (Some(url), _) => baryon::adapters::Viewer::Connect(url),
         (None, Some(addr)) => baryon::adapters::Viewer::Serve(addr),

@@ -26,6 +26,7 @@ mod kepler_orbit_closes;
 mod kernel_is_normalised_and_monotonic;
 mod kmt_fraction_vanishes_above_s_2_and_rises_with_column;
 mod level_populations_reach_boltzmann_at_high_density;
+mod mpi_runs_match_one_process;
 mod non_finite_state_stops_the_run;
 mod output_faults_are_reported;
 mod plummer_over_ranks;

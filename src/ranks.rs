@@ -1,0 +1,132 @@
+//! The processes of a multi-process run (feature `mpi`): [`Comm`] over MPI
+//! (rsmpi on Open MPI), started when baryon runs under `mpirun`.
+//!
+//! MPI is initialised with `MPI_THREAD_FUNNELED`: rayon's threads compute,
+//! and only the thread that steps the simulation calls MPI. The byte
+//! collectives are MPI's own `MPI_Allgatherv` and `MPI_Alltoallv`, each
+//! preceded by the exchange of the counts.
+
+use crate::core::domain::Comm;
+use mpi::datatype::{Partition, PartitionMut};
+use mpi::environment::Universe;
+use mpi::topology::{Communicator, SimpleCommunicator};
+use mpi::traits::*;
+use mpi::Count;
+
+/// The world communicator of a run under `mpirun`.
+pub struct MpiComm {
+    world: SimpleCommunicator,
+    rank: usize,
+    size: usize,
+    // Dropped last: finalises MPI.
+    _universe: Universe,
+}
+
+impl std::fmt::Debug for MpiComm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "MpiComm(rank {} of {})", self.rank, self.size)
+    }
+}
+
+// SAFETY: the communicator is a handle MPI owns; with MPI_THREAD_FUNNELED it
+// is used from one thread at a time (the one that steps the run; the Comm
+// contract says every call comes from it), which is all MPI requires.
+unsafe impl Send for MpiComm {}
+// SAFETY: as above; `&MpiComm` is only used by the stepping thread.
+unsafe impl Sync for MpiComm {}
+
+/// True when this process was started by `mpirun`/`mpiexec` (Open MPI's or
+/// PMIx's environment), so that a plain `baryon run` never starts MPI.
+pub fn under_mpirun() -> bool {
+    ["OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_RANK"]
+        .iter()
+        .any(|v| std::env::var_os(v).is_some())
+}
+
+impl MpiComm {
+    /// Initialises MPI (once per process); `None` when it cannot start.
+    pub fn init() -> Option<Self> {
+        let (universe, _level) =
+            mpi::initialize_with_threading(mpi::Threading::Funneled)?;
+        let world = universe.world();
+        Some(Self {
+            rank: world.rank() as usize,
+            size: world.size() as usize,
+            world,
+            _universe: universe,
+        })
+    }
+
+    /// Displacements of consecutive blocks of `counts`.
+    fn displs(counts: &[Count]) -> Vec<Count> {
+        counts
+            .iter()
+            .scan(0, |at, &c| {
+                let d = *at;
+                *at += c;
+                Some(d)
+            })
+            .collect()
+    }
+}
+
+/// A message length as MPI's count (messages here stay far below 2 GiB).
+fn count(len: usize) -> Count {
+    Count::try_from(len).expect("an MPI message over 2 GiB")
+}
+
+impl Comm for MpiComm {
+    fn rank(&self) -> usize {
+        self.rank
+    }
+
+    fn size(&self) -> usize {
+        self.size
+    }
+
+    fn all_gather(&self, mine: &[u8]) -> Vec<Vec<u8>> {
+        let mut counts = vec![0 as Count; self.size];
+        self.world.all_gather_into(&count(mine.len()), &mut counts[..]);
+        let displs = Self::displs(&counts);
+        let total: usize = counts.iter().map(|&c| c as usize).sum();
+        let mut buf = vec![0u8; total];
+        {
+            let mut part = PartitionMut::new(&mut buf[..], &counts[..], &displs[..]);
+            self.world.all_gather_varcount_into(mine, &mut part);
+        }
+        split(&buf, &counts, &displs)
+    }
+
+    fn all_to_all(&self, out: &[Vec<u8>]) -> Vec<Vec<u8>> {
+        assert_eq!(out.len(), self.size, "one message per rank");
+        let send_counts: Vec<Count> = out.iter().map(|b| count(b.len())).collect();
+        let mut recv_counts = vec![0 as Count; self.size];
+        self.world
+            .all_to_all_into(&send_counts[..], &mut recv_counts[..]);
+        let send_displs = Self::displs(&send_counts);
+        let recv_displs = Self::displs(&recv_counts);
+        let flat: Vec<u8> = out.concat();
+        let total: usize = recv_counts.iter().map(|&c| c as usize).sum();
+        let mut buf = vec![0u8; total];
+        {
+            let send = Partition::new(&flat[..], &send_counts[..], &send_displs[..]);
+            let mut recv = PartitionMut::new(&mut buf[..], &recv_counts[..], &recv_displs[..]);
+            self.world.all_to_all_varcount_into(&send, &mut recv);
+        }
+        split(&buf, &recv_counts, &recv_displs)
+    }
+
+    fn abort(&self, message: &str, code: i32) -> ! {
+        eprintln!("rank {}: {message}", self.rank);
+        self.world.abort(code)
+    }
+}
+
+/// The blocks of `buf` at `displs` of `counts` bytes.
+fn split(buf: &[u8], counts: &[Count], displs: &[Count]) -> Vec<Vec<u8>> {
+    counts
+        .iter()
+        .zip(displs)
+        .map(|(&c, &d)| buf[d as usize..(d + c) as usize].to_vec())
+        .collect()
+}

@@ -1,0 +1,110 @@
+//! `mpirun -np K baryon run config/plummer.toml` (Open MPI, shared memory and
+//! loopback TCP only) runs the one-process physics: for K = 1, 2 and 3 the
+//! potential energy of the initial conditions — a mass-weighted sum of every
+//! particle's tree potential — is the direct sum's to the tree's accuracy, the
+//! energy is conserved as on one process, and K = 2 twice gives the same
+//! stats.csv bit for bit.
+//!
+//! N = 4096 of the scene's sphere, θ = 0.7, to 15 Myr (half a crossing time,
+//! ~130 steps). Reference: the direct-sum run (`gravity.solver = "direct"`,
+//! exact but for f64 round-off). Measured here: the tree's E_pot differs from
+//! it by 8.6e-5 on K = 1 and 2.0e-5, 2.2e-5 on K = 2, 3 (the truncation
+//! error, signed, mostly cancelling in the sum; K ranks cut the tree into
+//! smaller ones); bound 1e-3 for every K. |ΔE/E| over the run, at the
+//! scene's η = 0.025, is 4.6e-4, 5.9e-4, 6.5e-4 for K = 1, 2, 3 (the
+//! leapfrog's error; K moves it through the time bins the forces pick):
+//! bound twice K = 1's.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+const SETS: [&str; 5] = [
+    "ic.n=4096",
+    "time.end_myr=15",
+    "live.enabled=false",
+    "output.mcap=false",
+    "output.rerun=false",
+];
+
+/// The mpirun of the tests: K ranks over shared memory and loopback TCP.
+fn mpirun(k: usize) -> Command {
+    let mut c = Command::new("mpirun");
+    c.args(["--oversubscribe", "--allow-run-as-root", "-np", &k.to_string()])
+        .args(["--mca", "btl", "self,vader,tcp", "--mca", "btl_tcp_if_include", "lo"])
+        .args(["--mca", "oob_tcp_if_include", "lo"]);
+    c
+}
+
+/// stats.csv of the Plummer scene run over `k` ranks (0: without mpirun),
+/// with `extra` overrides.
+fn run(k: usize, tag: &str, extra: &[&str]) -> String {
+    let out: PathBuf = std::env::temp_dir().join(format!("baryon-mpi-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let mut cmd = if k == 0 {
+        Command::new(env!("CARGO_BIN_EXE_baryon"))
+    } else {
+        let mut c = mpirun(k);
+        c.arg(env!("CARGO_BIN_EXE_baryon"));
+        c
+    };
+    cmd.args(["--threads", "1", "run", "config/plummer.toml", "--quiet", "--out"])
+        .arg(&out);
+    for s in SETS.iter().chain(extra) {
+        cmd.args(["--set", s]);
+    }
+    let o = cmd.output().expect("mpirun (Open MPI: scripts/system_deps.sh installs it)");
+    assert!(
+        o.status.success(),
+        "K = {k}: {}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = std::fs::read_to_string(out.join("stats.csv")).expect("stats.csv on rank 0");
+    std::fs::remove_dir_all(&out).ok();
+    text
+}
+
+/// (e_pot at step 0, e_tot at step 0, e_tot at the end, last step).
+fn energies(stats: &str) -> (f64, f64, f64, u64) {
+    let rows: Vec<Vec<&str>> = stats.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    let f = |r: &Vec<&str>, c: usize| r[c].parse::<f64>().expect("number");
+    let (first, last) = (&rows[0], rows.last().expect("rows"));
+    (f(first, 6), f(first, 8), f(last, 8), last[0].parse().expect("step"))
+}
+
+/// Every column but the wall clock's (the 21st).
+fn without_wall(stats: &str) -> Vec<String> {
+    stats
+        .lines()
+        .map(|l| {
+            let mut c: Vec<&str> = l.split(',').collect();
+            c.remove(20);
+            c.join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn mpi_runs_match_one_process() {
+    let _turn = crate::common::children();
+    let direct = run(0, "direct", &["gravity.solver=\"direct\""]);
+    let (pot_exact, ..) = energies(&direct);
+    let mut d_e1 = f64::NAN;
+    for k in [1, 2, 3] {
+        let stats = run(k, &format!("k{k}"), &[]);
+        let (pot, e0, e1, steps) = energies(&stats);
+        let d_pot = ((pot - pot_exact) / pot_exact).abs();
+        let d_e = ((e1 - e0) / e0).abs();
+        eprintln!("K = {k}: E_pot error {d_pot:.2e}, |dE/E| {d_e:.2e}, {steps} steps");
+        assert!(d_pot < 1e-3, "K = {k}: E_pot {pot} against the direct sum's {pot_exact}");
+        if k == 1 {
+            d_e1 = d_e;
+        }
+        assert!(d_e < 2.0 * d_e1, "K = {k}: |dE/E| = {d_e:e}, K = 1 {d_e1:e}");
+        assert!(steps > 50, "K = {k}: only {steps} steps");
+        if k == 2 {
+            let again = run(k, "k2-again", &[]);
+            assert_eq!(without_wall(&stats), without_wall(&again), "K = 2 twice differs");
+        }
+    }
+}
