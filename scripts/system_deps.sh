@@ -5,7 +5,9 @@
 # - HDF5 for the snapshots (`hdf5` feature): libhdf5-dev, pkg-config;
 # - python3-venv for the Python tools' virtual environment, and Python's C
 #   headers (python3-dev) and cmake to build the baryon_msgs package;
-# - iproute2 and util-linux (ip, unshare) for the DDS test's loopback-only namespace.
+# - iproute2 and util-linux (ip, unshare) for the DDS test's loopback-only namespace;
+# - Open MPI for multi-process runs (`mpi` feature: libopenmpi-dev, openmpi-bin)
+#   and libclang-dev, which rsmpi's bindings are generated with.
 set -euo pipefail
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
@@ -22,6 +24,11 @@ command -v cmake >/dev/null || missing+=(cmake)
 command -v c++ >/dev/null || missing+=(g++)
 command -v ip >/dev/null || missing+=(iproute2)
 command -v unshare >/dev/null || missing+=(util-linux)
+command -v mpirun >/dev/null || missing+=(openmpi-bin)
+[ -e /usr/lib/x86_64-linux-gnu/openmpi/include/mpi.h ] || [ -e /usr/include/x86_64-linux-gnu/mpi.h ] \
+  || pkg-config --exists ompi 2>/dev/null || missing+=(libopenmpi-dev)
+ls /usr/lib/llvm-*/lib/libclang.so* >/dev/null 2>&1 || ls /usr/lib/x86_64-linux-gnu/libclang-*.so* >/dev/null 2>&1 \
+  || missing+=(libclang-dev)
 if [ ${#missing[@]} -gt 0 ]; then
   echo "== installing ${missing[*]}"
   $SUDO apt-get update -qq
