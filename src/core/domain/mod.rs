@@ -5,7 +5,7 @@
 //!
 //! The core knows the processes only through [`Comm`], a handful of collective
 //! operations on bytes: the `mpi` feature implements it over MPI
-//! (`crate::ranks`), [`OneRank`] is the single process. Every function here is
+//! (the `ranks` module), [`OneRank`] is the single process. Every function here is
 //! collective (all ranks call it, in the same order) and deterministic: sums
 //! over ranks are taken in rank order, so the same process count gives the same
 //! bits.
