@@ -108,3 +108,55 @@ fn mpi_runs_match_one_process() {
         }
     }
 }
+
+/// A rank killed mid-run ends the run on every rank: Open MPI's mpirun sees
+/// the rank die and ends the others, within seconds (measured ~2 s; bound 30 s),
+/// with a message naming the rank and the signal.
+#[test]
+fn a_killed_rank_ends_the_run() {
+    let _turn = crate::common::children();
+    let out = std::env::temp_dir().join(format!("baryon-mpi-kill-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let mut cmd = mpirun(2);
+    cmd.arg(env!("CARGO_BIN_EXE_baryon"))
+        .args(["--threads", "1", "run", "config/plummer.toml", "--quiet", "--out"])
+        .arg(&out)
+        .args(["--set", "time.end_myr=100000", "--set", "time.max_dt_myr=0.01"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    let mut child = cmd.spawn().expect("mpirun");
+    // Wait until the run is stepping (stats.csv has rows), at most 60 s.
+    let started = std::time::Instant::now();
+    while std::fs::read_to_string(out.join("stats.csv")).map_or(true, |t| t.lines().count() < 5) {
+        assert!(started.elapsed().as_secs() < 60, "the run never started");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    // The ranks are mpirun's children (Open MPI 4 starts them directly).
+    let ranks = Command::new("pgrep")
+        .args(["-P", &child.id().to_string()])
+        .output()
+        .expect("pgrep");
+    let pids: Vec<String> = String::from_utf8_lossy(&ranks.stdout)
+        .split_whitespace()
+        .map(String::from)
+        .collect();
+    assert_eq!(pids.len(), 2, "two ranks under mpirun: {pids:?}");
+    let killed = std::time::Instant::now();
+    Command::new("kill").args(["-9", &pids[1]]).status().expect("kill");
+    loop {
+        if let Some(status) = child.try_wait().expect("wait") {
+            assert!(!status.success(), "the run ended as if nothing happened");
+            break;
+        }
+        if killed.elapsed().as_secs() > 30 {
+            let _ = child.kill();
+            panic!("the other rank still runs 30 s after one was killed");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let o = child.wait_with_output().expect("output");
+    let text = String::from_utf8_lossy(&o.stderr).to_string() + &String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("exited on signal 9"), "mpirun's message: {text}");
+    eprintln!("the run ended {:.1} s after the kill", killed.elapsed().as_secs_f64());
+    std::fs::remove_dir_all(&out).ok();
+}
