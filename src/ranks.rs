@@ -6,18 +6,22 @@
 //! collectives are MPI's own `MPI_Allgatherv` and `MPI_Alltoallv`, each
 //! preceded by the exchange of the counts.
 
-use crate::core::domain::Comm;
+use crate::core::domain::{Comm, Traffic};
 use mpi::datatype::{Partition, PartitionMut};
 use mpi::environment::Universe;
 use mpi::topology::{Communicator, SimpleCommunicator};
 use mpi::traits::*;
 use mpi::Count;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// The world communicator of a run under `mpirun`.
 pub struct MpiComm {
     world: SimpleCommunicator,
     rank: usize,
     size: usize,
+    calls: AtomicU64,
+    bytes: AtomicU64,
+    nanos: AtomicU64,
     // Dropped last: finalises MPI.
     _universe: Universe,
 }
@@ -46,15 +50,25 @@ pub fn under_mpirun() -> bool {
 impl MpiComm {
     /// Initialises MPI (once per process); `None` when it cannot start.
     pub fn init() -> Option<Self> {
-        let (universe, _level) =
-            mpi::initialize_with_threading(mpi::Threading::Funneled)?;
+        let (universe, _level) = mpi::initialize_with_threading(mpi::Threading::Funneled)?;
         let world = universe.world();
         Some(Self {
             rank: world.rank() as usize,
             size: world.size() as usize,
             world,
+            calls: AtomicU64::new(0),
+            bytes: AtomicU64::new(0),
+            nanos: AtomicU64::new(0),
             _universe: universe,
         })
+    }
+
+    /// Counts one collective that sent `bytes` and started at `since`.
+    fn count_call(&self, bytes: usize, since: std::time::Instant) {
+        self.calls.fetch_add(1, Ordering::Relaxed);
+        self.bytes.fetch_add(bytes as u64, Ordering::Relaxed);
+        self.nanos
+            .fetch_add(since.elapsed().as_nanos() as u64, Ordering::Relaxed);
     }
 
     /// Displacements of consecutive blocks of `counts`.
@@ -85,8 +99,10 @@ impl Comm for MpiComm {
     }
 
     fn all_gather(&self, mine: &[u8]) -> Vec<Vec<u8>> {
+        let since = std::time::Instant::now();
         let mut counts = vec![0 as Count; self.size];
-        self.world.all_gather_into(&count(mine.len()), &mut counts[..]);
+        self.world
+            .all_gather_into(&count(mine.len()), &mut counts[..]);
         let displs = Self::displs(&counts);
         let total: usize = counts.iter().map(|&c| c as usize).sum();
         let mut buf = vec![0u8; total];
@@ -94,11 +110,13 @@ impl Comm for MpiComm {
             let mut part = PartitionMut::new(&mut buf[..], &counts[..], &displs[..]);
             self.world.all_gather_varcount_into(mine, &mut part);
         }
+        self.count_call(mine.len() * (self.size - 1), since);
         split(&buf, &counts, &displs)
     }
 
     fn all_to_all(&self, out: &[Vec<u8>]) -> Vec<Vec<u8>> {
         assert_eq!(out.len(), self.size, "one message per rank");
+        let since = std::time::Instant::now();
         let send_counts: Vec<Count> = out.iter().map(|b| count(b.len())).collect();
         let mut recv_counts = vec![0 as Count; self.size];
         self.world
@@ -113,12 +131,22 @@ impl Comm for MpiComm {
             let mut recv = PartitionMut::new(&mut buf[..], &recv_counts[..], &recv_displs[..]);
             self.world.all_to_all_varcount_into(&send, &mut recv);
         }
+        let sent = flat.len() - out[self.rank].len();
+        self.count_call(sent, since);
         split(&buf, &recv_counts, &recv_displs)
     }
 
     fn abort(&self, message: &str, code: i32) -> ! {
         eprintln!("rank {}: {message}", self.rank);
         self.world.abort(code)
+    }
+
+    fn traffic(&self) -> Traffic {
+        Traffic {
+            calls: self.calls.load(Ordering::Relaxed),
+            bytes_sent: self.bytes.load(Ordering::Relaxed),
+            seconds: self.nanos.load(Ordering::Relaxed) as f64 * 1e-9,
+        }
     }
 }
 

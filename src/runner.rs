@@ -279,7 +279,9 @@ impl Runner {
             // Over ranks, every rank stops at the same step: when any was
             // interrupted or failed (its error is its own; the others say which
             // rank ended the run).
-            let why = self.sim.sum_over_ranks(&[stopping as u8 as f64, result.is_err() as u8 as f64]);
+            let why = self
+                .sim
+                .sum_over_ranks(&[stopping as u8 as f64, result.is_err() as u8 as f64]);
             if why[1] > 0.0 && result.is_ok() {
                 result = Err(std::io::Error::other(
                     "another rank failed (its message is above); every rank stops",

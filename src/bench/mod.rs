@@ -11,6 +11,8 @@ pub mod gravity;
 pub mod hydro;
 #[cfg(all(feature = "ros2", feature = "mcap", feature = "rerun"))]
 pub mod live;
+#[cfg(feature = "mpi")]
+pub mod scaling;
 pub mod starformation;
 pub mod steps;
 

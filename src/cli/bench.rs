@@ -117,6 +117,24 @@ pub enum BenchCommand {
         #[arg(long, default_value = "out/report/bench")]
         out: PathBuf,
     },
+    /// Strong scaling over MPI ranks (1 and 2 processes x 1 and 2 threads)
+    /// of the relaxed fiducial galaxy with gravity alone, the communication
+    /// per step, and the efficiency projected to 16-256 processes for
+    /// 3 x 400 000 (needs the mpi feature and mpirun).
+    Scaling {
+        /// Particles per type.
+        #[arg(long, default_value_t = 40_000)]
+        n: usize,
+        /// Simulated time of each run [Myr].
+        #[arg(long, default_value_t = 20.0)]
+        myr: f64,
+        /// Runs of each configuration (alternating order).
+        #[arg(long, default_value_t = 2)]
+        repeats: usize,
+        /// Output folder for scaling.csv and scaling.txt.
+        #[arg(long, default_value = baryon::bench::DEFAULT_OUT)]
+        out: PathBuf,
+    },
     /// Cost of publishing and recording per step (needs the ros2, mcap and rerun features).
     Live {
         /// Particles per species (gas, stars, dark matter).
@@ -176,6 +194,20 @@ pub fn bench(c: BenchCommand) -> anyhow::Result<()> {
         } => b::galaxy::run(n, myr, from_myr, overhead_myr, &out)?,
         BenchCommand::Convergence { n, myr, out } => b::convergence::run_scan(n, myr, &out)?,
         BenchCommand::All { out } => b::all(&out)?,
+        BenchCommand::Scaling {
+            n,
+            myr,
+            repeats,
+            out,
+        } => {
+            #[cfg(feature = "mpi")]
+            b::scaling::run(n, myr, repeats, &out)?;
+            #[cfg(not(feature = "mpi"))]
+            {
+                let _ = (n, myr, repeats, out);
+                anyhow::bail!("bench scaling needs the mpi feature")
+            }
+        }
         BenchCommand::Live {
             n,
             steps,

@@ -71,7 +71,15 @@ pub fn run(
             off.join(", ")
         );
     }
-    let (particles, t_begin) = baryon::setup::initial_state(&cfg)?;
+    // Rank 0 makes (or reads) the initial conditions; the decomposition
+    // sends each rank its share.
+    let made = if lead {
+        baryon::setup::initial_state(&cfg).map_err(anyhow::Error::from)
+    } else {
+        Ok((Default::default(), 0.0))
+    };
+    let (particles, t_begin) = agree(&*comm, made)?;
+    let t_begin = baryon::core::domain::gather_all(&*comm, &t_begin)[0];
     let sim = baryon::core::sim::Simulation::with_physics_on(
         particles,
         physics,
@@ -81,17 +89,22 @@ pub fn run(
     );
     let mut runner = Runner::new(sim, cfg.output.stats_every).with_parameters_of(&cfg);
     runner.exact_energies = cfg.output.exact_energies;
-    if lead {
+    let attached = if lead {
         baryon::outputs::attach_folder(&cfg, &dir, &mut runner, false, false)
-            .with_context(|| format!("the run folder {}", dir.display()))?;
-    }
-    runner.start()?;
+            .with_context(|| format!("the run folder {}", dir.display()))
+    } else {
+        Ok(())
+    };
+    agree(&*comm, attached)?;
+    let started = runner.start().map_err(anyhow::Error::from);
+    agree(&*comm, started)?;
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
         .context("installing the SIGINT/SIGTERM handler")?;
     let t_end = myr_to_internal(cfg.time.end_myr);
     let started = std::time::Instant::now();
+    let before = (comm.traffic(), runner.sim.gravity.exchange);
     let mut last = std::time::Instant::now();
     let result = runner.run_until(t_end, &stop, |r| {
         if lead && !quiet && last.elapsed().as_secs_f64() >= 10.0 {
@@ -105,8 +118,27 @@ pub fn run(
             last = std::time::Instant::now();
         }
     });
-    let n = runner.sim.particles.len();
-    let held = baryon::core::domain::gather_all(&*comm, &(n as u64));
+    let wall = started.elapsed().as_secs_f64();
+    let n = runner.sim.particles.len() as u64;
+    let (t, x) = (comm.traffic(), runner.sim.gravity.exchange);
+    let spent = baryon::core::domain::Traffic {
+        calls: t.calls - before.0.calls,
+        bytes_sent: t.bytes_sent - before.0.bytes_sent,
+        seconds: t.seconds - before.0.seconds,
+    };
+    let computations = x.computations - before.1.computations;
+    let gravity = [
+        (x.summary_bytes - before.1.summary_bytes) / computations.max(1),
+        (x.export_bytes - before.1.export_bytes) / computations.max(1),
+        (x.exported - before.1.exported) / computations.max(1),
+        computations,
+    ];
+    let mine = (n, wall, spent, gravity);
+    let all = baryon::core::domain::gather_all(&*comm, &mine);
+    let held: Vec<u64> = all.iter().map(|a| a.0).collect();
+    if lead {
+        write_ranks_csv(&dir.join("ranks.csv"), &all, runner.sim.step)?;
+    }
     result?;
     if lead {
         eprintln!(
@@ -118,4 +150,39 @@ pub fn run(
         );
     }
     Ok(())
+}
+
+/// `ranks.csv` of a run over ranks: per rank its particles at the end, the
+/// wall time of the stepping loop, the time, calls and bytes of its
+/// collectives, per gravity computation its summary's bytes, the bytes of
+/// its exports and answers and the groups it exported, the gravity
+/// computations, and the run's steps (what `baryon bench scaling` reads).
+fn write_ranks_csv(
+    path: &std::path::Path,
+    all: &[(u64, f64, baryon::core::domain::Traffic, [u64; 4])],
+    steps: u64,
+) -> anyhow::Result<()> {
+    let mut text = String::from(
+        "rank,particles,wall_s,mpi_s,mpi_calls,bytes_sent,summary_bytes,export_bytes,exported_groups,gravity_computations,steps\n",
+    );
+    for (r, (n, wall, t, g)) in all.iter().enumerate() {
+        text += &format!(
+            "{r},{n},{wall:.6},{:.6},{},{},{},{},{},{},{steps}\n",
+            t.seconds, t.calls, t.bytes_sent, g[0], g[1], g[2], g[3]
+        );
+    }
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+/// `result` on every rank once all have one: where any rank failed, the
+/// others fail too (naming it) instead of waiting for it in a collective.
+fn agree<T>(comm: &dyn Comm, result: anyhow::Result<T>) -> anyhow::Result<T> {
+    let ok = baryon::core::domain::gather_all(comm, &result.is_ok());
+    match (result, ok.iter().position(|&o| !o)) {
+        (Err(e), _) => Err(e),
+        (Ok(_), Some(r)) => {
+            anyhow::bail!("rank {r} failed (its message is above); every rank stops")
+        }
+        (Ok(v), None) => Ok(v),
+    }
 }

@@ -158,7 +158,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let branching = branch_at_myr.is_some() || !variants.is_empty();
             let viewer = rerun_connect.is_some() || rerun_serve.is_some();
             if let Some(what) = crate::ranks::refused(resume.is_some(), branching, viewer, dds) {
-                anyhow::bail!("a run over {} processes does not take {what} yet", comm.size());
+                anyhow::bail!(
+                    "a run over {} processes does not take {what} yet",
+                    comm.size()
+                );
             }
             let config = path.context("a scene file is needed")?;
             set.extend(ros_remaps(&ros_args)?);

@@ -178,6 +178,10 @@ impl Physics {
 /// `time.reorder_every`; see `Simulation::rebalance`).
 pub const REBALANCE_AT: f64 = 1.1;
 
+/// The weight of the particle count in the domain cut, against the work's
+/// (so that no rank holds far more particles than the others).
+pub const MEMORY_SHARE: f64 = 0.1;
+
 /// A non-finite value found in the particle state after a step.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error("non-finite {quantity} of particle id {id} ({species}) after step {step}, from the {module} module ({count} particle(s) affected); the run stops")]
@@ -346,9 +350,10 @@ impl Simulation {
         Self::with_physics_on(particles, physics, time_params, t_begin, None)
     }
 
-    /// [`Simulation::with_physics`] over the ranks of `comm` (every rank
-    /// passes the same `particles`; each keeps its domain's, the Morton
-    /// segments cut for equal counts), or on one process with `None`.
+    /// [`Simulation::with_physics`] over the ranks of `comm`, or on one
+    /// process with `None`: each rank passes a part of the initial
+    /// conditions (any part: rank 0 all of them and the others none, say)
+    /// and keeps its domain's, the Morton segments cut for equal counts.
     /// Panics where [`Physics::not_distributed`] names a module.
     pub fn with_physics_on(
         mut particles: Particles,
@@ -360,16 +365,18 @@ impl Simulation {
         for x in &mut particles.pos {
             *x = physics.boundary.wrap(*x);
         }
-        let next_id = particles.id.iter().max().map_or(0, |m| m + 1);
+        let mut next_id = particles.id.iter().max().map_or(0, |m| m + 1);
         let comm = comm.filter(|c| c.size() > 1);
         if let Some(c) = &comm {
             if let Some(what) = physics.not_distributed() {
                 panic!("{what} does not run over ranks yet");
             }
-            let mine: Vec<usize> = (c.rank()..particles.len()).step_by(c.size()).collect();
-            let mine = particles.select(&mine);
-            let d = domain::decompose(&**c, &mine.pos, &vec![1.0; mine.len()]);
-            particles = domain::migrate(&**c, &mine, &d);
+            next_id = domain::gather_all(&**c, &next_id)
+                .into_iter()
+                .max()
+                .unwrap_or(0);
+            let d = domain::decompose(&**c, &particles.pos, &vec![1.0; particles.len()]);
+            particles = domain::migrate(&**c, &particles, &d);
         }
         reorder_along_curve(&mut particles);
         let n = particles.len();
@@ -426,6 +433,14 @@ impl Simulation {
             .map(|(i, &b)| (i, b, 0.5 * tl.dt(b)))
             .collect();
         sim.apply_kicks(&kicks, 0);
+        // Over ranks, the first forces and bins measured each particle's
+        // work: the curve is cut again for it (forces and bins travel with
+        // the particles).
+        if sim.rebalance() {
+            reorder_along_curve(&mut sim.particles);
+            sim.invalidate_trees();
+            sim.active = vec![true; sim.particles.len()];
+        }
         sim
     }
 
@@ -585,9 +600,9 @@ impl Simulation {
 
     /// On several ranks, at a reordering step: each particle's work per unit
     /// time is the interactions of its last force computation (on every
-    /// rank) times 2^−bin; its weight is half its share of that work and half
-    /// its share of the particles (GADGET-2 also balances memory against
-    /// work). When one rank's weight exceeds the mean by [`REBALANCE_AT`],
+    /// rank) times 2^−bin; its weight is its share of that work, blended with
+    /// its share of the particles by [`MEMORY_SHARE`] (GADGET-2 also
+    /// balances memory against work). When one rank's weight exceeds the mean by [`REBALANCE_AT`],
     /// the curve is cut again for equal weights and the particles migrate.
     /// Returns true when they moved.
     fn rebalance(&mut self) -> bool {
@@ -604,7 +619,7 @@ impl Simulation {
         let sums = self.sum_over_ranks(&[p.len() as f64, rate.iter().sum()]);
         let weight: Vec<f64> = rate
             .iter()
-            .map(|r| 0.5 / sums[0] + 0.5 * r / sums[1])
+            .map(|r| MEMORY_SHARE / sums[0] + (1.0 - MEMORY_SHARE) * r / sums[1])
             .collect();
         let held = domain::gather_all(&*c, &weight.iter().sum::<f64>());
         let mean = held.iter().sum::<f64>() / held.len() as f64;

@@ -29,16 +29,29 @@ const SETS: [&str; 5] = [
 /// The mpirun of the tests: K ranks over shared memory and loopback TCP.
 fn mpirun(k: usize) -> Command {
     let mut c = Command::new("mpirun");
-    c.args(["--oversubscribe", "--allow-run-as-root", "-np", &k.to_string()])
-        .args(["--mca", "btl", "self,vader,tcp", "--mca", "btl_tcp_if_include", "lo"])
-        .args(["--mca", "oob_tcp_if_include", "lo"]);
+    c.args([
+        "--oversubscribe",
+        "--allow-run-as-root",
+        "-np",
+        &k.to_string(),
+    ])
+    .args([
+        "--mca",
+        "btl",
+        "self,vader,tcp",
+        "--mca",
+        "btl_tcp_if_include",
+        "lo",
+    ])
+    .args(["--mca", "oob_tcp_if_include", "lo"]);
     c
 }
 
 /// stats.csv of the Plummer scene run over `k` ranks (0: without mpirun),
 /// with `extra` overrides.
 fn run(k: usize, tag: &str, extra: &[&str]) -> String {
-    let out: PathBuf = std::env::temp_dir().join(format!("baryon-mpi-{tag}-{}", std::process::id()));
+    let out: PathBuf =
+        std::env::temp_dir().join(format!("baryon-mpi-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let mut cmd = if k == 0 {
         Command::new(env!("CARGO_BIN_EXE_baryon"))
@@ -47,12 +60,21 @@ fn run(k: usize, tag: &str, extra: &[&str]) -> String {
         c.arg(env!("CARGO_BIN_EXE_baryon"));
         c
     };
-    cmd.args(["--threads", "1", "run", "config/plummer.toml", "--quiet", "--out"])
-        .arg(&out);
+    cmd.args([
+        "--threads",
+        "1",
+        "run",
+        "config/plummer.toml",
+        "--quiet",
+        "--out",
+    ])
+    .arg(&out);
     for s in SETS.iter().chain(extra) {
         cmd.args(["--set", s]);
     }
-    let o = cmd.output().expect("mpirun (Open MPI: scripts/system_deps.sh installs it)");
+    let o = cmd
+        .output()
+        .expect("mpirun (Open MPI: scripts/system_deps.sh installs it)");
     assert!(
         o.status.success(),
         "K = {k}: {}\n{}",
@@ -66,10 +88,19 @@ fn run(k: usize, tag: &str, extra: &[&str]) -> String {
 
 /// (e_pot at step 0, e_tot at step 0, e_tot at the end, last step).
 fn energies(stats: &str) -> (f64, f64, f64, u64) {
-    let rows: Vec<Vec<&str>> = stats.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    let rows: Vec<Vec<&str>> = stats
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
     let f = |r: &Vec<&str>, c: usize| r[c].parse::<f64>().expect("number");
     let (first, last) = (&rows[0], rows.last().expect("rows"));
-    (f(first, 6), f(first, 8), f(last, 8), last[0].parse().expect("step"))
+    (
+        f(first, 6),
+        f(first, 8),
+        f(last, 8),
+        last[0].parse().expect("step"),
+    )
 }
 
 /// Every column but the wall clock's (the 21st).
@@ -96,15 +127,25 @@ fn mpi_runs_match_one_process() {
         let d_pot = ((pot - pot_exact) / pot_exact).abs();
         let d_e = ((e1 - e0) / e0).abs();
         eprintln!("K = {k}: E_pot error {d_pot:.2e}, |dE/E| {d_e:.2e}, {steps} steps");
-        assert!(d_pot < 1e-3, "K = {k}: E_pot {pot} against the direct sum's {pot_exact}");
+        assert!(
+            d_pot < 1e-3,
+            "K = {k}: E_pot {pot} against the direct sum's {pot_exact}"
+        );
         if k == 1 {
             d_e1 = d_e;
         }
-        assert!(d_e < 2.0 * d_e1, "K = {k}: |dE/E| = {d_e:e}, K = 1 {d_e1:e}");
+        assert!(
+            d_e < 2.0 * d_e1,
+            "K = {k}: |dE/E| = {d_e:e}, K = 1 {d_e1:e}"
+        );
         assert!(steps > 50, "K = {k}: only {steps} steps");
         if k == 2 {
             let again = run(k, "k2-again", &[]);
-            assert_eq!(without_wall(&stats), without_wall(&again), "K = 2 twice differs");
+            assert_eq!(
+                without_wall(&stats),
+                without_wall(&again),
+                "K = 2 twice differs"
+            );
         }
     }
 }
@@ -119,9 +160,21 @@ fn a_killed_rank_ends_the_run() {
     let _ = std::fs::remove_dir_all(&out);
     let mut cmd = mpirun(2);
     cmd.arg(env!("CARGO_BIN_EXE_baryon"))
-        .args(["--threads", "1", "run", "config/plummer.toml", "--quiet", "--out"])
+        .args([
+            "--threads",
+            "1",
+            "run",
+            "config/plummer.toml",
+            "--quiet",
+            "--out",
+        ])
         .arg(&out)
-        .args(["--set", "time.end_myr=100000", "--set", "time.max_dt_myr=0.01"])
+        .args([
+            "--set",
+            "time.end_myr=100000",
+            "--set",
+            "time.max_dt_myr=0.01",
+        ])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped());
     let mut child = cmd.spawn().expect("mpirun");
@@ -142,7 +195,10 @@ fn a_killed_rank_ends_the_run() {
         .collect();
     assert_eq!(pids.len(), 2, "two ranks under mpirun: {pids:?}");
     let killed = std::time::Instant::now();
-    Command::new("kill").args(["-9", &pids[1]]).status().expect("kill");
+    Command::new("kill")
+        .args(["-9", &pids[1]])
+        .status()
+        .expect("kill");
     loop {
         if let Some(status) = child.try_wait().expect("wait") {
             assert!(!status.success(), "the run ended as if nothing happened");
@@ -156,7 +212,13 @@ fn a_killed_rank_ends_the_run() {
     }
     let o = child.wait_with_output().expect("output");
     let text = String::from_utf8_lossy(&o.stderr).to_string() + &String::from_utf8_lossy(&o.stdout);
-    assert!(text.contains("exited on signal 9"), "mpirun's message: {text}");
-    eprintln!("the run ended {:.1} s after the kill", killed.elapsed().as_secs_f64());
+    assert!(
+        text.contains("exited on signal 9"),
+        "mpirun's message: {text}"
+    );
+    eprintln!(
+        "the run ended {:.1} s after the kill",
+        killed.elapsed().as_secs_f64()
+    );
     std::fs::remove_dir_all(&out).ok();
 }

@@ -39,8 +39,15 @@ fn run(comm: Option<Arc<dyn Comm>>) -> Outcome {
         truncation: 30.0,
     };
     let t_cr = params.crossing_time();
+    // Rank 0 holds the initial conditions, the others start empty.
+    let rank = comm.as_ref().map_or(0, |c| c.rank());
+    let ics = if rank == 0 {
+        plummer(&params, 77)
+    } else {
+        Default::default()
+    };
     let mut sim = Simulation::with_physics_on(
-        plummer(&params, 77),
+        ics,
         Physics::gravity_only(
             GravityModel::Tree,
             GravityParams {

@@ -30,6 +30,22 @@ pub trait Comm: Send + Sync + std::fmt::Debug {
     /// Ends every process of the run at once with `code` after `message`
     /// (a rank that cannot go on must not leave the others waiting).
     fn abort(&self, message: &str, code: i32) -> !;
+    /// What this rank's collectives cost so far (zero where not measured).
+    fn traffic(&self) -> Traffic {
+        Traffic::default()
+    }
+}
+
+/// The cost of a rank's collectives since the start.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
+pub struct Traffic {
+    /// Collective calls.
+    pub calls: u64,
+    /// Bytes this rank sent to others (its own block excluded).
+    pub bytes_sent: u64,
+    /// Wall time inside the collectives [s]: the transfer and the wait for
+    /// the slowest rank.
+    pub seconds: f64,
 }
 
 /// The single process: every collective is the identity.

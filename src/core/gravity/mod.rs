@@ -67,8 +67,9 @@ pub struct Gravity {
     /// The ranks of a multi-process run (`None`: one process): the tree
     /// model then takes its sources from every rank ([`crate::core::tree::remote`]).
     pub comm: Option<std::sync::Arc<dyn crate::core::domain::Comm>>,
-    /// What the last force computation exchanged with the other ranks.
-    pub last_exchange: crate::core::tree::remote::ExchangeStats,
+    /// What the force computations exchanged with the other ranks, summed
+    /// since the start.
+    pub exchange: crate::core::tree::remote::ExchangeStats,
     /// Interactions of each force the last tree computation returned, in
     /// its order (empty for the other models).
     pub last_costs: Vec<u32>,
@@ -83,7 +84,7 @@ impl Gravity {
             kept: KeptTree::default(),
             last_walk: WalkStats::default(),
             comm: None,
-            last_exchange: Default::default(),
+            exchange: Default::default(),
             last_costs: Vec::new(),
         }
     }
@@ -177,7 +178,7 @@ impl Gravity {
                             active,
                             old_acc,
                         );
-                        self.last_exchange = xs;
+                        self.exchange += xs;
                         (res, stats)
                     }
                     None => {

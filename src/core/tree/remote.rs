@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 
 /// A summary cell holds at most `max(SUMMARY_MIN, N / SUMMARY_CELLS)`
 /// particles: a few hundred cells per rank, some tens of kB to all-gather.
-const SUMMARY_CELLS: usize = 512;
+const SUMMARY_CELLS: usize = 64;
 /// See [`SUMMARY_CELLS`].
 const SUMMARY_MIN: usize = 64;
 
@@ -249,8 +249,22 @@ pub struct ExchangeStats {
     pub exported: u64,
     /// Groups walked for other ranks.
     pub imported: u64,
-    /// Bytes sent (summaries, exports and results).
-    pub bytes_sent: u64,
+    /// Bytes of this rank's summary (sent to each other rank).
+    pub summary_bytes: u64,
+    /// Bytes of exports and answers sent.
+    pub export_bytes: u64,
+    /// Force computations counted.
+    pub computations: u64,
+}
+
+impl std::ops::AddAssign for ExchangeStats {
+    fn add_assign(&mut self, o: Self) {
+        self.exported += o.exported;
+        self.imported += o.imported;
+        self.summary_bytes += o.summary_bytes;
+        self.export_bytes += o.export_bytes;
+        self.computations += o.computations;
+    }
 }
 
 /// Tree gravity at this rank's active particles with every rank's particles
@@ -287,11 +301,12 @@ pub fn gravity_over_ranks(
     }
     let mut xs = ExchangeStats {
         exported: outgoing.iter().map(|v| v.len() as u64).sum(),
-        bytes_sent: summary_bytes.len() as u64 * (k as u64 - 1),
+        summary_bytes: summary_bytes.len() as u64,
+        computations: 1,
         ..ExchangeStats::default()
     };
     let out_bytes: Vec<Vec<u8>> = outgoing.iter().map(|v| domain::encode(v)).collect();
-    xs.bytes_sent += out_bytes.iter().map(|b| b.len() as u64).sum::<u64>();
+    xs.export_bytes += out_bytes.iter().map(|b| b.len() as u64).sum::<u64>();
     let incoming: Vec<Vec<Export>> = comm
         .all_to_all(&out_bytes)
         .iter()
@@ -310,7 +325,7 @@ pub fn gravity_over_ranks(
             domain::encode(&r)
         })
         .collect();
-    xs.bytes_sent += replies.iter().map(|b| b.len() as u64).sum::<u64>();
+    xs.export_bytes += replies.iter().map(|b| b.len() as u64).sum::<u64>();
     let answers = comm.all_to_all(&replies);
     // Partial forces added rank after rank; the owners' interactions count
     // in the targets' costs (the work their domain cut balances).
