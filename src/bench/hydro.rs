@@ -127,6 +127,18 @@ pub fn shock_radius(sim: &Simulation, centre: DVec3, rho0: f64, dr: f64, r_max: 
             cnt[b] += 1;
         }
     }
+    // Over ranks every rank's particles count (the bins are sums).
+    let (sum, cnt) = if sim.comm().is_some() {
+        let cnt_f: Vec<f64> = cnt.iter().map(|&c| c as f64).collect();
+        let both = sim.sum_over_ranks(&[sum.clone(), cnt_f].concat());
+        let (s, c) = both.split_at(nb);
+        (
+            s.to_vec(),
+            c.iter().map(|&c| c as usize).collect::<Vec<_>>(),
+        )
+    } else {
+        (sum, cnt)
+    };
     let mean: Vec<f64> = (0..nb)
         .map(|b| {
             if cnt[b] > 0 {
@@ -165,7 +177,22 @@ pub fn sedov_run(
     radii: &[f64],
     dt_max_fraction: f64,
 ) -> (Vec<SedovPoint>, Work) {
-    let (particles, boundary) = sedov(params);
+    sedov_run_on(params, hydro, radii, dt_max_fraction, None)
+}
+
+/// [`sedov_run`] over the ranks of `comm` (collective; rank 0 makes the
+/// initial conditions), or on one process with `None`.
+pub fn sedov_run_on(
+    params: &SedovParams,
+    hydro: HydroParams,
+    radii: &[f64],
+    dt_max_fraction: f64,
+    comm: Option<std::sync::Arc<dyn crate::core::domain::Comm>>,
+) -> (Vec<SedovPoint>, Work) {
+    let (mut particles, boundary) = sedov(params);
+    if comm.as_ref().is_some_and(|c| c.rank() > 0) {
+        particles = Default::default();
+    }
     let time_of = |r: f64| (r / SEDOV_XI0).powf(2.5) * (params.density / params.energy).sqrt();
     let last = time_of(radii.last().copied().unwrap_or(0.3) * params.size);
     let time = TimeParams {
@@ -174,11 +201,16 @@ pub fn sedov_run(
         reorder_every: 32,
     };
     let clock = Instant::now();
-    let mut sim =
-        Simulation::with_physics(particles, Physics::gas_only(boundary, hydro), time, 0.0);
+    let mut sim = Simulation::with_physics_on(
+        particles,
+        Physics::gas_only(boundary, hydro),
+        time,
+        0.0,
+        comm,
+    );
     let e0 = sim.energies().total();
     let mut work = Work {
-        n: sim.particles.len(),
+        n: sim.global_len(),
         ..Default::default()
     };
     let mut out = Vec::new();

@@ -121,11 +121,10 @@ pub struct Physics {
 
 impl Physics {
     /// The first part of this physics that a run over several ranks cannot
-    /// do yet (`None`: all of it): issue 16 distributes tree gravity first.
+    /// do yet (`None`: all of it): issue 16 distributes tree gravity and SPH
+    /// first.
     pub fn not_distributed(&self) -> Option<&'static str> {
-        if self.hydro.is_some() {
-            Some("hydro (SPH)")
-        } else if self.cooling_floor_k.is_some() {
+        if self.cooling_floor_k.is_some() {
             Some("cooling")
         } else if self.h2.is_some() {
             Some("h2")
@@ -135,8 +134,8 @@ impl Physics {
             Some("feedback")
         } else if self.gravity_model == GravityModel::Direct {
             Some("the direct-sum gravity model (use the tree)")
-        } else if self.boundary != Boundary::Open {
-            Some("a periodic box")
+        } else if self.boundary != Boundary::Open && self.gravity_model != GravityModel::None {
+            Some("gravity in a periodic box")
         } else {
             None
         }
@@ -384,6 +383,14 @@ impl Simulation {
             .hydro
             .map(|h| Hydro::new(h, physics.boundary, &particles));
         let gamma = physics.hydro.map_or(GAMMA_MONATOMIC, |h| h.gamma);
+        let mut hydro = hydro;
+        if let (Some(h), Some(c)) = (&mut hydro, &comm) {
+            // The kernel mass from every rank's gas, not this rank's.
+            let ng = particles.count(Species::Gas);
+            let s = domain::sum_all(&**c, &[particles.mass[..ng].iter().sum(), ng as f64]);
+            let mean = if s[1] > 0.0 { s[0] / s[1] } else { 0.0 };
+            h.kernel_mass = h.params.n_ngb * mean;
+        }
         let mut gravity = Gravity::new(physics.gravity_model, physics.gravity);
         gravity.comm = comm.clone();
         let mut sim = Self {
@@ -424,7 +431,10 @@ impl Simulation {
             .collect();
         let ng = sim.particles.count(Species::Gas);
         if let Some(h) = &sim.hydro {
-            h.limit_bins(&mut bins[..ng]);
+            match &sim.comm {
+                Some(c) => h.limit_bins_over_ranks(&**c, &mut bins[..ng]),
+                None => h.limit_bins(&mut bins[..ng]),
+            }
         }
         let tl = sim.timeline;
         let kicks: Vec<Kick> = bins
@@ -754,7 +764,11 @@ impl Simulation {
     /// Returns how many were woken.
     fn wake_ups(&mut self, ti: u64, fb_wake: Vec<(usize, u64)>) -> usize {
         let Some(h) = &mut self.hydro else { return 0 };
-        let wake = merge_wake_ups(h.wake_ups(&self.particles, &self.active, ti), fb_wake);
+        let asked = match &self.comm {
+            Some(c) => h.wake_ups_over_ranks(&**c, &self.particles, &self.active, ti),
+            None => h.wake_ups(&self.particles, &self.active, ti),
+        };
+        let wake = merge_wake_ups(asked, fb_wake);
         h.stats.woken = wake.len();
         let tl = self.timeline;
         let p = &mut self.particles;
@@ -793,6 +807,7 @@ impl Simulation {
             p.len() as f64,
             self.gravity.last_walk.interactions() as f64,
             n_active_gas as f64,
+            woken as f64,
         ]);
         let n_active = counts[0] as usize;
         StepReport {
@@ -803,7 +818,7 @@ impl Simulation {
             synchronised: n_active == counts[1] as usize,
             interactions: counts[2] as u64,
             n_active_gas: counts[3] as usize,
-            woken,
+            woken: counts[4] as usize,
             stars_formed: births.len(),
             mass_formed,
             dt_step,
@@ -1176,7 +1191,11 @@ impl Simulation {
         let mut min_ngb = Vec::new();
         let mut hydro_acc = Vec::new();
         if let Some(h) = &mut self.hydro {
-            (hydro_acc, min_ngb) = h.forces(p, &self.timeline, self.ti_current, &self.active);
+            let (tl, ti) = (&self.timeline, self.ti_current);
+            (hydro_acc, min_ngb) = match &self.comm {
+                Some(c) => h.forces_over_ranks(&**c, p, tl, ti, &self.active),
+                None => h.forces(p, tl, ti, &self.active),
+            };
         }
         let costs = std::mem::take(&mut self.gravity.last_costs);
         for (&(i, _), &c) in gravity.iter().zip(&costs) {

@@ -37,6 +37,7 @@ mod rotation_curve_matches_analytic_components;
 mod runs_are_bit_identical_across_thread_counts;
 mod sd93_table_is_interpolated_exactly_at_nodes;
 mod sedov_blast_follows_self_similar_radius;
+mod sedov_over_ranks;
 mod seed_cooling_has_the_published_shape;
 mod semi_implicit_cooling_matches_reference_integration;
 mod smoothing_length_encloses_target_mass;

@@ -222,3 +222,62 @@ fn a_killed_rank_ends_the_run() {
     );
     std::fs::remove_dir_all(&out).ok();
 }
+
+/// Last stats.csv row of `scene` over `k` ranks (0: without mpirun): (step, e_tot).
+fn last_row(k: usize, scene: &str, tag: &str, sets: &[&str]) -> (u64, f64) {
+    let out: PathBuf =
+        std::env::temp_dir().join(format!("baryon-mpi-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let mut cmd = if k == 0 {
+        Command::new(env!("CARGO_BIN_EXE_baryon"))
+    } else {
+        let mut c = mpirun(k);
+        c.arg(env!("CARGO_BIN_EXE_baryon"));
+        c
+    };
+    cmd.args(["--threads", "1", "run", scene, "--quiet", "--out"])
+        .arg(&out);
+    for s in sets.iter().chain(&SETS[2..]) {
+        cmd.args(["--set", s]);
+    }
+    let o = cmd.output().expect("mpirun");
+    assert!(
+        o.status.success(),
+        "K = {k}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = std::fs::read_to_string(out.join("stats.csv")).expect("stats.csv");
+    std::fs::remove_dir_all(&out).ok();
+    let last: Vec<String> = text
+        .lines()
+        .last()
+        .expect("rows")
+        .split(',')
+        .map(String::from)
+        .collect();
+    (
+        last[0].parse().expect("step"),
+        last[8].parse().expect("e_tot"),
+    )
+}
+
+/// SPH over MPI ranks (the Sedov blast, 16³, to R = 0.35): the ghosts give
+/// each particle one process's neighbours, so K = 2 and 3 take the same
+/// steps and end with the same energy as one process, to round-off (pair
+/// sums in another order; measured: equal to the printed 13 digits; bound
+/// 1e-9 relative).
+#[test]
+fn sph_over_mpi_matches_one_process() {
+    let _turn = crate::common::children();
+    let sets = ["ic.n_side=16"];
+    let (s1, e1) = last_row(0, "config/sedov.toml", "sedov1", &sets);
+    for k in [2, 3] {
+        let (sk, ek) = last_row(k, "config/sedov.toml", &format!("sedov{k}"), &sets);
+        eprintln!("Sedov K = {k}: step {sk}, e_tot {ek:e} (one process: {s1}, {e1:e})");
+        assert_eq!(sk, s1, "K = {k}: other steps");
+        assert!(
+            ((ek - e1) / e1).abs() < 1e-9,
+            "K = {k}: e_tot {ek} against {e1}"
+        );
+    }
+}

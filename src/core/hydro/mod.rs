@@ -4,5 +4,6 @@
 
 pub mod density;
 pub mod forces;
+pub mod halo;
 pub mod kernel;
 pub mod sph;

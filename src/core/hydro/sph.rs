@@ -25,6 +25,10 @@ pub const COURANT_RANGE: crate::core::range::Range = crate::core::range::Range::
 pub const VISCOSITY_ALPHA_RANGE: crate::core::range::Range =
     crate::core::range::Range::new(0.0, 5.0);
 
+/// Rounds of [`Hydro::limit_bins`] at most (each lowers bins by one limiter
+/// step along a chain of neighbours).
+pub const LIMIT_ROUNDS: usize = 64;
+
 /// SPH parameters.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HydroParams {
@@ -109,6 +113,11 @@ pub struct Hydro {
     /// Largest smoothing length per gas-tree cell and the tree-order smoothing
     /// lengths of the last force computation [kpc] (empty before the first).
     cells: (Vec<f64>, Vec<f64>),
+    /// Over ranks: the tree of this rank's own gas (the ghost queries; `kept`
+    /// is then the tree of the own gas and the ghosts).
+    pub(super) local: KeptTree,
+    /// Over ranks: the ghosts of the last force computation.
+    pub(super) halo: Option<super::halo::Halo>,
 }
 
 impl Hydro {
@@ -129,6 +138,8 @@ impl Hydro {
             stats: HydroStats::default(),
             kept: KeptTree::default(),
             cells: (Vec::new(), Vec::new()),
+            local: KeptTree::default(),
+            halo: None,
         }
     }
 
@@ -206,12 +217,30 @@ impl Hydro {
         ti: u64,
         active: &[bool],
     ) -> (Vec<DVec3>, Vec<u8>) {
+        self.forces_with(p, tl, ti, active, None)
+    }
+
+    /// [`Hydro::forces`], with `refresh` (over ranks) called after the
+    /// density loop: it returns the new (h, ρ, f, ∇·v, |∇×v|) of the ghosts
+    /// their owners just updated, by tree position.
+    pub(super) fn forces_with(
+        &mut self,
+        p: &mut Particles,
+        tl: &TimeLine,
+        ti: u64,
+        active: &[bool],
+        refresh: Option<&super::halo::Refresh<'_>>,
+    ) -> (Vec<DVec3>, Vec<u8>) {
         let ng = p.count(Species::Gas);
         let mut acc = vec![DVec3::ZERO; ng];
         let mut min_bin = vec![MAX_BIN; ng];
         if ng == 0 {
             self.kept.invalidate();
             self.stats = HydroStats::default();
+            // Over ranks the refresh is collective: this rank takes part.
+            if let Some(f) = refresh {
+                f(&Tree::default(), &[], &[]);
+            }
             return (acc, min_bin);
         }
         let clock = std::time::Instant::now();
@@ -247,6 +276,12 @@ impl Hydro {
             f_grad[k] = d.f_grad;
             h_iterations += d.iterations as u64;
         }
+        let ghosts = refresh.map_or_else(Vec::new, |f| f(tree, &targets, &dens));
+        for &(k, v) in &ghosts {
+            h[k] = v[0];
+            rho[k] = v[1];
+            f_grad[k] = v[2];
+        }
         let hmax = cell_h_max(tree, &h);
         let (pressure, sound_speed): (Vec<f64>, Vec<f64>) = entropy
             .par_iter()
@@ -276,6 +311,11 @@ impl Hydro {
         let mut bal: Vec<f64> = order.par_iter().map(|&i| p.gas.balsara[i]).collect();
         for (&k, d) in targets.iter().zip(&dens) {
             bal[k] = balsara(d.div_v, d.curl_v.length(), sound_speed[k], h[k]);
+        }
+        // The owners' ghosts that were active get their switch as the owner
+        // computes it (same inputs, same formula).
+        for &(k, v) in &ghosts {
+            bal[k] = balsara(v[3], v[4], sound_speed[k], h[k]);
         }
         let visc = Viscosity {
             alpha: self.params.alpha,
@@ -324,22 +364,8 @@ impl Hydro {
     /// computation is within the limiter's bin difference (used at start-up,
     /// when every particle begins its step at once).
     pub fn limit_bins(&self, bins: &mut [u8]) {
-        let (Some(d), Some((tree, hmax, h))) = (self.params.limiter_bins, self.neighbour_tree())
-        else {
-            return;
-        };
-        for _ in 0..64 {
-            let tb: Vec<u8> = tree.order.iter().map(|&i| bins[i as usize]).collect();
-            let lowered: Vec<(usize, u8)> = (0..tree.len())
-                .into_par_iter()
-                .filter_map(|k| {
-                    let mut m = tb[k];
-                    for_each_pair(tree, &self.boundary, hmax, h, k, |j, _, _| {
-                        m = m.min(tb[j].saturating_add(d));
-                    });
-                    (m < tb[k]).then_some((tree.order[k] as usize, m))
-                })
-                .collect();
+        for _ in 0..LIMIT_ROUNDS {
+            let lowered = self.lowered(bins, bins.len());
             if lowered.is_empty() {
                 return;
             }
@@ -349,12 +375,40 @@ impl Hydro {
         }
     }
 
+    /// One round of [`Hydro::limit_bins`]: the particles below `n_own`
+    /// (particle order) whose bin must come down to within the limiter's
+    /// difference of a neighbour's in `bins`, with their new bin.
+    pub(super) fn lowered(&self, bins: &[u8], n_own: usize) -> Vec<(usize, u8)> {
+        let (Some(d), Some((tree, hmax, h))) = (self.params.limiter_bins, self.neighbour_tree())
+        else {
+            return Vec::new();
+        };
+        let tb: Vec<u8> = tree.order.iter().map(|&i| bins[i as usize]).collect();
+        (0..tree.len())
+            .into_par_iter()
+            .filter(|&k| (tree.order[k] as usize) < n_own)
+            .filter_map(|k| {
+                let mut m = tb[k];
+                for_each_pair(tree, &self.boundary, hmax, h, k, |j, _, _| {
+                    m = m.min(tb[j].saturating_add(d));
+                });
+                (m < tb[k]).then_some((tree.order[k] as usize, m))
+            })
+            .collect()
+    }
+
     /// The wake-ups that the bins just assigned at integer time `ti` call for:
     /// every gas neighbour j of a particle kicked now with bin b whose step ends
     /// after the first multiple of 2^(b + limiter_bins) past `ti` gets that
     /// multiple as its new end (the earliest such end when several neighbours
     /// ask). Returns (particle, new end) pairs sorted by particle.
     pub fn wake_ups(&self, p: &Particles, active: &[bool], ti: u64) -> Vec<(usize, u64)> {
+        earliest(self.asks(p, active, ti))
+    }
+
+    /// Every wake-up the active gas asks of its neighbours at `ti`, unmerged
+    /// (see [`Hydro::wake_ups`]).
+    pub(super) fn asks(&self, p: &Particles, active: &[bool], ti: u64) -> Vec<(usize, u64)> {
         let (Some(d), Some((tree, hmax, h))) = (self.params.limiter_bins, self.neighbour_tree())
         else {
             return Vec::new();
@@ -378,12 +432,7 @@ impl Hydro {
                 out.into_iter()
             })
             .collect();
-        let mut best: std::collections::BTreeMap<usize, u64> = Default::default();
-        for (j, t) in asks {
-            let e = best.entry(j).or_insert(t);
-            *e = (*e).min(t);
-        }
-        best.into_iter().collect()
+        asks
     }
 
     /// Total thermal energy Σ m u of the gas at integer time `ti` [1e10 M☉ (km/s)²],
@@ -393,11 +442,21 @@ impl Hydro {
     }
 }
 
+/// Each particle of `asks` once, at the earliest of its times, sorted by particle.
+pub(super) fn earliest(asks: Vec<(usize, u64)>) -> Vec<(usize, u64)> {
+    let mut best: std::collections::BTreeMap<usize, u64> = Default::default();
+    for (j, t) in asks {
+        let e = best.entry(j).or_insert(t);
+        *e = (*e).min(t);
+    }
+    best.into_iter().collect()
+}
+
 /// Gas particle i predicted to time `t` [internal]: velocity and entropy from
 /// the middle of its step with the last derivatives (eqs. 4.4, 4.7), density
 /// and smoothing length from its start with ∇·v (eqs. 4.5, 4.6).
 #[inline]
-fn predicted(p: &Particles, tl: &TimeLine, t: f64, i: usize) -> (DVec3, f64, f64, f64) {
+pub(super) fn predicted(p: &Particles, tl: &TimeLine, t: f64, i: usize) -> (DVec3, f64, f64, f64) {
     let g = &p.gas;
     let t_beg = tl.time(p.ti_begin[i]);
     let t_mid = 0.5 * (t_beg + tl.time(p.ti_end[i]));
