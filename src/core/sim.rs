@@ -7,6 +7,7 @@ use crate::core::domain::{self, Comm};
 use crate::core::feedback::{Birth, FeedbackModel, FeedbackParams};
 use crate::core::gravity::{Gravity, GravityModel, GravityParams};
 use crate::core::h2::{H2Params, H2};
+use crate::core::hydro::halo::GROWTH;
 use crate::core::hydro::sph::{Hydro, HydroParams};
 use crate::core::integrator::{allowed_bin, gravity_dt, ticks, TimeLine, MAX_BIN};
 use crate::core::particles::{GasFields, Particles, Species};
@@ -121,18 +122,9 @@ pub struct Physics {
 
 impl Physics {
     /// The first part of this physics that a run over several ranks cannot
-    /// do yet (`None`: all of it): issue 16 distributes tree gravity and SPH
-    /// first.
+    /// do (`None`: all of it).
     pub fn not_distributed(&self) -> Option<&'static str> {
-        if self.cooling_floor_k.is_some() {
-            Some("cooling")
-        } else if self.h2.is_some() {
-            Some("h2")
-        } else if self.star_formation.is_some() {
-            Some("star_formation")
-        } else if self.feedback.is_some() {
-            Some("feedback")
-        } else if self.gravity_model == GravityModel::Direct {
+        if self.gravity_model == GravityModel::Direct {
             Some("the direct-sum gravity model (use the tree)")
         } else if self.boundary != Boundary::Open && self.gravity_model != GravityModel::None {
             Some("gravity in a periodic box")
@@ -420,7 +412,14 @@ impl Simulation {
         sim.particles.time_bin.fill(MAX_BIN);
         sim.particles.ti_begin.fill(0);
         sim.particles.ti_end.fill(0);
-        sim.compute_forces(&mut StepTimings::default());
+        // Over ranks, the stars of the initial conditions born now need their
+        // gas among the ghosts of the first forces.
+        let early = if sim.comm.is_some() {
+            sim.births_in_initial_conditions(t_begin)
+        } else {
+            Vec::new()
+        };
+        sim.compute_forces(&mut StepTimings::default(), &early);
         // Stars placed in the initial conditions as born now give their feedback now.
         let births = sim.births_in_initial_conditions(t_begin);
         sim.star_totals.stars_formed += births.len() as u64;
@@ -488,7 +487,7 @@ impl Simulation {
     fn update_h2(&mut self) {
         let t = self.time();
         if let Some(h2) = &mut self.h2 {
-            h2.update(&mut self.particles, &self.active, t);
+            h2.update_over(&mut self.particles, &self.active, t, self.comm.as_deref());
         }
     }
 
@@ -695,7 +694,7 @@ impl Simulation {
         self.drift(ti, dt_drift);
         let (births, mass_formed) = timed(&mut t.star_formation_feedback, || self.births(ti));
         let n_active = self.active.iter().filter(|&&a| a).count();
-        let min_ngb = self.compute_forces(&mut t);
+        let min_ngb = self.compute_forces(&mut t, &births);
         let fb_wake = timed(&mut t.star_formation_feedback, || {
             self.apply_feedback(&births, ti)
         });
@@ -808,6 +807,8 @@ impl Simulation {
             self.gravity.last_walk.interactions() as f64,
             n_active_gas as f64,
             woken as f64,
+            births.len() as f64,
+            mass_formed,
         ]);
         let n_active = counts[0] as usize;
         StepReport {
@@ -819,8 +820,8 @@ impl Simulation {
             interactions: counts[2] as u64,
             n_active_gas: counts[3] as usize,
             woken: counts[4] as usize,
-            stars_formed: births.len(),
-            mass_formed,
+            stars_formed: counts[5] as usize,
+            mass_formed: counts[6],
             dt_step,
             timings,
         }
@@ -850,6 +851,19 @@ impl Simulation {
             })
             .filter(|(_, o)| *o != Outcome::Nothing)
             .collect();
+        // Over ranks the new stars' ids follow each other rank after rank:
+        // every rank learns every rank's count of spawns (collective).
+        let n_spawns = decisions
+            .iter()
+            .filter(|(_, o)| matches!(o, Outcome::Spawn(_)))
+            .count() as u64;
+        let mut first_id = self.next_id;
+        if let Some(c) = self.comm() {
+            let counts = domain::gather_all(c, &n_spawns);
+            first_id += counts[..c.rank()].iter().sum::<u64>();
+            let total: u64 = counts.iter().sum();
+            self.next_id += total - n_spawns;
+        }
         if decisions.is_empty() {
             return (Vec::new(), 0.0);
         }
@@ -915,7 +929,8 @@ impl Simulation {
                 let v = sync(p, i);
                 let (x, h, n_h, feh) = (p.pos[i], p.gas.h[i], n_h_of(p, i), p.gas.metallicity[i]);
                 p.mass[i] -= m;
-                let id = self.next_id;
+                let id = first_id;
+                first_id += 1;
                 self.next_id += 1;
                 p.push_new_star(id, m, x, v, t, feh);
                 let s = p.len() - 1;
@@ -945,11 +960,8 @@ impl Simulation {
         let p = &self.particles;
         let r = p.range(Species::NewStars);
         let ng = p.count(Species::Gas);
-        let h = if ng > 0 {
-            p.gas.h[..ng].iter().sum::<f64>() / ng as f64
-        } else {
-            0.0
-        };
+        let s = self.sum_over_ranks(&[p.gas.h[..ng].iter().sum::<f64>(), ng as f64]);
+        let h = if s[1] > 0.0 { s[0] / s[1] } else { 0.0 };
         p.stars
             .birth_time
             .iter()
@@ -994,43 +1006,84 @@ impl Simulation {
         let (Some(fb), Some(hydro)) = (self.feedback, self.hydro.as_ref()) else {
             return Vec::new();
         };
-        let Some(tree) = hydro.gas_tree() else {
-            return Vec::new();
+        let comm = self.comm.clone();
+        let plans: Vec<Vec<crate::core::feedback::Share>> = match hydro.gas_tree() {
+            Some(tree) if !births.is_empty() => {
+                let mut tree_pos = vec![0usize; tree.len()];
+                for (k, &i) in tree.order.iter().enumerate() {
+                    tree_pos[i as usize] = k;
+                }
+                let dp = hydro.density_params();
+                let boundary = self.boundary;
+                births
+                    .par_iter()
+                    .map(|b| {
+                        let b = Birth {
+                            remnant: b.remnant.map(|i| tree_pos[i]),
+                            ..*b
+                        };
+                        let (h0, shares) = fb.plan(&b, tree, &boundary, &dp);
+                        // Over ranks the ghosts reach GROWTH h of the star's
+                        // parent (see compute_forces): a sphere beyond that
+                        // may miss another rank's gas.
+                        if comm.is_some() && h0 > GROWTH * b.h {
+                            tracing::warn!(
+                                "feedback of star {} reaches {h0:.4} kpc, past the {:.4} kpc its ghosts cover: its weights may miss gas of other ranks",
+                                b.id,
+                                GROWTH * b.h
+                            );
+                        }
+                        shares
+                    })
+                    .collect()
+            }
+            _ => Vec::new(),
         };
-        if births.is_empty() {
+        if plans.is_empty() && comm.is_none() {
             return Vec::new();
         }
-        let mut tree_pos = vec![0usize; tree.len()];
-        for (k, &i) in tree.order.iter().enumerate() {
-            tree_pos[i as usize] = k;
-        }
-        let dp = hydro.density_params();
-        let boundary = self.boundary;
-        let plans: Vec<Vec<crate::core::feedback::Share>> = births
-            .par_iter()
-            .map(|b| {
-                let b = Birth {
-                    remnant: b.remnant.map(|i| tree_pos[i]),
-                    ..*b
-                };
-                fb.plan(&b, tree, &boundary, &dp).1
-            })
-            .collect();
+        let order: Vec<usize> = hydro
+            .gas_tree()
+            .map_or_else(Vec::new, |t| t.order.iter().map(|&i| i as usize).collect());
         let gamma = hydro.params.gamma;
         let t = self.timeline.time(ti);
-        let order: Vec<usize> = tree.order.iter().map(|&i| i as usize).collect();
+        // Shares for other ranks' gas (ghosts here), to their owners:
+        // (place in the owner's list, direction, energy, weight).
+        type Remote = (u32, [f64; 3], f64, f64);
+        let k = comm.as_ref().map_or(1, |c| c.size());
+        let mut remote: Vec<Vec<Remote>> = vec![Vec::new(); k];
+        let mut mine: Vec<(usize, crate::core::feedback::Share)> = Vec::new();
+        for shares in &plans {
+            for s in shares {
+                let j = order[s.k];
+                self.star_totals.feedback_energy += s.energy;
+                self.star_totals.feedback_shares += 1;
+                match hydro.ghost_of(j) {
+                    Some((r, pos)) => remote[r].push((pos, s.dir.to_array(), s.energy, s.weight)),
+                    None => mine.push((j, *s)),
+                }
+            }
+        }
+        if let Some(c) = &comm {
+            for (r, v) in domain::exchange(&**c, &remote).into_iter().enumerate() {
+                for (pos, dir, energy, weight) in v {
+                    let s = crate::core::feedback::Share {
+                        k: usize::MAX,
+                        dir: DVec3::from_array(dir),
+                        energy,
+                        weight,
+                    };
+                    mine.push((hydro.sent_to(r, pos), s));
+                }
+            }
+        }
         let p = &mut self.particles;
         let mut touched = Vec::new();
         // The kicks of this step's stars, summed per particle, for the limiter.
         let mut kick_sum: std::collections::BTreeMap<usize, DVec3> = Default::default();
-        for shares in &plans {
-            for s in shares {
-                let j = order[s.k];
-                fb.inject(s, j, p, gamma, t, &mut kick_sum);
-                self.star_totals.feedback_energy += s.energy;
-                self.star_totals.feedback_shares += 1;
-                touched.push(j);
-            }
+        for (j, s) in &mine {
+            fb.inject(s, *j, p, gamma, t, &mut kick_sum);
+            touched.push(*j);
         }
         touched.sort_unstable();
         touched.dedup();
@@ -1075,6 +1128,8 @@ impl Simulation {
             self.sfr_msun_per_yr(crate::core::star_formation::SFR_WINDOW_MYR),
             crate::core::h2::global_fraction(p) * gas,
             self.cold_gas_fraction() * gas,
+            self.star_totals.stars_formed as f64,
+            self.star_totals.feedback_energy,
         ]);
         let per_gas = |x: f64| if s[0] > 0.0 { x / s[0] } else { 0.0 };
         crate::core::diagnostics::Census {
@@ -1084,6 +1139,8 @@ impl Simulation {
             sfr_msun_per_yr: s[3],
             h2_fraction: per_gas(s[4]),
             cold_fraction: per_gas(s[5]),
+            stars_formed: s[6] as u64,
+            feedback_energy: s[7],
         }
     }
 
@@ -1176,7 +1233,9 @@ impl Simulation {
     /// Forces on the particles flagged active, on the current positions: gravity
     /// for every species, plus pressure and viscosity for the gas. Returns the
     /// shortest neighbour bin of each gas particle.
-    fn compute_forces(&mut self, timings: &mut StepTimings) -> Vec<u8> {
+    fn compute_forces(&mut self, timings: &mut StepTimings, births: &[Birth]) -> Vec<u8> {
+        // Over ranks the ghosts also cover the new stars' feedback spheres.
+        let spheres: Vec<(DVec3, f64)> = births.iter().map(|b| (b.pos, GROWTH * b.h)).collect();
         let clock = std::time::Instant::now();
         let p = &mut self.particles;
         let n_active = self.active.iter().filter(|&&a| a).count();
@@ -1193,7 +1252,7 @@ impl Simulation {
         if let Some(h) = &mut self.hydro {
             let (tl, ti) = (&self.timeline, self.ti_current);
             (hydro_acc, min_ngb) = match &self.comm {
-                Some(c) => h.forces_over_ranks(&**c, p, tl, ti, &self.active),
+                Some(c) => h.forces_over_ranks(&**c, p, tl, ti, &self.active, &spheres),
                 None => h.forces(p, tl, ti, &self.active),
             };
         }

@@ -75,8 +75,8 @@ impl Observer for StatsCsv {
             } else {
                 0.0
             },
-            f.sim.star_totals.stars_formed,
-            f.sim.star_totals.feedback_energy * ENERGY_UNIT_ERG,
+            c.stars_formed,
+            c.feedback_energy * ENERGY_UNIT_ERG,
             c.cold_fraction,
             f.wall_s,
             changes.join(";")

@@ -281,3 +281,59 @@ fn sph_over_mpi_matches_one_process() {
         );
     }
 }
+
+/// The Sb galaxy with every module (gravity, SPH, cooling, H2, star
+/// formation, kinetic feedback) at 3 × 3000 for 20 Myr over K = 2 and 3
+/// ranks against one process. The ranks change the order of the force sums
+/// (round-off, amplified by the stochastic star formation); measured here:
+/// the same 54 stars and SFR on K = 1, 2, 3, e_tot within 3e-5 and 9e-5,
+/// the H2 fraction 0.1557 against 0.1553. Bounds: e_tot within 1e-3, stars
+/// formed within 10% (at least 3), gas mass within 1e-3, H2 fraction
+/// within 0.01.
+#[test]
+fn galaxy_over_mpi_matches_one_process() {
+    let _turn = crate::common::children();
+    let sets = [
+        "ic.n_per_type=3000",
+        "ic.relax_myr=0",
+        "gravity.softening_kpc=0.5",
+        "time.end_myr=20",
+    ];
+    let row = |k: usize| -> Vec<f64> {
+        let out: PathBuf =
+            std::env::temp_dir().join(format!("baryon-mpi-galaxy{k}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        let mut cmd = if k == 0 {
+            Command::new(env!("CARGO_BIN_EXE_baryon"))
+        } else {
+            let mut c = mpirun(k);
+            c.arg(env!("CARGO_BIN_EXE_baryon"));
+            c
+        };
+        cmd.args(["--threads", "1", "run", "config/sb_galaxy.toml", "--quiet", "--out"])
+            .arg(&out);
+        for s in sets.iter().chain(&SETS[2..]) {
+            cmd.args(["--set", s]);
+        }
+        let o = cmd.output().expect("mpirun");
+        assert!(o.status.success(), "K = {k}: {}", String::from_utf8_lossy(&o.stderr));
+        let text = std::fs::read_to_string(out.join("stats.csv")).expect("stats.csv");
+        std::fs::remove_dir_all(&out).ok();
+        let last = text.lines().last().expect("rows").to_string();
+        last.split(',').take(20).map(|v| v.parse().unwrap_or(f64::NAN)).collect()
+    };
+    // Columns: 8 e_tot, 12 h2_fraction, 13 gas mass, 17 stars formed.
+    let one = row(0);
+    for k in [2, 3] {
+        let r = row(k);
+        eprintln!(
+            "galaxy K = {k}: e_tot {:e} ({:e}), H2 {} ({}), gas {:e} ({:e}), stars {} ({})",
+            r[8], one[8], r[12], one[12], r[13], one[13], r[17], one[17]
+        );
+        assert!(((r[8] - one[8]) / one[8]).abs() < 1e-3, "K = {k}: e_tot");
+        assert!((r[12] - one[12]).abs() < 0.01, "K = {k}: H2 fraction");
+        assert!(((r[13] - one[13]) / one[13]).abs() < 1e-3, "K = {k}: gas mass");
+        assert!(one[17] >= 10.0, "the galaxy forms stars in 20 Myr");
+        assert!((r[17] - one[17]).abs() <= (0.1 * one[17]).max(3.0), "K = {k}: stars formed");
+    }
+}

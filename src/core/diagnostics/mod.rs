@@ -21,6 +21,10 @@ pub struct Census {
     pub h2_fraction: f64,
     /// Mass fraction of the gas below 1000 K (dimensionless).
     pub cold_fraction: f64,
+    /// Stars formed since the start (every rank's).
+    pub stars_formed: u64,
+    /// Supernova energy injected since the start [1e10 M☉ (km/s)²].
+    pub feedback_energy: f64,
 }
 
 /// Energies and momentum of a state, in internal units.

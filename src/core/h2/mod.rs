@@ -85,6 +85,17 @@ impl H2 {
 
     /// The young stars at time `t` [internal] as FUV sources.
     pub fn sources(&self, p: &Particles, t: f64) -> Sources {
+        self.sources_over(p, t, None)
+    }
+
+    /// [`H2::sources`] from every rank's young stars (collective over
+    /// `comm`; they are few, so every rank holds them all).
+    pub fn sources_over(
+        &self,
+        p: &Particles,
+        t: f64,
+        comm: Option<&dyn crate::core::domain::Comm>,
+    ) -> Sources {
         let r = p.range(Species::NewStars);
         let young = self.params.young_age_myr / TIME_UNIT_MYR;
         let l_per_mass = self.params.fuv_luminosity_erg_s_msun * crate::core::units::MASS_UNIT_MSUN;
@@ -93,6 +104,15 @@ impl H2 {
             if (0.0..young).contains(&age) {
                 pos.push(p.pos[r.start + k]);
                 lum.push(p.mass[r.start + k] * l_per_mass);
+            }
+        }
+        if let Some(c) = comm {
+            let all: Vec<(Vec<glam::DVec3>, Vec<f64>)> =
+                crate::core::domain::gather_all(c, &(pos, lum));
+            (pos, lum) = (Vec::new(), Vec::new());
+            for (x, l) in all {
+                pos.extend(x);
+                lum.extend(l);
             }
         }
         Sources::new(&pos, &lum, self.params.opening_angle)
@@ -114,8 +134,19 @@ impl H2 {
     /// Sets f_H2 of every active gas particle at time `t` [internal] from its
     /// density, density gradient, metallicity and entropy, and the young stars.
     pub fn update(&mut self, p: &mut Particles, active: &[bool], t: f64) {
+        self.update_over(p, active, t, None)
+    }
+
+    /// [`H2::update`] with the young stars of every rank of `comm` (collective).
+    pub fn update_over(
+        &mut self,
+        p: &mut Particles,
+        active: &[bool],
+        t: f64,
+        comm: Option<&dyn crate::core::domain::Comm>,
+    ) {
         let clock = std::time::Instant::now();
-        let sources = self.sources(p, t);
+        let sources = self.sources_over(p, t, comm);
         let ng = p.count(Species::Gas);
         let pos = &p.pos;
         let g = &mut p.gas;

@@ -151,9 +151,28 @@ fn image_shifts(boundary: &Boundary, lo: DVec3, hi: DVec3, reach: f64) -> Vec<DV
 }
 
 impl Hydro {
+    /// Over ranks: the owner of particle `j` of the last force computation's
+    /// gas (own gas then ghosts) and its place in the owner's list for this
+    /// rank; `None` for this rank's own gas.
+    pub fn ghost_of(&self, j: usize) -> Option<(usize, u32)> {
+        let halo = self.halo.as_ref()?;
+        (j >= halo.n_own).then(|| {
+            let r = halo.first.partition_point(|&f| f <= j) - 1;
+            (r, (j - halo.first[r]) as u32)
+        })
+    }
+
+    /// Over ranks: this rank's gas index that it sent to `rank` as the
+    /// ghost at `pos` in the last force computation.
+    pub fn sent_to(&self, rank: usize, pos: u32) -> usize {
+        self.halo.as_ref().expect("a force computation over ranks").sent[rank][pos as usize]
+    }
+
     /// [`Hydro::forces`] over the ranks of `comm` (collective): this rank's
     /// active gas gets the density, gradients and forces one process would
-    /// give it, with the other ranks' gas as ghosts.
+    /// give it, with the other ranks' gas as ghosts. `extra` (position,
+    /// reach [kpc]) are more spheres whose gas this rank needs (its new
+    /// stars' feedback).
     pub fn forces_over_ranks(
         &mut self,
         comm: &dyn Comm,
@@ -161,6 +180,7 @@ impl Hydro {
         tl: &TimeLine,
         ti: u64,
         active: &[bool],
+        extra: &[(DVec3, f64)],
     ) -> (Vec<DVec3>, Vec<u8>) {
         let ng = p.count(Species::Gas);
         let (k, me) = (comm.size(), comm.rank());
@@ -184,11 +204,16 @@ impl Hydro {
             let tree = self.local.tree.as_ref().expect("local gas tree");
             let hq_tree: Vec<f64> = tree.order.iter().map(|&i| hq[i as usize]).collect();
             let hmax = cell_h_max(tree, &hq_tree);
-            let mine = if tree.nodes.is_empty() {
+            let mut mine = if tree.nodes.is_empty() {
                 Vec::new()
             } else {
                 requests(tree, &hq_tree, active)
             };
+            mine.extend(extra.iter().map(|&(x, h)| Reach {
+                lo: x.to_array(),
+                hi: x.to_array(),
+                h: h * growth / GROWTH,
+            }));
             let boxes: Vec<Vec<Reach>> = domain::gather_all(comm, &mine);
             let sent: Vec<Vec<usize>> = (0..k)
                 .map(|r| {
@@ -300,6 +325,7 @@ impl Hydro {
     ) -> Vec<(usize, u64)> {
         let k = comm.size();
         let Some(halo) = self.halo.as_mut() else {
+            // Still a collective: the other ranks wait for this one's asks.
             let none: Vec<Vec<(u32, u64)>> = vec![Vec::new(); k];
             let _ = domain::exchange(comm, &none);
             return Vec::new();
@@ -320,8 +346,8 @@ impl Hydro {
             if j < ng {
                 own.push((j, t));
             } else {
-                let r = halo.first.partition_point(|&f| f <= j) - 1;
-                out[r].push(((j - halo.first[r]) as u32, t));
+                let (r, pos) = self.ghost_of(j).expect("a ghost");
+                out[r].push((pos, t));
             }
         }
         let got = domain::exchange(comm, &out);
