@@ -1,8 +1,10 @@
 //! `mpirun -np K baryon run SCENE.toml`: one run over K processes (issue 16,
-//! stage 1: tree gravity). Every rank reads the scene and makes the same
-//! initial conditions, keeps its segment of the Morton curve, and steps with
-//! the others; rank 0 writes the run's folder (config.toml, stats.csv) and
-//! the progress. What is not distributed yet is refused before anything runs.
+//! stages 1–3: gravity, SPH, cooling, H2, star formation and feedback).
+//! Every rank reads the scene; rank 0 makes the initial conditions and the
+//! decomposition gives each rank its segment of the Morton curve; they step
+//! together; rank 0 writes the run's folder (config.toml, stats.csv,
+//! ranks.csv) and the progress. What cannot run over ranks is refused
+//! before anything runs.
 
 use anyhow::Context;
 use baryon::config::Config;
@@ -58,7 +60,7 @@ pub fn run(
     let physics = baryon::setup::physics(&cfg);
     if let Some(what) = physics.not_distributed() {
         anyhow::bail!(
-            "{}: {what} does not run over {k} processes yet (issue 16 distributes tree gravity first); run this scene on one process",
+            "{}: {what} does not run over {k} processes; run this scene on one process",
             config.display()
         );
     }
@@ -66,7 +68,7 @@ pub fn run(
     if lead {
         let off: Vec<&str> = OFF_OVER_RANKS.iter().map(|(_, what)| *what).collect();
         eprintln!(
-            "baryon over {k} processes: tree gravity on Morton domains; rank 0 writes {}/config.toml and stats.csv ({} are off over several processes for now)",
+            "baryon over {k} processes, each a segment of the Morton curve; rank 0 writes {}/config.toml, stats.csv and ranks.csv ({} are off over several processes for now)",
             dir.display(),
             off.join(", ")
         );

@@ -124,9 +124,7 @@ impl Physics {
     /// The first part of this physics that a run over several ranks cannot
     /// do (`None`: all of it).
     pub fn not_distributed(&self) -> Option<&'static str> {
-        if self.gravity_model == GravityModel::Direct {
-            Some("the direct-sum gravity model (use the tree)")
-        } else if self.boundary != Boundary::Open && self.gravity_model != GravityModel::None {
+        if self.boundary != Boundary::Open && self.gravity_model != GravityModel::None {
             Some("gravity in a periodic box")
         } else {
             None

@@ -310,17 +310,31 @@ fn galaxy_over_mpi_matches_one_process() {
             c.arg(env!("CARGO_BIN_EXE_baryon"));
             c
         };
-        cmd.args(["--threads", "1", "run", "config/sb_galaxy.toml", "--quiet", "--out"])
-            .arg(&out);
+        cmd.args([
+            "--threads",
+            "1",
+            "run",
+            "config/sb_galaxy.toml",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&out);
         for s in sets.iter().chain(&SETS[2..]) {
             cmd.args(["--set", s]);
         }
         let o = cmd.output().expect("mpirun");
-        assert!(o.status.success(), "K = {k}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success(),
+            "K = {k}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         let text = std::fs::read_to_string(out.join("stats.csv")).expect("stats.csv");
         std::fs::remove_dir_all(&out).ok();
         let last = text.lines().last().expect("rows").to_string();
-        last.split(',').take(20).map(|v| v.parse().unwrap_or(f64::NAN)).collect()
+        last.split(',')
+            .take(20)
+            .map(|v| v.parse().unwrap_or(f64::NAN))
+            .collect()
     };
     // Columns: 8 e_tot, 12 h2_fraction, 13 gas mass, 17 stars formed.
     let one = row(0);
@@ -332,8 +346,14 @@ fn galaxy_over_mpi_matches_one_process() {
         );
         assert!(((r[8] - one[8]) / one[8]).abs() < 1e-3, "K = {k}: e_tot");
         assert!((r[12] - one[12]).abs() < 0.01, "K = {k}: H2 fraction");
-        assert!(((r[13] - one[13]) / one[13]).abs() < 1e-3, "K = {k}: gas mass");
+        assert!(
+            ((r[13] - one[13]) / one[13]).abs() < 1e-3,
+            "K = {k}: gas mass"
+        );
         assert!(one[17] >= 10.0, "the galaxy forms stars in 20 Myr");
-        assert!((r[17] - one[17]).abs() <= (0.1 * one[17]).max(3.0), "K = {k}: stars formed");
+        assert!(
+            (r[17] - one[17]).abs() <= (0.1 * one[17]).max(3.0),
+            "K = {k}: stars formed"
+        );
     }
 }

@@ -148,10 +148,25 @@ impl Gravity {
             GravityModel::None => targets().into_iter().map(|i| (i, [0.0; 4])).collect(),
             GravityModel::Direct => {
                 let targets = targets();
+                // Over ranks every rank's particles are the sources, rank
+                // after rank (the direct sum is for small N: all are sent).
+                let gathered: Option<(Vec<DVec3>, Vec<f64>)> = self.comm.as_ref().map(|c| {
+                    let all: Vec<(Vec<DVec3>, Vec<f64>)> =
+                        crate::core::domain::gather_all(&**c, &(p.pos.clone(), p.mass.clone()));
+                    let (mut pos, mut mass) = (Vec::new(), Vec::new());
+                    for (x, m) in all {
+                        pos.extend(x);
+                        mass.extend(m);
+                    }
+                    (pos, mass)
+                });
+                let (pos, mass) = gathered
+                    .as_ref()
+                    .map_or((&p.pos[..], &p.mass[..]), |(x, m)| (&x[..], &m[..]));
                 let res: Vec<(u32, [f64; 4])> = targets
                     .par_iter()
                     .map(|&i| {
-                        let (a, ph) = direct::direct_at(&p.pos, &p.mass, p.pos[i as usize], h);
+                        let (a, ph) = direct::direct_at(pos, mass, p.pos[i as usize], h);
                         (i, [a.x, a.y, a.z, ph])
                     })
                     .collect();
@@ -159,7 +174,7 @@ impl Gravity {
                 self.last_walk = WalkStats {
                     targets: n,
                     node_interactions: 0,
-                    particle_interactions: n * p.len() as u64,
+                    particle_interactions: n * pos.len() as u64,
                 };
                 res
             }

@@ -165,7 +165,10 @@ impl Hydro {
     /// Over ranks: this rank's gas index that it sent to `rank` as the
     /// ghost at `pos` in the last force computation.
     pub fn sent_to(&self, rank: usize, pos: u32) -> usize {
-        self.halo.as_ref().expect("a force computation over ranks").sent[rank][pos as usize]
+        self.halo
+            .as_ref()
+            .expect("a force computation over ranks")
+            .sent[rank][pos as usize]
     }
 
     /// [`Hydro::forces`] over the ranks of `comm` (collective): this rank's
