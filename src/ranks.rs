@@ -105,10 +105,14 @@ impl Comm for MpiComm {
             .all_gather_into(&count(mine.len()), &mut counts[..]);
         let displs = Self::displs(&counts);
         let total: usize = counts.iter().map(|&c| c as usize).sum();
-        let mut buf = vec![0u8; total];
+        let mut buf = vec![0u8; total.max(1)];
+        // Never an empty slice's address: Open MPI's MPI_IN_PLACE is the
+        // address 1, where an empty Rust slice points (see `all_to_all`).
+        let pad = [0u8];
+        let send = if mine.is_empty() { &pad[..0] } else { mine };
         {
             let mut part = PartitionMut::new(&mut buf[..], &counts[..], &displs[..]);
-            self.world.all_gather_varcount_into(mine, &mut part);
+            self.world.all_gather_varcount_into(send, &mut part);
         }
         self.count_call(mine.len() * (self.size - 1), since);
         split(&buf, &counts, &displs)
@@ -123,15 +127,20 @@ impl Comm for MpiComm {
             .all_to_all_into(&send_counts[..], &mut recv_counts[..]);
         let send_displs = Self::displs(&send_counts);
         let recv_displs = Self::displs(&recv_counts);
-        let flat: Vec<u8> = out.concat();
+        let mut flat: Vec<u8> = out.concat();
+        let sent = flat.len() - out[self.rank].len();
+        // Never an empty buffer: Open MPI's MPI_IN_PLACE is the address 1,
+        // which is where an empty Rust vector points (the counts stay 0).
+        if flat.is_empty() {
+            flat.push(0);
+        }
         let total: usize = recv_counts.iter().map(|&c| c as usize).sum();
-        let mut buf = vec![0u8; total];
+        let mut buf = vec![0u8; total.max(1)];
         {
             let send = Partition::new(&flat[..], &send_counts[..], &send_displs[..]);
             let mut recv = PartitionMut::new(&mut buf[..], &recv_counts[..], &recv_displs[..]);
             self.world.all_to_all_varcount_into(&send, &mut recv);
         }
-        let sent = flat.len() - out[self.rank].len();
         self.count_call(sent, since);
         split(&buf, &recv_counts, &recv_displs)
     }

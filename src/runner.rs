@@ -155,7 +155,7 @@ impl Runner {
         }
         // With checkpoints on, a recent good state is kept so that a step that
         // produces a non-finite value leaves it on disk.
-        if self.checkpoint.is_some() {
+        if self.checkpoint.is_some() && self.sim.comm().is_none() {
             let stale = self
                 .guard
                 .as_ref()
@@ -167,6 +167,14 @@ impl Runner {
         let report = self.sim.step();
         // A non-finite state is never handed to the observers.
         if let Err(e) = self.sim.check_finite() {
+            if self.sim.comm().is_some() {
+                // Over ranks no copy of the last good state is kept (it would
+                // be a copy of every rank's): the last checkpoint stays.
+                self.failed = true;
+                return Err(std::io::Error::other(format!(
+                    "{e}; over ranks the last good state is the last checkpoint written"
+                )));
+            }
             if let (Some((path, _)), Some((state, parameters))) =
                 (&self.checkpoint, self.guard.take())
             {
@@ -227,14 +235,29 @@ impl Runner {
     /// Flushes the observers and writes the checkpoint when its wall-clock
     /// interval has passed since the last one.
     pub fn checkpoint_if_due(&mut self) -> std::io::Result<()> {
-        if let Some((path, Some(every))) = &self.checkpoint {
-            if self.last_checkpoint.elapsed() >= *every {
-                let path = path.clone();
-                self.flush()?;
-                crate::io::checkpoint::save(&path, &self.sim, &self.parameters)?;
-                self.last_checkpoint = Instant::now();
-            }
+        if self.checkpoint_due() {
+            self.write_checkpoint()?;
         }
+        Ok(())
+    }
+
+    /// True when the checkpoint's wall-clock interval has passed (this
+    /// rank's clock: over ranks [`Runner::run_until`] agrees on it).
+    fn checkpoint_due(&self) -> bool {
+        matches!(&self.checkpoint, Some((_, Some(every))) if self.last_checkpoint.elapsed() >= *every)
+    }
+
+    /// Flushes the observers and writes the checkpoint now (over ranks,
+    /// collective: rank 0 writes every rank's state in one file).
+    fn write_checkpoint(&mut self) -> std::io::Result<()> {
+        let Some((path, _)) = self.checkpoint.clone() else {
+            return Ok(());
+        };
+        self.flush()?;
+        if let Some(state) = self.sim.state_over_ranks() {
+            crate::io::checkpoint::save_state(&path, state, &self.parameters)?;
+        }
+        self.last_checkpoint = Instant::now();
         Ok(())
     }
 
@@ -279,9 +302,14 @@ impl Runner {
             // Over ranks, every rank stops at the same step: when any was
             // interrupted or failed (its error is its own; the others say which
             // rank ended the run).
-            let why = self
-                .sim
-                .sum_over_ranks(&[stopping as u8 as f64, result.is_err() as u8 as f64]);
+            // (One collective decides it all, the checkpoint's interval on
+            // any rank's clock too.)
+            let due = result.is_ok() && self.checkpoint_due();
+            let why = self.sim.sum_over_ranks(&[
+                stopping as u8 as f64,
+                result.is_err() as u8 as f64,
+                due as u8 as f64,
+            ]);
             if why[1] > 0.0 && result.is_ok() {
                 result = Err(std::io::Error::other(
                     "another rank failed (its message is above); every rank stops",
@@ -290,17 +318,18 @@ impl Runner {
             if why[0] > 0.0 || why[1] > 0.0 {
                 break;
             }
+            if why[2] > 0.0 {
+                // A failure here ends the loop like a failed step: the
+                // recordings are still closed and the state saved by `end`.
+                result = self.write_checkpoint();
+                if result.is_err() {
+                    continue;
+                }
+            }
             match self.tick() {
                 Ok(Some(r)) => progress(&r),
                 Ok(None) => {}
                 Err(e) => result = Err(e),
-            }
-            // A failure here ends the loop like a failed step: the recordings
-            // are still closed and the state saved by `end`.
-            if result.is_ok() {
-                if let Err(e) = self.checkpoint_if_due() {
-                    result = Err(e);
-                }
             }
         }
         self.end(result)
@@ -312,11 +341,13 @@ impl Runner {
     pub fn end(&mut self, mut result: std::io::Result<()>) -> std::io::Result<()> {
         // The state at the end; after a failed step tick() saved the one before it.
         if let (Some((path, _)), false) = (&self.checkpoint, self.failed) {
-            let saved = crate::io::checkpoint::save_state_anywhere(
-                path,
-                self.sim.state(),
-                &self.parameters,
-            );
+            // Over ranks every rank takes part; rank 0 writes.
+            let saved = match self.sim.state_over_ranks() {
+                Some(state) => {
+                    crate::io::checkpoint::save_state_anywhere(path, state, &self.parameters)
+                }
+                None => Ok(path.clone()),
+            };
             result = match (result, saved) {
                 (r, Ok(p)) if p == *path => r,
                 // Saved elsewhere: say where, after what stopped the run.

@@ -15,21 +15,18 @@ use std::sync::Arc;
 
 /// The settings a multi-process run turns off (each named to the user):
 /// they come with the later stages of issue 16.
-const OFF_OVER_RANKS: [(&str, &str); 6] = [
+const OFF_OVER_RANKS: [(&str, &str); 5] = [
     ("live.enabled=false", "the live node"),
     ("output.mcap=false", "the MCAP recording"),
     ("output.rerun=false", "the Rerun recording"),
     ("output.snapshot_every_myr=0", "HDF5 snapshots"),
     ("output.galaxy_tables=false", "the galaxy tables"),
-    ("output.checkpoint_every_minutes=0", "checkpoints"),
 ];
 
 /// What a multi-process `baryon run` was given that it cannot do yet, as
 /// the message that refuses it (`None`: it can run).
-pub fn refused(resume: bool, branching: bool, viewer: bool, dds: bool) -> Option<&'static str> {
-    if resume {
-        Some("--resume (checkpoints per rank come with a later stage of issue 16)")
-    } else if branching {
+pub fn refused(branching: bool, viewer: bool, dds: bool) -> Option<&'static str> {
+    if branching {
         Some("branching (--branch-at-myr, --variant, [branch])")
     } else if viewer {
         Some("--rerun-connect / --rerun-serve (no Rerun recording yet)")
@@ -40,16 +37,25 @@ pub fn refused(resume: bool, branching: bool, viewer: bool, dds: bool) -> Option
     }
 }
 
-/// Runs `config` (with `set`) over the ranks of `comm`, writing to `out`.
+/// Runs `config` (with `set`) over the ranks of `comm`, writing to `out`;
+/// or, with `resume`, the run of that folder from its checkpoint (written
+/// on any number of processes).
 pub fn run(
     comm: Arc<dyn Comm>,
-    config: &std::path::Path,
+    config: Option<std::path::PathBuf>,
+    resume: Option<std::path::PathBuf>,
     mut set: Vec<String>,
     out: Option<std::path::PathBuf>,
     quiet: bool,
 ) -> anyhow::Result<()> {
     let (rank, k) = (comm.rank(), comm.size());
     let lead = rank == 0;
+    let config = match (&config, &resume) {
+        (Some(c), _) => c.clone(),
+        (None, Some(d)) => d.join("config.toml"),
+        (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
+    };
+    let config = config.as_path();
     set.extend(OFF_OVER_RANKS.iter().map(|(s, _)| s.to_string()));
     let cfg = Config::load(config, &set)?;
     anyhow::ensure!(
@@ -64,7 +70,7 @@ pub fn run(
             config.display()
         );
     }
-    let dir = out.unwrap_or_else(|| cfg.output_dir());
+    let dir = out.unwrap_or_else(|| resume.clone().unwrap_or_else(|| cfg.output_dir()));
     if lead {
         let off: Vec<&str> = OFF_OVER_RANKS.iter().map(|(_, what)| *what).collect();
         eprintln!(
@@ -73,33 +79,49 @@ pub fn run(
             off.join(", ")
         );
     }
-    // Rank 0 makes (or reads) the initial conditions; the decomposition
-    // sends each rank its share.
-    let made = if lead {
-        baryon::setup::initial_state(&cfg).map_err(anyhow::Error::from)
-    } else {
-        Ok((Default::default(), 0.0))
+    let mut runner = match &resume {
+        Some(d) => {
+            let (sim, parameters) = resumed(&*comm, &comm, d)?;
+            Runner::resumed(sim, parameters, cfg.output.stats_every)
+        }
+        None => {
+            // Rank 0 makes (or reads) the initial conditions; the
+            // decomposition sends each rank its share.
+            let made = if lead {
+                baryon::setup::initial_state(&cfg).map_err(anyhow::Error::from)
+            } else {
+                Ok((Default::default(), 0.0))
+            };
+            let (particles, t_begin) = agree(&*comm, made)?;
+            let t_begin = baryon::core::domain::gather_all(&*comm, &t_begin)[0];
+            let sim = baryon::core::sim::Simulation::with_physics_on(
+                particles,
+                physics,
+                baryon::setup::time_params(&cfg),
+                t_begin,
+                Some(comm.clone()),
+            );
+            Runner::new(sim, cfg.output.stats_every).with_parameters_of(&cfg)
+        }
     };
-    let (particles, t_begin) = agree(&*comm, made)?;
-    let t_begin = baryon::core::domain::gather_all(&*comm, &t_begin)[0];
-    let sim = baryon::core::sim::Simulation::with_physics_on(
-        particles,
-        physics,
-        baryon::setup::time_params(&cfg),
-        t_begin,
-        Some(comm.clone()),
-    );
-    let mut runner = Runner::new(sim, cfg.output.stats_every).with_parameters_of(&cfg);
     runner.exact_energies = cfg.output.exact_energies;
+    // Every rank takes part in the checkpoints (rank 0 writes them).
+    let every = cfg.output.checkpoint_every_minutes;
+    runner.checkpoint = Some((
+        dir.join("checkpoint.bin"),
+        (every > 0.0).then(|| std::time::Duration::from_secs_f64(every * 60.0)),
+    ));
     let attached = if lead {
-        baryon::outputs::attach_folder(&cfg, &dir, &mut runner, false, false)
+        baryon::outputs::attach_folder(&cfg, &dir, &mut runner, resume.is_some(), true)
             .with_context(|| format!("the run folder {}", dir.display()))
     } else {
         Ok(())
     };
     agree(&*comm, attached)?;
-    let started = runner.start().map_err(anyhow::Error::from);
-    agree(&*comm, started)?;
+    if resume.is_none() {
+        let started = runner.start().map_err(anyhow::Error::from);
+        agree(&*comm, started)?;
+    }
     let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::Relaxed))
@@ -187,4 +209,67 @@ fn agree<T>(comm: &dyn Comm, result: anyhow::Result<T>) -> anyhow::Result<T> {
         }
         (Ok(v), None) => Ok(v),
     }
+}
+
+/// This rank's part of the checkpoint in `dir` (collective; rank 0 reads
+/// it): written on as many ranks, each rank's state as it was; written on
+/// another number (or on one process), every particle to rank 0, then the
+/// curve cut again for this K.
+fn resumed(
+    comm: &dyn Comm,
+    arc: &Arc<dyn Comm>,
+    dir: &std::path::Path,
+) -> anyhow::Result<(baryon::core::sim::Simulation, Vec<(String, f64)>)> {
+    use baryon::core::domain::{decode, encode};
+    use baryon::core::sim::SimState;
+    let k = comm.size();
+    let path = dir.join("checkpoint.bin");
+    let loaded = if comm.rank() == 0 {
+        baryon::io::checkpoint::load(&path)
+            .map(Some)
+            .with_context(|| format!("--resume {}", dir.display()))
+    } else {
+        Ok(None)
+    };
+    let loaded = agree(comm, loaded)?;
+    let parts = loaded.map(|cp| {
+        let same = cp.state.ranks.as_ref().is_some_and(|r| r.counts.len() == k);
+        eprintln!(
+            "resume: step {} from {} ({})",
+            cp.state.step,
+            path.display(),
+            match &cp.state.ranks {
+                Some(r) if same => format!("written on {} processes: each rank's state as it was", r.counts.len()),
+                Some(r) => format!("written on {} processes: cut again for {k}", r.counts.len()),
+                None => format!("written on one process: cut for {k}"),
+            }
+        );
+        (0..k)
+            .map(|r| {
+                let state = if same {
+                    cp.state.of_rank(r)
+                } else if r == 0 {
+                    SimState {
+                        ranks: None,
+                        ..cp.state.clone()
+                    }
+                } else {
+                    SimState {
+                        particles: Default::default(),
+                        active: Vec::new(),
+                        star_totals: Default::default(),
+                        trees: Default::default(),
+                        ranks: None,
+                        ..cp.state.clone()
+                    }
+                };
+                encode(&(state, cp.parameters.clone(), !same))
+            })
+            .collect()
+    });
+    let (state, parameters, cut): (SimState, Vec<(String, f64)>, bool) =
+        decode(&comm.scatter_root(parts));
+    let mut sim = baryon::core::sim::Simulation::from_state(state);
+    sim.join_ranks(arc.clone(), cut);
+    Ok((sim, parameters))
 }

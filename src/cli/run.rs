@@ -157,15 +157,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if comm.size() > 1 {
             let branching = branch_at_myr.is_some() || !variants.is_empty();
             let viewer = rerun_connect.is_some() || rerun_serve.is_some();
-            if let Some(what) = crate::ranks::refused(resume.is_some(), branching, viewer, dds) {
+            if let Some(what) = crate::ranks::refused(branching, viewer, dds) {
                 anyhow::bail!(
                     "a run over {} processes does not take {what} yet",
                     comm.size()
                 );
             }
-            let config = path.context("a scene file is needed")?;
             set.extend(ros_remaps(&ros_args)?);
-            return crate::ranks::run(std::sync::Arc::new(comm), &config, set, out, quiet);
+            let comm = std::sync::Arc::new(comm);
+            return crate::ranks::run(comm, path, resume, set, out, quiet);
         }
         Some(comm)
     } else {

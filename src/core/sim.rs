@@ -227,6 +227,78 @@ pub struct SimState {
     pub next_id: u64,
     /// The kept trees' partitions.
     pub trees: TreeStates,
+    /// Written over ranks: how the state splits back into them (`None`: one
+    /// process's state).
+    pub ranks: Option<RankSplit>,
+}
+
+/// How a state written over K ranks ([`Simulation::state_over_ranks`])
+/// splits back into them: its species blocks hold rank 0's particles, then
+/// rank 1's, ….
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RankSplit {
+    /// Per rank, its particles of each species.
+    pub counts: Vec<[usize; 5]>,
+    /// Per rank, its kept trees.
+    pub trees: Vec<TreeStates>,
+    /// Per rank, its star totals.
+    pub totals: Vec<StarTotals>,
+}
+
+impl SimState {
+    /// The states of K ranks in one (rank order), with their split.
+    pub fn merged(states: Vec<SimState>) -> SimState {
+        let counts: Vec<[usize; 5]> = states
+            .iter()
+            .map(|s| Species::ALL.map(|sp| s.particles.count(sp)))
+            .collect();
+        let mut active = Vec::new();
+        for sp in Species::ALL {
+            for s in &states {
+                active.extend_from_slice(&s.active[s.particles.range(sp)]);
+            }
+        }
+        let mut totals = StarTotals::default();
+        for s in &states {
+            totals.stars_formed += s.star_totals.stars_formed;
+            totals.mass_formed += s.star_totals.mass_formed;
+            totals.feedback_energy += s.star_totals.feedback_energy;
+            totals.feedback_shares += s.star_totals.feedback_shares;
+        }
+        let parts: Vec<Particles> = states.iter().map(|s| s.particles.clone()).collect();
+        let split = RankSplit {
+            counts,
+            trees: states.iter().map(|s| s.trees.clone()).collect(),
+            totals: states.iter().map(|s| s.star_totals).collect(),
+        };
+        let mut out = states.into_iter().next().expect("one rank at least");
+        out.particles = Particles::concat(&parts);
+        out.active = active;
+        out.star_totals = totals;
+        out.trees = TreeStates::default();
+        out.ranks = Some(split);
+        out
+    }
+
+    /// Rank `r`'s state of a merged one, as it was when written.
+    pub fn of_rank(&self, r: usize) -> SimState {
+        let split = self.ranks.as_ref().expect("a state written over ranks");
+        let mut idx = Vec::new();
+        for sp in Species::ALL {
+            let start = self.particles.range(sp).start;
+            let before: usize = split.counts[..r].iter().map(|c| c[sp as usize]).sum();
+            let n = split.counts[r][sp as usize];
+            idx.extend(start + before..start + before + n);
+        }
+        SimState {
+            particles: self.particles.select(&idx),
+            active: idx.iter().map(|&i| self.active[i]).collect(),
+            star_totals: split.totals[r],
+            trees: split.trees[r].clone(),
+            ranks: None,
+            ..self.clone()
+        }
+    }
 }
 
 /// The kept trees as a checkpoint holds them: each one's layout and the
@@ -522,6 +594,37 @@ impl Simulation {
                 gravity: self.gravity.kept.saved(),
                 gas: self.hydro.as_ref().and_then(|h| h.kept.saved()),
             },
+            ranks: None,
+        }
+    }
+
+    /// Over ranks (collective): every rank's state merged on rank 0 (its
+    /// split kept, so that the same K resumes exactly), `None` on the
+    /// others; on one process its state.
+    pub fn state_over_ranks(&self) -> Option<SimState> {
+        let Some(c) = self.comm() else {
+            return Some(self.state());
+        };
+        let got = c.gather_root(&domain::encode(&self.state()))?;
+        Some(SimState::merged(got.iter().map(|b| domain::decode(b)).collect()))
+    }
+
+    /// Puts this rank's state, restored by [`Simulation::from_state`], on
+    /// the ranks of `comm`; with `cut` the curve is cut again for the
+    /// particles every rank now holds (a state written on another number of
+    /// ranks) and they migrate.
+    pub fn join_ranks(&mut self, comm: Arc<dyn Comm>, cut: bool) {
+        self.gravity.comm = Some(comm.clone());
+        self.comm = Some(comm.clone());
+        if cut {
+            let p = &self.particles;
+            let d = domain::decompose(&*comm, &p.pos, &vec![1.0; p.len()]);
+            self.particles = domain::migrate(&*comm, p, &d);
+            reorder_along_curve(&mut self.particles);
+            self.invalidate_trees();
+            let p = &self.particles;
+            // The particles that began a step now were the last step's active ones.
+            self.active = p.ti_begin.iter().map(|&t| t == self.ti_current).collect();
         }
     }
 

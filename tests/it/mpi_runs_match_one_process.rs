@@ -357,3 +357,60 @@ fn galaxy_over_mpi_matches_one_process() {
         );
     }
 }
+
+/// A run over 2 ranks checkpointed at its end (10 Myr) and resumed to 20 Myr
+/// on 2 ranks is the uninterrupted 2-rank run bit for bit (each rank gets its
+/// own state back: particles in their order, kept trees, totals); resumed on
+/// 3 ranks or on one process (every particle cut again) it goes on with the
+/// other K's round-off: measured 4e-5 in e_tot at 20 Myr; bound 1e-3, and
+/// the same step count.
+#[test]
+fn checkpoint_over_ranks_resumes_on_any_k() {
+    let _turn = crate::common::children();
+    let tmp = std::env::temp_dir();
+    let pid = std::process::id();
+    let go = |k: usize, args: &[&str], dir: &PathBuf| {
+        let mut cmd = if k == 0 {
+            Command::new(env!("CARGO_BIN_EXE_baryon"))
+        } else {
+            let mut c = mpirun(k);
+            c.arg(env!("CARGO_BIN_EXE_baryon"));
+            c
+        };
+        cmd.args(["--threads", "1", "run"]).args(args).arg("--quiet");
+        if !args.contains(&"--resume") {
+            cmd.arg("--out").arg(dir);
+        }
+        for s in SETS[2..].iter().chain(&["ic.n=4096"]) {
+            cmd.args(["--set", s]);
+        }
+        let o = cmd.output().expect("mpirun");
+        assert!(o.status.success(), "K = {k} {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read_to_string(dir.join("stats.csv")).expect("stats.csv")
+    };
+    let whole = tmp.join(format!("baryon-mpi-cp-whole-{pid}"));
+    let _ = std::fs::remove_dir_all(&whole);
+    let uninterrupted = go(2, &["config/plummer.toml", "--set", "time.end_myr=20"], &whole);
+    let last = |text: &str| -> (String, f64) {
+        let row: Vec<String> = text.lines().last().expect("rows").split(',').map(String::from).collect();
+        (row[0].clone(), row[8].parse().expect("e_tot"))
+    };
+    let (steps, e) = last(&uninterrupted);
+    for k in [2, 3, 0] {
+        let dir = tmp.join(format!("baryon-mpi-cp-{k}-{pid}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        go(2, &["config/plummer.toml", "--set", "time.end_myr=10"], &dir);
+        let d = dir.display().to_string();
+        let resumed = go(k, &["--resume", &d, "--set", "time.end_myr=20"], &dir);
+        let (sk, ek) = last(&resumed);
+        eprintln!("written on 2, resumed on {k}: step {sk}, e_tot {ek:e} (uninterrupted {steps}, {e:e})");
+        assert_eq!(sk, steps, "resumed on {k}: other steps");
+        if k == 2 {
+            assert_eq!(without_wall(&resumed), without_wall(&uninterrupted), "same K: not bit for bit");
+        } else {
+            assert!(((ek - e) / e).abs() < 1e-3, "resumed on {k}: e_tot {ek} against {e}");
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
+    std::fs::remove_dir_all(&whole).ok();
+}

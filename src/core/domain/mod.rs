@@ -34,6 +34,21 @@ pub trait Comm: Send + Sync + std::fmt::Debug {
     fn traffic(&self) -> Traffic {
         Traffic::default()
     }
+    /// Every rank's bytes on rank 0 (`None` on the others).
+    fn gather_root(&self, mine: &[u8]) -> Option<Vec<Vec<u8>>> {
+        let mut out = vec![Vec::new(); self.size()];
+        out[0] = mine.to_vec();
+        let got = self.all_to_all(&out);
+        (self.rank() == 0).then_some(got)
+    }
+    /// Rank 0's `parts[r]` on each rank r (`parts` is read on rank 0 only).
+    fn scatter_root(&self, parts: Option<Vec<Vec<u8>>>) -> Vec<u8> {
+        let out = match parts {
+            Some(p) if self.rank() == 0 => p,
+            _ => vec![Vec::new(); self.size()],
+        };
+        self.all_to_all(&out).swap_remove(0)
+    }
 }
 
 /// The cost of a rank's collectives since the start.
