@@ -163,7 +163,20 @@ pub fn run(
     if lead {
         write_ranks_csv(&dir.join("ranks.csv"), &all, runner.sim.step)?;
     }
+    let interrupted = baryon::core::domain::count_all(
+        &*comm,
+        stop.load(std::sync::atomic::Ordering::Relaxed) as u64,
+    ) > 0;
     result?;
+    if lead && interrupted {
+        eprintln!(
+            "interrupted at t = {:.3} Myr (step {}): {} written; `mpirun -np K baryon run --resume {}` continues it (any K)",
+            internal_to_myr(runner.sim.time()),
+            runner.sim.step,
+            dir.join("checkpoint.bin").display(),
+            dir.display()
+        );
+    }
     if lead {
         eprintln!(
             "done: t = {:.3} Myr, step {}, in {:.1} s over {k} processes (particles per rank {held:?}, {} rebalances)",

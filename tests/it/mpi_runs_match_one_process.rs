@@ -414,3 +414,47 @@ fn checkpoint_over_ranks_resumes_on_any_k() {
     }
     std::fs::remove_dir_all(&whole).ok();
 }
+
+/// Ctrl-C (SIGINT to mpirun, which passes it to the ranks) ends a run over
+/// ranks at one step on every rank, with the checkpoint written and a
+/// message saying how to resume; within 30 s (measured ~1 s).
+#[test]
+fn ctrl_c_over_ranks_writes_the_checkpoint() {
+    let _turn = crate::common::children();
+    let out = std::env::temp_dir().join(format!("baryon-mpi-int-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let mut cmd = mpirun(2);
+    cmd.arg(env!("CARGO_BIN_EXE_baryon"))
+        .args(["--threads", "1", "run", "config/plummer.toml", "--quiet", "--out"])
+        .arg(&out)
+        .args(["--set", "time.end_myr=100000"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped());
+    for s in &SETS[2..] {
+        cmd.args(["--set", s]);
+    }
+    let mut child = cmd.spawn().expect("mpirun");
+    let started = std::time::Instant::now();
+    while std::fs::read_to_string(out.join("stats.csv")).map_or(true, |t| t.lines().count() < 5) {
+        assert!(started.elapsed().as_secs() < 60, "the run never started");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    Command::new("kill").args(["-INT", &child.id().to_string()]).status().expect("kill");
+    let sent = std::time::Instant::now();
+    while child.try_wait().expect("wait").is_none() {
+        if sent.elapsed().as_secs() > 30 {
+            let _ = child.kill();
+            panic!("the ranks still run 30 s after Ctrl-C");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let o = child.wait_with_output().expect("output");
+    let text = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(text.contains("interrupted at t ="), "no message: {text}");
+    let cp = baryon::io::checkpoint::load(&out.join("checkpoint.bin")).expect("a checkpoint");
+    let split = cp.state.ranks.as_ref().expect("written over ranks");
+    assert_eq!(split.counts.len(), 2);
+    assert_eq!(cp.state.particles.len(), 16384, "every rank's particles");
+    eprintln!("stopped {:.1} s after SIGINT at step {}", sent.elapsed().as_secs_f64(), cp.state.step);
+    std::fs::remove_dir_all(&out).ok();
+}
