@@ -6,9 +6,9 @@
 //! parallel efficiency of the seed's 3 × 400 000 galaxy at 16, 64 and 256
 //! processes is projected under stated interconnect assumptions.
 //!
-//! Issue 16 stage 1 distributes tree gravity only, so the run measured is the
-//! relaxed fiducial galaxy (3 × n) with `scene.modules = ["gravity"]`: the
-//! gravity walk is what the model's computation part is.
+//! The run measured is the relaxed fiducial galaxy (3 × n) with every module
+//! and no recordings (or with gravity alone, `gravity_only`), from the
+//! relaxed initial conditions for `myr` Myr.
 
 use super::Table;
 use std::path::Path;
@@ -22,8 +22,9 @@ struct Measured {
     wall_s: f64,
     steps: u64,
     /// Per rank: wall of the loop, time in collectives, summary bytes and
-    /// export bytes per gravity computation, exported groups per computation.
-    ranks: Vec<[f64; 5]>,
+    /// other bytes sent per gravity computation, exported groups per
+    /// computation, collective calls.
+    ranks: Vec<[f64; 6]>,
     /// Gravity computations of rank 0.
     computations: f64,
 }
@@ -34,15 +35,30 @@ struct Measured {
 const LATENCY_S: f64 = 2e-6;
 const BANDWIDTH_PER_RANK: f64 = 12.5e9 / 32.0;
 
-/// Runs the scene over `procs` ranks × `threads` threads for `myr` Myr.
+/// What to run.
+#[derive(Clone, Copy, Debug)]
+pub struct Setup {
+    /// Particles per type.
+    pub n: usize,
+    /// Simulated time of each run [Myr].
+    pub myr: f64,
+    /// Gravity alone (`scene.modules = ["gravity"]`) instead of every module.
+    pub gravity_only: bool,
+}
+
+/// Runs the scene over `procs` ranks × `threads` threads.
 fn measure(
     exe: &Path,
     out: &Path,
-    n: usize,
-    myr: f64,
+    setup: Setup,
     procs: usize,
     threads: usize,
 ) -> std::io::Result<Measured> {
+    let Setup {
+        n,
+        myr,
+        gravity_only,
+    } = setup;
     let dir = out.join(format!("scaling-run-{procs}x{threads}"));
     let _ = std::fs::remove_dir_all(&dir);
     let mut cmd = Command::new("mpirun");
@@ -66,14 +82,18 @@ fn measure(
     .arg(super::scene("sb_galaxy.toml"))
     .args(["--quiet", "--out"])
     .arg(&dir);
-    for s in [
-        "scene.modules=[\"gravity\"]".to_string(),
+    let modules = if gravity_only {
+        vec!["scene.modules=[\"gravity\"]".to_string()]
+    } else {
+        Vec::new()
+    };
+    for s in modules.into_iter().chain([
         format!("ic.n_per_type={n}"),
         format!("time.end_myr={myr}"),
         "live.enabled=false".into(),
         "output.mcap=false".into(),
         "output.rerun=false".into(),
-    ] {
+    ]) {
         cmd.args(["--set", &s]);
     }
     let o = cmd.output()?;
@@ -93,7 +113,10 @@ fn measure(
         Ok(text) => {
             for line in text.lines().skip(1) {
                 let c: Vec<f64> = line.split(',').map(|v| v.parse().unwrap_or(0.0)).collect();
-                m.ranks.push([c[2], c[3], c[6], c[7], c[8]]);
+                // Bytes per gravity computation: the summary, and everything
+                // else this rank sent (exports, ghosts, answers, reductions).
+                let comps = c[9].max(1.0);
+                m.ranks.push([c[2], c[3], c[6], c[5] / comps - c[6], c[8], c[4]]);
                 m.steps = c[10] as u64;
                 m.computations = c[9];
             }
@@ -113,7 +136,7 @@ fn measure(
             m.wall_s = last[20].parse::<f64>().unwrap_or(0.0) - first;
             m.steps = last[0].parse().unwrap_or(0);
             m.computations = m.steps as f64;
-            m.ranks.push([m.wall_s, 0.0, 0.0, 0.0, 0.0]);
+            m.ranks.push([m.wall_s, 0.0, 0.0, 0.0, 0.0, 0.0]);
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -121,10 +144,10 @@ fn measure(
 }
 
 /// Runs the suite: `reports`-style scaling.csv and scaling.txt in `out`.
-pub fn run(n: usize, myr: f64, repeats: usize, out: &Path) -> std::io::Result<()> {
+pub fn run(setup: Setup, repeats: usize, out: &Path) -> std::io::Result<()> {
     let exe = std::env::current_exe()?;
     // The relaxed initial conditions first (made once, then cached).
-    measure(&exe, out, n, 0.5, 1, 2)?;
+    measure(&exe, out, Setup { myr: 0.5, ..setup }, 1, 2)?;
     let configs = [(1, 1), (2, 1), (1, 2), (2, 2)];
     let mut table = Table::create(
         out,
@@ -143,7 +166,7 @@ pub fn run(n: usize, myr: f64, repeats: usize, out: &Path) -> std::io::Result<()
             configs.iter().rev().copied().collect()
         };
         for (p, t) in order {
-            this.push(measure(&exe, out, n, myr, p, t)?);
+            this.push(measure(&exe, out, setup, p, t)?);
         }
         this.sort_by_key(|m| (m.threads, m.procs));
         let base = this
@@ -173,14 +196,15 @@ pub fn run(n: usize, myr: f64, repeats: usize, out: &Path) -> std::io::Result<()
         all.push(this);
     }
     table.close()?;
-    let text = model(&all, n);
+    let text = model(&all, setup);
     std::fs::write(out.join("scaling.txt"), &text)?;
     println!("{text}");
     Ok(())
 }
 
 /// The fitted model and the projection, as text.
-fn model(all: &[Vec<Measured>], n: usize) -> String {
+fn model(all: &[Vec<Measured>], setup: Setup) -> String {
+    let n = setup.n;
     let pick = |p: usize, t: usize| -> Vec<&Measured> {
         all.iter()
             .flat_map(|r| r.iter())
@@ -211,7 +235,9 @@ fn model(all: &[Vec<Measured>], n: usize) -> String {
     let n2 = 3.0 * n as f64;
     let mut s = String::new();
     s += &format!(
-        "# baryon bench scaling: the relaxed fiducial galaxy, 3 x {n}, gravity only (issue 16 stage 1)\n\n"
+        "# baryon bench scaling: the relaxed fiducial galaxy, 3 x {n}, {}, {} Myr from the relaxed initial conditions, no recordings\n\n",
+        if setup.gravity_only { "gravity alone" } else { "every module" },
+        setup.myr
     );
     s += "Measured on this machine (2 cores; shared memory between the ranks), best of the repeats:\n";
     for (p, t) in [(1, 1), (2, 1), (1, 2), (2, 2)] {
@@ -222,10 +248,10 @@ fn model(all: &[Vec<Measured>], n: usize) -> String {
         );
     }
     s += &format!(
-        "- at 2 x 1, per gravity computation ({comps:.0} of them): each rank's summary {summary:.0} bytes, exports and answers {export2:.0} bytes per rank; time in collectives {mpi_mean:.2} s of {t2:.2} s per rank (transfer and waiting for the slower rank)\n"
+        "- at 2 x 1, per gravity computation ({comps:.0} of them): each rank's summary {summary:.0} bytes, and {export2:.0} bytes of everything else it sent (gravity exports and answers, SPH ghosts and their refresh, reductions); time in collectives {mpi_mean:.2} s of {t2:.2} s per rank (transfer and waiting for the slower rank)\n"
     );
     s += &format!(
-        "- the split's extra work {:.1}% of the one-process work (export walks, two trees); compute imbalance between the ranks {imbalance:.3}\n\n",
+        "- the split's extra work {:.1}% of the one-process work (export walks, ghosts, two trees); compute imbalance between the ranks {imbalance:.3}\n\n",
         100.0 * overhead
     );
     s += "Model per gravity step on P ranks for N particles (one thread per rank):\n";
@@ -233,14 +259,14 @@ fn model(all: &[Vec<Measured>], n: usize) -> String {
     s += "  C(N) = C(N2) x (N log N)/(N2 log N2)  (the tree walk; same steps per Myr)\n";
     s +=
         "  x(P) = x2 x ((N2/2)/(N/P))^(1/3)       (export work: boundary groups / domain groups)\n";
-    s += "  E(P) = E2 x ((N/P)/(N2/2))^(2/3)       (export bytes: the domain's surface)\n";
+    s += "  E(P) = E2 x ((N/P)/(N2/2))^(2/3)       (exports and ghosts: the domain's surface)\n";
     s += &format!(
         "  fitted: C(N2) = {:.4} s per step (N2 = {n2:.0}), x2 = {overhead:.3}, imbalance {imbalance:.3}, S = {summary:.0} B, E2 = {export2:.0} B\n",
         t1 / steps
     );
-    let calls = 6.0;
+    let calls = m2.ranks[0][5] / m2.steps.max(1) as f64;
     s += &format!(
-        "  assumed: c = {calls} collectives per step (summaries, exports, answers, the clock, counts, energies), L = {:.0} us per stage, B = {:.0} MB/s per rank (100 Gb/s shared by 32 ranks of a node)\n\n",
+        "  measured: c = {calls:.1} collectives per step; assumed: L = {:.0} us per stage, B = {:.0} MB/s per rank (100 Gb/s shared by 32 ranks of a node)\n\n",
         LATENCY_S * 1e6,
         BANDWIDTH_PER_RANK / 1e6
     );

@@ -118,9 +118,9 @@ pub enum BenchCommand {
         out: PathBuf,
     },
     /// Strong scaling over MPI ranks (1 and 2 processes x 1 and 2 threads)
-    /// of the relaxed fiducial galaxy with gravity alone, the communication
-    /// per step, and the efficiency projected to 16-256 processes for
-    /// 3 x 400 000 (needs the mpi feature and mpirun).
+    /// of the relaxed fiducial galaxy, the communication per step, and the
+    /// efficiency projected to 16-256 processes for 3 x 400 000 (needs the
+    /// mpi feature and mpirun).
     Scaling {
         /// Particles per type.
         #[arg(long, default_value_t = 40_000)]
@@ -131,6 +131,9 @@ pub enum BenchCommand {
         /// Runs of each configuration (alternating order).
         #[arg(long, default_value_t = 2)]
         repeats: usize,
+        /// Gravity alone instead of every module.
+        #[arg(long)]
+        gravity_only: bool,
         /// Output folder for scaling.csv and scaling.txt.
         #[arg(long, default_value = baryon::bench::DEFAULT_OUT)]
         out: PathBuf,
@@ -198,13 +201,22 @@ pub fn bench(c: BenchCommand) -> anyhow::Result<()> {
             n,
             myr,
             repeats,
+            gravity_only,
             out,
         } => {
             #[cfg(feature = "mpi")]
-            b::scaling::run(n, myr, repeats, &out)?;
+            b::scaling::run(
+                b::scaling::Setup {
+                    n,
+                    myr,
+                    gravity_only,
+                },
+                repeats,
+                &out,
+            )?;
             #[cfg(not(feature = "mpi"))]
             {
-                let _ = (n, myr, repeats, out);
+                let _ = (n, myr, repeats, gravity_only, out);
                 anyhow::bail!("bench scaling needs the mpi feature")
             }
         }
