@@ -116,7 +116,8 @@ fn measure(
                 // Bytes per gravity computation: the summary, and everything
                 // else this rank sent (exports, ghosts, answers, reductions).
                 let comps = c[9].max(1.0);
-                m.ranks.push([c[2], c[3], c[6], c[5] / comps - c[6], c[8], c[4]]);
+                m.ranks
+                    .push([c[2], c[3], c[6], c[5] / comps - c[6], c[8], c[4]]);
                 m.steps = c[10] as u64;
                 m.computations = c[9];
             }

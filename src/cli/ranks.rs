@@ -252,7 +252,10 @@ fn resumed(
             cp.state.step,
             path.display(),
             match &cp.state.ranks {
-                Some(r) if same => format!("written on {} processes: each rank's state as it was", r.counts.len()),
+                Some(r) if same => format!(
+                    "written on {} processes: each rank's state as it was",
+                    r.counts.len()
+                ),
                 Some(r) => format!("written on {} processes: cut again for {k}", r.counts.len()),
                 None => format!("written on one process: cut for {k}"),
             }

@@ -606,7 +606,9 @@ impl Simulation {
             return Some(self.state());
         };
         let got = c.gather_root(&domain::encode(&self.state()))?;
-        Some(SimState::merged(got.iter().map(|b| domain::decode(b)).collect()))
+        Some(SimState::merged(
+            got.iter().map(|b| domain::decode(b)).collect(),
+        ))
     }
 
     /// Puts this rank's state, restored by [`Simulation::from_state`], on

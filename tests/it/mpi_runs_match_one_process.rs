@@ -377,7 +377,9 @@ fn checkpoint_over_ranks_resumes_on_any_k() {
             c.arg(env!("CARGO_BIN_EXE_baryon"));
             c
         };
-        cmd.args(["--threads", "1", "run"]).args(args).arg("--quiet");
+        cmd.args(["--threads", "1", "run"])
+            .args(args)
+            .arg("--quiet");
         if !args.contains(&"--resume") {
             cmd.arg("--out").arg(dir);
         }
@@ -385,30 +387,57 @@ fn checkpoint_over_ranks_resumes_on_any_k() {
             cmd.args(["--set", s]);
         }
         let o = cmd.output().expect("mpirun");
-        assert!(o.status.success(), "K = {k} {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success(),
+            "K = {k} {args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         std::fs::read_to_string(dir.join("stats.csv")).expect("stats.csv")
     };
     let whole = tmp.join(format!("baryon-mpi-cp-whole-{pid}"));
     let _ = std::fs::remove_dir_all(&whole);
-    let uninterrupted = go(2, &["config/plummer.toml", "--set", "time.end_myr=20"], &whole);
+    let uninterrupted = go(
+        2,
+        &["config/plummer.toml", "--set", "time.end_myr=20"],
+        &whole,
+    );
     let last = |text: &str| -> (String, f64) {
-        let row: Vec<String> = text.lines().last().expect("rows").split(',').map(String::from).collect();
+        let row: Vec<String> = text
+            .lines()
+            .last()
+            .expect("rows")
+            .split(',')
+            .map(String::from)
+            .collect();
         (row[0].clone(), row[8].parse().expect("e_tot"))
     };
     let (steps, e) = last(&uninterrupted);
     for k in [2, 3, 0] {
         let dir = tmp.join(format!("baryon-mpi-cp-{k}-{pid}"));
         let _ = std::fs::remove_dir_all(&dir);
-        go(2, &["config/plummer.toml", "--set", "time.end_myr=10"], &dir);
+        go(
+            2,
+            &["config/plummer.toml", "--set", "time.end_myr=10"],
+            &dir,
+        );
         let d = dir.display().to_string();
         let resumed = go(k, &["--resume", &d, "--set", "time.end_myr=20"], &dir);
         let (sk, ek) = last(&resumed);
-        eprintln!("written on 2, resumed on {k}: step {sk}, e_tot {ek:e} (uninterrupted {steps}, {e:e})");
+        eprintln!(
+            "written on 2, resumed on {k}: step {sk}, e_tot {ek:e} (uninterrupted {steps}, {e:e})"
+        );
         assert_eq!(sk, steps, "resumed on {k}: other steps");
         if k == 2 {
-            assert_eq!(without_wall(&resumed), without_wall(&uninterrupted), "same K: not bit for bit");
+            assert_eq!(
+                without_wall(&resumed),
+                without_wall(&uninterrupted),
+                "same K: not bit for bit"
+            );
         } else {
-            assert!(((ek - e) / e).abs() < 1e-3, "resumed on {k}: e_tot {ek} against {e}");
+            assert!(
+                ((ek - e) / e).abs() < 1e-3,
+                "resumed on {k}: e_tot {ek} against {e}"
+            );
         }
         std::fs::remove_dir_all(&dir).ok();
     }
@@ -425,7 +454,14 @@ fn ctrl_c_over_ranks_writes_the_checkpoint() {
     let _ = std::fs::remove_dir_all(&out);
     let mut cmd = mpirun(2);
     cmd.arg(env!("CARGO_BIN_EXE_baryon"))
-        .args(["--threads", "1", "run", "config/plummer.toml", "--quiet", "--out"])
+        .args([
+            "--threads",
+            "1",
+            "run",
+            "config/plummer.toml",
+            "--quiet",
+            "--out",
+        ])
         .arg(&out)
         .args(["--set", "time.end_myr=100000"])
         .stdout(std::process::Stdio::piped())
@@ -439,7 +475,10 @@ fn ctrl_c_over_ranks_writes_the_checkpoint() {
         assert!(started.elapsed().as_secs() < 60, "the run never started");
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
-    Command::new("kill").args(["-INT", &child.id().to_string()]).status().expect("kill");
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill");
     let sent = std::time::Instant::now();
     while child.try_wait().expect("wait").is_none() {
         if sent.elapsed().as_secs() > 30 {
@@ -455,6 +494,10 @@ fn ctrl_c_over_ranks_writes_the_checkpoint() {
     let split = cp.state.ranks.as_ref().expect("written over ranks");
     assert_eq!(split.counts.len(), 2);
     assert_eq!(cp.state.particles.len(), 16384, "every rank's particles");
-    eprintln!("stopped {:.1} s after SIGINT at step {}", sent.elapsed().as_secs_f64(), cp.state.step);
+    eprintln!(
+        "stopped {:.1} s after SIGINT at step {}",
+        sent.elapsed().as_secs_f64(),
+        cp.state.step
+    );
     std::fs::remove_dir_all(&out).ok();
 }

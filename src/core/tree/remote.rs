@@ -305,7 +305,7 @@ pub fn gravity_over_ranks(
         computations: 1,
         ..ExchangeStats::default()
     };
-    let out_bytes: Vec<Vec<u8>> = outgoing.iter().map(|v| domain::encode(v)).collect();
+    let out_bytes: Vec<Vec<u8>> = outgoing.iter().map(domain::encode).collect();
     xs.export_bytes += out_bytes.iter().map(|b| b.len() as u64).sum::<u64>();
     let incoming: Vec<Vec<Export>> = comm
         .all_to_all(&out_bytes)

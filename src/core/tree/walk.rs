@@ -338,6 +338,7 @@ impl Walker {
     /// With other ranks (`remote` non-empty) each group also walks their
     /// summaries: the cells it accepts join its list, the ones it must open
     /// become an export to their owner.
+    #[allow(clippy::too_many_arguments)]
     fn walk_super(
         &mut self,
         tree: &Tree,
