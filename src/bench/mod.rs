@@ -19,6 +19,29 @@ pub mod steps;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// `mpirun` for K ranks on this machine only: shared memory and loopback
+/// TCP (the tests' and `bench scaling`'s), root allowed, more ranks than
+/// cores allowed, no binding.
+pub fn mpirun(k: usize) -> std::process::Command {
+    let mut c = std::process::Command::new("mpirun");
+    c.args([
+        "--oversubscribe",
+        "--allow-run-as-root",
+        "-np",
+        &k.to_string(),
+    ])
+    .args([
+        "--mca",
+        "btl",
+        "self,vader,tcp",
+        "--mca",
+        "btl_tcp_if_include",
+        "lo",
+    ])
+    .args(["--mca", "oob_tcp_if_include", "lo", "--bind-to", "none"]);
+    c
+}
+
 /// Where the benches write by default (the committed `reports/bench` only when asked).
 pub const DEFAULT_OUT: &str = "out/bench";
 

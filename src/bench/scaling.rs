@@ -12,7 +12,6 @@
 
 use super::Table;
 use std::path::Path;
-use std::process::Command;
 
 /// One measured configuration.
 #[derive(Clone, Debug, Default)]
@@ -61,27 +60,12 @@ fn measure(
     } = setup;
     let dir = out.join(format!("scaling-run-{procs}x{threads}"));
     let _ = std::fs::remove_dir_all(&dir);
-    let mut cmd = Command::new("mpirun");
-    cmd.args([
-        "--oversubscribe",
-        "--allow-run-as-root",
-        "-np",
-        &procs.to_string(),
-    ])
-    .args([
-        "--mca",
-        "btl",
-        "self,vader,tcp",
-        "--mca",
-        "btl_tcp_if_include",
-        "lo",
-    ])
-    .args(["--mca", "oob_tcp_if_include", "lo", "--bind-to", "none"])
-    .arg(exe)
-    .args(["--threads", &threads.to_string(), "run"])
-    .arg(super::scene("sb_galaxy.toml"))
-    .args(["--quiet", "--out"])
-    .arg(&dir);
+    let mut cmd = super::mpirun(procs);
+    cmd.arg(exe)
+        .args(["--threads", &threads.to_string(), "run"])
+        .arg(super::scene("sb_galaxy.toml"))
+        .args(["--quiet", "--out"])
+        .arg(&dir);
     let modules = if gravity_only {
         vec!["scene.modules=[\"gravity\"]".to_string()]
     } else {

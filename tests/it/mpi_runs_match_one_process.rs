@@ -28,31 +28,20 @@ const SETS: [&str; 5] = [
 
 /// The mpirun of the tests: K ranks over shared memory and loopback TCP.
 fn mpirun(k: usize) -> Command {
-    let mut c = Command::new("mpirun");
-    c.args([
-        "--oversubscribe",
-        "--allow-run-as-root",
-        "-np",
-        &k.to_string(),
-    ])
-    .args([
-        "--mca",
-        "btl",
-        "self,vader,tcp",
-        "--mca",
-        "btl_tcp_if_include",
-        "lo",
-    ])
-    .args(["--mca", "oob_tcp_if_include", "lo"]);
-    c
+    baryon::bench::mpirun(k)
 }
 
-/// stats.csv of the Plummer scene run over `k` ranks (0: without mpirun),
-/// with `extra` overrides.
-fn run(k: usize, tag: &str, extra: &[&str]) -> String {
-    let out: PathBuf =
-        std::env::temp_dir().join(format!("baryon-mpi-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
+/// A scratch folder for `tag` (emptied).
+fn scratch(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("baryon-mpi-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// `baryon --threads 1 run ARGS --quiet --out OUT --set SETS...` over `k`
+/// ranks (0: without mpirun; with `--resume` the run's own folder): its
+/// stats.csv.
+fn baryon_run(k: usize, args: &[&str], sets: &[&str], out: &std::path::Path) -> String {
     let mut cmd = if k == 0 {
         Command::new(env!("CARGO_BIN_EXE_baryon"))
     } else {
@@ -60,16 +49,13 @@ fn run(k: usize, tag: &str, extra: &[&str]) -> String {
         c.arg(env!("CARGO_BIN_EXE_baryon"));
         c
     };
-    cmd.args([
-        "--threads",
-        "1",
-        "run",
-        "config/plummer.toml",
-        "--quiet",
-        "--out",
-    ])
-    .arg(&out);
-    for s in SETS.iter().chain(extra) {
+    cmd.args(["--threads", "1", "run"])
+        .args(args)
+        .arg("--quiet");
+    if !args.contains(&"--resume") {
+        cmd.arg("--out").arg(out);
+    }
+    for s in sets {
         cmd.args(["--set", s]);
     }
     let o = cmd
@@ -77,11 +63,19 @@ fn run(k: usize, tag: &str, extra: &[&str]) -> String {
         .expect("mpirun (Open MPI: scripts/system_deps.sh installs it)");
     assert!(
         o.status.success(),
-        "K = {k}: {}\n{}",
+        "K = {k} {args:?}: {}\n{}",
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     );
-    let text = std::fs::read_to_string(out.join("stats.csv")).expect("stats.csv on rank 0");
+    std::fs::read_to_string(out.join("stats.csv")).expect("stats.csv on rank 0")
+}
+
+/// stats.csv of the Plummer scene run over `k` ranks (0: without mpirun),
+/// with `extra` overrides.
+fn run(k: usize, tag: &str, extra: &[&str]) -> String {
+    let out = scratch(tag);
+    let sets: Vec<&str> = SETS.iter().chain(extra).copied().collect();
+    let text = baryon_run(k, &["config/plummer.toml"], &sets, &out);
     std::fs::remove_dir_all(&out).ok();
     text
 }
@@ -156,8 +150,7 @@ fn mpi_runs_match_one_process() {
 #[test]
 fn a_killed_rank_ends_the_run() {
     let _turn = crate::common::children();
-    let out = std::env::temp_dir().join(format!("baryon-mpi-kill-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
+    let out = scratch("kill");
     let mut cmd = mpirun(2);
     cmd.arg(env!("CARGO_BIN_EXE_baryon"))
         .args([
@@ -225,28 +218,9 @@ fn a_killed_rank_ends_the_run() {
 
 /// Last stats.csv row of `scene` over `k` ranks (0: without mpirun): (step, e_tot).
 fn last_row(k: usize, scene: &str, tag: &str, sets: &[&str]) -> (u64, f64) {
-    let out: PathBuf =
-        std::env::temp_dir().join(format!("baryon-mpi-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
-    let mut cmd = if k == 0 {
-        Command::new(env!("CARGO_BIN_EXE_baryon"))
-    } else {
-        let mut c = mpirun(k);
-        c.arg(env!("CARGO_BIN_EXE_baryon"));
-        c
-    };
-    cmd.args(["--threads", "1", "run", scene, "--quiet", "--out"])
-        .arg(&out);
-    for s in sets.iter().chain(&SETS[2..]) {
-        cmd.args(["--set", s]);
-    }
-    let o = cmd.output().expect("mpirun");
-    assert!(
-        o.status.success(),
-        "K = {k}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let text = std::fs::read_to_string(out.join("stats.csv")).expect("stats.csv");
+    let out = scratch(tag);
+    let sets: Vec<&str> = sets.iter().chain(&SETS[2..]).copied().collect();
+    let text = baryon_run(k, &[scene], &sets, &out);
     std::fs::remove_dir_all(&out).ok();
     let last: Vec<String> = text
         .lines()
@@ -300,35 +274,9 @@ fn galaxy_over_mpi_matches_one_process() {
         "time.end_myr=20",
     ];
     let row = |k: usize| -> Vec<f64> {
-        let out: PathBuf =
-            std::env::temp_dir().join(format!("baryon-mpi-galaxy{k}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&out);
-        let mut cmd = if k == 0 {
-            Command::new(env!("CARGO_BIN_EXE_baryon"))
-        } else {
-            let mut c = mpirun(k);
-            c.arg(env!("CARGO_BIN_EXE_baryon"));
-            c
-        };
-        cmd.args([
-            "--threads",
-            "1",
-            "run",
-            "config/sb_galaxy.toml",
-            "--quiet",
-            "--out",
-        ])
-        .arg(&out);
-        for s in sets.iter().chain(&SETS[2..]) {
-            cmd.args(["--set", s]);
-        }
-        let o = cmd.output().expect("mpirun");
-        assert!(
-            o.status.success(),
-            "K = {k}: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        let text = std::fs::read_to_string(out.join("stats.csv")).expect("stats.csv");
+        let out = scratch(&format!("galaxy{k}"));
+        let all: Vec<&str> = sets.iter().chain(&SETS[2..]).copied().collect();
+        let text = baryon_run(k, &["config/sb_galaxy.toml"], &all, &out);
         std::fs::remove_dir_all(&out).ok();
         let last = text.lines().last().expect("rows").to_string();
         last.split(',')
@@ -367,35 +315,9 @@ fn galaxy_over_mpi_matches_one_process() {
 #[test]
 fn checkpoint_over_ranks_resumes_on_any_k() {
     let _turn = crate::common::children();
-    let tmp = std::env::temp_dir();
-    let pid = std::process::id();
-    let go = |k: usize, args: &[&str], dir: &PathBuf| {
-        let mut cmd = if k == 0 {
-            Command::new(env!("CARGO_BIN_EXE_baryon"))
-        } else {
-            let mut c = mpirun(k);
-            c.arg(env!("CARGO_BIN_EXE_baryon"));
-            c
-        };
-        cmd.args(["--threads", "1", "run"])
-            .args(args)
-            .arg("--quiet");
-        if !args.contains(&"--resume") {
-            cmd.arg("--out").arg(dir);
-        }
-        for s in SETS[2..].iter().chain(&["ic.n=4096"]) {
-            cmd.args(["--set", s]);
-        }
-        let o = cmd.output().expect("mpirun");
-        assert!(
-            o.status.success(),
-            "K = {k} {args:?}: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        std::fs::read_to_string(dir.join("stats.csv")).expect("stats.csv")
-    };
-    let whole = tmp.join(format!("baryon-mpi-cp-whole-{pid}"));
-    let _ = std::fs::remove_dir_all(&whole);
+    let sets: Vec<&str> = SETS[2..].iter().chain(&["ic.n=4096"]).copied().collect();
+    let go = |k: usize, args: &[&str], dir: &PathBuf| baryon_run(k, args, &sets, dir);
+    let whole = scratch("cp-whole");
     let uninterrupted = go(
         2,
         &["config/plummer.toml", "--set", "time.end_myr=20"],
@@ -413,8 +335,7 @@ fn checkpoint_over_ranks_resumes_on_any_k() {
     };
     let (steps, e) = last(&uninterrupted);
     for k in [2, 3, 0] {
-        let dir = tmp.join(format!("baryon-mpi-cp-{k}-{pid}"));
-        let _ = std::fs::remove_dir_all(&dir);
+        let dir = scratch(&format!("cp-{k}"));
         go(
             2,
             &["config/plummer.toml", "--set", "time.end_myr=10"],
@@ -450,8 +371,7 @@ fn checkpoint_over_ranks_resumes_on_any_k() {
 #[test]
 fn ctrl_c_over_ranks_writes_the_checkpoint() {
     let _turn = crate::common::children();
-    let out = std::env::temp_dir().join(format!("baryon-mpi-int-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&out);
+    let out = scratch("int");
     let mut cmd = mpirun(2);
     cmd.arg(env!("CARGO_BIN_EXE_baryon"))
         .args([
