@@ -144,13 +144,10 @@ fn mpi_runs_match_one_process() {
     }
 }
 
-/// A rank killed mid-run ends the run on every rank: Open MPI's mpirun sees
-/// the rank die and ends the others, within seconds (measured ~2 s; bound 30 s),
-/// with a message naming the rank and the signal.
-#[test]
-fn a_killed_rank_ends_the_run() {
-    let _turn = crate::common::children();
-    let out = scratch("kill");
+/// A 2-rank Plummer run without end in a scratch folder for `tag` (with
+/// `extra` overrides), once it is stepping (stats.csv has rows; at most 60 s).
+fn long_run(tag: &str, extra: &[&str]) -> (std::process::Child, PathBuf) {
+    let out = scratch(tag);
     let mut cmd = mpirun(2);
     cmd.arg(env!("CARGO_BIN_EXE_baryon"))
         .args([
@@ -162,21 +159,31 @@ fn a_killed_rank_ends_the_run() {
             "--out",
         ])
         .arg(&out)
-        .args([
-            "--set",
-            "time.end_myr=100000",
-            "--set",
-            "time.max_dt_myr=0.01",
-        ])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped());
-    let mut child = cmd.spawn().expect("mpirun");
-    // Wait until the run is stepping (stats.csv has rows), at most 60 s.
+    for s in SETS[2..]
+        .iter()
+        .chain(&["time.end_myr=100000"])
+        .chain(extra)
+    {
+        cmd.args(["--set", s]);
+    }
+    let child = cmd.spawn().expect("mpirun");
     let started = std::time::Instant::now();
     while std::fs::read_to_string(out.join("stats.csv")).map_or(true, |t| t.lines().count() < 5) {
         assert!(started.elapsed().as_secs() < 60, "the run never started");
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
+    (child, out)
+}
+
+/// A rank killed mid-run ends the run on every rank: Open MPI's mpirun sees
+/// the rank die and ends the others, within seconds (measured ~2 s; bound 30 s),
+/// with a message naming the rank and the signal.
+#[test]
+fn a_killed_rank_ends_the_run() {
+    let _turn = crate::common::children();
+    let (mut child, out) = long_run("kill", &["time.max_dt_myr=0.01"]);
     // The ranks are mpirun's children (Open MPI 4 starts them directly).
     let ranks = Command::new("pgrep")
         .args(["-P", &child.id().to_string()])
@@ -371,30 +378,7 @@ fn checkpoint_over_ranks_resumes_on_any_k() {
 #[test]
 fn ctrl_c_over_ranks_writes_the_checkpoint() {
     let _turn = crate::common::children();
-    let out = scratch("int");
-    let mut cmd = mpirun(2);
-    cmd.arg(env!("CARGO_BIN_EXE_baryon"))
-        .args([
-            "--threads",
-            "1",
-            "run",
-            "config/plummer.toml",
-            "--quiet",
-            "--out",
-        ])
-        .arg(&out)
-        .args(["--set", "time.end_myr=100000"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped());
-    for s in &SETS[2..] {
-        cmd.args(["--set", s]);
-    }
-    let mut child = cmd.spawn().expect("mpirun");
-    let started = std::time::Instant::now();
-    while std::fs::read_to_string(out.join("stats.csv")).map_or(true, |t| t.lines().count() < 5) {
-        assert!(started.elapsed().as_secs() < 60, "the run never started");
-        std::thread::sleep(std::time::Duration::from_millis(100));
-    }
+    let (mut child, out) = long_run("int", &[]);
     Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
