@@ -15,11 +15,10 @@ use std::sync::Arc;
 
 /// The settings a multi-process run turns off (each named to the user):
 /// they come with the later stages of issue 16.
-const OFF_OVER_RANKS: [(&str, &str); 5] = [
+const OFF_OVER_RANKS: [(&str, &str); 4] = [
     ("live.enabled=false", "the live node"),
     ("output.mcap=false", "the MCAP recording"),
     ("output.rerun=false", "the Rerun recording"),
-    ("output.snapshot_every_myr=0", "HDF5 snapshots"),
     ("output.galaxy_tables=false", "the galaxy tables"),
 ];
 
@@ -74,7 +73,7 @@ pub fn run(
     if lead {
         let off: Vec<&str> = OFF_OVER_RANKS.iter().map(|(_, what)| *what).collect();
         eprintln!(
-            "baryon over {k} processes, each a segment of the Morton curve; rank 0 writes {}/config.toml, stats.csv and ranks.csv ({} are off over several processes for now)",
+            "baryon over {k} processes, each a segment of the Morton curve; rank 0 writes {}/config.toml, stats.csv, ranks.csv, the checkpoint and the snapshots ({} are off over several processes for now)",
             dir.display(),
             off.join(", ")
         );
@@ -118,6 +117,17 @@ pub fn run(
         Ok(())
     };
     agree(&*comm, attached)?;
+    // The snapshots gather every rank's particles on rank 0 (which has its
+    // writer from the folder's outputs): the other ranks take part.
+    #[cfg(feature = "hdf5")]
+    if !lead && cfg.output.snapshot_every_myr > 0.0 {
+        let t0 = resume.as_ref().map(|_| runner.sim.time());
+        runner
+            .observers
+            .push(Box::new(baryon::io::hdf5::SnapshotWriter::new(
+                &dir, &cfg, t0,
+            )));
+    }
     if resume.is_none() {
         let started = runner.start().map_err(anyhow::Error::from);
         agree(&*comm, started)?;

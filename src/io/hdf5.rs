@@ -979,6 +979,21 @@ impl crate::observe::Observer for SnapshotWriter {
         let path = self
             .dir
             .join(format!("snapshot_{:04}.hdf5", self.cadence.index(t)));
-        write_simulation(&path, f.sim, &self.cfg).map_err(std::io::Error::other)
+        let Some(c) = f.sim.comm() else {
+            return write_simulation(&path, f.sim, &self.cfg).map_err(std::io::Error::other);
+        };
+        // Over ranks (every rank has a writer on the same cadence): every
+        // rank's particles to rank 0, which writes the one file.
+        use crate::core::domain::{decode, encode};
+        let Some(parts) = c.gather_root(&encode(&f.sim.particles)) else {
+            return Ok(());
+        };
+        let parts: Vec<Particles> = parts.iter().map(|b| decode(b)).collect();
+        let header = Header {
+            time: t,
+            step: f.sim.step,
+            cfg: &self.cfg,
+        };
+        write(&path, &Particles::concat(&parts), &header).map_err(std::io::Error::other)
     }
 }

@@ -405,3 +405,49 @@ fn ctrl_c_over_ranks_writes_the_checkpoint() {
     );
     std::fs::remove_dir_all(&out).ok();
 }
+
+/// HDF5 snapshots over ranks: at each snapshot time every rank's particles
+/// go to rank 0, which writes the one file (the GADGET/SWIFT layout of a
+/// one-process run): the Sedov blast's snapshot on 2 ranks holds every
+/// particle once, each where the one-process snapshot has it (the runs are
+/// equal to round-off: bound 1e-9 kpc), and its time.
+#[cfg(feature = "hdf5")]
+#[test]
+fn snapshots_over_ranks_hold_every_particle() {
+    use baryon::core::space::Boundary;
+    let sets = ["ic.n_side=16", "output.snapshot_every_myr=25"];
+    let (one, two) = (scratch("snap1"), scratch("snap2"));
+    {
+        let _turn = crate::common::children();
+        let all: Vec<&str> = sets.iter().chain(&SETS[2..]).copied().collect();
+        baryon_run(0, &["config/sedov.toml"], &all, &one);
+        baryon_run(2, &["config/sedov.toml"], &all, &two);
+    }
+    let _files = crate::common::hdf5_files();
+    let boundary = Boundary::Periodic {
+        size: glam::DVec3::ONE,
+    };
+    let read = |d: &PathBuf| {
+        baryon::io::hdf5::read(&d.join("snapshot_0001.hdf5"), 5.0 / 3.0, &boundary)
+            .expect("snapshot_0001.hdf5")
+    };
+    let (a, b) = (read(&one), read(&two));
+    assert_eq!(a.time, b.time, "the same snapshot time");
+    assert_eq!(b.particles.len(), 4096, "every particle once");
+    let mut at = std::collections::HashMap::new();
+    for (i, id) in a.particles.id.iter().enumerate() {
+        at.insert(*id, a.particles.pos[i]);
+    }
+    let mut worst: f64 = 0.0;
+    for (i, id) in b.particles.id.iter().enumerate() {
+        let x = at
+            .remove(id)
+            .expect("an id of the one-process snapshot, once");
+        worst = worst.max((b.particles.pos[i] - x).length());
+    }
+    assert!(at.is_empty(), "particles missing from the 2-rank snapshot");
+    eprintln!("snapshot over 2 ranks: largest offset from one process {worst:e} kpc");
+    assert!(worst < 1e-9, "positions differ by {worst} kpc");
+    std::fs::remove_dir_all(&one).ok();
+    std::fs::remove_dir_all(&two).ok();
+}
