@@ -436,8 +436,7 @@ impl Simulation {
                 .into_iter()
                 .max()
                 .unwrap_or(0);
-            let d = domain::decompose(&**c, &particles.pos, &vec![1.0; particles.len()]);
-            particles = domain::migrate(&**c, &particles, &d);
+            particles = domain::redistribute(&**c, &particles, None);
         }
         reorder_along_curve(&mut particles);
         let n = particles.len();
@@ -619,9 +618,7 @@ impl Simulation {
         self.gravity.comm = Some(comm.clone());
         self.comm = Some(comm.clone());
         if cut {
-            let p = &self.particles;
-            let d = domain::decompose(&*comm, &p.pos, &vec![1.0; p.len()]);
-            self.particles = domain::migrate(&*comm, p, &d);
+            self.particles = domain::redistribute(&*comm, &self.particles, None);
             reorder_along_curve(&mut self.particles);
             self.invalidate_trees();
             let p = &self.particles;
@@ -738,8 +735,7 @@ impl Simulation {
         if held.iter().all(|&w| w <= REBALANCE_AT * mean) {
             return false;
         }
-        let d = domain::decompose(&*c, &p.pos, &weight);
-        self.particles = domain::migrate(&*c, p, &d);
+        self.particles = domain::redistribute(&*c, p, Some(&weight));
         self.rebalances += 1;
         true
     }

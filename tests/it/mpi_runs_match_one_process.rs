@@ -223,23 +223,22 @@ fn a_killed_rank_ends_the_run() {
     std::fs::remove_dir_all(&out).ok();
 }
 
+/// The step and e_tot of stats.csv's last row.
+fn step_and_energy(stats: &str) -> (u64, f64) {
+    let last: Vec<&str> = stats.lines().last().expect("rows").split(',').collect();
+    (
+        last[0].parse().expect("step"),
+        last[8].parse().expect("e_tot"),
+    )
+}
+
 /// Last stats.csv row of `scene` over `k` ranks (0: without mpirun): (step, e_tot).
 fn last_row(k: usize, scene: &str, tag: &str, sets: &[&str]) -> (u64, f64) {
     let out = scratch(tag);
     let sets: Vec<&str> = sets.iter().chain(&SETS[2..]).copied().collect();
     let text = baryon_run(k, &[scene], &sets, &out);
     std::fs::remove_dir_all(&out).ok();
-    let last: Vec<String> = text
-        .lines()
-        .last()
-        .expect("rows")
-        .split(',')
-        .map(String::from)
-        .collect();
-    (
-        last[0].parse().expect("step"),
-        last[8].parse().expect("e_tot"),
-    )
+    step_and_energy(&text)
 }
 
 /// SPH over MPI ranks (the Sedov blast, 16³, to R = 0.35): the ghosts give
@@ -330,17 +329,7 @@ fn checkpoint_over_ranks_resumes_on_any_k() {
         &["config/plummer.toml", "--set", "time.end_myr=20"],
         &whole,
     );
-    let last = |text: &str| -> (String, f64) {
-        let row: Vec<String> = text
-            .lines()
-            .last()
-            .expect("rows")
-            .split(',')
-            .map(String::from)
-            .collect();
-        (row[0].clone(), row[8].parse().expect("e_tot"))
-    };
-    let (steps, e) = last(&uninterrupted);
+    let (steps, e) = step_and_energy(&uninterrupted);
     for k in [2, 3, 0] {
         let dir = scratch(&format!("cp-{k}"));
         go(
@@ -350,7 +339,7 @@ fn checkpoint_over_ranks_resumes_on_any_k() {
         );
         let d = dir.display().to_string();
         let resumed = go(k, &["--resume", &d, "--set", "time.end_myr=20"], &dir);
-        let (sk, ek) = last(&resumed);
+        let (sk, ek) = step_and_energy(&resumed);
         eprintln!(
             "written on 2, resumed on {k}: step {sk}, e_tot {ek:e} (uninterrupted {steps}, {e:e})"
         );

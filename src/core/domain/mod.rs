@@ -229,6 +229,21 @@ pub fn decompose(c: &dyn Comm, pos: &[DVec3], work: &[f64]) -> Decomposition {
     }
 }
 
+/// The particles of every rank cut again along the curve and migrated
+/// (collective): weighted by `work` (one per local particle), or for equal
+/// counts with `None`. This rank's particles after the cut.
+pub fn redistribute(c: &dyn Comm, p: &Particles, work: Option<&[f64]>) -> Particles {
+    let ones;
+    let work = match work {
+        Some(w) => w,
+        None => {
+            ones = vec![1.0; p.len()];
+            &ones
+        }
+    };
+    migrate(c, p, &decompose(c, &p.pos, work))
+}
+
 /// Sends every particle to the rank owning its key and returns this rank's
 /// particles: species block by species block, each block what rank 0 sent,
 /// then rank 1, … (the order within each sender kept), so the result depends

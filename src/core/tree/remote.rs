@@ -353,7 +353,7 @@ pub fn gravity_over_ranks(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::core::domain::{decompose, migrate, testing::on_ranks, OneRank};
+    use crate::core::domain::{redistribute, testing::on_ranks, OneRank};
     use crate::core::gravity::direct::direct_at;
     use crate::core::particles::Particles;
     use crate::core::scene::plummer::{plummer, PlummerParams};
@@ -432,8 +432,7 @@ mod tests {
                 let per_rank = on_ranks(k, |c| {
                     let idx: Vec<usize> = (c.rank()..whole.len()).step_by(k).collect();
                     let mine = whole.select(&idx);
-                    let d = decompose(&*c, &mine.pos, &vec![1.0; mine.len()]);
-                    let mine = migrate(&*c, &mine, &d);
+                    let mine = redistribute(&*c, &mine, None);
                     assert!(
                         mine.len() > whole.len() / (2 * k),
                         "rank {} too light",
