@@ -4,13 +4,15 @@
 //! it knows the core's state and the published [`Snapshot`], nothing of the run.
 
 use crate::core::diagnostics::{Census, Energies};
+use crate::core::particles::Particles;
 use crate::core::sim::{Simulation, StepReport};
 use crate::params::Change;
 use crate::snapshot::Snapshot;
 
 /// What observers see after a step.
 pub struct Frame<'a> {
-    /// The run's state (read only).
+    /// The run's state (read only); over ranks, this rank's part of it
+    /// ([`Frame::particles`] has every particle).
     pub sim: &'a Simulation,
     /// What the step did.
     pub report: StepReport,
@@ -25,6 +27,23 @@ pub struct Frame<'a> {
     /// The snapshot of this frame, built once for all observers that ask.
     cache: std::cell::RefCell<Vec<(usize, std::sync::Arc<Snapshot>)>>,
     census: std::cell::OnceCell<Census>,
+    /// Over ranks, every rank's particles (on rank 0), gathered once.
+    gathered: std::cell::OnceCell<Particles>,
+}
+
+/// Over ranks, what rank 0's observers ask of the other ranks while they read
+/// a frame (only rank 0 runs observers; the others [`Frame::serve`] it): each
+/// ask is broadcast, then computed collectively on every rank.
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
+enum Ask {
+    /// The census ([`Frame::census`]).
+    Census,
+    /// The snapshot with clouds of at most this many points ([`Frame::snapshot`]).
+    Snapshot(usize),
+    /// Every rank's particles ([`Frame::particles`]).
+    Particles,
+    /// Rank 0's observers are done with the frame.
+    Done,
 }
 
 impl<'a> Frame<'a> {
@@ -46,12 +65,74 @@ impl<'a> Frame<'a> {
             parameters,
             cache: Default::default(),
             census: Default::default(),
+            gathered: Default::default(),
         }
+    }
+
+    /// Over ranks on rank 0: tells the other ranks (in [`Frame::serve`])
+    /// what to compute with it next.
+    fn ask(&self, a: Ask) {
+        if let Some(c) = self.sim.comm().filter(|c| c.rank() == 0) {
+            crate::core::domain::broadcast(c, &a);
+        }
+    }
+
+    /// Over ranks, on the ranks other than 0: computes with rank 0 what its
+    /// observers ask of this frame, until they are done ([`Frame::done`]).
+    /// Nothing on one process or on rank 0.
+    pub fn serve(&self) {
+        let Some(c) = self.sim.comm().filter(|c| c.rank() != 0) else {
+            return;
+        };
+        loop {
+            match crate::core::domain::broadcast(c, &Ask::Done) {
+                Ask::Census => {
+                    self.census();
+                }
+                Ask::Snapshot(max_points) => {
+                    self.snapshot(max_points);
+                }
+                Ask::Particles => {
+                    self.particles();
+                }
+                Ask::Done => return,
+            }
+        }
+    }
+
+    /// Over ranks on rank 0: its observers are done with this frame (the
+    /// other ranks leave [`Frame::serve`]). Nothing elsewhere.
+    pub fn done(&self) {
+        self.ask(Ask::Done);
     }
 
     /// The global numbers of this frame's state, computed once for all observers.
     pub fn census(&self) -> Census {
-        *self.census.get_or_init(|| self.sim.census())
+        *self.census.get_or_init(|| {
+            self.ask(Ask::Census);
+            self.sim.census()
+        })
+    }
+
+    /// Every particle of the run: the simulation's own on one process; over
+    /// ranks, every rank's gathered on rank 0 in the one-process layout
+    /// (species blocks, each rank's segment after the other's) once per
+    /// frame, and an empty set on the other ranks.
+    pub fn particles(&self) -> &Particles {
+        let Some(c) = self.sim.comm() else {
+            return &self.sim.particles;
+        };
+        self.gathered.get_or_init(|| {
+            self.ask(Ask::Particles);
+            use crate::core::domain::{decode, encode};
+            match c.gather_root(&encode(&self.sim.particles)) {
+                Some(parts) => {
+                    let parts: Vec<Particles> = parts.iter().map(|b| decode(b)).collect();
+                    Particles::concat(&parts)
+                }
+                None => Particles::default(),
+            }
+        })
     }
 
     /// The published form of this frame (stats and clouds of at most
@@ -61,10 +142,16 @@ impl<'a> Frame<'a> {
         if let Some((_, s)) = self.cache.borrow().iter().find(|(m, _)| *m == max_points) {
             return s.clone();
         }
+        // The census first: over ranks it is its own ask (and a stats-only
+        // snapshot has nothing more to gather).
+        let census = self.census();
+        if max_points > 0 {
+            self.ask(Ask::Snapshot(max_points));
+        }
         let s = std::sync::Arc::new(Snapshot::new(
             self.sim,
             &self.report,
-            &self.census(),
+            &census,
             self.energies,
             self.wall_s,
             self.parameters,

@@ -210,8 +210,8 @@ pub fn attach_run(
     let (shared, mut notes) = attach_shared(cfg, dir, runner, opts)?;
     attach_folder(cfg, dir, runner, opts.resume, opts.checkpoints)?;
     if opts.recordings && (cfg.output.mcap || cfg.output.rerun) {
-        let guard = DiskGuard::new(dir, &runner.sim);
-        notes.push(recording_estimate(cfg, runner, guard.free_bytes()));
+        let start = recorded_snapshot(cfg, runner);
+        notes.push(recording_estimate(cfg, &start, free_bytes(dir)));
     }
     Ok((shared, notes))
 }
@@ -396,18 +396,16 @@ pub fn free_bytes(dir: &Path) -> Option<u64> {
     }
 }
 
-/// The line said at the start of a recorded run: the recordings' expected size
-/// per simulated Myr (the clouds at `output.record_every_myr`, measured on the
-/// initial state's encoding, in both recordings; the scalars per recorded
-/// step), and a warning when the clouds of the whole run would not fit in the
-/// free space.
-fn recording_estimate(cfg: &Config, runner: &Runner, free: Option<u64>) -> String {
+/// The snapshot a recording of `runner`'s state now holds (its clouds at
+/// `output.record_max_points`): what [`recording_estimate`] measures. Over
+/// ranks it is collective (every rank calls it; rank 0's is the run's).
+pub fn recorded_snapshot(cfg: &Config, runner: &Runner) -> crate::snapshot::Snapshot {
     let sim = &runner.sim;
     let report = crate::core::sim::StepReport {
         time: sim.time(),
         ..Default::default()
     };
-    let snap = crate::snapshot::Snapshot::new(
+    crate::snapshot::Snapshot::new(
         sim,
         &report,
         &sim.census(),
@@ -415,7 +413,19 @@ fn recording_estimate(cfg: &Config, runner: &Runner, free: Option<u64>) -> Strin
         0.0,
         &runner.parameters,
         cfg.output.record_max_points,
-    );
+    )
+}
+
+/// The line said at the start of a recorded run: the recordings' expected size
+/// per simulated Myr (the clouds at `output.record_every_myr`, measured on the
+/// encoding of `snap`, the state now ([`recorded_snapshot`]), in both
+/// recordings; the scalars per recorded step), and a warning when the clouds
+/// of the whole run would not fit in the free space.
+pub fn recording_estimate(
+    cfg: &Config,
+    snap: &crate::snapshot::Snapshot,
+    free: Option<u64>,
+) -> String {
     let bytes = snap.encode(snap.stamp(1.0), &cfg.live.frame_id);
     // Both recordings hold the clouds (MCAP compresses them little: float noise).
     let recordings = (cfg.output.mcap as u64 + cfg.output.rerun as u64) as f64;
@@ -436,8 +446,7 @@ fn recording_estimate(cfg: &Config, runner: &Runner, free: Option<u64>) -> Strin
     } else {
         f64::NAN
     };
-    let remaining_myr =
-        (cfg.time.end_myr - crate::core::units::internal_to_myr(sim.time())).max(0.0);
+    let remaining_myr = (cfg.time.end_myr - snap.t_myr).max(0.0);
     let mut line = if per_myr.is_finite() {
         format!(
             "recordings: about {:.2} MB per simulated Myr of clouds (every {} Myr) and {:.1} kB per recorded step of stats; {:.0} MB of clouds to t = {} Myr",
@@ -475,9 +484,12 @@ pub struct DiskGuard {
 }
 
 impl DiskGuard {
-    /// The guard of `dir` for the state of `sim`.
+    /// The guard of `dir` for the state of `sim` (over ranks, whose
+    /// checkpoint holds about this rank's share times the ranks: the
+    /// decomposition balances them within [`crate::core::sim::REBALANCE_AT`]).
     pub fn new(dir: &Path, sim: &crate::core::sim::Simulation) -> Self {
-        let checkpoint = bincode::serialized_size(&sim.particles).unwrap_or(0);
+        let ranks = sim.comm().map_or(1, |c| c.size()) as u64;
+        let checkpoint = ranks * bincode::serialized_size(&sim.particles).unwrap_or(0);
         Self {
             dir: dir.to_path_buf(),
             reserve: 2 * checkpoint + (64 << 20),

@@ -9,7 +9,7 @@ use crate::core::scene::Module;
 use crate::core::sim::Simulation;
 
 /// The value of a parameter.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Value {
     /// A floating-point value.
     Double(f64),
@@ -287,7 +287,7 @@ pub fn declared_values(cfg: &Config) -> Vec<(&'static str, Value)> {
 }
 
 /// A validated change waiting to be applied between steps.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Change {
     /// Parameter name.
     pub name: String,

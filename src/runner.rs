@@ -96,7 +96,13 @@ impl Runner {
 
     /// Applies the pending changes (already validated) and tells the observers.
     fn apply_pending(&mut self) -> std::io::Result<Vec<Change>> {
-        let changes: Vec<Change> = self.commands.try_iter().collect();
+        let mut changes: Vec<Change> = self.commands.try_iter().collect();
+        let lead = self.sim.comm().is_none_or(|c| c.rank() == 0);
+        if let Some(c) = self.sim.comm() {
+            // Over ranks the changes rank 0 took (its live node) apply on
+            // every rank before the same step.
+            changes = crate::core::domain::broadcast(c, &changes);
+        }
         for c in &changes {
             match crate::params::spec(&c.name).map(|s| s.apply) {
                 Some(Apply::Sim(apply)) => apply(&mut self.sim, c.value.as_f64()),
@@ -107,12 +113,14 @@ impl Runner {
                 Some(p) => p.1 = c.value.as_f64(),
                 None => self.parameters.push((c.name.clone(), c.value.as_f64())),
             }
-            tracing::info!(
-                "parameter {} = {} (step {})",
-                c.name,
-                c.value,
-                self.sim.step
-            );
+            if lead {
+                tracing::info!(
+                    "parameter {} = {} (step {})",
+                    c.name,
+                    c.value,
+                    self.sim.step
+                );
+            }
             for o in &mut self.observers {
                 o.on_parameter(c)?;
             }
@@ -154,8 +162,9 @@ impl Runner {
             return Ok(None);
         }
         // With checkpoints on, a recent good state is kept so that a step that
-        // produces a non-finite value leaves it on disk.
-        if self.checkpoint.is_some() && self.sim.comm().is_none() {
+        // produces a non-finite value leaves it on disk (over ranks, each
+        // rank its part, at the same steps).
+        if self.checkpoint.is_some() {
             let stale = self
                 .guard
                 .as_ref()
@@ -165,26 +174,26 @@ impl Runner {
             }
         }
         let report = self.sim.step();
-        // A non-finite state is never handed to the observers.
+        // A non-finite state is never handed to the observers (over ranks
+        // every rank learns of it, with the same message, from check_finite).
         if let Err(e) = self.sim.check_finite() {
-            if self.sim.comm().is_some() {
-                // Over ranks no copy of the last good state is kept (it would
-                // be a copy of every rank's): the last checkpoint stays.
-                self.failed = true;
-                return Err(std::io::Error::other(format!(
-                    "{e}; over ranks the last good state is the last checkpoint written"
-                )));
-            }
             if let (Some((path, _)), Some((state, parameters))) =
-                (&self.checkpoint, self.guard.take())
+                (self.checkpoint.clone(), self.guard.take())
             {
                 let step = state.step;
-                let saved = crate::io::checkpoint::save_state_anywhere(path, state, &parameters)?;
                 self.failed = true;
+                // Over ranks rank 0 writes every rank's part of it.
+                let saved = match self.sim.merged_over_ranks(state) {
+                    Some(state) => {
+                        crate::io::checkpoint::save_state_anywhere(&path, state, &parameters)?
+                            .display()
+                            .to_string()
+                    }
+                    None => format!("{} by rank 0", path.display()),
+                };
                 return Err(std::io::Error::other(format!(
-                    "{e}; the last good state (step {step}, {} step(s) before this one) is saved in {}",
+                    "{e}; the last good state (step {step}, {} step(s) before this one) is saved in {saved}",
                     report.step - step,
-                    saved.display()
                 )));
             }
             return Err(std::io::Error::other(e));
@@ -216,15 +225,19 @@ impl Runner {
             changes,
             &self.parameters,
         );
-        // Over ranks the census is collective: every rank takes it on the
-        // rows stats.csv writes (rank 0's observers then read it).
-        if self.sim.comm().is_some() && energies.is_some() {
-            frame.census();
+        // Over ranks only rank 0's observers read the frame; the other ranks
+        // compute with it what they ask (the census, clouds, the particles),
+        // until it says they are done — after a failing observer too.
+        if self.sim.comm().is_some_and(|c| c.rank() != 0) {
+            frame.serve();
+            return Ok(());
         }
-        for o in &mut self.observers {
-            o.on_frame(&frame).map_err(|e| named(o.as_ref(), e))?;
-        }
-        Ok(())
+        let seen = self
+            .observers
+            .iter_mut()
+            .try_for_each(|o| o.on_frame(&frame).map_err(|e| named(o.as_ref(), e)));
+        frame.done();
+        seen
     }
 
     /// True once simulated time `t_end` [internal] is reached.

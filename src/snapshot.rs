@@ -17,6 +17,9 @@ pub struct Cloud {
     pub names: Vec<&'static str>,
     /// Values, point after point.
     pub values: Vec<f32>,
+    /// The id hash of each point ([`id_hash`]: what decimation keeps the
+    /// smallest of), for merging the clouds of several ranks.
+    pub keys: Vec<u64>,
 }
 
 impl Cloud {
@@ -143,6 +146,7 @@ fn cloud_with(
     let candidates: Vec<usize> = p.indices_of(species).collect();
     let idx = decimate(p, candidates, max);
     let mut values = Vec::with_capacity(idx.len() * (4 + extra.len()));
+    let keys = idx.iter().map(|&i| id_hash(p.id[i])).collect();
     for i in idx {
         let x = p.pos[i];
         values.extend_from_slice(&[
@@ -155,7 +159,39 @@ fn cloud_with(
     }
     let mut names = vec!["x", "y", "z", "mass_msun"];
     names.extend_from_slice(extra);
-    Cloud { names, values }
+    Cloud {
+        names,
+        values,
+        keys,
+    }
+}
+
+/// Rank 0's cloud from every rank's (`parts`: each rank's values and keys,
+/// in rank order; `names` their fields): the `max` points of smallest id
+/// hash among them, in rank order — exactly the points one process keeps,
+/// since each rank kept its own smallest and the hashes are distinct (a
+/// bijection of the distinct ids).
+fn merged(names: &[&'static str], parts: &[(Vec<f32>, Vec<u64>)], max: usize) -> Cloud {
+    let width = names.len().max(1);
+    let mut all: Vec<(u64, usize, usize)> = parts
+        .iter()
+        .enumerate()
+        .flat_map(|(r, (_, k))| k.iter().enumerate().map(move |(j, &h)| (h, r, j)))
+        .collect();
+    if all.len() > max {
+        all.select_nth_unstable(max);
+        all.truncate(max);
+    }
+    all.sort_unstable_by_key(|&(_, r, j)| (r, j));
+    let mut values = Vec::with_capacity(all.len() * width);
+    for &(_, r, j) in &all {
+        values.extend_from_slice(&parts[r].0[j * width..(j + 1) * width]);
+    }
+    Cloud {
+        names: names.to_vec(),
+        values,
+        keys: all.iter().map(|&(h, _, _)| h).collect(),
+    }
 }
 
 fn cloud(p: &Particles, species: &[Species], max: usize) -> Cloud {
@@ -204,7 +240,9 @@ impl Snapshot {
     /// What is published after step `report` of `sim`: the global statistics
     /// (`census`; energies NaN where `energies` is `None`), the run-time `parameters`, and
     /// clouds of at most `max_points` points each (none at all for 0: a
-    /// stats-only snapshot).
+    /// stats-only snapshot). Over ranks it is collective: each rank
+    /// decimates its particles, rank 0 merges them into the clouds one
+    /// process would publish (the other ranks get theirs only).
     pub fn new(
         sim: &Simulation,
         report: &StepReport,
@@ -221,7 +259,7 @@ impl Snapshot {
         let stats = GalaxyStats {
             t_myr: internal_to_myr(report.time),
             step: report.step,
-            n_particles: p.len() as u64,
+            n_particles: c.n_particles,
             n_active: report.n_active as u64,
             dt_min_myr: internal_to_myr(report.dt_min),
             gas_mass_msun: c.gas_mass_msun,
@@ -240,7 +278,7 @@ impl Snapshot {
         };
         let clouds = max_points > 0;
         let built = |make: &dyn Fn() -> Cloud| if clouds { make() } else { Cloud::default() };
-        Snapshot {
+        let mut s = Snapshot {
             step: report.step,
             t_myr: stats.t_myr,
             stats,
@@ -254,7 +292,26 @@ impl Snapshot {
             }),
             stars: built(&|| star_cloud(p, sim.time(), max_points)),
             dark_matter: built(&|| cloud(p, &[Species::DarkMatter], max_points)),
+        };
+        if let (Some(comm), true) = (sim.comm(), clouds) {
+            let mine: Vec<(&[f32], &[u64])> = [&s.gas, &s.stars, &s.dark_matter]
+                .iter()
+                .map(|c| (&c.values[..], &c.keys[..]))
+                .collect();
+            if let Some(got) = comm.gather_root(&crate::core::domain::encode(&mine)) {
+                let mut got: Vec<Vec<(Vec<f32>, Vec<u64>)>> =
+                    got.iter().map(|b| crate::core::domain::decode(b)).collect();
+                for (k, c) in [&mut s.gas, &mut s.stars, &mut s.dark_matter]
+                    .into_iter()
+                    .enumerate()
+                {
+                    let parts: Vec<(Vec<f32>, Vec<u64>)> =
+                        got.iter_mut().map(|r| std::mem::take(&mut r[k])).collect();
+                    *c = merged(&c.names, &parts, max_points);
+                }
+            }
         }
+        s
     }
 }
 

@@ -1,10 +1,13 @@
-//! `mpirun -np K baryon run SCENE.toml`: one run over K processes (issue 16,
-//! stages 1–3: gravity, SPH, cooling, H2, star formation and feedback).
-//! Every rank reads the scene; rank 0 makes the initial conditions and the
-//! decomposition gives each rank its segment of the Morton curve; they step
-//! together; rank 0 writes the run's folder (config.toml, stats.csv,
-//! ranks.csv) and the progress. What cannot run over ranks is refused
-//! before anything runs.
+//! `mpirun -np K baryon run SCENE.toml`: one run over K processes (gravity,
+//! SPH, cooling, H2, star formation and feedback). Every rank reads the
+//! scene; rank 0 makes the initial conditions and the decomposition gives
+//! each rank its segment of the Morton curve; they step together; rank 0
+//! runs every output as one process does — the live node (its parameter
+//! changes broadcast to every rank before the same step), the MCAP and
+//! Rerun recordings, the run's folder (config.toml, stats.csv, the tables,
+//! the snapshots, ranks.csv, the checkpoint) — with the other ranks
+//! computing with it what those read (census, clouds, particles; see
+//! `observe::Frame::serve`). Branching is refused before anything runs.
 
 use anyhow::Context;
 use baryon::config::Config;
@@ -13,39 +16,33 @@ use baryon::core::units::{internal_to_myr, myr_to_internal};
 use baryon::runner::Runner;
 use std::sync::Arc;
 
-/// The settings a multi-process run turns off (each named to the user):
-/// they come with the later stages of issue 16.
-const OFF_OVER_RANKS: [(&str, &str); 4] = [
-    ("live.enabled=false", "the live node"),
-    ("output.mcap=false", "the MCAP recording"),
-    ("output.rerun=false", "the Rerun recording"),
-    ("output.galaxy_tables=false", "the galaxy tables"),
-];
+/// Why a multi-process run does not branch, as the messages say it: a
+/// fork is a copy of the whole state beside the run, which over ranks
+/// would be a copy of every rank's, stepped in turn.
+const NO_BRANCHING: &str =
+    "does not branch (a fork copies the whole state; run branched scenes on one process)";
 
-/// What a multi-process `baryon run` was given that it cannot do yet, as
-/// the message that refuses it (`None`: it can run).
-pub fn refused(branching: bool, viewer: bool, dds: bool) -> Option<&'static str> {
-    if branching {
-        Some("branching (--branch-at-myr, --variant, [branch])")
-    } else if viewer {
-        Some("--rerun-connect / --rerun-serve (no Rerun recording yet)")
-    } else if dds {
-        Some("--dds (no live node yet)")
-    } else {
-        None
-    }
+/// The options a run over `k` processes refuses before anything runs
+/// (`None`: it can run).
+pub fn refused(branching: bool, k: usize) -> Option<String> {
+    branching.then(|| {
+        format!(
+            "a run over {k} processes {NO_BRANCHING}: --branch-at-myr and --variant are refused"
+        )
+    })
 }
 
-/// Runs `config` (with `set`) over the ranks of `comm`, writing to `out`;
-/// or, with `resume`, the run of that folder from its checkpoint (written
-/// on any number of processes).
+/// Runs `config` (with `set`) over the ranks of `comm`, writing to `out`
+/// (the Rerun recording also to `viewer`); or, with `resume`, the run of
+/// that folder from its checkpoint (written on any number of processes).
 pub fn run(
     comm: Arc<dyn Comm>,
     config: Option<std::path::PathBuf>,
     resume: Option<std::path::PathBuf>,
-    mut set: Vec<String>,
+    set: Vec<String>,
     out: Option<std::path::PathBuf>,
     quiet: bool,
+    viewer: baryon::adapters::Viewer,
 ) -> anyhow::Result<()> {
     let (rank, k) = (comm.rank(), comm.size());
     let lead = rank == 0;
@@ -55,11 +52,10 @@ pub fn run(
         (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
     };
     let config = config.as_path();
-    set.extend(OFF_OVER_RANKS.iter().map(|(s, _)| s.to_string()));
     let cfg = Config::load(config, &set)?;
     anyhow::ensure!(
         cfg.branch.variants.is_empty(),
-        "{}: the scene branches ([branch]); a run over {k} processes does not branch yet",
+        "{}: the scene branches ([branch]); a run over {k} processes {NO_BRANCHING}",
         config.display()
     );
     let physics = baryon::setup::physics(&cfg);
@@ -71,11 +67,9 @@ pub fn run(
     }
     let dir = out.unwrap_or_else(|| resume.clone().unwrap_or_else(|| cfg.output_dir()));
     if lead {
-        let off: Vec<&str> = OFF_OVER_RANKS.iter().map(|(_, what)| *what).collect();
         eprintln!(
-            "baryon over {k} processes, each a segment of the Morton curve; rank 0 writes {}/config.toml, stats.csv, ranks.csv, the checkpoint and the snapshots ({} are off over several processes for now)",
+            "baryon over {k} processes, each a segment of the Morton curve; rank 0 runs the live node and the recordings and writes {} (config.toml, stats.csv, ranks.csv, the tables, the snapshots, the checkpoint)",
             dir.display(),
-            off.join(", ")
         );
     }
     let mut runner = match &resume {
@@ -110,24 +104,22 @@ pub fn run(
         dir.join("checkpoint.bin"),
         (every > 0.0).then(|| std::time::Duration::from_secs_f64(every * 60.0)),
     ));
+    // What the recordings' size is estimated from: every rank's clouds.
+    let recorded = cfg.output.mcap || cfg.output.rerun;
+    let start = recorded.then(|| baryon::outputs::recorded_snapshot(&cfg, &runner));
+    // Rank 0 has every output a one-process run has (the live node first,
+    // so that a taken endpoint is refused before any file is written).
     let attached = if lead {
-        baryon::outputs::attach_folder(&cfg, &dir, &mut runner, resume.is_some(), true)
-            .with_context(|| format!("the run folder {}", dir.display()))
+        let opts = baryon::outputs::Options {
+            resume: resume.is_some(),
+            rerun_viewer: viewer,
+            ..baryon::outputs::Options::run()
+        };
+        attach(&cfg, &dir, &mut runner, &opts, start.as_ref()).map(Some)
     } else {
-        Ok(())
+        Ok(None)
     };
-    agree(&*comm, attached)?;
-    // The snapshots gather every rank's particles on rank 0 (which has its
-    // writer from the folder's outputs): the other ranks take part.
-    #[cfg(feature = "hdf5")]
-    if !lead && cfg.output.snapshot_every_myr > 0.0 {
-        let t0 = resume.as_ref().map(|_| runner.sim.time());
-        runner
-            .observers
-            .push(Box::new(baryon::io::hdf5::SnapshotWriter::new(
-                &dir, &cfg, t0,
-            )));
-    }
+    let mut shared = agree(&*comm, attached)?;
     if resume.is_none() {
         let started = runner.start().map_err(anyhow::Error::from);
         agree(&*comm, started)?;
@@ -140,7 +132,9 @@ pub fn run(
     let started = std::time::Instant::now();
     let before = (comm.traffic(), runner.sim.gravity.exchange);
     let mut last = std::time::Instant::now();
+    let requests = shared.as_mut().and_then(|s| s.branch_requests());
     let result = runner.run_until(t_end, &stop, |r| {
+        refuse_branches(requests.as_ref(), k, r);
         if lead && !quiet && last.elapsed().as_secs_f64() >= 10.0 {
             eprintln!(
                 "progress: t = {:.3} / {} Myr, step {}, {} active",
@@ -197,6 +191,56 @@ pub fn run(
         );
     }
     Ok(())
+}
+
+/// Rank 0's outputs of the run of `cfg` in `dir`, as one process has them
+/// ([`baryon::outputs::attach_run`], with the recordings' estimate measured on
+/// `start`, every rank's clouds); the notes said to the user.
+fn attach(
+    cfg: &Config,
+    dir: &std::path::Path,
+    runner: &mut Runner,
+    opts: &baryon::outputs::Options,
+    start: Option<&baryon::snapshot::Snapshot>,
+) -> anyhow::Result<baryon::outputs::Shared> {
+    let (shared, mut notes) = baryon::outputs::attach_shared(cfg, dir, runner, opts)?;
+    baryon::outputs::attach_folder(cfg, dir, runner, opts.resume, true)
+        .with_context(|| format!("the run folder {}", dir.display()))?;
+    if let Some(s) = start {
+        let free = baryon::outputs::free_bytes(dir);
+        notes.push(baryon::outputs::recording_estimate(cfg, s, free));
+    }
+    for n in notes {
+        eprintln!("{n}");
+    }
+    Ok(shared)
+}
+
+/// Answers the live service's branch calls (on rank 0) with every variant
+/// refused: a run over `k` processes does not branch.
+fn refuse_branches(
+    requests: Option<&baryon::outputs::BranchRequests>,
+    k: usize,
+    r: &baryon::core::sim::StepReport,
+) {
+    #[cfg(feature = "ros2")]
+    if let Some(rx) = requests {
+        while let Ok((request, answer)) = rx.try_recv() {
+            let why = format!("a run over {k} processes {NO_BRANCHING}");
+            let _ = answer.send(baryon::interfaces::messages::BranchResponse {
+                accepted: Vec::new(),
+                refused: request
+                    .variants
+                    .iter()
+                    .map(|v| format!("{v}: {why}"))
+                    .collect(),
+                step: r.step,
+                time_myr: internal_to_myr(r.time),
+            });
+        }
+    }
+    #[cfg(not(feature = "ros2"))]
+    let _ = (requests, k, r);
 }
 
 /// `ranks.csv` of a run over ranks: per rank its particles at the end, the

@@ -148,29 +148,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         variants,
         ros_args,
     } = args;
-    // Under mpirun (feature `mpi`): MPI starts here and ends when run()
-    // returns; one process runs as without it.
-    #[cfg(feature = "mpi")]
-    let _mpi = if baryon::ranks::under_mpirun() {
-        use baryon::core::domain::Comm;
-        let comm = baryon::ranks::MpiComm::init().context("starting MPI under mpirun")?;
-        if comm.size() > 1 {
-            let branching = branch_at_myr.is_some() || !variants.is_empty();
-            let viewer = rerun_connect.is_some() || rerun_serve.is_some();
-            if let Some(what) = crate::ranks::refused(branching, viewer, dds) {
-                anyhow::bail!(
-                    "a run over {} processes does not take {what} yet",
-                    comm.size()
-                );
-            }
-            set.extend(ros_remaps(&ros_args)?);
-            let comm = std::sync::Arc::new(comm);
-            return crate::ranks::run(comm, path, resume, set, out, quiet);
-        }
-        Some(comm)
-    } else {
-        None
-    };
     let rerun_viewer = match (rerun_connect, rerun_serve) {
         (Some(url), _) => baryon::adapters::Viewer::Connect(url),
         (None, Some(addr)) => baryon::adapters::Viewer::Serve(addr),
@@ -186,6 +163,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .with_context(|| format!("--zenoh-config {}", f.display()))?;
         set.push(format!("live.zenoh_config={:?}", f.display().to_string()));
     }
+    // Under mpirun (feature `mpi`): MPI starts here and ends when run()
+    // returns; one process runs as without it.
+    #[cfg(feature = "mpi")]
+    let _mpi = if baryon::ranks::under_mpirun() {
+        use baryon::core::domain::Comm;
+        let comm = baryon::ranks::MpiComm::init().context("starting MPI under mpirun")?;
+        if comm.size() > 1 {
+            let branching = branch_at_myr.is_some() || !variants.is_empty();
+            if let Some(why) = crate::ranks::refused(branching, comm.size()) {
+                anyhow::bail!(why);
+            }
+            let comm = std::sync::Arc::new(comm);
+            return crate::ranks::run(comm, path, resume, set, out, quiet, rerun_viewer);
+        }
+        Some(comm)
+    } else {
+        None
+    };
     if let Some(d) = &resume {
         // Say what is missing before reading anything, and how to start again.
         let cp = d.join("checkpoint.bin");

@@ -601,10 +601,17 @@ impl Simulation {
     /// split kept, so that the same K resumes exactly), `None` on the
     /// others; on one process its state.
     pub fn state_over_ranks(&self) -> Option<SimState> {
+        self.merged_over_ranks(self.state())
+    }
+
+    /// Over ranks (collective): every rank's `state` (each its part, of
+    /// the same step) merged on rank 0, `None` on the others; on one
+    /// process `state` itself.
+    pub fn merged_over_ranks(&self, state: SimState) -> Option<SimState> {
         let Some(c) = self.comm() else {
-            return Some(self.state());
+            return Some(state);
         };
-        let got = c.gather_root(&domain::encode(&self.state()))?;
+        let got = c.gather_root(&domain::encode(&state))?;
         Some(SimState::merged(
             got.iter().map(|b| domain::decode(b)).collect(),
         ))
@@ -1229,6 +1236,7 @@ impl Simulation {
             self.cold_gas_fraction() * gas,
             self.star_totals.stars_formed as f64,
             self.star_totals.feedback_energy,
+            p.len() as f64,
         ]);
         let per_gas = |x: f64| if s[0] > 0.0 { x / s[0] } else { 0.0 };
         crate::core::diagnostics::Census {
@@ -1240,6 +1248,7 @@ impl Simulation {
             cold_fraction: per_gas(s[5]),
             stars_formed: s[6] as u64,
             feedback_energy: s[7],
+            n_particles: s[8] as u64,
         }
     }
 

@@ -979,21 +979,13 @@ impl crate::observe::Observer for SnapshotWriter {
         let path = self
             .dir
             .join(format!("snapshot_{:04}.hdf5", self.cadence.index(t)));
-        let Some(c) = f.sim.comm() else {
-            return write_simulation(&path, f.sim, &self.cfg).map_err(std::io::Error::other);
-        };
-        // Over ranks (every rank has a writer on the same cadence): every
-        // rank's particles to rank 0, which writes the one file.
-        use crate::core::domain::{decode, encode};
-        let Some(parts) = c.gather_root(&encode(&f.sim.particles)) else {
-            return Ok(());
-        };
-        let parts: Vec<Particles> = parts.iter().map(|b| decode(b)).collect();
+        // Over ranks every rank's particles, gathered on rank 0 (the only
+        // rank whose observers run), in the one-process layout.
         let header = Header {
             time: t,
             step: f.sim.step,
             cfg: &self.cfg,
         };
-        write(&path, &Particles::concat(&parts), &header).map_err(std::io::Error::other)
+        write(&path, f.particles(), &header).map_err(std::io::Error::other)
     }
 }

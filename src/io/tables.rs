@@ -132,7 +132,7 @@ impl GalaxyTables {
     }
 
     fn write_snapshot(&mut self, f: &Frame, c: DVec3, t_myr: f64) -> std::io::Result<()> {
-        let p = &f.sim.particles;
+        let p = f.particles();
         let gamma = f.sim.gamma();
         let edges = profile_edges();
         let g = p.range(Species::Gas);
@@ -290,10 +290,11 @@ impl Observer for GalaxyTables {
         if !fourier && !snap {
             return Ok(());
         }
-        let c = centre(&f.sim.particles);
+        // Over ranks every rank's particles, gathered on rank 0.
+        let c = centre(f.particles());
         let t_myr = internal_to_myr(t);
         if fourier {
-            self.write_fourier(&f.sim.particles, c, t_myr)?;
+            self.write_fourier(f.particles(), c, t_myr)?;
         }
         if snap {
             self.write_snapshot(f, c, t_myr)?;

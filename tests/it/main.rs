@@ -28,6 +28,7 @@ mod kmt_fraction_vanishes_above_s_2_and_rises_with_column;
 mod level_populations_reach_boltzmann_at_high_density;
 mod mpi_runs_match_one_process;
 mod non_finite_state_stops_the_run;
+mod observers_over_ranks_see_the_whole_run;
 mod output_faults_are_reported;
 mod plummer_over_ranks;
 mod plummer_sphere_stays_in_equilibrium;

@@ -8,6 +8,8 @@ use glam::DVec3;
 /// stats message, the Rerun plots): computed in one place, [`crate::core::sim::Simulation::census`].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Census {
+    /// Particles of every species on every rank.
+    pub n_particles: u64,
     /// Gas mass [M☉].
     pub gas_mass_msun: f64,
     /// Stellar mass: disc, bulge and new stars [M☉].

@@ -110,6 +110,12 @@ pub fn exchange<T: Serialize + DeserializeOwned>(c: &dyn Comm, out: &[T]) -> Vec
     c.all_to_all(&bytes).iter().map(|b| decode(b)).collect()
 }
 
+/// Rank 0's `v` on every rank (the others' `v` is not read).
+pub fn broadcast<T: Serialize + DeserializeOwned>(c: &dyn Comm, v: &T) -> T {
+    let parts = (c.rank() == 0).then(|| vec![encode(v); c.size()]);
+    decode(&c.scatter_root(parts))
+}
+
 /// Element-wise sums over ranks, added in rank order (the same bits on every rank).
 pub fn sum_all(c: &dyn Comm, mine: &[f64]) -> Vec<f64> {
     let all: Vec<Vec<f64>> = gather_all(c, &mine.to_vec());
