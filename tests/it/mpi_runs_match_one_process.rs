@@ -440,3 +440,136 @@ fn snapshots_over_ranks_hold_every_particle() {
     std::fs::remove_dir_all(&one).ok();
     std::fs::remove_dir_all(&two).ok();
 }
+
+/// Every output of a run over 2 ranks is the one-process run's: the galaxy
+/// (3 × 3000, every module) to 2 Myr with the MCAP and Rerun recordings, the
+/// diagnostics tables (rank 0 writes them all; the other rank computes the
+/// census, clouds and particles they read; the snapshots have their own
+/// test below).
+/// Reference: the same run on one process. At t = 0 the state is the same,
+/// so the tables' rows agree to the sums' order (bound 1e-9 relative; the
+/// velocity dispersion, after the first half kick, 1e-3), the
+/// first recorded clouds are the same points (positions and masses exact,
+/// the other fields within 1e-6), the stats message counts every rank's
+/// 9000 particles; both recordings hold the same channels and as many
+/// cloud messages (one per recorded Myr), and run.rrd is as large within
+/// 25% (the same entities and series).
+#[test]
+#[cfg(feature = "mcap")]
+fn outputs_over_ranks_are_the_one_process_outputs() {
+    use baryon::interfaces::messages::{GalaxyStats, PointCloud2, RosMessage};
+    let _turn = crate::common::children();
+    let sets = [
+        "ic.n_per_type=3000",
+        "ic.relax_myr=0",
+        "gravity.softening_kpc=0.5",
+        "time.end_myr=2",
+        "live.enabled=false",
+        "output.mcap=true",
+        "output.rerun=true",
+        "output.galaxy_tables=true",
+    ];
+    let dirs: Vec<PathBuf> = [0, 2]
+        .iter()
+        .map(|&k| {
+            let out = scratch(&format!("outputs{k}"));
+            baryon_run(k, &["config/sb_galaxy.toml"], &sets, &out);
+            out
+        })
+        .collect();
+    // The tables: every file, its rows at t = 0.
+    let tables = std::fs::read_dir(dirs[0].join("diagnostics")).expect("diagnostics/");
+    let mut compared = 0;
+    for f in tables {
+        let name = f.unwrap().file_name();
+        let read = |d: &PathBuf| std::fs::read_to_string(d.join("diagnostics").join(&name));
+        let (one, two) = (
+            read(&dirs[0]).unwrap(),
+            read(&dirs[1]).expect("the same table"),
+        );
+        let at_start = |t: &str| -> Vec<Vec<String>> {
+            t.lines()
+                .skip(1)
+                .filter(|l| l.split(',').next().and_then(|v| v.parse::<f64>().ok()) == Some(0.0))
+                .map(|l| l.split(',').map(String::from).collect())
+                .collect()
+        };
+        let (a, b) = (at_start(&one), at_start(&two));
+        assert_eq!(a.len(), b.len(), "{name:?}: rows at t = 0");
+        for (ra, rb) in a.iter().zip(&b) {
+            for (c, (x, y)) in ra.iter().zip(rb).enumerate() {
+                // The vertical velocity dispersion reads velocities, which
+                // carry the first half kick: its tree forces differ with K
+                // by the truncation error (~1e-3, `tree::remote`); measured
+                // 1.4e-4.
+                let bound = if name == "vertical.csv" && c == 6 {
+                    1e-3
+                } else {
+                    1e-9
+                };
+                match (x.parse::<f64>(), y.parse::<f64>()) {
+                    (Ok(x), Ok(y)) => assert!(
+                        (x - y).abs() <= bound * x.abs().max(1e-300) || (x.is_nan() && y.is_nan()),
+                        "{name:?}: {ra:?} vs {rb:?}"
+                    ),
+                    _ => assert_eq!(x, y, "{name:?}"),
+                }
+            }
+            compared += 1;
+        }
+    }
+    assert!(compared > 100, "{compared} table rows at t = 0");
+    // The recordings.
+    let messages = |d: &PathBuf| -> Vec<(String, Vec<u8>)> {
+        let bytes = std::fs::read(d.join("run.mcap")).expect("run.mcap");
+        mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| {
+                let m = m.unwrap();
+                (m.channel.topic.clone(), m.data.into_owned())
+            })
+            .collect()
+    };
+    let (one, two) = (messages(&dirs[0]), messages(&dirs[1]));
+    let count = |ms: &[(String, Vec<u8>)], topic: &str| ms.iter().filter(|m| m.0 == topic).count();
+    for topic in ["/baryon/gas", "/baryon/stars", "/baryon/dark_matter"] {
+        assert_eq!(count(&one, topic), count(&two, topic), "{topic} messages");
+        assert!(count(&one, topic) >= 2, "{topic}: clouds at 0 and 1 Myr");
+        let first = |ms: &[(String, Vec<u8>)]| {
+            let m = ms.iter().find(|m| m.0 == topic).expect("a cloud");
+            PointCloud2::from_cdr(&m.1).expect("a PointCloud2")
+        };
+        let (c1, c2) = (first(&one), first(&two));
+        let names: Vec<String> = c1.fields.iter().map(|f| f.name.clone()).collect();
+        let rows = |c: &PointCloud2| -> Vec<Vec<f32>> {
+            let cols: Vec<Vec<f32>> = names.iter().map(|n| c.field_f32(n).unwrap()).collect();
+            let mut r: Vec<Vec<f32>> = (0..cols[0].len())
+                .map(|i| cols.iter().map(|c| c[i]).collect())
+                .collect();
+            r.sort_by(|a, b| a.partial_cmp(b).unwrap());
+            r
+        };
+        let (r1, r2) = (rows(&c1), rows(&c2));
+        assert!(!r1.is_empty());
+        assert_eq!(r1.len(), r2.len(), "{topic}: points");
+        for (a, b) in r1.iter().zip(&r2) {
+            assert_eq!(a[..4], b[..4], "{topic}: the same particles");
+            for (x, y) in a[4..].iter().zip(&b[4..]) {
+                assert!(
+                    (x - y).abs() <= 1e-6 * x.abs() || (x.is_nan() && y.is_nan()),
+                    "{topic}: {a:?} vs {b:?}"
+                );
+            }
+        }
+    }
+    let stats = two.iter().find(|m| m.0 == "/baryon/stats").expect("stats");
+    let stats = GalaxyStats::from_cdr(&stats.1).expect("GalaxyStats");
+    assert_eq!(stats.n_particles, 9000, "every rank's particles");
+    let size = |d: &PathBuf| std::fs::metadata(d.join("run.rrd")).expect("run.rrd").len() as f64;
+    let ratio = size(&dirs[1]) / size(&dirs[0]);
+    eprintln!("run.rrd over 2 ranks / one process: {ratio:.3}");
+    assert!((0.8..1.25).contains(&ratio), "run.rrd size ratio {ratio}");
+    for d in dirs {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
