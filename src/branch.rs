@@ -283,6 +283,44 @@ impl Variant {
     }
 }
 
+/// The configuration of the variant `name` of `scene`'s fork at the start
+/// (`[branch]` with `at_myr` 0), to run alone as a run of its own (`base`:
+/// the scene unforked): a variant forked at the start is that run, so the
+/// seed's grid can go as separate jobs (one `mpirun` each, a job array) and
+/// its folders sit where the branched run puts them, `OUT/<name>/`.
+pub fn alone(scene: &Config, name: &str) -> Result<Config, String> {
+    let b = &scene.branch;
+    if b.variants.is_empty() {
+        return Err("the scene has no [branch] variants".into());
+    }
+    if b.at_myr.is_none_or(|t| t > 0.0) {
+        return Err(format!(
+            "its variants fork from the running scene at {} Myr, not at the start: only a fork at the start (branch.at_myr = 0) makes each variant a run of its own",
+            b.at_myr.unwrap_or(f64::NAN)
+        ));
+    }
+    if name == BASE {
+        return Ok(unbranched(scene));
+    }
+    let variants: Vec<Variant> = b
+        .variants
+        .iter()
+        .filter_map(|t| Variant::parse(t).ok())
+        .collect();
+    match variants.iter().find(|v| v.name == name) {
+        Some(v) => v.config(scene),
+        None => {
+            let names: Vec<&str> = std::iter::once(BASE)
+                .chain(variants.iter().map(|v| v.name.as_str()))
+                .collect();
+            Err(format!(
+                "no variant {name} in [branch] (it has {})",
+                names.join(", ")
+            ))
+        }
+    }
+}
+
 /// `cfg` without its fork (`[branch]` keeps only its comparison interval):
 /// the configuration in a variant's folder, which is not forked again when
 /// the folder is resumed.

@@ -22,6 +22,28 @@ use std::sync::Arc;
 const NO_BRANCHING: &str =
     "does not branch (a fork copies the whole state; run branched scenes on one process)";
 
+/// How to run a scene that forks at the start over ranks: each variant
+/// alone (empty when it forks later).
+fn alone_hint(cfg: &Config) -> String {
+    match baryon::branch::alone(cfg, baryon::branch::BASE) {
+        Ok(_) => {
+            let names: Vec<String> = std::iter::once(baryon::branch::BASE.to_string())
+                .chain(
+                    cfg.branch
+                        .variants
+                        .iter()
+                        .filter_map(|t| baryon::branch::Variant::parse(t).ok().map(|v| v.name)),
+                )
+                .collect();
+            format!(
+                "; it forks at the start, so each variant is a run of its own: run them one job each with --only NAME ({})",
+                names.join(", ")
+            )
+        }
+        Err(_) => String::new(),
+    }
+}
+
 /// The options a run over `k` processes refuses before anything runs
 /// (`None`: it can run).
 pub fn refused(branching: bool, k: usize) -> Option<String> {
@@ -32,18 +54,37 @@ pub fn refused(branching: bool, k: usize) -> Option<String> {
     })
 }
 
-/// Runs `config` (with `set`) over the ranks of `comm`, writing to `out`
-/// (the Rerun recording also to `viewer`); or, with `resume`, the run of
-/// that folder from its checkpoint (written on any number of processes).
+/// What a run over ranks runs, as `baryon run` was given it.
+pub struct Scene {
+    /// The scene file (`None` with `resume`).
+    pub config: Option<std::path::PathBuf>,
+    /// The run folder to continue from its checkpoint.
+    pub resume: Option<std::path::PathBuf>,
+    /// `--set` overrides.
+    pub set: Vec<String>,
+    /// The output folder.
+    pub out: Option<std::path::PathBuf>,
+    /// `--only`: the variant of the scene's fork at the start to run alone.
+    pub only: Option<String>,
+}
+
+/// Runs the `scene` over the ranks of `comm` (the Rerun recording also to
+/// `viewer`): its file with its overrides into its folder, or, with
+/// `resume`, the run of that folder from its checkpoint (written on any
+/// number of processes).
 pub fn run(
     comm: Arc<dyn Comm>,
-    config: Option<std::path::PathBuf>,
-    resume: Option<std::path::PathBuf>,
-    set: Vec<String>,
-    out: Option<std::path::PathBuf>,
+    scene: Scene,
     quiet: bool,
     viewer: baryon::adapters::Viewer,
 ) -> anyhow::Result<()> {
+    let Scene {
+        config,
+        resume,
+        set,
+        out,
+        only,
+    } = scene;
     let (rank, k) = (comm.rank(), comm.size());
     let lead = rank == 0;
     let config = match (&config, &resume) {
@@ -52,11 +93,21 @@ pub fn run(
         (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
     };
     let config = config.as_path();
-    let cfg = Config::load(config, &set)?;
+    let mut cfg = Config::load(config, &set)?;
+    let out = match &only {
+        Some(name) => {
+            let dir = out.unwrap_or_else(|| cfg.output_dir()).join(name);
+            cfg = baryon::branch::alone(&cfg, name)
+                .map_err(|e| anyhow::anyhow!("--only {name}: {}: {e}", config.display()))?;
+            Some(dir)
+        }
+        None => out,
+    };
     anyhow::ensure!(
         cfg.branch.variants.is_empty(),
-        "{}: the scene branches ([branch]); a run over {k} processes {NO_BRANCHING}",
-        config.display()
+        "{}: the scene branches ([branch]); a run over {k} processes {NO_BRANCHING}{}",
+        config.display(),
+        alone_hint(&cfg)
     );
     let physics = baryon::setup::physics(&cfg);
     if let Some(what) = physics.not_distributed() {

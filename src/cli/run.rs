@@ -57,6 +57,12 @@ pub struct Args {
     /// run with one variant's overrides.
     #[arg(long = "variant", value_name = "SPEC")]
     variants: Vec<String>,
+    /// Run one variant of the scene's fork at the start (`[branch]` with
+    /// at_myr = 0, e.g. the seed's grid) alone, as its own run in
+    /// OUT/NAME/ (`base`: the scene unforked) — the grid as separate jobs,
+    /// one `mpirun` each.
+    #[arg(long, value_name = "NAME", requires = "config", conflicts_with_all = ["branch_at_myr", "variants"])]
+    only: Option<String>,
     /// ROS 2 arguments, last on the line as for any ROS node (`ros2 launch`
     /// passes them): `--ros-args -r __ns:=/NS -r __node:=NAME`.
     #[arg(long = "ros-args", num_args = 0.., allow_hyphen_values = true, value_name = "ARG")]
@@ -146,6 +152,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rerun_serve,
         branch_at_myr,
         variants,
+        only,
         ros_args,
     } = args;
     let rerun_viewer = match (rerun_connect, rerun_serve) {
@@ -175,7 +182,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 anyhow::bail!(why);
             }
             let comm = std::sync::Arc::new(comm);
-            return crate::ranks::run(comm, path, resume, set, out, quiet, rerun_viewer);
+            let scene = crate::ranks::Scene {
+                config: path,
+                resume,
+                set,
+                out,
+                only,
+            };
+            return crate::ranks::run(comm, scene, quiet, rerun_viewer);
         }
         Some(comm)
     } else {
@@ -230,6 +244,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
     };
     let mut cfg = Config::load(&config_path, &set)?;
+    let out = match &only {
+        Some(name) => {
+            let dir = out.unwrap_or_else(|| cfg.output_dir()).join(name);
+            cfg = baryon::branch::alone(&cfg, name)
+                .map_err(|e| anyhow::anyhow!("--only {name}: {}: {e}", config_path.display()))?;
+            Some(dir)
+        }
+        None => out,
+    };
     // The command line's fork, or else the scene's [branch].
     let (branch_at_myr, variants) = if branch_at_myr.is_none() && variants.is_empty() {
         (cfg.branch.at_myr, cfg.branch.variants.clone())

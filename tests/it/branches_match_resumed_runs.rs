@@ -334,7 +334,8 @@ fn failing_variant_stops_alone() {
 /// A fork at the start (the seed's grid) makes each variant a fresh run of
 /// its own configuration: equal, to the bit and row for row, to `baryon run`
 /// of the scene with the variant's values set (here H2 off from the first
-/// step, which a fork of a started state could not give).
+/// step, which a fork of a started state could not give); and so is a
+/// variant of a scene's fork at the start run alone (`--only NAME`).
 #[test]
 fn fork_at_start_equals_fresh_runs() {
     let _turn = crate::common::children();
@@ -361,6 +362,36 @@ fn fork_at_start_equals_fresh_runs() {
         ],
     );
     fresh(&plain, "3", &[]);
+    // The same variant of a scene's fork at the start, run alone (`--only`,
+    // as one job of the grid): that run too, in its folder OUT/<name>/.
+    let alone = base.join("alone");
+    let d = alone.to_str().unwrap();
+    baryon(&[
+        "run",
+        "config/sb_galaxy_grid.toml",
+        "--out",
+        d,
+        "--only",
+        "a0p4_no_h2",
+        "--set",
+        "time.end_myr=3",
+    ]);
+    let f04 = base.join("fresh04");
+    fresh(
+        &f04,
+        "3",
+        &[
+            "--set",
+            "feedback.efficiency=0.4",
+            "--set",
+            r#"scene.modules=["gravity", "hydro", "star_formation", "feedback", "cooling"]"#,
+        ],
+    );
+    assert!(
+        state(&alone.join("a0p4_no_h2")) == state(&f04),
+        "--only a0p4_no_h2 differs from its fresh run"
+    );
+    assert_eq!(rows(&alone.join("a0p4_no_h2")), rows(&f04));
     assert!(
         state(&a.join("x")) == state(&f),
         "variant x differs from its fresh run"

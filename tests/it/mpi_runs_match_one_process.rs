@@ -40,7 +40,7 @@ fn scratch(tag: &str) -> PathBuf {
 
 /// `baryon --threads 1 run ARGS --quiet --out OUT --set SETS...` over `k`
 /// ranks (0: without mpirun; with `--resume` the run's own folder): its
-/// stats.csv.
+/// stats.csv (in OUT/NAME with `--only NAME`).
 fn baryon_run(k: usize, args: &[&str], sets: &[&str], out: &std::path::Path) -> String {
     let mut cmd = if k == 0 {
         Command::new(env!("CARGO_BIN_EXE_baryon"))
@@ -67,7 +67,12 @@ fn baryon_run(k: usize, args: &[&str], sets: &[&str], out: &std::path::Path) -> 
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     );
-    std::fs::read_to_string(out.join("stats.csv")).expect("stats.csv on rank 0")
+    // `--only NAME` runs in OUT/NAME.
+    let folder = match args.iter().position(|a| *a == "--only") {
+        Some(i) => out.join(args[i + 1]),
+        None => out.to_path_buf(),
+    };
+    std::fs::read_to_string(folder.join("stats.csv")).expect("stats.csv on rank 0")
 }
 
 /// stats.csv of the Plummer scene run over `k` ranks (0: without mpirun),
@@ -572,4 +577,74 @@ fn outputs_over_ranks_are_the_one_process_outputs() {
     for d in dirs {
         std::fs::remove_dir_all(d).ok();
     }
+}
+
+/// A scene that forks at the start (the seed's grid) is refused over ranks
+/// with the way to run it — each variant alone, one job each (`--only
+/// NAME`) — and a variant so run over 2 ranks is its one-process run within
+/// the round-off of K (the galaxy test above: e_tot within 1e-3), in
+/// OUT/<name>/ with its own configuration (H2 off, no fork).
+#[test]
+fn a_variant_of_the_grid_runs_alone_over_ranks() {
+    let _turn = crate::common::children();
+    let sets = [
+        "ic.n_per_type=2000",
+        "ic.relax_myr=0",
+        "gravity.softening_kpc=0.5",
+        "time.end_myr=3",
+        "live.enabled=false",
+        "output.mcap=false",
+        "output.rerun=false",
+    ];
+    let refused = mpirun(2)
+        .arg(env!("CARGO_BIN_EXE_baryon"))
+        .args([
+            "--threads",
+            "1",
+            "run",
+            "config/sb_galaxy_grid.toml",
+            "--quiet",
+        ])
+        .output()
+        .expect("mpirun");
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success());
+    assert!(
+        err.contains("does not branch") && err.contains("--only NAME (base, a0,"),
+        "{err}"
+    );
+    let last = |k: usize| -> (Vec<f64>, String) {
+        let out = scratch(&format!("only{k}"));
+        baryon_run(
+            k,
+            &["config/sb_galaxy_grid.toml", "--only", "a0_no_h2"],
+            &sets,
+            &out,
+        );
+        let dir = out.join("a0_no_h2");
+        let stats = std::fs::read_to_string(dir.join("stats.csv")).unwrap();
+        let cfg = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+        std::fs::remove_dir_all(&out).ok();
+        let row = stats.lines().last().unwrap().split(',').take(20);
+        (row.map(|v| v.parse().unwrap_or(f64::NAN)).collect(), cfg)
+    };
+    let (one, cfg) = last(0);
+    let (two, _) = last(2);
+    let cfg: baryon::config::Config = toml::from_str(&cfg).unwrap();
+    assert!(
+        cfg.branch.variants.is_empty(),
+        "no fork in the variant's folder"
+    );
+    assert!(
+        !cfg.scene.modules.iter().any(|m| m == "h2"),
+        "{:?}",
+        cfg.scene.modules
+    );
+    assert_eq!(cfg.feedback.efficiency, 0.0);
+    eprintln!(
+        "--only a0_no_h2: e_tot {:e} on one process, {:e} over 2",
+        one[8], two[8]
+    );
+    assert!(((two[8] - one[8]) / one[8]).abs() < 1e-3, "e_tot");
+    assert_eq!(one[12], 0.0, "no H2 without the module");
 }
