@@ -5,10 +5,15 @@
 //! `data/h2_glover_abel_2008.md` (Grackle's digits; the disputed 7th digits
 //! change log Λ by < 1e-6 dex).
 
-/// log10 of a polynomial in log10(T/1000 K).
-fn poly(a: &[f64], t: f64) -> f64 {
-    let x = (t / 1000.0).log10();
+/// A polynomial in x = log10(T/1000 K) (the fits give log10 Λ).
+fn poly(a: &[f64], x: f64) -> f64 {
     a.iter().rev().fold(0.0, |acc, &c| acc * x + c)
+}
+
+/// 10^x, as exp(x ln 10): no `pow` in the cooling's inner loop.
+#[inline]
+pub(crate) fn exp10(x: f64) -> f64 {
+    (x * std::f64::consts::LN_10).exp()
 }
 
 const H_A: [f64; 6] = [
@@ -43,27 +48,31 @@ pub const T_RANGE: (f64, f64) = (10.0, 6000.0);
 /// Low-density rate coefficients Λ_X(T) [erg cm³ s⁻¹] for X = H, H2, He.
 pub fn low_density_coefficients(t: f64) -> (f64, f64, f64) {
     let t = t.clamp(T_RANGE.0, T_RANGE.1);
+    let x = (t / 1000.0).log10();
     let h = if t < 100.0 {
-        poly(&H_A, t)
+        poly(&H_A, x)
     } else if t < 1000.0 {
-        poly(&H_B, t)
+        poly(&H_B, x)
     } else {
-        poly(&H_C, t)
+        poly(&H_C, x)
     };
     // The H2–H2 fit starts at 100 K; below it the 100 K value falls with the
     // Boltzmann factor of the lowest para transition, J = 2 → 0 (509.85 K).
     let h2 = if t < 100.0 {
-        poly(&H2, 100.0) - 509.85 * (1.0 / t - 0.01) * std::f64::consts::LOG10_E
+        poly(&H2, -1.0) - 509.85 * (1.0 / t - 0.01) * std::f64::consts::LOG10_E
     } else {
-        poly(&H2, t)
+        poly(&H2, x)
     };
-    (10f64.powf(h), 10f64.powf(h2), 10f64.powf(poly(&HE, t)))
+    (exp10(h), exp10(h2), exp10(poly(&HE, x)))
 }
 
 /// The LTE cooling per H2 molecule [erg s⁻¹] (HM79 as written by Galli & Palla 1998).
 pub fn lte_per_molecule(t: f64) -> f64 {
     let t3 = t.clamp(13.0, 1e5) / 1000.0;
-    let rot = 9.5e-22 * t3.powf(3.76) / (1.0 + 0.12 * t3.powf(2.1)) * (-(0.13 / t3).powi(3)).exp()
+    // t3^3.76 and t3^2.1 from one logarithm.
+    let l = t3.ln();
+    let rot = 9.5e-22 * (3.76 * l).exp() / (1.0 + 0.12 * (2.1 * l).exp())
+        * (-(0.13 / t3).powi(3)).exp()
         + 3.0e-24 * (-0.51 / t3).exp();
     let vib = 6.7e-19 * (-5.86 / t3).exp() + 1.6e-18 * (-11.7 / t3).exp();
     rot + vib

@@ -12,6 +12,7 @@
 //! electrons dominate), interpolated in log q. H2 and HD are cheap closed forms
 //! and are evaluated directly; so is everything outside the table.
 
+use super::h2::exp10;
 use super::seed::{abundances, SeedCooling, ABUNDANCE_IONS, ELECTRON_FRACTION};
 use rayon::prelude::*;
 use std::sync::{Arc, OnceLock};
@@ -115,14 +116,15 @@ impl CoolingTable {
         } else {
             (0, x / x_min, false)
         };
-        let ab = abundances(feh).map(|x| 10f64.powf(x));
+        let ab = abundances(feh).map(exp10);
         let (nt, nn) = (self.nt, self.nn);
-        let covered = (10f64.powf(LOG_N0)..=10f64.powf(LOG_N1)).contains(&n_h);
+        let covered = (exp10(LOG_N0)..=exp10(LOG_N1)).contains(&n_h);
+        let t_min = exp10(LOG_T0);
         move |t: f64| {
-            if !covered || !(10f64.powf(LOG_T0)..1e4).contains(&t) {
+            if !covered || !(t_min..1e4).contains(&t) {
                 return model.lambda(t, n_h, f_h2, feh);
             }
-            let xt = (t.log10() - LOG_T0) / DT;
+            let xt = (t.ln() * std::f64::consts::LOG10_E - LOG_T0) / DT;
             let it = (xt as usize).min(nt - 2);
             let wt = (xt - it as f64) as f32;
             let q = &self.log_q;
@@ -137,9 +139,9 @@ impl CoolingTable {
             for (c, abundance) in ab.iter().enumerate() {
                 let (l0, l1) = (plane(sx, c), plane(sx + 1, c));
                 let v = if log_mix {
-                    10f64.powf(l0 + wx * (l1 - l0))
+                    exp10(l0 + wx * (l1 - l0))
                 } else {
-                    (1.0 - wx) * 10f64.powf(l0) + wx * 10f64.powf(l1)
+                    (1.0 - wx) * exp10(l0) + wx * exp10(l1)
                 };
                 metals += abundance * v;
             }
