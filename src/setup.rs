@@ -292,10 +292,7 @@ pub fn ic_cache_name(cfg: &Config) -> String {
         cfg.scene.seed,
         env!("CARGO_PKG_VERSION")
     ));
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in key.bytes() {
-        h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
-    }
+    let h = crate::core::mix::fnv1a(key.bytes());
     format!("relaxed-{h:016x}.bin")
 }
 

@@ -209,10 +209,14 @@ pub(super) fn fiducial(n: usize) -> std::io::Result<Config> {
     Config::load(&super::scene("sb_galaxy.toml"), &sets).map_err(super::config_error)
 }
 
-/// Where the state of the `n`-per-type galaxy at `from_myr` is kept (beside
-/// the IC cache, not in the bench output, which may be the committed reports/).
-pub(super) fn state_dir(n: usize, from_myr: f64) -> std::path::PathBuf {
-    Path::new("out/bench-state").join(format!("galaxy-{n}-from-{from_myr}"))
+/// Where the state of the galaxy of `cfg` (`n` per type) at `from_myr` is
+/// kept (beside the IC cache, not in the bench output, which may be the
+/// committed reports/): named by a hash of the whole configuration, so a
+/// changed scene is run again rather than timed from a stale state.
+pub(super) fn state_dir(cfg: &Config, n: usize, from_myr: f64) -> std::path::PathBuf {
+    let text = toml::to_string(cfg).unwrap_or_default();
+    let h = crate::core::mix::fnv1a(text.bytes().chain(env!("CARGO_PKG_VERSION").bytes()));
+    Path::new("out/bench-state").join(format!("galaxy-{n}-from-{from_myr}-{h:016x}"))
 }
 
 /// `baryon bench galaxy`: for each N of `ns` (default 3 × 10 000, 40 000,
@@ -246,7 +250,7 @@ pub fn run(
     );
     for n in ns {
         let cfg = fiducial(n)?;
-        let runner = window_start(&cfg, from_myr, &state_dir(n, from_myr))?;
+        let runner = window_start(&cfg, from_myr, &state_dir(&cfg, n, from_myr))?;
         let scratch = out.join(format!("galaxy-scratch-{n}"));
         let _ = std::fs::remove_dir_all(&scratch);
         let mut row = measure(&cfg, runner, myr, &scratch)?;
@@ -276,7 +280,7 @@ pub fn run(
             for (name, change) in variants {
                 let mut c = cfg.clone();
                 change(&mut c);
-                let runner = window_start(&c, from_myr, &state_dir(n, from_myr))?;
+                let runner = window_start(&c, from_myr, &state_dir(&c, n, from_myr))?;
                 let (pairs, window) = (4, overhead_myr / 8.0);
                 let (on, off) = output_overhead(&c, runner, window, pairs, &scratch)?;
                 txt.push_str(&format!(

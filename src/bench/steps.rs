@@ -53,7 +53,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 pub fn run(n: usize, from_myr: f64, out: &Path) -> std::io::Result<()> {
     let cfg = super::galaxy::fiducial(n)?;
     let runner =
-        super::galaxy::window_start(&cfg, from_myr, &super::galaxy::state_dir(n, from_myr))?;
+        super::galaxy::window_start(&cfg, from_myr, &super::galaxy::state_dir(&cfg, n, from_myr))?;
     let base = runner.sim;
     let total = base.particles.len();
     let fraction = base.gravity.params.shape.rebuild_fraction;
