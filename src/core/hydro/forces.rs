@@ -107,6 +107,50 @@ pub fn hydro_forces(
     visc: &Viscosity,
     targets: &[usize],
 ) -> Vec<HydroForce> {
+    hydro_forces_with(tree, hmax, g, balsara_f, visc, targets, false).0
+}
+
+/// The neighbours each target of a force loop met, in its pair order: those
+/// of target t (tree positions) are `list[offsets[t]..offsets[t + 1]]`. The
+/// limiter's wake-ups read them instead of searching the tree again.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Neighbours {
+    /// Where each target's neighbours start in `list` (one more than the targets).
+    pub offsets: Vec<usize>,
+    /// The neighbours, target after target (tree positions).
+    pub list: Vec<u32>,
+}
+
+impl Neighbours {
+    /// The neighbours of target t.
+    pub fn of(&self, t: usize) -> &[u32] {
+        &self.list[self.offsets[t]..self.offsets[t + 1]]
+    }
+
+    /// The lists of consecutive targets, joined.
+    fn joined(parts: impl Iterator<Item = Vec<u32>>, lens: impl Iterator<Item = usize>) -> Self {
+        let mut offsets = vec![0];
+        for l in lens {
+            offsets.push(offsets.last().copied().unwrap_or(0) + l);
+        }
+        Self {
+            offsets,
+            list: parts.flatten().collect(),
+        }
+    }
+}
+
+/// [`hydro_forces`], and with `record` the neighbours each target met
+/// (empty without).
+pub fn hydro_forces_with(
+    tree: &Tree,
+    hmax: &[f64],
+    g: &GasView,
+    balsara_f: &[f64],
+    visc: &Viscosity,
+    targets: &[usize],
+    record: bool,
+) -> (Vec<HydroForce>, Neighbours) {
     // Per-particle factors, so that the pair loop divides once per pair.
     let (term, inv_h): (Vec<f64>, Vec<f64>) = (0..g.h.len())
         .into_par_iter()
@@ -117,7 +161,7 @@ pub fn hydro_forces(
             )
         })
         .unzip();
-    let pair_force = |i: usize, among: Option<&[u32]>| {
+    let pair_force = |i: usize, among: Option<&[u32]>, met: &mut Vec<u32>| {
         let mut out = HydroForce {
             v_sig_max: 2.0 * g.sound_speed[i],
             min_ngb_bin: g.time_bin[i],
@@ -128,6 +172,9 @@ pub fn hydro_forces(
         let off = |k: usize| !g.decoupled.is_empty() && g.decoupled[k];
         let i_off = off(i);
         let mut pair = |j: usize, rij: DVec3, r: f64| {
+            if record {
+                met.push(j as u32);
+            }
             out.min_ngb_bin = out.min_ngb_bin.min(g.time_bin[j]);
             let inv_r = 1.0 / r;
             let dwi = kernel::dw_dr_over_r(r, inv_r, inv_h[i]);
@@ -164,14 +211,26 @@ pub fn hydro_forces(
     };
     if g.boundary != Boundary::Open {
         // Through the periodic images: one walk per target.
-        return targets.par_iter().map(|&i| pair_force(i, None)).collect();
+        let (forces, met): (Vec<HydroForce>, Vec<Vec<u32>>) = targets
+            .par_iter()
+            .map(|&i| {
+                let mut met = Vec::new();
+                (pair_force(i, None, &mut met), met)
+            })
+            .unzip();
+        let lens: Vec<usize> = met.iter().map(Vec::len).collect();
+        return (
+            forces,
+            Neighbours::joined(met.into_iter(), lens.into_iter()),
+        );
     }
     // One candidate walk per tree group with targets, shared by its targets
     // (the same pairs, in the same order, as a walk per target).
     let jobs = tree
         .split_by_cells(&tree.groups, targets, |t| t)
         .expect("targets ascending in tree order");
-    let per_group: Vec<Vec<HydroForce>> = jobs
+    #[allow(clippy::type_complexity)]
+    let per_group: Vec<(Vec<HydroForce>, Vec<usize>, Vec<u32>)> = jobs
         .into_par_iter()
         .map_init(Vec::new, |candidates: &mut Vec<u32>, (grp, range)| {
             let mine = &targets[range];
@@ -179,10 +238,33 @@ pub fn hydro_forces(
             let h_box = mine.iter().map(|&i| g.h[i]).fold(0.0, f64::max);
             candidates.clear();
             candidates_near_box(tree, node.lo, node.hi, |n| h_box.max(hmax[n]), candidates);
-            mine.iter()
-                .map(|&i| pair_force(i, Some(candidates)))
-                .collect()
+            let mut met = Vec::new();
+            let mut lens = Vec::with_capacity(if record { mine.len() } else { 0 });
+            let forces = mine
+                .iter()
+                .map(|&i| {
+                    let before = met.len();
+                    let f = pair_force(i, Some(candidates), &mut met);
+                    if record {
+                        lens.push(met.len() - before);
+                    }
+                    f
+                })
+                .collect();
+            (forces, lens, met)
         })
         .collect();
-    per_group.into_iter().flatten().collect()
+    let mut forces = Vec::with_capacity(targets.len());
+    let (mut lens, mut lists) = (Vec::new(), Vec::new());
+    for (f, l, m) in per_group {
+        forces.extend(f);
+        lens.extend(l);
+        lists.push(m);
+    }
+    let met = if record {
+        Neighbours::joined(lists.into_iter(), lens.into_iter())
+    } else {
+        Neighbours::default()
+    };
+    (forces, met)
 }

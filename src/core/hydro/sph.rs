@@ -9,7 +9,7 @@
 //! index (gas comes first); the tree holds the gas only.
 
 use super::density::{density_all, DensityParams};
-use super::forces::{balsara, cell_h_max, hydro_forces, GasView, Viscosity};
+use super::forces::{balsara, cell_h_max, hydro_forces_with, GasView, Neighbours, Viscosity};
 use crate::core::integrator::{TimeLine, MAX_BIN};
 use crate::core::particles::{Particles, Species};
 use crate::core::space::Boundary;
@@ -113,6 +113,10 @@ pub struct Hydro {
     /// Largest smoothing length per gas-tree cell and the tree-order smoothing
     /// lengths of the last force computation [kpc] (empty before the first).
     cells: (Vec<f64>, Vec<f64>),
+    /// The targets of the last force computation (tree positions) and the
+    /// neighbours each met there, for the limiter's wake-ups (empty
+    /// without the limiter).
+    met: (Vec<usize>, Neighbours),
     /// Over ranks: the tree of this rank's own gas (the ghost queries; `kept`
     /// is then the tree of the own gas and the ghosts).
     pub(super) local: KeptTree,
@@ -138,6 +142,7 @@ impl Hydro {
             stats: HydroStats::default(),
             kept: KeptTree::default(),
             cells: (Vec::new(), Vec::new()),
+            met: Default::default(),
             local: KeptTree::default(),
             halo: None,
         }
@@ -322,7 +327,8 @@ impl Hydro {
             gamma: self.params.gamma,
             balsara: self.params.balsara,
         };
-        let forces = hydro_forces(tree, &hmax, &view, &bal, &visc, &targets);
+        let record = self.params.limiter_bins.is_some();
+        let (forces, met) = hydro_forces_with(tree, &hmax, &view, &bal, &visc, &targets, record);
         let g = &mut p.gas;
         for ((&k, d), f) in targets.iter().zip(&dens).zip(&forces) {
             let i = order[k];
@@ -347,6 +353,7 @@ impl Hydro {
             seconds: [t_tree, t_density - t_tree, t_forces - t_density],
         };
         self.cells = (hmax, h);
+        self.met = (targets, met);
         (acc, min_bin)
     }
 
@@ -413,26 +420,43 @@ impl Hydro {
         else {
             return Vec::new();
         };
-        let asks: Vec<(usize, u64)> = (0..tree.len())
-            .into_par_iter()
-            .filter(|&k| active[tree.order[k] as usize])
-            .flat_map_iter(|k| {
-                let i = tree.order[k] as usize;
-                let limit = p.time_bin[i] as u32 + d as u32;
-                let mut out = Vec::new();
-                if limit < MAX_BIN as u32 {
-                    let ti_w = ((ti >> limit) + 1) << limit;
-                    for_each_pair(tree, &self.boundary, hmax, h, k, |j, _, _| {
-                        let jj = tree.order[j] as usize;
-                        if p.ti_end[jj] > ti_w {
-                            out.push((jj, ti_w));
-                        }
-                    });
+        // The pairs of the force loop on this tree, as it met them; else a
+        // search of the tree (the same pairs).
+        let (targets, met) = &self.met;
+        let recorded = met.offsets.len() == targets.len() + 1;
+        let asks_of = |k: usize, t: Option<usize>| -> Vec<(usize, u64)> {
+            let i = tree.order[k] as usize;
+            let limit = p.time_bin[i] as u32 + d as u32;
+            let mut out = Vec::new();
+            if limit < MAX_BIN as u32 {
+                let ti_w = ((ti >> limit) + 1) << limit;
+                let mut visit = |j: usize| {
+                    let jj = tree.order[j] as usize;
+                    if p.ti_end[jj] > ti_w {
+                        out.push((jj, ti_w));
+                    }
+                };
+                match t {
+                    Some(t) => met.of(t).iter().for_each(|&j| visit(j as usize)),
+                    None => for_each_pair(tree, &self.boundary, hmax, h, k, |j, _, _| visit(j)),
                 }
-                out.into_iter()
-            })
-            .collect();
-        asks
+            }
+            out
+        };
+        if recorded {
+            targets
+                .par_iter()
+                .enumerate()
+                .filter(|(_, &k)| active[tree.order[k] as usize])
+                .flat_map_iter(|(t, &k)| asks_of(k, Some(t)))
+                .collect()
+        } else {
+            (0..tree.len())
+                .into_par_iter()
+                .filter(|&k| active[tree.order[k] as usize])
+                .flat_map_iter(|k| asks_of(k, None))
+                .collect()
+        }
     }
 
     /// Total thermal energy Σ m u of the gas at integer time `ti` [1e10 M☉ (km/s)²],
