@@ -782,8 +782,10 @@ impl Simulation {
     /// Integer time at which the next particles end their step.
     pub fn ti_next_kick(&self) -> u64 {
         let p = &self.particles;
-        let mine = (0..p.len())
-            .map(|i| p.ti_end[i])
+        let mine = p
+            .ti_end
+            .par_iter()
+            .copied()
             .min()
             .unwrap_or(self.ti_current + ticks(MAX_BIN));
         self.min_over_ranks(mine)
@@ -830,7 +832,7 @@ impl Simulation {
             .zip(p.vel.par_iter())
             .for_each(|(x, v)| *x = boundary.wrap(*x + *v * dt));
         self.ti_current = ti;
-        self.active = (0..p.len()).map(|i| p.ti_end[i] == ti).collect();
+        self.active = p.ti_end.par_iter().map(|&t| t == ti).collect();
     }
 
     /// Births: star formation among the active gas, then the recoupling of
@@ -849,7 +851,9 @@ impl Simulation {
         let limiter = self.hydro.as_ref().and_then(|h| h.params.limiter_bins);
         let tl = self.timeline;
         let p = &self.particles;
+        // In parallel; collected in particle order.
         (0..p.len())
+            .into_par_iter()
             .filter(|&i| self.active[i])
             .map(|i| {
                 let mut want = tl.bin_for(self.wanted_dt(i));
@@ -1307,7 +1311,20 @@ impl Simulation {
         ];
         // (check, lowest id, its species, count) of this rank's first failing check.
         let mut found: Option<(usize, u64, usize, usize)> = None;
-        for (k, (_, _, ok)) in checks.iter().enumerate() {
+        // One parallel scan of the arrays says whether any value is bad; only
+        // then are the checks run one by one to name the first.
+        let ng = p.count(Species::Gas);
+        let g = &p.gas;
+        let finite = |v: &[f64]| v.par_iter().all(|x| x.is_finite());
+        let finite3 = |v: &[DVec3]| v.par_iter().all(|x| x.is_finite());
+        let clean = finite3(&p.pos)
+            && finite3(&p.acc)
+            && finite(&p.pot)
+            && finite(&g.rho[..ng])
+            && finite(&g.h[..ng])
+            && finite3(&p.vel)
+            && finite(&g.entropy[..ng]);
+        for (k, (_, _, ok)) in checks.iter().enumerate().filter(|_| !clean) {
             let bad: Vec<usize> = (0..p.len()).filter(|&i| !ok(p, i)).collect();
             if let Some(&first) = bad.iter().min_by_key(|&&i| p.id[i]) {
                 found = Some((k, p.id[first], p.species_of(first) as usize, bad.len()));

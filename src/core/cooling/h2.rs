@@ -78,17 +78,103 @@ pub fn lte_per_molecule(t: f64) -> f64 {
     rot + vib
 }
 
+/// The tabulated range of log10 T [K] and its step [dex]. Below 100 K the
+/// fits are evaluated directly (the galaxy's gas never gets there: its floor
+/// is 100 K); above 1e5 K they are constant (clamped).
+const LOG_T_RANGE: (f64, f64) = (2.0, 5.0);
+const LOG_T_STEP: f64 = 5e-4;
+
+/// ln of (Λ_H, Λ_H2, Λ_He) and of Λ_LTE at both ends of each cell
+/// `LOG_T_STEP` wide in log T, computed once: the four depend on T alone,
+/// and log-log interpolation across a cell 0.12% wide in T is within 2e-6
+/// of the fits (`tabulated_rates_match_the_fits`), where each fit costs
+/// powers and exponentials in the cooling's innermost loop. The ends are
+/// taken just inside the cell, so the H fits' break at 1000 K (a cell edge)
+/// stays a break; the low-density fits' clamp at 6000 K is looked up as
+/// such.
+fn rates() -> &'static [[[f64; 4]; 2]] {
+    static TABLE: std::sync::OnceLock<Vec<[[f64; 4]; 2]>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let n = ((LOG_T_RANGE.1 - LOG_T_RANGE.0) / LOG_T_STEP).round() as usize;
+        let at = |t: f64| {
+            let (a, b, c) = low_density_coefficients(t);
+            [a.ln(), b.ln(), c.ln(), lte_per_molecule(t).ln()]
+        };
+        (0..n)
+            .map(|k| {
+                let lo = exp10(LOG_T_RANGE.0 + k as f64 * LOG_T_STEP);
+                let hi = exp10(LOG_T_RANGE.0 + (k + 1) as f64 * LOG_T_STEP);
+                [at(lo * (1.0 + 1e-12)), at(hi * (1.0 - 1e-12))]
+            })
+            .collect()
+    })
+}
+
+/// (Λ_H, Λ_H2, Λ_He, Λ_LTE) at T [K]: the fits below 100 K, else
+/// interpolated in the table of [`rates`].
+pub fn tabulated_rates(t: f64) -> [f64; 4] {
+    if t < exp10(LOG_T_RANGE.0) {
+        let (a, b, c) = low_density_coefficients(t);
+        return [a, b, c, lte_per_molecule(t)];
+    }
+    let table = rates();
+    let cell = |t: f64| {
+        let x = ((t.ln() * std::f64::consts::LOG10_E - LOG_T_RANGE.0) / LOG_T_STEP)
+            .clamp(0.0, table.len() as f64);
+        let k = (x as usize).min(table.len() - 1);
+        (k, x - k as f64)
+    };
+    let lerp = |(k, w): (usize, f64), c: usize| {
+        let [a, b] = &table[k];
+        (a[c] + w * (b[c] - a[c])).exp()
+    };
+    let here = cell(t);
+    // The low-density fits stop at T_RANGE.1 (constant above); the cell
+    // holding that corner is evaluated directly.
+    if t >= T_RANGE.1 {
+        static ABOVE: std::sync::OnceLock<(f64, f64, f64)> = std::sync::OnceLock::new();
+        let (a, b, c) = *ABOVE.get_or_init(|| low_density_coefficients(T_RANGE.1));
+        return [a, b, c, lerp(here, 3)];
+    }
+    if here.0 == cell(T_RANGE.1).0 {
+        let (a, b, c) = low_density_coefficients(t);
+        return [a, b, c, lerp(here, 3)];
+    }
+    [lerp(here, 0), lerp(here, 1), lerp(here, 2), lerp(here, 3)]
+}
+
 /// Volume cooling rate of H2 [erg cm⁻³ s⁻¹] at T [K] with number densities
 /// [cm⁻³] of atomic H, H2 and He (eq. 4.21).
 pub fn lambda(t: f64, n_h: f64, n_h2: f64, n_he: f64) -> f64 {
     if n_h2 <= 0.0 {
         return 0.0;
     }
-    let (a_h, a_h2, a_he) = low_density_coefficients(t);
+    let [a_h, a_h2, a_he, lte] = tabulated_rates(t);
     let low = n_h * a_h + n_h2 * a_h2 + n_he * a_he;
-    let lte = lte_per_molecule(t);
     if low <= 0.0 {
         return 0.0;
     }
     n_h2 * lte / (1.0 + lte / low)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The table against the fits on 20 000 temperatures between the
+    /// nodes, 5 to 2e5 K (beyond the clamps on both sides): measured 1.9e-6,
+    /// bound 5e-5.
+    #[test]
+    fn tabulated_rates_match_the_fits() {
+        let mut worst = 0.0f64;
+        for k in 0..20_000 {
+            let t = 5.0 * (4e4f64).powf(k as f64 / 19_999.0);
+            let (a, b, c) = low_density_coefficients(t);
+            let direct = [a, b, c, lte_per_molecule(t)];
+            for (x, y) in tabulated_rates(t).iter().zip(direct) {
+                worst = worst.max((x - y).abs() / y);
+            }
+        }
+        assert!(worst < 5e-5, "worst relative difference {worst:e}");
+    }
 }

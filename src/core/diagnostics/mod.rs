@@ -90,17 +90,27 @@ pub fn lagrangian_radii(pos: &[DVec3], mass: &[f64], centre: DVec3, fractions: &
 /// fraction (0 without gas).
 pub fn cold_gas_fraction(p: &crate::core::particles::Particles, gamma: f64, t_cold: f64) -> f64 {
     use crate::core::particles::Species;
+    use rayon::prelude::*;
     let g = &p.gas;
     let ng = p.count(Species::Gas);
-    let (mut cold, mut all) = (0.0, 0.0);
-    for i in 0..ng {
-        let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
-        let t = crate::core::units::temperature_k_h2(u, gamma, g.h2_fraction[i]);
-        all += p.mass[i];
-        if t < t_cold {
-            cold += p.mass[i];
-        }
-    }
+    // In parallel over fixed chunks, added in chunk order: the same bits
+    // whatever the thread count (a temperature per particle is a `pow`).
+    const CHUNK: usize = 4096;
+    let parts: Vec<(f64, f64)> = (0..ng.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            (c * CHUNK..(c * CHUNK + CHUNK).min(ng)).fold((0.0, 0.0), |(cold, all), i| {
+                let u =
+                    crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
+                let t = crate::core::units::temperature_k_h2(u, gamma, g.h2_fraction[i]);
+                let m = p.mass[i];
+                (cold + if t < t_cold { m } else { 0.0 }, all + m)
+            })
+        })
+        .collect();
+    let (cold, all) = parts
+        .iter()
+        .fold((0.0, 0.0), |(c, a), &(dc, da)| (c + dc, a + da));
     if all > 0.0 {
         cold / all
     } else {

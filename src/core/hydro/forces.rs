@@ -128,15 +128,16 @@ impl Neighbours {
     }
 
     /// The lists of consecutive targets, joined.
-    fn joined(parts: impl Iterator<Item = Vec<u32>>, lens: impl Iterator<Item = usize>) -> Self {
+    fn joined(parts: Vec<Vec<u32>>, lens: impl Iterator<Item = usize>) -> Self {
         let mut offsets = vec![0];
         for l in lens {
             offsets.push(offsets.last().copied().unwrap_or(0) + l);
         }
-        Self {
-            offsets,
-            list: parts.flatten().collect(),
+        let mut list = Vec::with_capacity(offsets.last().copied().unwrap_or(0));
+        for part in &parts {
+            list.extend_from_slice(part);
         }
+        Self { offsets, list }
     }
 }
 
@@ -219,10 +220,7 @@ pub fn hydro_forces_with(
             })
             .unzip();
         let lens: Vec<usize> = met.iter().map(Vec::len).collect();
-        return (
-            forces,
-            Neighbours::joined(met.into_iter(), lens.into_iter()),
-        );
+        return (forces, Neighbours::joined(met, lens.into_iter()));
     }
     // One candidate walk per tree group with targets, shared by its targets
     // (the same pairs, in the same order, as a walk per target).
@@ -262,7 +260,7 @@ pub fn hydro_forces_with(
         lists.push(m);
     }
     let met = if record {
-        Neighbours::joined(lists.into_iter(), lens.into_iter())
+        Neighbours::joined(lists, lens.into_iter())
     } else {
         Neighbours::default()
     };
