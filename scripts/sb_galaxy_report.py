@@ -117,8 +117,10 @@ def run_one(spec, args):
     d = args.out / "runs" / name
     if t_reached(d) >= end * (1 - 1e-9):
         return name, "kept"
+    # The KS tables every 10 Myr: the seed pools 50 times from 200 to 700 Myr.
     common = [f"ic.n_per_type={args.n}", f"gravity.softening_kpc={softening(args.n):.4f}",
-              f"time.end_myr={end}", "live.enabled=false", "output.mcap=false", "output.rerun=false"]
+              f"time.end_myr={end}", "live.enabled=false", "output.mcap=false", "output.rerun=false",
+              "output.tables_every_myr=10"]
     cmd = [baryon_bin(), "run", cfg, "--quiet", "--out", str(d)]
     resume = (d / "checkpoint.bin").exists() and t_reached(d) > 0
     if resume:
@@ -140,15 +142,20 @@ def mean_between(t, y, t0, t1):
 
 def ks_correlations(d):
     """Pearson correlation of log Sigma_SFR with log Sigma_H2 and with log
-    Sigma_HI over the polar-grid cells that form stars, all snapshot times
-    after the first pooled."""
+    Sigma_HI over the polar-grid cells that form stars, the table times from
+    200 to 700 Myr pooled (the seed's 50; all after the first in shorter runs)."""
     p = d / "diagnostics" / "ks.csv"
     if not p.exists():
         return float("nan"), float("nan"), 0
     k = plot_run.read_csv(p)
     if not k:
         return float("nan"), float("nan"), 0
-    sel = (k["t_myr"] > 0) & (k["sigma_sfr"] > 0)
+    # The seed's window, 200 to 700 Myr, where the run reaches it; else every
+    # time after the first.
+    window = (k["t_myr"] >= 200) & (k["t_myr"] <= 700)
+    if not window.any():
+        window = k["t_myr"] > 0
+    sel = window & (k["sigma_sfr"] > 0)
     out = []
     for col in ("sigma_h2", "sigma_hi"):
         ok = sel & (k[col] > 0)
@@ -160,8 +167,17 @@ def ks_correlations(d):
 
 
 def outer_new_stars(d):
-    """Mass of new stars at R > 10 kpc at the last snapshot time [Msun], from
-    the new-star surface density profile."""
+    """Mass of the stars formed at R > 10 kpc and of all stars formed [Msun]:
+    by birth radius from diagnostics/births.csv over the first Gyr (the seed's
+    count, ch. 5 3.3); for runs without it, by position at the last snapshot
+    from the new-star surface density profile."""
+    b = d / "diagnostics" / "births.csv"
+    if b.exists():
+        rows = plot_run.read_csv(b)
+        if rows and len(rows["t_birth_myr"]):
+            first_gyr = rows["t_birth_myr"] <= 1000.0
+            m = rows["mass_msun"][first_gyr]
+            return float(m[rows["r_kpc"][first_gyr] > 10.0].sum()), float(m.sum())
     p = d / "diagnostics" / "profiles.csv"
     if not p.exists():
         return float("nan"), float("nan")
@@ -283,7 +299,9 @@ def report(args):
         k1, k2 = f"h2_afb{a:g}", f"noh2_afb{a:g}"
         if k1 in data and k2 in data:
             (o1, t1), (o2, t2) = outer_new_stars(data[k1][1]), outer_new_stars(data[k2][1])
-            lines.append(f"- alpha_fb = {a:g}: new stars at R > 10 kpc at the last snapshot {o1:.3g} Msun "
+            how = ("born at R > 10 kpc (births.csv, first Gyr)"
+                   if (data[k1][1] / "diagnostics" / "births.csv").exists() else "at R > 10 kpc at the last snapshot")
+            lines.append(f"- alpha_fb = {a:g}: new stars {how}: {o1:.3g} Msun "
                          f"({o1 / max(t1, 1e-30):.1%} of all new stars) with H2, {o2:.3g} Msun "
                          f"({o2 / max(t2, 1e-30):.1%}) without -> **{verdict(o1 > o2, relative(o1, o2), 0.05)}**.")
     lines.append("")

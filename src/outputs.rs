@@ -71,7 +71,7 @@ fn file_outputs(
         out.push(Box::new(
             crate::io::tables::GalaxyTables::create(
                 dir,
-                cfg.output.snapshot_every_myr,
+                cfg.output.tables_interval_myr(),
                 cfg.output.fourier_every_myr,
                 resume.map(|(_, t)| t),
             )

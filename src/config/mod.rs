@@ -522,12 +522,28 @@ pub struct OutputConfig {
     /// simulated time (default 0: none), in [0, 1e5].
     pub snapshot_every_myr: f64,
     /// Write the galaxy diagnostics tables to `diagnostics/` at each snapshot
-    /// time (default false; needs `snapshot_every_myr` > 0 for all but the
-    /// Fourier modes).
+    /// time, or every `tables_every_myr` (default false; the profiles, KS
+    /// grid, phase and vertical tables need one of the two > 0; the Fourier
+    /// modes and the births have their own cadence).
     pub galaxy_tables: bool,
+    /// Interval of the profile, KS, phase and vertical tables [Myr] (default
+    /// 0: at the snapshot times), in [0, 1e5]: the seed's KS diagrams pool 50
+    /// times from 200 to 700 Myr, every 10 Myr, without a snapshot each.
+    pub tables_every_myr: f64,
     /// Interval of the m = 2 Fourier modes in `diagnostics/fourier_m2.csv`
     /// [Myr] (default 1, as the seed), in [0, 1e5].
     pub fourier_every_myr: f64,
+}
+
+impl OutputConfig {
+    /// The interval of the snapshot-time galaxy tables [Myr] (0: none).
+    pub fn tables_interval_myr(&self) -> f64 {
+        if self.tables_every_myr > 0.0 {
+            self.tables_every_myr
+        } else {
+            self.snapshot_every_myr
+        }
+    }
 }
 
 impl Default for OutputConfig {
@@ -544,6 +560,7 @@ impl Default for OutputConfig {
             checkpoint_every_minutes: 30.0,
             snapshot_every_myr: 0.0,
             galaxy_tables: false,
+            tables_every_myr: 0.0,
             fourier_every_myr: 1.0,
         }
     }
@@ -873,6 +890,7 @@ impl OutputConfig {
             1e5,
         )?;
         number_in("output.fourier_every_myr", self.fourier_every_myr, 0.0, 1e5)?;
+        number_in("output.tables_every_myr", self.tables_every_myr, 0.0, 1e5)?;
         number_in("output.record_every_myr", self.record_every_myr, 0.0, 1e5)?;
         int_in(
             "output.record_max_points",

@@ -2,10 +2,13 @@
 //! at every snapshot time the radial profiles (figs. 5.2, 5.10, 5.16, 5.22),
 //! the mass-weighted temperature–density histogram (fig. 5.7) and the
 //! Kennicutt–Schmidt polar grid (figs. 5.19–5.20); every `fourier_every`
-//! the m = 2 Fourier mode of gas and stars per annulus (eqs. 5.11–5.13, fig. 5.6).
+//! the m = 2 Fourier mode of gas and stars per annulus (eqs. 5.11–5.13, fig. 5.6)
+//! and the stars born since the last time with where they were born (the
+//! seed counts outer-disc star formation by birth radius, ch. 5 §3.3).
 //!
 //! Files in `<run>/diagnostics/` (CSV, one header line, rows appended):
-//! `profiles.csv`, `phase.csv`, `ks.csv`, `vertical.csv`, `fourier_m2.csv`.
+//! `profiles.csv`, `phase.csv`, `ks.csv`, `vertical.csv`, `fourier_m2.csv`,
+//! `births.csv`.
 //! Surface densities are in M☉ pc⁻², SFR surface densities in M☉ yr⁻¹ kpc⁻²;
 //! HI and H2 are hydrogen masses (X = 0.76 of the gas), "gas" is all of it.
 
@@ -44,11 +47,23 @@ impl Table {
         header: &str,
         resume_myr: Option<f64>,
     ) -> std::io::Result<Self> {
+        Self::open_within(dir, name, header, resume_myr, 0.5e-4)
+    }
+
+    /// [`Table::open`] for rows whose first column has `half_unit` as its
+    /// rounding.
+    fn open_within(
+        dir: &Path,
+        name: &str,
+        header: &str,
+        resume_myr: Option<f64>,
+        half_unit: f64,
+    ) -> std::io::Result<Self> {
         let path = dir.join(name);
         Ok(Table(match resume_myr {
             None => crate::io::create_csv(&path, header)?,
             Some(t) => crate::io::continue_csv(&path, header, |first| {
-                first.parse::<f64>().is_ok_and(|r| r <= t + 0.5e-4)
+                first.parse::<f64>().is_ok_and(|r| r <= t + half_unit)
             })?,
         }))
     }
@@ -64,12 +79,16 @@ pub struct GalaxyTables {
     phase: Table,
     ks: Table,
     fourier: Table,
+    births: Table,
+    /// The stars born up to this time [internal] are in `births`.
+    births_until: f64,
 }
 
 impl GalaxyTables {
     /// Opens the tables in `dir/diagnostics`, continued after time `resume`
     /// [internal] for a resumed run (the rows after it dropped, the cadences
-    /// as the uninterrupted run has them); intervals in Myr.
+    /// as the uninterrupted run has them); intervals in Myr (`snapshot_every_myr`:
+    /// the profile, KS, phase and vertical tables).
     pub fn create(
         dir: &Path,
         snapshot_every_myr: f64,
@@ -77,6 +96,16 @@ impl GalaxyTables {
         resume: Option<f64>,
     ) -> std::io::Result<Self> {
         let resume_myr = resume.map(internal_to_myr);
+        // The births recorded before a resume are those up to the last
+        // Fourier time at or before it (the ones after are recorded again).
+        let every = myr_to_internal(fourier_every_myr);
+        let births_until = resume.map(|t| {
+            if every > 0.0 {
+                (t / every + 1e-9).floor() * every
+            } else {
+                t
+            }
+        });
         let d = dir.join("diagnostics");
         std::fs::create_dir_all(&d)?;
         Ok(Self {
@@ -107,7 +136,52 @@ impl GalaxyTables {
                 "t_myr,component,r_in_kpc,r_out_kpc,amplitude,phase_rad",
                 resume_myr,
             )?,
+            births: Table::open_within(
+                &d,
+                "births.csv",
+                "t_birth_myr,t_seen_myr,id,r_kpc,z_kpc,mass_msun,metallicity_feh",
+                births_until.map(internal_to_myr),
+                0.5e-9,
+            )?,
+            births_until: births_until.unwrap_or(f64::NEG_INFINITY),
         })
+    }
+
+    /// The stars born after the last call up to time `t` [internal], with
+    /// their radius and height about the centre `c` now: at most one Fourier
+    /// interval after their birth, so within v × 1 Myr (~0.2 kpc) of where
+    /// they were born.
+    fn write_births(&mut self, p: &Particles, c: DVec3, t: f64) -> std::io::Result<()> {
+        let r = p.range(Species::NewStars);
+        let t_myr = internal_to_myr(t);
+        let mut born: Vec<usize> = (0..r.len())
+            .filter(|&k| {
+                let b = p.stars.birth_time[k];
+                b > self.births_until && b <= t
+            })
+            .collect();
+        // In birth order (ids break ties): the same rows on any number of ranks.
+        born.sort_by(|&a, &b| {
+            p.stars.birth_time[a]
+                .total_cmp(&p.stars.birth_time[b])
+                .then(p.id[r.start + a].cmp(&p.id[r.start + b]))
+        });
+        for k in born {
+            let i = r.start + k;
+            let d = p.pos[i] - c;
+            writeln!(
+                self.births.0,
+                "{:.9},{t_myr:.4},{},{:.5},{:.5},{:.6e},{:.4}",
+                internal_to_myr(p.stars.birth_time[k]),
+                p.id[i],
+                d.truncate().length(),
+                d.z,
+                p.mass[i] * MASS_UNIT_MSUN,
+                p.stars.metallicity[k]
+            )?;
+        }
+        self.births_until = t;
+        Ok(())
     }
 
     fn write_fourier(&mut self, p: &Particles, c: DVec3, t_myr: f64) -> std::io::Result<()> {
@@ -295,6 +369,7 @@ impl Observer for GalaxyTables {
         let t_myr = internal_to_myr(t);
         if fourier {
             self.write_fourier(f.particles(), c, t_myr)?;
+            self.write_births(f.particles(), c, t)?;
         }
         if snap {
             self.write_snapshot(f, c, t_myr)?;
@@ -313,6 +388,7 @@ impl Observer for GalaxyTables {
             &mut self.phase,
             &mut self.ks,
             &mut self.fourier,
+            &mut self.births,
         ] {
             t.0.flush()?;
         }
