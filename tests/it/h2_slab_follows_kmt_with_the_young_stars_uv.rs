@@ -6,10 +6,11 @@
 //! is within 2% of the direct one (see `uv_flux_tree_matches_direct_sum`),
 //! which moves f_H2 by less than 0.02. As the clusters age past 10 Myr the gas
 //! around them turns molecular: the global fraction rises, to the no-UV value
-//! once all are old.
+//! once all are old. Both softenings of the flux: h/2 (baryon's default) and
+//! the gravitational ε (the seed's).
 
 use baryon::core::gravity::{GravityModel, GravityParams};
-use baryon::core::h2::{global_fraction, kmt, H2Params};
+use baryon::core::h2::{global_fraction, kmt, H2Params, UvSoftening};
 use baryon::core::particles::Species;
 use baryon::core::scene::slab::{h2_slab, SlabParams};
 use baryon::core::sim::{Physics, Simulation, TimeParams};
@@ -33,8 +34,9 @@ fn slab() -> SlabParams {
     }
 }
 
-/// The closed-form f_H2 of every gas particle at time t [internal].
-fn reference(sim: &Simulation, s: &SlabParams, h2: &H2Params) -> Vec<f64> {
+/// The closed-form f_H2 of every gas particle at time t [internal], the
+/// flux softened by h/2 or by `eps` [kpc] (`UvSoftening::Gravity`).
+fn reference(sim: &Simulation, s: &SlabParams, h2: &H2Params, eps: f64) -> Vec<f64> {
     let p = &sim.particles;
     let t = sim.time();
     let stars = p.range(Species::NewStars);
@@ -51,7 +53,10 @@ fn reference(sim: &Simulation, s: &SlabParams, h2: &H2Params) -> Vec<f64> {
             let rho = p.gas.rho[i];
             let sigma =
                 rho * s.scale_height_kpc / (2.0 * z.tanh().abs()) * MASS_UNIT_G / (KPC_CM * KPC_CM);
-            let eps2 = (0.5 * p.gas.h[i]).powi(2);
+            let eps2 = match h2.uv_softening {
+                UvSoftening::Smoothing => (0.5 * p.gas.h[i]).powi(2),
+                UvSoftening::Gravity => eps * eps,
+            };
             let flux: f64 = young
                 .iter()
                 .map(|&k| {
@@ -71,11 +76,26 @@ fn reference(sim: &Simulation, s: &SlabParams, h2: &H2Params) -> Vec<f64> {
 
 #[test]
 fn h2_slab_follows_kmt_with_the_young_stars_uv() {
+    slab_follows_kmt(UvSoftening::Smoothing);
+    // The seed's softening: the gravitational one (0.3 kpc, larger than
+    // the slab's h/2, so the clusters' own gas sees a weaker flux).
+    slab_follows_kmt(UvSoftening::Gravity);
+}
+
+fn slab_follows_kmt(uv_softening: UvSoftening) {
     let s = slab();
-    let h2 = H2Params::default();
+    let h2 = H2Params {
+        uv_softening,
+        ..Default::default()
+    };
+    let eps = 0.3;
+    let gravity = GravityParams {
+        softening: eps,
+        ..Default::default()
+    };
     let physics = Physics {
         h2: Some(h2),
-        ..Physics::gravity_only(GravityModel::None, GravityParams::default())
+        ..Physics::gravity_only(GravityModel::None, gravity)
     };
     let time = TimeParams {
         dt_max: myr_to_internal(0.5),
@@ -87,7 +107,7 @@ fn h2_slab_follows_kmt_with_the_young_stars_uv() {
     let mut shielded_range = (1.0f64, 0.0f64);
     for step in 0..24 {
         if step % 4 == 0 {
-            let want = reference(&sim, &s, &h2);
+            let want = reference(&sim, &s, &h2, eps);
             for (i, w) in want.iter().enumerate() {
                 let f = sim.particles.gas.h2_fraction[i];
                 worst = worst.max((f - w).abs());
@@ -98,7 +118,7 @@ fn h2_slab_follows_kmt_with_the_young_stars_uv() {
         fractions.push(global_fraction(&sim.particles));
     }
     println!(
-        "worst |f − f_KMT| {worst:.2e}; f_H2 from {:.3} to {:.3}; global {:.3} → {:.3}",
+        "{uv_softening:?}: worst |f − f_KMT| {worst:.2e}; f_H2 from {:.3} to {:.3}; global {:.3} → {:.3}",
         shielded_range.0,
         shielded_range.1,
         fractions[0],

@@ -15,6 +15,20 @@ use uv::Sources;
 /// Allowed factor on χ, the UV field over density (dimensionless).
 pub const UV_SCALE_RANGE: crate::core::range::Range = crate::core::range::Range::new(0.0, 1e4);
 
+/// The softening of the FUV flux a gas particle receives from a star,
+/// L / 4π(r² + ε²).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UvSoftening {
+    /// ε = h/2 of the receiving gas particle (default: the flux of a star
+    /// inside a gas particle is that of its kernel's core).
+    #[default]
+    Smoothing,
+    /// ε = the gravitational softening: the seed computes the flux in the
+    /// gravity tree, with its softening (ch. 4 §4).
+    Gravity,
+}
+
 /// Parameters of the molecular fraction; also the scene file's `[h2]`
 /// section (every key optional, unknown keys refused).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -35,6 +49,9 @@ pub struct H2Params {
     /// Opening angle of the UV source tree (default 0.3: flux error 0.5% rms,
     /// see `uv_flux_tree_matches_direct_sum`), in (0, 1.2].
     pub opening_angle: f64,
+    /// Softening of the flux: `"smoothing"` (h/2, default) or `"gravity"`
+    /// (the gravitational softening ε, as the seed).
+    pub uv_softening: UvSoftening,
 }
 
 impl Default for H2Params {
@@ -45,6 +62,7 @@ impl Default for H2Params {
             young_age_myr: 10.0,
             t_max_k: 1e4,
             opening_angle: 0.3,
+            uv_softening: UvSoftening::Smoothing,
         }
     }
 }
@@ -71,6 +89,8 @@ pub struct H2 {
     pub gamma: f64,
     /// What the last update did.
     pub stats: H2Stats,
+    /// The gravitational softening ε [kpc], for [`UvSoftening::Gravity`].
+    pub gravity_softening: f64,
 }
 
 impl H2 {
@@ -80,6 +100,7 @@ impl H2 {
             params,
             gamma,
             stats: H2Stats::default(),
+            gravity_softening: 0.0,
         }
     }
 
@@ -153,6 +174,10 @@ impl H2 {
         let (rho, grad, feh, a, h) = (&g.rho, &g.grad_rho, &g.metallicity, &g.entropy, &g.h);
         let gamma = self.gamma;
         let this = &*self;
+        let eps = |i: usize| match this.params.uv_softening {
+            UvSoftening::Smoothing => 0.5 * h[i],
+            UvSoftening::Gravity => this.gravity_softening,
+        };
         g.h2_fraction[..ng]
             .par_iter_mut()
             .enumerate()
@@ -163,7 +188,7 @@ impl H2 {
                 let flux = if sources.is_empty() {
                     0.0
                 } else {
-                    sources.flux_at(pos[i], 0.5 * h[i]) / (KPC_CM * KPC_CM)
+                    sources.flux_at(pos[i], eps(i)) / (KPC_CM * KPC_CM)
                 };
                 *f = this.fraction(rho[i], grad[i].length(), feh[i], t_k, flux);
             });
