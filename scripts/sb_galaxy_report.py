@@ -74,12 +74,15 @@ def runs(args):
     """(name, config, extra --set values, end time) of every run."""
     out = []
     # Pairs with and without H2 next to each other, so that a report made
-    # before everything has run compares like with like.
-    for a in ALPHAS:
-        for h2 in (True, False):
-            name = f"{'h2' if h2 else 'noh2'}_afb{a:g}"
-            cfg = "config/sb_galaxy.toml" if h2 else "config/sb_galaxy_no_h2.toml"
-            out.append((name, cfg, [f"feedback.efficiency={a}"], args.end))
+    # before everything has run compares like with like; the first seed's
+    # grid first, then each further seed's (named NAME_sSEED).
+    for k, seed in enumerate(args.seeds):
+        for a in ALPHAS:
+            for h2 in (True, False):
+                name = f"{'h2' if h2 else 'noh2'}_afb{a:g}" + (f"_s{seed}" if k else "")
+                cfg = "config/sb_galaxy.toml" if h2 else "config/sb_galaxy_no_h2.toml"
+                sets = [f"feedback.efficiency={a}"] + ([f"scene.seed={seed}"] if k else [])
+                out.append((name, cfg, sets, args.end))
     for uv in UV_SCALES:
         out.append((f"uv{uv:g}", "config/sb_galaxy.toml",
                     [f"h2.uv_scale={uv}", "feedback.efficiency=0.01", "output.snapshot_every_myr=0",
@@ -190,19 +193,87 @@ def outer_new_stars(d):
     return float(m[q["r_in_kpc"] >= 10.0].sum()), float(m.sum())
 
 
+# 1 km/s/kpc in rad/Myr.
+KMS_KPC_RAD_MYR = 1.0227e-3
+
+
+def pattern_speeds(d):
+    """Pattern speeds of the stars' m = 2 mode [km/s/kpc] from
+    diagnostics/fourier_m2.csv: per annulus the slope of the unwrapped phase
+    (phi = arctan(a/b), twice the position angle) over the seed's window,
+    0.5-2.5 Gyr, where the run reaches it, else over its second half; the
+    bar (annuli inside 4 kpc) and the spiral (5-10 kpc) as amplitude-weighted
+    means. Returns (bar, spiral, window (t0, t1)), NaN where not measured."""
+    p = d / "diagnostics" / "fourier_m2.csv"
+    nan = (float("nan"), float("nan"), (float("nan"), float("nan")))
+    if not p.exists():
+        return nan
+    f = plot_run.read_csv(p)
+    if not f or not len(f["t_myr"]):
+        return nan
+    stars = np.array([str(c) == "stars" for c in f["component"]])
+    t_all = f["t_myr"][stars]
+    t_end = float(t_all.max())
+    t0, t1 = (500.0, min(2500.0, t_end)) if t_end >= 600.0 else (0.5 * t_end, t_end)
+    out = {"bar": [], "spiral": []}
+    for r_in in np.unique(f["r_in_kpc"][stars]):
+        sel = stars & (f["r_in_kpc"] == r_in) & (f["t_myr"] >= t0) & (f["t_myr"] <= t1)
+        if sel.sum() < 5:
+            continue
+        t, phi, amp = f["t_myr"][sel], np.unwrap(f["phase_rad"][sel]), f["amplitude"][sel]
+        omega = np.polyfit(t, phi, 1)[0] / 2.0 / KMS_KPC_RAD_MYR
+        r_out = float(f["r_out_kpc"][sel][0])
+        if r_out <= 4.0:
+            out["bar"].append((omega, float(amp.mean())))
+        elif r_in >= 5.0 and r_out <= 10.0:
+            out["spiral"].append((omega, float(amp.mean())))
+
+    def weighted(v):
+        if not v:
+            return float("nan")
+        w = np.array([a for _, a in v])
+        return float(np.sum(w * np.array([o for o, _ in v])) / w.sum())
+    return weighted(out["bar"]), weighted(out["spiral"]), (t0, t1)
+
+
 def relative(a, b):
     """(a - b) / b, NaN where b is 0 (nothing to compare with yet)."""
     return (a - b) / b if b else float("nan")
 
 
-def verdict(holds, difference, noise):
+def verdict(holds, difference, noise, seeds=1):
     """'holds' / 'does not hold', or 'no difference at this resolution' when
-    the relative difference is below the noise level."""
+    the relative difference is below the noise: with several random seeds
+    the measured scatter (twice the standard error of the difference), with
+    one a fixed threshold (said so)."""
     if not np.isfinite(difference):
         return "not measured (run incomplete)"
     if abs(difference) < noise:
-        return f"no difference at this resolution ({difference:+.1%}, within the {noise:.0%} threshold; one seed per run)"
+        why = (f"within twice the scatter of {seeds} seeds, {noise:.2%}" if seeds > 1
+               else f"within the {noise:.0%} threshold; one seed per run")
+        return f"no difference at this resolution ({difference:+.2%}, {why})"
     return "holds" if holds else "does not hold"
+
+
+def over_seeds(data, name, metric):
+    """`metric(entry)` for the run `name` and its other seeds (NAME_sSEED):
+    (mean, standard error of the mean, number of seeds); NaN when none ran."""
+    vals = [metric(v) for k, v in data.items() if k == name or k.startswith(name + "_s")]
+    vals = [v for v in vals if np.isfinite(v)]
+    if not vals:
+        return float("nan"), float("nan"), 0
+    err = float(np.std(vals, ddof=1) / np.sqrt(len(vals))) if len(vals) > 1 else float("nan")
+    return float(np.mean(vals)), err, len(vals)
+
+
+def compared(data, k1, k2, metric, threshold):
+    """The mean of `metric` over the seeds of runs k1 and k2, their relative
+    difference, the noise it is judged against (twice the standard error of
+    the difference, relative; `threshold` with one seed) and the seeds."""
+    (m1, e1, n1), (m2, e2, n2) = over_seeds(data, k1, metric), over_seeds(data, k2, metric)
+    n = min(n1, n2)
+    noise = 2.0 * np.hypot(e1, e2) / abs(m2) if n > 1 and m2 else threshold
+    return m1, m2, relative(m1, m2), noise, n
 
 
 def report(args):
@@ -246,7 +317,8 @@ def report(args):
     fig, ax = plt.subplots(1, 3, figsize=(15, 4.2))
     colours = dict(zip(ALPHAS, ["tab:blue", "tab:orange", "tab:green", "tab:red"]))
     for name, (s, d, end) in data.items():
-        if name.startswith("uv"):
+        # The first seed's runs (the others are NAME_sSEED).
+        if name.startswith("uv") or "_s" in name:
             continue
         a = float(name.split("afb")[1])
         ls = "-" if name.startswith("h2") else "--"
@@ -286,24 +358,30 @@ def report(args):
     for a in ALPHAS:
         k1, k2 = f"h2_afb{a:g}", f"noh2_afb{a:g}"
         if k1 in data and k2 in data:
-            s1, s2 = data[k1][0], data[k2][0]
-            t = min(s1["t_myr"][-1], s2["t_myr"][-1])
-            g1 = np.interp(t, s1["t_myr"], s1["gas_mass_msun"]) / s1["gas_mass_msun"][0]
-            g2 = np.interp(t, s2["t_myr"], s2["gas_mass_msun"]) / s2["gas_mass_msun"][0]
-            v = verdict(g1 < g2, relative(g1, g2), 0.01)
-            lines.append(f"- alpha_fb = {a:g}: gas left at {t:.0f} Myr {g1:.4f} with H2, {g2:.4f} without -> **{v}**.")
+            t = min(v[0]["t_myr"][-1] for k, v in data.items()
+                    if k in (k1, k2) or k.startswith(k1 + "_s") or k.startswith(k2 + "_s"))
+
+            def gas_left(v, t=t):
+                s = v[0]
+                return np.interp(t, s["t_myr"], s["gas_mass_msun"]) / s["gas_mass_msun"][0]
+            g1, g2, diff, noise, n = compared(data, k1, k2, gas_left, 0.01)
+            v = verdict(g1 < g2, diff, noise, n)
+            lines.append(f"- alpha_fb = {a:g}: gas left at {t:.0f} Myr {g1:.4f} with H2, {g2:.4f} without "
+                         f"({n} seed{'s' if n > 1 else ''}) -> **{v}**.")
     lines.append("")
     # Finding 3: outer-disc star formation.
     lines.append("## 3. More star formation in the outer disc (R > 10 kpc) with H2")
     for a in ALPHAS:
         k1, k2 = f"h2_afb{a:g}", f"noh2_afb{a:g}"
         if k1 in data and k2 in data:
-            (o1, t1), (o2, t2) = outer_new_stars(data[k1][1]), outer_new_stars(data[k2][1])
+            def outer(v):
+                o, t = outer_new_stars(v[1])
+                return o / t if t > 0 else float("nan")
+            f1, f2, diff, noise, n = compared(data, k1, k2, outer, 0.05)
             how = ("born at R > 10 kpc (births.csv, first Gyr)"
                    if (data[k1][1] / "diagnostics" / "births.csv").exists() else "at R > 10 kpc at the last snapshot")
-            lines.append(f"- alpha_fb = {a:g}: new stars {how}: {o1:.3g} Msun "
-                         f"({o1 / max(t1, 1e-30):.1%} of all new stars) with H2, {o2:.3g} Msun "
-                         f"({o2 / max(t2, 1e-30):.1%}) without -> **{verdict(o1 > o2, relative(o1, o2), 0.05)}**.")
+            lines.append(f"- alpha_fb = {a:g}: share of the new stars {how}: {f1:.1%} with H2, {f2:.1%} without "
+                         f"({n} seed{'s' if n > 1 else ''}) -> **{verdict(f1 > f2, diff, noise, n)}**.")
     lines.append("")
     # Finding 4: KS correlations.
     lines.append("## 4. H2 tracks the SFR better than HI (Kennicutt-Schmidt grid, 40 x 20 cells)")
@@ -314,6 +392,15 @@ def report(args):
             lines.append(f"- alpha_fb = {a:g}: correlation of log Sigma_SFR with log Sigma_H2 {r_h2:.3f}, "
                          f"with log Sigma_HI {r_hi:.3f} over {n} star-forming cells (all snapshots) -> "
                          f"**{verdict(r_h2 > r_hi, r_h2 - r_hi, 0.05)}**.")
+    lines.append("")
+    # Pattern speeds (seed ch. 5 2.2: bar 31, stellar spiral 20 km/s/kpc over
+    # 0.5-2.5 Gyr at alpha_fb = 1%).
+    lines.append("## 5. Pattern speeds of the stellar m = 2 mode (alpha_fb = 0.01)")
+    for k in ("h2_afb0.01", "noh2_afb0.01"):
+        if k in data:
+            bar, spiral, (t0, t1) = pattern_speeds(data[k][1])
+            lines.append(f"- {k}: bar (R < 4 kpc) {bar:.1f} km/s/kpc, spiral (5-10 kpc) {spiral:.1f} km/s/kpc, "
+                         f"phase slopes over {t0:.0f}-{t1:.0f} Myr (the seed: 31 and 20 km/s/kpc over 0.5-2.5 Gyr).")
     lines.append("")
     h2_end = [data[k][0]["h2_fraction"][-1] for k in data if k.startswith("h2_")]
     scan = sorted((float(k[2:]), data[k][0]["h2_fraction"][-1]) for k in data if k.startswith("uv"))
@@ -344,6 +431,9 @@ def main():
     ap.add_argument("--end", type=float, default=500.0, help="simulated time of the main runs [Myr]")
     ap.add_argument("--uv-end", type=float, default=60.0, help="simulated time of the UV scan [Myr]")
     ap.add_argument("--jobs", type=int, default=2, help="runs at once (default 2)")
+    ap.add_argument("--seeds", type=lambda v: [int(x) for x in v.split(",")], default=[42],
+                    help="random seeds of the grid, comma-separated (default 42: the scenes' own); "
+                         "the findings are judged against their scatter")
     ap.add_argument("--threads", type=int, default=1, help="threads per run (default 1)")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "report")
     ap.add_argument("--report-only", action="store_true", help="only write the report from what has run")
