@@ -192,3 +192,16 @@ def parameter_types(session, ts, names, node="/baryon", domain=0):
     Req = ts.types["rcl_interfaces/msg/GetParameterTypes_Request"]
     return [int(t) for t in call_service(session, ts, domain, f"{node}/get_parameter_types",
                                          "rcl_interfaces/srv/GetParameterTypes", Req(names=list(names))).types]
+
+
+def retry(call, deadline):
+    """`call()` until it answers (the node may still be starting) or the deadline."""
+    import time
+
+    while True:
+        try:
+            return call()
+        except TimeoutError:
+            if time.time() > deadline:
+                raise
+            time.sleep(0.2)

@@ -22,23 +22,12 @@ import tomllib
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from baryon_ros import branch, parse_key, service_typestore, set_parameter, zenoh_client  # noqa: E402
+from baryon_ros import branch, parse_key, retry, service_typestore, set_parameter, zenoh_client  # noqa: E402
 from conftest import ROOT, Node, free_endpoint  # noqa: E402
 
 GALAXY = ["--set", "ic.n_per_type=2000", "--set", "ic.relax_myr=0",
           "--set", "gravity.softening_kpc=0.5", "--set", "output.snapshot_every_myr=5"]
 RERUN = str(Path(sys.executable).parent / "rerun")
-
-
-def retry(call, deadline):
-    """`call()` until it answers (the node may still be starting) or the deadline."""
-    while True:
-        try:
-            return call()
-        except TimeoutError:
-            if time.time() > deadline:
-                raise
-            time.sleep(0.2)
 
 
 def test_branch_service_forks_the_live_run(baryon, tmp_path):

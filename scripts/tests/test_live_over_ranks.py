@@ -18,24 +18,13 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from baryon_ros import (branch, cloud_to_numpy, parse_key, service_typestore,  # noqa: E402
+from baryon_ros import (branch, cloud_to_numpy, parse_key, retry, service_typestore,  # noqa: E402
                         set_parameter, zenoh_client)
 from conftest import Node, free_endpoint  # noqa: E402
 
 MPIRUN = ["mpirun", "--oversubscribe", "--allow-run-as-root", "-np", "2",
           "--mca", "btl", "self,vader,tcp", "--mca", "btl_tcp_if_include", "lo",
           "--mca", "oob_tcp_if_include", "lo", "--bind-to", "none"]
-
-
-def retry(call, deadline):
-    """`call()` until it answers (the node may still be starting) or the deadline."""
-    while True:
-        try:
-            return call()
-        except TimeoutError:
-            if time.time() > deadline:
-                raise
-            time.sleep(0.2)
 
 
 def test_live_node_over_two_ranks(baryon, tmp_path):

@@ -93,16 +93,7 @@ pub fn run(
         (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
     };
     let config = config.as_path();
-    let mut cfg = Config::load(config, &set)?;
-    let out = match &only {
-        Some(name) => {
-            let dir = out.unwrap_or_else(|| cfg.output_dir()).join(name);
-            cfg = baryon::branch::alone(&cfg, name)
-                .map_err(|e| anyhow::anyhow!("--only {name}: {}: {e}", config.display()))?;
-            Some(dir)
-        }
-        None => out,
-    };
+    let (cfg, out) = crate::run::scene_of(config, &set, only.as_deref(), out)?;
     anyhow::ensure!(
         cfg.branch.variants.is_empty(),
         "{}: the scene branches ([branch]); a run over {k} processes {NO_BRANCHING}{}",

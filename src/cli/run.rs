@@ -243,16 +243,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         (None, Some(d)) => d.join("config.toml"),
         (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
     };
-    let mut cfg = Config::load(&config_path, &set)?;
-    let out = match &only {
-        Some(name) => {
-            let dir = out.unwrap_or_else(|| cfg.output_dir()).join(name);
-            cfg = baryon::branch::alone(&cfg, name)
-                .map_err(|e| anyhow::anyhow!("--only {name}: {}: {e}", config_path.display()))?;
-            Some(dir)
-        }
-        None => out,
-    };
+    let (mut cfg, out) = scene_of(&config_path, &set, only.as_deref(), out)?;
     // The command line's fork, or else the scene's [branch].
     let (branch_at_myr, variants) = if branch_at_myr.is_none() && variants.is_empty() {
         (cfg.branch.at_myr, cfg.branch.variants.clone())
@@ -389,6 +380,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         quiet,
         &*stop_on_signal()?,
     )
+}
+
+/// The scene file `path` with the `set` overrides, and the output folder:
+/// with `only`, that variant of the scene's fork at the start, in
+/// OUT/NAME (OUT: `out`, else the scene's folder).
+pub fn scene_of(
+    path: &std::path::Path,
+    set: &[String],
+    only: Option<&str>,
+    out: Option<PathBuf>,
+) -> anyhow::Result<(Config, Option<PathBuf>)> {
+    let cfg = Config::load(path, set)?;
+    match only {
+        Some(name) => {
+            let dir = out.unwrap_or_else(|| cfg.output_dir()).join(name);
+            let v = baryon::branch::alone(&cfg, name)
+                .map_err(|e| anyhow::anyhow!("--only {name}: {}: {e}", path.display()))?;
+            Ok((v, Some(dir)))
+        }
+        None => Ok((cfg, out)),
+    }
 }
 
 /// Says what a fork made and refused.
