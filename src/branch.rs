@@ -302,23 +302,31 @@ pub fn alone(scene: &Config, name: &str) -> Result<Config, String> {
     if name == BASE {
         return Ok(unbranched(scene));
     }
-    let variants: Vec<Variant> = b
+    match b
         .variants
         .iter()
         .filter_map(|t| Variant::parse(t).ok())
-        .collect();
-    match variants.iter().find(|v| v.name == name) {
+        .find(|v| v.name == name)
+    {
         Some(v) => v.config(scene),
-        None => {
-            let names: Vec<&str> = std::iter::once(BASE)
-                .chain(variants.iter().map(|v| v.name.as_str()))
-                .collect();
-            Err(format!(
-                "no variant {name} in [branch] (it has {})",
-                names.join(", ")
-            ))
-        }
+        None => Err(format!(
+            "no variant {name} in [branch] (it has {})",
+            variant_names(scene).join(", ")
+        )),
     }
+}
+
+/// The names of `base` and of the variants of `scene`'s `[branch]` that parse.
+pub fn variant_names(scene: &Config) -> Vec<String> {
+    std::iter::once(BASE.to_string())
+        .chain(
+            scene
+                .branch
+                .variants
+                .iter()
+                .filter_map(|t| Variant::parse(t).ok().map(|v| v.name)),
+        )
+        .collect()
 }
 
 /// `cfg` without its fork (`[branch]` keeps only its comparison interval):

@@ -26,20 +26,10 @@ const NO_BRANCHING: &str =
 /// alone (empty when it forks later).
 fn alone_hint(cfg: &Config) -> String {
     match baryon::branch::alone(cfg, baryon::branch::BASE) {
-        Ok(_) => {
-            let names: Vec<String> = std::iter::once(baryon::branch::BASE.to_string())
-                .chain(
-                    cfg.branch
-                        .variants
-                        .iter()
-                        .filter_map(|t| baryon::branch::Variant::parse(t).ok().map(|v| v.name)),
-                )
-                .collect();
-            format!(
-                "; it forks at the start, so each variant is a run of its own: run them one job each with --only NAME ({})",
-                names.join(", ")
-            )
-        }
+        Ok(_) => format!(
+            "; it forks at the start, so each variant is a run of its own: run them one job each with --only NAME ({})",
+            baryon::branch::variant_names(cfg).join(", ")
+        ),
         Err(_) => String::new(),
     }
 }
@@ -87,11 +77,7 @@ pub fn run(
     } = scene;
     let (rank, k) = (comm.rank(), comm.size());
     let lead = rank == 0;
-    let config = match (&config, &resume) {
-        (Some(c), _) => c.clone(),
-        (None, Some(d)) => d.join("config.toml"),
-        (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
-    };
+    let config = crate::run::config_path(config.as_deref(), resume.as_deref())?;
     let config = config.as_path();
     let (cfg, out) = crate::run::scene_of(config, &set, only.as_deref(), out)?;
     anyhow::ensure!(

@@ -238,11 +238,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             return run_family(family, None, quiet, &*stop_on_signal()?);
         }
     }
-    let config_path = match (&path, &resume) {
-        (Some(p), _) => p.clone(),
-        (None, Some(d)) => d.join("config.toml"),
-        (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
-    };
+    let config_path = config_path(path.as_deref(), resume.as_deref())?;
     let (mut cfg, out) = scene_of(&config_path, &set, only.as_deref(), out)?;
     // The command line's fork, or else the scene's [branch].
     let (branch_at_myr, variants) = if branch_at_myr.is_none() && variants.is_empty() {
@@ -380,6 +376,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         quiet,
         &*stop_on_signal()?,
     )
+}
+
+/// The scene file of a run: `path`, or the `config.toml` of the folder it
+/// resumes.
+pub fn config_path(
+    path: Option<&std::path::Path>,
+    resume: Option<&std::path::Path>,
+) -> anyhow::Result<PathBuf> {
+    match (path, resume) {
+        (Some(p), _) => Ok(p.to_path_buf()),
+        (None, Some(d)) => Ok(d.join("config.toml")),
+        (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
+    }
 }
 
 /// The scene file `path` with the `set` overrides, and the output folder:

@@ -84,6 +84,29 @@ pub fn lte_per_molecule(t: f64) -> f64 {
 const LOG_T_RANGE: (f64, f64) = (2.0, 5.0);
 const LOG_T_STEP: f64 = 5e-4;
 
+/// The H2 rates as a table in log T, built once ([`rates`]).
+struct Rates {
+    /// ln of (Λ_H, Λ_H2, Λ_He) and of Λ_LTE at both ends of each cell.
+    cells: Vec<[[f64; 4]; 2]>,
+    /// The table's lowest T [K] (below it the fits are evaluated).
+    t_min: f64,
+    /// The cell holding the low-density fits' clamp, T_RANGE.1.
+    corner: usize,
+    /// The low-density coefficients at and above that clamp.
+    above: (f64, f64, f64),
+}
+
+impl Rates {
+    /// The cell of T [K] and the position in it, in [0, 1].
+    fn cell(&self, t: f64) -> (usize, f64) {
+        let n = self.cells.len();
+        let x = ((t.ln() * std::f64::consts::LOG10_E - LOG_T_RANGE.0) / LOG_T_STEP)
+            .clamp(0.0, n as f64);
+        let k = (x as usize).min(n - 1);
+        (k, x - k as f64)
+    }
+}
+
 /// ln of (Λ_H, Λ_H2, Λ_He) and of Λ_LTE at both ends of each cell
 /// `LOG_T_STEP` wide in log T, computed once: the four depend on T alone,
 /// and log-log interpolation across a cell 0.12% wide in T is within 2e-6
@@ -92,55 +115,55 @@ const LOG_T_STEP: f64 = 5e-4;
 /// taken just inside the cell, so the H fits' break at 1000 K (a cell edge)
 /// stays a break; the low-density fits' clamp at 6000 K is looked up as
 /// such.
-fn rates() -> &'static [[[f64; 4]; 2]] {
-    static TABLE: std::sync::OnceLock<Vec<[[f64; 4]; 2]>> = std::sync::OnceLock::new();
+fn rates() -> &'static Rates {
+    static TABLE: std::sync::OnceLock<Rates> = std::sync::OnceLock::new();
     TABLE.get_or_init(|| {
         let n = ((LOG_T_RANGE.1 - LOG_T_RANGE.0) / LOG_T_STEP).round() as usize;
         let at = |t: f64| {
             let (a, b, c) = low_density_coefficients(t);
             [a.ln(), b.ln(), c.ln(), lte_per_molecule(t).ln()]
         };
-        (0..n)
+        let cells = (0..n)
             .map(|k| {
                 let lo = exp10(LOG_T_RANGE.0 + k as f64 * LOG_T_STEP);
                 let hi = exp10(LOG_T_RANGE.0 + (k + 1) as f64 * LOG_T_STEP);
                 [at(lo * (1.0 + 1e-12)), at(hi * (1.0 - 1e-12))]
             })
-            .collect()
+            .collect();
+        let mut r = Rates {
+            cells,
+            t_min: exp10(LOG_T_RANGE.0),
+            corner: 0,
+            above: low_density_coefficients(T_RANGE.1),
+        };
+        r.corner = r.cell(T_RANGE.1).0;
+        r
     })
 }
 
 /// (Λ_H, Λ_H2, Λ_He, Λ_LTE) at T [K]: the fits below 100 K, else
 /// interpolated in the table of [`rates`].
 pub fn tabulated_rates(t: f64) -> [f64; 4] {
-    if t < exp10(LOG_T_RANGE.0) {
+    let r = rates();
+    if t < r.t_min {
         let (a, b, c) = low_density_coefficients(t);
         return [a, b, c, lte_per_molecule(t)];
     }
-    let table = rates();
-    let cell = |t: f64| {
-        let x = ((t.ln() * std::f64::consts::LOG10_E - LOG_T_RANGE.0) / LOG_T_STEP)
-            .clamp(0.0, table.len() as f64);
-        let k = (x as usize).min(table.len() - 1);
-        (k, x - k as f64)
-    };
     let lerp = |(k, w): (usize, f64), c: usize| {
-        let [a, b] = &table[k];
+        let [a, b] = &r.cells[k];
         (a[c] + w * (b[c] - a[c])).exp()
     };
-    let here = cell(t);
+    let here = r.cell(t);
     // The low-density fits stop at T_RANGE.1 (constant above); the cell
     // holding that corner is evaluated directly.
-    if t >= T_RANGE.1 {
-        static ABOVE: std::sync::OnceLock<(f64, f64, f64)> = std::sync::OnceLock::new();
-        let (a, b, c) = *ABOVE.get_or_init(|| low_density_coefficients(T_RANGE.1));
-        return [a, b, c, lerp(here, 3)];
-    }
-    if here.0 == cell(T_RANGE.1).0 {
-        let (a, b, c) = low_density_coefficients(t);
-        return [a, b, c, lerp(here, 3)];
-    }
-    [lerp(here, 0), lerp(here, 1), lerp(here, 2), lerp(here, 3)]
+    let (a, b, c) = if t >= T_RANGE.1 {
+        r.above
+    } else if here.0 == r.corner {
+        low_density_coefficients(t)
+    } else {
+        return [lerp(here, 0), lerp(here, 1), lerp(here, 2), lerp(here, 3)];
+    };
+    [a, b, c, lerp(here, 3)]
 }
 
 /// Volume cooling rate of H2 [erg cm⁻³ s⁻¹] at T [K] with number densities

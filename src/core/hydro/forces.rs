@@ -219,6 +219,9 @@ pub fn hydro_forces_with(
                 (pair_force(i, None, &mut met), met)
             })
             .unzip();
+        if !record {
+            return (forces, Neighbours::default());
+        }
         let lens: Vec<usize> = met.iter().map(Vec::len).collect();
         return (forces, Neighbours::joined(met, lens.into_iter()));
     }
