@@ -6,7 +6,7 @@ use crate::core::diagnostics::Energies;
 use crate::core::domain::{self, Comm};
 use crate::core::feedback::{Birth, FeedbackModel, FeedbackParams};
 use crate::core::gravity::{Gravity, GravityModel, GravityParams};
-use crate::core::h2::{H2Params, H2};
+use crate::core::h2::{H2Params, Prior, H2};
 use crate::core::hydro::halo::GROWTH;
 use crate::core::hydro::sph::{Hydro, HydroParams};
 use crate::core::integrator::{allowed_bin, gravity_dt, ticks, TimeLine, MAX_BIN};
@@ -559,7 +559,17 @@ impl Simulation {
     fn update_h2(&mut self) {
         let t = self.time();
         if let Some(h2) = &mut self.h2 {
-            h2.update_over(&mut self.particles, &self.active, t, self.comm.as_deref());
+            let prior = self.star_formation.as_ref().map(|sf| Prior {
+                star_formation: sf,
+                t_begin: self.timeline.t_begin,
+            });
+            h2.update_over(
+                &mut self.particles,
+                &self.active,
+                t,
+                self.comm.as_deref(),
+                prior,
+            );
         }
     }
 

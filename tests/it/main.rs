@@ -19,6 +19,7 @@ mod fuzz_config_and_parameters;
 mod gravity_tree_matches_direct_sum;
 mod h2_cooling_matches_glover_abel;
 mod h2_slab_follows_kmt_with_the_young_stars_uv;
+mod h2_starts_under_the_prior_star_formation;
 mod hd_cooling_reaches_lte_at_high_density;
 mod hdf5_snapshot_round_trips;
 mod hydro_pair_forces_are_antisymmetric;

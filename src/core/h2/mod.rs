@@ -8,6 +8,7 @@ pub mod uv;
 
 use crate::core::hydro::sph::Hydro;
 use crate::core::particles::{Particles, Species};
+use crate::core::star_formation::{free_fall_time, GasState, SfParams};
 use crate::core::units::{n_h_cm3, temperature_k_h2, KPC_CM, MASS_UNIT_G, TIME_UNIT_MYR};
 use rayon::prelude::*;
 use uv::Sources;
@@ -27,6 +28,22 @@ pub enum UvSoftening {
     /// ε = the gravitational softening: the seed computes the flux in the
     /// gravity tree, with its softening (ch. 4 §4).
     Gravity,
+}
+
+/// Where the FUV field comes from before the run's own stars radiate.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitialUv {
+    /// The stars the star-formation recipe would have formed in the initial
+    /// gas over the `young_age_myr` before the start (default): every gas
+    /// particle it finds eligible radiates as the young stars of the rate
+    /// c* m / t_ff still younger than the age limit, so the field fades
+    /// linearly to 0 at t_begin + `young_age_myr` while the run's own stars
+    /// take over. Without star formation in the run there are none.
+    #[default]
+    PriorStarFormation,
+    /// No field until the first stars: the shielded gas starts fully molecular.
+    None,
 }
 
 /// Parameters of the molecular fraction; also the scene file's `[h2]`
@@ -52,6 +69,9 @@ pub struct H2Params {
     /// Softening of the flux: `"smoothing"` (h/2, default) or `"gravity"`
     /// (the gravitational softening ε, as the seed).
     pub uv_softening: UvSoftening,
+    /// The FUV field before the run's own stars: `"prior_star_formation"`
+    /// (default) or `"none"`.
+    pub initial_uv: InitialUv,
 }
 
 impl Default for H2Params {
@@ -63,6 +83,7 @@ impl Default for H2Params {
             t_max_k: 1e4,
             opening_angle: 0.3,
             uv_softening: UvSoftening::Smoothing,
+            initial_uv: InitialUv::PriorStarFormation,
         }
     }
 }
@@ -78,6 +99,16 @@ pub struct H2Stats {
     pub updated: usize,
     /// Wall time of the update [s].
     pub seconds: f64,
+}
+
+/// The star formation before the start that [`InitialUv::PriorStarFormation`]
+/// stands for: the run's recipe and its start time.
+#[derive(Clone, Copy, Debug)]
+pub struct Prior<'a> {
+    /// The run's star formation parameters.
+    pub star_formation: &'a SfParams,
+    /// The run's start time [internal].
+    pub t_begin: f64,
 }
 
 /// The molecular-fraction solver.
@@ -106,16 +137,19 @@ impl H2 {
 
     /// The young stars at time `t` [internal] as FUV sources.
     pub fn sources(&self, p: &Particles, t: f64) -> Sources {
-        self.sources_over(p, t, None)
+        self.sources_over(p, t, None, None)
     }
 
     /// [`H2::sources`] from every rank's young stars (collective over
-    /// `comm`; they are few, so every rank holds them all).
+    /// `comm`; they are few, so every rank holds them all), with the
+    /// star formation before the start where `prior` is given and
+    /// [`InitialUv::PriorStarFormation`] asks for it.
     pub fn sources_over(
         &self,
         p: &Particles,
         t: f64,
         comm: Option<&dyn crate::core::domain::Comm>,
+        prior: Option<Prior>,
     ) -> Sources {
         let r = p.range(Species::NewStars);
         let young = self.params.young_age_myr / TIME_UNIT_MYR;
@@ -125,6 +159,22 @@ impl H2 {
             if (0.0..young).contains(&age) {
                 pos.push(p.pos[r.start + k]);
                 lum.push(p.mass[r.start + k] * l_per_mass);
+            }
+        }
+        let left = prior.map_or(0.0, |q| q.t_begin + young - t);
+        if let (Some(q), InitialUv::PriorStarFormation, true) =
+            (prior, self.params.initial_uv, left > 0.0)
+        {
+            // The stars formed at the recipe's rate from t − young to t_begin
+            // are those still young at t.
+            let sf = q.star_formation;
+            for i in 0..p.count(Species::Gas) {
+                let g = GasState::of(p, i, self.gamma);
+                if sf.eligible(&g, self.gamma) {
+                    let rate = sf.efficiency * g.mass / free_fall_time(g.rho);
+                    pos.push(p.pos[i]);
+                    lum.push(rate * left * l_per_mass);
+                }
             }
         }
         if let Some(c) = comm {
@@ -155,19 +205,21 @@ impl H2 {
     /// Sets f_H2 of every active gas particle at time `t` [internal] from its
     /// density, density gradient, metallicity and entropy, and the young stars.
     pub fn update(&mut self, p: &mut Particles, active: &[bool], t: f64) {
-        self.update_over(p, active, t, None)
+        self.update_over(p, active, t, None, None)
     }
 
-    /// [`H2::update`] with the young stars of every rank of `comm` (collective).
+    /// [`H2::update`] with the young stars of every rank of `comm`
+    /// (collective) and the star formation before the start (`prior`).
     pub fn update_over(
         &mut self,
         p: &mut Particles,
         active: &[bool],
         t: f64,
         comm: Option<&dyn crate::core::domain::Comm>,
+        prior: Option<Prior>,
     ) {
         let clock = std::time::Instant::now();
-        let sources = self.sources_over(p, t, comm);
+        let sources = self.sources_over(p, t, comm, prior);
         let ng = p.count(Species::Gas);
         let pos = &p.pos;
         let g = &mut p.gas;
