@@ -70,23 +70,49 @@ def softening(n):
     return 0.1 * (3 * n / 1.2e6) ** (-1.0 / 3.0)
 
 
+# The seed's ch. 5 section 6 variants, with H2 (name, --set values, factor on
+# the particle number): the resolution ladder at alpha_fb = 0.1 (6.1: x 1/2
+# and x 2, the softening from eq. 5.14), the star-formation threshold
+# n_H,min = 10 cm^-3 (6.2: at a low and a high alpha_fb), the decoupled and
+# the thermal feedback at alpha_fb = 0.1 (6.3: decoupled for at most 10 Myr or
+# until n_H < 0.1; cooling off for 30 Myr, the config's defaults).
+VARIANTS = [
+    ("h2_afb0.1_nhalf", ["feedback.efficiency=0.1"], 0.5),
+    ("h2_afb0.01_nmin10", ["feedback.efficiency=0.01", "star_formation.threshold_nh_cm3=10"], 1.0),
+    ("h2_afb0.1_nmin10", ["feedback.efficiency=0.1", "star_formation.threshold_nh_cm3=10"], 1.0),
+    ("h2_afb0.1_decoupled", ["feedback.efficiency=0.1", 'feedback.model="kinetic_decoupled"'], 1.0),
+    ("h2_afb0.1_thermal", ["feedback.efficiency=0.1", 'feedback.model="thermal"'], 1.0),
+    ("h2_afb0.1_ndouble", ["feedback.efficiency=0.1"], 2.0),
+]
+
+
 def runs(args):
-    """(name, config, extra --set values, end time) of every run."""
+    """(name, config, extra --set values, end time, particles per type) of
+    every run, in the order they run: the first seed's grid, the variants,
+    the further seeds' grids, the UV scan (with --uv-scan)."""
     out = []
-    # Pairs with and without H2 next to each other, so that a report made
-    # before everything has run compares like with like; the first seed's
-    # grid first, then each further seed's (named NAME_sSEED).
-    for k, seed in enumerate(args.seeds):
+
+    def grid(k, seed):
+        # Pairs with and without H2 next to each other, so that a report
+        # made before everything has run compares like with like; each
+        # further seed's grid named NAME_sSEED.
         for a in ALPHAS:
             for h2 in (True, False):
                 name = f"{'h2' if h2 else 'noh2'}_afb{a:g}" + (f"_s{seed}" if k else "")
                 cfg = "config/sb_galaxy.toml" if h2 else "config/sb_galaxy_no_h2.toml"
                 sets = [f"feedback.efficiency={a}"] + ([f"scene.seed={seed}"] if k else [])
-                out.append((name, cfg, sets, args.end))
-    for uv in UV_SCALES:
-        out.append((f"uv{uv:g}", "config/sb_galaxy.toml",
-                    [f"h2.uv_scale={uv}", "feedback.efficiency=0.01", "output.snapshot_every_myr=0",
-                     "output.galaxy_tables=false"], args.uv_end))
+                out.append((name, cfg, sets, args.end, args.n))
+    grid(0, args.seeds[0])
+    if args.variants:
+        for name, sets, f in VARIANTS:
+            out.append((name, "config/sb_galaxy.toml", sets, args.end, int(round(args.n * f))))
+    for k, seed in enumerate(args.seeds[1:], 1):
+        grid(k, seed)
+    if args.uv_scan:
+        for uv in UV_SCALES:
+            out.append((f"uv{uv:g}", "config/sb_galaxy.toml",
+                        [f"h2.uv_scale={uv}", "feedback.efficiency=0.01", "output.snapshot_every_myr=0",
+                         "output.galaxy_tables=false"], args.uv_end, args.n))
     return out
 
 
@@ -116,14 +142,15 @@ def t_reached(d):
 
 
 def run_one(spec, args):
-    name, cfg, sets, end = spec
+    name, cfg, sets, end, n = spec
     d = args.out / "runs" / name
     if t_reached(d) >= end * (1 - 1e-9):
         return name, "kept"
     # The KS tables every 10 Myr: the seed pools 50 times from 200 to 700 Myr.
-    common = [f"ic.n_per_type={args.n}", f"gravity.softening_kpc={softening(args.n):.4f}",
+    # A checkpoint every 3 minutes: an interrupted grid loses little.
+    common = [f"ic.n_per_type={n}", f"gravity.softening_kpc={softening(n):.4f}",
               f"time.end_myr={end}", "live.enabled=false", "output.mcap=false", "output.rerun=false",
-              "output.tables_every_myr=10"]
+              "output.tables_every_myr=10", "output.checkpoint_every_minutes=3"]
     cmd = [baryon_bin(), "run", cfg, "--quiet", "--out", str(d)]
     resume = (d / "checkpoint.bin").exists() and t_reached(d) > 0
     if resume:
@@ -276,6 +303,243 @@ def compared(data, k1, k2, metric, threshold):
     return m1, m2, relative(m1, m2), noise, n
 
 
+# Below: the metrics each finding reads, then the report. Every metric is a
+# function of one run's folder (stats.csv and diagnostics/*.csv) and returns
+# NaN where the run has not reached what it needs.
+
+NAN = float("nan")
+# The seed's figures of the disc are drawn at 0.5 Gyr.
+T_FIG = 500.0
+
+
+def table(d, name):
+    p = d / "diagnostics" / name
+    return plot_run.read_csv(p) if p.exists() else {}
+
+
+def at(d, name, t):
+    """The rows of a diagnostics table at the table time closest to t, if
+    that time is within 10 Myr of t (else empty)."""
+    tab = table(d, name)
+    if not tab or not len(tab["t_myr"]):
+        return {}, NAN
+    q, t0 = plot_run.at_time(tab, t)
+    return (q, t0) if abs(t0 - t) <= 10.0 else ({}, NAN)
+
+
+def transition(d, t):
+    """(central Sigma_H2 / Sigma_HI (R < 0.5 kpc), R and Sigma_gas [Msun/pc^2]
+    of the first annulus outwards where Sigma_H2 < Sigma_HI after an
+    H2-dominated one) at time t; NaN where not reached or never H2-dominated."""
+    q, _ = at(d, "profiles.csv", t)
+    if not q:
+        return NAN, NAN, NAN
+    order = np.argsort(q["r_in_kpc"])
+    h2, hi, gas, r = (q[k][order] for k in ("sigma_h2", "sigma_hi", "sigma_gas", "r_in_kpc"))
+    centre = h2[0] / hi[0] if hi[0] > 0 else float("inf")
+    dominated = False
+    for k in range(len(r)):
+        if h2[k] >= hi[k]:
+            dominated = True
+        elif dominated:
+            return centre, float(r[k]), float(gas[k])
+    return centre, NAN, NAN
+
+
+def outer_share(d):
+    """Share of the stars formed in the first Gyr born at R > 10 kpc."""
+    o, t = outer_new_stars(d)
+    return o / t if t > 0 else NAN
+
+
+def inner_mass(d):
+    """Stellar mass formed in the first Gyr at R < 5 kpc [Msun] (births.csv)."""
+    b = table(d, "births.csv")
+    if not b or not len(b["t_birth_myr"]):
+        return NAN
+    sel = (b["t_birth_myr"] <= 1000.0) & (b["r_kpc"] < 5.0)
+    return float(b["mass_msun"][sel].sum())
+
+
+def mean_sfr(v):
+    s = v[0]
+    return mean_between(s["t_myr"], s["sfr_10myr_msun_per_yr"], 50, s["t_myr"][-1])
+
+
+def mean_cold(v):
+    """Mean cold (< 1000 K) gas fraction from 50 Myr to the end (fig. 5.13)."""
+    s = v[0]
+    return mean_between(s["t_myr"], s["cold_fraction"], 50, s["t_myr"][-1])
+
+
+def gas_left_at(t):
+    def f(v):
+        s = v[0]
+        if s["t_myr"][-1] < t - 1e-6:
+            return NAN
+        return float(np.interp(t, s["t_myr"], s["gas_mass_msun"]) / s["gas_mass_msun"][0])
+    return f
+
+
+def stars_formed(v):
+    """Stellar mass formed by the end [Msun] (stats.csv)."""
+    return float(v[0]["new_star_mass_msun"][-1])
+
+
+def h2_mean(v, t0=100.0):
+    """Mean global H2 fraction from t0 to the end."""
+    s = v[0]
+    return mean_between(s["t_myr"], s["h2_fraction"], t0, s["t_myr"][-1])
+
+
+def outer_vertical(d, t, col):
+    """`col` of vertical.csv averaged over the annuli at R >= 10 kpc,
+    weighted by their gas mass (profiles.csv at the same time)."""
+    q, t0 = at(d, "vertical.csv", t)
+    p, _ = at(d, "profiles.csv", t0 if np.isfinite(t0) else t)
+    if not q or not p:
+        return NAN
+    w = {}
+    for r_in, r_out, s in zip(p["r_in_kpc"], p["r_out_kpc"], p["sigma_gas"]):
+        w[float(r_in)] = s * (r_out ** 2 - r_in ** 2)
+    sel = (q["r_in_kpc"] >= 10.0) & np.isfinite(q[col])
+    ws = np.array([w.get(float(r), 0.0) for r in q["r_in_kpc"][sel]])
+    if ws.sum() <= 0:
+        return NAN
+    return float(np.sum(ws * q[col][sel]) / ws.sum())
+
+
+def beyond_1kpc(d, t):
+    """Gas mass fraction more than 1 kpc from the plane over the whole disc
+    (fig. 5.23), from each annulus' fraction weighted by its gas mass."""
+    q, t0 = at(d, "vertical.csv", t)
+    p, _ = at(d, "profiles.csv", t0 if np.isfinite(t0) else t)
+    if not q or not p:
+        return NAN
+    w = {float(r_in): s * (r_out ** 2 - r_in ** 2)
+         for r_in, r_out, s in zip(p["r_in_kpc"], p["r_out_kpc"], p["sigma_gas"])}
+    ok = np.isfinite(q["frac_beyond_1kpc"])
+    ws = np.array([w.get(float(r), 0.0) for r in q["r_in_kpc"][ok]])
+    return float(np.sum(ws * q["frac_beyond_1kpc"][ok]) / ws.sum()) if ws.sum() > 0 else NAN
+
+
+def phase_shares(d, t):
+    """Mass fractions of the gas at t (phase.csv, 0.1 dex cells): warm
+    (10^3.7-10^4.3 K), cold and dense (T < 1000 K, n_H > 1 cm^-3) and hot
+    dense (T > 10^4 K at n_H > 0.1 cm^-3, the star-forming densities)."""
+    q, _ = at(d, "phase.csv", t)
+    if not q:
+        return NAN, NAN, NAN
+    lt = q["log_t_lo"] + 0.05
+    ln = q["log_nh_lo"] + 0.05
+    m = q["mass_fraction"]
+    warm = float(m[(lt >= 3.7) & (lt < 4.3)].sum())
+    cold_dense = float(m[(lt < 3.0) & (ln > 0.0)].sum())
+    hot_dense = float(m[(lt > 4.0) & (ln > -1.0)].sum())
+    return warm, cold_dense, hot_dense
+
+
+def ks_pooled(d):
+    """The KS cells pooled over 200-700 Myr (or every time after the first
+    in shorter runs): Sigma_H [Msun/pc^2] and Sigma_SFR [Msun/yr/kpc^2]."""
+    k = table(d, "ks.csv")
+    if not k:
+        return None
+    window = (k["t_myr"] >= 200) & (k["t_myr"] <= 700)
+    if not window.any():
+        window = k["t_myr"] > 0
+    return {c: k[c][window] for c in ("sigma_h", "sigma_hi", "sigma_h2", "sigma_sfr")}
+
+
+def depletion_times(d):
+    """Median gas depletion time Sigma_H / Sigma_SFR [Gyr] of the star-forming
+    KS cells in the densest tenth and in the thinnest quarter of them."""
+    k = ks_pooled(d)
+    if k is None:
+        return NAN, NAN
+    sf = (k["sigma_sfr"] > 0) & (k["sigma_h"] > 0)
+    if sf.sum() < 20:
+        return NAN, NAN
+    g, s = k["sigma_h"][sf], k["sigma_sfr"][sf]
+    tdep = g * 1e6 / s / 1e9
+    hi, lo = np.quantile(g, 0.9), np.quantile(g, 0.25)
+    return float(np.median(tdep[g >= hi])), float(np.median(tdep[g <= lo]))
+
+
+def sfr_at_gas(d, lo=3.0, hi=10.0):
+    """Mean Sigma_SFR of the KS cells with lo <= Sigma_H < hi Msun/pc^2 (all
+    cells, star-forming or not) [Msun/yr/kpc^2]."""
+    k = ks_pooled(d)
+    if k is None:
+        return NAN
+    sel = (k["sigma_h"] >= lo) & (k["sigma_h"] < hi)
+    return float(k["sigma_sfr"][sel].mean()) if sel.sum() >= 20 else NAN
+
+
+def sfr_peak(v):
+    """Time of the largest 10-Myr SFR [Myr]."""
+    s = v[0]
+    return float(s["t_myr"][np.argmax(s["sfr_10myr_msun_per_yr"])])
+
+
+# What the report knows of a verdict that is not "holds": why, and what was
+# tried. Each note names the verdict it was written for; a note whose
+# verdict no longer matches is shown as such, to be re-read.
+NOTES = {}
+
+
+def join(verdicts):
+    """One verdict of several (per alpha_fb, say): holds if all hold, does
+    not hold if none do, else 'partly (k of n)'."""
+    v = [x for x in verdicts if not x.startswith("not measured")]
+    if not v:
+        return "not measured"
+    k = sum(x == "holds" for x in v)
+    if k == len(v):
+        return "holds"
+    if all(x.startswith("no difference") for x in v):
+        return "no difference at this resolution"
+    if k == 0 and all(x == "does not hold" for x in v):
+        return "does not hold"
+    return f"partly ({k} of {len(v)})"
+
+
+class Findings:
+    """The rows of the table at the top: number, finding, the seed's
+    statement, baryon's numbers, verdict, why."""
+
+    def __init__(self):
+        self.rows = []
+
+    def add(self, key, finding, seed, baryon, verdict):
+        note = NOTES.get(key)
+        why = ""
+        if verdict != "holds":
+            if note and verdict.startswith(note[0]):
+                why = note[1]
+            elif note:
+                why = f"(a note for a '{note[0]}' verdict, to re-read: {note[1]})"
+            elif verdict.startswith("no difference"):
+                why = "the difference is below the measured noise"
+        self.rows.append((key, finding, seed, baryon, verdict, why))
+
+    def markdown(self):
+        out = ["| # | finding | seed | baryon | holds? | why |", "|---|---|---|---|---|---|"]
+        for key, finding, seed, baryon, verdict, why in self.rows:
+            out.append(f"| {key} | {finding} | {seed} | {baryon} | **{verdict}** | {why} |")
+        return out
+
+
+def legend(ax):
+    """A legend where something is labelled (an empty one warns)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+
+
+def fmt(x, spec=".3g"):
+    return "n/a" if not np.isfinite(x) else format(x, spec)
+
+
 def report(args):
     import matplotlib
 
@@ -288,24 +552,212 @@ def report(args):
     if args.grid:
         folders = {name: (d, end) for name, (d, end, _) in grid_runs(args.grid).items()}
     else:
-        folders = {name: (runs_dir / name, end) for name, _, _, end in runs(args)}
+        folders = {name: (runs_dir / name, end) for name, _, _, end, _ in runs(args)}
     data = {}
     for name, (d, end) in folders.items():
         if (d / "stats.csv").exists():
             s = plot_run.read_csv(d / "stats.csv")
-            if s:
+            if s and len(s.get("t_myr", [])):
                 ok = np.array([str(w) != "nan" for w in s["wall_s"]])
                 data[name] = ({k: v[ok] for k, v in s.items()}, d, end)
-    lines = ["# The Sb galaxy: the seed's chapter 5 at the live resolution", ""]
-    how = f"--grid {args.grid}" if args.grid else f"--n {args.n} --end {args.end}"
-    lines.append(f"Produced by `scripts/sb_galaxy_report.py {how}`: "
-                 f"3 x {args.n} particles (the seed: 3 x 400 000), softening {softening(args.n) * 1000:.0f} pc "
-                 "(eq. 5.14), the fiducial parameters of `config/sb_galaxy.toml` (c* = 0.1, n_H,min = 0.1 cm^-3, "
-                 "N_g->* = 4, floor 100 K, kinetic momentum feedback, H2 with UV x 50) and "
-                 "`config/sb_galaxy_no_h2.toml` (metal cooling only), after the 300 Myr gravity-only relaxation.")
-    lines.append("")
-    lines.append("| run | reached [Myr] | mean SFR 50-end [Msun/yr] | gas mass end / start | H2 fraction end | cold fraction end |")
-    lines.append("|---|---|---|---|---|---|")
+    grid_names = [f"{h}_afb{a:g}" for a in ALPHAS for h in ("h2", "noh2")]
+    seeds = max([over_seeds(data, k, lambda v: 1.0)[2] for k in grid_names] + [0])
+    F = Findings()
+
+    def per_alpha(metric, better, threshold, tags=("h2", "noh2"), alphas=ALPHAS):
+        """Per alpha_fb: (alpha, m1, m2, verdict) comparing tags[0] with tags[1]."""
+        out = []
+        for a in alphas:
+            k1, k2 = f"{tags[0]}_afb{a:g}", f"{tags[1]}_afb{a:g}"
+            if k1 in data and k2 in data:
+                m1, m2, diff, noise, n = compared(data, k1, k2, metric, threshold)
+                out.append((a, m1, m2, verdict(better(m1, m2), diff, noise, n)))
+        return out
+
+    # 1. SFR decreasing with alpha_fb.
+    txt, vs = [], []
+    for tag in ("h2", "noh2"):
+        vals = [(a, over_seeds(data, f"{tag}_afb{a:g}", mean_sfr)[0]) for a in ALPHAS
+                if f"{tag}_afb{a:g}" in data]
+        if len(vals) >= 2:
+            mono = all(vals[i][1] > vals[i + 1][1] for i in range(len(vals) - 1))
+            vs.append("holds" if mono else "does not hold")
+            txt.append(f"{tag}: " + " / ".join(fmt(v, '.2f') for _, v in vals))
+    F.add("1", "SFR falls as alpha_fb rises (fig. 5.15)", "consumption time grows with alpha_fb",
+          "mean SFR 50 Myr-end [Msun/yr], alpha_fb = " + "/".join(f"{a:g}" for a in ALPHAS) + ": "
+          + "; ".join(txt), join(vs) if vs else "not measured")
+    # 2. Gas depleted faster with H2.
+    t_common = min([v[0]["t_myr"][-1] for k, v in data.items() if k.split("_s")[0] in grid_names] + [args.end])
+    rows2 = per_alpha(gas_left_at(t_common), lambda a, b: a < b, 0.01)
+    F.add("2", "gas depleted faster with H2, every alpha_fb (fig. 5.15)", "depletion time shorter with H2 for all alpha_fb",
+          f"gas left at {t_common:.0f} Myr, H2 / no H2: "
+          + "; ".join(f"{a:g}: {m1:.4f} / {m2:.4f}" for a, m1, m2, _ in rows2),
+          join([v for *_, v in rows2]))
+    # 3. Cold gas.
+    rows3 = per_alpha(mean_cold, lambda a, b: a > b, 0.05)
+    F.add("3", "more cold (< 1000 K) gas with H2 (fig. 5.13)", "cold fraction much higher with H2",
+          "mean cold fraction 50 Myr-end, H2 / no H2: "
+          + "; ".join(f"{a:g}: {m1:.3f} / {m2:.3f}" for a, m1, m2, _ in rows3), join([v for *_, v in rows3]))
+    cold_h2 = [over_seeds(data, f"noh2_afb{a:g}", mean_cold)[0] for a in ALPHAS if f"noh2_afb{a:g}" in data]
+    mono = len(cold_h2) >= 2 and all(cold_h2[i] > cold_h2[i + 1] for i in range(len(cold_h2) - 1))
+    F.add("3b", "feedback lowers the cold fraction (fig. 5.13)", "cold fraction falls with alpha_fb",
+          "no H2: " + " / ".join(fmt(c, '.3f') for c in cold_h2), "holds" if mono else
+          ("not measured" if len(cold_h2) < 2 else "does not hold"))
+    # 4. H2 fraction history.
+    fid = data.get("h2_afb0.01")
+    if fid:
+        s = fid[0]
+        t = s["t_myr"]
+        f = s["h2_fraction"]
+        f10, f200, fend = (float(np.interp(x, t, f)) for x in (10.0, 200.0, t[-1]))
+        f_half = float(np.interp(0.5 * (200.0 + t[-1]), t, f)) if t[-1] > 200 else NAN
+        # Falls while stars form, then steady: the late change (second half
+        # after 200 Myr) smaller than the early fall.
+        ok = t[-1] > 300 and f200 < f10 and abs(fend - f_half) < abs(f10 - f200)
+        F.add("4", "global H2 fraction falls as stars form, then steadies (fig. 5.9)", "falls, then stable as the SFR dies down",
+              f"alpha_fb = 0.01: {f10:.3f} at 10 Myr, {f200:.3f} at 200, {fmt(f_half, '.3f')} mid-way, {fend:.3f} at {t[-1]:.0f}",
+              "holds" if ok else ("not measured (run incomplete)" if t[-1] <= 300 else "does not hold"))
+        centre, r_tr, s_tr = transition(fid[1], T_FIG)
+        c200, r200, s200 = transition(fid[1], 200.0)
+        F.add("5", "centre H2-dominated, HI depleted there (fig. 5.10, 0.5 Gyr)",
+              "H2 dominates the centre; the transition Sigma_H2 = Sigma_HI near 14 Msun/pc^2 (Bigiel & Blitz 2012; the seed's anchor)",
+              f"alpha_fb = 0.01 at {T_FIG:.0f} Myr: centre Sigma_H2/Sigma_HI = {fmt(centre, '.2f')}, transition at R = {fmt(r_tr, '.1f')} kpc, "
+              f"Sigma_gas = {fmt(s_tr, '.1f')} (at 200 Myr: R = {fmt(r200, '.1f')}, {fmt(s200, '.1f')}; the tuning's 14.8)",
+              "not measured (run incomplete)" if not np.isfinite(centre) else
+              ("holds" if centre > 1 and np.isfinite(s_tr) and 7.0 <= s_tr <= 28.0 else "does not hold"))
+    # 6. Outer-disc star formation.
+    rows6 = per_alpha(lambda v: outer_share(v[1]), lambda a, b: a > b, 0.05)
+    F.add("6", "more star formation at R > 10 kpc with H2 (fig. 5.16, first Gyr)", "H2 matters at large radii, not in the centre",
+          "share born at R > 10 kpc, H2 / no H2: "
+          + "; ".join(f"{a:g}: {m1:.1%} / {m2:.1%}" for a, m1, m2, _ in rows6), join([v for *_, v in rows6]))
+    rows6b = per_alpha(lambda v: inner_mass(v[1]), lambda a, b: abs(a / b - 1) < 0.1, 0.1)
+    F.add("6b", "about the same star formation in the centre (R < 5 kpc) with and without H2", "same amount in the central parts",
+          "mass born at R < 5 kpc, H2 / no H2: "
+          + "; ".join(f"{a:g}: {m1:.3g} / {m2:.3g}" for a, m1, m2, _ in rows6b),
+          join(["holds" if abs(m1 / m2 - 1) < 0.1 else "does not hold" for a, m1, m2, _ in rows6b if m2 > 0]))
+    # 7. KS.
+    rows7 = []
+    for a in ALPHAS:
+        k = f"h2_afb{a:g}"
+        if k in data:
+            r_h2, r_hi, n = ks_correlations(data[k][1])
+            rows7.append((a, r_h2, r_hi, n, verdict(r_h2 > r_hi, r_h2 - r_hi, 0.05)))
+    F.add("7", "SFR tracks H2 better than HI (figs. 5.19, 5.20)", "HI too diffuse to track star formation",
+          "Pearson r of log Sigma_SFR with log Sigma_H2 / log Sigma_HI, cells of 200-700 Myr: "
+          + "; ".join(f"{a:g}: {r1:.2f} / {r2:.2f}" for a, r1, r2, _, _ in rows7), join([v for *_, v in rows7]))
+    dep = [(a, *depletion_times(data[f"h2_afb{a:g}"][1])) for a in ALPHAS if f"h2_afb{a:g}" in data]
+    ok7b = [hi < 1.0 and lo > 2.0 for a, hi, lo in dep if a <= 0.01 and np.isfinite(hi)]
+    F.add("7b", "depletion times: a few 100 Myr in the densest cells (little feedback), up to 10 Gyr in thin ones",
+          "t_dep from a few 100 Myr to 10 Gyr",
+          "median t_dep [Gyr], densest tenth / thinnest quarter of SF cells: "
+          + "; ".join(f"{a:g}: {fmt(hi, '.2f')} / {fmt(lo, '.2f')}" for a, hi, lo in dep),
+          ("holds" if all(ok7b) else "does not hold") if ok7b else "not measured")
+    at_gas = [(a, over_seeds(data, f"h2_afb{a:g}", lambda v: sfr_at_gas(v[1]))[0]) for a in ALPHAS
+              if f"h2_afb{a:g}" in data]
+    mono = len(at_gas) >= 2 and all(at_gas[i][1] > at_gas[i + 1][1] for i in range(len(at_gas) - 1))
+    F.add("7c", "at a given gas surface density the SFR is lower with more feedback (figs. 5.19, 5.20)",
+          "Sigma_SFR falls with alpha_fb at fixed Sigma_gas",
+          "mean Sigma_SFR at 3-10 Msun/pc^2 [Msun/yr/kpc^2], H2 runs: "
+          + "; ".join(f"{a:g}: {fmt(v, '.2e')}" for a, v in at_gas),
+          "holds" if mono else ("not measured" if len(at_gas) < 2 else "does not hold"))
+    # 8. Vertical structure at 0.5 Gyr.
+    rows8 = per_alpha(lambda v: outer_vertical(v[1], T_FIG, "z_half_kpc"), lambda a, b: a < b, 0.05,
+                      alphas=[0.0, 0.1, 0.4])
+    F.add("8", "thinner outer gas disc (z_1/2 at R > 10 kpc) with H2, every feedback (fig. 5.22)", "z_1/2 lower with H2 at large radii",
+          f"z_1/2 at R >= 10 kpc, {T_FIG:.0f} Myr [kpc], H2 / no H2: "
+          + "; ".join(f"{a:g}: {m1:.3f} / {m2:.3f}" for a, m1, m2, _ in rows8), join([v for *_, v in rows8]))
+    rows8b = per_alpha(lambda v: beyond_1kpc(v[1], T_FIG), lambda a, b: a > b, 0.05, alphas=[0.1, 0.4])
+    rows8c = per_alpha(lambda v: beyond_1kpc(v[1], T_FIG), lambda a, b: a < b, 0.05, alphas=[0.0])
+    F.add("8b", "more gas beyond 1 kpc with H2 when feedback acts, less without (fig. 5.23)",
+          "with feedback H2 helps expel gas; without, it keeps it in",
+          f"fraction beyond 1 kpc at {T_FIG:.0f} Myr, H2 / no H2: "
+          + "; ".join(f"{a:g}: {m1:.4f} / {m2:.4f}" for a, m1, m2, _ in rows8c + rows8b),
+          join([v for *_, v in rows8c + rows8b]))
+    # 9. Pattern speeds.
+    for k in ("noh2_afb0.01", "h2_afb0.01"):
+        if k in data:
+            bar, spiral, (t0, t1) = pattern_speeds(data[k][1])
+            ok = np.isfinite(bar) and abs(bar - 31) <= 0.25 * 31 and abs(spiral - 20) <= 0.25 * 20
+            F.add("9" if k.startswith("noh2") else "9b", f"pattern speeds, {k} (fig. 5.6)",
+                  "bar 31, stellar spiral 20 km/s/kpc (0.5-2.5 Gyr)",
+                  f"bar {fmt(bar, '.1f')}, spiral {fmt(spiral, '.1f')} km/s/kpc over {fmt(t0, '.0f')}-{fmt(t1, '.0f')} Myr",
+                  "not measured" if not np.isfinite(bar) else ("holds" if ok else "does not hold"))
+            break
+    # 10. Thermal state at 0.5 Gyr (no-H2 runs, as the seed's section 2).
+    ph = [(a, *phase_shares(data[f"noh2_afb{a:g}"][1], T_FIG)) for a in ALPHAS if f"noh2_afb{a:g}" in data]
+    ph = [x for x in ph if np.isfinite(x[1])]
+    warm_up = len(ph) >= 2 and all(ph[i][1] < ph[i + 1][1] for i in range(len(ph) - 1))
+    cold_down = len(ph) >= 2 and all(ph[i][2] > ph[i + 1][2] for i in range(len(ph) - 1))
+    F.add("10", "with feedback more gas near 1e4 K and less cold dense gas (fig. 5.7, 0.5 Gyr)",
+          "the 1e4 K share rises, the cold dense share falls with alpha_fb",
+          "no H2, warm (10^3.7-10^4.3 K) / cold dense (< 1000 K, n_H > 1) shares: "
+          + "; ".join(f"{a:g}: {w:.3f} / {c:.3f}" for a, w, c, _ in ph),
+          "not measured" if len(ph) < 2 else join(["holds" if warm_up else "does not hold",
+                                                  "holds" if cold_down else "does not hold"]))
+    # 11-13. The variants (section 6), against the fiducial run at their alpha_fb.
+    ladder = [(k, data[k]) for k in ("h2_afb0.1_nhalf", "h2_afb0.1", "h2_afb0.1_ndouble") if k in data]
+    if len(ladder) >= 2:
+        t_l = min(v[0]["t_myr"][-1] for _, v in ladder)
+        made = [float(np.interp(t_l, v[0]["t_myr"], v[0]["new_star_mass_msun"])) for _, v in ladder]
+        fr = [mean_between(v[0]["t_myr"], v[0]["h2_fraction"], 100.0, t_l) for _, v in ladder]
+        names = " / ".join(k.replace("h2_afb0.1", "x1").replace("x1_n", "") for k, _ in ladder)
+        F.add("11", "more stars at higher resolution (fig. 5.25, alpha_fb = 0.1)", "more stars formed as N grows",
+              f"stars formed by {t_l:.0f} Myr [Msun], {names}: " + " / ".join(f"{m:.3g}" for m in made),
+              "holds" if all(made[i] < made[i + 1] for i in range(len(made) - 1)) else "does not hold")
+        F.add("11b", "H2 fraction rises as the resolution falls (fig. 5.26)", "f_H2 higher at lower N (larger h, larger Sigma = rho^2/|grad rho|)",
+              f"mean f_H2 100-{t_l:.0f} Myr, {names}: " + " / ".join(f"{x:.3f}" for x in fr),
+              "holds" if all(fr[i] > fr[i + 1] for i in range(len(fr) - 1)) else "does not hold")
+    rows12 = []
+    for a, more in ((0.01, True), (0.1, False)):
+        k, k0 = f"h2_afb{a:g}_nmin10", f"h2_afb{a:g}"
+        if k in data and k0 in data:
+            t_n = min(data[k][0]["t_myr"][-1], data[k0][0]["t_myr"][-1])
+            g, g0 = gas_left_at(t_n)(data[k]), gas_left_at(t_n)(data[k0])
+            rows12.append((a, t_n, g, g0, "holds" if (g < g0) == more else "does not hold",
+                           sfr_peak(data[k]), sfr_peak(data[k0])))
+    if rows12:
+        F.add("12", "n_H,min = 10: more gas consumed at alpha_fb = 0.01, less at high feedback (fig. 5.30 vs 5.15)",
+              "after a few Gyr, more depletion at 1%, less at 10-40%",
+              "gas left, n_H,min = 10 / 0.1: " + "; ".join(f"{a:g} at {t:.0f} Myr: {g:.3f} / {g0:.3f}" for a, t, g, g0, *_ in rows12),
+              join([r[4] for r in rows12]))
+        peaks_later = all(p > p0 for *_, p, p0 in rows12)
+        F.add("12b", "n_H,min = 10: the SFR peaks hundreds of Myr in, later with more feedback", "peaks late, later as alpha_fb rises",
+              "SFR peak [Myr], n_H,min = 10 / 0.1: " + "; ".join(f"{r[0]:g}: {r[5]:.0f} / {r[6]:.0f}" for r in rows12),
+              "holds" if peaks_later and (len(rows12) < 2 or rows12[1][5] > rows12[0][5]) and rows12[0][5] >= 100 else "does not hold")
+    rows13 = []
+    for k in ("h2_afb0.1_decoupled", "h2_afb0.1_thermal"):
+        if k in data and "h2_afb0.1" in data:
+            t_f = min(data[k][0]["t_myr"][-1], data["h2_afb0.1"][0]["t_myr"][-1])
+            m = float(np.interp(t_f, data[k][0]["t_myr"], data[k][0]["new_star_mass_msun"]))
+            m0 = float(np.interp(t_f, data["h2_afb0.1"][0]["t_myr"], data["h2_afb0.1"][0]["new_star_mass_msun"]))
+            rows13.append((k.split("_")[-1], t_f, m, m0))
+    if rows13:
+        F.add("13", "decoupled and thermal feedback form fewer stars than the kinetic scheme (fig. 5.32, alpha_fb = 0.1)",
+              "both prevent clumping better", "stars formed, variant / kinetic: "
+              + "; ".join(f"{n} by {t:.0f} Myr: {m:.3g} / {m0:.3g}" for n, t, m, m0 in rows13),
+              join(["holds" if m < m0 else "does not hold" for _, _, m, m0 in rows13]))
+    if "h2_afb0.1_thermal" in data and "h2_afb0.1" in data:
+        hd = phase_shares(data["h2_afb0.1_thermal"][1], T_FIG)[2]
+        hd0 = phase_shares(data["h2_afb0.1"][1], T_FIG)[2]
+        F.add("13b", "thermal feedback: dense gas partly above 1e4 K (fig. 5.33)", "a hot dense phase the kinetic runs lack",
+              f"share of the gas at n_H > 0.1 and T > 1e4 K at {T_FIG:.0f} Myr, thermal / kinetic: {fmt(hd, '.4f')} / {fmt(hd0, '.4f')}",
+              "not measured" if not np.isfinite(hd) else ("holds" if hd > 2 * hd0 else "does not hold"))
+
+    # The document.
+    lines = ["# The Sb galaxy: the seed's chapter 5 at 3 x %d" % args.n, ""]
+    how = f"--grid {args.grid}" if args.grid else f"--n {args.n} --end {args.end:g}"
+    lines += [f"Produced by `scripts/sb_galaxy_report.py {how}` (runs already complete are kept, interrupted "
+              f"ones resume from their checkpoints): 3 x {args.n} particles (the seed: 3 x 400 000), softening "
+              f"{softening(args.n) * 1000:.0f} pc (eq. 5.14), table 5.1's masses, after the 300 Myr gravity-only relaxation; "
+              "the fiducial parameters of `config/sb_galaxy.toml` (c* = 0.1, n_H,min = 0.1 cm^-3, N_g->* = 4, "
+              "floor 100 K, kinetic momentum feedback, H2 with the UV factor 3e-3 tuned as the seed tunes it "
+              "(`h2_scan.md`), the UV of the star formation before the start) and `config/sb_galaxy_no_h2.toml` "
+              f"(metal cooling only). Random seeds per grid run: {seeds} (findings judged against twice the standard "
+              "error of the difference where there are several; else against the stated threshold).", ""]
+    lines += ["## Findings", ""] + F.markdown() + [""]
+    lines += ["## Runs", "",
+              "| run | reached [Myr] | mean SFR 50-end [Msun/yr] | gas mass end / start | H2 fraction end | cold fraction end |",
+              "|---|---|---|---|---|---|"]
     for name, (s, d, end) in data.items():
         t = s["t_myr"]
         lines.append(
@@ -313,110 +765,91 @@ def report(args):
             f"{s['gas_mass_msun'][-1] / s['gas_mass_msun'][0]:.3f} | {s['h2_fraction'][-1]:.4f} | "
             f"{s['cold_fraction'][-1]:.3f} |")
     lines.append("")
-    # Plots: SFR and gas mass against time, H2 fraction (UV scan).
-    fig, ax = plt.subplots(1, 3, figsize=(15, 4.2))
+
     colours = dict(zip(ALPHAS, ["tab:blue", "tab:orange", "tab:green", "tab:red"]))
-    for name, (s, d, end) in data.items():
-        # The first seed's runs (the others are NAME_sSEED).
-        if name.startswith("uv") or "_s" in name:
-            continue
-        a = float(name.split("afb")[1])
-        ls = "-" if name.startswith("h2") else "--"
-        ax[0].plot(s["t_myr"], s["sfr_10myr_msun_per_yr"], ls, color=colours[a], label=name)
-        ax[1].plot(s["t_myr"], s["gas_mass_msun"], ls, color=colours[a], label=name)
-    for name, (s, d, end) in data.items():
-        if name.startswith("uv"):
-            ax[2].semilogy(s["t_myr"], np.maximum(s["h2_fraction"], 1e-6), label=f"UV x {name[2:]}")
-    ax[0].set(xlabel="t [Myr]", ylabel="SFR (10 Myr) [Msun/yr]", title="SFR (fig. 5.15); solid: H2, dashed: no H2")
-    ax[1].set(xlabel="t [Myr]", ylabel="gas mass [Msun]", title="gas mass (fig. 5.15)")
-    ax[2].set(xlabel="t [Myr]", ylabel="global H2 mass fraction", title="UV scaling, alpha_fb = 0.01 (fig. 5.9)")
-    for a in ax:
-        a.legend(fontsize=7)
+    first = {k: data[k] for k in grid_names if k in data}
+
+    def alpha_of(name):
+        return float(name.split("afb")[1].split("_")[0])
+
+    # The grid against time: figs. 5.15, 5.9, 5.13.
+    fig, ax = plt.subplots(2, 2, figsize=(12, 8))
+    for name, (s, d, end) in first.items():
+        a, ls = alpha_of(name), ("-" if name.startswith("h2") else "--")
+        ax[0, 0].plot(s["t_myr"], s["gas_mass_msun"], ls, color=colours[a], label=name)
+        ax[0, 1].plot(s["t_myr"], s["sfr_10myr_msun_per_yr"], ls, color=colours[a], label=name)
+        if name.startswith("h2"):
+            ax[1, 0].plot(s["t_myr"], s["h2_fraction"], ls, color=colours[a], label=name)
+        ax[1, 1].plot(s["t_myr"], s["cold_fraction"], ls, color=colours[a], label=name)
+    ax[0, 0].set(xlabel="t [Myr]", ylabel="gas mass [Msun]", title="gas mass (fig. 5.15); solid: H2, dashed: no H2")
+    ax[0, 1].set(xlabel="t [Myr]", ylabel="SFR (10 Myr) [Msun/yr]", title="SFR (fig. 5.15)")
+    ax[1, 0].set(xlabel="t [Myr]", ylabel="global H2 mass fraction", title="H2 fraction (fig. 5.9)")
+    ax[1, 1].set(xlabel="t [Myr]", ylabel="mass fraction below 1000 K", title="cold gas (fig. 5.13)")
+    for a in ax.flat:
+        legend(a)
     fig.tight_layout()
     fig.savefig(rd / "sfr_gas_h2.png", dpi=90)
     plt.close(fig)
-    lines += ["![SFR, gas mass and H2 fraction](sfr_gas_h2.png)", ""]
+    lines += ["## The grid against time", "", "![gas, SFR, H2 and cold gas of the grid](sfr_gas_h2.png)", ""]
 
-    # Finding 1: SFR decreasing with alpha_fb.
-    lines.append("## 1. The SFR decreases with the feedback efficiency")
-    for tag in ("h2", "noh2"):
-        vals = []
-        for a in ALPHAS:
-            k = f"{tag}_afb{a:g}"
-            if k in data:
+    # Radial star formation (fig. 5.16) and vertical structure (figs. 5.22, 5.23).
+    fig, ax = plt.subplots(1, 3, figsize=(16, 4.2))
+    for name, (s, d, end) in first.items():
+        a, ls = alpha_of(name), ("-" if name.startswith("h2") else "--")
+        b = table(d, "births.csv")
+        if b and len(b["t_birth_myr"]):
+            sel = b["t_birth_myr"] <= 1000.0
+            r = np.sort(b["r_kpc"][sel])
+            m = b["mass_msun"][sel][np.argsort(b["r_kpc"][sel])]
+            span = min(1000.0, s["t_myr"][-1]) * 1e6
+            ax[0].plot(r, np.cumsum(m) / span, ls, color=colours[a], label=name)
+        q, t0 = at(d, "vertical.csv", T_FIG)
+        if q and a in (0.0, 0.1, 0.4):
+            ax[1].plot(0.5 * (q["r_in_kpc"] + q["r_out_kpc"]), q["z_half_kpc"], ls, color=colours[a], label=name)
+        if a in (0.0, 0.1, 0.4):
+            tv = table(d, "vertical.csv")
+            times = np.unique(tv["t_myr"]) if tv else []
+            ax[2].plot(times, [beyond_1kpc(d, t) for t in times], ls, color=colours[a], label=name)
+    ax[0].set(xlabel="R [kpc]", ylabel="cumulative SFR [Msun/yr]", title="star formation by birth radius, first Gyr (fig. 5.16)")
+    ax[1].set(xlabel="R [kpc]", ylabel="z_1/2 [kpc]", title=f"gas half-density height at {T_FIG:.0f} Myr (fig. 5.22)")
+    ax[2].set(xlabel="t [Myr]", ylabel="gas fraction beyond 1 kpc", title="gas out of the plane (fig. 5.23)")
+    for a in ax:
+        legend(a)
+    fig.tight_layout()
+    fig.savefig(rd / "radial_vertical.png", dpi=90)
+    plt.close(fig)
+    lines += ["## Radial star formation and vertical structure", "",
+              "![cumulative SFR by radius, z_1/2, gas beyond 1 kpc](radial_vertical.png)", ""]
+
+    # Variants (figs. 5.25, 5.26, 5.30, 5.32).
+    groups = [("resolution, alpha_fb = 0.1 (figs. 5.25, 5.26)", ["h2_afb0.1_nhalf", "h2_afb0.1", "h2_afb0.1_ndouble"]),
+              ("n_H,min = 10 (fig. 5.30)", ["h2_afb0.01_nmin10", "h2_afb0.01", "h2_afb0.1_nmin10", "h2_afb0.1"]),
+              ("feedback recipe, alpha_fb = 0.1 (fig. 5.32)", ["h2_afb0.1", "h2_afb0.1_decoupled", "h2_afb0.1_thermal"])]
+    if any(k in data for _, ks in groups for k in ks if k not in grid_names):
+        fig, ax = plt.subplots(3, 3, figsize=(16, 11))
+        for row, (title, ks) in enumerate(groups):
+            for k in ks:
+                if k not in data:
+                    continue
                 s = data[k][0]
-                vals.append((a, mean_between(s["t_myr"], s["sfr_10myr_msun_per_yr"], 50, s["t_myr"][-1])))
-        if len(vals) >= 2:
-            mono = all(vals[i][1] >= vals[i + 1][1] for i in range(len(vals) - 1)) and all(
-                np.isfinite(v) for _, v in vals)
-            txt = ", ".join(f"alpha_fb = {a:g}: {v:.3f}" for a, v in vals)
-            lines.append(f"- {'with' if tag == 'h2' else 'without'} H2, mean SFR from 50 Myr to the end [Msun/yr]: {txt} "
-                         f"-> **{'holds' if mono else 'does not hold'}** (monotonic decrease).")
-    lines.append("")
-    # Finding 2: faster gas depletion with H2.
-    lines.append("## 2. The gas is depleted faster with H2")
-    for a in ALPHAS:
-        k1, k2 = f"h2_afb{a:g}", f"noh2_afb{a:g}"
-        if k1 in data and k2 in data:
-            t = min(v[0]["t_myr"][-1] for k, v in data.items()
-                    if k in (k1, k2) or k.startswith(k1 + "_s") or k.startswith(k2 + "_s"))
+                ax[row, 0].plot(s["t_myr"], s["gas_mass_msun"], label=k)
+                ax[row, 1].plot(s["t_myr"], s["sfr_10myr_msun_per_yr"], label=k)
+                ax[row, 2].plot(s["t_myr"], s["h2_fraction"], label=k)
+            ax[row, 0].set(xlabel="t [Myr]", ylabel="gas mass [Msun]", title=title)
+            ax[row, 1].set(xlabel="t [Myr]", ylabel="SFR (10 Myr) [Msun/yr]")
+            ax[row, 2].set(xlabel="t [Myr]", ylabel="global H2 fraction")
+            for a in ax[row]:
+                legend(a)
+        fig.tight_layout()
+        fig.savefig(rd / "variants.png", dpi=90)
+        plt.close(fig)
+        lines += ["## The seed's section 6 variants", "", "![resolution, threshold and feedback variants](variants.png)", ""]
 
-            def gas_left(v, t=t):
-                s = v[0]
-                return np.interp(t, s["t_myr"], s["gas_mass_msun"]) / s["gas_mass_msun"][0]
-            g1, g2, diff, noise, n = compared(data, k1, k2, gas_left, 0.01)
-            v = verdict(g1 < g2, diff, noise, n)
-            lines.append(f"- alpha_fb = {a:g}: gas left at {t:.0f} Myr {g1:.4f} with H2, {g2:.4f} without "
-                         f"({n} seed{'s' if n > 1 else ''}) -> **{v}**.")
-    lines.append("")
-    # Finding 3: outer-disc star formation.
-    lines.append("## 3. More star formation in the outer disc (R > 10 kpc) with H2")
-    for a in ALPHAS:
-        k1, k2 = f"h2_afb{a:g}", f"noh2_afb{a:g}"
-        if k1 in data and k2 in data:
-            def outer(v):
-                o, t = outer_new_stars(v[1])
-                return o / t if t > 0 else float("nan")
-            f1, f2, diff, noise, n = compared(data, k1, k2, outer, 0.05)
-            how = ("born at R > 10 kpc (births.csv, first Gyr)"
-                   if (data[k1][1] / "diagnostics" / "births.csv").exists() else "at R > 10 kpc at the last snapshot")
-            lines.append(f"- alpha_fb = {a:g}: share of the new stars {how}: {f1:.1%} with H2, {f2:.1%} without "
-                         f"({n} seed{'s' if n > 1 else ''}) -> **{verdict(f1 > f2, diff, noise, n)}**.")
-    lines.append("")
-    # Finding 4: KS correlations.
-    lines.append("## 4. H2 tracks the SFR better than HI (Kennicutt-Schmidt grid, 40 x 20 cells)")
-    for a in ALPHAS:
-        k1 = f"h2_afb{a:g}"
-        if k1 in data:
-            r_h2, r_hi, n = ks_correlations(data[k1][1])
-            lines.append(f"- alpha_fb = {a:g}: correlation of log Sigma_SFR with log Sigma_H2 {r_h2:.3f}, "
-                         f"with log Sigma_HI {r_hi:.3f} over {n} star-forming cells (all snapshots) -> "
-                         f"**{verdict(r_h2 > r_hi, r_h2 - r_hi, 0.05)}**.")
-    lines.append("")
-    # Pattern speeds (seed ch. 5 2.2: bar 31, stellar spiral 20 km/s/kpc over
-    # 0.5-2.5 Gyr at alpha_fb = 1%).
-    lines.append("## 5. Pattern speeds of the stellar m = 2 mode (alpha_fb = 0.01)")
-    for k in ("h2_afb0.01", "noh2_afb0.01"):
+    # Per-run diagnostics of the fiducial pair and the thermal variant, at 0.5 Gyr.
+    for k in ("h2_afb0.01", "noh2_afb0.01", "h2_afb0.1_thermal"):
         if k in data:
-            bar, spiral, (t0, t1) = pattern_speeds(data[k][1])
-            lines.append(f"- {k}: bar (R < 4 kpc) {bar:.1f} km/s/kpc, spiral (5-10 kpc) {spiral:.1f} km/s/kpc, "
-                         f"phase slopes over {t0:.0f}-{t1:.0f} Myr (the seed: 31 and 20 km/s/kpc over 0.5-2.5 Gyr).")
-    lines.append("")
-    h2_end = [data[k][0]["h2_fraction"][-1] for k in data if k.startswith("h2_")]
-    scan = sorted((float(k[2:]), data[k][0]["h2_fraction"][-1]) for k in data if k.startswith("uv"))
-    if h2_end:
-        lines += ["## Reading", "",
-                  f"The runs with H2 end with a global H2 mass fraction of {min(h2_end):.4f}-{max(h2_end):.4f}, "
-                  "where the seed's fig. 5.9 has tens of percent at 3 x 400 000 particles. The UV scan at "
-                  "alpha_fb = 0.01 (final H2 fraction per h2.uv_scale: "
-                  + ", ".join(f"{uv:g}: {f:.3f}" for uv, f in scan)
-                  + ") shows how far the seed's tuning of the factor (ch. 5 3.1) has to go: f_H2 is "
-                  "logarithmic in it, since chi enters KMT through ln(1 + ...).", ""]
-    # Per-run diagnostic plots for the fiducial pair.
-    for k in ("h2_afb0.01", "noh2_afb0.01"):
-        if k in data:
-            written = plot_run.plot(data[k][1])
-            lines.append(f"## Diagnostics of {k}")
+            written = plot_run.plot(data[k][1], t_snap=T_FIG)
+            lines.append(f"## Diagnostics of {k} (tables nearest {T_FIG:.0f} Myr)")
             for w in written:
                 rel = os.path.relpath(data[k][1] / "plots" / w, rd)
                 lines.append(f"![{k} {w}]({rel})")
@@ -427,8 +860,8 @@ def report(args):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--n", type=int, default=10000, help="particles per type (default 10000)")
-    ap.add_argument("--end", type=float, default=500.0, help="simulated time of the main runs [Myr]")
+    ap.add_argument("--n", type=int, default=40000, help="particles per type (default 40000, the fiducial)")
+    ap.add_argument("--end", type=float, default=700.0, help="simulated time of the main runs [Myr] (default 700: the KS window)")
     ap.add_argument("--uv-end", type=float, default=60.0, help="simulated time of the UV scan [Myr]")
     ap.add_argument("--jobs", type=int, default=2, help="runs at once (default 2)")
     ap.add_argument("--seeds", type=lambda v: [int(x) for x in v.split(",")], default=[42],
@@ -437,6 +870,9 @@ def main():
     ap.add_argument("--threads", type=int, default=1, help="threads per run (default 1)")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "report")
     ap.add_argument("--report-only", action="store_true", help="only write the report from what has run")
+    ap.add_argument("--no-variants", dest="variants", action="store_false",
+                    help="only the 4 x 2 grid, without the seed's section 6 variants")
+    ap.add_argument("--uv-scan", action="store_true", help="also the scan of h2.uv_scale (fig. 5.9)")
     ap.add_argument("--grid", type=Path, help="report on this branched run of config/sb_galaxy_grid.toml")
     args = ap.parse_args()
     if args.grid:
