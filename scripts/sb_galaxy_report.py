@@ -855,7 +855,31 @@ def report(args):
                 lines.append(f"![{k} {w}]({rel})")
             lines.append("")
     (rd / "sb_galaxy.md").write_text("\n".join(lines) + "\n")
+    if args.publish:
+        return publish(rd, args.publish)
     return rd / "sb_galaxy.md"
+
+
+def publish(rd, dest):
+    """Copies the report and its figures to `dest` (the per-run plots into
+    dest/NAME/), the image links rewritten: what is committed, without the
+    runs."""
+    dest.mkdir(parents=True, exist_ok=True)
+    text = (rd / "sb_galaxy.md").read_text()
+    out = []
+    for line in text.splitlines():
+        if line.startswith("![") and "](" in line:
+            alt, rel = line[2:].split("](", 1)
+            src = (rd / rel.rstrip(")")).resolve()
+            parts = Path(rel.rstrip(")")).parts
+            # runs/NAME/plots/X.png -> NAME/X.png; top-level figures as they are.
+            to = Path(parts[1]) / parts[-1] if parts[0] == "runs" else Path(*parts)
+            (dest / to).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(src, dest / to)
+            line = f"![{alt}]({to.as_posix()})"
+        out.append(line)
+    (dest / "sb_galaxy.md").write_text("\n".join(out) + "\n")
+    return dest / "sb_galaxy.md"
 
 
 def main():
@@ -873,6 +897,7 @@ def main():
     ap.add_argument("--no-variants", dest="variants", action="store_false",
                     help="only the 4 x 2 grid, without the seed's section 6 variants")
     ap.add_argument("--uv-scan", action="store_true", help="also the scan of h2.uv_scale (fig. 5.9)")
+    ap.add_argument("--publish", type=Path, help="also copy the report and its figures here (e.g. reports/sb_galaxy)")
     ap.add_argument("--grid", type=Path, help="report on this branched run of config/sb_galaxy_grid.toml")
     args = ap.parse_args()
     if args.grid:
