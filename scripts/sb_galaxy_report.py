@@ -95,8 +95,8 @@ def runs(args):
     def grid(k, seed):
         # Pairs with and without H2 next to each other, so that a report
         # made before everything has run compares like with like; each
-        # further seed's grid named NAME_sSEED.
-        for a in ALPHAS:
+        # further seed's grid (at --seed-alphas) named NAME_sSEED.
+        for a in (ALPHAS if k == 0 else args.seed_alphas):
             for h2 in (True, False):
                 name = f"{'h2' if h2 else 'noh2'}_afb{a:g}" + (f"_s{seed}" if k else "")
                 cfg = "config/sb_galaxy.toml" if h2 else "config/sb_galaxy_no_h2.toml"
@@ -790,7 +790,11 @@ def report(args):
     fig.tight_layout()
     fig.savefig(rd / "sfr_gas_h2.png", dpi=90)
     plt.close(fig)
-    lines += ["## The grid against time", "", "![gas, SFR, H2 and cold gas of the grid](sfr_gas_h2.png)", ""]
+    lines += ["## The grid against time", "", "![gas, SFR, H2 and cold gas of the grid](sfr_gas_h2.png)", "",
+              "The seed: the gas consumption time grows with alpha_fb and is shorter with H2 for every alpha_fb "
+              "(fig. 5.15, findings 1-2); the global H2 fraction first falls as stars form and steadies as the SFR "
+              "dies down (fig. 5.9, finding 4); the cold gas is a much larger share with H2, and feedback lowers it "
+              "(fig. 5.13, finding 3).", ""]
 
     # Radial star formation (fig. 5.16) and vertical structure (figs. 5.22, 5.23).
     fig, ax = plt.subplots(1, 3, figsize=(16, 4.2))
@@ -819,7 +823,10 @@ def report(args):
     fig.savefig(rd / "radial_vertical.png", dpi=90)
     plt.close(fig)
     lines += ["## Radial star formation and vertical structure", "",
-              "![cumulative SFR by radius, z_1/2, gas beyond 1 kpc](radial_vertical.png)", ""]
+              "![cumulative SFR by radius, z_1/2, gas beyond 1 kpc](radial_vertical.png)", "",
+              "The seed: about the same star formation in the centre, H2 matters at large radii (fig. 5.16, "
+              "finding 6); z_1/2 lower with H2 at large radii for every feedback (fig. 5.22, finding 8); more gas "
+              "beyond 1 kpc with H2 when feedback acts, less without (fig. 5.23).", ""]
 
     # Variants (figs. 5.25, 5.26, 5.30, 5.32).
     groups = [("resolution, alpha_fb = 0.1 (figs. 5.25, 5.26)", ["h2_afb0.1_nhalf", "h2_afb0.1", "h2_afb0.1_ndouble"]),
@@ -843,7 +850,11 @@ def report(args):
         fig.tight_layout()
         fig.savefig(rd / "variants.png", dpi=90)
         plt.close(fig)
-        lines += ["## The seed's section 6 variants", "", "![resolution, threshold and feedback variants](variants.png)", ""]
+        lines += ["## The seed's section 6 variants", "", "![resolution, threshold and feedback variants](variants.png)", "",
+                  "The seed: more stars and less H2 as N grows (figs. 5.25, 5.26, finding 11); with n_H,min = 10 "
+                  "more gas consumed at alpha_fb = 1% and less at high feedback, the SFR peaking hundreds of Myr in "
+                  "(fig. 5.30, finding 12); decoupled and thermal feedback both prevent star formation better than "
+                  "the kinetic scheme (fig. 5.32, finding 13).", ""]
 
     # Per-run diagnostics of the fiducial pair and the thermal variant, at 0.5 Gyr.
     for k in ("h2_afb0.01", "noh2_afb0.01", "h2_afb0.1_thermal"):
@@ -891,6 +902,8 @@ def main():
     ap.add_argument("--seeds", type=lambda v: [int(x) for x in v.split(",")], default=[42],
                     help="random seeds of the grid, comma-separated (default 42: the scenes' own); "
                          "the findings are judged against their scatter")
+    ap.add_argument("--seed-alphas", type=lambda v: [float(x) for x in v.split(",")], default=ALPHAS,
+                    help="alpha_fb values the further seeds run (default all four)")
     ap.add_argument("--threads", type=int, default=1, help="threads per run (default 1)")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "report")
     ap.add_argument("--report-only", action="store_true", help="only write the report from what has run")
