@@ -70,9 +70,12 @@ pub struct Viscosity {
 /// The largest smoothing length in each cell of `tree` (tree-order `h`).
 pub fn cell_h_max(tree: &Tree, h: &[f64]) -> Vec<f64> {
     let mut out = vec![0.0; tree.nodes.len()];
-    for i in (0..tree.nodes.len()).rev() {
-        let node = &tree.nodes[i];
-        out[i] = if node.child == NONE {
+    let nodes = &tree.nodes;
+    // One cell from its particles or its children (already done: they
+    // follow it in depth-first order); `part` holds cells from `base` on.
+    let one = |part: &mut [f64], base: usize, i: usize| {
+        let node = &nodes[i];
+        part[i - base] = if node.child == NONE {
             h[node.first as usize..(node.first + node.count) as usize]
                 .iter()
                 .copied()
@@ -81,11 +84,22 @@ pub fn cell_h_max(tree: &Tree, h: &[f64]) -> Vec<f64> {
             let mut m: f64 = 0.0;
             let mut c = node.child as usize;
             while c < node.next as usize {
-                m = m.max(out[c]);
-                c = tree.nodes[c].next as usize;
+                m = m.max(part[c - base]);
+                c = nodes[c].next as usize;
             }
             m
         };
+    };
+    // Each super-group's subtree in parallel, then the cells above them.
+    let ends = tree.super_ends();
+    let (parts, above) = crate::core::tree::super_parts(&tree.supers, &ends, &mut out);
+    parts.into_par_iter().for_each(|(base, part)| {
+        for i in (base..base + part.len()).rev() {
+            one(part, base, i);
+        }
+    });
+    for &i in above.iter().rev() {
+        one(&mut out, 0, i);
     }
     out
 }

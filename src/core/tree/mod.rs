@@ -237,15 +237,18 @@ impl Tree {
             .enumerate()
             .map(|(i, p)| (morton::key(*p, lo, side), i as u32))
             .collect();
-        // Keys with the index as tie-break are unique, so the order is deterministic.
-        keyed.par_sort_unstable();
-        tree.order = keyed.iter().map(|&(_, i)| i).collect();
+        // Keys with the index as tie-break are unique, so the order is
+        // deterministic, and any sort gives it: the merge sort sorts its
+        // chunks in parallel from the start (the quicksort partitions the
+        // whole array on the calling thread first), and a curve-ordered
+        // array is mostly runs already.
+        keyed.par_sort();
+        tree.order = keyed.par_iter().map(|&(_, i)| i).collect();
         tree.fill_slots();
-        tree.keys = keyed.iter().map(|&(k, _)| k).collect();
-        tree.pos = tree.order.iter().map(|&i| pos[i as usize]).collect();
-        tree.mass = tree.order.iter().map(|&i| mass[i as usize]).collect();
-        tree.nodes.reserve(2 * n / shape.leaf_size.max(1) + 16);
-        tree.split(0, n, 0, shape, false, false);
+        tree.keys = keyed.par_iter().map(|&(k, _)| k).collect();
+        tree.pos = tree.order.par_iter().map(|&i| pos[i as usize]).collect();
+        tree.mass = tree.order.par_iter().map(|&i| mass[i as usize]).collect();
+        tree.cut(shape, PARALLEL_SPLIT);
         tree.compute_moments();
         tree
     }
@@ -265,8 +268,7 @@ impl Tree {
         if n == 0 {
             return tree;
         }
-        tree.nodes.reserve(2 * n / shape.leaf_size.max(1) + 16);
-        tree.split(0, n, 0, shape, false, false);
+        tree.cut(shape, PARALLEL_SPLIT);
         tree.refit(pos, mass);
         tree
     }
@@ -321,75 +323,17 @@ impl Tree {
         }
     }
 
-    /// Appends the cell of tree range lo..hi at Morton `level` and its subtree.
-    fn split(
-        &mut self,
-        lo: usize,
-        hi: usize,
-        level: u32,
-        shape: TreeShape,
-        in_group: bool,
-        in_super: bool,
-    ) {
-        let count = hi - lo;
-        let me = self.nodes.len();
-        let is_group = !in_group && (count <= shape.group_size);
-        let is_super = !in_super && (count <= SUPER_GROUP_FACTOR * shape.group_size);
-        // Find the level at which the range first splits into several octants
-        // (cells with a single non-empty child are collapsed into their child).
-        let mut level = level;
-        let mut bounds: Vec<usize> = Vec::new();
-        let leaf = count <= shape.leaf_size || level >= morton::BITS;
-        if !leaf {
-            loop {
-                if level >= morton::BITS {
-                    break;
-                }
-                let shift = 3 * (morton::BITS - 1 - level);
-                bounds.clear();
-                bounds.push(lo);
-                let keys = &self.keys[lo..hi];
-                for oct in 1..8u64 {
-                    let prefix_hi = (keys[0] >> (shift + 3) << 3) | oct;
-                    let at = keys.partition_point(|&k| (k >> shift) < prefix_hi);
-                    bounds.push(lo + at);
-                }
-                bounds.push(hi);
-                bounds.dedup();
-                level += 1;
-                if bounds.len() > 2 {
-                    break;
-                }
-            }
-        }
-        let leaf = leaf || bounds.len() <= 2;
-        self.nodes.push(Node {
-            first: lo as u32,
-            count: count as u32,
-            child: if leaf { NONE } else { (me + 1) as u32 },
-            next: 0,
-            ..Default::default()
-        });
-        if is_group || (leaf && !in_group) {
-            self.groups.push(me as u32);
-        }
-        if is_super || (leaf && !in_super) {
-            self.supers.push(me as u32);
-        }
-        if !leaf {
-            for w in bounds.windows(2) {
-                self.split(
-                    w[0],
-                    w[1],
-                    level,
-                    shape,
-                    in_group || is_group,
-                    in_super || is_super,
-                );
-            }
-        }
-        let end = self.nodes.len() as u32;
-        self.nodes[me].next = end;
+    /// The cells, groups and super-groups of the keys (in tree order), the
+    /// subtrees of ranges of at least `parallel` particles cut in parallel
+    /// (the same cells in the same depth-first order for any `parallel`).
+    fn cut(&mut self, shape: TreeShape, parallel: usize) {
+        let n = self.keys.len();
+        let mut cells = Cells::default();
+        cells.nodes.reserve(2 * n / shape.leaf_size.max(1) + 16);
+        split(&self.keys, &mut cells, 0..n, 0, shape, (false, false), parallel);
+        self.nodes = cells.nodes;
+        self.groups = cells.groups;
+        self.supers = cells.supers;
     }
 
     /// Mass, centre of mass, quadrupole and bounding box of every cell, bottom-up
@@ -400,21 +344,12 @@ impl Tree {
         // Bottom-up within each super-group's subtree in parallel (the subtrees
         // are disjoint ranges of the depth-first array), then the few cells
         // above them.
-        let mut parts: Vec<(usize, &mut [Node])> = Vec::with_capacity(self.supers.len());
-        let mut rest: &mut [Node] = &mut self.nodes;
-        let mut at = 0usize;
-        let mut above: Vec<usize> = Vec::new();
-        for &sp in &self.supers {
-            let sp = sp as usize;
-            let end = rest[sp - at].next as usize;
-            above.extend(at..sp);
-            let (_, tail) = std::mem::take(&mut rest).split_at_mut(sp - at);
-            let (mine, tail) = tail.split_at_mut(end - sp);
-            parts.push((sp, mine));
-            rest = tail;
-            at = end;
-        }
-        above.extend(at..at + rest.len());
+        let ends: Vec<usize> = self
+            .supers
+            .iter()
+            .map(|&sp| self.nodes[sp as usize].next as usize)
+            .collect();
+        let (parts, above) = super_parts(&self.supers, &ends, &mut self.nodes);
         // Every leaf lies in a super-group: its moments come from its particles.
         parts.into_par_iter().for_each(|(base, nodes)| {
             for i in (0..nodes.len()).rev() {
@@ -439,6 +374,14 @@ impl Tree {
                 next: n.next,
             })
             .collect();
+    }
+
+    /// The end (skip pointer) of each super-group's subtree.
+    pub fn super_ends(&self) -> Vec<usize> {
+        self.supers
+            .iter()
+            .map(|&sp| self.nodes[sp as usize].next as usize)
+            .collect()
     }
 
     /// The cells of `cells` (depth-first, their ranges tiling the tree order:
@@ -516,6 +459,148 @@ fn leaf_moments(node: &mut Node, pos: &[DVec3], mass: &[f64]) {
     node.hi = hi;
 }
 
+/// `v` (one item per cell, depth-first) cut into the subtrees of the
+/// super-groups `supers` (their ends `ends`), each with the index of its
+/// first cell, and the indices of the cells above them: the disjoint parts a
+/// bottom-up pass can take in parallel.
+pub fn super_parts<'a, T>(
+    supers: &[u32],
+    ends: &[usize],
+    v: &'a mut [T],
+) -> (Vec<(usize, &'a mut [T])>, Vec<usize>) {
+    let mut parts: Vec<(usize, &mut [T])> = Vec::with_capacity(supers.len());
+    let mut rest: &mut [T] = v;
+    let mut at = 0usize;
+    let mut above: Vec<usize> = Vec::new();
+    for (&sp, &end) in supers.iter().zip(ends) {
+        let sp = sp as usize;
+        above.extend(at..sp);
+        let (_, tail) = std::mem::take(&mut rest).split_at_mut(sp - at);
+        let (mine, tail) = tail.split_at_mut(end - sp);
+        parts.push((sp, mine));
+        rest = tail;
+        at = end;
+    }
+    above.extend(at..at + rest.len());
+    (parts, above)
+}
+
+/// Ranges of at least this many particles have their children's subtrees
+/// cut in parallel.
+const PARALLEL_SPLIT: usize = 4096;
+
+/// Cells in depth-first order with their groups and super-groups, indices
+/// from 0 (see [`Cells::append`]).
+#[derive(Default)]
+struct Cells {
+    nodes: Vec<Node>,
+    groups: Vec<u32>,
+    supers: Vec<u32>,
+}
+
+impl Cells {
+    /// Appends the cells of a subtree cut on its own, its indices shifted
+    /// past this one's.
+    fn append(&mut self, other: Cells) {
+        let o = self.nodes.len() as u32;
+        self.nodes.extend(other.nodes.into_iter().map(|mut n| {
+            if n.child != NONE {
+                n.child += o;
+            }
+            n.next += o;
+            n
+        }));
+        self.groups.extend(other.groups.iter().map(|g| g + o));
+        self.supers.extend(other.supers.iter().map(|g| g + o));
+    }
+}
+
+/// Appends to `out` the cell of tree range `r` of `keys` at Morton `level`
+/// and its subtree; `inside` says whether an ancestor is a group and a
+/// super-group. Children of ranges of at least `parallel` particles are cut
+/// in parallel and appended in order.
+fn split(
+    keys: &[u64],
+    out: &mut Cells,
+    r: std::ops::Range<usize>,
+    level: u32,
+    shape: TreeShape,
+    inside: (bool, bool),
+    parallel: usize,
+) {
+    let (lo, hi) = (r.start, r.end);
+    let (in_group, in_super) = inside;
+    let count = hi - lo;
+    let me = out.nodes.len();
+    let is_group = !in_group && (count <= shape.group_size);
+    let is_super = !in_super && (count <= SUPER_GROUP_FACTOR * shape.group_size);
+    // Find the level at which the range first splits into several octants
+    // (cells with a single non-empty child are collapsed into their child).
+    let mut level = level;
+    let mut bounds: Vec<usize> = Vec::new();
+    let leaf = count <= shape.leaf_size || level >= morton::BITS;
+    if !leaf {
+        loop {
+            if level >= morton::BITS {
+                break;
+            }
+            let shift = 3 * (morton::BITS - 1 - level);
+            bounds.clear();
+            bounds.push(lo);
+            let keys = &keys[lo..hi];
+            for oct in 1..8u64 {
+                let prefix_hi = (keys[0] >> (shift + 3) << 3) | oct;
+                let at = keys.partition_point(|&k| (k >> shift) < prefix_hi);
+                bounds.push(lo + at);
+            }
+            bounds.push(hi);
+            bounds.dedup();
+            level += 1;
+            if bounds.len() > 2 {
+                break;
+            }
+        }
+    }
+    let leaf = leaf || bounds.len() <= 2;
+    out.nodes.push(Node {
+        first: lo as u32,
+        count: count as u32,
+        child: if leaf { NONE } else { (me + 1) as u32 },
+        next: 0,
+        ..Default::default()
+    });
+    if is_group || (leaf && !in_group) {
+        out.groups.push(me as u32);
+    }
+    if is_super || (leaf && !in_super) {
+        out.supers.push(me as u32);
+    }
+    if !leaf {
+        let inside = (in_group || is_group, in_super || is_super);
+        if count >= parallel {
+            let parts: Vec<Cells> = bounds
+                .windows(2)
+                .collect::<Vec<_>>()
+                .into_par_iter()
+                .map(|w| {
+                    let mut c = Cells::default();
+                    split(keys, &mut c, w[0]..w[1], level, shape, inside, parallel);
+                    c
+                })
+                .collect();
+            for c in parts {
+                out.append(c);
+            }
+        } else {
+            for w in bounds.windows(2) {
+                split(keys, out, w[0]..w[1], level, shape, inside, parallel);
+            }
+        }
+    }
+    let end = out.nodes.len() as u32;
+    out.nodes[me].next = end;
+}
+
 /// Completes cell `i` of `nodes` (a slice of the node array that starts at
 /// node `base` and holds the cell's subtree): an internal cell's moments and
 /// box from its children's, then, for every cell, its size and `rmax`.
@@ -587,6 +672,37 @@ mod tests {
             .collect();
         let mass = (0..n).map(|_| rng.random_range(0.5..1.5)).collect();
         (pos, mass)
+    }
+
+    /// The cells cut in parallel are the serial cut's, index for index, and
+    /// the per-cell largest h of the super-group pass is the plain maximum
+    /// over each cell's particles.
+    #[test]
+    fn parallel_cut_is_the_serial_cut() {
+        // A clustered cloud: deep, uneven subtrees.
+        let (mut pos, mass) = cloud(30_000, 7);
+        for (k, x) in pos.iter_mut().enumerate() {
+            if k % 3 == 0 {
+                *x = DVec3::splat(0.5) + (*x - DVec3::splat(0.5)) * 0.01;
+            }
+        }
+        let shape = TreeShape::default();
+        let tree = Tree::build(&pos, &mass, shape);
+        for parallel in [64, 1000, usize::MAX] {
+            let mut t = tree.clone();
+            t.cut(shape, parallel);
+            let key = |n: &Node| (n.first, n.count, n.child, n.next);
+            assert_eq!(t.nodes.len(), tree.nodes.len(), "parallel {parallel}");
+            assert!(t.nodes.iter().map(key).eq(tree.nodes.iter().map(key)));
+            assert_eq!(t.groups, tree.groups);
+            assert_eq!(t.supers, tree.supers);
+        }
+        let h: Vec<f64> = (0..tree.len()).map(|k| ((k * 7919) % 1000) as f64).collect();
+        let hmax = crate::core::hydro::forces::cell_h_max(&tree, &h);
+        for (n, m) in tree.nodes.iter().zip(&hmax) {
+            let r = n.first as usize..(n.first + n.count) as usize;
+            assert_eq!(*m, h[r].iter().copied().fold(0.0, f64::max));
+        }
     }
 
     /// Every node's moments equal those summed directly over its particles, groups

@@ -206,16 +206,11 @@ pub(crate) fn gravity_at_with(
     // Tree positions of the targets, ascending.
     let targets: Vec<u32> = match active {
         None => (0..n as u32).collect(),
-        Some(a) => {
-            let mut t: Vec<u32> = a
-                .par_iter()
-                .enumerate()
-                .filter(|(_, &on)| on)
-                .map(|(i, _)| tree.slot[i])
-                .collect();
-            t.par_sort_unstable();
-            t
-        }
+        // Filtered in tree order: ascending without a sort.
+        Some(a) => (0..n as u32)
+            .into_par_iter()
+            .filter(|&k| a[tree.order[k as usize] as usize])
+            .collect(),
     };
     // One job per super-group with targets: its groups and its targets.
     let jobs: Vec<(u32, &[u32], &[u32])> = tree
