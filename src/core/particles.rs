@@ -229,8 +229,16 @@ impl GasFields {
 }
 
 /// Rearranges `v` so that new element k is old element `perm[k]`.
-fn gather<T: Copy>(v: &mut Vec<T>, perm: &[usize]) {
-    let out: Vec<T> = perm.iter().map(|&i| v[i]).collect();
+fn gather<T: Copy + Send + Sync>(v: &mut Vec<T>, perm: &[usize]) {
+    use rayon::prelude::*;
+    // Element-wise, so parallel gives the same array; a whole-set
+    // permutation (a conversion of gas into stars, a re-sort along the
+    // curve) is otherwise a serial pass over every field.
+    let out: Vec<T> = if perm.len() >= 4096 {
+        perm.par_iter().map(|&i| v[i]).collect()
+    } else {
+        perm.iter().map(|&i| v[i]).collect()
+    };
     *v = out;
 }
 
