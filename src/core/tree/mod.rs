@@ -238,11 +238,10 @@ impl Tree {
             .map(|(i, p)| (morton::key(*p, lo, side), i as u32))
             .collect();
         // Keys with the index as tie-break are unique, so the order is
-        // deterministic, and any sort gives it: the merge sort sorts its
-        // chunks in parallel from the start (the quicksort partitions the
-        // whole array on the calling thread first), and a curve-ordered
-        // array is mostly runs already.
-        keyed.par_sort();
+        // deterministic. (A parallel merge sort, which starts parallel where
+        // this quicksort partitions the whole array on the calling thread,
+        // cost more CPU than it saved: 2.9% against 1.4% of the samples.)
+        keyed.par_sort_unstable();
         tree.order = keyed.par_iter().map(|&(_, i)| i).collect();
         tree.fill_slots();
         tree.keys = keyed.par_iter().map(|&(k, _)| k).collect();
