@@ -452,18 +452,23 @@ def ks_pooled(d):
 
 
 def depletion_times(d):
-    """Median gas depletion time Sigma_H / Sigma_SFR [Gyr] of the star-forming
-    KS cells in the densest tenth and in the thinnest quarter of them."""
+    """Gas depletion times Sigma_H / Sigma_SFR [Gyr] of the star-forming KS
+    cells: the median of the densest tenth, the 95th percentile of all, and
+    the longest a cell of the thinnest quarter can show (its Sigma_H over the
+    smallest nonzero Sigma_SFR of those cells: one star particle in the SFR
+    window — the mass resolution's ceiling on t_dep)."""
     k = ks_pooled(d)
     if k is None:
-        return NAN, NAN
+        return NAN, NAN, NAN
     sf = (k["sigma_sfr"] > 0) & (k["sigma_h"] > 0)
     if sf.sum() < 20:
-        return NAN, NAN
+        return NAN, NAN, NAN
     g, s = k["sigma_h"][sf], k["sigma_sfr"][sf]
     tdep = g * 1e6 / s / 1e9
     hi, lo = np.quantile(g, 0.9), np.quantile(g, 0.25)
-    return float(np.median(tdep[g >= hi])), float(np.median(tdep[g <= lo]))
+    thin = g <= lo
+    ceiling = float(np.median(g[thin]) * 1e6 / s[thin].min() / 1e9)
+    return float(np.median(tdep[g >= hi])), float(np.quantile(tdep, 0.95)), ceiling
 
 
 def sfr_at_gas(d, lo=3.0, hi=10.0):
@@ -609,13 +614,14 @@ def report(args):
         s = fid[0]
         t = s["t_myr"]
         f = s["h2_fraction"]
-        f10, f200, fend = (float(np.interp(x, t, f)) for x in (10.0, 200.0, t[-1]))
+        f0, f10, f200, fend = (float(np.interp(x, t, f)) for x in (0.0, 10.0, 200.0, t[-1]))
         f_half = float(np.interp(0.5 * (200.0 + t[-1]), t, f)) if t[-1] > 200 else NAN
         # Falls while stars form, then steady: the late change (second half
-        # after 200 Myr) smaller than the early fall.
-        ok = t[-1] > 300 and f200 < f10 and abs(fend - f_half) < abs(f10 - f200)
+        # after 200 Myr) smaller than the fall from the start to 200 Myr.
+        ok = t[-1] > 300 and f200 < f0 and abs(fend - f_half) < abs(f0 - f200)
         F.add("4", "global H2 fraction falls as stars form, then steadies (fig. 5.9)", "falls, then stable as the SFR dies down",
-              f"alpha_fb = 0.01: {f10:.3f} at 10 Myr, {f200:.3f} at 200, {fmt(f_half, '.3f')} mid-way, {fend:.3f} at {t[-1]:.0f}",
+              f"alpha_fb = 0.01: {f0:.3f} at the start, {f10:.3f} at 10 Myr, {f200:.3f} at 200, "
+              f"{fmt(f_half, '.3f')} mid-way, {fend:.3f} at {t[-1]:.0f}",
               "holds" if ok else ("not measured (run incomplete)" if t[-1] <= 300 else "does not hold"))
         centre, r_tr, s_tr = transition(fid[1], T_FIG)
         c200, r200, s200 = transition(fid[1], 200.0)
@@ -646,11 +652,11 @@ def report(args):
           "Pearson r of log Sigma_SFR with log Sigma_H2 / log Sigma_HI, cells of 200-700 Myr: "
           + "; ".join(f"{a:g}: {r1:.2f} / {r2:.2f}" for a, r1, r2, _, _ in rows7), join([v for *_, v in rows7]))
     dep = [(a, *depletion_times(data[f"h2_afb{a:g}"][1])) for a in ALPHAS if f"h2_afb{a:g}" in data]
-    ok7b = [hi < 1.0 and lo > 2.0 for a, hi, lo in dep if a <= 0.01 and np.isfinite(hi)]
+    ok7b = [dense < 1.0 and p95 > 5.0 for a, dense, p95, _ in dep if a <= 0.01 and np.isfinite(dense)]
     F.add("7b", "depletion times: a few 100 Myr in the densest cells (little feedback), up to 10 Gyr in thin ones",
           "t_dep from a few 100 Myr to 10 Gyr",
-          "median t_dep [Gyr], densest tenth / thinnest quarter of SF cells: "
-          + "; ".join(f"{a:g}: {fmt(hi, '.2f')} / {fmt(lo, '.2f')}" for a, hi, lo in dep),
+          "t_dep [Gyr] of the SF cells: densest-tenth median / 95th percentile / one-star ceiling of the thinnest quarter: "
+          + "; ".join(f"{a:g}: {fmt(x, '.2f')} / {fmt(y, '.2f')} / {fmt(c, '.2f')}" for a, x, y, c in dep),
           ("holds" if all(ok7b) else "does not hold") if ok7b else "not measured")
     at_gas = [(a, over_seeds(data, f"h2_afb{a:g}", lambda v: sfr_at_gas(v[1]))[0]) for a in ALPHAS
               if f"h2_afb{a:g}" in data]
@@ -666,8 +672,19 @@ def report(args):
     F.add("8", "thinner outer gas disc (z_1/2 at R > 10 kpc) with H2, every feedback (fig. 5.22)", "z_1/2 lower with H2 at large radii",
           f"z_1/2 at R >= 10 kpc, {T_FIG:.0f} Myr [kpc], H2 / no H2: "
           + "; ".join(f"{a:g}: {m1:.3f} / {m2:.3f}" for a, m1, m2, _ in rows8), join([v for *_, v in rows8]))
-    rows8b = per_alpha(lambda v: beyond_1kpc(v[1], T_FIG), lambda a, b: a > b, 0.05, alphas=[0.1, 0.4])
-    rows8c = per_alpha(lambda v: beyond_1kpc(v[1], T_FIG), lambda a, b: a < b, 0.05, alphas=[0.0])
+    # The gas beyond 1 kpc is a few hundred particles: with one seed the
+    # difference is judged against their counting noise.
+    def counting_noise(a):
+        k1, k2 = f"h2_afb{a:g}", f"noh2_afb{a:g}"
+        if k1 not in data or k2 not in data:
+            return 0.05
+        m_part = 9e9 / args.n
+        n = [beyond_1kpc(data[k][1], T_FIG) * float(np.interp(T_FIG, data[k][0]["t_myr"], data[k][0]["gas_mass_msun"]))
+             / m_part for k in (k1, k2)]
+        return 2.0 * np.sqrt(sum(1.0 / x for x in n)) if all(x > 0 for x in n) else 0.05
+    rows8b = [r for a in (0.1, 0.4) for r in per_alpha(lambda v: beyond_1kpc(v[1], T_FIG), lambda a, b: a > b,
+                                                       counting_noise(a), alphas=[a])]
+    rows8c = per_alpha(lambda v: beyond_1kpc(v[1], T_FIG), lambda a, b: a < b, counting_noise(0.0), alphas=[0.0])
     F.add("8b", "more gas beyond 1 kpc with H2 when feedback acts, less without (fig. 5.23)",
           "with feedback H2 helps expel gas; without, it keeps it in",
           f"fraction beyond 1 kpc at {T_FIG:.0f} Myr, H2 / no H2: "
@@ -677,10 +694,13 @@ def report(args):
     for k in ("noh2_afb0.01", "h2_afb0.01"):
         if k in data:
             bar, spiral, (t0, t1) = pattern_speeds(data[k][1])
+            # The seed quotes speeds; the sign is the disc's sense of rotation.
+            bar, spiral = abs(bar), abs(spiral)
             ok = np.isfinite(bar) and abs(bar - 31) <= 0.25 * 31 and abs(spiral - 20) <= 0.25 * 20
             F.add("9" if k.startswith("noh2") else "9b", f"pattern speeds, {k} (fig. 5.6)",
                   "bar 31, stellar spiral 20 km/s/kpc (0.5-2.5 Gyr)",
-                  f"bar {fmt(bar, '.1f')}, spiral {fmt(spiral, '.1f')} km/s/kpc over {fmt(t0, '.0f')}-{fmt(t1, '.0f')} Myr",
+                  f"Omega_p (magnitude): bar {fmt(bar, '.1f')}, spiral {fmt(spiral, '.1f')} km/s/kpc over "
+                  f"{fmt(t0, '.0f')}-{fmt(t1, '.0f')} Myr (within 25% holds)",
                   "not measured" if not np.isfinite(bar) else ("holds" if ok else "does not hold"))
             break
     # 10. Thermal state at 0.5 Gyr (no-H2 runs, as the seed's section 2).

@@ -50,8 +50,17 @@ def test_depletion_times_of_known_cells(tmp_path):
             rows.append((t, 0, 0.5, c, g, g, 0.0, g * 1e6 / (tdep * 1e9)))
         rows.append((t, 0, 0.5, 100, 5.0, 5.0, 0.0, 0.0))  # a cell without stars: left out
     write(tmp_path, "ks.csv", "t_myr,r_in_kpc,r_out_kpc,cell,sigma_h,sigma_hi,sigma_h2,sigma_sfr", rows)
-    dense, thin = rep.depletion_times(tmp_path)
-    assert abs(dense - 0.3) < 1e-9 and abs(thin - 5.0) < 1e-9, (dense, thin)
+    dense, p95, ceiling = rep.depletion_times(tmp_path)
+    assert abs(dense - 0.3) < 1e-9, dense
+    # Cells below 1 Msun/pc^2 (a fifth of the log-uniform range, more than
+    # the 5% tail) all have 5 Gyr.
+    assert abs(p95 - 5.0) < 1e-9, p95
+    # The thinnest quarter's median Sigma over its smallest Sigma_SFR.
+    k = rep.ks_pooled(tmp_path)
+    sf = k["sigma_sfr"] > 0
+    g, s = k["sigma_h"][sf], k["sigma_sfr"][sf]
+    thin = g <= np.quantile(g, 0.25)
+    assert abs(ceiling - np.median(g[thin]) * 1e6 / s[thin].min() / 1e9) < 1e-12
     # The mean Sigma_SFR at 3-10 Msun/pc^2 counts the starless cell too.
     k = rep.ks_pooled(tmp_path)
     sel = (k["sigma_h"] >= 3) & (k["sigma_h"] < 10)
