@@ -453,7 +453,9 @@ fn snapshots_over_ranks_hold_every_particle() {
 /// test below).
 /// Reference: the same run on one process. At t = 0 the state is the same,
 /// so the tables' rows agree to the sums' order (bound 1e-9 relative; the
-/// velocity dispersion, after the first half kick, 1e-3), the
+/// velocity dispersion, after the first half kick, 1e-3; the T-n_H
+/// histogram column by column, at most two particles changing temperature
+/// cell: the initial 100 K gas lies on a cell edge), the
 /// first recorded clouds are the same points (positions and masses exact,
 /// the other fields within 1e-6), the stats message counts every rank's
 /// 9000 particles; both recordings hold the same channels and as many
@@ -501,6 +503,39 @@ fn outputs_over_ranks_are_the_one_process_outputs() {
                 .collect()
         };
         let (a, b) = (at_start(&one), at_start(&two));
+        if name == "phase.csv" {
+            // The initial gas sits at 100 K, on the log T = 2 cell edge: a
+            // particle falls either side with the round-off of its H2
+            // fraction (its density and the prior star formation's UV sum
+            // in another order over ranks). The density columns hold the
+            // same mass; at most two particles change temperature cell.
+            let cells = |rows: &[Vec<String>]| -> Vec<(i64, i64, f64)> {
+                rows.iter()
+                    .map(|r| {
+                        let f = |k: usize| r[k].parse::<f64>().unwrap();
+                        ((f(1) * 10.0).round() as i64, (f(2) * 10.0).round() as i64, f(3))
+                    })
+                    .collect()
+            };
+            let (ca, cb) = (cells(&a), cells(&b));
+            let column = |c: &[(i64, i64, f64)], n: i64| -> f64 {
+                c.iter().filter(|x| x.0 == n).map(|x| x.2).sum()
+            };
+            let mut l1 = 0.0;
+            for &(n, t, _) in ca.iter().chain(&cb) {
+                let get = |c: &[(i64, i64, f64)]| {
+                    c.iter().find(|x| x.0 == n && x.1 == t).map_or(0.0, |x| x.2)
+                };
+                l1 += (get(&ca) - get(&cb)).abs();
+                let (ma, mb) = (column(&ca, n), column(&cb, n));
+                // (Fractions are written to 7 digits.)
+                assert!((ma - mb).abs() <= 1e-6 * ma, "phase.csv: column {n}: {ma} vs {mb}");
+            }
+            // Each differing cell was counted twice above (once per side).
+            assert!(l1 / 2.0 <= 2.0 * 2.0 / 3000.0, "phase.csv: L1 {l1} at t = 0");
+            compared += a.len();
+            continue;
+        }
         assert_eq!(a.len(), b.len(), "{name:?}: rows at t = 0");
         for (ra, rb) in a.iter().zip(&b) {
             for (c, (x, y)) in ra.iter().zip(rb).enumerate() {
