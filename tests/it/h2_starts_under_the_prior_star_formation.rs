@@ -79,7 +79,11 @@ fn h2_starts_under_the_prior_star_formation() {
         sim.step();
     }
     let without = h2.sources(&sim.particles, sim.time()).total();
-    assert_eq!(prior(&sim), without, "the prior field ends at t_begin + tau");
+    assert_eq!(
+        prior(&sim),
+        without,
+        "the prior field ends at t_begin + tau"
+    );
     let t = sim.time();
     let p = &sim.particles;
     let r = p.range(Species::NewStars);

@@ -513,7 +513,11 @@ fn outputs_over_ranks_are_the_one_process_outputs() {
                 rows.iter()
                     .map(|r| {
                         let f = |k: usize| r[k].parse::<f64>().unwrap();
-                        ((f(1) * 10.0).round() as i64, (f(2) * 10.0).round() as i64, f(3))
+                        (
+                            (f(1) * 10.0).round() as i64,
+                            (f(2) * 10.0).round() as i64,
+                            f(3),
+                        )
                     })
                     .collect()
             };
@@ -529,10 +533,16 @@ fn outputs_over_ranks_are_the_one_process_outputs() {
                 l1 += (get(&ca) - get(&cb)).abs();
                 let (ma, mb) = (column(&ca, n), column(&cb, n));
                 // (Fractions are written to 7 digits.)
-                assert!((ma - mb).abs() <= 1e-6 * ma, "phase.csv: column {n}: {ma} vs {mb}");
+                assert!(
+                    (ma - mb).abs() <= 1e-6 * ma,
+                    "phase.csv: column {n}: {ma} vs {mb}"
+                );
             }
             // Each differing cell was counted twice above (once per side).
-            assert!(l1 / 2.0 <= 2.0 * 2.0 / 3000.0, "phase.csv: L1 {l1} at t = 0");
+            assert!(
+                l1 / 2.0 <= 2.0 * 2.0 / 3000.0,
+                "phase.csv: L1 {l1} at t = 0"
+            );
             compared += a.len();
             continue;
         }

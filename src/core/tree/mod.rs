@@ -329,7 +329,15 @@ impl Tree {
         let n = self.keys.len();
         let mut cells = Cells::default();
         cells.nodes.reserve(2 * n / shape.leaf_size.max(1) + 16);
-        split(&self.keys, &mut cells, 0..n, 0, shape, (false, false), parallel);
+        split(
+            &self.keys,
+            &mut cells,
+            0..n,
+            0,
+            shape,
+            (false, false),
+            parallel,
+        );
         self.nodes = cells.nodes;
         self.groups = cells.groups;
         self.supers = cells.supers;
@@ -696,7 +704,9 @@ mod tests {
             assert_eq!(t.groups, tree.groups);
             assert_eq!(t.supers, tree.supers);
         }
-        let h: Vec<f64> = (0..tree.len()).map(|k| ((k * 7919) % 1000) as f64).collect();
+        let h: Vec<f64> = (0..tree.len())
+            .map(|k| ((k * 7919) % 1000) as f64)
+            .collect();
         let hmax = crate::core::hydro::forces::cell_h_max(&tree, &h);
         for (n, m) in tree.nodes.iter().zip(&hmax) {
             let r = n.first as usize..(n.first + n.count) as usize;
