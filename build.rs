@@ -14,12 +14,16 @@ fn main() {
         .filter(|s| !s.is_empty())
         .unwrap_or_else(|| "unknown".into());
     println!("cargo:rustc-env=BARYON_GIT_COMMIT={commit}");
-    // Rerun when HEAD moves: HEAD itself and the branch it names (only paths
-    // that exist, since a missing one would rerun every build).
+    // Rerun when HEAD moves: HEAD itself and the folder of the branch it
+    // names (a folder is scanned whole, so a loose ref written after its
+    // refs were packed is seen too; only paths that exist, since a missing
+    // one would rerun every build).
     let mut watched = vec![".git/HEAD".to_string(), ".git/packed-refs".to_string()];
     if let Ok(head) = std::fs::read_to_string(".git/HEAD") {
         if let Some(r) = head.trim().strip_prefix("ref: ") {
-            watched.push(format!(".git/{r}"));
+            if let Some(dir) = Path::new(".git").join(r).parent() {
+                watched.push(dir.to_string_lossy().into_owned());
+            }
         }
     }
     for p in watched.iter().filter(|p| Path::new(p).exists()) {
