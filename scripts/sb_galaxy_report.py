@@ -541,6 +541,19 @@ def legend(ax):
         ax.legend(fontsize=7)
 
 
+def figure(fig, axes, path, caption, seed_says):
+    """Legends, layout, `path` written and closed; the report lines: the
+    image and the seed's statement it is read against."""
+    import matplotlib.pyplot as plt
+
+    for a in axes:
+        legend(a)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return [f"![{caption}]({path.name})", "", "The seed: " + seed_says, ""]
+
+
 def fmt(x, spec=".3g"):
     return "n/a" if not np.isfinite(x) else format(x, spec)
 
@@ -805,16 +818,12 @@ def report(args):
     ax[0, 1].set(xlabel="t [Myr]", ylabel="SFR (10 Myr) [Msun/yr]", title="SFR (fig. 5.15)")
     ax[1, 0].set(xlabel="t [Myr]", ylabel="global H2 mass fraction", title="H2 fraction (fig. 5.9)")
     ax[1, 1].set(xlabel="t [Myr]", ylabel="mass fraction below 1000 K", title="cold gas (fig. 5.13)")
-    for a in ax.flat:
-        legend(a)
-    fig.tight_layout()
-    fig.savefig(rd / "sfr_gas_h2.png", dpi=90)
-    plt.close(fig)
-    lines += ["## The grid against time", "", "![gas, SFR, H2 and cold gas of the grid](sfr_gas_h2.png)", "",
-              "The seed: the gas consumption time grows with alpha_fb and is shorter with H2 for every alpha_fb "
+    lines += ["## The grid against time", ""] + figure(
+        fig, ax.flat, rd / "sfr_gas_h2.png", "gas, SFR, H2 and cold gas of the grid",
+        "the gas consumption time grows with alpha_fb and is shorter with H2 for every alpha_fb "
               "(fig. 5.15, findings 1-2); the global H2 fraction first falls as stars form and steadies as the SFR "
               "dies down (fig. 5.9, finding 4); the cold gas is a much larger share with H2, and feedback lowers it "
-              "(fig. 5.13, finding 3).", ""]
+        "(fig. 5.13, finding 3).")
 
     # Radial star formation (fig. 5.16) and vertical structure (figs. 5.22, 5.23).
     fig, ax = plt.subplots(1, 3, figsize=(16, 4.2))
@@ -837,16 +846,11 @@ def report(args):
     ax[0].set(xlabel="R [kpc]", ylabel="cumulative SFR [Msun/yr]", title="star formation by birth radius, first Gyr (fig. 5.16)")
     ax[1].set(xlabel="R [kpc]", ylabel="z_1/2 [kpc]", title=f"gas half-density height at {T_FIG:.0f} Myr (fig. 5.22)")
     ax[2].set(xlabel="t [Myr]", ylabel="gas fraction beyond 1 kpc", title="gas out of the plane (fig. 5.23)")
-    for a in ax:
-        legend(a)
-    fig.tight_layout()
-    fig.savefig(rd / "radial_vertical.png", dpi=90)
-    plt.close(fig)
-    lines += ["## Radial star formation and vertical structure", "",
-              "![cumulative SFR by radius, z_1/2, gas beyond 1 kpc](radial_vertical.png)", "",
-              "The seed: about the same star formation in the centre, H2 matters at large radii (fig. 5.16, "
-              "finding 6); z_1/2 lower with H2 at large radii for every feedback (fig. 5.22, finding 8); more gas "
-              "beyond 1 kpc with H2 when feedback acts, less without (fig. 5.23).", ""]
+    lines += ["## Radial star formation and vertical structure", ""] + figure(
+        fig, ax, rd / "radial_vertical.png", "cumulative SFR by radius, z_1/2, gas beyond 1 kpc",
+        "about the same star formation in the centre, H2 matters at large radii (fig. 5.16, "
+        "finding 6); z_1/2 lower with H2 at large radii for every feedback (fig. 5.22, finding 8); more gas "
+        "beyond 1 kpc with H2 when feedback acts, less without (fig. 5.23).")
 
     # Variants (figs. 5.25, 5.26, 5.30, 5.32).
     groups = [("resolution, alpha_fb = 0.1 (figs. 5.25, 5.26)", ["h2_afb0.1_nhalf", "h2_afb0.1", "h2_afb0.1_ndouble"]),
@@ -865,16 +869,12 @@ def report(args):
             ax[row, 0].set(xlabel="t [Myr]", ylabel="gas mass [Msun]", title=title)
             ax[row, 1].set(xlabel="t [Myr]", ylabel="SFR (10 Myr) [Msun/yr]")
             ax[row, 2].set(xlabel="t [Myr]", ylabel="global H2 fraction")
-            for a in ax[row]:
-                legend(a)
-        fig.tight_layout()
-        fig.savefig(rd / "variants.png", dpi=90)
-        plt.close(fig)
-        lines += ["## The seed's section 6 variants", "", "![resolution, threshold and feedback variants](variants.png)", "",
-                  "The seed: more stars and less H2 as N grows (figs. 5.25, 5.26, finding 11); with n_H,min = 10 "
+        lines += ["## The seed's section 6 variants", ""] + figure(
+            fig, ax.flat, rd / "variants.png", "resolution, threshold and feedback variants",
+            "more stars and less H2 as N grows (figs. 5.25, 5.26, finding 11); with n_H,min = 10 "
                   "more gas consumed at alpha_fb = 1% and less at high feedback, the SFR peaking hundreds of Myr in "
                   "(fig. 5.30, finding 12); decoupled and thermal feedback both prevent star formation better than "
-                  "the kinetic scheme (fig. 5.32, finding 13).", ""]
+            "the kinetic scheme (fig. 5.32, finding 13).")
 
     # Per-run diagnostics of the fiducial pair and the thermal variant, at 0.5 Gyr.
     for k in ("h2_afb0.01", "noh2_afb0.01", "h2_afb0.1_thermal"):
