@@ -821,8 +821,8 @@ def report(args):
     lines += ["## The grid against time", ""] + figure(
         fig, ax.flat, rd / "sfr_gas_h2.png", "gas, SFR, H2 and cold gas of the grid",
         "the gas consumption time grows with alpha_fb and is shorter with H2 for every alpha_fb "
-              "(fig. 5.15, findings 1-2); the global H2 fraction first falls as stars form and steadies as the SFR "
-              "dies down (fig. 5.9, finding 4); the cold gas is a much larger share with H2, and feedback lowers it "
+        "(fig. 5.15, findings 1-2); the global H2 fraction first falls as stars form and steadies as the SFR "
+        "dies down (fig. 5.9, finding 4); the cold gas is a much larger share with H2, and feedback lowers it "
         "(fig. 5.13, finding 3).")
 
     # Radial star formation (fig. 5.16) and vertical structure (figs. 5.22, 5.23).
@@ -872,8 +872,8 @@ def report(args):
         lines += ["## The seed's section 6 variants", ""] + figure(
             fig, ax.flat, rd / "variants.png", "resolution, threshold and feedback variants",
             "more stars and less H2 as N grows (figs. 5.25, 5.26, finding 11); with n_H,min = 10 "
-                  "more gas consumed at alpha_fb = 1% and less at high feedback, the SFR peaking hundreds of Myr in "
-                  "(fig. 5.30, finding 12); decoupled and thermal feedback both prevent star formation better than "
+            "more gas consumed at alpha_fb = 1% and less at high feedback, the SFR peaking hundreds of Myr in "
+            "(fig. 5.30, finding 12); decoupled and thermal feedback both prevent star formation better than "
             "the kinetic scheme (fig. 5.32, finding 13).")
 
     # Per-run diagnostics of the fiducial pair and the thermal variant, at 0.5 Gyr.
