@@ -490,7 +490,23 @@ def sfr_peak(v):
 # What the report knows of a verdict that is not "holds": why, and what was
 # tried. Each note names the verdict it was written for; a note whose
 # verdict no longer matches is shown as such, to be re-read.
-NOTES = {}
+OUTER_ATOMIC = ("at 3 x 40 000 the H2 sits in the inner disc (Sigma_H2 ~ Sigma_HI inside 2 kpc) and the outer "
+                "disc, where the seed's H2 cooling lets the metal-poor gas clump, stays atomic (Sigma_H2/Sigma_HI "
+                "~ 1-2% beyond 12 kpc at 0.5 Gyr): Sigma = rho^2/|grad rho| there is set by h ~ 1 kpc and the dust "
+                "of [Fe/H] < -0.7 does not shield. Tried: the UV factor down to 1e-5 (h2_scan.md: the galaxy 53% "
+                "molecular, yet SFR and gas mass at 200 Myr within 1-2% of 3e-3's); the seed's 10x finer mass "
+                "resolution is not reachable on 2 cores")
+NOTES = {
+    "2": ("no difference", OUTER_ATOMIC),
+    "3": ("no difference", OUTER_ATOMIC),
+    "6": ("no difference", OUTER_ATOMIC),
+    "7b": ("does not hold", "the densest cells match; the thin cells' t_dep is capped by the mass resolution: one "
+           "star particle (m_gas/4 = 5.6e4 Msun) per 10-Myr window in a cell is the smallest Sigma_SFR, so t_dep "
+           "stops near the one-star ceiling (the third number), ~1.5 Gyr; the seed's ~1e4 Msun stars reach "
+           "longer. Not tunable without more particles"),
+    "8b": ("no difference", "a few hundred gas particles leave the plane by 0.5 Gyr: the H2/no-H2 difference is "
+           "within their counting noise (twice the Poisson error of the difference)"),
+}
 
 
 def join(verdicts):
