@@ -504,6 +504,18 @@ NOTES = {
            "star particle (m_gas/4 = 5.6e4 Msun) per 10-Myr window in a cell is the smallest Sigma_SFR, so t_dep "
            "stops near the one-star ceiling (the third number), ~1.5 Gyr; the seed's ~1e4 Msun stars reach "
            "longer. Not tunable without more particles"),
+    "3": ("partly", "H2 raises the cold share where feedback heats the gas (alpha_fb = 0.1 and 0.4: +17-29%); at "
+          "alpha_fb <= 0.01 the cold gas is the central, metal-rich gas that reaches the floor with or without H2 "
+          "(within 3%), and the outer disc, where H2 would add cold gas, is atomic here: " + OUTER_ATOMIC),
+    "7": ("partly", "at alpha_fb = 0.4 the cells' SFR follows HI as closely as H2 (not explained yet; not "
+          "checked against seeds); the seed draws the diagrams at alpha_fb = 0 and 0.1 only (figs. 5.19, 5.20), "
+          "where it holds here too"),
+    "8": ("partly", "thinner with H2 without feedback; within a few per cent either way with feedback, where "
+          "the outer gas, atomic at this resolution (see finding 2), is the same in both runs; one seed"),
+    "9": ("partly", "the bar turns at the seed's speed; the 5-10 kpc phase, fitted over the 200 Myr of the seed's "
+          "0.5-2.5 Gyr window the runs reach, is not one steady pattern over such a span (its slope changes "
+          "from one half of the run to the other); the seed's time transform over 2 Gyr picks the dominant "
+          "frequency. Needs runs to 2.5 Gyr (~1.5 h each on one core)"),
     "8b": ("no difference", "a few hundred gas particles leave the plane by 0.5 Gyr: the H2/no-H2 difference is "
            "within their counting noise (twice the Poisson error of the difference)"),
 }
@@ -725,12 +737,12 @@ def report(args):
             bar, spiral, (t0, t1) = pattern_speeds(data[k][1])
             # The seed quotes speeds; the sign is the disc's sense of rotation.
             bar, spiral = abs(bar), abs(spiral)
-            ok = np.isfinite(bar) and abs(bar - 31) <= 0.25 * 31 and abs(spiral - 20) <= 0.25 * 20
+            ok = [("holds" if abs(x - ref) <= 0.25 * ref else "does not hold") for x, ref in ((bar, 31), (spiral, 20))]
             F.add("9" if k.startswith("noh2") else "9b", f"pattern speeds, {k} (fig. 5.6)",
                   "bar 31, stellar spiral 20 km/s/kpc (0.5-2.5 Gyr)",
                   f"Omega_p (magnitude): bar {fmt(bar, '.1f')}, spiral {fmt(spiral, '.1f')} km/s/kpc over "
                   f"{fmt(t0, '.0f')}-{fmt(t1, '.0f')} Myr (within 25% holds)",
-                  "not measured" if not np.isfinite(bar) else ("holds" if ok else "does not hold"))
+                  "not measured" if not np.isfinite(bar) else join(ok))
             break
     # 10. Thermal state at 0.5 Gyr (no-H2 runs, as the seed's section 2).
     ph = [(a, *phase_shares(data[f"noh2_afb{a:g}"][1], T_FIG)) for a in ALPHAS if f"noh2_afb{a:g}" in data]
