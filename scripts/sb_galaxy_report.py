@@ -541,10 +541,16 @@ class Findings:
     """The rows of the table at the top: number, finding, the seed's
     statement, baryon's numbers, verdict, why."""
 
-    def __init__(self):
+    def __init__(self, complete=lambda name: True):
         self.rows = []
+        self.complete = complete
 
-    def add(self, key, finding, seed, baryon, verdict):
+    def add(self, key, finding, seed, baryon, verdict, runs=()):
+        """One row; with `runs`, a verdict only once all of them have
+        reached their end (the numbers are shown before)."""
+        waiting = [r for r in runs if not self.complete(r)]
+        if waiting:
+            verdict = "not measured (runs incomplete: " + ", ".join(waiting) + ")"
         note = NOTES.get(key)
         why = ""
         if verdict != "holds":
@@ -608,7 +614,7 @@ def report(args):
                 data[name] = ({k: v[ok] for k, v in s.items()}, d, end)
     grid_names = [f"{h}_afb{a:g}" for a in ALPHAS for h in ("h2", "noh2")]
     seeds = max([over_seeds(data, k, lambda v: 1.0)[2] for k in grid_names] + [0])
-    F = Findings()
+    F = Findings(lambda k: k in data and data[k][0]["t_myr"][-1] >= data[k][2] * (1 - 1e-9))
 
     def per_alpha(metric, better, threshold, tags=("h2", "noh2"), alphas=ALPHAS):
         """Per alpha_fb: (alpha, m1, m2, verdict) comparing tags[0] with tags[1]."""
@@ -764,10 +770,12 @@ def report(args):
         names = " / ".join(k.replace("h2_afb0.1", "x1").replace("x1_n", "") for k, _ in ladder)
         F.add("11", "more stars at higher resolution (fig. 5.25, alpha_fb = 0.1)", "more stars formed as N grows",
               f"stars formed by {t_l:.0f} Myr [Msun], {names}: " + " / ".join(f"{m:.3g}" for m in made),
-              "holds" if all(made[i] < made[i + 1] for i in range(len(made) - 1)) else "does not hold")
-        F.add("11b", "H2 fraction rises as the resolution falls (fig. 5.26)", "f_H2 higher at lower N (larger h, larger Sigma = rho^2/|grad rho|)",
+              "holds" if all(made[i] < made[i + 1] for i in range(len(made) - 1)) else "does not hold",
+              runs=[k for k, _ in ladder])
+        F.add("11b", "H2 fraction rises as the resolution falls (fig. 5.26)", "f_H2 higher at lower N (larger h, larger Sigma = rho^2 / grad rho)",
               f"mean f_H2 100-{t_l:.0f} Myr, {names}: " + " / ".join(f"{x:.3f}" for x in fr),
-              "holds" if all(fr[i] > fr[i + 1] for i in range(len(fr) - 1)) else "does not hold")
+              "holds" if all(fr[i] > fr[i + 1] for i in range(len(fr) - 1)) else "does not hold",
+              runs=[k for k, _ in ladder])
     rows12 = []
     for a, more in ((0.01, True), (0.1, False)):
         k, k0 = f"h2_afb{a:g}_nmin10", f"h2_afb{a:g}"
@@ -780,11 +788,12 @@ def report(args):
         F.add("12", "n_H,min = 10: more gas consumed at alpha_fb = 0.01, less at high feedback (fig. 5.30 vs 5.15)",
               "after a few Gyr, more depletion at 1%, less at 10-40%",
               "gas left, n_H,min = 10 / 0.1: " + "; ".join(f"{a:g} at {t:.0f} Myr: {g:.3f} / {g0:.3f}" for a, t, g, g0, *_ in rows12),
-              join([r[4] for r in rows12]))
+              join([r[4] for r in rows12]), runs=[f"h2_afb{r[0]:g}_nmin10" for r in rows12])
         peaks_later = all(p > p0 for *_, p, p0 in rows12)
         F.add("12b", "n_H,min = 10: the SFR peaks hundreds of Myr in, later with more feedback", "peaks late, later as alpha_fb rises",
               "SFR peak [Myr], n_H,min = 10 / 0.1: " + "; ".join(f"{r[0]:g}: {r[5]:.0f} / {r[6]:.0f}" for r in rows12),
-              "holds" if peaks_later and (len(rows12) < 2 or rows12[1][5] > rows12[0][5]) and rows12[0][5] >= 100 else "does not hold")
+              "holds" if peaks_later and (len(rows12) < 2 or rows12[1][5] > rows12[0][5]) and rows12[0][5] >= 100
+              else "does not hold", runs=[f"h2_afb{r[0]:g}_nmin10" for r in rows12])
     rows13 = []
     for k in ("h2_afb0.1_decoupled", "h2_afb0.1_thermal"):
         if k in data and "h2_afb0.1" in data:
@@ -796,13 +805,15 @@ def report(args):
         F.add("13", "decoupled and thermal feedback form fewer stars than the kinetic scheme (fig. 5.32, alpha_fb = 0.1)",
               "both prevent clumping better", "stars formed, variant / kinetic: "
               + "; ".join(f"{n} by {t:.0f} Myr: {m:.3g} / {m0:.3g}" for n, t, m, m0 in rows13),
-              join(["holds" if m < m0 else "does not hold" for _, _, m, m0 in rows13]))
+              join(["holds" if m < m0 else "does not hold" for _, _, m, m0 in rows13]),
+              runs=[f"h2_afb0.1_{n}" for n, *_ in rows13])
     if "h2_afb0.1_thermal" in data and "h2_afb0.1" in data:
         hd = phase_shares(data["h2_afb0.1_thermal"][1], T_FIG)[2]
         hd0 = phase_shares(data["h2_afb0.1"][1], T_FIG)[2]
         F.add("13b", "thermal feedback: dense gas partly above 1e4 K (fig. 5.33)", "a hot dense phase the kinetic runs lack",
               f"share of the gas at n_H > 0.1 and T > 1e4 K at {T_FIG:.0f} Myr, thermal / kinetic: {fmt(hd, '.4f')} / {fmt(hd0, '.4f')}",
-              "not measured" if not np.isfinite(hd) else ("holds" if hd > 2 * hd0 else "does not hold"))
+              "not measured" if not np.isfinite(hd) else ("holds" if hd > 2 * hd0 else "does not hold"),
+              runs=["h2_afb0.1_thermal"])
 
     # The document.
     lines = ["# The Sb galaxy: the seed's chapter 5 at 3 x %d" % args.n, ""]
