@@ -492,7 +492,7 @@ def sfr_peak(v):
 # verdict no longer matches is shown as such, to be re-read.
 OUTER_ATOMIC = ("at 3 x 40 000 the H2 sits in the inner disc (Sigma_H2 ~ Sigma_HI inside 2 kpc) and the outer "
                 "disc, where the seed's H2 cooling lets the metal-poor gas clump, stays atomic (Sigma_H2/Sigma_HI "
-                "~ 1-2% beyond 12 kpc at 0.5 Gyr): Sigma = rho^2/|grad rho| there is set by h ~ 1 kpc and the dust "
+                "~ 1-2% beyond 12 kpc at 0.5 Gyr): Sigma = rho^2 / grad rho there is set by h ~ 1 kpc and the dust "
                 "of [Fe/H] < -0.7 does not shield. Tried: the UV factor down to 1e-5 (h2_scan.md: the galaxy 53% "
                 "molecular, yet SFR and gas mass at 200 Myr within 1-2% of 3e-3's); the seed's 10x finer mass "
                 "resolution is not reachable on 2 cores")
