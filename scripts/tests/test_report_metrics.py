@@ -94,3 +94,17 @@ def test_joined_verdicts():
     assert rep.join(["holds", "does not hold", "not measured (run incomplete)"]) == "partly (1 of 2)"
     assert rep.join(["no difference at this resolution (+0.1%)"] * 2) == "no difference at this resolution"
     assert rep.join([]) == "not measured"
+
+
+def test_findings_wait_for_their_runs_and_flag_stale_notes(monkeypatch):
+    f = rep.Findings(complete=lambda name: name == "done")
+    f.add("x", "finding", "seed", "numbers", "holds", runs=["done", "running"])
+    assert f.rows[-1][4] == "not measured (runs incomplete: running)"
+    monkeypatch.setitem(rep.NOTES, "y", ("does not hold", "because"))
+    f.add("y", "finding", "seed", "numbers", "does not hold", runs=["done"])
+    assert f.rows[-1][4:] == ("does not hold", "because")
+    # A note written for another verdict is shown as one to re-read.
+    f.add("y", "finding", "seed", "numbers", "partly (1 of 2)")
+    assert f.rows[-1][5].startswith("(a note for a 'does not hold' verdict, to re-read")
+    # No cell may hold a pipe: the table would shift.
+    assert all("|" not in c for r in f.rows for c in r[1:]) and "|" not in rep.OUTER_ATOMIC
