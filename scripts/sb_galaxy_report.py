@@ -516,6 +516,11 @@ NOTES = {
           "0.5-2.5 Gyr window the runs reach, is not one steady pattern over such a span (its slope changes "
           "from one half of the run to the other); the seed's time transform over 2 Gyr picks the dominant "
           "frequency. Needs runs to 2.5 Gyr (~1.5 h each on one core)"),
+    "12": ("partly", "at 700 Myr the n_H,min = 10 runs have consumed less gas at both alpha_fb: their SFR "
+           "still climbs at the end (0.5 to 1.6 Msun/yr from 100 to 700 Myr at 1%), and the seed's crossover at "
+           "1% comes 'after a few Gyr'. Needs runs of a few Gyr"),
+    "12b": ("does not hold", "the largest SFR falls near the end of both runs because it still rises there: "
+            "no peak is reached by 700 Myr, so its timing cannot be compared. Needs runs past the peak"),
     "8b": ("no difference", "a few hundred gas particles leave the plane by 0.5 Gyr: the H2/no-H2 difference is "
            "within their counting noise (twice the Poisson error of the difference)"),
 }
