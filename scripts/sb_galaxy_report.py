@@ -392,35 +392,35 @@ def h2_mean(v, t0=100.0):
     return mean_between(s["t_myr"], s["h2_fraction"], t0, s["t_myr"][-1])
 
 
-def outer_vertical(d, t, col):
-    """`col` of vertical.csv averaged over the annuli at R >= 10 kpc,
-    weighted by their gas mass (profiles.csv at the same time)."""
-    q, t0 = at(d, "vertical.csv", t)
-    p, _ = at(d, "profiles.csv", t0 if np.isfinite(t0) else t)
-    if not q or not p:
-        return NAN
-    w = {}
-    for r_in, r_out, s in zip(p["r_in_kpc"], p["r_out_kpc"], p["sigma_gas"]):
-        w[float(r_in)] = s * (r_out ** 2 - r_in ** 2)
-    sel = (q["r_in_kpc"] >= 10.0) & np.isfinite(q[col])
-    ws = np.array([w.get(float(r), 0.0) for r in q["r_in_kpc"][sel]])
-    if ws.sum() <= 0:
-        return NAN
-    return float(np.sum(ws * q[col][sel]) / ws.sum())
-
-
-def beyond_1kpc(d, t):
-    """Gas mass fraction more than 1 kpc from the plane over the whole disc
-    (fig. 5.23), from each annulus' fraction weighted by its gas mass."""
+def annulus_mean(d, t, col, r_min=0.0):
+    """`col` of vertical.csv at time t averaged over the annuli at R >= r_min
+    [kpc], weighted by their gas mass (profiles.csv at the same time)."""
     q, t0 = at(d, "vertical.csv", t)
     p, _ = at(d, "profiles.csv", t0 if np.isfinite(t0) else t)
     if not q or not p:
         return NAN
     w = {float(r_in): s * (r_out ** 2 - r_in ** 2)
          for r_in, r_out, s in zip(p["r_in_kpc"], p["r_out_kpc"], p["sigma_gas"])}
-    ok = np.isfinite(q["frac_beyond_1kpc"])
-    ws = np.array([w.get(float(r), 0.0) for r in q["r_in_kpc"][ok]])
-    return float(np.sum(ws * q["frac_beyond_1kpc"][ok]) / ws.sum()) if ws.sum() > 0 else NAN
+    sel = (q["r_in_kpc"] >= r_min) & np.isfinite(q[col])
+    ws = np.array([w.get(float(r), 0.0) for r in q["r_in_kpc"][sel]])
+    return float(np.sum(ws * q[col][sel]) / ws.sum()) if ws.sum() > 0 else NAN
+
+
+def outer_vertical(d, t, col):
+    """`col` of vertical.csv over the annuli at R >= 10 kpc, mass-weighted."""
+    return annulus_mean(d, t, col, 10.0)
+
+
+def beyond_1kpc(d, t):
+    """Gas mass fraction more than 1 kpc from the plane over the whole disc
+    (fig. 5.23), from each annulus' fraction weighted by its gas mass."""
+    return annulus_mean(d, t, "frac_beyond_1kpc")
+
+
+def falling(values):
+    """True when there are at least two values, each below the one before."""
+    v = list(values)
+    return len(v) >= 2 and all(a > b for a, b in zip(v, v[1:]))
 
 
 def phase_shares(d, t):
@@ -637,7 +637,7 @@ def report(args):
         vals = [(a, over_seeds(data, f"{tag}_afb{a:g}", mean_sfr)[0]) for a in ALPHAS
                 if f"{tag}_afb{a:g}" in data]
         if len(vals) >= 2:
-            mono = all(vals[i][1] > vals[i + 1][1] for i in range(len(vals) - 1))
+            mono = falling(v for _, v in vals)
             vs.append("holds" if mono else "does not hold")
             txt.append(f"{tag}: " + " / ".join(fmt(v, '.2f') for _, v in vals))
     F.add("1", "SFR falls as alpha_fb rises (fig. 5.15)", "consumption time grows with alpha_fb",
@@ -656,7 +656,7 @@ def report(args):
           "mean cold fraction 50 Myr-end, H2 / no H2: "
           + "; ".join(f"{a:g}: {m1:.3f} / {m2:.3f}" for a, m1, m2, _ in rows3), join([v for *_, v in rows3]))
     cold_h2 = [over_seeds(data, f"noh2_afb{a:g}", mean_cold)[0] for a in ALPHAS if f"noh2_afb{a:g}" in data]
-    mono = len(cold_h2) >= 2 and all(cold_h2[i] > cold_h2[i + 1] for i in range(len(cold_h2) - 1))
+    mono = falling(cold_h2)
     F.add("3b", "feedback lowers the cold fraction (fig. 5.13)", "cold fraction falls with alpha_fb",
           "no H2: " + " / ".join(fmt(c, '.3f') for c in cold_h2), "holds" if mono else
           ("not measured" if len(cold_h2) < 2 else "does not hold"))
@@ -712,7 +712,7 @@ def report(args):
           ("holds" if all(ok7b) else "does not hold") if ok7b else "not measured")
     at_gas = [(a, over_seeds(data, f"h2_afb{a:g}", lambda v: sfr_at_gas(v[1]))[0]) for a in ALPHAS
               if f"h2_afb{a:g}" in data]
-    mono = len(at_gas) >= 2 and all(at_gas[i][1] > at_gas[i + 1][1] for i in range(len(at_gas) - 1))
+    mono = falling(v for _, v in at_gas)
     F.add("7c", "at a given gas surface density the SFR is lower with more feedback (figs. 5.19, 5.20)",
           "Sigma_SFR falls with alpha_fb at fixed Sigma_gas",
           "mean Sigma_SFR at 3-10 Msun/pc^2 [Msun/yr/kpc^2], H2 runs: "
@@ -758,8 +758,8 @@ def report(args):
     # 10. Thermal state at 0.5 Gyr (no-H2 runs, as the seed's section 2).
     ph = [(a, *phase_shares(data[f"noh2_afb{a:g}"][1], T_FIG)) for a in ALPHAS if f"noh2_afb{a:g}" in data]
     ph = [x for x in ph if np.isfinite(x[1])]
-    warm_up = len(ph) >= 2 and all(ph[i][1] < ph[i + 1][1] for i in range(len(ph) - 1))
-    cold_down = len(ph) >= 2 and all(ph[i][2] > ph[i + 1][2] for i in range(len(ph) - 1))
+    warm_up = falling(-x[1] for x in ph)
+    cold_down = falling(x[2] for x in ph)
     F.add("10", "with feedback more gas near 1e4 K and less cold dense gas (fig. 5.7, 0.5 Gyr)",
           "the 1e4 K share rises, the cold dense share falls with alpha_fb",
           "no H2, warm (10^3.7-10^4.3 K) / cold dense (< 1000 K, n_H > 1) shares: "
@@ -775,11 +775,11 @@ def report(args):
         names = " / ".join(k.replace("h2_afb0.1", "x1").replace("x1_n", "") for k, _ in ladder)
         F.add("11", "more stars at higher resolution (fig. 5.25, alpha_fb = 0.1)", "more stars formed as N grows",
               f"stars formed by {t_l:.0f} Myr [Msun], {names}: " + " / ".join(f"{m:.3g}" for m in made),
-              "holds" if all(made[i] < made[i + 1] for i in range(len(made) - 1)) else "does not hold",
+              "holds" if falling(-m for m in made) else "does not hold",
               runs=[k for k, _ in ladder])
         F.add("11b", "H2 fraction rises as the resolution falls (fig. 5.26)", "f_H2 higher at lower N (larger h, larger Sigma = rho^2 / grad rho)",
               f"mean f_H2 100-{t_l:.0f} Myr, {names}: " + " / ".join(f"{x:.3f}" for x in fr),
-              "holds" if all(fr[i] > fr[i + 1] for i in range(len(fr) - 1)) else "does not hold",
+              "holds" if falling(fr) else "does not hold",
               runs=[k for k, _ in ladder])
     rows12 = []
     for a, more in ((0.01, True), (0.1, False)):
