@@ -730,9 +730,9 @@ def report(args):
         k1, k2 = f"h2_afb{a:g}", f"noh2_afb{a:g}"
         if k1 not in data or k2 not in data:
             return 0.05
-        m_part = 9e9 / args.n
+        # Gas particles beyond 1 kpc: that gas mass over the initial mass per particle.
         n = [beyond_1kpc(data[k][1], T_FIG) * float(np.interp(T_FIG, data[k][0]["t_myr"], data[k][0]["gas_mass_msun"]))
-             / m_part for k in (k1, k2)]
+             / (data[k][0]["gas_mass_msun"][0] / args.n) for k in (k1, k2)]
         return 2.0 * np.sqrt(sum(1.0 / x for x in n)) if all(x > 0 for x in n) else 0.05
     rows8b = [r for a in (0.1, 0.4) for r in per_alpha(lambda v: beyond_1kpc(v[1], T_FIG), lambda a, b: a > b,
                                                        counting_noise(a), alphas=[a])]

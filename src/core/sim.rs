@@ -461,10 +461,9 @@ impl Simulation {
             cooling: physics
                 .cooling_floor_k
                 .map(|f| Cooling::with_options(f, gamma, physics.cooling_hd, true)),
-            h2: physics.h2.map(|h| H2 {
-                gravity_softening: physics.gravity.softening,
-                ..H2::new(h, gamma)
-            }),
+            h2: physics
+                .h2
+                .map(|h| H2::new(h, gamma, physics.gravity.softening)),
             star_formation: physics.star_formation,
             feedback: physics.feedback,
             star_totals: StarTotals::default(),
@@ -682,10 +681,7 @@ impl Simulation {
                 c.solver = cs.solver;
                 c
             }),
-            h2: s.h2.map(|h| H2 {
-                gravity_softening: s.gravity.params.softening,
-                ..H2::new(h, gamma)
-            }),
+            h2: s.h2.map(|h| H2::new(h, gamma, s.gravity.params.softening)),
             star_formation: s.star_formation,
             feedback: s.feedback,
             star_totals: s.star_totals,

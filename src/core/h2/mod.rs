@@ -125,13 +125,14 @@ pub struct H2 {
 }
 
 impl H2 {
-    /// A solver with these parameters for gas of adiabatic index γ.
-    pub fn new(params: H2Params, gamma: f64) -> Self {
+    /// A solver with these parameters for gas of adiabatic index γ, in a run
+    /// of gravitational softening ε `gravity_softening` [kpc].
+    pub fn new(params: H2Params, gamma: f64, gravity_softening: f64) -> Self {
         Self {
             params,
             gamma,
             stats: H2Stats::default(),
-            gravity_softening: 0.0,
+            gravity_softening,
         }
     }
 
@@ -166,16 +167,21 @@ impl H2 {
             (prior, self.params.initial_uv, left > 0.0)
         {
             // The stars formed at the recipe's rate from t − young to t_begin
-            // are those still young at t.
+            // are those still young at t (every gas particle is asked: in
+            // parallel, collected in gas order).
             let sf = q.star_formation;
-            for i in 0..p.count(Species::Gas) {
-                let g = GasState::of(p, i, self.gamma);
-                if sf.eligible(&g, self.gamma) {
-                    let rate = sf.efficiency * g.mass / free_fall_time(g.rho);
-                    pos.push(p.pos[i]);
-                    lum.push(rate * left * l_per_mass);
-                }
-            }
+            let (x, l): (Vec<glam::DVec3>, Vec<f64>) = (0..p.count(Species::Gas))
+                .into_par_iter()
+                .filter_map(|i| {
+                    let g = GasState::of(p, i, self.gamma);
+                    sf.eligible(&g, self.gamma).then(|| {
+                        let rate = sf.efficiency * g.mass / free_fall_time(g.rho);
+                        (p.pos[i], rate * left * l_per_mass)
+                    })
+                })
+                .unzip();
+            pos.extend(x);
+            lum.extend(l);
         }
         if let Some(c) = comm {
             let all: Vec<(Vec<glam::DVec3>, Vec<f64>)> =

@@ -351,11 +351,7 @@ impl Tree {
         // Bottom-up within each super-group's subtree in parallel (the subtrees
         // are disjoint ranges of the depth-first array), then the few cells
         // above them.
-        let ends: Vec<usize> = self
-            .supers
-            .iter()
-            .map(|&sp| self.nodes[sp as usize].next as usize)
-            .collect();
+        let ends = self.super_ends();
         let (parts, above) = super_parts(&self.supers, &ends, &mut self.nodes);
         // Every leaf lies in a super-group: its moments come from its particles.
         parts.into_par_iter().for_each(|(base, nodes)| {
