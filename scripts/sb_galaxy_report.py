@@ -23,6 +23,7 @@ config.toml):
 import argparse
 import csv
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -498,7 +499,6 @@ OUTER_ATOMIC = ("at 3 x 40 000 the H2 sits in the inner disc (Sigma_H2 ~ Sigma_H
                 "resolution is not reachable on 2 cores")
 NOTES = {
     "2": ("no difference", OUTER_ATOMIC),
-    "3": ("no difference", OUTER_ATOMIC),
     "6": ("no difference", OUTER_ATOMIC),
     "7b": ("does not hold", "the densest cells match; the thin cells' t_dep is capped by the mass resolution: one "
            "star particle (m_gas/4 = 5.6e4 Msun) per 10-Myr window in a cell is the smallest Sigma_SFR, so t_dep "
@@ -617,6 +617,11 @@ def report(args):
             if s and len(s.get("t_myr", [])):
                 ok = np.array([str(w) != "nan" for w in s["wall_s"]])
                 data[name] = ({k: v[ok] for k, v in s.items()}, d, end)
+    # A further seed counts only once it has run to its end (a part run
+    # would bias the seeds' means and scatter).
+    for name in [k for k in data if re.search(r"_s\d+$", k)]:
+        if data[name][0]["t_myr"][-1] < data[name][2] * (1 - 1e-9):
+            del data[name]
     grid_names = [f"{h}_afb{a:g}" for a in ALPHAS for h in ("h2", "noh2")]
     seeds = max([over_seeds(data, k, lambda v: 1.0)[2] for k in grid_names] + [0])
     F = Findings(lambda k: k in data and data[k][0]["t_myr"][-1] >= data[k][2] * (1 - 1e-9))

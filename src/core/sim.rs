@@ -1416,6 +1416,7 @@ impl Simulation {
         let p = &self.particles;
         let t = self.time();
         (0..p.len())
+            .into_par_iter()
             .map(|i| {
                 let t_mid = self
                     .timeline
@@ -1472,8 +1473,12 @@ impl Simulation {
     /// potentials of particles not active in the last step are recomputed on the
     /// current positions.
     pub fn energies(&mut self) -> Energies {
+        // Without self-gravity the potentials are zero: nothing to recompute.
+        if self.gravity.model == crate::core::gravity::GravityModel::None {
+            return self.energies_with(&self.particles.pot);
+        }
         let n = self.particles.len();
-        let stale: Vec<bool> = self.active.iter().map(|a| !a).collect();
+        let stale: Vec<bool> = self.active.par_iter().map(|a| !a).collect();
         let mut pot = self.particles.pot.clone();
         let n_stale = stale.iter().filter(|&&s| s).count() as u64;
         if self.count_over_ranks(n_stale) > 0 {

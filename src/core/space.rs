@@ -97,6 +97,53 @@ impl Boundary {
         out
     }
 
+    /// Writes into `out` the shifts (zero first) of the box [lo, hi] whose
+    /// images a search within `reach` from any of its points must cover: per
+    /// axis none, +L, −L or both. The shifts of each point's own
+    /// [`Boundary::images`] are among them and in the same order (each axis
+    /// appends the shifts it adds after those before), so a walk from the
+    /// box image by image finds what each point's walks find, in their order.
+    pub fn box_shifts(&self, lo: DVec3, hi: DVec3, reach: f64, out: &mut Vec<DVec3>) {
+        out.clear();
+        out.push(DVec3::ZERO);
+        if let Boundary::Periodic { size } = self {
+            for a in 0..3 {
+                let n = out.len();
+                for (near, shift) in [
+                    (lo[a] < reach, size[a]),
+                    (hi[a] > size[a] - reach, -size[a]),
+                ] {
+                    if near {
+                        for k in 0..n {
+                            let mut t = out[k];
+                            t[a] += shift;
+                            out.push(t);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Whether a search from `x` within `reach` goes through the image
+    /// shifted by `s` (one of [`Boundary::box_shifts`]): the test of
+    /// [`Boundary::images`], axis by axis.
+    #[inline]
+    pub fn takes_shift(&self, x: DVec3, reach: f64, s: DVec3) -> bool {
+        match self {
+            Boundary::Open => true,
+            Boundary::Periodic { size } => (0..3).all(|a| {
+                if s[a] > 0.0 {
+                    x[a] < reach
+                } else if s[a] < 0.0 {
+                    x[a] >= reach && x[a] > size[a] - reach
+                } else {
+                    true
+                }
+            }),
+        }
+    }
+
     /// Volume of the box [kpc³] (infinite when open).
     pub fn volume(&self) -> f64 {
         match self {

@@ -46,19 +46,46 @@ impl Energies {
     /// Sums over particles with masses, velocities and potentials (sequentially, in
     /// index order, so the result does not depend on thread count).
     pub fn of(mass: &[f64], vel: &[DVec3], pot: &[f64]) -> Self {
-        let mut e = Energies::default();
-        for i in 0..mass.len() {
-            e.kinetic += 0.5 * mass[i] * vel[i].length_squared();
-            e.potential += 0.5 * mass[i] * pot[i];
-            e.momentum += vel[i] * mass[i];
+        let [kinetic, potential, px, py, pz] = chunked_sum(mass.len(), |i| {
+            let p = vel[i] * mass[i];
+            [
+                0.5 * mass[i] * vel[i].length_squared(),
+                0.5 * mass[i] * pot[i],
+                p.x,
+                p.y,
+                p.z,
+            ]
+        });
+        Energies {
+            kinetic,
+            potential,
+            thermal: 0.0,
+            momentum: DVec3::new(px, py, pz),
         }
-        e
     }
 
     /// Total energy [1e10 M☉ (km/s)²].
     pub fn total(&self) -> f64 {
         self.kinetic + self.potential + self.thermal
     }
+}
+
+/// Σ over i in 0..n of `term(i)` (K components), in parallel over fixed
+/// chunks added in chunk order: the same bits whatever the thread count.
+pub fn chunked_sum<const K: usize>(n: usize, term: impl Fn(usize) -> [f64; K] + Sync) -> [f64; K] {
+    use rayon::prelude::*;
+    const CHUNK: usize = 4096;
+    let add = |mut a: [f64; K], b: [f64; K]| {
+        for k in 0..K {
+            a[k] += b[k];
+        }
+        a
+    };
+    let parts: Vec<[f64; K]> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| (c * CHUNK..(c * CHUNK + CHUNK).min(n)).fold([0.0; K], |a, i| add(a, term(i))))
+        .collect();
+    parts.into_iter().fold([0.0; K], add)
 }
 
 /// Radii [kpc] about `centre` enclosing the given mass fractions (each in (0, 1]).
@@ -90,27 +117,14 @@ pub fn lagrangian_radii(pos: &[DVec3], mass: &[f64], centre: DVec3, fractions: &
 /// fraction (0 without gas).
 pub fn cold_gas_fraction(p: &crate::core::particles::Particles, gamma: f64, t_cold: f64) -> f64 {
     use crate::core::particles::Species;
-    use rayon::prelude::*;
     let g = &p.gas;
-    let ng = p.count(Species::Gas);
-    // In parallel over fixed chunks, added in chunk order: the same bits
-    // whatever the thread count (a temperature per particle is a `pow`).
-    const CHUNK: usize = 4096;
-    let parts: Vec<(f64, f64)> = (0..ng.div_ceil(CHUNK))
-        .into_par_iter()
-        .map(|c| {
-            (c * CHUNK..(c * CHUNK + CHUNK).min(ng)).fold((0.0, 0.0), |(cold, all), i| {
-                let u =
-                    crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
-                let t = crate::core::units::temperature_k_h2(u, gamma, g.h2_fraction[i]);
-                let m = p.mass[i];
-                (cold + if t < t_cold { m } else { 0.0 }, all + m)
-            })
-        })
-        .collect();
-    let (cold, all) = parts
-        .iter()
-        .fold((0.0, 0.0), |(c, a), &(dc, da)| (c + dc, a + da));
+    // In parallel (a temperature per particle is a `pow`).
+    let [cold, all] = chunked_sum(p.count(Species::Gas), |i| {
+        let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
+        let t = crate::core::units::temperature_k_h2(u, gamma, g.h2_fraction[i]);
+        let m = p.mass[i];
+        [if t < t_cold { m } else { 0.0 }, m]
+    });
     if all > 0.0 {
         cold / all
     } else {

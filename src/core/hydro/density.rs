@@ -10,7 +10,7 @@
 
 use super::kernel;
 use crate::core::space::Boundary;
-use crate::core::tree::neighbours::{candidates_near_box, for_each_within_in};
+use crate::core::tree::neighbours::{for_each_within_in, Pool};
 use crate::core::tree::Tree;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -49,12 +49,13 @@ pub struct DensityParams {
     pub h_max: f64,
 }
 
-/// A gathered neighbour candidate: tree position, separation x − x_k, r².
+/// A gathered neighbour candidate: tree position, separation x − x_k, r², mass.
 #[derive(Clone, Copy)]
 struct Candidate {
     k: usize,
     d: DVec3,
     r2: f64,
+    m: f64,
 }
 
 /// The candidates are gathered this much beyond the current h, so that a few
@@ -114,7 +115,7 @@ fn first_reach(h0: f64, p: &DensityParams) -> f64 {
 
 /// [`density_at_excluding`], the first search taken from `pool`: candidates
 /// shared by a box holding `x` that a search of radius `pool.1` from any point
-/// of the box would find (from [`candidates_near_box`], open boundaries).
+/// of the box would find ([`Pool::fill`] with that radius).
 #[allow(clippy::too_many_arguments)]
 fn density_with_pool(
     tree: &Tree,
@@ -124,12 +125,69 @@ fn density_with_pool(
     p: &DensityParams,
     vel: Option<(&[DVec3], DVec3)>,
     exclude: Option<usize>,
-    mut pool: Option<(&[u32], f64)>,
+    pool: Option<(&Pool, f64)>,
+) -> DensityResult {
+    // One scratch per thread, so that no search allocates.
+    thread_local!(static SCRATCH: std::cell::Cell<Scratch> = std::cell::Cell::default());
+    let mut sc = SCRATCH.with(|c| c.take());
+    let out = density_in(tree, boundary, (x, h0), p, vel, exclude, pool, &mut sc);
+    SCRATCH.with(|c| c.set(sc));
+    out
+}
+
+/// The candidates of one density solve: as gathered (for the velocity
+/// gradients), and their r² and masses padded to [`SUM_LANES`] (r² = ∞ and
+/// m = 0 in the pads) for the kernel sums.
+#[derive(Default)]
+struct Scratch {
+    list: Vec<Candidate>,
+    r2: Vec<f64>,
+    m: Vec<f64>,
+}
+
+/// Lanes of the kernel sums (independent partial sums, joined in a fixed order).
+const SUM_LANES: usize = 4;
+
+/// Σ m w(u), Σ m (3w + u w′) and the count over the candidates with r² < h²
+/// (u = r/h), branch-free in [`SUM_LANES`] partial sums.
+fn kernel_sums(r2: &[f64], m: &[f64], h: f64) -> (f64, f64, u32) {
+    let (h2, inv_h) = (h * h, 1.0 / h);
+    let (mut a, mut b, mut n) = ([0.0; SUM_LANES], [0.0; SUM_LANES], [0u32; SUM_LANES]);
+    for (r2, m) in r2.chunks_exact(SUM_LANES).zip(m.chunks_exact(SUM_LANES)) {
+        for l in 0..SUM_LANES {
+            let inside = r2[l] < h2;
+            let u = r2[l].sqrt() * inv_h;
+            let (w, dw) = kernel::shape(u);
+            let t = 3.0 * w + u * dw;
+            a[l] += if inside { m[l] * w } else { 0.0 };
+            b[l] += if inside { m[l] * t } else { 0.0 };
+            n[l] += inside as u32;
+        }
+    }
+    (
+        (a[0] + a[1]) + (a[2] + a[3]),
+        (b[0] + b[1]) + (b[2] + b[3]),
+        n.iter().sum(),
+    )
+}
+
+/// The body of [`density_with_pool`] on a scratch.
+#[allow(clippy::too_many_arguments)]
+fn density_in(
+    tree: &Tree,
+    boundary: &Boundary,
+    (x, h0): (DVec3, f64),
+    p: &DensityParams,
+    vel: Option<(&[DVec3], DVec3)>,
+    exclude: Option<usize>,
+    mut pool: Option<(&Pool, f64)>,
+    sc: &mut Scratch,
 ) -> DensityResult {
     let target = p.kernel_mass;
     let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
     let mut h = h0.clamp(1e-12, p.h_max);
-    let mut list: Vec<Candidate> = Vec::with_capacity(128);
+    let list = &mut sc.list;
+    list.clear();
     let mut reach = 0.0;
     let mut it = 0;
     loop {
@@ -141,31 +199,51 @@ fn density_with_pool(
                 // The same candidates in the same order as the walk below.
                 Some((cands, _)) => {
                     let r2max = reach * reach;
-                    for &k in cands {
-                        let k = k as usize;
-                        let d = x - tree.pos[k];
-                        let r2 = d.length_squared();
-                        if r2 < r2max && Some(k) != exclude {
-                            list.push(Candidate { k, d, r2 });
-                        }
-                    }
+                    let lim = r2max as f32;
+                    cands.each_within(
+                        boundary,
+                        x,
+                        reach,
+                        |_| lim,
+                        |k, y| {
+                            let d = y - tree.pos[k];
+                            let r2 = d.length_squared();
+                            if r2 < r2max && Some(k) != exclude {
+                                list.push(Candidate {
+                                    k,
+                                    d,
+                                    r2,
+                                    m: tree.mass[k],
+                                });
+                            }
+                        },
+                    );
                 }
                 None => for_each_within_in(tree, boundary, x, reach, |k, d, r2| {
                     if Some(k) != exclude {
-                        list.push(Candidate { k, d, r2 })
+                        list.push(Candidate {
+                            k,
+                            d,
+                            r2,
+                            m: tree.mass[k],
+                        })
                     }
                 }),
             }
+            sc.r2.clear();
+            sc.m.clear();
+            sc.r2.extend(list.iter().map(|c| c.r2));
+            sc.m.extend(list.iter().map(|c| c.m));
+            while !sc.r2.len().is_multiple_of(SUM_LANES) {
+                sc.r2.push(f64::INFINITY);
+                sc.m.push(0.0);
+            }
         }
-        let (mut rho, mut drho, mut n) = (0.0, 0.0, 0u32);
-        let h2 = h * h;
-        for c in list.iter().filter(|c| c.r2 < h2) {
-            let r = c.r2.sqrt();
-            let m = tree.mass[c.k];
-            rho += m * kernel::w(r, h);
-            drho += m * kernel::dw_dh(r, h);
-            n += 1;
-        }
+        // Σ m w(u) and Σ m (3w + u w′), the factors of h applied once.
+        let (s0, s1, n) = kernel_sums(&sc.r2, &sc.m, h);
+        let (h2, inv_h) = (h * h, 1.0 / h);
+        let norm = kernel::NORM * inv_h * inv_h * inv_h;
+        let (rho, drho) = (norm * s0, -norm * inv_h * s1);
         let mass = 4.0 / 3.0 * PI * h * h * h * rho;
         let g = (mass / target).ln();
         let converged = g.abs() < p.tolerance;
@@ -187,13 +265,16 @@ fn density_with_pool(
                 ..Default::default()
             };
             if let Some((v, vi)) = vel {
-                for c in list.iter().filter(|c| c.r2 < h2 && c.r2 > 0.0) {
+                // Masked rather than filtered: half the candidates lie
+                // inside h, in no order a branch predictor can follow.
+                for c in list.iter() {
                     let r = c.r2.sqrt();
-                    let grad = c.d * (kernel::dw_dr(r, h) / r);
-                    let m = tree.mass[c.k];
+                    let inside = c.r2 < h2 && c.r2 > 0.0;
+                    let f = kernel::dw_dr_over_r(r, 1.0 / r, inv_h);
+                    let grad = c.d * if inside { c.m * f } else { 0.0 };
                     let dv = v[c.k] - vi;
-                    out.div_v += m * dv.dot(grad);
-                    out.curl_v += m * grad.cross(dv);
+                    out.div_v += dv.dot(grad);
+                    out.curl_v += grad.cross(dv);
                 }
             }
             if rho > 0.0 {
@@ -236,7 +317,7 @@ pub fn density_all(
     p: &DensityParams,
     vel: Option<&[DVec3]>,
 ) -> Vec<DensityResult> {
-    // Through periodic images, or without ascending targets: a walk per target.
+    // Without ascending targets: a walk per target.
     let per_target = || {
         targets
             .par_iter()
@@ -247,28 +328,24 @@ pub fn density_all(
             })
             .collect()
     };
-    if *boundary != Boundary::Open {
-        return per_target();
-    }
     // One candidate walk per tree group with targets (ascending tree
-    // positions), shared by its targets' first searches.
+    // positions) and image, shared by its targets' first searches.
     let Some(jobs) = tree.split_by_cells(&tree.groups, targets, |t| t) else {
         return per_target();
     };
     let per_group: Vec<Vec<DensityResult>> = jobs
         .into_par_iter()
-        .map_init(Vec::new, |pool: &mut Vec<u32>, (grp, range)| {
+        .map_init(Pool::default, |pool: &mut Pool, (grp, range)| {
             let (mine, h0s) = (&targets[range.clone()], &guesses[range]);
             let node = &tree.nodes[grp as usize];
             let r = h0s.iter().map(|&h0| first_reach(h0, p)).fold(0.0, f64::max);
-            pool.clear();
-            candidates_near_box(tree, node.lo, node.hi, |_| r, pool);
+            pool.fill(tree, boundary, (node.lo, node.hi), r, |_| r, None);
             mine.iter()
                 .zip(h0s)
                 .map(|(&k, &h0)| {
                     let v = vel.map(|v| (v, v[k]));
                     let x = tree.pos[k];
-                    density_with_pool(tree, boundary, x, h0, p, v, None, Some((pool, r)))
+                    density_with_pool(tree, boundary, x, h0, p, v, None, Some((&*pool, r)))
                 })
                 .collect()
         })

@@ -11,7 +11,7 @@
 
 use super::kernel;
 use crate::core::space::Boundary;
-use crate::core::tree::neighbours::{candidates_near_box, for_each_pair, for_each_pair_among};
+use crate::core::tree::neighbours::{for_each_pair_among, Pool};
 use crate::core::tree::{Tree, NONE};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -176,7 +176,7 @@ pub fn hydro_forces_with(
             )
         })
         .unzip();
-    let pair_force = |i: usize, among: Option<&[u32]>, met: &mut Vec<u32>| {
+    let pair_force = |i: usize, among: &Pool, met: &mut Vec<u32>| {
         let mut out = HydroForce {
             v_sig_max: 2.0 * g.sound_speed[i],
             min_ngb_bin: g.time_bin[i],
@@ -203,63 +203,42 @@ pub fn hydro_forces_with(
             let w = (vr * inv_r).min(0.0);
             let v_sig = g.sound_speed[i] + g.sound_speed[j] - 3.0 * w;
             out.v_sig_max = out.v_sig_max.max(v_sig);
-            let mut pi_ij = 0.0;
-            if w < 0.0 {
-                let f = if visc.balsara {
-                    0.5 * (balsara_f[i] + balsara_f[j])
-                } else {
-                    1.0
-                };
-                pi_ij = -visc.alpha * v_sig * w / (rhoi + g.rho[j]) * f;
-            }
+            // Zero for receding pairs (w = 0), without a branch: in a shock
+            // front approaching and receding pairs mix.
+            let f = if visc.balsara {
+                0.5 * (balsara_f[i] + balsara_f[j])
+            } else {
+                1.0
+            };
+            let pi_ij = -visc.alpha * v_sig * w / (rhoi + g.rho[j]) * f;
             let dw_mean = 0.5 * (dwi + dwj);
             out.acc -= rij * (m * (term[i] * dwi + term[j] * dwj + pi_ij * dw_mean));
             visc_heat += m * pi_ij * vr * dw_mean;
         };
-        match among {
-            Some(c) => for_each_pair_among(tree, c, g.h, i, &mut pair),
-            None => for_each_pair(tree, &g.boundary, hmax, g.h, i, &mut pair),
-        }
+        for_each_pair_among(tree, among, &g.boundary, hmax, g.h, i, &mut pair);
         out.grad_rho /= rhoi;
         out.da_dt = 0.5 * (visc.gamma - 1.0) / rhoi.powf(visc.gamma - 1.0) * visc_heat;
         out
     };
-    if g.boundary != Boundary::Open {
-        // Through the periodic images: one walk per target.
-        let (forces, met): (Vec<HydroForce>, Vec<Vec<u32>>) = targets
-            .par_iter()
-            .map(|&i| {
-                let mut met = Vec::new();
-                (pair_force(i, None, &mut met), met)
-            })
-            .unzip();
-        if !record {
-            return (forces, Neighbours::default());
-        }
-        let lens: Vec<usize> = met.iter().map(Vec::len).collect();
-        return (forces, Neighbours::joined(met, lens.into_iter()));
-    }
-    // One candidate walk per tree group with targets, shared by its targets
-    // (the same pairs, in the same order, as a walk per target).
+    // One candidate walk per tree group with targets and image, shared by
+    // its targets (the same pairs, in the same order, as a walk per target).
     let jobs = tree
         .split_by_cells(&tree.groups, targets, |t| t)
         .expect("targets ascending in tree order");
     #[allow(clippy::type_complexity)]
     let per_group: Vec<(Vec<HydroForce>, Vec<usize>, Vec<u32>)> = jobs
         .into_par_iter()
-        .map_init(Vec::new, |candidates: &mut Vec<u32>, (grp, range)| {
+        .map_init(Pool::default, |candidates: &mut Pool, (grp, range)| {
             let mine = &targets[range];
-            let node = &tree.nodes[grp as usize];
             let h_box = mine.iter().map(|&i| g.h[i]).fold(0.0, f64::max);
-            candidates.clear();
-            candidates_near_box(tree, node.lo, node.hi, |n| h_box.max(hmax[n]), candidates);
+            candidates.fill_pairs(tree, &g.boundary, grp as usize, (h_box, hmax, g.h));
             let mut met = Vec::new();
             let mut lens = Vec::with_capacity(if record { mine.len() } else { 0 });
             let forces = mine
                 .iter()
                 .map(|&i| {
                     let before = met.len();
-                    let f = pair_force(i, Some(candidates), &mut met);
+                    let f = pair_force(i, candidates, &mut met);
                     if record {
                         lens.push(met.len() - before);
                     }

@@ -105,7 +105,9 @@ fn query(
         .map_init(Vec::new, |pool: &mut Vec<u32>, b| {
             let (lo, hi) = (DVec3::from_array(b.lo), DVec3::from_array(b.hi));
             let mut out = Vec::new();
-            for shift in image_shifts(boundary, lo, hi, b.h.max(hmax[0])) {
+            let mut shifts = Vec::new();
+            boundary.box_shifts(lo, hi, b.h.max(hmax[0]), &mut shifts);
+            for shift in shifts {
                 let (lo, hi) = (lo + shift, hi + shift);
                 pool.clear();
                 candidates_near_box(tree, lo, hi, |n| b.h.max(hmax[n]), pool);
@@ -123,31 +125,6 @@ fn query(
         mark[tree.order[k as usize] as usize] = true;
     }
     (0..mark.len()).filter(|&i| mark[i]).collect()
-}
-
-/// The shifts of the box [lo, hi] whose images a search within `reach` must
-/// also cover (zero alone when open).
-fn image_shifts(boundary: &Boundary, lo: DVec3, hi: DVec3, reach: f64) -> Vec<DVec3> {
-    let mut out = vec![DVec3::ZERO];
-    if let Boundary::Periodic { size } = boundary {
-        for a in 0..3 {
-            let mut more = Vec::new();
-            for s in &out {
-                for (near, shift) in [
-                    (lo[a] < reach, size[a]),
-                    (hi[a] > size[a] - reach, -size[a]),
-                ] {
-                    if near {
-                        let mut t = *s;
-                        t[a] += shift;
-                        more.push(t);
-                    }
-                }
-            }
-            out.extend(more);
-        }
-    }
-    out
 }
 
 impl Hydro {

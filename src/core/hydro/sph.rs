@@ -13,7 +13,7 @@ use super::forces::{balsara, cell_h_max, hydro_forces_with, GasView, Neighbours,
 use crate::core::integrator::{TimeLine, MAX_BIN};
 use crate::core::particles::{Particles, Species};
 use crate::core::space::Boundary;
-use crate::core::tree::neighbours::for_each_pair;
+use crate::core::tree::neighbours::{for_each_pair, for_each_pair_among, Pool};
 use crate::core::tree::{KeptTree, Tree, TreeShape};
 use crate::core::units::GAMMA_MONATOMIC;
 use glam::DVec3;
@@ -82,19 +82,6 @@ pub struct HydroStats {
     /// Wall time of the last computation [s]: prediction and tree, density
     /// loop, force loop.
     pub seconds: [f64; 3],
-}
-
-/// The gas state predicted to the current time (eqs. 4.4–4.7), gas order.
-#[derive(Clone, Debug, Default)]
-pub struct Predicted {
-    /// Velocity [km/s].
-    pub vel: Vec<DVec3>,
-    /// Entropy A.
-    pub entropy: Vec<f64>,
-    /// Density [1e10 M☉/kpc³].
-    pub rho: Vec<f64>,
-    /// Smoothing length [kpc].
-    pub h: Vec<f64>,
 }
 
 /// The SPH solver of a run.
@@ -189,26 +176,6 @@ impl Hydro {
     #[inline]
     pub fn entropy_from_u(gamma: f64, u: f64, rho: f64) -> f64 {
         (gamma - 1.0) * u / rho.powf(gamma - 1.0)
-    }
-
-    /// The gas state at integer time `ti`: velocity and entropy moved from the
-    /// middle of each step with the last derivatives (eqs. 4.4, 4.7), density and
-    /// smoothing length from the start of the step with ∇·v (eqs. 4.5, 4.6).
-    pub fn predict(p: &Particles, tl: &TimeLine, ti: u64) -> Predicted {
-        let ng = p.count(Species::Gas);
-        let t = tl.time(ti);
-        let items: Vec<(DVec3, f64, f64, f64)> = (0..ng)
-            .into_par_iter()
-            .map(|i| predicted(p, tl, t, i))
-            .collect();
-        let mut out = Predicted::default();
-        for (v, a, r, h) in items {
-            out.vel.push(v);
-            out.entropy.push(a);
-            out.rho.push(r);
-            out.h.push(h);
-        }
-        out
     }
 
     /// Computes density, gradients and forces of the active gas at integer time
@@ -391,17 +358,32 @@ impl Hydro {
             return Vec::new();
         };
         let tb: Vec<u8> = tree.order.iter().map(|&i| bins[i as usize]).collect();
-        (0..tree.len())
-            .into_par_iter()
+        let own: Vec<usize> = (0..tree.len())
             .filter(|&k| (tree.order[k] as usize) < n_own)
-            .filter_map(|k| {
-                let mut m = tb[k];
-                for_each_pair(tree, &self.boundary, hmax, h, k, |j, _, _| {
-                    m = m.min(tb[j].saturating_add(d));
-                });
-                (m < tb[k]).then_some((tree.order[k] as usize, m))
+            .collect();
+        // One candidate walk per group, shared by its particles (the pairs
+        // of a walk per particle, in its order).
+        let jobs = tree
+            .split_by_cells(&tree.groups, &own, |k| k)
+            .expect("groups cover the tree");
+        let per_group: Vec<Vec<(usize, u8)>> = jobs
+            .into_par_iter()
+            .map_init(Pool::default, |pool: &mut Pool, (grp, range)| {
+                let mine = &own[range];
+                let h_box = mine.iter().map(|&k| h[k]).fold(0.0, f64::max);
+                pool.fill_pairs(tree, &self.boundary, grp as usize, (h_box, hmax, h));
+                mine.iter()
+                    .filter_map(|&k| {
+                        let mut m = tb[k];
+                        for_each_pair_among(tree, pool, &self.boundary, hmax, h, k, |j, _, _| {
+                            m = m.min(tb[j].saturating_add(d));
+                        });
+                        (m < tb[k]).then_some((tree.order[k] as usize, m))
+                    })
+                    .collect()
             })
-            .collect()
+            .collect();
+        per_group.into_iter().flatten().collect()
     }
 
     /// The wake-ups that the bins just assigned at integer time `ti` call for:
@@ -495,8 +477,10 @@ pub(super) fn predicted(p: &Particles, tl: &TimeLine, t: f64, i: usize) -> (DVec
 /// Thermal energy of the gas at integer time `ti` [1e10 M☉ (km/s)²] for
 /// adiabatic index γ, from the entropies and densities predicted to then.
 pub fn thermal_energy(p: &Particles, tl: &TimeLine, ti: u64, gamma: f64) -> f64 {
-    let pred = Hydro::predict(p, tl, ti);
-    (0..p.count(Species::Gas))
-        .map(|i| p.mass[i] * Hydro::u_from_entropy(gamma, pred.entropy[i], pred.rho[i]))
-        .sum()
+    let t = tl.time(ti);
+    let [e] = crate::core::diagnostics::chunked_sum(p.count(Species::Gas), |i| {
+        let (_, a, rho, _) = predicted(p, tl, t, i);
+        [p.mass[i] * Hydro::u_from_entropy(gamma, a, rho)]
+    });
+    e
 }

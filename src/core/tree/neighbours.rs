@@ -77,33 +77,189 @@ pub fn candidates_near_box(
     tree: &Tree,
     lo: DVec3,
     hi: DVec3,
-    reach: impl Fn(usize) -> f64,
+    reach: impl Fn(usize) -> f64 + Copy,
     out: &mut Vec<u32>,
 ) {
     walk(tree, lo, hi, reach, |k| out.push(k as u32));
 }
 
-/// [`for_each_pair`] over shared candidates from [`candidates_near_box`] with
-/// `reach(n) = max(h_box, hmax[n])`, `h_box` at least `h[i]` and i in the box
-/// (open boundaries): the same pairs in the same order.
+/// The candidates one search box shares among its points, image by image of
+/// a periodic box (one image, unshifted, when open): what a search from any
+/// point of the box finds, so that searches from a group of points walk the
+/// tree once per image. Beside the tree positions it keeps them in f32
+/// relative to the box's centre, with their h, so that a point's scan of the
+/// pool tests eight candidates at a time before the exact test.
+#[derive(Clone, Debug, Default)]
+pub struct Pool {
+    /// Tree positions, image after image, each image padded to a multiple
+    /// of [`LANES`] (the pads lie far away and never pass a test).
+    list: Vec<u32>,
+    /// The shift of each image [kpc] (zero first).
+    shifts: Vec<DVec3>,
+    /// Where each image's candidates end in `list` (padded).
+    ends: Vec<usize>,
+    /// The box's centre [kpc].
+    centre: DVec3,
+    /// Candidate position minus its image's shift, minus the centre [kpc], f32.
+    rel: [Vec<f32>; 3],
+    /// The candidates' h [kpc] (zero when the pool is filled without them), f32.
+    h: Vec<f32>,
+    /// The squared half-diagonal of the box [kpc²]: with the radius tested,
+    /// the scale of the f32 coordinates' rounding.
+    scale2: f64,
+}
+
+/// Candidates the pool's scan tests at a time.
+pub const LANES: usize = 8;
+
+/// A pad's coordinate: its squared distance to any point overflows to +∞.
+const FAR: f32 = 1e30;
+
+impl Pool {
+    /// Fills the pool for the box [lo, hi]: through every image a search
+    /// within `image_reach` from a point of the box takes, every tree position
+    /// in a leaf closer to the shifted box than `reach(node)`, in the
+    /// depth-first order of the per-point walks (see [`candidates_near_box`]);
+    /// `h` (tree order) gives the candidates' smoothing lengths for
+    /// [`for_each_pair_among`].
+    pub fn fill(
+        &mut self,
+        tree: &Tree,
+        boundary: &Boundary,
+        (lo, hi): (DVec3, DVec3),
+        image_reach: f64,
+        reach: impl Fn(usize) -> f64 + Copy,
+        h: Option<&[f64]>,
+    ) {
+        self.list.clear();
+        self.ends.clear();
+        self.h.clear();
+        for r in &mut self.rel {
+            r.clear();
+        }
+        self.centre = 0.5 * (lo + hi);
+        self.scale2 = 0.25 * (hi - lo).length_squared();
+        boundary.box_shifts(lo, hi, image_reach, &mut self.shifts);
+        for &s in &self.shifts {
+            let start = self.list.len();
+            walk(tree, lo + s, hi + s, reach, |k| self.list.push(k as u32));
+            for &k in &self.list[start..] {
+                let q = tree.pos[k as usize] - s - self.centre;
+                self.rel[0].push(q.x as f32);
+                self.rel[1].push(q.y as f32);
+                self.rel[2].push(q.z as f32);
+                self.h.push(h.map_or(0.0, |h| h[k as usize] as f32));
+            }
+            while !self.list.len().is_multiple_of(LANES) {
+                self.list.push(0);
+                for r in &mut self.rel {
+                    r.push(FAR);
+                }
+                self.h.push(0.0);
+            }
+            self.ends.push(self.list.len());
+        }
+    }
+
+    /// Calls `f(k, y)` for every candidate k of the images a search from `x`
+    /// (a point of the box) within `image_reach` takes whose squared distance
+    /// to `x` in f32 is below `limit2(h_k)` (a squared radius in f32) with a
+    /// margin for the f32 rounding, y being the image of `x` it was found
+    /// through. Every candidate the exact test r² < limit2 (in f64) keeps
+    /// passes, so with `image_reach` and the limits at most the pool's reach,
+    /// the exact test on what this yields leaves exactly what the point's own
+    /// walks (its [`Boundary::images`] in order) find, in their order.
+    #[inline]
+    pub fn each_within(
+        &self,
+        boundary: &Boundary,
+        x: DVec3,
+        image_reach: f64,
+        limit2: impl Fn(f32) -> f32,
+        mut f: impl FnMut(usize, DVec3),
+    ) {
+        // The point lies in the box and a candidate that passes within the
+        // radius ρ of it, so their coordinates are below d + ρ (d the
+        // half-diagonal) and their f32 rounding moves r² by less than
+        // ~1e-6 ρ (d + ρ) < 1e-6 (d² + 2ρ²): the margins 1e-4 ρ² + 1e-5 d²
+        // are a hundred times that.
+        let slack = (1e-5 * self.scale2) as f32;
+        let p = x - self.centre;
+        let (px, py, pz) = (p.x as f32, p.y as f32, p.z as f32);
+        let mut start = 0;
+        for (&s, &end) in self.shifts.iter().zip(&self.ends) {
+            if boundary.takes_shift(x, image_reach, s) {
+                let y = x + s;
+                let (xs, ys, zs) = (
+                    &self.rel[0][start..end],
+                    &self.rel[1][start..end],
+                    &self.rel[2][start..end],
+                );
+                let (hs, ks) = (&self.h[start..end], &self.list[start..end]);
+                for c in 0..(end - start) / LANES {
+                    let o = c * LANES;
+                    let mut mask = 0u32;
+                    for l in 0..LANES {
+                        let dx = px - xs[o + l];
+                        let dy = py - ys[o + l];
+                        let dz = pz - zs[o + l];
+                        let r2 = dx * dx + dy * dy + dz * dz;
+                        let lim = limit2(hs[o + l]);
+                        mask |= ((r2 < lim * 1.0001 + slack) as u32) << l;
+                    }
+                    while mask != 0 {
+                        let l = mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        f(ks[o + l] as usize, y);
+                    }
+                }
+            }
+            start = end;
+        }
+    }
+
+    /// Fills the pool for SPH pairs from the points of cell `node` whose
+    /// largest h is `h_box` (`hmax`: each cell's largest h; `h`: tree order).
+    pub fn fill_pairs(
+        &mut self,
+        tree: &Tree,
+        boundary: &Boundary,
+        node: usize,
+        (h_box, hmax, h): (f64, &[f64], &[f64]),
+    ) {
+        let n = &tree.nodes[node];
+        let image_reach = h_box.max(hmax.first().copied().unwrap_or(0.0));
+        let reach = |c: usize| h_box.max(hmax[c]);
+        self.fill(tree, boundary, (n.lo, n.hi), image_reach, reach, Some(h));
+    }
+}
+
+/// [`for_each_pair`] over a pool from [`Pool::fill_pairs`] for a cell holding
+/// i with `h_box` at least `h[i]`: the same pairs in the same order.
 pub fn for_each_pair_among(
     tree: &Tree,
-    candidates: &[u32],
+    pool: &Pool,
+    boundary: &Boundary,
+    hmax: &[f64],
     h: &[f64],
     i: usize,
     mut f: impl FnMut(usize, DVec3, f64),
 ) {
     let hi = h[i];
-    let x = tree.pos[i];
-    for &j in candidates {
-        let j = j as usize;
-        let rij = x - tree.pos[j];
+    let reach = hi.max(hmax.first().copied().unwrap_or(0.0));
+    let hi32 = hi as f32;
+    let limit2 = |hj: f32| {
+        let m = hi32.max(hj);
+        m * m
+    };
+    pool.each_within(boundary, tree.pos[i], reach, limit2, |j, y| {
+        let rij = y - tree.pos[j];
         let r2 = rij.length_squared();
         let hij = hi.max(h[j]);
         if r2 < hij * hij && r2 > 0.0 {
             f(j, rij, r2.sqrt());
         }
-    }
+    });
 }
 
 /// Stackless depth-first walk: visits every particle of every leaf whose bounding
@@ -113,7 +269,7 @@ fn walk(
     tree: &Tree,
     lo: DVec3,
     hi: DVec3,
-    reach: impl Fn(usize) -> f64,
+    reach: impl Fn(usize) -> f64 + Copy,
     mut visit: impl FnMut(usize),
 ) {
     let nodes = &tree.nodes;
@@ -143,59 +299,99 @@ mod tests {
 
     /// Candidates shared by a group's box give every target of the group the
     /// same pairs, in the same order, as its own walk (so the SPH sums stay
-    /// bit-identical), and the same neighbours within a radius.
+    /// bit-identical), and the same neighbours within a radius, in an open
+    /// volume and through the images of a periodic box; there, the pairs are
+    /// also those of a direct search over nearest-image separations.
     #[test]
     fn shared_candidates_equal_per_target_walks() {
-        let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
-        let n = 4000;
-        let pos: Vec<DVec3> = (0..n)
-            .map(|_| DVec3::new(rng.random(), rng.random(), rng.random::<f64>() * 0.2))
-            .collect();
-        let mass = vec![1.0; n];
-        let tree = Tree::build(&pos, &mass, TreeShape::default());
-        let h: Vec<f64> = (0..n).map(|_| rng.random_range(0.02..0.12)).collect();
-        let hmax: Vec<f64> = tree
-            .nodes
-            .iter()
-            .map(|nd| {
-                h[nd.first as usize..(nd.first + nd.count) as usize]
-                    .iter()
-                    .copied()
-                    .fold(0.0, f64::max)
-            })
-            .collect();
-        let open = Boundary::Open;
-        let mut cands = Vec::new();
-        let mut checked = 0;
-        for &g in tree.groups.iter().step_by(7) {
-            let node = &tree.nodes[g as usize];
-            let mine = node.first as usize..(node.first + node.count) as usize;
-            let h_box = h[mine.clone()].iter().copied().fold(0.0, f64::max);
-            cands.clear();
-            candidates_near_box(&tree, node.lo, node.hi, |m| h_box.max(hmax[m]), &mut cands);
-            for i in mine.clone() {
-                let (mut a, mut b) = (Vec::new(), Vec::new());
-                for_each_pair(&tree, &open, &hmax, &h, i, |j, d, r| a.push((j, d, r)));
-                for_each_pair_among(&tree, &cands, &h, i, |j, d, r| b.push((j, d, r)));
-                assert!(!a.is_empty());
-                assert_eq!(a, b);
-                checked += 1;
+        let size = DVec3::new(1.0, 1.0, 0.5);
+        for boundary in [Boundary::Open, Boundary::Periodic { size }] {
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+            let n = 4000;
+            let pos: Vec<DVec3> = (0..n)
+                .map(|_| DVec3::new(rng.random(), rng.random(), rng.random()) * size)
+                .collect();
+            let mass = vec![1.0; n];
+            let tree = Tree::build(&pos, &mass, TreeShape::default());
+            let h: Vec<f64> = (0..n).map(|_| rng.random_range(0.02..0.12)).collect();
+            let hmax: Vec<f64> = tree
+                .nodes
+                .iter()
+                .map(|nd| {
+                    h[nd.first as usize..(nd.first + nd.count) as usize]
+                        .iter()
+                        .copied()
+                        .fold(0.0, f64::max)
+                })
+                .collect();
+            let mut pool = Pool::default();
+            let (mut checked, mut through_images) = (0, 0);
+            for &g in tree.groups.iter().step_by(5) {
+                let node = &tree.nodes[g as usize];
+                let mine = node.first as usize..(node.first + node.count) as usize;
+                let h_box = h[mine.clone()].iter().copied().fold(0.0, f64::max);
+                pool.fill_pairs(&tree, &boundary, g as usize, (h_box, &hmax, &h));
+                for i in mine.clone() {
+                    let (mut a, mut b) = (Vec::new(), Vec::new());
+                    for_each_pair(&tree, &boundary, &hmax, &h, i, |j, d, r| a.push((j, d, r)));
+                    for_each_pair_among(&tree, &pool, &boundary, &hmax, &h, i, |j, d, r| {
+                        b.push((j, d, r))
+                    });
+                    assert!(!a.is_empty());
+                    assert_eq!(a, b);
+                    if boundary != Boundary::Open {
+                        let mut direct: Vec<usize> = (0..n)
+                            .filter(|&j| {
+                                let r = boundary.separation(tree.pos[i], tree.pos[j]).length();
+                                j != i && r < h[i].max(h[j])
+                            })
+                            .collect();
+                        let mut found: Vec<usize> = a.iter().map(|t| t.0).collect();
+                        through_images += a
+                            .iter()
+                            .filter(|t| (t.1 - (tree.pos[i] - tree.pos[t.0])).length() > 0.1)
+                            .count();
+                        direct.sort_unstable();
+                        found.sort_unstable();
+                        assert_eq!(found, direct);
+                    }
+                    checked += 1;
+                }
+                let radius = 0.1;
+                pool.fill(
+                    &tree,
+                    &boundary,
+                    (node.lo, node.hi),
+                    radius,
+                    |_| radius,
+                    None,
+                );
+                for i in mine {
+                    let x = tree.pos[i];
+                    let mut a = Vec::new();
+                    for_each_within_in(&tree, &boundary, x, radius, |k, d, r2| a.push((k, d, r2)));
+                    let mut b = Vec::new();
+                    let r2 = (radius * radius) as f32;
+                    pool.each_within(
+                        &boundary,
+                        x,
+                        radius,
+                        |_| r2,
+                        |k, y| {
+                            let d = y - tree.pos[k];
+                            if d.length_squared() < radius * radius {
+                                b.push((k, d, d.length_squared()));
+                            }
+                        },
+                    );
+                    assert_eq!(a, b);
+                }
             }
-            let radius = 0.1;
-            cands.clear();
-            candidates_near_box(&tree, node.lo, node.hi, |_| radius, &mut cands);
-            for i in mine {
-                let x = tree.pos[i];
-                let mut a = Vec::new();
-                for_each_within_in(&tree, &open, x, radius, |k, _, r2| a.push((k, r2)));
-                let b: Vec<(usize, f64)> = cands
-                    .iter()
-                    .map(|&k| (k as usize, (x - tree.pos[k as usize]).length_squared()))
-                    .filter(|&(_, r2)| r2 < radius * radius)
-                    .collect();
-                assert_eq!(a, b);
-            }
+            assert!(checked > 100);
+            assert!(
+                boundary == Boundary::Open || through_images > 100,
+                "{through_images}"
+            );
         }
-        assert!(checked > 100);
     }
 }
