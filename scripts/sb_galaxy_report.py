@@ -504,14 +504,27 @@ NOTES = {
            "star particle (m_gas/4 = 5.6e4 Msun) per 10-Myr window in a cell is the smallest Sigma_SFR, so t_dep "
            "stops near the one-star ceiling (the third number), ~1.5 Gyr; the seed's ~1e4 Msun stars reach "
            "longer. Not tunable without more particles"),
-    "3": ("partly", "H2 raises the cold share where feedback heats the gas (alpha_fb = 0.1 and 0.4: +17-29%); at "
-          "alpha_fb <= 0.01 the cold gas is the central, metal-rich gas that reaches the floor with or without H2 "
-          "(within 3%), and the outer disc, where H2 would add cold gas, is atomic here: " + OUTER_ATOMIC),
+    "3": ("partly", "H2 raises the cold share where feedback heats the gas (alpha_fb = 0.1 and 0.4: +17% to +28%, "
+          "at 0.1 the mean of three seeds; at 0.01 +5%, within twice the three seeds' standard error); without feedback the cold gas is the central, metal-rich gas "
+          "that reaches the floor with or without H2 (within 1%), and the outer disc, where H2 would add cold "
+          "gas, is atomic here: " + OUTER_ATOMIC),
+    "6": ("partly", "a 1-2% relative excess with H2 at alpha_fb <= 0.1 (none at 0.4), resolved against the seeds' "
+          "scatter at one alpha_fb only; the outer disc is atomic here: " + OUTER_ATOMIC),
+    "11": ("does not hold", "x1/2 to x1: +13%, beyond the x1 runs' seed spread (1.20e9 / 1.26e9 Msun with seeds "
+           "43 / 42); x1 to x2: 1.25e9, inside that spread: at alpha_fb = 0.1 the stellar mass formed by 700 Myr "
+           "converges between 3 x 40 000 and 3 x 80 000 here (the seed's ladder is 3 x 200 000 to 800 000, where "
+           "the star-forming clumps are resolved further). Tried: the x2 run (84 min on one core), one seed"),
+    "13b": ("does not hold", "the thermal run has 1.4x the kinetic run's share of dense gas above 1e4 K, not the "
+            "2x the criterion asks: the kinetic scheme here is not free of it, its kicked gas thermalises in the "
+            "viscosity of the dense disc (19% of the gas at n_H > 0.1 is above 1e4 K at 500 Myr). Tried: the "
+            "seed's thermal variant (the energy as heat, the heated gas's cooling off for the seed's time); "
+            "one seed"),
     "7": ("partly", "at alpha_fb = 0.4 the cells' SFR follows HI as closely as H2 (not explained yet; not "
           "checked against seeds); the seed draws the diagrams at alpha_fb = 0 and 0.1 only (figs. 5.19, 5.20), "
           "where it holds here too"),
     "8": ("partly", "thinner with H2 without feedback; within a few per cent either way with feedback, where "
-          "the outer gas, atomic at this resolution (see finding 2), is the same in both runs; one seed"),
+          "the outer gas, atomic at this resolution (see finding 2), is the same in both runs; alpha_fb = 0 "
+          "and 0.4 from one seed"),
     "9": ("partly", "the bar turns at the seed's speed; the 5-10 kpc phase, fitted over the 200 Myr of the seed's "
           "0.5-2.5 Gyr window the runs reach, is not one steady pattern over such a span (its slope changes "
           "from one half of the run to the other); the seed's time transform over 2 Gyr picks the dominant "
@@ -828,6 +841,8 @@ def report(args):
     # The document.
     lines = ["# The Sb galaxy: the seed's chapter 5 at 3 x %d" % args.n, ""]
     how = f"--grid {args.grid}" if args.grid else f"--n {args.n} --end {args.end:g}"
+    if not args.grid and len(args.seeds) > 1:
+        how += f" --seeds {','.join(map(str, args.seeds))} --seed-alphas {','.join(f'{a:g}' for a in args.seed_alphas)}"
     lines += [f"Produced by `scripts/sb_galaxy_report.py {how}` (runs already complete are kept, interrupted "
               f"ones resume from their checkpoints): 3 x {args.n} particles (the seed: 3 x 400 000), softening "
               f"{softening(args.n) * 1000:.0f} pc (eq. 5.14), table 5.1's masses, after the 300 Myr gravity-only relaxation; "
