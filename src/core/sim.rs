@@ -1475,7 +1475,7 @@ impl Simulation {
     pub fn energies(&mut self) -> Energies {
         // Without self-gravity the potentials are zero: nothing to recompute.
         if self.gravity.model == crate::core::gravity::GravityModel::None {
-            return self.energies_with(&self.particles.pot);
+            return self.energies_as_computed();
         }
         let n = self.particles.len();
         let stale: Vec<bool> = self.active.par_iter().map(|a| !a).collect();
