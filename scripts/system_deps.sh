@@ -27,7 +27,9 @@ command -v unshare >/dev/null || missing+=(util-linux)
 command -v mpirun >/dev/null || missing+=(openmpi-bin)
 [ -e /usr/lib/x86_64-linux-gnu/openmpi/include/mpi.h ] || [ -e /usr/include/x86_64-linux-gnu/mpi.h ] \
   || pkg-config --exists ompi 2>/dev/null || missing+=(libopenmpi-dev)
-ls /usr/lib/llvm-*/lib/libclang.so* >/dev/null 2>&1 || ls /usr/lib/x86_64-linux-gnu/libclang-*.so* >/dev/null 2>&1 \
+# libclang itself (libclang-NN.so or libclang.so), not libclang-cpp, which
+# other packages bring and bindgen cannot use.
+ls /usr/lib/llvm-*/lib/libclang.so* >/dev/null 2>&1 || ls /usr/lib/x86_64-linux-gnu/libclang-[0-9]*.so* >/dev/null 2>&1 \
   || missing+=(libclang-dev)
 if [ ${#missing[@]} -gt 0 ]; then
   echo "== installing ${missing[*]}"
