@@ -148,3 +148,47 @@ fn refitted_tree_keeps_its_accuracy() {
         "a stale partition cannot walk fewer cells"
     );
 }
+
+/// A walk for a few active particles (every 17th, as on most steps of a
+/// run with individual time steps) gives them the forces the full pass
+/// gives them, bit for bit, under the geometric criterion: the lists are
+/// built for the boxes of whole groups, whichever of their particles are
+/// active. (Lists for the box of the active ones alone were tried: 21%
+/// fewer interactions per target, but a p99 error of 9.1e-3 against the
+/// full pass's 4.0e-3 at θ = 0.7: the accuracy would depend on the
+/// activity pattern.)
+#[test]
+fn sparse_active_walk_gives_the_full_pass_forces() {
+    let p = plummer(
+        &PlummerParams {
+            n: 20_000,
+            mass: 1.0,
+            scale_radius: 1.0,
+            truncation: 30.0,
+        },
+        13,
+    );
+    let h = support_for_epsilon(0.01);
+    let tree = Tree::build(&p.pos, &p.mass, TreeShape::default());
+    let n = p.len();
+    let sample: Vec<usize> = (0..n).step_by(17).collect();
+    let mut active = vec![false; n];
+    for &i in &sample {
+        active[i] = true;
+    }
+    let opening = Opening::Geometric { theta: 0.7 };
+    let run = |mask: Option<&[bool]>| {
+        let mut acc = vec![DVec3::ZERO; n];
+        let mut pot = vec![0.0; n];
+        tree_gravity(&tree, opening, h, mask, None, &mut acc, &mut pot);
+        sample.iter().map(|&i| (acc[i], pot[i])).collect::<Vec<_>>()
+    };
+    let full = run(None);
+    let sparse = run(Some(&active));
+    assert_eq!(full, sparse);
+    // And the untouched particles keep what they had (zero here).
+    let mut acc = vec![DVec3::ZERO; n];
+    let mut pot = vec![0.0; n];
+    tree_gravity(&tree, opening, h, Some(&active), None, &mut acc, &mut pot);
+    assert!((0..n).filter(|i| !active[*i]).all(|i| acc[i] == DVec3::ZERO && pot[i] == 0.0));
+}

@@ -335,11 +335,11 @@ pub fn density_all(
     };
     let per_group: Vec<Vec<DensityResult>> = jobs
         .into_par_iter()
-        .map_init(Pool::default, |pool: &mut Pool, (grp, range)| {
+        .map_init(Pool::default, |pool: &mut Pool, (_, range)| {
             let (mine, h0s) = (&targets[range.clone()], &guesses[range]);
-            let node = &tree.nodes[grp as usize];
             let r = h0s.iter().map(|&h0| first_reach(h0, p)).fold(0.0, f64::max);
-            pool.fill(tree, boundary, (node.lo, node.hi), r, |_| r, None);
+            let bounds = tree.bounds_of(mine.iter().copied());
+            pool.fill(tree, boundary, bounds, r, |_| r, None);
             mine.iter()
                 .zip(h0s)
                 .map(|(&k, &h0)| {

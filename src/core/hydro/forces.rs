@@ -217,7 +217,8 @@ pub fn hydro_forces_with(
         };
         for_each_pair_among(tree, among, &g.boundary, hmax, g.h, i, &mut pair);
         out.grad_rho /= rhoi;
-        out.da_dt = 0.5 * (visc.gamma - 1.0) / rhoi.powf(visc.gamma - 1.0) * visc_heat;
+        out.da_dt = 0.5 * (visc.gamma - 1.0) / super::sph::Hydro::rho_gamma_minus_one(visc.gamma, rhoi)
+            * visc_heat;
         out
     };
     // One candidate walk per tree group with targets and image, shared by
@@ -228,10 +229,10 @@ pub fn hydro_forces_with(
     #[allow(clippy::type_complexity)]
     let per_group: Vec<(Vec<HydroForce>, Vec<usize>, Vec<u32>)> = jobs
         .into_par_iter()
-        .map_init(Pool::default, |candidates: &mut Pool, (grp, range)| {
+        .map_init(Pool::default, |candidates: &mut Pool, (_, range)| {
             let mine = &targets[range];
             let h_box = mine.iter().map(|&i| g.h[i]).fold(0.0, f64::max);
-            candidates.fill_pairs(tree, &g.boundary, grp as usize, (h_box, hmax, g.h));
+            candidates.fill_pairs(tree, &g.boundary, mine, (h_box, hmax, g.h));
             let mut met = Vec::new();
             let mut lens = Vec::with_capacity(if record { mine.len() } else { 0 });
             let forces = mine

@@ -387,6 +387,18 @@ impl Tree {
             .collect()
     }
 
+    /// The bounding box [kpc] of the points at tree positions `ks` (empty:
+    /// lower corner +∞, upper −∞). A walk or a pool for some of a cell's
+    /// points is built for their box, not the cell's: with few of them
+    /// (most steps) it is smaller, and what serves a box serves every point
+    /// in it.
+    pub fn bounds_of(&self, ks: impl IntoIterator<Item = usize>) -> (DVec3, DVec3) {
+        ks.into_iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), k| (lo.min(self.pos[k]), hi.max(self.pos[k])),
+        )
+    }
+
     /// The cells of `cells` (depth-first, their ranges tiling the tree order:
     /// `groups` or `supers`) that hold items of `sorted`, each with the range
     /// of `sorted` it holds; `at(t)` is item t's tree position. `None` when

@@ -218,23 +218,24 @@ impl Pool {
         }
     }
 
-    /// Fills the pool for SPH pairs from the points of cell `node` whose
-    /// largest h is `h_box` (`hmax`: each cell's largest h; `h`: tree order).
+    /// Fills the pool for SPH pairs from the points `ks` (tree positions)
+    /// whose largest h is `h_box` (`hmax`: each cell's largest h; `h`: tree
+    /// order), for their box ([`Tree::bounds_of`]).
     pub fn fill_pairs(
         &mut self,
         tree: &Tree,
         boundary: &Boundary,
-        node: usize,
+        ks: &[usize],
         (h_box, hmax, h): (f64, &[f64], &[f64]),
     ) {
-        let n = &tree.nodes[node];
         let image_reach = h_box.max(hmax.first().copied().unwrap_or(0.0));
         let reach = |c: usize| h_box.max(hmax[c]);
-        self.fill(tree, boundary, (n.lo, n.hi), image_reach, reach, Some(h));
+        let bounds = tree.bounds_of(ks.iter().copied());
+        self.fill(tree, boundary, bounds, image_reach, reach, Some(h));
     }
 }
 
-/// [`for_each_pair`] over a pool from [`Pool::fill_pairs`] for a cell holding
+/// [`for_each_pair`] over a pool from [`Pool::fill_pairs`] for points holding
 /// i with `h_box` at least `h[i]`: the same pairs in the same order.
 pub fn for_each_pair_among(
     tree: &Tree,
@@ -297,8 +298,8 @@ mod tests {
     use crate::core::tree::TreeShape;
     use rand::{Rng, SeedableRng};
 
-    /// Candidates shared by a group's box give every target of the group the
-    /// same pairs, in the same order, as its own walk (so the SPH sums stay
+    /// Candidates shared by a group's box (or the box of a few of its
+    /// points) give every target of the group the same pairs, in the same order, as its own walk (so the SPH sums stay
     /// bit-identical), and the same neighbours within a radius, in an open
     /// volume and through the images of a periodic box; there, the pairs are
     /// also those of a direct search over nearest-image separations.
@@ -326,12 +327,17 @@ mod tests {
                 .collect();
             let mut pool = Pool::default();
             let (mut checked, mut through_images) = (0, 0);
-            for &g in tree.groups.iter().step_by(5) {
+            for (n_g, &g) in tree.groups.iter().step_by(5).enumerate() {
                 let node = &tree.nodes[g as usize];
-                let mine = node.first as usize..(node.first + node.count) as usize;
-                let h_box = h[mine.clone()].iter().copied().fold(0.0, f64::max);
-                pool.fill_pairs(&tree, &boundary, g as usize, (h_box, &hmax, &h));
-                for i in mine.clone() {
+                // Every point of the group, or (every other group) a few of
+                // them: a pool for their smaller box.
+                let stride = if n_g % 2 == 0 { 1 } else { 7 };
+                let mine: Vec<usize> = (node.first as usize..(node.first + node.count) as usize)
+                    .step_by(stride)
+                    .collect();
+                let h_box = mine.iter().map(|&i| h[i]).fold(0.0, f64::max);
+                pool.fill_pairs(&tree, &boundary, &mine, (h_box, &hmax, &h));
+                for &i in &mine {
                     let (mut a, mut b) = (Vec::new(), Vec::new());
                     for_each_pair(&tree, &boundary, &hmax, &h, i, |j, d, r| a.push((j, d, r)));
                     for_each_pair_among(&tree, &pool, &boundary, &hmax, &h, i, |j, d, r| {
@@ -358,15 +364,9 @@ mod tests {
                     checked += 1;
                 }
                 let radius = 0.1;
-                pool.fill(
-                    &tree,
-                    &boundary,
-                    (node.lo, node.hi),
-                    radius,
-                    |_| radius,
-                    None,
-                );
-                for i in mine {
+                let bounds = tree.bounds_of(mine.iter().copied());
+                pool.fill(&tree, &boundary, bounds, radius, |_| radius, None);
+                for &i in &mine {
                     let x = tree.pos[i];
                     let mut a = Vec::new();
                     for_each_within_in(&tree, &boundary, x, radius, |k, d, r2| a.push((k, d, r2)));

@@ -529,13 +529,13 @@ pub(super) fn walk_cells(
             } else {
                 &mut lists.near
             };
-            for k in node.first as usize..(node.first + node.count) as usize {
-                let rel = tree.pos[k] - centre;
-                list[0].push(rel.x as f32);
-                list[1].push(rel.y as f32);
-                list[2].push(rel.z as f32);
-                list[3].push(tree.mass[k] as f32);
-            }
+            // One exact-size extend per component: no capacity check per particle.
+            let ks = node.first as usize..(node.first + node.count) as usize;
+            let pos = &tree.pos[ks.clone()];
+            list[0].extend(pos.iter().map(|x| (x.x - centre.x) as f32));
+            list[1].extend(pos.iter().map(|x| (x.y - centre.y) as f32));
+            list[2].extend(pos.iter().map(|x| (x.z - centre.z) as f32));
+            list[3].extend(tree.mass[ks].iter().map(|&m| m as f32));
             n = w.next as usize;
         } else {
             n = w.child as usize;
