@@ -43,13 +43,13 @@ fn two_level_populations_follow_the_critical_density_law() {
     for ion in [&CII, &SIII] {
         let tr = &ion.transitions[0];
         for t in [50.0, 500.0, 5000.0] {
-            let n_crit = tr.a / (tr.gamma_h)(t);
+            let n_crit = tr.a / tr.gamma_h.at(t);
             for f in [1e-3, 0.1, 1.0, 10.0, 1e3] {
                 let n = f * n_crit;
                 let x = ion.populations(t, n, 0.0);
                 let de = ion.e_k[1] - ion.e_k[0];
                 let expect =
-                    ion.g[1] / ion.g[0] * (-de / t).exp() / (1.0 + tr.a / ((tr.gamma_h)(t) * n));
+                    ion.g[1] / ion.g[0] * (-de / t).exp() / (1.0 + tr.a / (tr.gamma_h.at(t) * n));
                 let got = x[1] / x[0];
                 assert!(
                     (got / expect - 1.0).abs() < 1e-12,
@@ -74,7 +74,7 @@ fn cooling_scales_as_density_squared_then_density() {
             .transitions
             .iter()
             .filter(|tr| tr.a > 0.0)
-            .map(|tr| tr.a / (tr.gamma_h)(t))
+            .map(|tr| tr.a / tr.gamma_h.at(t))
             .fold(f64::INFINITY, f64::min);
         let low = |n: f64| ion.cooling_per_ion(t, n, 0.0) / n;
         let (a, b) = (low(1e-6 * n_crit), low(1e-9 * n_crit));
@@ -87,7 +87,7 @@ fn cooling_scales_as_density_squared_then_density() {
             .transitions
             .iter()
             .filter(|tr| tr.a > 0.0)
-            .map(|tr| tr.a / (tr.gamma_h)(t))
+            .map(|tr| tr.a / tr.gamma_h.at(t))
             .fold(0.0, f64::max);
         let hi = |n: f64| ion.cooling_per_ion(t, n, 0.0);
         let (c, d) = (hi(1e4 * n_max), hi(1e7 * n_max));
