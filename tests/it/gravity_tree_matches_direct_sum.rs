@@ -190,5 +190,7 @@ fn sparse_active_walk_gives_the_full_pass_forces() {
     let mut acc = vec![DVec3::ZERO; n];
     let mut pot = vec![0.0; n];
     tree_gravity(&tree, opening, h, Some(&active), None, &mut acc, &mut pot);
-    assert!((0..n).filter(|i| !active[*i]).all(|i| acc[i] == DVec3::ZERO && pot[i] == 0.0));
+    assert!((0..n)
+        .filter(|i| !active[*i])
+        .all(|i| acc[i] == DVec3::ZERO && pot[i] == 0.0));
 }

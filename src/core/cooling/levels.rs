@@ -28,7 +28,11 @@ const LN_100: f64 = 4.605_170_185_988_092;
 impl Rate {
     /// c (T / 100 K)^a.
     pub const fn per_100_k(c: f64, a: f64) -> Self {
-        Self { c, ln_t0: LN_100, a }
+        Self {
+            c,
+            ln_t0: LN_100,
+            a,
+        }
     }
 
     /// c (T / 1 K)^a.
@@ -342,7 +346,11 @@ mod tests {
                 for tr in ion.transitions {
                     for r in [tr.gamma_h, tr.gamma_e] {
                         let direct = r.c * (t / r.ln_t0.exp()).powf(r.a);
-                        assert!(((r.at(t) - direct) / direct).abs() < 1e-13, "{} {t}", ion.name);
+                        assert!(
+                            ((r.at(t) - direct) / direct).abs() < 1e-13,
+                            "{} {t}",
+                            ion.name
+                        );
                     }
                 }
                 let x = ion.populations(t, 30.0, 0.01);
@@ -351,7 +359,11 @@ mod tests {
                 for (i, e) in ion.e_k.iter().enumerate() {
                     // Below the Boltzmann limit: detailed balance caps every level.
                     let b = ion.boltzmann(t);
-                    assert!(x[i] <= b[i] * (1.0 + 1e-9) || i == 0, "{} {t} level {i} ({e} K)", ion.name);
+                    assert!(
+                        x[i] <= b[i] * (1.0 + 1e-9) || i == 0,
+                        "{} {t} level {i} ({e} K)",
+                        ion.name
+                    );
                 }
             }
         }

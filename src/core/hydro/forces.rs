@@ -217,7 +217,8 @@ pub fn hydro_forces_with(
         };
         for_each_pair_among(tree, among, &g.boundary, hmax, g.h, i, &mut pair);
         out.grad_rho /= rhoi;
-        out.da_dt = 0.5 * (visc.gamma - 1.0) / super::sph::Hydro::rho_gamma_minus_one(visc.gamma, rhoi)
+        out.da_dt = 0.5 * (visc.gamma - 1.0)
+            / super::sph::Hydro::rho_gamma_minus_one(visc.gamma, rhoi)
             * visc_heat;
         out
     };

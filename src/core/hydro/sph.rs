@@ -528,7 +528,8 @@ mod tests {
     fn cube_root_matches_libm() {
         let mut worst: f64 = 0.0;
         for k in 0..200_001 {
-            let x = 10f64.powf(-290.0 + 580.0 * k as f64 / 200_000.0) * (1.0 + 0.37 * (k % 7) as f64);
+            let x =
+                10f64.powf(-290.0 + 580.0 * k as f64 / 200_000.0) * (1.0 + 0.37 * (k % 7) as f64);
             let (a, b) = (cube_root(x), x.cbrt());
             worst = worst.max(((a - b) / b).abs());
         }
@@ -540,7 +541,10 @@ mod tests {
         for rho in [1e-12, 3.7e-5, 0.02, 1.0, 41.0, 6e7] {
             let fast = Hydro::rho_gamma_minus_one(5.0 / 3.0, rho);
             let slow = rho.cbrt() * rho.cbrt();
-            assert!(((fast - slow) / slow).abs() < 1e-15, "{rho}: {fast} vs {slow}");
+            assert!(
+                ((fast - slow) / slow).abs() < 1e-15,
+                "{rho}: {fast} vs {slow}"
+            );
             assert_eq!(Hydro::rho_gamma_minus_one(1.4, rho), rho.powf(1.4 - 1.0));
         }
     }
