@@ -14,6 +14,19 @@ use baryon::core::tree::walk::{tree_gravity, Opening};
 use baryon::core::tree::{Tree, TreeShape};
 use glam::DVec3;
 
+/// The test sphere: 20 000 particles, unit mass and scale radius, truncated at 30.
+fn plummer_20k(seed: u64) -> baryon::core::particles::Particles {
+    plummer(
+        &PlummerParams {
+            n: 20_000,
+            mass: 1.0,
+            scale_radius: 1.0,
+            truncation: 30.0,
+        },
+        seed,
+    )
+}
+
 fn percentile(mut v: Vec<f64>, q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     v[((v.len() - 1) as f64 * q).round() as usize]
@@ -21,15 +34,7 @@ fn percentile(mut v: Vec<f64>, q: f64) -> f64 {
 
 #[test]
 fn gravity_tree_matches_direct_sum() {
-    let p = plummer(
-        &PlummerParams {
-            n: 20_000,
-            mass: 1.0,
-            scale_radius: 1.0,
-            truncation: 30.0,
-        },
-        7,
-    );
+    let p = plummer_20k(7);
     let h = support_for_epsilon(0.01);
     let sample: Vec<usize> = (0..p.len()).step_by(17).collect();
     let reference = direct_sum(&p.pos, &p.mass, &sample, h);
@@ -95,15 +100,7 @@ fn gravity_tree_matches_direct_sum() {
 /// partition only costs more interactions.
 #[test]
 fn refitted_tree_keeps_its_accuracy() {
-    let mut p = plummer(
-        &PlummerParams {
-            n: 20_000,
-            mass: 1.0,
-            scale_radius: 1.0,
-            truncation: 30.0,
-        },
-        11,
-    );
+    let mut p = plummer_20k(11);
     let h = support_for_epsilon(0.01);
     let mut tree = Tree::build(&p.pos, &p.mass, TreeShape::default());
     // Plummer units here have G = 43007.1 and M = 1: the half-mass crossing
@@ -159,15 +156,7 @@ fn refitted_tree_keeps_its_accuracy() {
 /// activity pattern.)
 #[test]
 fn sparse_active_walk_gives_the_full_pass_forces() {
-    let p = plummer(
-        &PlummerParams {
-            n: 20_000,
-            mass: 1.0,
-            scale_radius: 1.0,
-            truncation: 30.0,
-        },
-        13,
-    );
+    let p = plummer_20k(13);
     let h = support_for_epsilon(0.01);
     let tree = Tree::build(&p.pos, &p.mass, TreeShape::default());
     let n = p.len();
