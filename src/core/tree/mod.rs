@@ -388,10 +388,11 @@ impl Tree {
     }
 
     /// The bounding box [kpc] of the points at tree positions `ks` (empty:
-    /// lower corner +∞, upper −∞). A walk or a pool for some of a cell's
-    /// points is built for their box, not the cell's: with few of them
-    /// (most steps) it is smaller, and what serves a box serves every point
-    /// in it.
+    /// lower corner +∞, upper −∞). An SPH candidate pool for some of a
+    /// cell's points is built for their box, not the cell's: with few of
+    /// them (most steps) it is smaller, and what serves a box serves every
+    /// point in it. (Gravity lists keep the group's box: see
+    /// `sparse_active_walk_gives_the_full_pass_forces`.)
     pub fn bounds_of(&self, ks: impl IntoIterator<Item = usize>) -> (DVec3, DVec3) {
         ks.into_iter().fold(
             (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
