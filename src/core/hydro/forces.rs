@@ -232,8 +232,7 @@ pub fn hydro_forces_with(
         .into_par_iter()
         .map_init(Pool::default, |candidates: &mut Pool, (_, range)| {
             let mine = &targets[range];
-            let h_box = mine.iter().map(|&i| g.h[i]).fold(0.0, f64::max);
-            candidates.fill_pairs(tree, &g.boundary, mine, (h_box, hmax, g.h));
+            candidates.fill_pairs(tree, &g.boundary, mine, (hmax, g.h));
             let mut met = Vec::new();
             let mut lens = Vec::with_capacity(if record { mine.len() } else { 0 });
             let forces = mine

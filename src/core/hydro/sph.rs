@@ -384,8 +384,7 @@ impl Hydro {
             .into_par_iter()
             .map_init(Pool::default, |pool: &mut Pool, (_, range)| {
                 let mine = &own[range];
-                let h_box = mine.iter().map(|&k| h[k]).fold(0.0, f64::max);
-                pool.fill_pairs(tree, &self.boundary, mine, (h_box, hmax, h));
+                pool.fill_pairs(tree, &self.boundary, mine, (hmax, h));
                 mine.iter()
                     .filter_map(|&k| {
                         let mut m = tb[k];

@@ -218,16 +218,17 @@ impl Pool {
         }
     }
 
-    /// Fills the pool for SPH pairs from the points `ks` (tree positions)
-    /// whose largest h is `h_box` (`hmax`: each cell's largest h; `h`: tree
-    /// order), for their box ([`Tree::bounds_of`]).
+    /// Fills the pool for SPH pairs from the points `ks` (tree positions;
+    /// `hmax`: each cell's largest h; `h`: tree order), for their box
+    /// ([`Tree::bounds_of`]) and their largest h.
     pub fn fill_pairs(
         &mut self,
         tree: &Tree,
         boundary: &Boundary,
         ks: &[usize],
-        (h_box, hmax, h): (f64, &[f64], &[f64]),
+        (hmax, h): (&[f64], &[f64]),
     ) {
+        let h_box = ks.iter().map(|&k| h[k]).fold(0.0, f64::max);
         let image_reach = h_box.max(hmax.first().copied().unwrap_or(0.0));
         let reach = |c: usize| h_box.max(hmax[c]);
         let bounds = tree.bounds_of(ks.iter().copied());
@@ -235,8 +236,8 @@ impl Pool {
     }
 }
 
-/// [`for_each_pair`] over a pool from [`Pool::fill_pairs`] for points holding
-/// i with `h_box` at least `h[i]`: the same pairs in the same order.
+/// [`for_each_pair`] over a pool from [`Pool::fill_pairs`] for points
+/// holding i: the same pairs in the same order.
 pub fn for_each_pair_among(
     tree: &Tree,
     pool: &Pool,
@@ -335,8 +336,7 @@ mod tests {
                 let mine: Vec<usize> = (node.first as usize..(node.first + node.count) as usize)
                     .step_by(stride)
                     .collect();
-                let h_box = mine.iter().map(|&i| h[i]).fold(0.0, f64::max);
-                pool.fill_pairs(&tree, &boundary, &mine, (h_box, &hmax, &h));
+                pool.fill_pairs(&tree, &boundary, &mine, (&hmax, &h));
                 for &i in &mine {
                     let (mut a, mut b) = (Vec::new(), Vec::new());
                     for_each_pair(&tree, &boundary, &hmax, &h, i, |j, d, r| a.push((j, d, r)));
