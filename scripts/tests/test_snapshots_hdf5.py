@@ -177,3 +177,31 @@ def test_pattern_speed_of_a_rotating_bar():
     phase = np.arctan2(a, b) + 0.05 * rng.standard_normal(t.size)
     got = plot_run.pattern_speed(t, amp, phase)
     assert abs(got - 31.0) < 0.5, got
+
+
+def test_snapshots_hold_the_state_at_their_time(baryon, tmp_path):
+    """Snapshots hold each particle's state at the snapshot's time, not at the
+    middle of its step (where kick-drift-kick keeps velocities and entropies):
+    the Sedov blast, at rest in its initial conditions, has no kinetic energy
+    in its t = 0 snapshot, and the kinetic + thermal energy that
+    energy_budget.py reads from the final snapshot is the run's own e_tot at
+    that synchronised step."""
+    import energy_budget
+    out = tmp_path / "sedov"
+    end = "49.784782364293434"
+    subprocess.run([baryon, "run", "config/sedov.toml", "--quiet", "--out", str(out),
+                    "--set", "ic.n_side=16", "--set", f"output.snapshot_every_myr={end}",
+                    "--set", "live.enabled=false", "--set", "output.mcap=false",
+                    "--set", "output.rerun=false"], cwd=ROOT, check=True, timeout=120)
+    first, last = sorted(out.glob("snapshot_*.hdf5"))
+    t0, k0, th0 = energy_budget.energies(first)
+    t1, k1, th1 = energy_budget.energies(last)
+    rows = list(csv.DictReader(open(out / "stats.csv")))
+    assert t0 == 0.0 and abs(t1 * 977.792 - float(end)) < 1e-2
+    assert abs(k0) <= 1e-12 * th0, k0
+    assert abs(th0 - float(rows[0]["e_thermal"])) <= 1e-9 * th0
+    end_row = rows[-1]
+    assert int(end_row["n_active"]) == 16 ** 3, "the run ends on a synchronised step"
+    e_run = float(end_row["e_kin"]) + float(end_row["e_thermal"])
+    assert k1 > 0.1 * e_run, "the blast moves"
+    assert abs(k1 + th1 - e_run) <= 1e-9 * e_run, (k1 + th1, e_run)

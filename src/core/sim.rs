@@ -1413,17 +1413,31 @@ impl Simulation {
     /// Velocities at the current time: the half-step velocity moved back (or on) to
     /// now with the particle's last acceleration; exact for particles just kicked.
     pub fn synchronous_velocities(&self) -> Vec<DVec3> {
-        let p = &self.particles;
-        let t = self.time();
-        (0..p.len())
+        synchronous_velocities(&self.particles, &self.timeline, self.time())
+    }
+
+    /// `p` (this run's particles, or every rank's gathered) as they are at
+    /// the current time, for snapshots: the state keeps velocities and
+    /// entropies at the middle of each particle's step (kick-drift-kick) and
+    /// densities and smoothing lengths at its start; these are moved to now
+    /// as the force loop predicts them (exact for particles just kicked).
+    pub fn at_current_time(&self, p: &Particles) -> Particles {
+        let (tl, t) = (&self.timeline, self.time());
+        let mut out = p.clone();
+        out.vel = synchronous_velocities(p, tl, t);
+        let gas: Vec<(f64, f64, f64)> = (0..p.count(Species::Gas))
             .into_par_iter()
             .map(|i| {
-                let t_mid = self
-                    .timeline
-                    .time(p.ti_begin[i] + (p.ti_end[i] - p.ti_begin[i]) / 2);
-                p.vel[i] - p.acc[i] * (t_mid - t)
+                let (_, a, rho, h) = crate::core::hydro::sph::predicted(p, tl, t, i);
+                (a, rho, h)
             })
-            .collect()
+            .collect();
+        for (i, (a, rho, h)) in gas.into_iter().enumerate() {
+            out.gas.entropy[i] = a;
+            out.gas.rho[i] = rho;
+            out.gas.h[i] = h;
+        }
+        out
     }
 
     /// Drops the kept gravity and gas trees (after the particles were
@@ -1534,6 +1548,18 @@ fn timed<T>(slot: &mut f64, f: impl FnOnce() -> T) -> T {
     let r = f();
     *slot += clock.elapsed().as_secs_f64();
     r
+}
+
+/// Velocities of `p` at time `t` [internal]: each half-step velocity moved
+/// back (or on) to `t` with the particle's last acceleration.
+fn synchronous_velocities(p: &Particles, tl: &TimeLine, t: f64) -> Vec<DVec3> {
+    (0..p.len())
+        .into_par_iter()
+        .map(|i| {
+            let t_mid = tl.time(p.ti_begin[i] + (p.ti_end[i] - p.ti_begin[i]) / 2);
+            p.vel[i] - p.acc[i] * (t_mid - t)
+        })
+        .collect()
 }
 
 /// The limiter's wake-ups and feedback's, each particle once at the earliest

@@ -949,7 +949,8 @@ impl SnapshotWriter {
     }
 }
 
-/// Writes the state of `sim`, a run of `cfg`, to `path`.
+/// Writes the state of `sim`, a run of `cfg`, to `path`, as it is at the
+/// current time ([`Simulation::at_current_time`](crate::core::sim::Simulation::at_current_time)).
 pub fn write_simulation(
     path: &Path,
     sim: &crate::core::sim::Simulation,
@@ -957,7 +958,7 @@ pub fn write_simulation(
 ) -> Result<(), Hdf5Error> {
     write(
         path,
-        &sim.particles,
+        &sim.at_current_time(&sim.particles),
         &Header {
             time: sim.time(),
             step: sim.step,
@@ -986,6 +987,7 @@ impl crate::observe::Observer for SnapshotWriter {
             step: f.sim.step,
             cfg: &self.cfg,
         };
-        write(&path, f.particles(), &header).map_err(std::io::Error::other)
+        let now = f.sim.at_current_time(f.particles());
+        write(&path, &now, &header).map_err(std::io::Error::other)
     }
 }

@@ -1,6 +1,7 @@
 //! HDF5 snapshots in the GADGET/SWIFT layout (feature `hdf5`):
 //! - a snapshot of a star-forming run read back as initial conditions gives
-//!   every particle's id, species, mass, position and velocity exactly, its
+//!   every particle's id, species, mass, position and velocity at the
+//!   snapshot's time exactly, its
 //!   metallicity, H2 fraction and birth time to 1e-12, and the gas the same
 //!   specific internal energy (to 1e-12) at the code's own density;
 //! - a run started from the file takes the header's time;
@@ -92,7 +93,10 @@ fn hdf5_snapshot_round_trips() {
         write_simulation(&path, &sim, &cfg).unwrap();
         let back = read(&path, gamma, &cfg.ic.boundary()).unwrap();
         assert_eq!(back.time, sim.time(), "{file}: header Time");
-        let (a, b) = (rows(&sim.particles, gamma), rows(&back.particles, gamma));
+        // The file holds the state at its time (velocities and entropies
+        // moved from the middle of each step to now).
+        let now = sim.at_current_time(&sim.particles);
+        let (a, b) = (rows(&now, gamma), rows(&back.particles, gamma));
         assert_eq!(a.len(), b.len());
         let n_new = back.particles.count(Species::NewStars);
         if file.contains("sf_box") {

@@ -475,7 +475,7 @@ pub(super) fn earliest(asks: Vec<(usize, u64)>) -> Vec<(usize, u64)> {
 /// the middle of its step with the last derivatives (eqs. 4.4, 4.7), density
 /// and smoothing length from its start with ∇·v (eqs. 4.5, 4.6).
 #[inline]
-pub(super) fn predicted(p: &Particles, tl: &TimeLine, t: f64, i: usize) -> (DVec3, f64, f64, f64) {
+pub(crate) fn predicted(p: &Particles, tl: &TimeLine, t: f64, i: usize) -> (DVec3, f64, f64, f64) {
     let g = &p.gas;
     let t_beg = tl.time(p.ti_begin[i]);
     let t_mid = 0.5 * (t_beg + tl.time(p.ti_end[i]));
