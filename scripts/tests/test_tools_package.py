@@ -13,7 +13,7 @@ import zipfile
 from conftest import ROOT
 
 COMMANDS = ["baryon-subscribe", "baryon-set-param", "baryon-live-plot", "baryon-mcap-summary",
-            "baryon-plot-run", "baryon-sb-galaxy-report", "baryon-accuracy-report"]
+            "baryon-plot-run", "baryon-sb-galaxy-report", "baryon-accuracy-report", "baryon-energy-budget"]
 
 
 def test_tools_install_with_their_commands_and_messages(tmp_path):
