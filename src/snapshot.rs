@@ -198,10 +198,11 @@ fn cloud(p: &Particles, species: &[Species], max: usize) -> Cloud {
     cloud_with(p, species, max, &[], |_, _| {})
 }
 
-/// The gas cloud with its thermal fields: hydrogen density, temperature (from
-/// the entropy at the last density computation), smoothing length, H2 fraction.
-fn gas_cloud(p: &Particles, gamma: f64, max: usize) -> Cloud {
-    let g = &p.gas;
+/// The gas cloud with its thermal fields at the current time of `sim`, as
+/// the HDF5 snapshots hold them (entropy, density and h predicted to now):
+/// hydrogen density, temperature, smoothing length, H2 fraction.
+fn gas_cloud(p: &Particles, sim: &Simulation, max: usize) -> Cloud {
+    let (gamma, t) = (sim.gamma(), sim.time());
     let extra = [
         "n_h_cm3",
         "temperature_k",
@@ -209,12 +210,13 @@ fn gas_cloud(p: &Particles, gamma: f64, max: usize) -> Cloud {
         "h2_fraction",
     ];
     cloud_with(p, &[Species::Gas], max, &extra, |i, v| {
-        let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
+        let (_, a, rho, h) = crate::core::hydro::sph::predicted(p, &sim.timeline, t, i);
+        let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, a, rho);
         v.extend_from_slice(&[
-            n_h_cm3(g.rho[i]) as f32,
-            temperature_k_h2(u, gamma, g.h2_fraction[i]) as f32,
-            g.h[i] as f32,
-            g.h2_fraction[i] as f32,
+            n_h_cm3(rho) as f32,
+            temperature_k_h2(u, gamma, p.gas.h2_fraction[i]) as f32,
+            h as f32,
+            p.gas.h2_fraction[i] as f32,
         ]);
     })
 }
@@ -285,7 +287,7 @@ impl Snapshot {
             clouds,
             gas: built(&|| {
                 if sim.has_thermal_gas() {
-                    gas_cloud(p, sim.gamma(), max_points)
+                    gas_cloud(p, sim, max_points)
                 } else {
                     cloud(p, &[Species::Gas], max_points)
                 }
