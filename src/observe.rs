@@ -29,6 +29,8 @@ pub struct Frame<'a> {
     census: std::cell::OnceCell<Census>,
     /// Over ranks, every rank's particles (on rank 0), gathered once.
     gathered: std::cell::OnceCell<Particles>,
+    /// [`Frame::particles`] at the frame's time, built once.
+    now: std::cell::OnceCell<Particles>,
 }
 
 /// Over ranks, what rank 0's observers ask of the other ranks while they read
@@ -66,6 +68,7 @@ impl<'a> Frame<'a> {
             cache: Default::default(),
             census: Default::default(),
             gathered: Default::default(),
+            now: Default::default(),
         }
     }
 
@@ -112,6 +115,14 @@ impl<'a> Frame<'a> {
             self.ask(Ask::Census);
             self.sim.census()
         })
+    }
+
+    /// [`Frame::particles`] as they are at the frame's time
+    /// ([`Simulation::at_current_time`]), built once for the observers that
+    /// write the state (snapshots, the galaxy tables).
+    pub fn particles_now(&self) -> &Particles {
+        self.now
+            .get_or_init(|| self.sim.at_current_time(self.particles()))
     }
 
     /// Every particle of the run: the simulation's own on one process; over

@@ -197,7 +197,7 @@ def test_snapshots_hold_the_state_at_their_time(baryon, tmp_path):
     t0, k0, th0 = energy_budget.energies(first)
     t1, k1, th1 = energy_budget.energies(last)
     rows = list(csv.DictReader(open(out / "stats.csv")))
-    assert t0 == 0.0 and abs(t1 * 977.792 - float(end)) < 1e-2
+    assert t0 == 0.0 and abs(t1 * TIME_S / plot_run.MYR_S - float(end)) < 1e-2
     assert abs(k0) <= 1e-12 * th0, k0
     assert abs(th0 - float(rows[0]["e_thermal"])) <= 1e-9 * th0
     end_row = rows[-1]

@@ -987,7 +987,6 @@ impl crate::observe::Observer for SnapshotWriter {
             step: f.sim.step,
             cfg: &self.cfg,
         };
-        let now = f.sim.at_current_time(f.particles());
-        write(&path, &now, &header).map_err(std::io::Error::other)
+        write(&path, f.particles_now(), &header).map_err(std::io::Error::other)
     }
 }

@@ -208,8 +208,7 @@ impl GalaxyTables {
     fn write_snapshot(&mut self, f: &Frame, c: DVec3, t_myr: f64) -> std::io::Result<()> {
         // The state at the frame's time, as the HDF5 snapshots hold it (the
         // vertical dispersions take velocities at now, not mid-step).
-        let now = f.sim.at_current_time(f.particles());
-        let p = &now;
+        let p = f.particles_now();
         let gamma = f.sim.gamma();
         let edges = profile_edges();
         let g = p.range(Species::Gas);
