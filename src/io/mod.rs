@@ -1,7 +1,9 @@
 //! The files of a run: `stats.csv`, the diagnostics tables, HDF5 snapshots and
-//! initial-condition files (feature `hdf5`), and the checkpoint.
+//! initial-condition files (feature `hdf5`), the checkpoint, and the cooling
+//! table kept between processes.
 
 pub mod checkpoint;
+pub mod cooling_cache;
 #[cfg(feature = "hdf5")]
 pub mod hdf5;
 pub mod stats_csv;

@@ -9,6 +9,7 @@ mod config_errors_name_the_key;
 mod cooling_box_follows_reference_integration;
 mod cooling_never_undershoots_the_floor;
 mod cooling_table_agrees_with_direct_solution;
+mod cooling_table_is_kept_between_processes;
 mod cooling_with_hydro_matches_isochoric_reference;
 mod density_gradient_matches_linear_profile;
 mod diagnostics_match_hand_computed_values_on_a_known_distribution;

@@ -32,7 +32,7 @@ const IONS: usize = 4;
 const LOG_ZERO: f32 = -300.0;
 
 /// The tabulated metal cooling below 10^4 K.
-#[derive(Debug)]
+#[derive(Debug, PartialEq)]
 pub struct CoolingTable {
     nt: usize,
     nn: usize,
@@ -41,6 +41,35 @@ pub struct CoolingTable {
 }
 
 static TABLE: OnceLock<Arc<CoolingTable>> = OnceLock::new();
+static STORE: OnceLock<Box<dyn TableStore>> = OnceLock::new();
+
+/// Where tables are kept between processes, so that a run, a resume or a
+/// test does not spend a second tabulating the same function again. The I/O
+/// layer provides one ([`set_store`]); without it every process builds its own.
+pub trait TableStore: Send + Sync {
+    /// The cells kept under `fingerprint`, if there are any.
+    fn load(&self, fingerprint: u64) -> Option<Vec<f32>>;
+    /// Keeps `cells` under `fingerprint` (failures are the store's to report).
+    fn save(&self, fingerprint: u64, cells: &[f32]);
+}
+
+/// Sets the process's table store; false when one was already set.
+pub fn set_store(store: Box<dyn TableStore>) -> bool {
+    STORE.set(store).is_ok()
+}
+
+/// Layout version of the stored cells; bump it when their order changes.
+const FORMAT: u64 = 1;
+/// Cells computed at every start and compared bit for bit with a stored
+/// table (about a millisecond).
+const PROBES: usize = 1024;
+/// The sources the cells depend on: an edit to any of them is a new table.
+const SOURCES: [&str; 4] = [
+    include_str!("table.rs"),
+    include_str!("levels.rs"),
+    include_str!("seed.rs"),
+    include_str!("../units.rs"),
+];
 
 fn x_of_slice(s: usize) -> f64 {
     if s == 0 {
@@ -51,38 +80,119 @@ fn x_of_slice(s: usize) -> f64 {
 }
 
 impl CoolingTable {
-    /// The table, built once per process and shared.
+    /// The table, made once per process and shared: from the store when it
+    /// holds this table ([`set_store`]), else built (and then stored).
     pub fn shared() -> Arc<CoolingTable> {
-        TABLE.get_or_init(|| Arc::new(Self::build())).clone()
+        TABLE
+            .get_or_init(|| {
+                Arc::new(match STORE.get() {
+                    Some(store) => Self::from_store(&**store),
+                    None => Self::build(),
+                })
+            })
+            .clone()
+    }
+
+    /// Points in log T and log n_H.
+    fn dims() -> (usize, usize) {
+        let nt = ((LOG_T1 - LOG_T0) / DT).round() as usize + 1;
+        let nn = ((LOG_N1 - LOG_N0) / DN).round() as usize + 1;
+        (nt, nn)
+    }
+
+    /// log10 q of each ion at cell `k` (the index of [`CoolingTable::log_q`] over `IONS`).
+    fn cell(k: usize, nt: usize, nn: usize) -> [f32; IONS] {
+        let t = 10f64.powf(LOG_T0 + (k % nt) as f64 * DT);
+        let n_h = 10f64.powf(LOG_N0 + ((k / nt) % nn) as f64 * DN);
+        let x = x_of_slice(k / (nt * nn));
+        let n_e = ELECTRON_FRACTION * n_h;
+        ABUNDANCE_IONS.map(|ion| {
+            let q = ion.cooling_per_ion(t, x * n_h, n_e) / n_h;
+            if q > 0.0 {
+                q.log10() as f32
+            } else {
+                LOG_ZERO
+            }
+        })
     }
 
     /// Tabulates the metal lines (in parallel; about a second on two cores).
     pub fn build() -> CoolingTable {
-        let nt = ((LOG_T1 - LOG_T0) / DT).round() as usize + 1;
-        let nn = ((LOG_N1 - LOG_N0) / DN).round() as usize + 1;
+        let (nt, nn) = Self::dims();
         debug_assert!((x_of_slice(NX - 1) - 1.0).abs() < 1e-9);
         let cells: Vec<[f32; IONS]> = (0..NX * nn * nt)
             .into_par_iter()
-            .map(|k| {
-                let t = 10f64.powf(LOG_T0 + (k % nt) as f64 * DT);
-                let n_h = 10f64.powf(LOG_N0 + ((k / nt) % nn) as f64 * DN);
-                let x = x_of_slice(k / (nt * nn));
-                let n_e = ELECTRON_FRACTION * n_h;
-                ABUNDANCE_IONS.map(|ion| {
-                    let q = ion.cooling_per_ion(t, x * n_h, n_e) / n_h;
-                    if q > 0.0 {
-                        q.log10() as f32
-                    } else {
-                        LOG_ZERO
-                    }
-                })
-            })
+            .map(|k| Self::cell(k, nt, nn))
             .collect();
         CoolingTable {
             nt,
             nn,
             log_q: cells.into_iter().flatten().collect(),
         }
+    }
+
+    /// The cells checked against a stored table: spread over the whole
+    /// table by a fixed hash, with their values.
+    fn probes() -> Vec<(usize, [f32; IONS])> {
+        let (nt, nn) = Self::dims();
+        let n = NX * nn * nt;
+        (0..PROBES as u64)
+            .map(|i| {
+                let k = (crate::core::mix::mix64(i ^ 0x636f_6f6c) % n as u64) as usize;
+                (k, Self::cell(k, nt, nn))
+            })
+            .collect()
+    }
+
+    /// The key of this build's table in a store: its layout, the text of the
+    /// sources it is computed from, and the values of the probe cells.
+    pub fn fingerprint() -> u64 {
+        Self::fingerprint_of(&Self::probes())
+    }
+
+    fn fingerprint_of(probes: &[(usize, [f32; IONS])]) -> u64 {
+        use crate::core::mix::mix64;
+        let (nt, nn) = Self::dims();
+        let mut h = mix64(FORMAT ^ ((nt as u64) << 16) ^ ((nn as u64) << 32) ^ ((NX as u64) << 48));
+        for src in SOURCES {
+            h = mix64(h ^ crate::core::mix::fnv1a(src.bytes()));
+        }
+        for (k, v) in probes {
+            h = mix64(h ^ *k as u64);
+            for q in v {
+                h = mix64(h ^ q.to_bits() as u64);
+            }
+        }
+        h
+    }
+
+    /// The table from `store` when it holds one with this build's fingerprint,
+    /// the right size, finite values and the probe cells equal bit for bit;
+    /// else built and handed to the store.
+    pub fn from_store(store: &dyn TableStore) -> CoolingTable {
+        let probes = Self::probes();
+        let fp = Self::fingerprint_of(&probes);
+        let (nt, nn) = Self::dims();
+        let len = NX * nn * nt * IONS;
+        let agrees = |q: &[f32]| {
+            q.len() == len
+                && q.iter().all(|v| v.is_finite())
+                && probes.iter().all(|(k, v)| {
+                    (0..IONS).all(|c| q[k * IONS + c].to_bits() == v[c].to_bits())
+                })
+        };
+        if let Some(log_q) = store.load(fp).filter(|q| agrees(q)) {
+            return CoolingTable { nt, nn, log_q };
+        }
+        tracing::info!("tabulating the metal-line cooling (once: about a second)");
+        let table = Self::build();
+        store.save(fp, &table.log_q);
+        table
+    }
+
+    /// The stored values, log10 q per cell and ion (the layout a store keeps).
+    pub fn cells(&self) -> &[f32] {
+        &self.log_q
     }
 
     /// True when (T, n_H) is inside the table (which is below 10^4 K).
