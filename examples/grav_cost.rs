@@ -42,5 +42,25 @@ fn main() {
             w
         );
     }
-    let _ = &mut sim;
+    // The same walks inside the steps: the step's gravity time, then the
+    // same walk again at once (same tree, same targets).
+    for _ in 0..40 {
+        let r = sim.step();
+        if r.n_active < 30_000 {
+            continue;
+        }
+        let p = sim.particles.clone();
+        let old: Vec<f64> = p.acc.iter().map(|a| a.length()).collect();
+        let old_acc = |i: usize| old[i];
+        let mask = sim.active().to_vec();
+        let c = Instant::now();
+        std::hint::black_box(sim.gravity.at(&p, Some(&mask), Some(&old_acc)));
+        println!(
+            "step {}: {} active, gravity in the step {:.1} ms, the walk again {:.1} ms",
+            r.step,
+            r.n_active,
+            1e3 * r.timings.gravity,
+            1e3 * c.elapsed().as_secs_f64()
+        );
+    }
 }
