@@ -66,7 +66,8 @@ pub struct FileStore {
 impl FileStore {
     /// The file of the table with this fingerprint.
     pub fn path(&self, fingerprint: u64) -> PathBuf {
-        self.dir.join(format!("cooling-table-{fingerprint:016x}.bin"))
+        self.dir
+            .join(format!("cooling-table-{fingerprint:016x}.bin"))
     }
 
     fn write(&self, fingerprint: u64, cells: &[f32]) -> std::io::Result<PathBuf> {

@@ -177,9 +177,9 @@ impl CoolingTable {
         let agrees = |q: &[f32]| {
             q.len() == len
                 && q.iter().all(|v| v.is_finite())
-                && probes.iter().all(|(k, v)| {
-                    (0..IONS).all(|c| q[k * IONS + c].to_bits() == v[c].to_bits())
-                })
+                && probes
+                    .iter()
+                    .all(|(k, v)| (0..IONS).all(|c| q[k * IONS + c].to_bits() == v[c].to_bits()))
         };
         if let Some(log_q) = store.load(fp).filter(|q| agrees(q)) {
             return CoolingTable { nt, nn, log_q };

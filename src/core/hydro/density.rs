@@ -142,6 +142,8 @@ fn density_with_pool(
 struct Scratch {
     list: Vec<Candidate>,
     r2: Vec<f64>,
+    /// √r², taken once per candidate rather than at every iteration.
+    r: Vec<f64>,
     m: Vec<f64>,
 }
 
@@ -150,13 +152,17 @@ const SUM_LANES: usize = 4;
 
 /// Σ m w(u), Σ m (3w + u w′) and the count over the candidates with r² < h²
 /// (u = r/h), branch-free in [`SUM_LANES`] partial sums.
-fn kernel_sums(r2: &[f64], m: &[f64], h: f64) -> (f64, f64, u32) {
+fn kernel_sums(r2: &[f64], r: &[f64], m: &[f64], h: f64) -> (f64, f64, u32) {
     let (h2, inv_h) = (h * h, 1.0 / h);
     let (mut a, mut b, mut n) = ([0.0; SUM_LANES], [0.0; SUM_LANES], [0u32; SUM_LANES]);
-    for (r2, m) in r2.chunks_exact(SUM_LANES).zip(m.chunks_exact(SUM_LANES)) {
+    let chunks = r2
+        .chunks_exact(SUM_LANES)
+        .zip(r.chunks_exact(SUM_LANES))
+        .zip(m.chunks_exact(SUM_LANES));
+    for ((r2, r), m) in chunks {
         for l in 0..SUM_LANES {
             let inside = r2[l] < h2;
-            let u = r2[l].sqrt() * inv_h;
+            let u = r[l] * inv_h;
             let (w, dw) = kernel::shape(u);
             let t = 3.0 * w + u * dw;
             a[l] += if inside { m[l] * w } else { 0.0 };
@@ -231,16 +237,19 @@ fn density_in(
                 }),
             }
             sc.r2.clear();
+            sc.r.clear();
             sc.m.clear();
             sc.r2.extend(list.iter().map(|c| c.r2));
+            sc.r.extend(list.iter().map(|c| c.r2.sqrt()));
             sc.m.extend(list.iter().map(|c| c.m));
             while !sc.r2.len().is_multiple_of(SUM_LANES) {
                 sc.r2.push(f64::INFINITY);
+                sc.r.push(f64::INFINITY);
                 sc.m.push(0.0);
             }
         }
         // Σ m w(u) and Σ m (3w + u w′), the factors of h applied once.
-        let (s0, s1, n) = kernel_sums(&sc.r2, &sc.m, h);
+        let (s0, s1, n) = kernel_sums(&sc.r2, &sc.r, &sc.m, h);
         let (h2, inv_h) = (h * h, 1.0 / h);
         let norm = kernel::NORM * inv_h * inv_h * inv_h;
         let (rho, drho) = (norm * s0, -norm * inv_h * s1);
@@ -267,8 +276,7 @@ fn density_in(
             if let Some((v, vi)) = vel {
                 // Masked rather than filtered: half the candidates lie
                 // inside h, in no order a branch predictor can follow.
-                for c in list.iter() {
-                    let r = c.r2.sqrt();
+                for (c, &r) in list.iter().zip(&sc.r) {
                     let inside = c.r2 < h2 && c.r2 > 0.0;
                     let f = kernel::dw_dr_over_r(r, 1.0 / r, inv_h);
                     let grad = c.d * if inside { c.m * f } else { 0.0 };

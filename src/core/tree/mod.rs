@@ -338,7 +338,17 @@ impl Tree {
             (false, false),
             parallel,
         );
-        self.nodes = cells.nodes;
+        self.nodes = cells
+            .nodes
+            .par_iter()
+            .map(|c| Node {
+                first: c.first,
+                count: c.count,
+                child: c.child,
+                next: c.next,
+                ..Default::default()
+            })
+            .collect();
         self.groups = cells.groups;
         self.supers = cells.supers;
     }
@@ -505,11 +515,21 @@ pub fn super_parts<'a, T>(
 /// cut in parallel.
 const PARALLEL_SPLIT: usize = 4096;
 
+/// One cell of a cut: its range and links only (16 bytes), so that the
+/// subtrees cut in parallel are appended without moving whole [`Node`]s.
+#[derive(Clone, Copy)]
+struct Cut {
+    first: u32,
+    count: u32,
+    child: u32,
+    next: u32,
+}
+
 /// Cells in depth-first order with their groups and super-groups, indices
 /// from 0 (see [`Cells::append`]).
 #[derive(Default)]
 struct Cells {
-    nodes: Vec<Node>,
+    nodes: Vec<Cut>,
     groups: Vec<u32>,
     supers: Vec<u32>,
 }
@@ -553,7 +573,9 @@ fn split(
     // Find the level at which the range first splits into several octants
     // (cells with a single non-empty child are collapsed into their child).
     let mut level = level;
-    let mut bounds: Vec<usize> = Vec::new();
+    // The octant boundaries, distinct and ascending (no allocation per cell).
+    let mut bounds = [0usize; 9];
+    let mut nb = 0;
     let leaf = count <= shape.leaf_size || level >= morton::BITS;
     if !leaf {
         loop {
@@ -561,29 +583,34 @@ fn split(
                 break;
             }
             let shift = 3 * (morton::BITS - 1 - level);
-            bounds.clear();
-            bounds.push(lo);
+            bounds[0] = lo;
+            nb = 1;
             let keys = &keys[lo..hi];
             for oct in 1..8u64 {
                 let prefix_hi = (keys[0] >> (shift + 3) << 3) | oct;
-                let at = keys.partition_point(|&k| (k >> shift) < prefix_hi);
-                bounds.push(lo + at);
+                let at = lo + keys.partition_point(|&k| (k >> shift) < prefix_hi);
+                if at != bounds[nb - 1] {
+                    bounds[nb] = at;
+                    nb += 1;
+                }
             }
-            bounds.push(hi);
-            bounds.dedup();
+            if hi != bounds[nb - 1] {
+                bounds[nb] = hi;
+                nb += 1;
+            }
             level += 1;
-            if bounds.len() > 2 {
+            if nb > 2 {
                 break;
             }
         }
     }
+    let bounds = &bounds[..nb];
     let leaf = leaf || bounds.len() <= 2;
-    out.nodes.push(Node {
+    out.nodes.push(Cut {
         first: lo as u32,
         count: count as u32,
         child: if leaf { NONE } else { (me + 1) as u32 },
         next: 0,
-        ..Default::default()
     });
     if is_group || (leaf && !in_group) {
         out.groups.push(me as u32);

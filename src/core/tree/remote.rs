@@ -224,7 +224,7 @@ fn serve(tree: &Tree, opening: Opening, h: f64, imports: &[Export]) -> (Vec<Answ
                 .iter()
                 .map(|t| {
                     let r = DVec3::from_array(*t) - centre;
-                    let f = eval_target([r.x as f32, r.y as f32, r.z as f32], lists, h as f32);
+                    let f = eval_target([r.x as f32, r.y as f32, r.z as f32], &[lists], h as f32);
                     [f[0] * G, f[1] * G, f[2] * G, f[3] * G]
                 })
                 .collect();

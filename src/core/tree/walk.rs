@@ -313,8 +313,11 @@ impl Criterion {
 /// One thread's interaction lists and scratch, reused between super-groups.
 #[derive(Default)]
 struct Walker {
-    /// Cells accepted for the whole super-group (cells only).
+    /// Cells accepted for the whole super-group (cells only, padded), evaluated
+    /// as a list of their own rather than copied into each group's.
     shared: Lists,
+    /// The number of those cells (before padding).
+    shared_len: usize,
     /// The cells left for its groups to decide.
     deferred: Vec<u32>,
     /// One group's complete lists.
@@ -350,6 +353,7 @@ impl Walker {
         let sn = &tree.nodes[s as usize];
         let centre = 0.5 * (sn.lo + sn.hi);
         self.prepare(tree, s, targets, opening, h, old_acc);
+        let shared_cost = self.shared_len as u64;
         let mut stats = WalkStats::default();
         let per_group = tree.split_by_cells(groups, targets, |t| t as usize);
         for (g, r) in per_group.expect("targets sorted") {
@@ -372,13 +376,15 @@ impl Walker {
                     }
                 }
             }
-            let cost = self.lists.stats(1).interactions() as u32;
+            let cost = (self.lists.stats(1).interactions() + shared_cost) as u32;
             stats += self.lists.stats(mine.len() as u64);
+            stats.node_interactions += shared_cost * mine.len() as u64;
             self.lists.pad();
             let _ftz = FlushDenormals::new();
+            let both = [&self.shared, &self.lists];
             for &k in mine {
                 let t = tree.pos[k as usize] - centre;
-                let r = eval_target([t.x as f32, t.y as f32, t.z as f32], &self.lists, h as f32);
+                let r = eval_target([t.x as f32, t.y as f32, t.z as f32], &both, h as f32);
                 out.forces.push((
                     tree.order[k as usize],
                     [r[0] * G, r[1] * G, r[2] * G, r[3] * G],
@@ -426,6 +432,8 @@ impl Walker {
                 n = w.next as usize;
             }
         }
+        self.shared_len = self.shared.cells[0].len();
+        self.shared.pad();
     }
 
     /// The complete lists of group `g` for its `targets` (after
@@ -444,9 +452,6 @@ impl Walker {
         let gn = &tree.nodes[g as usize];
         let crit = Criterion::new(opening, smallest_old(tree, targets, old_acc), h);
         self.lists.clear();
-        for (to, from) in self.lists.cells.iter_mut().zip(&self.shared.cells) {
-            to.extend_from_slice(from);
-        }
         for &root in &self.deferred {
             walk_cells(
                 tree,
@@ -596,9 +601,9 @@ pub fn use_portable_kernels(on: bool) {
     PORTABLE.store(on, std::sync::atomic::Ordering::Relaxed);
 }
 
-/// Evaluates one target against the three lists, picking the widest vector unit
-/// available at run time.
-pub(super) fn eval_target(t: [f32; 3], lists: &Lists, h: f32) -> [f64; 4] {
+/// Evaluates one target against the three lists of each of `lists` (all
+/// padded), in that order, picking the widest vector unit available at run time.
+pub(super) fn eval_target(t: [f32; 3], lists: &[&Lists], h: f32) -> [f64; 4] {
     #[cfg(target_arch = "x86_64")]
     if !PORTABLE.load(std::sync::atomic::Ordering::Relaxed) {
         // AVX2 first: on these Xeons the 512-bit divide and square root are
@@ -621,18 +626,20 @@ pub(super) fn eval_target(t: [f32; 3], lists: &Lists, h: f32) -> [f64; 4] {
 /// The portable kernels compiled for AVX2 (the compiler vectorises the lanes).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn eval_target_avx2_portable(t: [f32; 3], lists: &Lists, h: f32) -> [f64; 4] {
+unsafe fn eval_target_avx2_portable(t: [f32; 3], lists: &[&Lists], h: f32) -> [f64; 4] {
     eval_target_generic(t, lists, h)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn eval_target_avx2(t: [f32; 3], lists: &Lists, h: f32) -> [f64; 4] {
+unsafe fn eval_target_avx2(t: [f32; 3], lists: &[&Lists], h: f32) -> [f64; 4] {
     let mut acc = [[0.0f32; LANES]; 4];
     // The lists are padded to a multiple of LANES, as the kernels read them.
-    avx2::eval_far(t, &lists.far, &mut acc);
-    avx2::eval_near(t, &lists.near, h, &mut acc);
-    avx2::eval_cells(t, &lists.cells, &mut acc);
+    for l in lists {
+        avx2::eval_far(t, &l.far, &mut acc);
+        avx2::eval_near(t, &l.near, h, &mut acc);
+        avx2::eval_cells(t, &l.cells, &mut acc);
+    }
     let mut out = [0.0f64; 4];
     for (o, a) in out.iter_mut().zip(acc.iter()) {
         *o = a.iter().map(|&v| v as f64).sum();
@@ -744,11 +751,26 @@ mod avx2 {
         let h3 = c(h * h * h);
         let h3inv = c(1.0 / (h * h * h));
         let (half, one, zero) = (c(0.5), c(1.0), _mm256_setzero_ps());
+        // Beyond this r² every lane's u = r/h (from the rsqrt estimate, relative
+        // error < 1e-6) is ≥ 1, so the blend below would pick the Newtonian
+        // factors: eight such sources take them directly, with the same bits.
+        let outside2 = c(h * h * (1.0 + 1.0e-5));
         let mut acc = [[_mm256_setzero_ps(); 2]; 4];
         let n = l[0].len();
         for s in (0..n).step_by(LANES) {
             for (lane, o) in [s, s + 8].into_iter().enumerate() {
                 let (dx, dy, dz, r2) = separation(&t, l, o);
+                if _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(r2, outside2)) == 0xff {
+                    let m = load(&l[3], o);
+                    let rinv = rsqrt(r2);
+                    let rinv3 = _mm256_mul_ps(_mm256_mul_ps(rinv, rinv), rinv);
+                    let mg = _mm256_mul_ps(m, rinv3);
+                    acc[0][lane] = _mm256_fnmadd_ps(mg, dx, acc[0][lane]);
+                    acc[1][lane] = _mm256_fnmadd_ps(mg, dy, acc[1][lane]);
+                    acc[2][lane] = _mm256_fnmadd_ps(mg, dz, acc[2][lane]);
+                    acc[3][lane] = _mm256_fnmadd_ps(m, rinv, acc[3][lane]);
+                    continue;
+                }
                 let valid = _mm256_cmp_ps::<_CMP_GT_OQ>(r2, zero);
                 let r2 = _mm256_blendv_ps(one, r2, valid);
                 let m = _mm256_and_ps(load(&l[3], o), valid);
@@ -871,11 +893,13 @@ mod avx2 {
 }
 
 #[inline(always)]
-fn eval_target_generic(t: [f32; 3], lists: &Lists, h: f32) -> [f64; 4] {
+fn eval_target_generic(t: [f32; 3], lists: &[&Lists], h: f32) -> [f64; 4] {
     let mut acc = [[0.0f32; LANES]; 4];
-    eval_far(t, &lists.far, &mut acc);
-    eval_near(t, &lists.near, h, &mut acc);
-    eval_cells(t, &lists.cells, &mut acc);
+    for l in lists {
+        eval_far(t, &l.far, &mut acc);
+        eval_near(t, &l.near, h, &mut acc);
+        eval_cells(t, &l.cells, &mut acc);
+    }
     let mut out = [0.0f64; 4];
     for (o, a) in out.iter_mut().zip(acc.iter()) {
         *o = a.iter().map(|&v| v as f64).sum();
@@ -1008,15 +1032,15 @@ pub fn profile_split(tree: &Tree, opening: Opening, support_h: f64) -> (f64, f64
                 let t = tree.pos[k as usize] - centre;
                 let r = eval_target(
                     [t.x as f32, t.y as f32, t.z as f32],
-                    &w.lists,
+                    &[&w.shared, &w.lists],
                     support_h as f32,
                 );
                 out[k as usize % 4096] = r;
             }
             te += t1.elapsed().as_secs_f64();
             let l = &w.lists;
-            ni +=
-                (l.cells[0].len() + l.near[0].len() + l.far[0].len()) as u64 * targets.len() as u64;
+            ni += (w.shared_len + l.cells[0].len() + l.near[0].len() + l.far[0].len()) as u64
+                * targets.len() as u64;
         },
     );
     std::hint::black_box(&out);
@@ -1069,7 +1093,7 @@ pub fn list_composition(tree: &Tree, opening: Opening, support_h: f64) -> (u64, 
     let (mut c, mut nn, mut f) = (0u64, 0u64, 0u64);
     for_each_group_lists(tree, opening, support_h, &mut w, |w, targets, _, _| {
         let k = targets.len() as u64;
-        c += w.lists.cells[0].len() as u64 * k;
+        c += (w.shared_len + w.lists.cells[0].len()) as u64 * k;
         nn += w.lists.near[0].len() as u64 * k;
         f += w.lists.far[0].len() as u64 * k;
     });
@@ -1134,9 +1158,9 @@ mod tests {
                 push(&mut lists.cells, [x[1] + 4.0, x[0], x[2]], &q);
             }
             lists.pad();
-            let portable = eval_target_generic(t, &lists, h);
+            let portable = eval_target_generic(t, &[&lists], h);
             // SAFETY: the features were detected above.
-            let fast = unsafe { eval_target_avx2(t, &lists, h) };
+            let fast = unsafe { eval_target_avx2(t, &[&lists], h) };
             let scale: f64 = portable[..3].iter().map(|a| a * a).sum::<f64>().sqrt();
             for k in 0..3 {
                 assert!(
@@ -1156,9 +1180,9 @@ mod tests {
                     1 => one.far = lists.far.clone(),
                     _ => one.cells = lists.cells.clone(),
                 }
-                let a = eval_target_generic(t, &one, h);
+                let a = eval_target_generic(t, &[&one], h);
                 // SAFETY: as above.
-                let b = unsafe { eval_target_avx2(t, &one, h) };
+                let b = unsafe { eval_target_avx2(t, &[&one], h) };
                 let s: f64 = a.iter().map(|x| x * x).sum::<f64>().sqrt();
                 for k in 0..4 {
                     assert!(
