@@ -5,7 +5,7 @@
 //! Each target is softened by ε (flux L / 4π(r² + ε²)), so a star inside a gas
 //! particle does not give it an infinite field.
 
-use crate::core::tree::{Tree, TreeShape};
+use crate::core::tree::{Tree, TreeShape, NONE};
 use glam::DVec3;
 use std::f64::consts::PI;
 
@@ -51,15 +51,17 @@ impl Sources {
         let e2 = eps * eps;
         let mut sum = 0.0;
         let mut k = 0usize;
-        while k < t.nodes.len() {
-            let n = &t.nodes[k];
+        // The walk's one-cache-line cells; the full node only for a leaf's range.
+        while k < t.walk.len() {
+            let n = &t.walk[k];
             let d2 = (n.com - x).length_squared();
             let far = d2 > n.rmax * n.rmax && n.size * n.size < self.theta * self.theta * d2;
-            if far || n.is_leaf() {
+            if far || n.child == NONE {
                 if far {
                     sum += n.mass / (d2 + e2);
                 } else {
-                    let r = n.first as usize..(n.first + n.count) as usize;
+                    let leaf = &t.nodes[k];
+                    let r = leaf.first as usize..(leaf.first + leaf.count) as usize;
                     for (p, l) in t.pos[r.clone()].iter().zip(&t.mass[r]) {
                         sum += l / ((*p - x).length_squared() + e2);
                     }
