@@ -80,14 +80,10 @@ impl FileStore {
         bytes.extend_from_slice(&checksum(&body).to_le_bytes());
         bytes.extend_from_slice(&body);
         // Renamed into place, so that a process reading it at the same time
-        // never sees half a file.
+        // never sees half a file (two writing at once could tear it: the
+        // checksum then refuses it and the next run writes it again).
         let path = self.path(fingerprint);
-        let tmp = self.dir.join(format!(
-            ".cooling-table-{fingerprint:016x}.{}.tmp",
-            std::process::id()
-        ));
-        std::fs::write(&tmp, &bytes)?;
-        std::fs::rename(&tmp, &path)?;
+        crate::io::checkpoint::write_atomically(&path, &bytes)?;
         remove_others(&self.dir, &path);
         Ok(path)
     }

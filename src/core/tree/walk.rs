@@ -635,10 +635,17 @@ unsafe fn eval_target_avx2_portable(t: [f32; 3], lists: &[&Lists], h: f32) -> [f
 unsafe fn eval_target_avx2(t: [f32; 3], lists: &[&Lists], h: f32) -> [f64; 4] {
     let mut acc = [[0.0f32; LANES]; 4];
     // The lists are padded to a multiple of LANES, as the kernels read them.
+    // Empty lists skipped (the shared list has cells only): no zero lanes merged.
     for l in lists {
-        avx2::eval_far(t, &l.far, &mut acc);
-        avx2::eval_near(t, &l.near, h, &mut acc);
-        avx2::eval_cells(t, &l.cells, &mut acc);
+        if !l.far[0].is_empty() {
+            avx2::eval_far(t, &l.far, &mut acc);
+        }
+        if !l.near[0].is_empty() {
+            avx2::eval_near(t, &l.near, h, &mut acc);
+        }
+        if !l.cells[0].is_empty() {
+            avx2::eval_cells(t, &l.cells, &mut acc);
+        }
     }
     let mut out = [0.0f64; 4];
     for (o, a) in out.iter_mut().zip(acc.iter()) {
