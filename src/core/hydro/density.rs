@@ -5,8 +5,9 @@
 //!
 //! As in GADGET-2 the same loop, once h has converged, gives the velocity
 //! divergence and curl (for the Balsara switch and star formation). Candidates are
-//! gathered once from the tree within a search radius a little larger than the
-//! guess, and the Newton iterations run on that list.
+//! gathered from the tree (or a group's shared pool) within 3% beyond the
+//! guess, and the Newton iterations run on that list; one that outgrows it is
+//! gathered again 25% beyond the current h.
 
 use super::kernel;
 use crate::core::space::Boundary;
@@ -58,8 +59,11 @@ struct Candidate {
     m: f64,
 }
 
-/// The candidates are gathered this much beyond the current h, so that a few
-/// Newton steps run on one list.
+/// The first candidates are gathered this much beyond the guessed h.
+const FIRST_SEARCH_FACTOR: f64 = 1.03;
+
+/// Later lists (the h iterations outgrew the first) this much beyond the
+/// current h, so that a few Newton steps run on one list.
 const SEARCH_FACTOR: f64 = 1.25;
 
 /// Solves (4π/3) h³ ρ(h) = M at point `x` from the guess `h0` by Newton steps on
@@ -103,14 +107,20 @@ pub fn density_at_excluding(
     density_with_pool(tree, boundary, x, h0, p, vel, exclude, None)
 }
 
-/// The radius [kpc] within which candidates are gathered for smoothing length h.
-fn search_reach(h: f64, p: &DensityParams) -> f64 {
-    (h * SEARCH_FACTOR).min(p.h_max.max(h))
+/// The radius [kpc] within which candidates are gathered for smoothing length
+/// h: a little beyond it the first time (the guess is the h predicted by the
+/// drift, usually within a per cent: on Sedov 64³ a margin of 3% instead of
+/// 25% took the run from 27.6 to 25.2 s, the kernel sums running over fewer
+/// candidates outside h), further when the iterations outgrew the first list
+/// (the guess was off).
+fn search_reach(h: f64, p: &DensityParams, first: bool) -> f64 {
+    let factor = if first { FIRST_SEARCH_FACTOR } else { SEARCH_FACTOR };
+    (h * factor).min(p.h_max.max(h))
 }
 
 /// The first search radius of [`density_at`] from the guess `h0` [kpc].
 fn first_reach(h0: f64, p: &DensityParams) -> f64 {
-    search_reach(h0.clamp(1e-12, p.h_max), p)
+    search_reach(h0.clamp(1e-12, p.h_max), p, true)
 }
 
 /// [`density_at_excluding`], the first search taken from `pool`: candidates
@@ -145,6 +155,8 @@ struct Scratch {
     /// √r², taken once per candidate rather than at every iteration.
     r: Vec<f64>,
     m: Vec<f64>,
+    /// Indices in `list` of the candidates inside the solved h.
+    inside: Vec<u32>,
 }
 
 /// Lanes of the kernel sums (independent partial sums, joined in a fixed order).
@@ -186,7 +198,7 @@ fn density_in(
     p: &DensityParams,
     vel: Option<(&[DVec3], DVec3)>,
     exclude: Option<usize>,
-    mut pool: Option<(&Pool, f64)>,
+    pool: Option<(&Pool, f64)>,
     sc: &mut Scratch,
 ) -> DensityResult {
     let target = p.kernel_mass;
@@ -199,9 +211,9 @@ fn density_in(
     loop {
         it += 1;
         if h > reach || list.is_empty() {
-            reach = search_reach(h, p);
+            reach = search_reach(h, p, list.is_empty());
             list.clear();
-            match pool.take().filter(|&(_, r)| reach <= r) {
+            match pool.filter(|&(_, r)| reach <= r) {
                 // The same candidates in the same order as the walk below.
                 Some((cands, _)) => {
                     let r2max = reach * reach;
@@ -274,12 +286,22 @@ fn density_in(
                 ..Default::default()
             };
             if let Some((v, vi)) = vel {
-                // Masked rather than filtered: half the candidates lie
-                // inside h, in no order a branch predictor can follow.
-                for (c, &r) in list.iter().zip(&sc.r) {
-                    let inside = c.r2 < h2 && c.r2 > 0.0;
+                // The candidates inside h gathered without a branch (those
+                // outside, few after a first search but half after a later
+                // one, fall in no order a branch predictor can follow), so
+                // that only their velocities are read; the sums are those of
+                // a pass over all with the others masked to zero.
+                let inside = &mut sc.inside;
+                inside.resize(list.len(), 0);
+                let mut n_in = 0;
+                for (j, c) in list.iter().enumerate() {
+                    inside[n_in] = j as u32;
+                    n_in += (c.r2 < h2 && c.r2 > 0.0) as usize;
+                }
+                for &j in &inside[..n_in] {
+                    let (c, r) = (&list[j as usize], sc.r[j as usize]);
                     let f = kernel::dw_dr_over_r(r, 1.0 / r, inv_h);
-                    let grad = c.d * if inside { c.m * f } else { 0.0 };
+                    let grad = c.d * (c.m * f);
                     let dv = v[c.k] - vi;
                     out.div_v += dv.dot(grad);
                     out.curl_v += grad.cross(dv);
