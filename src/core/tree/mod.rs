@@ -187,18 +187,6 @@ pub struct WalkNode {
     pub next: u32,
 }
 
-/// What a gravity walk reads of a cell it accepts, in one cache line: the
-/// centre of mass and the moments already rounded to the f32 of the
-/// interaction lists (the 160-byte [`Node`] spans two lines there).
-#[derive(Clone, Copy, Debug, Default)]
-#[repr(C, align(64))]
-pub struct Multipole {
-    /// Centre of mass [kpc].
-    pub com: DVec3,
-    /// Mass [1e10 M☉], then the quadrupole xx, yy, zz, xy, xz, yz [1e10 M☉ kpc²], in f32.
-    pub moments: [f32; 7],
-}
-
 /// The partition of a tree, enough to rebuild its cells exactly (a checkpoint
 /// holds it so that a resumed run walks the same cells as the run it continues).
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -232,8 +220,6 @@ pub struct Tree {
     pub keys: Vec<u64>,
     /// The walk's view of `nodes`, same indices.
     pub walk: Vec<WalkNode>,
-    /// The multipoles of `nodes` as the interaction lists take them, same indices.
-    pub multipoles: Vec<Multipole>,
 }
 
 impl Tree {
@@ -399,17 +385,6 @@ impl Tree {
                 rmax: n.rmax,
                 child: n.child,
                 next: n.next,
-            })
-            .collect();
-        self.multipoles = self
-            .nodes
-            .par_iter()
-            .map(|n| {
-                let q = n.quad.map(|q| q as f32);
-                Multipole {
-                    com: n.com,
-                    moments: [n.mass as f32, q[0], q[1], q[2], q[3], q[4], q[5]],
-                }
             })
             .collect();
     }

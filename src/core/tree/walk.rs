@@ -420,7 +420,7 @@ impl Walker {
             if w.mass == 0.0 {
                 n = w.next as usize;
             } else if crit.accepts(w, sn.lo, sn.hi) {
-                push_cell(&mut self.shared, &tree.multipoles[n], centre);
+                push_cell(&mut self.shared, &tree.nodes[n], centre);
                 n = w.next as usize;
             } else if w.child != NONE
                 && (ancestor || ((n < s || n >= s_end) && w.size > OPEN_FACTOR * sn.size))
@@ -478,18 +478,10 @@ fn smallest_old(tree: &Tree, targets: &[u32], old_acc: Option<&OldAcc<'_>>) -> f
     }
 }
 
-/// Appends cell `mp` to the cell list, relative to `centre` (the same
-/// values as [`push_multipole`] of its node).
+/// Appends cell `node` to the cell list, relative to `centre`.
 #[inline]
-fn push_cell(lists: &mut Lists, mp: &super::Multipole, centre: DVec3) {
-    let c = &mut lists.cells;
-    let rel = mp.com - centre;
-    c[0].push(rel.x as f32);
-    c[1].push(rel.y as f32);
-    c[2].push(rel.z as f32);
-    for (j, &m) in mp.moments.iter().enumerate() {
-        c[3 + j].push(m);
-    }
+fn push_cell(lists: &mut Lists, node: &super::Node, centre: DVec3) {
+    push_multipole(lists, node.com, node.mass, &node.quad, centre);
 }
 
 /// Appends a multipole (centre of mass [kpc], mass, quadrupole) to the cell
@@ -533,7 +525,7 @@ pub(super) fn walk_cells(
         if w.mass == 0.0 {
             n = w.next as usize;
         } else if crit.accepts(w, glo, ghi) {
-            push_cell(lists, &tree.multipoles[n], centre);
+            push_cell(lists, &tree.nodes[n], centre);
             n = w.next as usize;
         } else if w.child == NONE {
             let node = &tree.nodes[n];
