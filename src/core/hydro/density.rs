@@ -114,7 +114,11 @@ pub fn density_at_excluding(
 /// candidates outside h), further when the iterations outgrew the first list
 /// (the guess was off).
 fn search_reach(h: f64, p: &DensityParams, first: bool) -> f64 {
-    let factor = if first { FIRST_SEARCH_FACTOR } else { SEARCH_FACTOR };
+    let factor = if first {
+        FIRST_SEARCH_FACTOR
+    } else {
+        SEARCH_FACTOR
+    };
     (h * factor).min(p.h_max.max(h))
 }
 
