@@ -110,7 +110,7 @@ pub fn density_at_excluding(
 /// The radius [kpc] within which candidates are gathered for smoothing length
 /// h: a little beyond it the first time (the guess is the h predicted by the
 /// drift, usually within a per cent: on Sedov 64³ a margin of 3% instead of
-/// 25% took the run from 27.6 to 25.2 s, the kernel sums running over fewer
+/// 25% took the run from 27.6 to about 25 s, the kernel sums running over fewer
 /// candidates outside h), further when the iterations outgrew the first list
 /// (the guess was off).
 fn search_reach(h: f64, p: &DensityParams, first: bool) -> f64 {
