@@ -362,7 +362,7 @@ pub fn hydro_params(cfg: &Config) -> Option<HydroParams> {
         limiter_bins: (h.limiter_bins > 0).then_some(h.limiter_bins),
         shape: TreeShape {
             rebuild_fraction: cfg.gravity.tree_rebuild_fraction,
-            ..TreeShape::default()
+            ..TreeShape::GAS
         },
     })
 }

@@ -196,6 +196,129 @@ pub fn kernel_comparison(n: usize, rounds: usize, shape: TreeShape) -> ([f64; 2]
     )
 }
 
+/// Lanes of the plain direct loop's partial sums (one AVX2 register of f32).
+const CEILING_LANES: usize = 8;
+
+/// Sources of the direct loop in groups of `CEILING_LANES`: x, y, z, m.
+type Chunk = [[f32; CEILING_LANES]; 4];
+
+/// The plain direct sum on one target: Plummer-softened Newtonian gravity of
+/// all sources in f32, in `CEILING_LANES` independent partial sums.
+/// Returns (a_x, a_y, a_z, φ) with G = 1.
+fn direct_plain(t: [f32; 3], chunks: &[Chunk], eps2: f32) -> [f32; 4] {
+    let mut acc = [[0.0f32; CEILING_LANES]; 4];
+    for c in chunks {
+        for j in 0..CEILING_LANES {
+            let dx = c[0][j] - t[0];
+            let dy = c[1][j] - t[1];
+            let dz = c[2][j] - t[2];
+            let rinv = 1.0 / (dx * dx + dy * dy + dz * dz + eps2).sqrt();
+            let mr = c[3][j] * rinv;
+            let mr3 = mr * rinv * rinv;
+            acc[0][j] += mr3 * dx;
+            acc[1][j] += mr3 * dy;
+            acc[2][j] += mr3 * dz;
+            acc[3][j] -= mr;
+        }
+    }
+    acc.map(|a| a.iter().sum())
+}
+
+/// [`direct_plain`] in AVX2 + FMA, 1/√r² as the tree's kernels take it (the
+/// hardware estimate and one Newton step): the fastest direct loop on these
+/// cores, so the ceiling is not set low.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn direct_plain_avx2(t: [f32; 3], chunks: &[Chunk], eps2: f32) -> [f32; 4] {
+    use std::arch::x86_64::*;
+    let (tx, ty, tz) = (
+        _mm256_set1_ps(t[0]),
+        _mm256_set1_ps(t[1]),
+        _mm256_set1_ps(t[2]),
+    );
+    let (e2, half, three) = (
+        _mm256_set1_ps(eps2),
+        _mm256_set1_ps(0.5),
+        _mm256_set1_ps(3.0),
+    );
+    let mut acc = [_mm256_setzero_ps(); 4];
+    for c in chunks {
+        let dx = _mm256_sub_ps(_mm256_loadu_ps(c[0].as_ptr()), tx);
+        let dy = _mm256_sub_ps(_mm256_loadu_ps(c[1].as_ptr()), ty);
+        let dz = _mm256_sub_ps(_mm256_loadu_ps(c[2].as_ptr()), tz);
+        let r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_fmadd_ps(dx, dx, e2)));
+        let y = _mm256_rsqrt_ps(r2);
+        let rinv = _mm256_mul_ps(
+            _mm256_mul_ps(half, y),
+            _mm256_sub_ps(three, _mm256_mul_ps(_mm256_mul_ps(r2, y), y)),
+        );
+        let mr = _mm256_mul_ps(_mm256_loadu_ps(c[3].as_ptr()), rinv);
+        let mr3 = _mm256_mul_ps(_mm256_mul_ps(mr, rinv), rinv);
+        acc[0] = _mm256_fmadd_ps(mr3, dx, acc[0]);
+        acc[1] = _mm256_fmadd_ps(mr3, dy, acc[1]);
+        acc[2] = _mm256_fmadd_ps(mr3, dz, acc[2]);
+        acc[3] = _mm256_sub_ps(acc[3], mr);
+    }
+    acc.map(|a| {
+        let mut lanes = [0.0f32; CEILING_LANES];
+        _mm256_storeu_ps(lanes.as_mut_ptr(), a);
+        lanes.iter().sum()
+    })
+}
+
+/// One target's direct sum, in AVX2 + FMA when the cores have them.
+fn direct_target(t: [f32; 3], chunks: &[Chunk], eps2: f32) -> [f32; 4] {
+    #[cfg(target_arch = "x86_64")]
+    if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+        // SAFETY: the features were just detected.
+        return unsafe { direct_plain_avx2(t, chunks, eps2) };
+    }
+    direct_plain(t, chunks, eps2)
+}
+
+/// The sources of `pos`, `mass` as direct-loop chunks (the last padded with
+/// massless sources at the origin).
+fn chunks_of(pos: &[DVec3], mass: &[f64]) -> Vec<Chunk> {
+    let mut chunks = vec![[[0.0f32; CEILING_LANES]; 4]; pos.len().div_ceil(CEILING_LANES)];
+    for (i, (x, m)) in pos.iter().zip(mass).enumerate() {
+        let c = &mut chunks[i / CEILING_LANES];
+        let j = i % CEILING_LANES;
+        for (k, v) in [x.x, x.y, x.z, *m].into_iter().enumerate() {
+            c[k][j] = v as f32;
+        }
+    }
+    chunks
+}
+
+/// The ceiling the tree's interaction rate is measured against: a plain
+/// vectorised f32 direct sum over the `n`-particle bench sphere for
+/// `targets` of its particles, in parallel over the targets, best of
+/// `rounds`. Returns interactions per second.
+pub fn direct_ceiling(n: usize, targets: usize, rounds: usize) -> f64 {
+    use rayon::prelude::*;
+    let (p, h) = bench_sphere(n);
+    let eps2 = ((h / 2.8) * (h / 2.8)) as f32;
+    let chunks = chunks_of(&p.pos, &p.mass);
+    let step = (n / targets.max(1)).max(1);
+    let tx: Vec<[f32; 3]> = p
+        .pos
+        .iter()
+        .step_by(step)
+        .map(|x| x.as_vec3().to_array())
+        .collect();
+    let mut best = f64::INFINITY;
+    for _ in 0..rounds {
+        let t0 = Instant::now();
+        let s: f32 = tx
+            .par_iter()
+            .map(|&t| direct_target(t, &chunks, eps2)[0])
+            .sum();
+        std::hint::black_box(s);
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    (tx.len() * chunks.len() * CEILING_LANES) as f64 / best
+}
+
 /// The criteria of the standard bench: θ in {0.2, 0.3, 0.5, 0.7, 0.9, 1.0}, and the
 /// relative criterion at α in {0.001, 0.0025, 0.005}.
 pub fn standard_openings() -> Vec<Opening> {
@@ -349,7 +472,18 @@ pub fn run(ns: Vec<usize>, sample: usize, out: &Path, shape: TreeShape) -> std::
         t[0] / t[1]
     );
     println!("{line}");
-    std::fs::write(out.join("gravity_kernels.txt"), format!("{line}\n"))?;
+    let ceiling = direct_ceiling(n_k, 2048, 5);
+    let rate = inter as f64 / t[1];
+    let ceiling_line = format!(
+        "ceiling, Plummer {n_k}: a plain vectorised f32 direct sum runs at {ceiling:.2e} interactions/s; the tree's AVX2 pass above at {rate:.2e}/s = {:.0}% of it [target >= 30%: {}]",
+        100.0 * rate / ceiling,
+        if rate >= 0.3 * ceiling { "met" } else { "NOT met" }
+    );
+    println!("{ceiling_line}");
+    std::fs::write(
+        out.join("gravity_kernels.txt"),
+        format!("{line}\n{ceiling_line}\n"),
+    )?;
     let csv_path = table.close()?;
     println!("wrote {}", csv_path.display());
     let png = out.join("gravity.png");
@@ -370,4 +504,60 @@ pub fn run(ns: Vec<usize>, sample: usize, out: &Path, shape: TreeShape) -> std::
         ),
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The ceiling's loops (portable and AVX2) compute the softened sum they
+    /// claim to time: against the same Plummer-softened sum in f64 on 300
+    /// random sources.
+    #[test]
+    fn direct_plain_matches_an_f64_sum() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        let n = 300;
+        let src: Vec<[f64; 4]> = (0..n)
+            .map(|_| {
+                [
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(0.5..1.5),
+                ]
+            })
+            .collect();
+        let pos: Vec<DVec3> = src.iter().map(|s| DVec3::new(s[0], s[1], s[2])).collect();
+        let mass: Vec<f64> = src.iter().map(|s| s[3]).collect();
+        let chunks = chunks_of(&pos, &mass);
+        let (t, eps2) = ([0.1f64, -0.2, 0.3], 0.01f64);
+        // The sum and the sum of the terms' sizes (the f32 rounding's scale).
+        let (mut want, mut size) = ([0.0f64; 4], [0.0f64; 4]);
+        for s in &src {
+            let d = [s[0] - t[0], s[1] - t[1], s[2] - t[2]];
+            let rinv = 1.0 / (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + eps2).sqrt();
+            let terms = [0, 1, 2].map(|k| s[3] * d[k] * rinv * rinv * rinv);
+            for k in 0..3 {
+                want[k] += terms[k];
+                size[k] += terms[k].abs();
+            }
+            want[3] -= s[3] * rinv;
+            size[3] += s[3] * rinv;
+        }
+        let tf = t.map(|v| v as f32);
+        for (got, k) in [
+            direct_plain(tf, &chunks, eps2 as f32),
+            direct_target(tf, &chunks, eps2 as f32),
+        ]
+        .into_iter()
+        .flat_map(|g| (0..4).map(move |k| (g, k)))
+        {
+            assert!(
+                (got[k] as f64 - want[k]).abs() < 1e-5 * size[k],
+                "component {k}: {} against {}",
+                got[k],
+                want[k]
+            );
+        }
+    }
 }

@@ -169,7 +169,7 @@ pub fn all(out: &Path) -> std::io::Result<()> {
         vec![10_000, 100_000],
         2000,
         out,
-        crate::core::tree::TreeShape::default(),
+        crate::core::tree::TreeShape::GRAVITY,
     )?;
     lap("gravity", &mut times);
     hydro::run(out)?;

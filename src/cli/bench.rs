@@ -17,10 +17,10 @@ pub enum BenchCommand {
         #[arg(long, default_value = baryon::bench::DEFAULT_OUT)]
         out: PathBuf,
         /// Tree leaf size (particles per leaf at most).
-        #[arg(long, default_value_t = baryon::core::tree::TreeShape::default().leaf_size)]
+        #[arg(long, default_value_t = baryon::core::tree::TreeShape::GRAVITY.leaf_size)]
         leaf_size: usize,
         /// Tree group size (particles sharing one walk at most).
-        #[arg(long, default_value_t = baryon::core::tree::TreeShape::default().group_size)]
+        #[arg(long, default_value_t = baryon::core::tree::TreeShape::GRAVITY.group_size)]
         group_size: usize,
     },
     /// SPH: Sod L1 error and Sedov radius/energy errors against run time, per

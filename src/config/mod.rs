@@ -436,9 +436,10 @@ pub struct GravityConfig {
     pub relative_tolerance: f64,
     /// Plummer-equivalent softening ε [kpc] (default 0.01); the spline support is 2.8 ε.
     pub softening_kpc: f64,
-    /// Largest number of particles in a tree leaf (default 8).
+    /// Largest number of particles in a gravity-tree leaf (default 32), in [1, 64].
     pub leaf_size: usize,
-    /// Largest number of particles sharing one walk (default 64).
+    /// Largest number of particles sharing one gravity walk (default 256), in
+    /// [leaf_size, 4096].
     pub group_size: usize,
     /// Rebuild the gravity and gas trees once forces were computed on them for
     /// this fraction of their particles since the build, and refit them to the
@@ -455,8 +456,8 @@ impl Default for GravityConfig {
             opening_angle: 0.7,
             relative_tolerance: 0.0025,
             softening_kpc: 0.01,
-            leaf_size: 8,
-            group_size: 64,
+            leaf_size: crate::core::tree::TreeShape::GRAVITY.leaf_size,
+            group_size: crate::core::tree::TreeShape::GRAVITY.group_size,
             tree_rebuild_fraction: crate::core::tree::DEFAULT_REBUILD_FRACTION,
         }
     }

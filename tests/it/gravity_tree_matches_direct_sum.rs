@@ -38,7 +38,7 @@ fn gravity_tree_matches_direct_sum() {
     let h = support_for_epsilon(0.01);
     let sample: Vec<usize> = (0..p.len()).step_by(17).collect();
     let reference = direct_sum(&p.pos, &p.mass, &sample, h);
-    let tree = Tree::build(&p.pos, &p.mass, TreeShape::default());
+    let tree = Tree::build(&p.pos, &p.mass, TreeShape::GRAVITY);
     let n = p.len();
     let errors = |opening: Opening, old: Option<&[f64]>| {
         let mut acc = vec![DVec3::ZERO; n];
@@ -102,7 +102,7 @@ fn gravity_tree_matches_direct_sum() {
 fn refitted_tree_keeps_its_accuracy() {
     let mut p = plummer_20k(11);
     let h = support_for_epsilon(0.01);
-    let mut tree = Tree::build(&p.pos, &p.mass, TreeShape::default());
+    let mut tree = Tree::build(&p.pos, &p.mass, TreeShape::GRAVITY);
     // Plummer units here have G = 43007.1 and M = 1: the half-mass crossing
     // time is ~ r_h / sqrt(G M / r_h) with r_h ~ 1.3.
     let t_cross = 1.3 / (baryon::core::units::G / 1.3).sqrt();
@@ -110,7 +110,7 @@ fn refitted_tree_keeps_its_accuracy() {
         *x += *v * 0.2 * t_cross;
     }
     tree.refit(&p.pos, &p.mass);
-    let fresh = Tree::build(&p.pos, &p.mass, TreeShape::default());
+    let fresh = Tree::build(&p.pos, &p.mass, TreeShape::GRAVITY);
     let sample: Vec<usize> = (0..p.len()).step_by(17).collect();
     let reference = direct_sum(&p.pos, &p.mass, &sample, h);
     let n = p.len();
@@ -158,7 +158,7 @@ fn refitted_tree_keeps_its_accuracy() {
 fn sparse_active_walk_gives_the_full_pass_forces() {
     let p = plummer_20k(13);
     let h = support_for_epsilon(0.01);
-    let tree = Tree::build(&p.pos, &p.mass, TreeShape::default());
+    let tree = Tree::build(&p.pos, &p.mass, TreeShape::GRAVITY);
     let n = p.len();
     let sample: Vec<usize> = (0..n).step_by(17).collect();
     let mut active = vec![false; n];

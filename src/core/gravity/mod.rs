@@ -34,7 +34,7 @@ impl Default for GravityParams {
         Self {
             softening: 0.01,
             opening: Opening::Geometric { theta: 0.7 },
-            shape: TreeShape::default(),
+            shape: TreeShape::GRAVITY,
         }
     }
 }

@@ -65,7 +65,7 @@ impl Default for HydroParams {
             h_tolerance: 1e-4,
             h_max: 1e3,
             limiter_bins: Some(2),
-            shape: TreeShape::default(),
+            shape: TreeShape::GAS,
         }
     }
 }

@@ -32,13 +32,30 @@ pub struct TreeShape {
     pub rebuild_fraction: f64,
 }
 
+impl TreeShape {
+    /// The gas tree's shape (the neighbour searches and the SPH pools): leaves
+    /// of 8, pools shared by groups of 64 (Sedov 48³ was fastest at 64).
+    pub const GAS: TreeShape = TreeShape {
+        leaf_size: 8,
+        group_size: 64,
+        rebuild_fraction: DEFAULT_REBUILD_FRACTION,
+    };
+    /// The gravity tree's shape: leaves of 32, one walk shared by groups of 256.
+    /// Against 8 / 64, the relaxed 3 × 40 000 galaxy's gravity takes 0.8× the
+    /// time at a smaller force error (the vectorised lists amortise the walk
+    /// over more targets, and a leaf's particles are exact);
+    /// `reports/bench/throughput.md`, session 20.
+    pub const GRAVITY: TreeShape = TreeShape {
+        leaf_size: 32,
+        group_size: 256,
+        rebuild_fraction: DEFAULT_REBUILD_FRACTION,
+    };
+}
+
 impl Default for TreeShape {
+    /// [`TreeShape::GAS`].
     fn default() -> Self {
-        Self {
-            leaf_size: 8,
-            group_size: 64,
-            rebuild_fraction: DEFAULT_REBUILD_FRACTION,
-        }
+        Self::GAS
     }
 }
 

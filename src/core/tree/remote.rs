@@ -390,7 +390,7 @@ mod tests {
             3,
         );
         let h = 0.02;
-        let shape = TreeShape::default();
+        let shape = TreeShape::GRAVITY;
         for opening in [
             Opening::Geometric { theta: 0.7 },
             Opening::Relative {
