@@ -72,8 +72,10 @@ impl CoolingSolver {
         };
         let mut u = u0.max(u_floor);
         let mut left = dt.max(0.0);
+        // The rate at u when the last substep already evaluated it (its root).
+        let mut known: Option<f64> = None;
         while left > 0.0 {
-            let r = heat - eval(u);
+            let r = heat - known.take().unwrap_or_else(|| eval(u));
             if u <= u_floor && r <= 0.0 {
                 rep.on_floor = true;
                 break;
@@ -101,8 +103,14 @@ impl CoolingSolver {
                 };
                 // Trapezoidal (second order) while the substeps are short; the
                 // catch-all last one is backward Euler (L-stable: no overshoot).
-                let r_now = if last { None } else { Some(heat - r) };
-                u = self.implicit(u, h, heat, r_now, u_floor, &mut eval);
+                let step = Implicit {
+                    u,
+                    h,
+                    heat,
+                    rate_now: (!last).then_some(heat - r),
+                    u_floor,
+                };
+                (u, known) = self.implicit(&step, r, &mut eval);
                 left -= h;
             }
             rep.substeps += 1;
@@ -114,32 +122,76 @@ impl CoolingSolver {
 
     /// One implicit substep by root finding: backward Euler u′ = u + h (H − rate(u′))
     /// when `rate_now` is `None`, else the trapezoidal rule u′ = u + h (H −
-    /// (rate(u) + rate(u′))/2). The residual is ≥ 0 at the top of the bracket
-    /// (cooling only lowers u); when it is already ≥ 0 at the floor the floor is
-    /// the answer.
+    /// (rate(u) + rate(u′))/2); `r` is the net rate H − rate(u). Returns u′
+    /// and, when it was evaluated there, rate(u′). The residual is ≥ 0 at the
+    /// top of the bracket (cooling only lowers u); when it is already ≥ 0 at
+    /// the floor the floor is the answer.
     fn implicit(
         &self,
-        u: f64,
-        h: f64,
-        heat: f64,
-        rate_now: Option<f64>,
-        u_floor: f64,
+        s: &Implicit,
+        r: f64,
         eval: &mut impl FnMut(f64) -> f64,
-    ) -> f64 {
-        let (w, fixed) = match rate_now {
-            None => (1.0, heat),
-            Some(r0) => (0.5, heat - 0.5 * r0),
+    ) -> (f64, Option<f64>) {
+        let (w, fixed) = match s.rate_now {
+            None => (1.0, s.heat),
+            Some(r0) => (0.5, s.heat - 0.5 * r0),
         };
-        let f = |x: f64, eval: &mut dyn FnMut(f64) -> f64| x - u - h * (fixed - w * eval(x));
-        let mut lo = u_floor;
-        let mut hi = (u + h * fixed.max(0.0)).max(u_floor);
-        let mut f_lo = f(lo, eval);
-        if f_lo >= 0.0 {
-            return lo;
-        }
-        let mut f_hi = f(hi, eval);
-        if f_hi <= 0.0 {
-            return hi;
+        let (u, h) = (s.u, s.h);
+        // The residual at x and the rate there.
+        let mut f = |x: f64| {
+            let rate = eval(x);
+            (x - u - h * (fixed - w * rate), rate)
+        };
+        // The bracket that always holds: [floor, top].
+        let floor = s.u_floor;
+        let top = (u + h * fixed.max(0.0)).max(floor);
+        // A narrower one first, twice the Euler change about u (the substep
+        // is sized for a change of `substep_change`): the false position
+        // then needs a few iterations rather than a dozen. Where its ends
+        // do not bracket the root they bound it from one side, and the wide
+        // end takes their place.
+        let reach = 2.0 * (h * r).abs();
+        let (near_lo, near_hi) = ((u - reach).max(floor), (u + reach).min(top));
+        let (mut lo, mut f_lo, mut r_lo);
+        let (mut hi, mut f_hi, mut r_hi);
+        if near_lo < near_hi {
+            (f_lo, r_lo) = f(near_lo);
+            lo = near_lo;
+            if f_lo >= 0.0 {
+                // The root lies below: [floor, near_lo].
+                (hi, f_hi, r_hi) = (lo, f_lo, r_lo);
+                lo = floor;
+                (f_lo, r_lo) = if floor < hi { f(floor) } else { (f_hi, r_hi) };
+                if f_lo >= 0.0 {
+                    return (lo, Some(r_lo));
+                }
+            } else {
+                (f_hi, r_hi) = f(near_hi);
+                hi = near_hi;
+                if f_hi <= 0.0 {
+                    // The root lies above: [near_hi, top].
+                    (lo, f_lo, r_lo) = (hi, f_hi, r_hi);
+                    hi = top;
+                    if hi <= lo {
+                        return (lo, Some(r_lo));
+                    }
+                    (f_hi, r_hi) = f(hi);
+                    if f_hi <= 0.0 {
+                        return (hi, Some(r_hi));
+                    }
+                }
+            }
+        } else {
+            lo = floor;
+            (f_lo, r_lo) = f(lo);
+            if f_lo >= 0.0 {
+                return (lo, Some(r_lo));
+            }
+            hi = top;
+            (f_hi, r_hi) = f(hi);
+            if f_hi <= 0.0 {
+                return (hi, Some(r_hi));
+            }
         }
         // Illinois false position on the bracket: superlinear on these smooth
         // residuals, and never leaves the bracket (so never below the floor).
@@ -149,30 +201,42 @@ impl CoolingSolver {
             if !(mid > lo && mid < hi) {
                 mid = 0.5 * (lo + hi);
             }
-            let fm = f(mid, eval);
+            let (fm, rm) = f(mid);
             if fm > 0.0 {
-                hi = mid;
-                f_hi = fm;
+                (hi, f_hi, r_hi) = (mid, fm, rm);
                 if side == 1 {
                     f_lo *= 0.5;
                 }
                 side = 1;
             } else {
-                lo = mid;
-                f_lo = fm;
+                (lo, f_lo, r_lo) = (mid, fm, rm);
                 if side == -1 {
                     f_hi *= 0.5;
                 }
                 side = -1;
             }
-            if hi - lo <= 1e-10 * hi || fm.abs() <= 1e-12 * hi {
+            if hi - lo <= 1e-8 * hi || fm.abs() <= 1e-10 * hi {
                 break;
             }
         }
         if f_hi.abs() < f_lo.abs() {
-            hi
+            (hi, Some(r_hi))
         } else {
-            lo
+            (lo, Some(r_lo))
         }
     }
+}
+
+/// One implicit substep's inputs (see [`CoolingSolver::implicit`]).
+struct Implicit {
+    /// u at the start of the substep.
+    u: f64,
+    /// The substep's length.
+    h: f64,
+    /// The heating rate H.
+    heat: f64,
+    /// rate(u) for the trapezoidal rule, `None` for backward Euler.
+    rate_now: Option<f64>,
+    /// The energy floor.
+    u_floor: f64,
 }
