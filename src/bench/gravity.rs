@@ -236,22 +236,14 @@ unsafe fn direct_plain_avx2(t: [f32; 3], chunks: &[Chunk], eps2: f32) -> [f32; 4
         _mm256_set1_ps(t[1]),
         _mm256_set1_ps(t[2]),
     );
-    let (e2, half, three) = (
-        _mm256_set1_ps(eps2),
-        _mm256_set1_ps(0.5),
-        _mm256_set1_ps(3.0),
-    );
+    let e2 = _mm256_set1_ps(eps2);
     let mut acc = [_mm256_setzero_ps(); 4];
     for c in chunks {
         let dx = _mm256_sub_ps(_mm256_loadu_ps(c[0].as_ptr()), tx);
         let dy = _mm256_sub_ps(_mm256_loadu_ps(c[1].as_ptr()), ty);
         let dz = _mm256_sub_ps(_mm256_loadu_ps(c[2].as_ptr()), tz);
         let r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_fmadd_ps(dx, dx, e2)));
-        let y = _mm256_rsqrt_ps(r2);
-        let rinv = _mm256_mul_ps(
-            _mm256_mul_ps(half, y),
-            _mm256_sub_ps(three, _mm256_mul_ps(_mm256_mul_ps(r2, y), y)),
-        );
+        let rinv = crate::core::tree::walk::avx2::rsqrt(r2);
         let mr = _mm256_mul_ps(_mm256_loadu_ps(c[3].as_ptr()), rinv);
         let mr3 = _mm256_mul_ps(_mm256_mul_ps(mr, rinv), rinv);
         acc[0] = _mm256_fmadd_ps(mr3, dx, acc[0]);
@@ -297,7 +289,8 @@ fn chunks_of(pos: &[DVec3], mass: &[f64]) -> Vec<Chunk> {
 pub fn direct_ceiling(n: usize, targets: usize, rounds: usize) -> f64 {
     use rayon::prelude::*;
     let (p, h) = bench_sphere(n);
-    let eps2 = ((h / 2.8) * (h / 2.8)) as f32;
+    let eps = h / crate::core::gravity::softening::SPLINE_SUPPORT_PER_EPSILON;
+    let eps2 = (eps * eps) as f32;
     let chunks = chunks_of(&p.pos, &p.mass);
     let step = (n / targets.max(1)).max(1);
     let tx: Vec<[f32; 3]> = p
@@ -545,19 +538,17 @@ mod tests {
             size[3] += s[3] * rinv;
         }
         let tf = t.map(|v| v as f32);
-        for (got, k) in [
-            direct_plain(tf, &chunks, eps2 as f32),
-            direct_target(tf, &chunks, eps2 as f32),
-        ]
-        .into_iter()
-        .flat_map(|g| (0..4).map(move |k| (g, k)))
-        {
-            assert!(
-                (got[k] as f64 - want[k]).abs() < 1e-5 * size[k],
-                "component {k}: {} against {}",
-                got[k],
-                want[k]
-            );
+        let portable = direct_plain(tf, &chunks, eps2 as f32);
+        let dispatched = direct_target(tf, &chunks, eps2 as f32);
+        for got in [portable, dispatched] {
+            for k in 0..4 {
+                assert!(
+                    (got[k] as f64 - want[k]).abs() < 1e-5 * size[k],
+                    "component {k}: {} against {}",
+                    got[k],
+                    want[k]
+                );
+            }
         }
     }
 }

@@ -108,9 +108,12 @@ impl CoolingSolver {
                     h,
                     heat,
                     rate_now: (!last).then_some(heat - r),
+                    net: r,
                     u_floor,
                 };
-                (u, known) = self.implicit(&step, r, &mut eval);
+                let rate;
+                (u, rate) = self.implicit(&step, &mut eval);
+                known = Some(rate);
                 left -= h;
             }
             rep.substeps += 1;
@@ -122,25 +125,19 @@ impl CoolingSolver {
 
     /// One implicit substep by root finding: backward Euler u′ = u + h (H − rate(u′))
     /// when `rate_now` is `None`, else the trapezoidal rule u′ = u + h (H −
-    /// (rate(u) + rate(u′))/2); `r` is the net rate H − rate(u). Returns u′
-    /// and, when it was evaluated there, rate(u′). The residual is ≥ 0 at the
+    /// (rate(u) + rate(u′))/2). Returns u′ and rate(u′). The residual is ≥ 0 at the
     /// top of the bracket (cooling only lowers u); when it is already ≥ 0 at
     /// the floor the floor is the answer.
-    fn implicit(
-        &self,
-        s: &Implicit,
-        r: f64,
-        eval: &mut impl FnMut(f64) -> f64,
-    ) -> (f64, Option<f64>) {
+    fn implicit(&self, s: &Implicit, eval: &mut impl FnMut(f64) -> f64) -> (f64, f64) {
         let (w, fixed) = match s.rate_now {
             None => (1.0, s.heat),
             Some(r0) => (0.5, s.heat - 0.5 * r0),
         };
         let (u, h) = (s.u, s.h);
-        // The residual at x and the rate there.
-        let mut f = |x: f64| {
+        // x, the residual at x and the rate there.
+        let mut at = |x: f64| {
             let rate = eval(x);
-            (x - u - h * (fixed - w * rate), rate)
+            (x, x - u - h * (fixed - w * rate), rate)
         };
         // The bracket that always holds: [floor, top].
         let floor = s.u_floor;
@@ -150,49 +147,36 @@ impl CoolingSolver {
         // then needs a few iterations rather than a dozen. Where its ends
         // do not bracket the root they bound it from one side, and the wide
         // end takes their place.
-        let reach = 2.0 * (h * r).abs();
+        let reach = 2.0 * (h * s.net).abs();
         let (near_lo, near_hi) = ((u - reach).max(floor), (u + reach).min(top));
-        let (mut lo, mut f_lo, mut r_lo);
-        let (mut hi, mut f_hi, mut r_hi);
-        if near_lo < near_hi {
-            (f_lo, r_lo) = f(near_lo);
-            lo = near_lo;
-            if f_lo >= 0.0 {
+        let (lo, hi) = if near_lo < near_hi {
+            let a = at(near_lo);
+            if a.1 >= 0.0 {
                 // The root lies below: [floor, near_lo].
-                (hi, f_hi, r_hi) = (lo, f_lo, r_lo);
-                lo = floor;
-                (f_lo, r_lo) = if floor < hi { f(floor) } else { (f_hi, r_hi) };
-                if f_lo >= 0.0 {
-                    return (lo, Some(r_lo));
-                }
+                (if floor < a.0 { at(floor) } else { a }, a)
             } else {
-                (f_hi, r_hi) = f(near_hi);
-                hi = near_hi;
-                if f_hi <= 0.0 {
+                let b = at(near_hi);
+                if b.1 > 0.0 {
+                    (a, b)
+                } else {
                     // The root lies above: [near_hi, top].
-                    (lo, f_lo, r_lo) = (hi, f_hi, r_hi);
-                    hi = top;
-                    if hi <= lo {
-                        return (lo, Some(r_lo));
-                    }
-                    (f_hi, r_hi) = f(hi);
-                    if f_hi <= 0.0 {
-                        return (hi, Some(r_hi));
-                    }
+                    (b, if b.0 < top { at(top) } else { b })
                 }
             }
         } else {
-            lo = floor;
-            (f_lo, r_lo) = f(lo);
-            if f_lo >= 0.0 {
-                return (lo, Some(r_lo));
+            let a = at(floor);
+            if a.1 >= 0.0 {
+                return (a.0, a.2);
             }
-            hi = top;
-            (f_hi, r_hi) = f(hi);
-            if f_hi <= 0.0 {
-                return (hi, Some(r_hi));
-            }
+            (a, at(top))
+        };
+        if lo.1 >= 0.0 {
+            return (lo.0, lo.2);
         }
+        if hi.1 <= 0.0 {
+            return (hi.0, hi.2);
+        }
+        let ((mut lo, mut f_lo, mut r_lo), (mut hi, mut f_hi, mut r_hi)) = (lo, hi);
         // Illinois false position on the bracket: superlinear on these smooth
         // residuals, and never leaves the bracket (so never below the floor).
         let mut side = 0i8;
@@ -201,7 +185,7 @@ impl CoolingSolver {
             if !(mid > lo && mid < hi) {
                 mid = 0.5 * (lo + hi);
             }
-            let (fm, rm) = f(mid);
+            let (_, fm, rm) = at(mid);
             if fm > 0.0 {
                 (hi, f_hi, r_hi) = (mid, fm, rm);
                 if side == 1 {
@@ -220,9 +204,9 @@ impl CoolingSolver {
             }
         }
         if f_hi.abs() < f_lo.abs() {
-            (hi, Some(r_hi))
+            (hi, r_hi)
         } else {
-            (lo, Some(r_lo))
+            (lo, r_lo)
         }
     }
 }
@@ -237,6 +221,8 @@ struct Implicit {
     heat: f64,
     /// rate(u) for the trapezoidal rule, `None` for backward Euler.
     rate_now: Option<f64>,
+    /// The net rate at u, H − rate(u) (sizes the first bracket).
+    net: f64,
     /// The energy floor.
     u_floor: f64,
 }

@@ -660,13 +660,14 @@ unsafe fn eval_target_avx2(t: [f32; 3], lists: &[&Lists], h: f32) -> [f64; 4] {
 /// error ~1e-7, at f32 precision) instead of a square root and a division,
 /// which cost ten times more cycles per lane on these cores.
 #[cfg(target_arch = "x86_64")]
-mod avx2 {
+pub(crate) mod avx2 {
     use super::LANES;
     use std::arch::x86_64::*;
 
-    /// 1/√x to f32 precision: rsqrt estimate (12 bits) and one Newton step.
+    /// 1/√x to f32 precision: rsqrt estimate (12 bits) and one Newton step
+    /// (also the gravity bench's direct-sum ceiling).
     #[inline(always)]
-    unsafe fn rsqrt(x: __m256) -> __m256 {
+    pub(crate) unsafe fn rsqrt(x: __m256) -> __m256 {
         let y = _mm256_rsqrt_ps(x);
         let xyy = _mm256_mul_ps(_mm256_mul_ps(x, y), y);
         // y (3 − x y²) / 2
