@@ -13,7 +13,7 @@ use std::path::Path;
 use std::time::Instant;
 
 /// Header of `galaxy.csv`.
-pub const GALAXY_HEADER: &str = "n_per_type,particles,from_myr,steps,sim_myr,wall_s,wall_s_per_myr,myr_per_wall_min,mean_active_fraction,gravity,hydro,h2_cooling_kick,star_formation_feedback,other_step,output,peak_bytes_per_particle";
+pub const GALAXY_HEADER: &str = "n_per_type,particles,from_myr,steps,sim_myr,wall_s,wall_s_per_myr,myr_per_wall_min,mean_active_fraction,gravity,hydro,h2_cooling_kick,star_formation_feedback,other_step,output,peak_bytes_per_particle,recording_mb_per_myr";
 
 /// One row: shares are fractions of the wall time.
 #[derive(Clone, Debug, PartialEq)]
@@ -38,6 +38,8 @@ pub struct GalaxyRow {
     /// The process's peak resident memory over the particles [bytes] (0 where
     /// it cannot be read).
     pub peak_bytes_per_particle: f64,
+    /// The recordings written (run.mcap and run.rrd) per simulated Myr [MB].
+    pub recording_mb_per_myr: f64,
 }
 
 impl GalaxyRow {
@@ -45,7 +47,7 @@ impl GalaxyRow {
     pub fn csv(&self) -> String {
         let s: Vec<String> = self.shares.iter().map(|x| format!("{x:.4}")).collect();
         format!(
-            "{},{},{},{},{:.3},{:.2},{:.3},{:.1},{:.4},{},{:.0}",
+            "{},{},{},{},{:.3},{:.2},{:.3},{:.1},{:.4},{},{:.0},{:.3}",
             self.n_per_type,
             self.particles,
             self.from_myr,
@@ -56,7 +58,8 @@ impl GalaxyRow {
             60.0 * self.sim_myr / self.wall_s,
             self.mean_active_fraction,
             s.join(","),
-            self.peak_bytes_per_particle
+            self.peak_bytes_per_particle,
+            self.recording_mb_per_myr
         )
     }
 }
@@ -140,31 +143,44 @@ pub fn measure(
         o.finish()?;
     }
     let wall_s = started.elapsed().as_secs_f64();
+    let sim_myr = internal_to_myr(runner.sim.time() - t0);
+    let recorded: u64 = ["run.mcap", "run.rrd"]
+        .iter()
+        .filter_map(|f| std::fs::metadata(out.join(f)).ok())
+        .map(|m| m.len())
+        .sum();
     Ok(GalaxyRow {
         n_per_type: particles / 3,
         particles,
         from_myr: internal_to_myr(t0),
         steps,
-        sim_myr: internal_to_myr(runner.sim.time() - t0),
+        sim_myr,
         wall_s,
         mean_active_fraction: active / steps.max(1) as f64,
         shares: parts.map(|x| x / wall_s),
         peak_bytes_per_particle: peak_rss().map_or(0.0, |b| b / particles as f64),
+        recording_mb_per_myr: recorded as f64 / 1e6 / sim_myr,
     })
 }
 
 /// The cost of the default outputs on the galaxy itself: `runner`'s run in
-/// windows of `window_myr`, alternately with every output of `cfg` attached
-/// (written to `out`) and with none (on, off, off, on, ...: the order
-/// balances the galaxy's evolution), `pairs` pairs of windows, the same
-/// worker threads throughout. Returns (s/Myr with outputs, s/Myr without).
+/// `windows` windows of `window_myr`, each run twice from the same state,
+/// once with every output of `cfg` attached (written to `out`) and once
+/// with none, in alternating order (on first, then off first, ...). The
+/// two passes of a window take the same steps with the same particles
+/// (the run is deterministic and the observers only read it), so their
+/// difference is the outputs' cost alone, not the galaxy's evolution from
+/// one window to the next. The on pass ends by flushing the recordings.
+/// Returns (s/Myr with outputs, s/Myr without), or an error if the two
+/// passes of a window ever ended in different states.
 pub fn output_overhead(
     cfg: &Config,
     mut runner: Runner,
     window_myr: f64,
-    pairs: usize,
+    windows: usize,
     out: &Path,
 ) -> std::io::Result<(f64, f64)> {
+    use crate::core::sim::Simulation;
     let opts = crate::outputs::Options {
         live: false,
         checkpoints: false,
@@ -174,24 +190,42 @@ pub fn output_overhead(
     let mut outputs = std::mem::take(&mut runner.observers);
     // [on, off]: (wall s, simulated Myr)
     let mut sums = [(0.0f64, 0.0f64); 2];
-    for w in 0..2 * pairs {
-        let on = matches!(w % 4, 0 | 3);
-        if on {
-            runner.observers = std::mem::take(&mut outputs);
-        }
-        let t0 = runner.sim.time();
+    for w in 0..windows {
+        let start = runner.sim.state();
+        let t0 = start.timeline.time(start.ti_current);
         let t_end = t0 + myr_to_internal(window_myr);
-        let started = Instant::now();
-        while runner.sim.time() < t_end {
-            runner.tick()?;
+        let mut ends = Vec::with_capacity(2);
+        for pass in 0..2 {
+            let on = (pass == 0) == (w % 2 == 0);
+            // Both passes from a state restored alike, so neither keeps
+            // caches the other lacks.
+            runner.sim = Simulation::from_state(start.clone());
+            if on {
+                runner.observers = std::mem::take(&mut outputs);
+            }
+            let started = Instant::now();
+            while runner.sim.time() < t_end {
+                runner.tick()?;
+            }
+            if on {
+                for o in &mut runner.observers {
+                    o.flush()?;
+                }
+            }
+            let wall = started.elapsed().as_secs_f64();
+            if on {
+                outputs = std::mem::take(&mut runner.observers);
+            }
+            let slot = &mut sums[usize::from(!on)];
+            slot.0 += wall;
+            slot.1 += internal_to_myr(runner.sim.time() - t0);
+            ends.push((runner.sim.step, runner.sim.particles.pos.clone()));
         }
-        let wall = started.elapsed().as_secs_f64();
-        if on {
-            outputs = std::mem::take(&mut runner.observers);
+        if ends[0] != ends[1] {
+            return Err(std::io::Error::other(format!(
+                "bench galaxy: the two passes of overhead window {w} ended in different states"
+            )));
         }
-        let slot = &mut sums[usize::from(!on)];
-        slot.0 += wall;
-        slot.1 += internal_to_myr(runner.sim.time() - t0);
     }
     for o in &mut outputs {
         o.finish()?;
@@ -240,13 +274,13 @@ pub fn run(
     let mut table = super::Table::create(out, "galaxy.csv", GALAXY_HEADER, true)?;
     let mut txt = format!(
         "config/sb_galaxy.toml (relaxed {} Myr, all modules, default outputs but the live node), timed over {myr} Myr from {from_myr} Myr, {} threads\n\
-         {:>8} {:>9} {:>6} {:>8} {:>9} {:>7} {:>7} {:>7} {:>7} {:>9} {:>7} {:>7} {:>8}\n",
+         {:>8} {:>9} {:>6} {:>8} {:>9} {:>7} {:>7} {:>7} {:>7} {:>9} {:>7} {:>7} {:>8} {:>10}\n",
         match base.ic {
             crate::config::IcConfig::SbGalaxy { relax_myr, .. } => relax_myr,
             _ => 0.0,
         },
         rayon::current_num_threads(),
-        "n/type", "particles", "steps", "s/Myr", "Myr/min", "active", "gravity", "sph", "h2+cool", "sf+fb", "other", "output", "B/part"
+        "n/type", "particles", "steps", "s/Myr", "Myr/min", "active", "gravity", "sph", "h2+cool", "sf+fb", "other", "output", "B/part", "rec MB/Myr"
     );
     for n in ns {
         let cfg = fiducial(n)?;
@@ -258,7 +292,7 @@ pub fn run(
         table.row(&row.csv())?;
         let s = row.shares;
         txt.push_str(&format!(
-            "{:>8} {:>9} {:>6} {:>8.3} {:>9.1} {:>6.1}% {:>6.1}% {:>6.1}% {:>6.1}% {:>8.1}% {:>6.1}% {:>6.1}% {:>8.0}\n",
+            "{:>8} {:>9} {:>6} {:>8.3} {:>9.1} {:>6.1}% {:>6.1}% {:>6.1}% {:>6.1}% {:>8.1}% {:>6.1}% {:>6.1}% {:>8.0} {:>10.2}\n",
             row.n_per_type,
             row.particles,
             row.steps,
@@ -266,7 +300,8 @@ pub fn run(
             60.0 * row.sim_myr / row.wall_s,
             100.0 * row.mean_active_fraction,
             100.0 * s[0], 100.0 * s[1], 100.0 * s[2], 100.0 * s[3], 100.0 * s[4], 100.0 * s[5],
-            row.peak_bytes_per_particle
+            row.peak_bytes_per_particle,
+            row.recording_mb_per_myr
         ));
         std::fs::remove_dir_all(&scratch)?;
         if overhead_myr > 0.0 {
@@ -280,13 +315,14 @@ pub fn run(
             for (name, change) in variants {
                 let mut c = cfg.clone();
                 change(&mut c);
-                let runner = window_start(&c, from_myr, &state_dir(&c, n, from_myr))?;
-                let (pairs, window) = (4, overhead_myr / 8.0);
-                let (on, off) = output_overhead(&c, runner, window, pairs, &scratch)?;
+                // Every variant from the same state: the outputs do not
+                // change the run.
+                let runner = window_start(&cfg, from_myr, &state_dir(&cfg, n, from_myr))?;
+                let (windows, window) = (16, overhead_myr / 16.0);
+                let (on, off) = output_overhead(&c, runner, window, windows, &scratch)?;
                 txt.push_str(&format!(
-                    "{:>8}  {name:<17} on vs off in {} alternating windows of {window} Myr from {from_myr} Myr: {on:.3} vs {off:.3} s/Myr, overhead {:+.1}%\n",
+                    "{:>8}  {name:<17} on vs off, {windows} windows of {window} Myr from {from_myr} Myr each run both ways: {on:.3} vs {off:.3} s/Myr, overhead {:+.1}%\n",
                     n,
-                    2 * pairs,
                     100.0 * (on / off - 1.0)
                 ));
                 std::fs::remove_dir_all(&scratch)?;

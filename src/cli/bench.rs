@@ -89,9 +89,9 @@ pub enum BenchCommand {
         /// scene's relaxation (the state there is kept for the next bench).
         #[arg(long, default_value_t = 100.0)]
         from_myr: f64,
-        /// Then this much simulated time [Myr] from the same state in eight
-        /// alternating windows with the outputs on and off: their overhead (0 skips).
-        #[arg(long, default_value_t = 48.0)]
+        /// Then this much simulated time [Myr] from the same state in sixteen
+        /// windows, each run with the outputs on and with them off: their overhead (0 skips).
+        #[arg(long, default_value_t = 24.0)]
         overhead_myr: f64,
         /// Output folder for galaxy.csv and galaxy.txt (reports/bench for the committed report).
         #[arg(long, default_value = baryon::bench::DEFAULT_OUT)]
