@@ -9,7 +9,7 @@
 //! uses each cell's largest h), and its terms are antisymmetric, so the total
 //! momentum change vanishes to round-off. All slices are in tree order.
 
-use super::kernel;
+use super::pairs::{Gathered, Side};
 use crate::core::space::Boundary;
 use crate::core::tree::neighbours::{for_each_pair_among, Pool};
 use crate::core::tree::{Tree, NONE};
@@ -166,61 +166,47 @@ pub fn hydro_forces_with(
     targets: &[usize],
     record: bool,
 ) -> (Vec<HydroForce>, Neighbours) {
-    // Per-particle factors, so that the pair loop divides once per pair.
-    let (term, inv_h): (Vec<f64>, Vec<f64>) = (0..g.h.len())
+    // Each particle's side of a pair in one place, its factors taken once.
+    let sides: Vec<Side> = (0..g.h.len())
         .into_par_iter()
-        .map(|j| {
-            (
-                g.f_grad[j] * g.pressure[j] / (g.rho[j] * g.rho[j]),
-                1.0 / g.h[j],
-            )
+        .map(|j| Side {
+            v: g.vel[j].to_array(),
+            rho: g.rho[j],
+            term: g.f_grad[j] * g.pressure[j] / (g.rho[j] * g.rho[j]),
+            inv_h: 1.0 / g.h[j],
+            c: g.sound_speed[j],
+            bal: balsara_f[j],
+            m: tree.mass[j],
+            on: if !g.decoupled.is_empty() && g.decoupled[j] {
+                0.0
+            } else {
+                1.0
+            },
         })
-        .unzip();
-    let pair_force = |i: usize, among: &Pool, met: &mut Vec<u32>| {
-        let mut out = HydroForce {
-            v_sig_max: 2.0 * g.sound_speed[i],
-            min_ngb_bin: g.time_bin[i],
-            ..Default::default()
-        };
-        let rhoi = g.rho[i];
-        let mut visc_heat = 0.0;
-        let off = |k: usize| !g.decoupled.is_empty() && g.decoupled[k];
-        let i_off = off(i);
-        let mut pair = |j: usize, rij: DVec3, r: f64| {
+        .collect();
+    // A target's pairs gathered, then summed four at a time.
+    let pair_force = |i: usize, among: &Pool, met: &mut Vec<u32>, pairs: &mut Gathered| {
+        let mut min_ngb_bin = g.time_bin[i];
+        pairs.clear();
+        for_each_pair_among(tree, among, &g.boundary, hmax, g.h, i, |j, rij, r| {
             if record {
                 met.push(j as u32);
             }
-            out.min_ngb_bin = out.min_ngb_bin.min(g.time_bin[j]);
-            let inv_r = 1.0 / r;
-            let dwi = kernel::dw_dr_over_r(r, inv_r, inv_h[i]);
-            let m = tree.mass[j];
-            out.grad_rho += rij * (m * (g.rho[j] - rhoi) * dwi);
-            if i_off || off(j) {
-                return;
-            }
-            let dwj = kernel::dw_dr_over_r(r, inv_r, inv_h[j]);
-            let vr = (g.vel[i] - g.vel[j]).dot(rij);
-            let w = (vr * inv_r).min(0.0);
-            let v_sig = g.sound_speed[i] + g.sound_speed[j] - 3.0 * w;
-            out.v_sig_max = out.v_sig_max.max(v_sig);
-            // Zero for receding pairs (w = 0), without a branch: in a shock
-            // front approaching and receding pairs mix.
-            let f = if visc.balsara {
-                0.5 * (balsara_f[i] + balsara_f[j])
-            } else {
-                1.0
-            };
-            let pi_ij = -visc.alpha * v_sig * w / (rhoi + g.rho[j]) * f;
-            let dw_mean = 0.5 * (dwi + dwj);
-            out.acc -= rij * (m * (term[i] * dwi + term[j] * dwj + pi_ij * dw_mean));
-            visc_heat += m * pi_ij * vr * dw_mean;
-        };
-        for_each_pair_among(tree, among, &g.boundary, hmax, g.h, i, &mut pair);
-        out.grad_rho /= rhoi;
-        out.da_dt = 0.5 * (visc.gamma - 1.0)
-            / super::sph::Hydro::rho_gamma_minus_one(visc.gamma, rhoi)
-            * visc_heat;
-        out
+            min_ngb_bin = min_ngb_bin.min(g.time_bin[j]);
+            pairs.push(rij.to_array(), r, &sides[j]);
+        });
+        let me = &sides[i];
+        let s = pairs.sums(me, visc.alpha, visc.balsara);
+        let rhoi = g.rho[i];
+        HydroForce {
+            acc: -DVec3::from_array(s.acc),
+            da_dt: 0.5 * (visc.gamma - 1.0)
+                / super::sph::Hydro::rho_gamma_minus_one(visc.gamma, rhoi)
+                * s.heat,
+            v_sig_max: s.v_sig_max.max(2.0 * g.sound_speed[i]),
+            min_ngb_bin,
+            grad_rho: DVec3::from_array(s.grad_rho) / rhoi,
+        }
     };
     // One candidate walk per tree group with targets and image, shared by
     // its targets (the same pairs, in the same order, as a walk per target).
@@ -230,24 +216,27 @@ pub fn hydro_forces_with(
     #[allow(clippy::type_complexity)]
     let per_group: Vec<(Vec<HydroForce>, Vec<usize>, Vec<u32>)> = jobs
         .into_par_iter()
-        .map_init(Pool::default, |candidates: &mut Pool, (_, range)| {
-            let mine = &targets[range];
-            candidates.fill_pairs(tree, &g.boundary, mine, (hmax, g.h));
-            let mut met = Vec::new();
-            let mut lens = Vec::with_capacity(if record { mine.len() } else { 0 });
-            let forces = mine
-                .iter()
-                .map(|&i| {
-                    let before = met.len();
-                    let f = pair_force(i, candidates, &mut met);
-                    if record {
-                        lens.push(met.len() - before);
-                    }
-                    f
-                })
-                .collect();
-            (forces, lens, met)
-        })
+        .map_init(
+            || (Pool::default(), Gathered::default()),
+            |(candidates, pairs), (_, range)| {
+                let mine = &targets[range];
+                candidates.fill_pairs(tree, &g.boundary, mine, (hmax, g.h));
+                let mut met = Vec::new();
+                let mut lens = Vec::with_capacity(if record { mine.len() } else { 0 });
+                let forces = mine
+                    .iter()
+                    .map(|&i| {
+                        let before = met.len();
+                        let f = pair_force(i, candidates, &mut met, pairs);
+                        if record {
+                            lens.push(met.len() - before);
+                        }
+                        f
+                    })
+                    .collect();
+                (forces, lens, met)
+            },
+        )
         .collect();
     let mut forces = Vec::with_capacity(targets.len());
     let (mut lens, mut lists) = (Vec::new(), Vec::new());

@@ -6,4 +6,5 @@ pub mod density;
 pub mod forces;
 pub mod halo;
 pub mod kernel;
+pub mod pairs;
 pub mod sph;
