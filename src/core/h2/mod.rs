@@ -236,6 +236,29 @@ impl H2 {
             UvSoftening::Smoothing => 0.5 * h[i],
             UvSoftening::Gravity => this.gravity_softening,
         };
+        // The flux at the active gas, one source walk per run of FLUX_GROUP
+        // of them in particle (Morton) order: the walk for their box.
+        let mut flux = vec![0.0; ng];
+        if !sources.is_empty() {
+            let targets: Vec<usize> = (0..ng).filter(|&i| active[i]).collect();
+            let per: Vec<f64> = targets
+                .par_chunks(FLUX_GROUP)
+                .map_init(uv::SourceList::default, |list, run| {
+                    let (mut lo, mut hi) = (pos[run[0]], pos[run[0]]);
+                    for &i in run {
+                        (lo, hi) = (lo.min(pos[i]), hi.max(pos[i]));
+                    }
+                    sources.list_for_box(lo, hi, list);
+                    run.iter()
+                        .map(|&i| Sources::flux_from(list, pos[i], eps(i)) / (KPC_CM * KPC_CM))
+                        .collect::<Vec<f64>>()
+                })
+                .flatten_iter()
+                .collect();
+            for (&i, f) in targets.iter().zip(per) {
+                flux[i] = f;
+            }
+        }
         g.h2_fraction[..ng]
             .par_iter_mut()
             .enumerate()
@@ -243,12 +266,7 @@ impl H2 {
             .for_each(|(i, f)| {
                 let u = Hydro::u_from_entropy(gamma, a[i], rho[i]);
                 let t_k = temperature_k_h2(u, gamma, *f);
-                let flux = if sources.is_empty() {
-                    0.0
-                } else {
-                    sources.flux_at(pos[i], eps(i)) / (KPC_CM * KPC_CM)
-                };
-                *f = this.fraction(rho[i], grad[i].length(), feh[i], t_k, flux);
+                *f = this.fraction(rho[i], grad[i].length(), feh[i], t_k, flux[i]);
             });
         self.stats = H2Stats {
             sources: sources.len(),
@@ -258,6 +276,9 @@ impl H2 {
         };
     }
 }
+
+/// Active gas particles sharing one walk of the source tree for the FUV flux.
+const FLUX_GROUP: usize = 16;
 
 /// Mass-weighted H2 fraction of the hydrogen of the gas (0 without gas).
 pub fn global_fraction(p: &Particles) -> f64 {
