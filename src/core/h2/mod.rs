@@ -236,26 +236,28 @@ impl H2 {
             UvSoftening::Smoothing => 0.5 * h[i],
             UvSoftening::Gravity => this.gravity_softening,
         };
-        // The flux at the active gas, one source walk per run of FLUX_GROUP
-        // of them in particle (Morton) order: the walk for their box.
+        // The flux at the active gas, one source walk per cell of the
+        // sources' grid for those in it: the walk for the cell's box.
         let mut flux = vec![0.0; ng];
         if !sources.is_empty() {
-            let targets: Vec<usize> = (0..ng).filter(|&i| active[i]).collect();
-            let per: Vec<f64> = targets
-                .par_chunks(FLUX_GROUP)
+            let mut targets: Vec<(usize, [i64; 3])> = (0..ng)
+                .filter(|&i| active[i])
+                .map(|i| (i, sources.cell_of(pos[i])))
+                .collect();
+            targets.sort_unstable_by_key(|&(i, c)| (c, i));
+            let runs: Vec<&[(usize, [i64; 3])]> = targets.chunk_by(|a, b| a.1 == b.1).collect();
+            let per: Vec<f64> = runs
+                .par_iter()
                 .map_init(uv::SourceList::default, |list, run| {
-                    let (mut lo, mut hi) = (pos[run[0]], pos[run[0]]);
-                    for &i in run {
-                        (lo, hi) = (lo.min(pos[i]), hi.max(pos[i]));
-                    }
+                    let (lo, hi) = sources.cell_box(run[0].1);
                     sources.list_for_box(lo, hi, list);
                     run.iter()
-                        .map(|&i| Sources::flux_from(list, pos[i], eps(i)) / (KPC_CM * KPC_CM))
+                        .map(|&(i, _)| Sources::flux_from(list, pos[i], eps(i)) / (KPC_CM * KPC_CM))
                         .collect::<Vec<f64>>()
                 })
                 .flatten_iter()
                 .collect();
-            for (&i, f) in targets.iter().zip(per) {
+            for (&(i, _), f) in targets.iter().zip(per) {
                 flux[i] = f;
             }
         }
@@ -276,9 +278,6 @@ impl H2 {
         };
     }
 }
-
-/// Active gas particles sharing one walk of the source tree for the FUV flux.
-const FLUX_GROUP: usize = 16;
 
 /// Mass-weighted H2 fraction of the hydrogen of the gas (0 without gas).
 pub fn global_fraction(p: &Particles) -> f64 {

@@ -44,6 +44,10 @@ impl SourceList {
     }
 }
 
+/// Cells per side of the grid whose cells share a walk (32: the galaxy's flux
+/// took 2.4% of its run at 64, 1.2% at 32, 3.2% with a walk per particle) ([`Sources::cell_of`]).
+const FLUX_CELLS: f64 = 32.0;
+
 /// Young stars as sources: positions [kpc] and luminosities [erg s⁻¹].
 #[derive(Clone, Debug, Default)]
 pub struct Sources {
@@ -137,6 +141,31 @@ impl Sources {
                 k = n.child as usize;
             }
         }
+    }
+
+    /// The cell of a fixed grid over the sources' root box (`FLUX_CELLS` per
+    /// side, extended beyond the box) that holds `x`: points of one cell share
+    /// one walk ([`Self::cell_box`], [`Self::list_for_box`]). The grid is the
+    /// sources' own, so a point's flux does not depend on which other points
+    /// are computed with it (over ranks, the one-process result).
+    pub fn cell_of(&self, x: DVec3) -> [i64; 3] {
+        let (lo, side) = self.grid();
+        let c = (x - lo) / side;
+        [c.x.floor() as i64, c.y.floor() as i64, c.z.floor() as i64]
+    }
+
+    /// The box [lo, hi] of grid cell `c` ([`Self::cell_of`]) [kpc].
+    pub fn cell_box(&self, c: [i64; 3]) -> (DVec3, DVec3) {
+        let (lo, side) = self.grid();
+        let at = DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64);
+        (lo + at * side, lo + (at + 1.0) * side)
+    }
+
+    /// The grid's origin and cell side [kpc].
+    fn grid(&self) -> (DVec3, f64) {
+        let root = &self.tree.nodes[0];
+        let side = root.size / FLUX_CELLS;
+        (root.lo, if side > 0.0 { side } else { 1.0 })
     }
 
     /// Flux at `x` [erg s⁻¹ kpc⁻²] with softening `eps` [kpc] from a list of
@@ -272,6 +301,19 @@ mod tests {
                 }
             }
             assert!(worst < bound, "θ = {theta}: worst {worst:e}");
+            // The grid's cells hold the points they are named for.
+            for _ in 0..1000 {
+                let x = DVec3::new(
+                    rng.random_range(-9.0..9.0),
+                    rng.random_range(-9.0..9.0),
+                    rng.random_range(-1.0..1.0),
+                );
+                let (lo, hi) = s.cell_box(s.cell_of(x));
+                assert!(
+                    x.cmpge(lo).all() && x.cmple(hi).all(),
+                    "{x} outside {lo} {hi}"
+                );
+            }
         }
     }
 }
