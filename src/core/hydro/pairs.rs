@@ -344,8 +344,8 @@ mod tests {
             for (d, r, s) in pairs {
                 let dwi = super::super::kernel::dw_dr_over_r(r, 1.0 / r, me.inv_h);
                 let dwj = super::super::kernel::dw_dr_over_r(r, 1.0 / r, s.inv_h);
-                for a in 0..3 {
-                    want.grad_rho[a] += d[a] * s.m * (s.rho - me.rho) * dwi;
+                for (g, d) in want.grad_rho.iter_mut().zip(d) {
+                    *g += d * s.m * (s.rho - me.rho) * dwi;
                 }
                 if me.on * s.on == 0.0 {
                     continue;
@@ -357,8 +357,8 @@ mod tests {
                 let f = if balsara { 0.5 * (me.bal + s.bal) } else { 1.0 };
                 let pi = -0.8 * v_sig * w / (me.rho + s.rho) * f;
                 let dw_mean = 0.5 * (dwi + dwj);
-                for a in 0..3 {
-                    want.acc[a] += d[a] * s.m * (me.term * dwi + s.term * dwj + pi * dw_mean);
+                for (a, d) in want.acc.iter_mut().zip(d) {
+                    *a += d * s.m * (me.term * dwi + s.term * dwj + pi * dw_mean);
                 }
                 want.heat += s.m * pi * vr * dw_mean;
             }
