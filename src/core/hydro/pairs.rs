@@ -149,21 +149,8 @@ fn join(lanes: &[[f64; LANES]; 8]) -> PairSums {
 fn sums_portable(cols: &[&[f64]; COLS], me: &Side, alpha: f64, balsara: bool) -> PairSums {
     let mut lanes = [[0.0; LANES]; 8];
     let [dx, dy, dz, r, vx, vy, vz, rho, term, inv_h, c, bal, m, on] = cols;
-    // ∂W/∂r / r from r, 1/r and 1/h (as `kernel::dw_dr_over_r`).
-    let dw = |r: f64, inv_r: f64, inv_h: f64| {
-        let u = r * inv_h;
-        let h2 = inv_h * inv_h;
-        let h4 = h2 * h2;
-        let v = 1.0 - u;
-        let v = if v > 0.0 { v } else { 0.0 };
-        let inner = NORM * h4 * inv_h * (-12.0 + 18.0 * u);
-        let outer = NORM * h4 * (-6.0 * v * v) * inv_r;
-        if u < 0.5 {
-            inner
-        } else {
-            outer
-        }
-    };
+    // ∂W/∂r / r; its select max(1 − u, 0) is the AVX2 path's blend.
+    let dw = super::kernel::dw_dr_over_r;
     for k in 0..dx.len() {
         let l = k % LANES;
         let inv_r = 1.0 / r[k];
@@ -174,6 +161,8 @@ fn sums_portable(cols: &[&[f64]; COLS], me: &Side, alpha: f64, balsara: bool) ->
         lanes[5][l] += dz[k] * g;
         let dwj = dw(r[k], inv_r, inv_h[k]);
         let vr = (me.v[0] - vx[k]) * dx[k] + (me.v[1] - vy[k]) * dy[k] + (me.v[2] - vz[k]) * dz[k];
+        // Zero for receding pairs, by a select: in a shock front
+        // approaching and receding pairs mix, which a branch mispredicts.
         let w = vr * inv_r;
         let w = if w < 0.0 { w } else { 0.0 };
         let v_sig = me.c + c[k] - 3.0 * w;
