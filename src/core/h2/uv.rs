@@ -84,33 +84,12 @@ impl Sources {
         self.tree.nodes.first().map_or(0.0, |n| n.mass)
     }
 
-    /// Flux at `x` [erg s⁻¹ kpc⁻²] with softening `eps` [kpc], through the tree.
+    /// Flux at `x` [erg s⁻¹ kpc⁻²] with softening `eps` [kpc], through the
+    /// tree: the walk for the point alone ([`Self::list_for_box`]).
     pub fn flux_at(&self, x: DVec3, eps: f64) -> f64 {
-        let t = &self.tree;
-        let e2 = eps * eps;
-        let mut sum = 0.0;
-        let mut k = 0usize;
-        // The walk's one-cache-line cells; the full node only for a leaf's range.
-        while k < t.walk.len() {
-            let n = &t.walk[k];
-            let d2 = (n.com - x).length_squared();
-            let far = d2 > n.rmax * n.rmax && n.size * n.size < self.theta * self.theta * d2;
-            if far || n.child == NONE {
-                if far {
-                    sum += n.mass / (d2 + e2);
-                } else {
-                    let leaf = &t.nodes[k];
-                    let r = leaf.first as usize..(leaf.first + leaf.count) as usize;
-                    for (p, l) in t.pos[r.clone()].iter().zip(&t.mass[r]) {
-                        sum += l / ((*p - x).length_squared() + e2);
-                    }
-                }
-                k = n.next as usize;
-            } else {
-                k = n.child as usize;
-            }
-        }
-        sum / (4.0 * PI)
+        let mut list = SourceList::default();
+        self.list_for_box(x, x, &mut list);
+        Self::flux_from(&list, x, eps)
     }
 
     /// The sources every point of the box [lo, hi] may take as the tree
@@ -123,6 +102,7 @@ impl Sources {
         let t = &self.tree;
         list.clear();
         let mut k = 0usize;
+        // The walk's one-cache-line cells; the full node only for a leaf's range.
         while k < t.walk.len() {
             let n = &t.walk[k];
             let d2 = (n.com.clamp(lo, hi) - n.com).length_squared();
