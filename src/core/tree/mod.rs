@@ -160,6 +160,10 @@ pub struct Node {
     /// Quadrupole tensor about the centre of mass (eq. 3.11), as xx, yy, zz, xy, xz, yz
     /// [1e10 M☉ kpc²].
     pub quad: [f64; 6],
+    /// Second moment about the centre of mass, Σ m |x − com|² (the trace the
+    /// traceless `quad` drops; the softened kernel's multipole needs it)
+    /// [1e10 M☉ kpc²].
+    pub spread: f64,
     /// Lower corner of the particles' bounding box [kpc].
     pub lo: DVec3,
     /// Upper corner of the particles' bounding box [kpc].
@@ -491,13 +495,15 @@ fn leaf_moments(node: &mut Node, pos: &[DVec3], mass: &[f64]) {
         hi = hi.max(pos[k]);
     }
     let com = if m > 0.0 { mx / m } else { 0.5 * (lo + hi) };
-    let mut q = [0.0; 6];
+    let (mut q, mut spread) = ([0.0; 6], 0.0);
     for k in r {
         add_point_quadrupole(&mut q, pos[k] - com, mass[k]);
+        spread += mass[k] * (pos[k] - com).length_squared();
     }
     node.mass = m;
     node.com = com;
     node.quad = q;
+    node.spread = spread;
     node.lo = lo;
     node.hi = hi;
 }
@@ -681,7 +687,7 @@ fn combine_children(nodes: &mut [Node], base: usize, i: usize) {
             c = ch.next as usize - base;
         }
         let com = if m > 0.0 { mx / m } else { 0.5 * (lo + hi) };
-        let mut q = [0.0; 6];
+        let (mut q, mut spread) = ([0.0; 6], 0.0);
         let mut c = nodes[i].child as usize - base;
         while c < end {
             let ch = &nodes[c];
@@ -689,12 +695,15 @@ fn combine_children(nodes: &mut [Node], base: usize, i: usize) {
                 *a += b;
             }
             add_point_quadrupole(&mut q, ch.com - com, ch.mass);
+            // Parallel axes: the child's own spread plus its centre's.
+            spread += ch.spread + ch.mass * (ch.com - com).length_squared();
             c = ch.next as usize - base;
         }
         let node = &mut nodes[i];
         node.mass = m;
         node.com = com;
         node.quad = q;
+        node.spread = spread;
         node.lo = lo;
         node.hi = hi;
     }
@@ -810,8 +819,8 @@ mod tests {
         assert_eq!(restored.supers, tree.supers);
         for (a, b) in restored.nodes.iter().zip(&tree.nodes) {
             assert_eq!(
-                (a.com, a.mass, a.quad, a.lo, a.hi),
-                (b.com, b.mass, b.quad, b.lo, b.hi)
+                (a.com, a.mass, a.quad, a.spread, a.lo, a.hi),
+                (b.com, b.mass, b.quad, b.spread, b.lo, b.hi)
             );
             assert_eq!(
                 (a.first, a.count, a.child, a.next),
@@ -849,15 +858,21 @@ mod tests {
             let r = node.first as usize..(node.first + node.count) as usize;
             let m: f64 = tree.mass[r.clone()].iter().sum();
             let com = r.clone().map(|k| tree.pos[k] * tree.mass[k]).sum::<DVec3>() / m;
-            let mut q = [0.0; 6];
+            let (mut q, mut spread) = ([0.0; 6], 0.0);
             for k in r.clone() {
                 add_point_quadrupole(&mut q, tree.pos[k] - com, tree.mass[k]);
+                spread += tree.mass[k] * (tree.pos[k] - com).length_squared();
             }
             assert!((node.mass - m).abs() < 1e-12 * m);
             assert!((node.com - com).length() < 1e-12);
             for (a, b) in node.quad.iter().zip(q) {
                 assert!((a - b).abs() < 1e-10 * m, "{a} {b}");
             }
+            assert!(
+                (node.spread - spread).abs() < 1e-10 * m,
+                "{} {spread}",
+                node.spread
+            );
             for k in r {
                 assert!(tree.pos[k].cmpge(node.lo).all() && tree.pos[k].cmple(node.hi).all());
             }

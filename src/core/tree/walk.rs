@@ -12,7 +12,7 @@
 //! thread count); cells are summed with monopole and quadrupole (eq. 3.10).
 
 use super::{Tree, WalkNode, NONE};
-use crate::core::gravity::softening::spline_factors_f32;
+use crate::core::gravity::softening::{spline_factors_f32, spline_hessian_factors_f32};
 use crate::core::units::G;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -73,6 +73,13 @@ impl std::ops::AddAssign for WalkStats {
 }
 
 const LANES: usize = 16;
+/// A cell turned down by the opening criterion may still act through its
+/// softened multipole when the group box lies beyond this many times its
+/// `rmax` (squared here). At 2 rmax the relaxed 3 × 40 000 galaxy keeps its
+/// err_p99 (1.72e-3 against 1.69e-3) with 12% fewer interactions and a 3–9%
+/// faster gravity pass; at 1 rmax p99 grows to 2.4e-3
+/// (`reports/bench/throughput.md`, session 23).
+const SOFT_REACH2: f64 = 4.0;
 const OPEN_FACTOR: f64 = 4.0;
 /// Coordinate given to padding entries (zero mass): far beyond any softening from
 /// the group centre, yet near enough that 1/r⁷ stays a normal f32 (denormals cost
@@ -88,6 +95,9 @@ pub(super) struct Lists {
     far: [Vec<f32>; 4],
     /// Cells: x, y, z, m, qxx, qyy, qzz, qxy, qxz, qyz.
     cells: [Vec<f32>; 10],
+    /// Cells within the softening of the group, taken with the softened
+    /// kernel: x, y, z, m, qxx, qyy, qzz, qxy, qxz, qyz, Σ m |d|².
+    soft: [Vec<f32>; 11],
 }
 
 impl Lists {
@@ -95,7 +105,7 @@ impl Lists {
     pub(super) fn stats(&self, k: u64) -> WalkStats {
         WalkStats {
             targets: k,
-            node_interactions: self.cells[0].len() as u64 * k,
+            node_interactions: (self.cells[0].len() + self.soft[0].len()) as u64 * k,
             particle_interactions: (self.near[0].len() + self.far[0].len()) as u64 * k,
         }
     }
@@ -104,6 +114,7 @@ impl Lists {
         self.near.iter_mut().for_each(Vec::clear);
         self.far.iter_mut().for_each(Vec::clear);
         self.cells.iter_mut().for_each(Vec::clear);
+        self.soft.iter_mut().for_each(Vec::clear);
     }
 
     pub(super) fn pad(&mut self) {
@@ -118,6 +129,7 @@ impl Lists {
         pad_list(&mut self.near);
         pad_list(&mut self.far);
         pad_list(&mut self.cells);
+        pad_list(&mut self.soft);
     }
 }
 
@@ -303,6 +315,23 @@ impl Criterion {
         let d2 = point_box_distance2(w.com, lo, hi);
         let reach = w.rmax + self.h;
         d2 > reach * reach
+            && match self.relative {
+                None => w.size * w.size < self.theta2 * d2,
+                Some(scale) => w.mass * w.size * w.size <= scale * d2 * d2,
+            }
+    }
+
+    /// True when cell `w`, which [`Criterion::accepts`] turned down, may act
+    /// on every point of [lo, hi] through the softened kernel's multipole
+    /// (monopole, quadrupole and second moment): the box beyond 2 `rmax` of its
+    /// centre of mass (no point within twice the cell's sphere) and the opening
+    /// criterion met. The softened potential is smoother than 1/r, so its
+    /// series' error is no larger than the Newtonian one the criterion
+    /// bounds. What is accepted for a box is accepted for every box inside it.
+    #[inline(always)]
+    pub(super) fn accepts_soft(&self, w: &WalkNode, lo: DVec3, hi: DVec3) -> bool {
+        let d2 = point_box_distance2(w.com, lo, hi);
+        d2 > SOFT_REACH2 * w.rmax * w.rmax
             && match self.relative {
                 None => w.size * w.size < self.theta2 * d2,
                 Some(scale) => w.mass * w.size * w.size <= scale * d2 * d2,
@@ -505,9 +534,25 @@ pub(super) fn push_multipole(
     }
 }
 
+/// Appends cell `node` to the softened-cell list, relative to `centre`.
+#[inline]
+fn push_soft(lists: &mut Lists, node: &super::Node, centre: DVec3) {
+    let c = &mut lists.soft;
+    let rel = node.com - centre;
+    c[0].push(rel.x as f32);
+    c[1].push(rel.y as f32);
+    c[2].push(rel.z as f32);
+    c[3].push(node.mass as f32);
+    for (j, q) in node.quad.iter().enumerate() {
+        c[4 + j].push(*q as f32);
+    }
+    c[10].push(node.spread as f32);
+}
+
 /// Walks the subtree of `root` for the group box [glo, ghi]: accepted cells to
-/// the cell list, the particles of the leaves it opens to the near list (within
-/// the softening of the box) or the far list, relative to `centre`.
+/// the cell list (or, failing that, to the softened-cell list), the particles
+/// of the leaves it opens to the near list (within the softening of the box)
+/// or the far list, relative to `centre`.
 pub(super) fn walk_cells(
     tree: &Tree,
     root: usize,
@@ -526,6 +571,9 @@ pub(super) fn walk_cells(
             n = w.next as usize;
         } else if crit.accepts(w, glo, ghi) {
             push_cell(lists, &tree.nodes[n], centre);
+            n = w.next as usize;
+        } else if crit.accepts_soft(w, glo, ghi) {
+            push_soft(lists, &tree.nodes[n], centre);
             n = w.next as usize;
         } else if w.child == NONE {
             let node = &tree.nodes[n];
@@ -645,6 +693,9 @@ unsafe fn eval_target_avx2(t: [f32; 3], lists: &[&Lists], h: f32) -> [f64; 4] {
         }
         if !l.cells[0].is_empty() {
             avx2::eval_cells(t, &l.cells, &mut acc);
+        }
+        if !l.soft[0].is_empty() {
+            avx2::eval_soft(t, &l.soft, h, &mut acc);
         }
     }
     let mut out = [0.0f64; 4];
@@ -898,6 +949,148 @@ pub(crate) mod avx2 {
         }
         merge(out, &acc);
     }
+
+    /// Cells within the softening: the terms of the portable `eval_soft`,
+    /// the spline's pieces blended by mask.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn eval_soft(
+        t: [f32; 3],
+        c: &[Vec<f32>; 11],
+        h: f32,
+        out: &mut [[f32; LANES]; 4],
+    ) {
+        let t = splat(t);
+        let k = |v: f32| _mm256_set1_ps(v);
+        let (hv, hinv) = (k(h), k(1.0 / h));
+        let h3inv = k(1.0 / (h * h * h));
+        let h5inv = k(1.0 / (h * h * h * h * h));
+        let h7inv = k(1.0 / (h * h * h * h * h * h * h));
+        let (half, one, zero) = (k(0.5), k(1.0), _mm256_setzero_ps());
+        let mut acc = [[_mm256_setzero_ps(); 2]; 4];
+        let n = c[0].len();
+        for s in (0..n).step_by(LANES) {
+            for (lane, o) in [s, s + 8].into_iter().enumerate() {
+                let (dx, dy, dz, r2) = separation(&t, c, o);
+                let m = load(&c[3], o);
+                let rinv = rsqrt(r2);
+                let rinv2 = _mm256_mul_ps(rinv, rinv);
+                let rinv3 = _mm256_mul_ps(rinv2, rinv);
+                let rinv5 = _mm256_mul_ps(rinv3, rinv2);
+                let u = _mm256_mul_ps(_mm256_mul_ps(r2, rinv), hinv);
+                let u2 = _mm256_mul_ps(u, u);
+                let ui = _mm256_mul_ps(hv, rinv);
+                let ui2 = _mm256_mul_ps(ui, ui);
+                let ui3 = _mm256_mul_ps(ui2, ui);
+                let ui5 = _mm256_mul_ps(ui3, ui2);
+                // g, p: as the near kernel's pieces.
+                let g_in = _mm256_mul_ps(
+                    h3inv,
+                    _mm256_fmadd_ps(
+                        u2,
+                        _mm256_fmsub_ps(k(32.0), u, k(192.0 / 5.0)),
+                        k(32.0 / 3.0),
+                    ),
+                );
+                let p_in = _mm256_mul_ps(
+                    hinv,
+                    _mm256_fnmadd_ps(
+                        u2,
+                        _mm256_fmadd_ps(
+                            u2,
+                            _mm256_fmsub_ps(k(32.0 / 5.0), u, k(48.0 / 5.0)),
+                            k(16.0 / 3.0),
+                        ),
+                        k(14.0 / 5.0),
+                    ),
+                );
+                let poly_g = _mm256_fmadd_ps(
+                    u,
+                    _mm256_fmadd_ps(
+                        u,
+                        _mm256_fmadd_ps(u, k(-32.0 / 3.0), k(192.0 / 5.0)),
+                        k(-48.0),
+                    ),
+                    k(64.0 / 3.0),
+                );
+                let g_mid = _mm256_mul_ps(h3inv, _mm256_fnmadd_ps(k(1.0 / 15.0), ui3, poly_g));
+                let poly_p = _mm256_fmadd_ps(
+                    u2,
+                    _mm256_fmadd_ps(
+                        u,
+                        _mm256_fmadd_ps(
+                            u,
+                            _mm256_fmadd_ps(u, k(-32.0 / 15.0), k(48.0 / 5.0)),
+                            k(-16.0),
+                        ),
+                        k(32.0 / 3.0),
+                    ),
+                    _mm256_fmadd_ps(k(1.0 / 15.0), ui, k(-16.0 / 5.0)),
+                );
+                let p_mid = _mm256_mul_ps(_mm256_sub_ps(zero, hinv), poly_p);
+                // p2, p3 (`spline_hessian_factors`).
+                let p2_in = _mm256_mul_ps(h5inv, _mm256_fnmadd_ps(k(96.0), u, k(384.0 / 5.0)));
+                let p3_in = _mm256_mul_ps(_mm256_mul_ps(k(-96.0), h7inv), ui);
+                let p2_mid = _mm256_mul_ps(
+                    h5inv,
+                    _mm256_fnmadd_ps(
+                        k(0.2),
+                        ui5,
+                        _mm256_fmadd_ps(k(32.0), u, _mm256_fmsub_ps(k(48.0), ui, k(384.0 / 5.0))),
+                    ),
+                );
+                let p3_mid = _mm256_mul_ps(
+                    h7inv,
+                    _mm256_fmadd_ps(
+                        ui5,
+                        ui2,
+                        _mm256_fmsub_ps(k(32.0), ui, _mm256_mul_ps(k(48.0), ui3)),
+                    ),
+                );
+                let p2_out = _mm256_mul_ps(k(3.0), rinv5);
+                let p3_out = _mm256_mul_ps(k(-15.0), _mm256_mul_ps(rinv5, rinv2));
+                let inner = _mm256_cmp_ps::<_CMP_LT_OQ>(u, half);
+                let within = _mm256_cmp_ps::<_CMP_LT_OQ>(u, one);
+                let pick = |o: __m256, m: __m256, i: __m256| {
+                    _mm256_blendv_ps(o, _mm256_blendv_ps(m, i, inner), within)
+                };
+                let g = pick(rinv3, g_mid, g_in);
+                let p = pick(rinv, p_mid, p_in);
+                let p2 = pick(p2_out, p2_mid, p2_in);
+                let p3 = pick(p3_out, p3_mid, p3_in);
+                let (qxx, qyy, qzz) = (load(&c[4], o), load(&c[5], o), load(&c[6], o));
+                let (qxy, qxz, qyz) = (load(&c[7], o), load(&c[8], o), load(&c[9], o));
+                let sp = load(&c[10], o);
+                let qx = _mm256_fmadd_ps(qxz, dz, _mm256_fmadd_ps(qxy, dy, _mm256_mul_ps(qxx, dx)));
+                let qy = _mm256_fmadd_ps(qyz, dz, _mm256_fmadd_ps(qyy, dy, _mm256_mul_ps(qxy, dx)));
+                let qz = _mm256_fmadd_ps(qzz, dz, _mm256_fmadd_ps(qyz, dy, _mm256_mul_ps(qxz, dx)));
+                let rqr = _mm256_fmadd_ps(dz, qz, _mm256_fmadd_ps(dy, qy, _mm256_mul_ps(dx, qx)));
+                let sixth = k(1.0 / 6.0);
+                // radial = −m g + (p3 rqr + S (5 p2 + r² p3)) / 6
+                let s_r = _mm256_mul_ps(sp, _mm256_fmadd_ps(r2, p3, _mm256_mul_ps(k(5.0), p2)));
+                let radial =
+                    _mm256_fmsub_ps(_mm256_fmadd_ps(p3, rqr, s_r), sixth, _mm256_mul_ps(m, g));
+                let qf = _mm256_mul_ps(p2, k(1.0 / 3.0));
+                acc[0][lane] = _mm256_add_ps(
+                    acc[0][lane],
+                    _mm256_fmadd_ps(radial, dx, _mm256_mul_ps(qf, qx)),
+                );
+                acc[1][lane] = _mm256_add_ps(
+                    acc[1][lane],
+                    _mm256_fmadd_ps(radial, dy, _mm256_mul_ps(qf, qy)),
+                );
+                acc[2][lane] = _mm256_add_ps(
+                    acc[2][lane],
+                    _mm256_fmadd_ps(radial, dz, _mm256_mul_ps(qf, qz)),
+                );
+                // φ −= m p + (p2 rqr + S (r² p2 − 3 g)) / 6
+                let s_p = _mm256_mul_ps(sp, _mm256_fmsub_ps(r2, p2, _mm256_mul_ps(k(3.0), g)));
+                let phi =
+                    _mm256_fmadd_ps(_mm256_fmadd_ps(p2, rqr, s_p), sixth, _mm256_mul_ps(m, p));
+                acc[3][lane] = _mm256_sub_ps(acc[3][lane], phi);
+            }
+        }
+        merge(out, &acc);
+    }
 }
 
 #[inline(always)]
@@ -907,6 +1100,7 @@ fn eval_target_generic(t: [f32; 3], lists: &[&Lists], h: f32) -> [f64; 4] {
         eval_far(t, &l.far, &mut acc);
         eval_near(t, &l.near, h, &mut acc);
         eval_cells(t, &l.cells, &mut acc);
+        eval_soft(t, &l.soft, h, &mut acc);
     }
     let mut out = [0.0f64; 4];
     for (o, a) in out.iter_mut().zip(acc.iter()) {
@@ -1019,6 +1213,48 @@ fn eval_cells(t: [f32; 3], c: &[Vec<f32>; 10], out: &mut [[f32; LANES]; 4]) {
     merge(out, &acc);
 }
 
+/// Cells within the softening: the softened kernel's monopole, quadrupole
+/// and second-moment terms. With p the potential factor of a unit mass
+/// (φ = −m p), g its force factor and p2, p3 its higher radial factors
+/// (`spline_hessian_factors`), a cell of traceless quadrupole Q and second
+/// moment S = Σ m |d|² gives at offset x
+/// φ = −m p − [p2 (x·Q·x) + S (r² p2 − 3 g)] / 6 and
+/// a = [−m g + (p3 (x·Q·x) + S (5 p2 + r² p3)) / 6] x + (p2 / 3) Q x;
+/// beyond h these are the Newtonian terms of [`eval_cells`] (the S terms vanish).
+#[inline(always)]
+fn eval_soft(t: [f32; 3], c: &[Vec<f32>; 11], h: f32, out: &mut [[f32; LANES]; 4]) {
+    let mut acc = [[0.0f32; LANES]; 4];
+    let n = c[0].len();
+    let hinv = 1.0 / h;
+    for s in (0..n).step_by(LANES) {
+        let sl = |i: usize| &c[i][s..s + LANES];
+        let (x, y, z, m) = (sl(0), sl(1), sl(2), sl(3));
+        let (qxx, qyy, qzz, qxy, qxz, qyz) = (sl(4), sl(5), sl(6), sl(7), sl(8), sl(9));
+        let spread = sl(10);
+        for j in 0..LANES {
+            let dx = t[0] - x[j];
+            let dy = t[1] - y[j];
+            let dz = t[2] - z[j];
+            let r2 = dx * dx + dy * dy + dz * dz;
+            let rinv = 1.0 / r2.sqrt();
+            let (g, p) = spline_factors_f32(r2, h, hinv);
+            let (p2, p3) = spline_hessian_factors_f32(r2, rinv, h, hinv);
+            let qx = qxx[j] * dx + qxy[j] * dy + qxz[j] * dz;
+            let qy = qxy[j] * dx + qyy[j] * dy + qyz[j] * dz;
+            let qz = qxz[j] * dx + qyz[j] * dy + qzz[j] * dz;
+            let rqr = dx * qx + dy * qy + dz * qz;
+            let sj = spread[j];
+            let radial = -m[j] * g + (p3 * rqr + sj * (5.0 * p2 + r2 * p3)) * (1.0 / 6.0);
+            let qf = p2 * (1.0 / 3.0);
+            acc[0][j] += radial * dx + qf * qx;
+            acc[1][j] += radial * dy + qf * qy;
+            acc[2][j] += radial * dz + qf * qz;
+            acc[3][j] -= m[j] * p + (p2 * rqr + sj * (r2 * p2 - 3.0 * g)) * (1.0 / 6.0);
+        }
+    }
+    merge(out, &acc);
+}
+
 /// Single-threaded split of a full tree-gravity pass into list building and list
 /// evaluation: returns (walk seconds, evaluation seconds, interactions).
 #[doc(hidden)]
@@ -1047,7 +1283,11 @@ pub fn profile_split(tree: &Tree, opening: Opening, support_h: f64) -> (f64, f64
             }
             te += t1.elapsed().as_secs_f64();
             let l = &w.lists;
-            ni += (w.shared_len + l.cells[0].len() + l.near[0].len() + l.far[0].len()) as u64
+            ni += (w.shared_len
+                + l.cells[0].len()
+                + l.soft[0].len()
+                + l.near[0].len()
+                + l.far[0].len()) as u64
                 * targets.len() as u64;
         },
     );
@@ -1094,14 +1334,15 @@ fn for_each_group_lists(
 }
 
 /// Interaction-list lengths of a full pass, summed over the targets: (cells,
-/// near particles within the softening of the group, far particles).
+/// softened ones included; near particles within the softening of the group;
+/// far particles).
 #[doc(hidden)]
 pub fn list_composition(tree: &Tree, opening: Opening, support_h: f64) -> (u64, u64, u64) {
     let mut w = Walker::default();
     let (mut c, mut nn, mut f) = (0u64, 0u64, 0u64);
     for_each_group_lists(tree, opening, support_h, &mut w, |w, targets, _, _| {
         let k = targets.len() as u64;
-        c += (w.shared_len + w.lists.cells[0].len()) as u64 * k;
+        c += (w.shared_len + w.lists.cells[0].len() + w.lists.soft[0].len()) as u64 * k;
         nn += w.lists.near[0].len() as u64 * k;
         f += w.lists.far[0].len() as u64 * k;
     });
@@ -1200,5 +1441,102 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A cell within the softening, taken through the softened kernel's
+    /// multipole (monopole, quadrupole, second moment), gives the direct f64
+    /// sum of its spline-softened particles far better than its softened
+    /// monopole does, on every piece of the spline and across its joints;
+    /// the AVX2 kernel gives the portable one's sums.
+    #[test]
+    fn softened_cells_match_the_direct_sum_within_the_softening() {
+        use crate::core::gravity::softening::spline_factors;
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+        let h = 0.6;
+        let pts: Vec<(DVec3, f64)> = (0..24)
+            .map(|_| {
+                let d = DVec3::new(rng.random(), rng.random(), rng.random()) - 0.5;
+                (d * 0.06, rng.random_range(0.5..1.5))
+            })
+            .collect();
+        let m: f64 = pts.iter().map(|p| p.1).sum();
+        let com = pts.iter().map(|p| p.0 * p.1).sum::<DVec3>() / m;
+        let (mut q, mut spread) = ([0.0; 6], 0.0);
+        for &(x, mi) in &pts {
+            super::super::add_point_quadrupole(&mut q, x - com, mi);
+            spread += mi * (x - com).length_squared();
+        }
+        let (mut worst_soft, mut worst_mono) = (0.0f64, 0.0f64);
+        for k in 0..40 {
+            // Targets from 0.15 h to 1.3 h of the cell, in varied directions.
+            let r = h * (0.15 + 0.029 * k as f64);
+            let dir = DVec3::new(rng.random(), rng.random(), rng.random()) - 0.5;
+            let t = com + dir.normalize() * r;
+            let mut exact = [0.0f64; 4];
+            for &(x, mi) in &pts {
+                let d = t - x;
+                let (g, p) = spline_factors(d.length(), h);
+                for c in 0..3 {
+                    exact[c] -= mi * g * d[c];
+                }
+                exact[3] -= mi * p;
+            }
+            // Relative to the target's own position, as the walk's centre.
+            let rel = com - t;
+            let mut soft = Lists::default();
+            for (c, v) in soft.soft.iter_mut().zip(
+                [rel.x, rel.y, rel.z, m]
+                    .into_iter()
+                    .chain(q)
+                    .chain([spread]),
+            ) {
+                c.push(v as f32);
+            }
+            let mut mono = Lists::default();
+            for (c, v) in mono.near.iter_mut().zip([rel.x, rel.y, rel.z, m]) {
+                c.push(v as f32);
+            }
+            soft.pad();
+            mono.pad();
+            let a = eval_target_generic([0.0; 3], &[&soft], h as f32);
+            let b = eval_target_generic([0.0; 3], &[&mono], h as f32);
+            let norm = exact[..3].iter().map(|v| v * v).sum::<f64>().sqrt();
+            let err = |f: [f64; 4]| {
+                (0..3)
+                    .map(|c| (f[c] - exact[c]).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+                    / norm
+            };
+            worst_soft = worst_soft.max(err(a));
+            worst_mono = worst_mono.max(err(b));
+            assert!(
+                (a[3] - exact[3]).abs() < 1e-4 * exact[3].abs(),
+                "r {r}: φ {} {}",
+                a[3],
+                exact[3]
+            );
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                // SAFETY: the features were detected.
+                let f = unsafe { eval_target_avx2([0.0; 3], &[&soft], h as f32) };
+                for c in 0..4 {
+                    assert!(
+                        (f[c] - a[c]).abs() < 1e-5 * norm.max(a[3].abs()),
+                        "r {r} {c}: {f:?} {a:?}"
+                    );
+                }
+            }
+        }
+        assert!(
+            worst_mono > 1e-3,
+            "the cell is extended enough to test: {worst_mono}"
+        );
+        assert!(
+            worst_soft < 0.05 * worst_mono,
+            "softened multipole {worst_soft} vs monopole {worst_mono}"
+        );
     }
 }
