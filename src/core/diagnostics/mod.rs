@@ -117,17 +117,75 @@ pub fn lagrangian_radii(pos: &[DVec3], mass: &[f64], centre: DVec3, fractions: &
 /// fraction (0 without gas).
 pub fn cold_gas_fraction(p: &crate::core::particles::Particles, gamma: f64, t_cold: f64) -> f64 {
     use crate::core::particles::Species;
+    use crate::core::units::{mu_neutral, BOLTZMANN_CGS, ENERGY_PER_MASS_UNIT_CGS, PROTON_MASS_G};
     let g = &p.gas;
-    // In parallel (a temperature per particle is a `pow`).
-    let [cold, all] = chunked_sum(p.count(Species::Gas), |i| {
-        let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
-        let t = crate::core::units::temperature_k_h2(u, gamma, g.h2_fraction[i]);
-        let m = p.mass[i];
-        [if t < t_cold { m } else { 0.0 }, m]
-    });
+    let ng = p.count(Species::Gas);
+    // Below the ionisation plateau a particle is cold when its neutral
+    // temperature T = μ(f) m_p ε A ρ^(γ−1) / k is below t_cold; at γ = 5/3
+    // that is (μ m_p ε A / k)³ ρ² < t_cold³, with no root per particle (the
+    // census takes it every step).
+    let [cold, all] = if gamma == 5.0 / 3.0 && t_cold <= 1e4 {
+        let k = PROTON_MASS_G * ENERGY_PER_MASS_UNIT_CGS / BOLTZMANN_CGS;
+        let t3 = t_cold * t_cold * t_cold;
+        chunked_sum(ng, |i| {
+            let a = mu_neutral(g.h2_fraction[i]) * k * g.entropy[i];
+            let m = p.mass[i];
+            [if a * a * a * g.rho[i] * g.rho[i] < t3 { m } else { 0.0 }, m]
+        })
+    } else {
+        chunked_sum(ng, |i| {
+            let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
+            let t = crate::core::units::temperature_k_h2(u, gamma, g.h2_fraction[i]);
+            let m = p.mass[i];
+            [if t < t_cold { m } else { 0.0 }, m]
+        })
+    };
     if all > 0.0 {
         cold / all
     } else {
         0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::core::particles::Particles;
+    use crate::core::units::temperature_k_h2;
+    use glam::DVec3;
+    use rand::{Rng, SeedableRng};
+
+    /// The cold fraction without roots is the mass fraction of the particles
+    /// whose temperature, taken one by one, is below the threshold: gas from
+    /// 30 K to 10⁵ K at densities over six decades and any H2 fraction.
+    #[test]
+    fn cold_fraction_counts_the_particles_below_the_threshold() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        let gamma = 5.0 / 3.0;
+        let mut p = Particles::new();
+        for k in 0..3000 {
+            p.push_gas(k, rng.random_range(0.5..2.0), DVec3::ZERO, DVec3::ZERO, 1.0, 0.1);
+        }
+        let (mut cold, mut all) = (0.0, 0.0);
+        for i in 0..p.len() {
+            let rho: f64 = 10f64.powf(rng.random_range(-6.0..0.0));
+            let t_want: f64 = 10f64.powf(rng.random_range(1.5..5.0));
+            let f = rng.random_range(0.0..1.0);
+            p.gas.rho[i] = rho;
+            p.gas.h2_fraction[i] = f;
+            // The entropy of neutral gas at t_want (the ionised branch above
+            // 10⁴ K: either way the temperature is read back below).
+            let u = t_want / temperature_k_h2(1.0, gamma, f);
+            p.gas.entropy[i] = crate::core::hydro::sph::Hydro::entropy_from_u(gamma, u, rho);
+            let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, p.gas.entropy[i], rho);
+            let t = temperature_k_h2(u, gamma, f);
+            all += p.mass[i];
+            if t < 1000.0 {
+                cold += p.mass[i];
+            }
+        }
+        let want = cold / all;
+        assert!(want > 0.2 && want < 0.6, "both sides are sampled: {want}");
+        let got = super::cold_gas_fraction(&p, gamma, 1000.0);
+        assert!((got - want).abs() < 1e-12, "{got} vs {want}");
     }
 }
