@@ -130,7 +130,14 @@ pub fn cold_gas_fraction(p: &crate::core::particles::Particles, gamma: f64, t_co
         chunked_sum(ng, |i| {
             let a = mu_neutral(g.h2_fraction[i]) * k * g.entropy[i];
             let m = p.mass[i];
-            [if a * a * a * g.rho[i] * g.rho[i] < t3 { m } else { 0.0 }, m]
+            [
+                if a * a * a * g.rho[i] * g.rho[i] < t3 {
+                    m
+                } else {
+                    0.0
+                },
+                m,
+            ]
         })
     } else {
         chunked_sum(ng, |i| {
@@ -163,7 +170,14 @@ mod tests {
         let gamma = 5.0 / 3.0;
         let mut p = Particles::new();
         for k in 0..3000 {
-            p.push_gas(k, rng.random_range(0.5..2.0), DVec3::ZERO, DVec3::ZERO, 1.0, 0.1);
+            p.push_gas(
+                k,
+                rng.random_range(0.5..2.0),
+                DVec3::ZERO,
+                DVec3::ZERO,
+                1.0,
+                0.1,
+            );
         }
         let (mut cold, mut all) = (0.0, 0.0);
         for i in 0..p.len() {
