@@ -321,22 +321,44 @@ impl Criterion {
             }
     }
 
-    /// True when cell `w`, which [`Criterion::accepts`] turned down, may act
-    /// on every point of [lo, hi] through the softened kernel's multipole
-    /// (monopole, quadrupole and second moment): the box beyond 2 `rmax` of its
-    /// centre of mass (no point within twice the cell's sphere) and the opening
-    /// criterion met. The softened potential is smoother than 1/r, so its
-    /// series' error is no larger than the Newtonian one the criterion
-    /// bounds. What is accepted for a box is accepted for every box inside it.
+    /// How cell `w` acts on every point of [lo, hi] in a walk that may go
+    /// on into its children: as a multipole where [`Criterion::accepts`]
+    /// says so; else, when the opening criterion is met and the box lies
+    /// beyond 2 `rmax` of its centre of mass (no point within twice the
+    /// cell's sphere), through the softened kernel's multipole (monopole,
+    /// quadrupole and second moment: the softened potential is smoother than
+    /// 1/r, so its series' error is no larger than the Newtonian one the
+    /// criterion bounds); else opened. What is taken for a box is taken for
+    /// every box inside it.
     #[inline(always)]
-    pub(super) fn accepts_soft(&self, w: &WalkNode, lo: DVec3, hi: DVec3) -> bool {
+    pub(super) fn take(&self, w: &WalkNode, lo: DVec3, hi: DVec3) -> Take {
         let d2 = point_box_distance2(w.com, lo, hi);
-        d2 > SOFT_REACH2 * w.rmax * w.rmax
-            && match self.relative {
-                None => w.size * w.size < self.theta2 * d2,
-                Some(scale) => w.mass * w.size * w.size <= scale * d2 * d2,
-            }
+        let met = match self.relative {
+            None => w.size * w.size < self.theta2 * d2,
+            Some(scale) => w.mass * w.size * w.size <= scale * d2 * d2,
+        };
+        let reach = w.rmax + self.h;
+        if !met {
+            Take::Open
+        } else if d2 > reach * reach {
+            Take::Cell
+        } else if d2 > SOFT_REACH2 * w.rmax * w.rmax {
+            Take::Soft
+        } else {
+            Take::Open
+        }
     }
+}
+
+/// What a walk does with a cell ([`Criterion::take`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Take {
+    /// Summed as a multipole.
+    Cell,
+    /// Summed as a softened multipole.
+    Soft,
+    /// Opened.
+    Open,
 }
 
 /// One thread's interaction lists and scratch, reused between super-groups.
@@ -569,30 +591,32 @@ pub(super) fn walk_cells(
         let w = &walk[n];
         if w.mass == 0.0 {
             n = w.next as usize;
-        } else if crit.accepts(w, glo, ghi) {
-            push_cell(lists, &tree.nodes[n], centre);
-            n = w.next as usize;
-        } else if crit.accepts_soft(w, glo, ghi) {
-            push_soft(lists, &tree.nodes[n], centre);
-            n = w.next as usize;
-        } else if w.child == NONE {
-            let node = &tree.nodes[n];
-            let list = if box_box_distance(node.lo, node.hi, glo, ghi) > crit.h {
-                &mut lists.far
-            } else {
-                &mut lists.near
-            };
-            // One exact-size extend per component: no capacity check per particle.
-            let ks = node.first as usize..(node.first + node.count) as usize;
-            let pos = &tree.pos[ks.clone()];
-            list[0].extend(pos.iter().map(|x| (x.x - centre.x) as f32));
-            list[1].extend(pos.iter().map(|x| (x.y - centre.y) as f32));
-            list[2].extend(pos.iter().map(|x| (x.z - centre.z) as f32));
-            list[3].extend(tree.mass[ks].iter().map(|&m| m as f32));
-            n = w.next as usize;
-        } else {
-            n = w.child as usize;
+            continue;
         }
+        match crit.take(w, glo, ghi) {
+            Take::Cell => push_cell(lists, &tree.nodes[n], centre),
+            Take::Soft => push_soft(lists, &tree.nodes[n], centre),
+            Take::Open if w.child != NONE => {
+                n = w.child as usize;
+                continue;
+            }
+            Take::Open => {
+                let node = &tree.nodes[n];
+                let list = if box_box_distance(node.lo, node.hi, glo, ghi) > crit.h {
+                    &mut lists.far
+                } else {
+                    &mut lists.near
+                };
+                // One exact-size extend per component: no capacity check per particle.
+                let ks = node.first as usize..(node.first + node.count) as usize;
+                let pos = &tree.pos[ks.clone()];
+                list[0].extend(pos.iter().map(|x| (x.x - centre.x) as f32));
+                list[1].extend(pos.iter().map(|x| (x.y - centre.y) as f32));
+                list[2].extend(pos.iter().map(|x| (x.z - centre.z) as f32));
+                list[3].extend(tree.mass[ks].iter().map(|&m| m as f32));
+            }
+        }
+        n = w.next as usize;
     }
 }
 
