@@ -78,7 +78,7 @@ const LANES: usize = 16;
 /// `rmax` (squared here). At 2 rmax the relaxed 3 × 40 000 galaxy keeps its
 /// err_p99 (1.72e-3 against 1.69e-3) with 12% fewer interactions and a 3–9%
 /// faster gravity pass; at 1 rmax p99 grows to 2.4e-3
-/// (`reports/bench/throughput.md`, session 23).
+/// (`reports/bench/throughput.md`, session 22).
 const SOFT_REACH2: f64 = 4.0;
 const OPEN_FACTOR: f64 = 4.0;
 /// Coordinate given to padding entries (zero mass): far beyond any softening from
@@ -817,6 +817,90 @@ pub(crate) mod avx2 {
         merge(out, &acc);
     }
 
+    /// The spline's constants at support h, for [`Spline::factors`].
+    struct Spline {
+        h: __m256,
+        hinv: __m256,
+        h3: __m256,
+        h3inv: __m256,
+    }
+
+    impl Spline {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn new(h: f32) -> Self {
+            Self {
+                h: _mm256_set1_ps(h),
+                hinv: _mm256_set1_ps(1.0 / h),
+                h3: _mm256_set1_ps(h * h * h),
+                h3inv: _mm256_set1_ps(1.0 / (h * h * h)),
+            }
+        }
+
+        /// The force and potential factors (g, p) of a unit mass at
+        /// u = r/h (`rinv` = 1/r, `rinv3` = 1/r³), the spline's three pieces
+        /// blended by mask (Newtonian from u = 1).
+        #[target_feature(enable = "avx2,fma")]
+        #[inline]
+        unsafe fn factors(&self, u: __m256, rinv: __m256, rinv3: __m256) -> (__m256, __m256) {
+            let c = |v: f32| _mm256_set1_ps(v);
+            let u2 = _mm256_mul_ps(u, u);
+            // u < 1/2
+            let g_in = _mm256_mul_ps(
+                self.h3inv,
+                _mm256_fmadd_ps(
+                    u2,
+                    _mm256_fmsub_ps(c(32.0), u, c(192.0 / 5.0)),
+                    c(32.0 / 3.0),
+                ),
+            );
+            let p_in = _mm256_mul_ps(
+                self.hinv,
+                _mm256_fnmadd_ps(
+                    u2,
+                    _mm256_fmadd_ps(
+                        u2,
+                        _mm256_fmsub_ps(c(32.0 / 5.0), u, c(48.0 / 5.0)),
+                        c(16.0 / 3.0),
+                    ),
+                    c(14.0 / 5.0),
+                ),
+            );
+            // 1/2 <= u < 1
+            let poly_g = _mm256_fmadd_ps(
+                u,
+                _mm256_fmadd_ps(
+                    u,
+                    _mm256_fmadd_ps(u, c(-32.0 / 3.0), c(192.0 / 5.0)),
+                    c(-48.0),
+                ),
+                c(64.0 / 3.0),
+            );
+            let g_mid = _mm256_mul_ps(
+                self.h3inv,
+                _mm256_fnmadd_ps(c(1.0 / 15.0), _mm256_mul_ps(rinv3, self.h3), poly_g),
+            );
+            let poly_p = _mm256_fmadd_ps(
+                u2,
+                _mm256_fmadd_ps(
+                    u,
+                    _mm256_fmadd_ps(
+                        u,
+                        _mm256_fmadd_ps(u, c(-32.0 / 15.0), c(48.0 / 5.0)),
+                        c(-16.0),
+                    ),
+                    c(32.0 / 3.0),
+                ),
+                _mm256_fmadd_ps(c(1.0 / 15.0), _mm256_mul_ps(rinv, self.h), c(-16.0 / 5.0)),
+            );
+            let p_mid = _mm256_mul_ps(_mm256_sub_ps(_mm256_setzero_ps(), self.hinv), poly_p);
+            let inner = _mm256_cmp_ps::<_CMP_LT_OQ>(u, c(0.5));
+            let within = _mm256_cmp_ps::<_CMP_LT_OQ>(u, c(1.0));
+            let g = _mm256_blendv_ps(rinv3, _mm256_blendv_ps(g_mid, g_in, inner), within);
+            let p = _mm256_blendv_ps(rinv, _mm256_blendv_ps(p_mid, p_in, inner), within);
+            (g, p)
+        }
+    }
+
     /// Spline-softened point masses (eq. 3.13, the branches of
     /// `spline_factors_f32` blended by mask); a source at zero distance (the
     /// target itself) is skipped.
@@ -829,11 +913,9 @@ pub(crate) mod avx2 {
     ) {
         let t = splat(t);
         let c = |v: f32| _mm256_set1_ps(v);
-        let hv = c(h);
-        let hinv = c(1.0 / h);
-        let h3 = c(h * h * h);
-        let h3inv = c(1.0 / (h * h * h));
-        let (half, one, zero) = (c(0.5), c(1.0), _mm256_setzero_ps());
+        let spline = Spline::new(h);
+        let (one, zero) = (c(1.0), _mm256_setzero_ps());
+        let hinv = spline.hinv;
         // Beyond this r² every lane's u = r/h (from the rsqrt estimate, relative
         // error < 1e-6) is ≥ 1, so the blend below would pick the Newtonian
         // factors: eight such sources take them directly, with the same bits.
@@ -859,61 +941,8 @@ pub(crate) mod avx2 {
                 let m = _mm256_and_ps(load(&l[3], o), valid);
                 let rinv = rsqrt(r2);
                 let u = _mm256_mul_ps(_mm256_mul_ps(r2, rinv), hinv);
-                let u2 = _mm256_mul_ps(u, u);
                 let rinv3 = _mm256_mul_ps(_mm256_mul_ps(rinv, rinv), rinv);
-                // u < 1/2
-                let g_in = _mm256_mul_ps(
-                    h3inv,
-                    _mm256_fmadd_ps(
-                        u2,
-                        _mm256_fmsub_ps(c(32.0), u, c(192.0 / 5.0)),
-                        c(32.0 / 3.0),
-                    ),
-                );
-                let p_in = _mm256_mul_ps(
-                    hinv,
-                    _mm256_fnmadd_ps(
-                        u2,
-                        _mm256_fmadd_ps(
-                            u2,
-                            _mm256_fmsub_ps(c(32.0 / 5.0), u, c(48.0 / 5.0)),
-                            c(16.0 / 3.0),
-                        ),
-                        c(14.0 / 5.0),
-                    ),
-                );
-                // 1/2 <= u < 1
-                let poly_g = _mm256_fmadd_ps(
-                    u,
-                    _mm256_fmadd_ps(
-                        u,
-                        _mm256_fmadd_ps(u, c(-32.0 / 3.0), c(192.0 / 5.0)),
-                        c(-48.0),
-                    ),
-                    c(64.0 / 3.0),
-                );
-                let g_mid = _mm256_mul_ps(
-                    h3inv,
-                    _mm256_fnmadd_ps(c(1.0 / 15.0), _mm256_mul_ps(rinv3, h3), poly_g),
-                );
-                let poly_p = _mm256_fmadd_ps(
-                    u2,
-                    _mm256_fmadd_ps(
-                        u,
-                        _mm256_fmadd_ps(
-                            u,
-                            _mm256_fmadd_ps(u, c(-32.0 / 15.0), c(48.0 / 5.0)),
-                            c(-16.0),
-                        ),
-                        c(32.0 / 3.0),
-                    ),
-                    _mm256_fmadd_ps(c(1.0 / 15.0), _mm256_mul_ps(rinv, hv), c(-16.0 / 5.0)),
-                );
-                let p_mid = _mm256_mul_ps(_mm256_sub_ps(zero, hinv), poly_p);
-                let inner = _mm256_cmp_ps::<_CMP_LT_OQ>(u, half);
-                let within = _mm256_cmp_ps::<_CMP_LT_OQ>(u, one);
-                let g = _mm256_blendv_ps(rinv3, _mm256_blendv_ps(g_mid, g_in, inner), within);
-                let p = _mm256_blendv_ps(rinv, _mm256_blendv_ps(p_mid, p_in, inner), within);
+                let (g, p) = spline.factors(u, rinv, rinv3);
                 let mg = _mm256_mul_ps(m, g);
                 acc[0][lane] = _mm256_fnmadd_ps(mg, dx, acc[0][lane]);
                 acc[1][lane] = _mm256_fnmadd_ps(mg, dy, acc[1][lane]);
@@ -922,6 +951,45 @@ pub(crate) mod avx2 {
             }
         }
         merge(out, &acc);
+    }
+
+    /// Q x (components) and x·Q·x for the cells at `o` of a cell list
+    /// (columns 4..10 the quadrupole xx yy zz xy xz yz).
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn quad_apply(
+        c: &[Vec<f32>],
+        o: usize,
+        dx: __m256,
+        dy: __m256,
+        dz: __m256,
+    ) -> (__m256, __m256, __m256, __m256) {
+        let (qxx, qyy, qzz) = (load(&c[4], o), load(&c[5], o), load(&c[6], o));
+        let (qxy, qxz, qyz) = (load(&c[7], o), load(&c[8], o), load(&c[9], o));
+        let qx = _mm256_fmadd_ps(qxz, dz, _mm256_fmadd_ps(qxy, dy, _mm256_mul_ps(qxx, dx)));
+        let qy = _mm256_fmadd_ps(qyz, dz, _mm256_fmadd_ps(qyy, dy, _mm256_mul_ps(qxy, dx)));
+        let qz = _mm256_fmadd_ps(qzz, dz, _mm256_fmadd_ps(qyz, dy, _mm256_mul_ps(qxz, dx)));
+        let rqr = _mm256_fmadd_ps(dz, qz, _mm256_fmadd_ps(dy, qy, _mm256_mul_ps(dx, qx)));
+        (qx, qy, qz, rqr)
+    }
+
+    /// acc += radial · x + f · (Q x), per component, in accumulator `lane`.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn add_radial_and_quad(
+        acc: &mut [[__m256; 2]; 4],
+        lane: usize,
+        radial: __m256,
+        x: [__m256; 3],
+        f: __m256,
+        qx: [__m256; 3],
+    ) {
+        for c in 0..3 {
+            acc[c][lane] = _mm256_add_ps(
+                acc[c][lane],
+                _mm256_fmadd_ps(radial, x[c], _mm256_mul_ps(qx[c], f)),
+            );
+        }
     }
 
     /// Cells: monopole plus quadrupole of eq. 3.10 and its gradient.
@@ -934,34 +1002,18 @@ pub(crate) mod avx2 {
             for (half, o) in [s, s + 8].into_iter().enumerate() {
                 let (dx, dy, dz, r2) = separation(&t, c, o);
                 let m = load(&c[3], o);
-                let (qxx, qyy, qzz) = (load(&c[4], o), load(&c[5], o), load(&c[6], o));
-                let (qxy, qxz, qyz) = (load(&c[7], o), load(&c[8], o), load(&c[9], o));
                 let rinv = rsqrt(r2);
                 let rinv2 = _mm256_mul_ps(rinv, rinv);
                 let rinv3 = _mm256_mul_ps(rinv, rinv2);
                 let rinv5 = _mm256_mul_ps(rinv3, rinv2);
-                let qx = _mm256_fmadd_ps(qxz, dz, _mm256_fmadd_ps(qxy, dy, _mm256_mul_ps(qxx, dx)));
-                let qy = _mm256_fmadd_ps(qyz, dz, _mm256_fmadd_ps(qyy, dy, _mm256_mul_ps(qxy, dx)));
-                let qz = _mm256_fmadd_ps(qzz, dz, _mm256_fmadd_ps(qyz, dy, _mm256_mul_ps(qxz, dx)));
-                let rqr = _mm256_fmadd_ps(dz, qz, _mm256_fmadd_ps(dy, qy, _mm256_mul_ps(dx, qx)));
+                let (qx, qy, qz, rqr) = quad_apply(c, o, dx, dy, dz);
                 // radial = −m/r³ − 5/2 (r·Q·r)/r⁷
                 let radial = _mm256_fnmadd_ps(
                     _mm256_mul_ps(_mm256_set1_ps(2.5), rqr),
                     _mm256_mul_ps(rinv5, rinv2),
                     _mm256_sub_ps(_mm256_setzero_ps(), _mm256_mul_ps(m, rinv3)),
                 );
-                acc[0][half] = _mm256_add_ps(
-                    acc[0][half],
-                    _mm256_fmadd_ps(radial, dx, _mm256_mul_ps(qx, rinv5)),
-                );
-                acc[1][half] = _mm256_add_ps(
-                    acc[1][half],
-                    _mm256_fmadd_ps(radial, dy, _mm256_mul_ps(qy, rinv5)),
-                );
-                acc[2][half] = _mm256_add_ps(
-                    acc[2][half],
-                    _mm256_fmadd_ps(radial, dz, _mm256_mul_ps(qz, rinv5)),
-                );
+                add_radial_and_quad(&mut acc, half, radial, [dx, dy, dz], rinv5, [qx, qy, qz]);
                 // φ −= m/r + (r·Q·r)/(2 r⁵)
                 let phi = _mm256_fmadd_ps(
                     _mm256_mul_ps(_mm256_set1_ps(0.5), rqr),
@@ -985,11 +1037,11 @@ pub(crate) mod avx2 {
     ) {
         let t = splat(t);
         let k = |v: f32| _mm256_set1_ps(v);
-        let (hv, hinv) = (k(h), k(1.0 / h));
-        let h3inv = k(1.0 / (h * h * h));
+        let spline = Spline::new(h);
+        let (hv, hinv) = (spline.h, spline.hinv);
         let h5inv = k(1.0 / (h * h * h * h * h));
         let h7inv = k(1.0 / (h * h * h * h * h * h * h));
-        let (half, one, zero) = (k(0.5), k(1.0), _mm256_setzero_ps());
+        let (half, one) = (k(0.5), k(1.0));
         let mut acc = [[_mm256_setzero_ps(); 2]; 4];
         let n = c[0].len();
         for s in (0..n).step_by(LANES) {
@@ -1001,56 +1053,11 @@ pub(crate) mod avx2 {
                 let rinv3 = _mm256_mul_ps(rinv2, rinv);
                 let rinv5 = _mm256_mul_ps(rinv3, rinv2);
                 let u = _mm256_mul_ps(_mm256_mul_ps(r2, rinv), hinv);
-                let u2 = _mm256_mul_ps(u, u);
                 let ui = _mm256_mul_ps(hv, rinv);
                 let ui2 = _mm256_mul_ps(ui, ui);
                 let ui3 = _mm256_mul_ps(ui2, ui);
                 let ui5 = _mm256_mul_ps(ui3, ui2);
-                // g, p: as the near kernel's pieces.
-                let g_in = _mm256_mul_ps(
-                    h3inv,
-                    _mm256_fmadd_ps(
-                        u2,
-                        _mm256_fmsub_ps(k(32.0), u, k(192.0 / 5.0)),
-                        k(32.0 / 3.0),
-                    ),
-                );
-                let p_in = _mm256_mul_ps(
-                    hinv,
-                    _mm256_fnmadd_ps(
-                        u2,
-                        _mm256_fmadd_ps(
-                            u2,
-                            _mm256_fmsub_ps(k(32.0 / 5.0), u, k(48.0 / 5.0)),
-                            k(16.0 / 3.0),
-                        ),
-                        k(14.0 / 5.0),
-                    ),
-                );
-                let poly_g = _mm256_fmadd_ps(
-                    u,
-                    _mm256_fmadd_ps(
-                        u,
-                        _mm256_fmadd_ps(u, k(-32.0 / 3.0), k(192.0 / 5.0)),
-                        k(-48.0),
-                    ),
-                    k(64.0 / 3.0),
-                );
-                let g_mid = _mm256_mul_ps(h3inv, _mm256_fnmadd_ps(k(1.0 / 15.0), ui3, poly_g));
-                let poly_p = _mm256_fmadd_ps(
-                    u2,
-                    _mm256_fmadd_ps(
-                        u,
-                        _mm256_fmadd_ps(
-                            u,
-                            _mm256_fmadd_ps(u, k(-32.0 / 15.0), k(48.0 / 5.0)),
-                            k(-16.0),
-                        ),
-                        k(32.0 / 3.0),
-                    ),
-                    _mm256_fmadd_ps(k(1.0 / 15.0), ui, k(-16.0 / 5.0)),
-                );
-                let p_mid = _mm256_mul_ps(_mm256_sub_ps(zero, hinv), poly_p);
+                let (g, p) = spline.factors(u, rinv, rinv3);
                 // p2, p3 (`spline_hessian_factors`).
                 let p2_in = _mm256_mul_ps(h5inv, _mm256_fnmadd_ps(k(96.0), u, k(384.0 / 5.0)));
                 let p3_in = _mm256_mul_ps(_mm256_mul_ps(k(-96.0), h7inv), ui);
@@ -1077,35 +1084,17 @@ pub(crate) mod avx2 {
                 let pick = |o: __m256, m: __m256, i: __m256| {
                     _mm256_blendv_ps(o, _mm256_blendv_ps(m, i, inner), within)
                 };
-                let g = pick(rinv3, g_mid, g_in);
-                let p = pick(rinv, p_mid, p_in);
                 let p2 = pick(p2_out, p2_mid, p2_in);
                 let p3 = pick(p3_out, p3_mid, p3_in);
-                let (qxx, qyy, qzz) = (load(&c[4], o), load(&c[5], o), load(&c[6], o));
-                let (qxy, qxz, qyz) = (load(&c[7], o), load(&c[8], o), load(&c[9], o));
                 let sp = load(&c[10], o);
-                let qx = _mm256_fmadd_ps(qxz, dz, _mm256_fmadd_ps(qxy, dy, _mm256_mul_ps(qxx, dx)));
-                let qy = _mm256_fmadd_ps(qyz, dz, _mm256_fmadd_ps(qyy, dy, _mm256_mul_ps(qxy, dx)));
-                let qz = _mm256_fmadd_ps(qzz, dz, _mm256_fmadd_ps(qyz, dy, _mm256_mul_ps(qxz, dx)));
-                let rqr = _mm256_fmadd_ps(dz, qz, _mm256_fmadd_ps(dy, qy, _mm256_mul_ps(dx, qx)));
+                let (qx, qy, qz, rqr) = quad_apply(c, o, dx, dy, dz);
                 let sixth = k(1.0 / 6.0);
                 // radial = −m g + (p3 rqr + S (5 p2 + r² p3)) / 6
                 let s_r = _mm256_mul_ps(sp, _mm256_fmadd_ps(r2, p3, _mm256_mul_ps(k(5.0), p2)));
                 let radial =
                     _mm256_fmsub_ps(_mm256_fmadd_ps(p3, rqr, s_r), sixth, _mm256_mul_ps(m, g));
                 let qf = _mm256_mul_ps(p2, k(1.0 / 3.0));
-                acc[0][lane] = _mm256_add_ps(
-                    acc[0][lane],
-                    _mm256_fmadd_ps(radial, dx, _mm256_mul_ps(qf, qx)),
-                );
-                acc[1][lane] = _mm256_add_ps(
-                    acc[1][lane],
-                    _mm256_fmadd_ps(radial, dy, _mm256_mul_ps(qf, qy)),
-                );
-                acc[2][lane] = _mm256_add_ps(
-                    acc[2][lane],
-                    _mm256_fmadd_ps(radial, dz, _mm256_mul_ps(qf, qz)),
-                );
+                add_radial_and_quad(&mut acc, lane, radial, [dx, dy, dz], qf, [qx, qy, qz]);
                 // φ −= m p + (p2 rqr + S (r² p2 − 3 g)) / 6
                 let s_p = _mm256_mul_ps(sp, _mm256_fmsub_ps(r2, p2, _mm256_mul_ps(k(3.0), g)));
                 let phi =
