@@ -312,18 +312,13 @@ impl Criterion {
     /// is accepted for a box is accepted for every box inside it.
     #[inline(always)]
     pub(super) fn accepts(&self, w: &WalkNode, lo: DVec3, hi: DVec3) -> bool {
-        let d2 = point_box_distance2(w.com, lo, hi);
-        let reach = w.rmax + self.h;
-        d2 > reach * reach
-            && match self.relative {
-                None => w.size * w.size < self.theta2 * d2,
-                Some(scale) => w.mass * w.size * w.size <= scale * d2 * d2,
-            }
+        self.take(w, lo, hi) == Take::Cell
     }
 
     /// How cell `w` acts on every point of [lo, hi] in a walk that may go
-    /// on into its children: as a multipole where [`Criterion::accepts`]
-    /// says so; else, when the opening criterion is met and the box lies
+    /// on into its children: as a multipole when the opening criterion is
+    /// met and its centre of mass lies beyond `rmax + h` of the box (what
+    /// [`Criterion::accepts`] asks); else, when the criterion is met and the box lies
     /// beyond 2 `rmax` of its centre of mass (no point within twice the
     /// cell's sphere), through the softened kernel's multipole (monopole,
     /// quadrupole and second moment: the softened potential is smoother than
@@ -545,7 +540,13 @@ pub(super) fn push_multipole(
     quad: &[f64; 6],
     centre: DVec3,
 ) {
-    let c = &mut lists.cells;
+    push_columns(&mut lists.cells, com, mass, quad, centre);
+}
+
+/// Appends a multipole's first ten columns (x, y, z relative to `centre`, m,
+/// the quadrupole) to the columns `c` of a cell list.
+#[inline]
+fn push_columns(c: &mut [Vec<f32>], com: DVec3, mass: f64, quad: &[f64; 6], centre: DVec3) {
     let rel = com - centre;
     c[0].push(rel.x as f32);
     c[1].push(rel.y as f32);
@@ -559,16 +560,8 @@ pub(super) fn push_multipole(
 /// Appends cell `node` to the softened-cell list, relative to `centre`.
 #[inline]
 fn push_soft(lists: &mut Lists, node: &super::Node, centre: DVec3) {
-    let c = &mut lists.soft;
-    let rel = node.com - centre;
-    c[0].push(rel.x as f32);
-    c[1].push(rel.y as f32);
-    c[2].push(rel.z as f32);
-    c[3].push(node.mass as f32);
-    for (j, q) in node.quad.iter().enumerate() {
-        c[4 + j].push(*q as f32);
-    }
-    c[10].push(node.spread as f32);
+    push_columns(&mut lists.soft, node.com, node.mass, &node.quad, centre);
+    lists.soft[10].push(node.spread as f32);
 }
 
 /// Walks the subtree of `root` for the group box [glo, ghi]: accepted cells to
@@ -1212,10 +1205,8 @@ fn eval_cells(t: [f32; 3], c: &[Vec<f32>; 10], out: &mut [[f32; LANES]; 4]) {
             let rinv2 = rinv * rinv;
             let rinv3 = rinv * rinv2;
             let rinv5 = rinv3 * rinv2;
-            let qx = qxx[j] * dx + qxy[j] * dy + qxz[j] * dz;
-            let qy = qxy[j] * dx + qyy[j] * dy + qyz[j] * dz;
-            let qz = qxz[j] * dx + qyz[j] * dy + qzz[j] * dz;
-            let rqr = dx * qx + dy * qy + dz * qz;
+            let q = [qxx[j], qyy[j], qzz[j], qxy[j], qxz[j], qyz[j]];
+            let (qx, qy, qz, rqr) = quad_apply(q, dx, dy, dz);
             let radial = -m[j] * rinv3 - 2.5 * rqr * rinv5 * rinv2;
             acc[0][j] += radial * dx + qx * rinv5;
             acc[1][j] += radial * dy + qy * rinv5;
@@ -1224,6 +1215,16 @@ fn eval_cells(t: [f32; 3], c: &[Vec<f32>; 10], out: &mut [[f32; LANES]; 4]) {
         }
     }
     merge(out, &acc);
+}
+
+/// Q x (components) and x·Q·x, for the quadrupole xx yy zz xy xz yz `q`.
+#[inline(always)]
+fn quad_apply(q: [f32; 6], dx: f32, dy: f32, dz: f32) -> (f32, f32, f32, f32) {
+    let [qxx, qyy, qzz, qxy, qxz, qyz] = q;
+    let qx = qxx * dx + qxy * dy + qxz * dz;
+    let qy = qxy * dx + qyy * dy + qyz * dz;
+    let qz = qxz * dx + qyz * dy + qzz * dz;
+    (qx, qy, qz, dx * qx + dy * qy + dz * qz)
 }
 
 /// Cells within the softening: the softened kernel's monopole, quadrupole
@@ -1252,10 +1253,8 @@ fn eval_soft(t: [f32; 3], c: &[Vec<f32>; 11], h: f32, out: &mut [[f32; LANES]; 4
             let rinv = 1.0 / r2.sqrt();
             let (g, p) = spline_factors_f32(r2, h, hinv);
             let (p2, p3) = spline_hessian_factors_f32(r2, rinv, h, hinv);
-            let qx = qxx[j] * dx + qxy[j] * dy + qxz[j] * dz;
-            let qy = qxy[j] * dx + qyy[j] * dy + qyz[j] * dz;
-            let qz = qxz[j] * dx + qyz[j] * dy + qzz[j] * dz;
-            let rqr = dx * qx + dy * qy + dz * qz;
+            let q = [qxx[j], qyy[j], qzz[j], qxy[j], qxz[j], qyz[j]];
+            let (qx, qy, qz, rqr) = quad_apply(q, dx, dy, dz);
             let sj = spread[j];
             let radial = -m[j] * g + (p3 * rqr + sj * (5.0 * p2 + r2 * p3)) * (1.0 / 6.0);
             let qf = p2 * (1.0 / 3.0);
