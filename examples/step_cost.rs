@@ -6,6 +6,9 @@ fn main() {
     let mut args = std::env::args().skip(1);
     let path = std::path::PathBuf::from(args.next().expect("checkpoint path"));
     let steps: usize = args.next().map_or(200, |s| s.parse().expect("steps"));
+    // The cooling table from the on-disk cache, as the CLI has it (a
+    // profile of the steps, not of the table's construction).
+    baryon::io::cooling_cache::install();
     let cp = baryon::io::checkpoint::load(&path).expect("checkpoint");
     let mut state = cp.state;
     // GROUP_SIZE=N tries another tree group size (particles sharing a walk).

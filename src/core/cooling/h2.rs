@@ -86,7 +86,8 @@ const LOG_T_STEP: f64 = 5e-4;
 
 /// The H2 rates as a table in log T, built once ([`rates`]).
 struct Rates {
-    /// ln of (Λ_H, Λ_H2, Λ_He) and of Λ_LTE at both ends of each cell.
+    /// Per cell, (Λ_H, Λ_H2, Λ_He, Λ_LTE) at its lower end and the ln of
+    /// each one's ratio across the cell (upper end over lower).
     cells: Vec<[[f64; 4]; 2]>,
     /// The table's lowest T [K] (below it the fits are evaluated).
     t_min: f64,
@@ -97,18 +98,18 @@ struct Rates {
 }
 
 impl Rates {
-    /// The cell of T [K] and the position in it, in [0, 1].
-    fn cell(&self, t: f64) -> (usize, f64) {
+    /// The cell of T (given as `ln_t` = ln T [K]) and the position in it, in [0, 1].
+    fn cell(&self, ln_t: f64) -> (usize, f64) {
         let n = self.cells.len();
-        let x = ((t.ln() * std::f64::consts::LOG10_E - LOG_T_RANGE.0) / LOG_T_STEP)
-            .clamp(0.0, n as f64);
+        let x =
+            ((ln_t * std::f64::consts::LOG10_E - LOG_T_RANGE.0) / LOG_T_STEP).clamp(0.0, n as f64);
         let k = (x as usize).min(n - 1);
         (k, x - k as f64)
     }
 }
 
-/// ln of (Λ_H, Λ_H2, Λ_He) and of Λ_LTE at both ends of each cell
-/// `LOG_T_STEP` wide in log T, computed once: the four depend on T alone,
+/// (Λ_H, Λ_H2, Λ_He) and Λ_LTE at both ends of each cell `LOG_T_STEP`
+/// wide in log T (the lower end and the log ratio), computed once: the four depend on T alone,
 /// and log-log interpolation across a cell 0.12% wide in T is within 2e-6
 /// of the fits (`tabulated_rates_match_the_fits`), where each fit costs
 /// powers and exponentials in the cooling's innermost loop. The ends are
@@ -127,7 +128,8 @@ fn rates() -> &'static Rates {
             .map(|k| {
                 let lo = exp10(LOG_T_RANGE.0 + k as f64 * LOG_T_STEP);
                 let hi = exp10(LOG_T_RANGE.0 + (k + 1) as f64 * LOG_T_STEP);
-                [at(lo * (1.0 + 1e-12)), at(hi * (1.0 - 1e-12))]
+                let (a, b) = (at(lo * (1.0 + 1e-12)), at(hi * (1.0 - 1e-12)));
+                [a.map(f64::exp), std::array::from_fn(|c| b[c] - a[c])]
             })
             .collect();
         let mut r = Rates {
@@ -136,7 +138,7 @@ fn rates() -> &'static Rates {
             corner: 0,
             above: low_density_coefficients(T_RANGE.1),
         };
-        r.corner = r.cell(T_RANGE.1).0;
+        r.corner = r.cell(T_RANGE.1.ln()).0;
         r
     })
 }
@@ -144,16 +146,27 @@ fn rates() -> &'static Rates {
 /// (Λ_H, Λ_H2, Λ_He, Λ_LTE) at T [K]: the fits below 100 K, else
 /// interpolated in the table of [`rates`].
 pub fn tabulated_rates(t: f64) -> [f64; 4] {
+    tabulated_rates_at(t, t.ln())
+}
+
+/// [`tabulated_rates`] at T [K] with `ln_t` = ln T already taken.
+pub fn tabulated_rates_at(t: f64, ln_t: f64) -> [f64; 4] {
     let r = rates();
     if t < r.t_min {
         let (a, b, c) = low_density_coefficients(t);
         return [a, b, c, lte_per_molecule(t)];
     }
+    // exp(ln a + w ln(b/a)) = a e^z with z = w ln(b/a): |z| < 0.02 on
+    // cells 5e-4 dex wide (the steepest rate, the LTE one at 100 K, changes
+    // by ~1.2% across one), where e^z's series to z^5 is exact to 1e-11,
+    // so the log-log interpolation costs no exponential.
     let lerp = |(k, w): (usize, f64), c: usize| {
-        let [a, b] = &r.cells[k];
-        (a[c] + w * (b[c] - a[c])).exp()
+        let [a, d] = &r.cells[k];
+        let z = w * d[c];
+        a[c] * (1.0
+            + z * (1.0 + z * 0.5 * (1.0 + z * (1.0 / 3.0) * (1.0 + z * 0.25 * (1.0 + z * 0.2)))))
     };
-    let here = r.cell(t);
+    let here = r.cell(ln_t);
     // The low-density fits stop at T_RANGE.1 (constant above); the cell
     // holding that corner is evaluated directly.
     let (a, b, c) = if t >= T_RANGE.1 {
@@ -169,10 +182,15 @@ pub fn tabulated_rates(t: f64) -> [f64; 4] {
 /// Volume cooling rate of H2 [erg cm⁻³ s⁻¹] at T [K] with number densities
 /// [cm⁻³] of atomic H, H2 and He (eq. 4.21).
 pub fn lambda(t: f64, n_h: f64, n_h2: f64, n_he: f64) -> f64 {
+    lambda_at(t, t.ln(), n_h, n_h2, n_he)
+}
+
+/// [`lambda`] with `ln_t` = ln T already taken.
+pub fn lambda_at(t: f64, ln_t: f64, n_h: f64, n_h2: f64, n_he: f64) -> f64 {
     if n_h2 <= 0.0 {
         return 0.0;
     }
-    let [a_h, a_h2, a_he, lte] = tabulated_rates(t);
+    let [a_h, a_h2, a_he, lte] = tabulated_rates_at(t, ln_t);
     let low = n_h * a_h + n_h2 * a_h2 + n_he * a_he;
     if low <= 0.0 {
         return 0.0;
@@ -199,5 +217,21 @@ mod tests {
             }
         }
         assert!(worst < 5e-5, "worst relative difference {worst:e}");
+    }
+
+    /// No rate changes by more than 2% across a cell, so the series for
+    /// e^z in [`tabulated_rates`] stays exact to ~1e-11 (its remainder is
+    /// z^6/720).
+    #[test]
+    fn no_rate_changes_steeply_within_a_cell() {
+        let steepest = rates()
+            .cells
+            .iter()
+            .flat_map(|[_, d]| d.iter().map(|x| x.abs()))
+            .fold(0.0, f64::max);
+        assert!(
+            steepest > 1e-4 && steepest < 0.02,
+            "steepest ln ratio {steepest}"
+        );
     }
 }

@@ -95,12 +95,28 @@ impl Cooling {
         let floor = self.u_floor() * ENERGY_PER_MASS_UNIT_CGS;
         let temperature =
             |u: f64| crate::core::units::temperature_k_h2(u / ENERGY_PER_MASS_UNIT_CGS, g, f_h2);
-        let lambda: Box<dyn Fn(f64) -> f64 + '_> = match &self.table {
-            Some(tab) => Box::new(tab.at_density(&self.model, n_h, f_h2, feh)),
-            None => Box::new(move |t| self.model.lambda(t, n_h, f_h2, feh)),
+        // The integration monomorphised for each Λ (no boxed closure per
+        // update, and Λ inlined into the root finding).
+        fn advance(
+            solver: &CoolingSolver,
+            (u0, dt, heat, floor): (f64, f64, f64, f64),
+            temperature: impl Fn(f64) -> f64,
+            rho_cgs: f64,
+            lambda: impl Fn(f64) -> f64,
+        ) -> (f64, CoolingReport) {
+            let rate = |u: f64| lambda(temperature(u)) / rho_cgs;
+            solver.advance(u0, dt, heat, floor, rate)
+        }
+        let at = (u0, dt * TIME_UNIT_S, heat, floor);
+        let (u, rep) = match &self.table {
+            Some(tab) => {
+                let lambda = tab.at_density(&self.model, n_h, f_h2, feh);
+                advance(&self.solver, at, temperature, rho_cgs, lambda)
+            }
+            None => advance(&self.solver, at, temperature, rho_cgs, |t| {
+                self.model.lambda(t, n_h, f_h2, feh)
+            }),
         };
-        let rate = |u: f64| lambda(temperature(u)) / rho_cgs;
-        let (u, rep) = self.solver.advance(u0, dt * TIME_UNIT_S, heat, floor, rate);
         (u / ENERGY_PER_MASS_UNIT_CGS / to_u, rep)
     }
 }

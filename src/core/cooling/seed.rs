@@ -72,13 +72,18 @@ impl SeedCooling {
 
     /// H2 cooling [erg cm⁻³ s⁻¹] (none at or above 10^4 K, where the seed assumes no H2).
     pub fn lambda_h2(&self, t: f64, n_h: f64, f_h2: f64) -> f64 {
+        self.lambda_h2_at(t, t.ln(), n_h, f_h2)
+    }
+
+    /// [`SeedCooling::lambda_h2`] with `ln_t` = ln T already taken.
+    pub fn lambda_h2_at(&self, t: f64, ln_t: f64, n_h: f64, f_h2: f64) -> f64 {
         if t >= 1e4 || f_h2 <= 0.0 {
             return 0.0;
         }
         let n_h2 = 0.5 * f_h2 * n_h;
         let n_hi = (1.0 - f_h2).max(0.0) * n_h;
         let n_he = n_h * (1.0 - HYDROGEN_MASS_FRACTION) / (4.0 * HYDROGEN_MASS_FRACTION);
-        h2::lambda(t, n_hi, n_h2, n_he)
+        h2::lambda_at(t, ln_t, n_hi, n_h2, n_he)
     }
 
     /// HD cooling [erg cm⁻³ s⁻¹] (zero unless switched on; none at or above 10^4 K).
@@ -91,7 +96,12 @@ impl SeedCooling {
 
     /// Molecular cooling, H2 plus HD when on [erg cm⁻³ s⁻¹].
     pub fn lambda_molecules(&self, t: f64, n_h: f64, f_h2: f64) -> f64 {
-        self.lambda_h2(t, n_h, f_h2) + self.lambda_hd(t, n_h, f_h2)
+        self.lambda_molecules_at(t, t.ln(), n_h, f_h2)
+    }
+
+    /// [`SeedCooling::lambda_molecules`] with `ln_t` = ln T already taken.
+    pub fn lambda_molecules_at(&self, t: f64, ln_t: f64, n_h: f64, f_h2: f64) -> f64 {
+        self.lambda_h2_at(t, ln_t, n_h, f_h2) + self.lambda_hd(t, n_h, f_h2)
     }
 
     /// Total volume cooling rate Λ = Λ_H2 (+ Λ_HD) + Λ_met (eq. 4.28) [erg cm⁻³ s⁻¹].

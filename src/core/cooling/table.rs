@@ -234,28 +234,95 @@ impl CoolingTable {
             if !covered || !(t_min..1e4).contains(&t) {
                 return model.lambda(t, n_h, f_h2, feh);
             }
-            let xt = (t.ln() * std::f64::consts::LOG10_E - LOG_T0) / DT;
+            let ln_t = t.ln();
+            let xt = (ln_t * std::f64::consts::LOG10_E - LOG_T0) / DT;
             let it = (xt as usize).min(nt - 2);
             let wt = (xt - it as f64) as f32;
-            let q = &self.log_q;
-            let plane = |s: usize, c: usize| {
-                let a = ((s * nn + jn) * nt + it) * IONS + c;
+            // The slice's four ions at (T, n_H): the corners' blocks of four
+            // contiguous values, each read with one bounds check.
+            let plane = |s: usize| -> [f64; IONS] {
+                let a = ((s * nn + jn) * nt + it) * IONS;
                 let b = a + nt * IONS;
-                let lo = q[a] + wt * (q[a + IONS] - q[a]);
-                let hi = q[b] + wt * (q[b + IONS] - q[b]);
-                (lo + wn * (hi - lo)) as f64
+                let q = |k: usize| -> &[f32; IONS] {
+                    self.log_q[k..k + IONS].try_into().expect("a block of IONS")
+                };
+                let (qa, qa1, qb, qb1) = (q(a), q(a + IONS), q(b), q(b + IONS));
+                std::array::from_fn(|c| {
+                    let lo = qa[c] + wt * (qa1[c] - qa[c]);
+                    let hi = qb[c] + wt * (qb1[c] - qb[c]);
+                    (lo + wn * (hi - lo)) as f64
+                })
             };
+            let (p0, p1) = (plane(sx), plane(sx + 1));
             let mut metals = 0.0;
             for (c, abundance) in ab.iter().enumerate() {
-                let (l0, l1) = (plane(sx, c), plane(sx + 1, c));
+                let (l0, l1) = (p0[c], p1[c]);
                 let v = if log_mix {
-                    exp10(l0 + wx * (l1 - l0))
+                    exp10_of_table(l0 + wx * (l1 - l0))
                 } else {
-                    (1.0 - wx) * exp10(l0) + wx * exp10(l1)
+                    (1.0 - wx) * exp10_of_table(l0) + wx * exp10_of_table(l1)
                 };
                 metals += abundance * v;
             }
-            metals * n_h * n_h + model.lambda_molecules(t, n_h, f_h2)
+            metals * n_h * n_h + model.lambda_molecules_at(t, ln_t, n_h, f_h2)
         }
+    }
+}
+
+/// 10^x for the table's interpolated logarithms, to ~1e-11 relative
+/// (0 below 10^-307): 2^n · 2^f with n the nearest integer to x log2 10 and
+/// |f| ≤ 1/2, 2^f = e^g (|g| ≤ 0.35) by its series to g^9 (remainder
+/// g^10/10! < 1e-11). The logarithms are f32, whose rounding alone moves
+/// 10^x by ~4e-6 at log q ≈ −25, and libm's `exp` cost 2–3× as much in
+/// the cooling's innermost loop.
+#[inline(always)]
+fn exp10_of_table(x: f64) -> f64 {
+    let y = x * std::f64::consts::LOG2_10;
+    if !(y > -1020.0) {
+        return 0.0;
+    }
+    let y = y.min(1020.0);
+    // Round to nearest through the 2^52 · 1.5 shift (no SSE4.1 `round` on
+    // the baseline x86-64 target).
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    let n = (y + SHIFT) - SHIFT;
+    let g = (y - n) * std::f64::consts::LN_2;
+    // 1/k! for k = 9 down to 0.
+    const C: [f64; 10] = [
+        1.0 / 362_880.0,
+        1.0 / 40_320.0,
+        1.0 / 5_040.0,
+        1.0 / 720.0,
+        1.0 / 120.0,
+        1.0 / 24.0,
+        1.0 / 6.0,
+        0.5,
+        1.0,
+        1.0,
+    ];
+    let mut p = C[0];
+    for c in &C[1..] {
+        p = p * g + c;
+    }
+    p * f64::from_bits(((n as i64 + 1023) as u64) << 52)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The series against libm's 10^x over the table's whole range of
+    /// logarithms (and the rate stored as zero): relative 1e-10 at most.
+    #[test]
+    fn exp10_of_table_is_libms_to_1e10() {
+        let mut worst = 0.0f64;
+        for k in 0..=200_000 {
+            let x = -306.0 + 316.0 * k as f64 / 200_000.0;
+            let (a, b) = (exp10_of_table(x), 10f64.powf(x));
+            worst = worst.max((a - b).abs() / b);
+        }
+        assert!(worst < 1e-10, "worst relative difference {worst:e}");
+        assert_eq!(exp10_of_table(LOG_ZERO as f64 - 20.0), 0.0);
+        assert!(exp10_of_table(LOG_ZERO as f64) > 0.0);
     }
 }
