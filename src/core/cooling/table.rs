@@ -12,7 +12,6 @@
 //! electrons dominate), interpolated in log q. H2 and HD are cheap closed forms
 //! and are evaluated directly; so is everything outside the table.
 
-use super::h2::exp10;
 use super::seed::{abundances, SeedCooling, ABUNDANCE_IONS, ELECTRON_FRACTION};
 use rayon::prelude::*;
 use std::sync::{Arc, OnceLock};
@@ -226,10 +225,12 @@ impl CoolingTable {
         } else {
             (0, x / x_min, false)
         };
-        let ab = abundances(feh).map(exp10);
+        // Per update, not per evaluation, but as many as the evaluations'
+        // own exponentials: the series here too.
+        let ab = abundances(feh).map(exp10_of_table);
         let (nt, nn) = (self.nt, self.nn);
-        let covered = (exp10(LOG_N0)..=exp10(LOG_N1)).contains(&n_h);
-        let t_min = exp10(LOG_T0);
+        let covered = (exp10_of_table(LOG_N0)..=exp10_of_table(LOG_N1)).contains(&n_h);
+        let t_min = exp10_of_table(LOG_T0);
         move |t: f64| {
             if !covered || !(t_min..1e4).contains(&t) {
                 return model.lambda(t, n_h, f_h2, feh);

@@ -483,8 +483,9 @@ pub(crate) fn predicted(p: &Particles, tl: &TimeLine, t: f64, i: usize) -> (DVec
     // Strong cooling extrapolated past its kick would drive A below
     // zero; as GADGET-2 does, the prediction keeps at least half of A.
     let a = (g.entropy[i] + g.da_dt[i] * (t - t_mid)).max(0.5 * g.entropy[i]);
-    let x = g.div_v[i] * (t - t_beg);
-    (vel, a, g.rho[i] * (-x).exp(), g.h[i] * (x / 3.0).exp())
+    // One exponential: e^(−x) = (e^(x/3))^(−3).
+    let e = (g.div_v[i] * (t - t_beg) / 3.0).exp();
+    (vel, a, g.rho[i] / (e * e * e), g.h[i] * e)
 }
 
 /// x^(1/3) to within 2 ulp for x in [1e-290, 1e290] (else `f64::cbrt`): an
