@@ -157,9 +157,9 @@ pub fn tabulated_rates_at(t: f64, ln_t: f64) -> [f64; 4] {
         return [a, b, c, lte_per_molecule(t)];
     }
     // exp(ln a + w ln(b/a)) = a e^z with z = w ln(b/a): |z| < 0.02 on
-    // cells 5e-4 dex wide (the steepest rate, the LTE one at 100 K, changes
-    // by ~1.2% across one), where e^z's series to z^5 is exact to 1e-11,
-    // so the log-log interpolation costs no exponential.
+    // cells 5e-4 dex wide (`no_rate_changes_steeply_within_a_cell`; Λ_LTE
+    // changes by 0.9% across the one at 100 K), where e^z's series to z^5
+    // is exact to 1e-11, so the log-log interpolation costs no exponential.
     let lerp = |(k, w): (usize, f64), c: usize| {
         let [a, d] = &r.cells[k];
         let z = w * d[c];
