@@ -279,7 +279,8 @@ impl CoolingTable {
 #[inline(always)]
 fn exp10_of_table(x: f64) -> f64 {
     let y = x * std::f64::consts::LOG2_10;
-    if !(y > -1020.0) {
+    // Below 2^-1020 (and for NaN) the rate is zero.
+    if y.is_nan() || y <= -1020.0 {
         return 0.0;
     }
     let y = y.min(1020.0);
