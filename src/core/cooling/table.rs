@@ -211,7 +211,10 @@ impl CoolingTable {
         feh: f64,
     ) -> impl Fn(f64) -> f64 + 'a {
         let f_h2 = f_h2.clamp(0.0, 1.0);
-        let xn = ((n_h.max(1e-300).log10() - LOG_N0) / DN).clamp(0.0, (self.nn - 1) as f64);
+        let log_n = n_h.max(1e-300).log10();
+        // The table covers n_H on [10^LOG_N0, 10^LOG_N1]; elsewhere the direct solution.
+        let covered = (LOG_N0..=LOG_N1).contains(&log_n);
+        let xn = ((log_n - LOG_N0) / DN).clamp(0.0, (self.nn - 1) as f64);
         let jn = (xn as usize).min(self.nn - 2);
         let wn = (xn - jn as f64) as f32;
         // The two x_HI slices and how they mix: in log q between tabulated
@@ -225,11 +228,8 @@ impl CoolingTable {
         } else {
             (0, x / x_min, false)
         };
-        // Per update, not per evaluation, but as many as the evaluations'
-        // own exponentials: the series here too.
         let ab = abundances(feh).map(exp10_of_table);
         let (nt, nn) = (self.nt, self.nn);
-        let covered = (exp10_of_table(LOG_N0)..=exp10_of_table(LOG_N1)).contains(&n_h);
         let t_min = exp10_of_table(LOG_T0);
         move |t: f64| {
             if !covered || !(t_min..1e4).contains(&t) {

@@ -124,27 +124,24 @@ pub fn cold_gas_fraction(p: &crate::core::particles::Particles, gamma: f64, t_co
     // temperature T = μ(f) m_p ε A ρ^(γ−1) / k is below t_cold; at γ = 5/3
     // that is (μ m_p ε A / k)³ ρ² < t_cold³, with no root per particle (the
     // census takes it every step).
+    // (cold mass, all mass) for a test of coldness per particle.
+    let split = |is_cold: &(dyn Fn(usize) -> bool + Sync)| {
+        chunked_sum(ng, |i| {
+            let m = p.mass[i];
+            [if is_cold(i) { m } else { 0.0 }, m]
+        })
+    };
     let [cold, all] = if gamma == 5.0 / 3.0 && t_cold <= 1e4 {
         let k = PROTON_MASS_G * ENERGY_PER_MASS_UNIT_CGS / BOLTZMANN_CGS;
         let t3 = t_cold * t_cold * t_cold;
-        chunked_sum(ng, |i| {
+        split(&|i| {
             let a = mu_neutral(g.h2_fraction[i]) * k * g.entropy[i];
-            let m = p.mass[i];
-            [
-                if a * a * a * g.rho[i] * g.rho[i] < t3 {
-                    m
-                } else {
-                    0.0
-                },
-                m,
-            ]
+            a * a * a * g.rho[i] * g.rho[i] < t3
         })
     } else {
-        chunked_sum(ng, |i| {
+        split(&|i| {
             let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
-            let t = crate::core::units::temperature_k_h2(u, gamma, g.h2_fraction[i]);
-            let m = p.mass[i];
-            [if t < t_cold { m } else { 0.0 }, m]
+            crate::core::units::temperature_k_h2(u, gamma, g.h2_fraction[i]) < t_cold
         })
     };
     if all > 0.0 {
