@@ -8,6 +8,7 @@
 //! their particles. Cells whose particle count first falls below `group_size`
 //! are the *groups* that share one walk and one interaction list.
 
+pub mod local;
 pub mod morton;
 pub mod neighbours;
 pub mod remote;

@@ -11,6 +11,7 @@
 //! 16 independent lanes (a fixed summation order, so results do not depend on
 //! thread count); cells are summed with monopole and quadrupole (eq. 3.10).
 
+use super::local::{Local, LOCAL_REACH};
 use super::{Tree, WalkNode, NONE};
 use crate::core::gravity::softening::{spline_factors_f32, spline_hessian_factors_f32};
 use crate::core::units::G;
@@ -364,6 +365,9 @@ struct Walker {
     shared: Lists,
     /// The number of those cells (before padding).
     shared_len: usize,
+    /// The accepted cells beyond [`LOCAL_REACH`] half-diagonals of the
+    /// super-group, summed into one local expansion about its centre.
+    local: Local,
     /// The cells left for its groups to decide.
     deferred: Vec<u32>,
     /// One group's complete lists.
@@ -399,7 +403,7 @@ impl Walker {
         let sn = &tree.nodes[s as usize];
         let centre = 0.5 * (sn.lo + sn.hi);
         self.prepare(tree, s, targets, opening, h, old_acc);
-        let shared_cost = self.shared_len as u64;
+        let shared_cost = (self.shared_len + usize::from(self.local.cells > 0)) as u64;
         let mut stats = WalkStats::default();
         let per_group = tree.split_by_cells(groups, targets, |t| t as usize);
         for (g, r) in per_group.expect("targets sorted") {
@@ -430,7 +434,10 @@ impl Walker {
             let both = [&self.shared, &self.lists];
             for &k in mine {
                 let t = tree.pos[k as usize] - centre;
-                let r = eval_target([t.x as f32, t.y as f32, t.z as f32], &both, h as f32);
+                let mut r = eval_target([t.x as f32, t.y as f32, t.z as f32], &both, h as f32);
+                for (a, b) in r.iter_mut().zip(self.local.at(t)) {
+                    *a += b;
+                }
                 out.forces.push((
                     tree.order[k as usize],
                     [r[0] * G, r[1] * G, r[2] * G, r[3] * G],
@@ -456,7 +463,9 @@ impl Walker {
         let centre = 0.5 * (sn.lo + sn.hi);
         let crit = Criterion::new(opening, smallest_old(tree, targets, old_acc), h);
         self.shared.clear();
+        self.local.clear();
         self.deferred.clear();
+        let far2 = (LOCAL_REACH * 0.5 * (sn.hi - sn.lo).length()).powi(2);
         let walk = &tree.walk;
         let (s, s_end) = (s as usize, sn.next as usize);
         let mut n = 0usize;
@@ -466,7 +475,13 @@ impl Walker {
             if w.mass == 0.0 {
                 n = w.next as usize;
             } else if crit.accepts(w, sn.lo, sn.hi) {
-                push_cell(&mut self.shared, &tree.nodes[n], centre);
+                let node = &tree.nodes[n];
+                let y = centre - node.com;
+                if y.length_squared() > far2 {
+                    self.local.add(y, node.mass, &node.quad);
+                } else {
+                    push_cell(&mut self.shared, node, centre);
+                }
                 n = w.next as usize;
             } else if w.child != NONE
                 && (ancestor || ((n < s || n >= s_end) && w.size > OPEN_FACTOR * sn.size))
@@ -1286,16 +1301,20 @@ pub fn profile_split(tree: &Tree, opening: Opening, support_h: f64) -> (f64, f64
             let _ftz = FlushDenormals::new();
             for &k in targets {
                 let t = tree.pos[k as usize] - centre;
-                let r = eval_target(
+                let mut r = eval_target(
                     [t.x as f32, t.y as f32, t.z as f32],
                     &[&w.shared, &w.lists],
                     support_h as f32,
                 );
+                for (a, b) in r.iter_mut().zip(w.local.at(t)) {
+                    *a += b;
+                }
                 out[k as usize % 4096] = r;
             }
             te += t1.elapsed().as_secs_f64();
             let l = &w.lists;
             ni += (w.shared_len
+                + usize::from(w.local.cells > 0)
                 + l.cells[0].len()
                 + l.soft[0].len()
                 + l.near[0].len()
@@ -1354,7 +1373,11 @@ pub fn list_composition(tree: &Tree, opening: Opening, support_h: f64) -> (u64, 
     let (mut c, mut nn, mut f) = (0u64, 0u64, 0u64);
     for_each_group_lists(tree, opening, support_h, &mut w, |w, targets, _, _| {
         let k = targets.len() as u64;
-        c += (w.shared_len + w.lists.cells[0].len() + w.lists.soft[0].len()) as u64 * k;
+        c += (w.shared_len
+            + usize::from(w.local.cells > 0)
+            + w.lists.cells[0].len()
+            + w.lists.soft[0].len()) as u64
+            * k;
         nn += w.lists.near[0].len() as u64 * k;
         f += w.lists.far[0].len() as u64 * k;
     });
