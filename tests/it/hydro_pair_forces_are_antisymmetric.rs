@@ -5,7 +5,8 @@
 //! least 2c, and the Balsara switch is ≈ 1 in pure compression and ≈ 0 in pure
 //! shear (within 2% on a lattice, where the SPH estimates of ∇·v and ∇×v of a
 //! linear field are exact to discretisation error). Reference for the neighbour
-//! walk: a brute-force O(N²) sum of the same kernel terms.
+//! walk: a brute-force O(N²) sum of the same kernel terms. A few targets get
+//! the same forces, bit for bit, as in a pass over all.
 
 use baryon::core::hydro::density::{density_all, DensityParams, DensityResult};
 use baryon::core::hydro::forces::{balsara, cell_h_max, hydro_forces, GasView, Viscosity};
@@ -125,6 +126,14 @@ fn hydro_pair_forces_are_antisymmetric() {
         forces.iter().any(|f| f.da_dt > 0.0),
         "the converging flow must be heated"
     );
+    // A few targets (fewer than one per 64 particles: each neighbour's
+    // inputs taken as it is met) get the bits the full pass gave them.
+    let few: Vec<usize> = (0..n).step_by(97).collect();
+    assert!(few.len() * 64 < n);
+    let sparse = hydro_forces(&g.tree, &hmax, &view, &bal, &visc, &few);
+    for (f, &k) in sparse.iter().zip(&few) {
+        assert_eq!(*f, forces[k], "target {k}");
+    }
     // Pair completeness: the walk's count of pairs within max(h_i, h_j), read
     // off the divergence of the field v_j = e_x for j != i (v_i = 0), against a
     // brute-force sum of the same terms over all particles.

@@ -67,6 +67,11 @@ pub struct Viscosity {
     pub balsara: bool,
 }
 
+/// Below one target per this many gas particles the force loop takes each
+/// neighbour's [`Side`] as it meets it rather than all of them first (a
+/// target meets ~60 neighbours: beyond ~1/60 of the gas the table is cheaper).
+const FEW_TARGETS: usize = 64;
+
 /// The largest smoothing length in each cell of `tree` (tree-order `h`).
 pub fn cell_h_max(tree: &Tree, h: &[f64]) -> Vec<f64> {
     let mut out = vec![0.0; tree.nodes.len()];
@@ -166,24 +171,35 @@ pub fn hydro_forces_with(
     targets: &[usize],
     record: bool,
 ) -> (Vec<HydroForce>, Neighbours) {
-    // Each particle's side of a pair in one place, its factors taken once.
-    let sides: Vec<Side> = (0..g.h.len())
-        .into_par_iter()
-        .map(|j| Side {
-            v: g.vel[j].to_array(),
-            rho: g.rho[j],
-            term: g.f_grad[j] * g.pressure[j] / (g.rho[j] * g.rho[j]),
-            inv_h: 1.0 / g.h[j],
-            c: g.sound_speed[j],
-            bal: balsara_f[j],
-            m: tree.mass[j],
-            on: if !g.decoupled.is_empty() && g.decoupled[j] {
-                0.0
-            } else {
-                1.0
-            },
-        })
-        .collect();
+    // Each particle's side of a pair in one place, its factors taken once;
+    // with few targets (most steps), for the neighbours met only: the same
+    // expression, so the same bits.
+    let side = |j: usize| Side {
+        v: g.vel[j].to_array(),
+        rho: g.rho[j],
+        term: g.f_grad[j] * g.pressure[j] / (g.rho[j] * g.rho[j]),
+        inv_h: 1.0 / g.h[j],
+        c: g.sound_speed[j],
+        bal: balsara_f[j],
+        m: tree.mass[j],
+        on: if !g.decoupled.is_empty() && g.decoupled[j] {
+            0.0
+        } else {
+            1.0
+        },
+    };
+    let sides: Vec<Side> = if targets.len() * FEW_TARGETS < g.h.len() {
+        Vec::new()
+    } else {
+        (0..g.h.len()).into_par_iter().map(side).collect()
+    };
+    let side_of = |j: usize| {
+        if sides.is_empty() {
+            side(j)
+        } else {
+            sides[j]
+        }
+    };
     // A target's pairs gathered, then summed four at a time.
     let pair_force = |i: usize, among: &Pool, met: &mut Vec<u32>, pairs: &mut Gathered| {
         let mut min_ngb_bin = g.time_bin[i];
@@ -193,9 +209,9 @@ pub fn hydro_forces_with(
                 met.push(j as u32);
             }
             min_ngb_bin = min_ngb_bin.min(g.time_bin[j]);
-            pairs.push(rij.to_array(), r, &sides[j]);
+            pairs.push(rij.to_array(), r, &side_of(j));
         });
-        let me = &sides[i];
+        let me = &side_of(i);
         let s = pairs.sums(me, visc.alpha, visc.balsara);
         let rhoi = g.rho[i];
         HydroForce {
