@@ -9,6 +9,8 @@ fn main() {
     // The cooling table from the on-disk cache, as the CLI has it (a
     // profile of the steps, not of the table's construction).
     baryon::io::cooling_cache::install();
+    // The allocator as the CLI sets it.
+    baryon::heap::keep_freed_memory();
     let cp = baryon::io::checkpoint::load(&path).expect("checkpoint");
     let mut state = cp.state;
     // GROUP_SIZE=N tries another tree group size (particles sharing a walk).

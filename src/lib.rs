@@ -21,6 +21,7 @@ pub mod bench;
 pub mod branch;
 pub mod config;
 pub mod core;
+pub mod heap;
 pub mod interfaces;
 pub mod io;
 pub mod observe;

@@ -72,6 +72,7 @@ enum Command {
 }
 
 fn main() {
+    baryon::heap::keep_freed_memory();
     let cli = Cli::parse();
     tracing_subscriber::fmt()
         .with_env_filter(
