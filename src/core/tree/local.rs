@@ -1,6 +1,7 @@
 //! A local (Taylor) expansion of the field of distant cells about a
 //! super-group's centre: the cells a super-group's walk accepts that lie
-//! beyond [`LOCAL_REACH`] of its half-diagonal are summed once into the
+//! beyond [`LOCAL_REACH`] of its half-diagonals (and whose truncation the
+//! opening criterion allows, `Criterion::local`) are summed once into the
 //! expansion's coefficients (the derivatives of 1/r at the centre), and each
 //! target then evaluates one polynomial instead of one term per cell, as a
 //! fast multipole method's M2L and L2P do. Every target of the super-group
@@ -20,13 +21,20 @@
 
 use glam::DVec3;
 
-/// A cell joins the local expansion when its centre of mass lies beyond
-/// this many half-diagonals of the super-group's box from its centre. At 8
-/// the relaxed galaxy's force error against the direct sum is unchanged
-/// (3 × 160 000: p50 6.6e-4, p99 1.70e-3 with and without; 3 × 40 000:
-/// p99 1.72e-3 and 1.73e-3) while a full pass evaluates 42% fewer cells per
-/// target (1014 → 592 at 3 × 160 000); at 4 the p50 starts to grow.
+/// A cell may join the local expansion when its centre of mass lies beyond
+/// this many half-diagonals of the super-group's box from its centre ...
+/// At 8 the relaxed galaxy's force error against the direct sum is
+/// unchanged (3 × 160 000: p50 6.6e-4, p99 1.70e-3 with and without;
+/// 3 × 40 000: p50 5.25e-4, p99 1.72e-3 and 1.73e-3), and so are the
+/// Plummer sphere's at every θ and α of `bench gravity`, while a full pass
+/// of the 3 × 160 000 galaxy evaluates 42% fewer cells per target (1014 →
+/// 592); at 4 the galaxy's p50 starts to grow (5.34e-4).
 pub const LOCAL_REACH: f64 = 8.0;
+
+/// ... and when the expansion's truncation is at most this share of the
+/// error the opening criterion allows the cell (`Criterion::local`; a guard
+/// for high-accuracy settings, not binding in the runs above).
+pub const LOCAL_ERROR_SHARE: f64 = 0.25;
 
 /// The coefficients of a local expansion (unit G; internal units).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -173,13 +181,13 @@ mod tests {
     /// Against the direct sum of the same multipoles at points of the box,
     /// the expansion's error falls as the third power of R/d (second order
     /// in r/d for the force, as the series says) and the potential's as the
-    /// fourth; at [`LOCAL_REACH`] they are below 1e-3 of the cells' summed
+    /// fourth; at 8 half-diagonals they are below 1e-3 of the cells' summed
     /// force and 1e-4 of their potential.
     #[test]
     fn expansion_matches_the_multipoles_to_third_order() {
         let half = 1.0; // the box's half-diagonal
         let (mut worst, mut worst_phi) = (Vec::new(), Vec::new());
-        for reach in [LOCAL_REACH, 2.0 * LOCAL_REACH, 4.0 * LOCAL_REACH] {
+        for reach in [8.0, 16.0, 32.0] {
             // The same cells and points at every reach, only farther.
             let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
             let mut local = Local::default();

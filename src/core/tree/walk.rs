@@ -11,7 +11,7 @@
 //! 16 independent lanes (a fixed summation order, so results do not depend on
 //! thread count); cells are summed with monopole and quadrupole (eq. 3.10).
 
-use super::local::{Local, LOCAL_REACH};
+use super::local::{Local, LOCAL_ERROR_SHARE, LOCAL_REACH};
 use super::{Tree, WalkNode, NONE};
 use crate::core::gravity::softening::{spline_factors_f32, spline_hessian_factors_f32};
 use crate::core::units::G;
@@ -346,6 +346,33 @@ impl Criterion {
     }
 }
 
+impl Criterion {
+    /// True when a cell (mass `m`) accepted for a box of half-diagonal
+    /// `half` [kpc], its centre of mass at squared distance `d2` from the
+    /// box's centre, may join the box's local expansion
+    /// ([`super::local`]): at least [`LOCAL_REACH`] half-diagonals away,
+    /// and the expansion's truncation, at most ~4 m R³/d⁵ (R = `half`),
+    /// within [`LOCAL_ERROR_SHARE`] of what the criterion allows a cell:
+    /// α |a|min / G for the relative one, θ³ m/d² for the geometric one
+    /// (a quadrupole cell's error at l/d = θ).
+    #[inline]
+    pub(super) fn local(&self, m: f64, d2: f64, half: f64) -> bool {
+        let reach = LOCAL_REACH * half;
+        if d2 < reach * reach {
+            return false;
+        }
+        let share = LOCAL_ERROR_SHARE;
+        let r3 = half * half * half;
+        match self.relative {
+            Some(scale) => 4.0 * m * r3 <= share * scale * d2 * d2 * d2.sqrt(),
+            None => {
+                let theta3 = self.theta2 * self.theta2.sqrt();
+                4.0 * r3 <= share * theta3 * d2 * d2.sqrt()
+            }
+        }
+    }
+}
+
 /// What a walk does with a cell ([`Criterion::take`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) enum Take {
@@ -365,8 +392,9 @@ struct Walker {
     shared: Lists,
     /// The number of those cells (before padding).
     shared_len: usize,
-    /// The accepted cells beyond [`LOCAL_REACH`] half-diagonals of the
-    /// super-group, summed into one local expansion about its centre.
+    /// The accepted cells whose local expansion about the super-group's
+    /// centre is as accurate as the criterion asks ([`Criterion::local`]),
+    /// summed into it.
     local: Local,
     /// The cells left for its groups to decide.
     deferred: Vec<u32>,
@@ -465,7 +493,7 @@ impl Walker {
         self.shared.clear();
         self.local.clear();
         self.deferred.clear();
-        let far2 = (LOCAL_REACH * 0.5 * (sn.hi - sn.lo).length()).powi(2);
+        let half = 0.5 * (sn.hi - sn.lo).length();
         let walk = &tree.walk;
         let (s, s_end) = (s as usize, sn.next as usize);
         let mut n = 0usize;
@@ -477,7 +505,7 @@ impl Walker {
             } else if crit.accepts(w, sn.lo, sn.hi) {
                 let node = &tree.nodes[n];
                 let y = centre - node.com;
-                if y.length_squared() > far2 {
+                if crit.local(node.mass, y.length_squared(), half) {
                     self.local.add(y, node.mass, &node.quad);
                 } else {
                     push_cell(&mut self.shared, node, centre);
