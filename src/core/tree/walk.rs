@@ -344,9 +344,7 @@ impl Criterion {
             Take::Open
         }
     }
-}
 
-impl Criterion {
     /// True when a cell (mass `m`) accepted for a box of half-diagonal
     /// `half` [kpc], its centre of mass at squared distance `d2` from the
     /// box's centre, may join the box's local expansion
@@ -361,13 +359,12 @@ impl Criterion {
         if d2 < reach * reach {
             return false;
         }
-        let share = LOCAL_ERROR_SHARE;
         let r3 = half * half * half;
         match self.relative {
-            Some(scale) => 4.0 * m * r3 <= share * scale * d2 * d2 * d2.sqrt(),
+            Some(scale) => 4.0 * m * r3 <= LOCAL_ERROR_SHARE * scale * d2 * d2 * d2.sqrt(),
             None => {
                 let theta3 = self.theta2 * self.theta2.sqrt();
-                4.0 * r3 <= share * theta3 * d2 * d2.sqrt()
+                4.0 * r3 <= LOCAL_ERROR_SHARE * theta3 * d2 * d2.sqrt()
             }
         }
     }
@@ -431,7 +428,7 @@ impl Walker {
         let sn = &tree.nodes[s as usize];
         let centre = 0.5 * (sn.lo + sn.hi);
         self.prepare(tree, s, targets, opening, h, old_acc);
-        let shared_cost = (self.shared_len + usize::from(self.local.cells > 0)) as u64;
+        let shared_cost = self.shared_terms() as u64;
         let mut stats = WalkStats::default();
         let per_group = tree.split_by_cells(groups, targets, |t| t as usize);
         for (g, r) in per_group.expect("targets sorted") {
@@ -459,13 +456,8 @@ impl Walker {
             stats.node_interactions += shared_cost * mine.len() as u64;
             self.lists.pad();
             let _ftz = FlushDenormals::new();
-            let both = [&self.shared, &self.lists];
             for &k in mine {
-                let t = tree.pos[k as usize] - centre;
-                let mut r = eval_target([t.x as f32, t.y as f32, t.z as f32], &both, h as f32);
-                for (a, b) in r.iter_mut().zip(self.local.at(t)) {
-                    *a += b;
-                }
+                let r = self.eval(tree.pos[k as usize] - centre, h);
                 out.forces.push((
                     tree.order[k as usize],
                     [r[0] * G, r[1] * G, r[2] * G, r[3] * G],
@@ -474,6 +466,24 @@ impl Walker {
             }
         }
         stats
+    }
+
+    /// Terms a target of the current group evaluates beyond its own lists:
+    /// the shared cells and, when it holds any, the local expansion.
+    fn shared_terms(&self) -> usize {
+        self.shared_len + usize::from(self.local.cells > 0)
+    }
+
+    /// [a, φ] (unit G) at offset `t` from the super-group centre from the
+    /// shared list, the group's (padded) lists and the local expansion.
+    #[inline]
+    fn eval(&self, t: DVec3, h: f64) -> [f64; 4] {
+        let both = [&self.shared, &self.lists];
+        let mut r = eval_target([t.x as f32, t.y as f32, t.z as f32], &both, h as f32);
+        for (a, b) in r.iter_mut().zip(self.local.at(t)) {
+            *a += b;
+        }
+        r
     }
 
     /// The super-group walk: the cells accepted for the box of `s` (to
@@ -1328,21 +1338,11 @@ pub fn profile_split(tree: &Tree, opening: Opening, support_h: f64) -> (f64, f64
             w.lists.pad();
             let _ftz = FlushDenormals::new();
             for &k in targets {
-                let t = tree.pos[k as usize] - centre;
-                let mut r = eval_target(
-                    [t.x as f32, t.y as f32, t.z as f32],
-                    &[&w.shared, &w.lists],
-                    support_h as f32,
-                );
-                for (a, b) in r.iter_mut().zip(w.local.at(t)) {
-                    *a += b;
-                }
-                out[k as usize % 4096] = r;
+                out[k as usize % 4096] = w.eval(tree.pos[k as usize] - centre, support_h);
             }
             te += t1.elapsed().as_secs_f64();
             let l = &w.lists;
-            ni += (w.shared_len
-                + usize::from(w.local.cells > 0)
+            ni += (w.shared_terms()
                 + l.cells[0].len()
                 + l.soft[0].len()
                 + l.near[0].len()
@@ -1401,11 +1401,7 @@ pub fn list_composition(tree: &Tree, opening: Opening, support_h: f64) -> (u64, 
     let (mut c, mut nn, mut f) = (0u64, 0u64, 0u64);
     for_each_group_lists(tree, opening, support_h, &mut w, |w, targets, _, _| {
         let k = targets.len() as u64;
-        c += (w.shared_len
-            + usize::from(w.local.cells > 0)
-            + w.lists.cells[0].len()
-            + w.lists.soft[0].len()) as u64
-            * k;
+        c += (w.shared_terms() + w.lists.cells[0].len() + w.lists.soft[0].len()) as u64 * k;
         nn += w.lists.near[0].len() as u64 * k;
         f += w.lists.far[0].len() as u64 * k;
     });
