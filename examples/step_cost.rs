@@ -20,6 +20,12 @@ fn main() {
     {
         state.gravity.params.shape.group_size = g;
     }
+    // GAS_GROUP=N tries another gas tree group size (targets sharing a pool).
+    if let Some(g) = std::env::var("GAS_GROUP").ok().and_then(|v| v.parse().ok()) {
+        if let Some(h) = state.hydro.as_mut() {
+            h.params.shape.group_size = g;
+        }
+    }
     let mut sim = baryon::core::sim::Simulation::from_state(state);
     println!("step,n_active,n_active_gas,total_ms,gravity_ms,hydro_ms,h2_cooling_kick_ms,sf_fb_ms,sph_prepare_ms,sph_density_ms,sph_forces_ms");
     for _ in 0..steps {

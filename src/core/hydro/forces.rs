@@ -130,33 +130,47 @@ pub fn hydro_forces(
 }
 
 /// The neighbours each target of a force loop met, in its pair order: those
-/// of target t (tree positions) are `list[offsets[t]..offsets[t + 1]]`. The
-/// limiter's wake-ups read them instead of searching the tree again.
+/// of target t (tree positions) are [`Neighbours::of`]`(t)`. The limiter's
+/// wake-ups read them instead of searching the tree again.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Neighbours {
-    /// Where each target's neighbours start in `list` (one more than the targets).
+    /// Where each target's neighbours start, counted over all the targets'
+    /// lists in turn (one more than the targets).
     pub offsets: Vec<usize>,
-    /// The neighbours, target after target (tree positions).
-    pub list: Vec<u32>,
+    /// The lists of consecutive targets (one tree group's each), kept apart:
+    /// joining them was a serial copy of every pair.
+    parts: Vec<Vec<u32>>,
+    /// The offset at which each part starts.
+    starts: Vec<usize>,
 }
 
 impl Neighbours {
     /// The neighbours of target t.
     pub fn of(&self, t: usize) -> &[u32] {
-        &self.list[self.offsets[t]..self.offsets[t + 1]]
+        let (a, b) = (self.offsets[t], self.offsets[t + 1]);
+        // The last part starting at or before a holds the list (an empty
+        // list may sit at the end of the part before: empty there too).
+        let p = self.starts.partition_point(|&s| s <= a) - 1;
+        &self.parts[p][a - self.starts[p]..b - self.starts[p]]
     }
 
-    /// The lists of consecutive targets, joined.
-    fn joined(parts: Vec<Vec<u32>>, lens: impl Iterator<Item = usize>) -> Self {
+    /// The lists of consecutive targets, kept as parts.
+    fn from_parts(parts: Vec<Vec<u32>>, lens: impl Iterator<Item = usize>) -> Self {
         let mut offsets = vec![0];
         for l in lens {
             offsets.push(offsets.last().copied().unwrap_or(0) + l);
         }
-        let mut list = Vec::with_capacity(offsets.last().copied().unwrap_or(0));
+        let mut starts = Vec::with_capacity(parts.len());
+        let mut at = 0;
         for part in &parts {
-            list.extend_from_slice(part);
+            starts.push(at);
+            at += part.len();
         }
-        Self { offsets, list }
+        Self {
+            offsets,
+            parts,
+            starts,
+        }
     }
 }
 
@@ -209,7 +223,11 @@ pub fn hydro_forces_with(
                 met.push(j as u32);
             }
             min_ngb_bin = min_ngb_bin.min(g.time_bin[j]);
-            pairs.push(rij.to_array(), r, &side_of(j));
+            if sides.is_empty() {
+                pairs.push(rij.to_array(), r, &side(j));
+            } else {
+                pairs.push(rij.to_array(), r, &sides[j]);
+            }
         });
         let me = &side_of(i);
         let s = pairs.sums(me, visc.alpha, visc.balsara);
@@ -262,7 +280,7 @@ pub fn hydro_forces_with(
         lists.push(m);
     }
     let met = if record {
-        Neighbours::joined(lists, lens.into_iter())
+        Neighbours::from_parts(lists, lens.into_iter())
     } else {
         Neighbours::default()
     };

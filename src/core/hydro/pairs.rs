@@ -97,8 +97,11 @@ impl Gathered {
             s.on,
         ];
         let (n, cap) = (self.len, self.cap);
+        debug_assert!(n < cap && self.cols.len() == COLS * cap);
         for (c, v) in row.into_iter().enumerate() {
-            self.cols[c * cap + n] = v;
+            // SAFETY: n < cap (grown above) and the columns hold COLS × cap
+            // values, so c cap + n < COLS cap: no bounds check per column.
+            unsafe { *self.cols.get_unchecked_mut(c * cap + n) = v };
         }
         self.len += 1;
     }

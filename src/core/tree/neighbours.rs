@@ -112,6 +112,9 @@ pub struct Pool {
 /// Candidates the pool's scan tests at a time.
 pub const LANES: usize = 8;
 
+/// Blocks of [`LANES`] candidates whose masks a scan takes at a time.
+const MASK_BLOCKS: usize = 64;
+
 /// A pad's coordinate: its squared distance to any point overflows to +∞.
 const FAR: f32 = 1e30;
 
@@ -175,7 +178,7 @@ impl Pool {
         boundary: &Boundary,
         x: DVec3,
         image_reach: f64,
-        limit2: impl Fn(f32) -> f32,
+        limit2: impl Fn(f32) -> f32 + Copy,
         mut f: impl FnMut(usize, DVec3),
     ) {
         // The point lies in the box and a candidate that passes within the
@@ -185,36 +188,97 @@ impl Pool {
         // are a hundred times that.
         let slack = (1e-5 * self.scale2) as f32;
         let p = x - self.centre;
-        let (px, py, pz) = (p.x as f32, p.y as f32, p.z as f32);
+        let point = [p.x as f32, p.y as f32, p.z as f32];
         let mut start = 0;
+        let mut masks = [0u8; MASK_BLOCKS];
         for (&s, &end) in self.shifts.iter().zip(&self.ends) {
             if boundary.takes_shift(x, image_reach, s) {
                 let y = x + s;
-                let (xs, ys, zs) = (
-                    &self.rel[0][start..end],
-                    &self.rel[1][start..end],
-                    &self.rel[2][start..end],
-                );
-                let (hs, ks) = (&self.h[start..end], &self.list[start..end]);
-                for c in 0..(end - start) / LANES {
-                    let o = c * LANES;
-                    let mut mask = 0u32;
-                    for l in 0..LANES {
-                        let dx = px - xs[o + l];
-                        let dy = py - ys[o + l];
-                        let dz = pz - zs[o + l];
-                        let r2 = dx * dx + dy * dy + dz * dz;
-                        let lim = limit2(hs[o + l]);
-                        mask |= ((r2 < lim * 1.0001 + slack) as u32) << l;
-                    }
-                    while mask != 0 {
-                        let l = mask.trailing_zeros() as usize;
-                        mask &= mask - 1;
-                        f(ks[o + l] as usize, y);
+                // The lanes' tests a run of blocks at a time, then the
+                // passing candidates in order.
+                for at in (start..end).step_by(LANES * MASK_BLOCKS) {
+                    let to = (at + LANES * MASK_BLOCKS).min(end);
+                    let masks = &mut masks[..(to - at) / LANES];
+                    self.masks(at, point, limit2, slack, masks);
+                    for (c, &m) in masks.iter().enumerate() {
+                        let mut mask = m as u32;
+                        let o = at + c * LANES;
+                        while mask != 0 {
+                            let l = mask.trailing_zeros() as usize;
+                            mask &= mask - 1;
+                            f(self.list[o + l] as usize, y);
+                        }
                     }
                 }
             }
             start = end;
+        }
+    }
+
+    /// The lane masks of the blocks of [`LANES`] candidates from `at` on
+    /// (one bit per candidate whose f32 squared distance to `point` is below
+    /// its limit with the margins), in AVX2 registers where the CPU has
+    /// them: the same IEEE operations (no FMA), so the same bits.
+    #[inline]
+    fn masks(
+        &self,
+        at: usize,
+        point: [f32; 3],
+        limit2: impl Fn(f32) -> f32 + Copy,
+        slack: f32,
+        out: &mut [u8],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            return unsafe { self.masks_avx2(at, point, limit2, slack, out) };
+        }
+        self.masks_in(at, point, limit2, slack, out);
+    }
+
+    /// [`Pool::masks`] compiled for AVX2 (eight lanes in one register).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn masks_avx2(
+        &self,
+        at: usize,
+        point: [f32; 3],
+        limit2: impl Fn(f32) -> f32 + Copy,
+        slack: f32,
+        out: &mut [u8],
+    ) {
+        self.masks_in(at, point, limit2, slack, out);
+    }
+
+    /// The body of [`Pool::masks`].
+    #[inline(always)]
+    fn masks_in(
+        &self,
+        at: usize,
+        [px, py, pz]: [f32; 3],
+        limit2: impl Fn(f32) -> f32 + Copy,
+        slack: f32,
+        out: &mut [u8],
+    ) {
+        let to = at + LANES * out.len();
+        let (xs, ys, zs, hs) = (
+            &self.rel[0][at..to],
+            &self.rel[1][at..to],
+            &self.rel[2][at..to],
+            &self.h[at..to],
+        );
+        for (c, m) in out.iter_mut().enumerate() {
+            let o = c * LANES;
+            let mut mask = 0u8;
+            for l in 0..LANES {
+                let dx = px - xs[o + l];
+                let dy = py - ys[o + l];
+                let dz = pz - zs[o + l];
+                let r2 = dx * dx + dy * dy + dz * dz;
+                let lim = limit2(hs[o + l]);
+                mask |= ((r2 < lim * 1.0001 + slack) as u8) << l;
+            }
+            *m = mask;
         }
     }
 
