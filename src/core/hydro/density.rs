@@ -50,15 +50,6 @@ pub struct DensityParams {
     pub h_max: f64,
 }
 
-/// A gathered neighbour candidate: tree position, separation x − x_k, r², mass.
-#[derive(Clone, Copy)]
-struct Candidate {
-    k: usize,
-    d: DVec3,
-    r2: f64,
-    m: f64,
-}
-
 /// The first candidates are gathered this much beyond the guessed h.
 const FIRST_SEARCH_FACTOR: f64 = 1.03;
 
@@ -149,18 +140,51 @@ fn density_with_pool(
     out
 }
 
-/// The candidates of one density solve: as gathered (for the velocity
-/// gradients), and their r² and masses padded to [`SUM_LANES`] (r² = ∞ and
-/// m = 0 in the pads) for the kernel sums.
+/// The candidates of one density solve in columns: tree positions and
+/// separations as gathered (for the velocity gradients), and r², r and
+/// masses padded to [`SUM_LANES`] (r² = r = ∞ and m = 0 in the pads) for the
+/// kernel sums.
 #[derive(Default)]
 struct Scratch {
-    list: Vec<Candidate>,
+    k: Vec<u32>,
+    /// x − x_k [kpc].
+    d: Vec<DVec3>,
     r2: Vec<f64>,
     /// √r², taken once per candidate rather than at every iteration.
     r: Vec<f64>,
     m: Vec<f64>,
-    /// Indices in `list` of the candidates inside the solved h.
+    /// Indices of the candidates inside the solved h.
     inside: Vec<u32>,
+}
+
+impl Scratch {
+    /// Forgets the candidates.
+    fn clear(&mut self) {
+        self.k.clear();
+        self.d.clear();
+        self.r2.clear();
+        self.r.clear();
+        self.m.clear();
+    }
+
+    /// Adds candidate k at separation d, r² = |d|², of mass m.
+    #[inline(always)]
+    fn push(&mut self, k: usize, d: DVec3, r2: f64, m: f64) {
+        self.k.push(k as u32);
+        self.d.push(d);
+        self.r2.push(r2);
+        self.m.push(m);
+    }
+
+    /// The distances, and the pads of the sums' columns.
+    fn finish(&mut self) {
+        self.r.extend(self.r2.iter().map(|&r2| r2.sqrt()));
+        while !self.r2.len().is_multiple_of(SUM_LANES) {
+            self.r2.push(f64::INFINITY);
+            self.r.push(f64::INFINITY);
+            self.m.push(0.0);
+        }
+    }
 }
 
 /// Lanes of the kernel sums (independent partial sums, joined in a fixed order).
@@ -169,6 +193,25 @@ const SUM_LANES: usize = 4;
 /// Σ m w(u), Σ m (3w + u w′) and the count over the candidates with r² < h²
 /// (u = r/h), branch-free in [`SUM_LANES`] partial sums.
 fn kernel_sums(r2: &[f64], r: &[f64], m: &[f64], h: f64) -> (f64, f64, u32) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        return unsafe { kernel_sums_avx2(r2, r, m, h) };
+    }
+    kernel_sums_in(r2, r, m, h)
+}
+
+/// [`kernel_sums`] compiled for AVX2: the lanes in one register, the same
+/// IEEE operations (no FMA), so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn kernel_sums_avx2(r2: &[f64], r: &[f64], m: &[f64], h: f64) -> (f64, f64, u32) {
+    kernel_sums_in(r2, r, m, h)
+}
+
+/// The body of [`kernel_sums`].
+#[inline(always)]
+fn kernel_sums_in(r2: &[f64], r: &[f64], m: &[f64], h: f64) -> (f64, f64, u32) {
     let (h2, inv_h) = (h * h, 1.0 / h);
     let (mut a, mut b, mut n) = ([0.0; SUM_LANES], [0.0; SUM_LANES], [0u32; SUM_LANES]);
     let chunks = r2
@@ -208,15 +251,14 @@ fn density_in(
     let target = p.kernel_mass;
     let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
     let mut h = h0.clamp(1e-12, p.h_max);
-    let list = &mut sc.list;
-    list.clear();
+    sc.clear();
     let mut reach = 0.0;
     let mut it = 0;
     loop {
         it += 1;
-        if h > reach || list.is_empty() {
-            reach = search_reach(h, p, list.is_empty());
-            list.clear();
+        if h > reach || sc.k.is_empty() {
+            reach = search_reach(h, p, sc.k.is_empty());
+            sc.clear();
             match pool.filter(|&(_, r)| reach <= r) {
                 // The same candidates in the same order as the walk below.
                 Some((cands, _)) => {
@@ -231,38 +273,18 @@ fn density_in(
                             let d = y - tree.pos[k];
                             let r2 = d.length_squared();
                             if r2 < r2max && Some(k) != exclude {
-                                list.push(Candidate {
-                                    k,
-                                    d,
-                                    r2,
-                                    m: tree.mass[k],
-                                });
+                                sc.push(k, d, r2, tree.mass[k]);
                             }
                         },
                     );
                 }
                 None => for_each_within_in(tree, boundary, x, reach, |k, d, r2| {
                     if Some(k) != exclude {
-                        list.push(Candidate {
-                            k,
-                            d,
-                            r2,
-                            m: tree.mass[k],
-                        })
+                        sc.push(k, d, r2, tree.mass[k]);
                     }
                 }),
             }
-            sc.r2.clear();
-            sc.r.clear();
-            sc.m.clear();
-            sc.r2.extend(list.iter().map(|c| c.r2));
-            sc.r.extend(list.iter().map(|c| c.r2.sqrt()));
-            sc.m.extend(list.iter().map(|c| c.m));
-            while !sc.r2.len().is_multiple_of(SUM_LANES) {
-                sc.r2.push(f64::INFINITY);
-                sc.r.push(f64::INFINITY);
-                sc.m.push(0.0);
-            }
+            sc.finish();
         }
         // Σ m w(u) and Σ m (3w + u w′), the factors of h applied once.
         let (s0, s1, n) = kernel_sums(&sc.r2, &sc.r, &sc.m, h);
@@ -296,17 +318,19 @@ fn density_in(
                 // that only their velocities are read; the sums are those of
                 // a pass over all with the others masked to zero.
                 let inside = &mut sc.inside;
-                inside.resize(list.len(), 0);
+                let n = sc.k.len();
+                inside.resize(n, 0);
                 let mut n_in = 0;
-                for (j, c) in list.iter().enumerate() {
+                for (j, &r2) in sc.r2[..n].iter().enumerate() {
                     inside[n_in] = j as u32;
-                    n_in += (c.r2 < h2 && c.r2 > 0.0) as usize;
+                    n_in += (r2 < h2 && r2 > 0.0) as usize;
                 }
                 for &j in &inside[..n_in] {
-                    let (c, r) = (&list[j as usize], sc.r[j as usize]);
+                    let j = j as usize;
+                    let r = sc.r[j];
                     let f = kernel::dw_dr_over_r(r, 1.0 / r, inv_h);
-                    let grad = c.d * (c.m * f);
-                    let dv = v[c.k] - vi;
+                    let grad = sc.d[j] * (sc.m[j] * f);
+                    let dv = v[sc.k[j] as usize] - vi;
                     out.div_v += dv.dot(grad);
                     out.curl_v += grad.cross(dv);
                 }
