@@ -31,13 +31,17 @@ fn main() {
     for bins_up_to in [max_bin, max_bin - 1, max_bin - 2, max_bin - 3] {
         let mask: Vec<bool> = p.time_bin.iter().map(|&b| b <= bins_up_to).collect();
         let n = mask.iter().filter(|&&a| a).count();
-        let t = best(3, || {
-            std::hint::black_box(sim.gravity.at(&p, Some(&mask), Some(&old_acc)));
+        // With the potentials and without (the steps that write no energies).
+        let [t, t_acc] = [true, false].map(|potential| {
+            best(3, || {
+                std::hint::black_box(sim.gravity.at(&p, Some(&mask), Some(&old_acc), potential));
+            })
         });
         let w = sim.gravity.last_walk;
         println!(
-            "walk, bins <= {bins_up_to}: {n} targets, {:.1} ms, {:.2} us per target, {:?}",
+            "walk, bins <= {bins_up_to}: {n} targets, {:.1} ms ({:.1} without φ), {:.2} us per target, {:?}",
             1e3 * t,
+            1e3 * t_acc,
             1e6 * t / n as f64,
             w
         );
@@ -54,7 +58,7 @@ fn main() {
         let old_acc = |i: usize| old[i];
         let mask = sim.active().to_vec();
         let c = Instant::now();
-        std::hint::black_box(sim.gravity.at(&p, Some(&mask), Some(&old_acc)));
+        std::hint::black_box(sim.gravity.at(&p, Some(&mask), Some(&old_acc), true));
         println!(
             "step {}: {} active, gravity in the step {:.1} ms, the walk again {:.1} ms",
             r.step,

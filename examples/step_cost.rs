@@ -28,7 +28,14 @@ fn main() {
     }
     let mut sim = baryon::core::sim::Simulation::from_state(state);
     println!("step,n_active,n_active_gas,total_ms,gravity_ms,hydro_ms,h2_cooling_kick_ms,sf_fb_ms,sph_prepare_ms,sph_density_ms,sph_forces_ms");
+    // Potentials on the steps a run reports energies, as the runner asks
+    // (STATS_EVERY=N, default 16, the galaxy's `output.stats_every`).
+    let stats_every: u64 = std::env::var("STATS_EVERY")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(16);
     for _ in 0..steps {
+        sim.want_potentials = (sim.step + 1).is_multiple_of(stats_every.max(1));
         let r = sim.step();
         let gas = sim.hydro.as_ref().map_or(0, |h| h.kept.builds);
         eprintln!(

@@ -173,6 +173,10 @@ impl Runner {
                 self.guard = Some((self.sim.state(), self.parameters.clone()));
             }
         }
+        // Potentials only where energies are reported: the stats rows, the
+        // step after a change (synchronised steps compute them anyway).
+        self.sim.want_potentials =
+            !changes.is_empty() || (self.sim.step + 1).is_multiple_of(self.stats_every);
         let report = self.sim.step();
         // A non-finite state is never handed to the observers (over ranks
         // every rank learns of it, with the same message, from check_finite).

@@ -494,13 +494,17 @@ impl Default for TimeConfig {
 pub struct OutputConfig {
     /// Output folder (default `out/<scene name>`).
     pub dir: Option<PathBuf>,
-    /// Write a stats.csv row every this many steps, and at every synchronised step (default 1).
+    /// Write a stats.csv row every this many steps, and at every synchronised
+    /// step (default 1). The potentials, which only the energies read, are
+    /// computed on those steps alone (GADGET-2 computes them only for its
+    /// energy statistics): the steps between skip them, 10–15% of the gravity.
     pub stats_every: u64,
     /// Exact energies in every stats row (default true: the tree is walked for
     /// the potentials of the inactive particles at every row); false: exact at
     /// synchronised steps and after a parameter change, elsewhere each
-    /// particle's potential as its last force computation left it (as SWIFT's
-    /// statistics do), which saves a tree walk per row.
+    /// particle's potential as its last force computation on a row's step
+    /// left it (SWIFT's statistics take each particle's last one), which
+    /// saves a tree walk per row.
     pub exact_energies: bool,
     /// Record the published topics to `run.mcap` (default true).
     pub mcap: bool,

@@ -381,6 +381,13 @@ pub struct Simulation {
     comm: Option<Arc<dyn Comm>>,
     /// Times the domains were cut again since the start.
     pub rebalances: u64,
+    /// Whether the next step computes the potentials of its active particles
+    /// (true unless set otherwise; [`crate::runner::Runner`] asks only on the
+    /// steps that report energies). A step where every particle is active
+    /// computes them regardless.
+    pub want_potentials: bool,
+    /// Whether the last step computed the potentials of its active particles.
+    potentials_fresh: bool,
 }
 
 impl Simulation {
@@ -479,6 +486,8 @@ impl Simulation {
             active: vec![true; n],
             comm,
             rebalances: 0,
+            want_potentials: true,
+            potentials_fresh: false,
         };
         sim.particles.time_bin.fill(MAX_BIN);
         sim.particles.ti_begin.fill(0);
@@ -695,6 +704,8 @@ impl Simulation {
             particles: s.particles,
             comm: None,
             rebalances: 0,
+            want_potentials: true,
+            potentials_fresh: false,
         }
     }
 
@@ -1374,14 +1385,25 @@ impl Simulation {
         // Over ranks the ghosts also cover the new stars' feedback spheres.
         let spheres: Vec<(DVec3, f64)> = births.iter().map(|b| (b.pos, GROWTH * b.h)).collect();
         let clock = std::time::Instant::now();
-        let p = &mut self.particles;
         let n_active = self.active.iter().filter(|&&a| a).count();
+        // The potentials only feed the energies: computed on the steps that
+        // report them and on synchronised ones (then exact for everyone).
+        // The runner sets `want_potentials` alike on every rank, so the
+        // collective is called by all or none.
+        let potentials = self.want_potentials || {
+            let counts = self.sum_over_ranks(&[n_active as f64, self.particles.len() as f64]);
+            counts[0] == counts[1]
+        };
+        let p = &mut self.particles;
         self.gravity.update(p, n_active);
         // Results come per active particle: the inactive keep their
         // accelerations, and the gas prediction below still reads the old ones
         // from `p.acc`.
         let old_acc = |i: usize| p.acc[i].length();
-        let gravity = self.gravity.at(p, Some(&self.active), Some(&old_acc));
+        let gravity = self
+            .gravity
+            .at(p, Some(&self.active), Some(&old_acc), potentials);
+        self.potentials_fresh = potentials;
         timings.gravity = clock.elapsed().as_secs_f64();
         let clock = std::time::Instant::now();
         let mut min_ngb = Vec::new();
@@ -1404,7 +1426,9 @@ impl Simulation {
                 Some(h) => a + *h,
                 None => a,
             };
-            p.pot[i] = r[3];
+            if potentials {
+                p.pot[i] = r[3];
+            }
         }
         timings.hydro = clock.elapsed().as_secs_f64();
         min_ngb
@@ -1450,10 +1474,11 @@ impl Simulation {
     }
 
     /// Kinetic, potential and total energy and total momentum at the current
-    /// time, each particle's potential as its last force computation left it
-    /// (exact at a synchronised step; elsewhere the inactive particles'
-    /// potentials are as old as their steps, the convention of SWIFT's
-    /// statistics); no tree walk.
+    /// time, each particle's potential as its last force computation with
+    /// potentials left it (exact at a synchronised step; elsewhere the
+    /// inactive particles' potentials are as old as their last step with
+    /// potentials: with [`Simulation::want_potentials`] always on, their own
+    /// step, SWIFT's convention); no tree walk.
     pub fn energies_as_computed(&self) -> Energies {
         self.energies_with(&self.particles.pot)
     }
@@ -1492,7 +1517,9 @@ impl Simulation {
             return self.energies_as_computed();
         }
         let n = self.particles.len();
-        let stale: Vec<bool> = self.active.par_iter().map(|a| !a).collect();
+        // Without potentials in the last step, every particle's is stale.
+        let fresh = self.potentials_fresh;
+        let stale: Vec<bool> = self.active.par_iter().map(|&a| !(a && fresh)).collect();
         let mut pot = self.particles.pot.clone();
         let n_stale = stale.iter().filter(|&&s| s).count() as u64;
         if self.count_over_ranks(n_stale) > 0 {

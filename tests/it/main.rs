@@ -34,6 +34,7 @@ mod observers_over_ranks_see_the_whole_run;
 mod output_faults_are_reported;
 mod plummer_over_ranks;
 mod plummer_sphere_stays_in_equilibrium;
+mod potentials_only_where_energies_are_reported;
 mod restart_is_bit_identical;
 mod resumed_tables_keep_each_row_once;
 mod rotation_curve_matches_analytic_components;

@@ -197,7 +197,11 @@ type Answer = (Vec<[f64; 4]>, u32);
 /// The partial forces of this rank's particles on the targets of `imports`
 /// ([a_x, a_y, a_z, φ] per target, in order), each walked from its roots with
 /// the criterion of its group.
-fn serve(tree: &Tree, opening: Opening, h: f64, imports: &[Export]) -> (Vec<Answer>, WalkStats) {
+fn serve(
+    tree: &Tree,
+    (opening, h, potential): (Opening, f64, bool),
+    imports: &[Export],
+) -> (Vec<Answer>, WalkStats) {
     let done: Vec<(Answer, WalkStats)> = imports
         .par_iter()
         .map_init(Lists::default, |lists, e| {
@@ -224,7 +228,8 @@ fn serve(tree: &Tree, opening: Opening, h: f64, imports: &[Export]) -> (Vec<Answ
                 .iter()
                 .map(|t| {
                     let r = DVec3::from_array(*t) - centre;
-                    let f = eval_target([r.x as f32, r.y as f32, r.z as f32], &[lists], h as f32);
+                    let t = [r.x as f32, r.y as f32, r.z as f32];
+                    let f = eval_target(t, &[lists], h as f32, potential);
                     [f[0] * G, f[1] * G, f[2] * G, f[3] * G]
                 })
                 .collect();
@@ -271,7 +276,8 @@ impl std::ops::AddAssign for ExchangeStats {
 /// as sources (collective: every rank calls it for the same step). As
 /// [`super::walk::gravity_at`]: (particle index, [a_x, a_y, a_z, φ]) in tree
 /// order with each one's local interactions, and the interactions this rank
-/// evaluated (its targets' and other ranks').
+/// evaluated (its targets' and other ranks'); φ is 0 without `potential`
+/// (every rank passes the same).
 pub fn gravity_over_ranks(
     comm: &dyn Comm,
     tree: &Tree,
@@ -279,6 +285,7 @@ pub fn gravity_over_ranks(
     support_h: f64,
     active: Option<&[bool]>,
     old_acc: Option<&OldAcc<'_>>,
+    potential: bool,
 ) -> (Forces, WalkStats, ExchangeStats) {
     let k = comm.size();
     let me = comm.rank();
@@ -290,8 +297,9 @@ pub fn gravity_over_ranks(
         .map(|b| domain::decode::<Summary>(b))
         .filter(|s| s.rank != me && !s.nodes.is_empty())
         .collect();
-    let (mut res, mut stats, pending) =
-        gravity_at_with(tree, opening, support_h, active, old_acc, &others);
+    let (mut res, mut stats, pending) = gravity_at_with(
+        tree, opening, support_h, active, old_acc, &others, potential,
+    );
     // Exports per destination, in the order the walk made them.
     let mut outgoing: Vec<Vec<Export>> = vec![Vec::new(); k];
     let mut back: Vec<Vec<u32>> = vec![Vec::new(); k];
@@ -315,7 +323,7 @@ pub fn gravity_over_ranks(
     xs.imported = incoming.iter().map(|v| v.len() as u64).sum();
     // Serve every rank's imports at once (one parallel loop), then split back.
     let flat: Vec<Export> = incoming.iter().flatten().cloned().collect();
-    let (results, served) = serve(tree, opening, support_h, &flat);
+    let (results, served) = serve(tree, (opening, support_h, potential), &flat);
     stats += served;
     let mut results = results.into_iter();
     let replies: Vec<Vec<u8>> = incoming
@@ -412,7 +420,8 @@ mod tests {
                     let id = ids[i];
                     old[whole.id.iter().position(|&x| x == id).expect("id")]
                 };
-                let (res, _, _) = gravity_over_ranks(c, &tree, opening, h, None, Some(&old_of));
+                let (res, _, _) =
+                    gravity_over_ranks(c, &tree, opening, h, None, Some(&old_of), true);
                 res.forces
                     .into_iter()
                     .map(|(i, f)| (p.id[i as usize], f))

@@ -186,7 +186,7 @@ pub fn gravity_at(
     active: Option<&[bool]>,
     old_acc: Option<&OldAcc<'_>>,
 ) -> (Vec<(u32, [f64; 4])>, WalkStats) {
-    let (res, stats, _) = gravity_at_with(tree, opening, support_h, active, old_acc, &[]);
+    let (res, stats, _) = gravity_at_with(tree, opening, support_h, active, old_acc, &[], true);
     (res.forces, stats)
 }
 
@@ -203,7 +203,8 @@ pub struct Forces {
 /// [`gravity_at`] with the other ranks' tree summaries (`remote`, see
 /// [`super::remote`]): their cells each group accepts join its list, and the
 /// ones it must open are returned as exports (offsets into the result) for
-/// their owners to finish.
+/// their owners to finish; without `potential`, φ is not computed (0).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn gravity_at_with(
     tree: &Tree,
     opening: Opening,
@@ -211,6 +212,7 @@ pub(crate) fn gravity_at_with(
     active: Option<&[bool]>,
     old_acc: Option<&OldAcc<'_>>,
     remote: &[super::remote::Summary],
+    potential: bool,
 ) -> (Forces, WalkStats, Vec<super::remote::PendingExport>) {
     let n = tree.len();
     if n == 0 {
@@ -246,7 +248,7 @@ pub(crate) fn gravity_at_with(
                 s,
                 groups,
                 targets,
-                (opening, support_h, old_acc),
+                (opening, support_h, old_acc, potential),
                 (remote, &mut exports),
                 &mut out,
             );
@@ -418,7 +420,7 @@ impl Walker {
         s: u32,
         groups: &[u32],
         targets: &[u32],
-        (opening, h, old_acc): (Opening, f64, Option<&OldAcc<'_>>),
+        (opening, h, old_acc, potential): (Opening, f64, Option<&OldAcc<'_>>, bool),
         (remote, exports): (
             &[super::remote::Summary],
             &mut Vec<super::remote::PendingExport>,
@@ -457,7 +459,7 @@ impl Walker {
             self.lists.pad();
             let _ftz = FlushDenormals::new();
             for &k in mine {
-                let r = self.eval(tree.pos[k as usize] - centre, h);
+                let r = self.eval(tree.pos[k as usize] - centre, h, potential);
                 out.forces.push((
                     tree.order[k as usize],
                     [r[0] * G, r[1] * G, r[2] * G, r[3] * G],
@@ -475,12 +477,19 @@ impl Walker {
     }
 
     /// [a, φ] (unit G) at offset `t` from the super-group centre from the
-    /// shared list, the group's (padded) lists and the local expansion.
+    /// shared list, the group's (padded) lists and the local expansion (φ
+    /// 0 without `potential`).
     #[inline]
-    fn eval(&self, t: DVec3, h: f64) -> [f64; 4] {
+    fn eval(&self, t: DVec3, h: f64, potential: bool) -> [f64; 4] {
         let both = [&self.shared, &self.lists];
-        let mut r = eval_target([t.x as f32, t.y as f32, t.z as f32], &both, h as f32);
-        for (a, b) in r.iter_mut().zip(self.local.at(t)) {
+        let mut r = eval_target(
+            [t.x as f32, t.y as f32, t.z as f32],
+            &both,
+            h as f32,
+            potential,
+        );
+        let local = self.local.at(t);
+        for (a, b) in r.iter_mut().zip(local).take(if potential { 4 } else { 3 }) {
             *a += b;
         }
         r
@@ -719,9 +728,11 @@ pub fn use_portable_kernels(on: bool) {
     PORTABLE.store(on, std::sync::atomic::Ordering::Relaxed);
 }
 
-/// Evaluates one target against the three lists of each of `lists` (all
-/// padded), in that order, picking the widest vector unit available at run time.
-pub(super) fn eval_target(t: [f32; 3], lists: &[&Lists], h: f32) -> [f64; 4] {
+/// Evaluates one target against the four lists of each of `lists` (all
+/// padded), in that order, picking the widest vector unit available at run
+/// time: [a, φ]; without `potential` the AVX2 kernels skip φ (a quarter of
+/// a softened pair's work) and φ is 0, the accelerations the same bits.
+pub(super) fn eval_target(t: [f32; 3], lists: &[&Lists], h: f32, potential: bool) -> [f64; 4] {
     #[cfg(target_arch = "x86_64")]
     if !PORTABLE.load(std::sync::atomic::Ordering::Relaxed) {
         // AVX2 first: on these Xeons the 512-bit divide and square root are
@@ -730,15 +741,29 @@ pub(super) fn eval_target(t: [f32; 3], lists: &[&Lists], h: f32) -> [f64; 4] {
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
             // SAFETY: the CPU supports the features the function is compiled for.
-            return unsafe { eval_target_avx2(t, lists, h) };
+            return if potential {
+                unsafe { eval_target_avx2::<true>(t, lists, h) }
+            } else {
+                unsafe { eval_target_avx2::<false>(t, lists, h) }
+            };
         }
     }
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: as above.
-        return unsafe { eval_target_avx2_portable(t, lists, h) };
+        let r = unsafe { eval_target_avx2_portable(t, lists, h) };
+        return if potential {
+            r
+        } else {
+            [r[0], r[1], r[2], 0.0]
+        };
     }
-    eval_target_generic(t, lists, h)
+    let r = eval_target_generic(t, lists, h);
+    if potential {
+        r
+    } else {
+        [r[0], r[1], r[2], 0.0]
+    }
 }
 
 /// The portable kernels compiled for AVX2 (the compiler vectorises the lanes).
@@ -750,22 +775,22 @@ unsafe fn eval_target_avx2_portable(t: [f32; 3], lists: &[&Lists], h: f32) -> [f
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn eval_target_avx2(t: [f32; 3], lists: &[&Lists], h: f32) -> [f64; 4] {
+unsafe fn eval_target_avx2<const POT: bool>(t: [f32; 3], lists: &[&Lists], h: f32) -> [f64; 4] {
     let mut acc = [[0.0f32; LANES]; 4];
     // The lists are padded to a multiple of LANES, as the kernels read them.
     // Empty lists skipped (the shared list has cells only): no zero lanes merged.
     for l in lists {
         if !l.far[0].is_empty() {
-            avx2::eval_far(t, &l.far, &mut acc);
+            avx2::eval_far::<POT>(t, &l.far, &mut acc);
         }
         if !l.near[0].is_empty() {
-            avx2::eval_near(t, &l.near, h, &mut acc);
+            avx2::eval_near::<POT>(t, &l.near, h, &mut acc);
         }
         if !l.cells[0].is_empty() {
-            avx2::eval_cells(t, &l.cells, &mut acc);
+            avx2::eval_cells::<POT>(t, &l.cells, &mut acc);
         }
         if !l.soft[0].is_empty() {
-            avx2::eval_soft(t, &l.soft, h, &mut acc);
+            avx2::eval_soft::<POT>(t, &l.soft, h, &mut acc);
         }
     }
     let mut out = [0.0f64; 4];
@@ -843,21 +868,33 @@ pub(crate) mod avx2 {
 
     /// Newtonian point masses: a −= m r/r³, φ −= m/r (G applied by the caller).
     #[target_feature(enable = "avx2,fma")]
-    pub(super) unsafe fn eval_far(t: [f32; 3], l: &[Vec<f32>; 4], out: &mut [[f32; LANES]; 4]) {
+    pub(super) unsafe fn eval_far<const POT: bool>(
+        t: [f32; 3],
+        l: &[Vec<f32>; 4],
+        out: &mut [[f32; LANES]; 4],
+    ) {
         let t = splat(t);
         let mut acc = [[_mm256_setzero_ps(); 2]; 4];
         let n = l[0].len();
-        for s in (0..n).step_by(LANES) {
-            for (half, o) in [s, s + 8].into_iter().enumerate() {
+        // One half of the 16 lanes at a time, the same sums in each: four
+        // accumulators live rather than eight, no spills to the stack.
+        for part in 0..2 {
+            let mut a = [_mm256_setzero_ps(); 4];
+            for o in (8 * part..n).step_by(LANES) {
                 let (dx, dy, dz, r2) = separation(&t, l, o);
                 let m = load(&l[3], o);
                 let rinv = rsqrt(r2);
                 let mr = _mm256_mul_ps(m, rinv);
                 let mr3 = _mm256_mul_ps(_mm256_mul_ps(mr, rinv), rinv);
-                acc[0][half] = _mm256_fnmadd_ps(mr3, dx, acc[0][half]);
-                acc[1][half] = _mm256_fnmadd_ps(mr3, dy, acc[1][half]);
-                acc[2][half] = _mm256_fnmadd_ps(mr3, dz, acc[2][half]);
-                acc[3][half] = _mm256_sub_ps(acc[3][half], mr);
+                a[0] = _mm256_fnmadd_ps(mr3, dx, a[0]);
+                a[1] = _mm256_fnmadd_ps(mr3, dy, a[1]);
+                a[2] = _mm256_fnmadd_ps(mr3, dz, a[2]);
+                if POT {
+                    a[3] = _mm256_sub_ps(a[3], mr);
+                }
+            }
+            for (acc, a) in acc.iter_mut().zip(a) {
+                acc[part] = a;
             }
         }
         merge(out, &acc);
@@ -951,7 +988,7 @@ pub(crate) mod avx2 {
     /// `spline_factors_f32` blended by mask); a source at zero distance (the
     /// target itself) is skipped.
     #[target_feature(enable = "avx2,fma")]
-    pub(super) unsafe fn eval_near(
+    pub(super) unsafe fn eval_near<const POT: bool>(
         t: [f32; 3],
         l: &[Vec<f32>; 4],
         h: f32,
@@ -968,18 +1005,23 @@ pub(crate) mod avx2 {
         let outside2 = c(h * h * (1.0 + 1.0e-5));
         let mut acc = [[_mm256_setzero_ps(); 2]; 4];
         let n = l[0].len();
-        for s in (0..n).step_by(LANES) {
-            for (lane, o) in [s, s + 8].into_iter().enumerate() {
+        // One half of the 16 lanes at a time, the same sums in each: four
+        // accumulators live rather than eight, no spills to the stack.
+        for part in 0..2 {
+            let mut a = [_mm256_setzero_ps(); 4];
+            for o in (8 * part..n).step_by(LANES) {
                 let (dx, dy, dz, r2) = separation(&t, l, o);
                 if _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(r2, outside2)) == 0xff {
                     let m = load(&l[3], o);
                     let rinv = rsqrt(r2);
                     let rinv3 = _mm256_mul_ps(_mm256_mul_ps(rinv, rinv), rinv);
                     let mg = _mm256_mul_ps(m, rinv3);
-                    acc[0][lane] = _mm256_fnmadd_ps(mg, dx, acc[0][lane]);
-                    acc[1][lane] = _mm256_fnmadd_ps(mg, dy, acc[1][lane]);
-                    acc[2][lane] = _mm256_fnmadd_ps(mg, dz, acc[2][lane]);
-                    acc[3][lane] = _mm256_fnmadd_ps(m, rinv, acc[3][lane]);
+                    a[0] = _mm256_fnmadd_ps(mg, dx, a[0]);
+                    a[1] = _mm256_fnmadd_ps(mg, dy, a[1]);
+                    a[2] = _mm256_fnmadd_ps(mg, dz, a[2]);
+                    if POT {
+                        a[3] = _mm256_fnmadd_ps(m, rinv, a[3]);
+                    }
                     continue;
                 }
                 let valid = _mm256_cmp_ps::<_CMP_GT_OQ>(r2, zero);
@@ -990,10 +1032,15 @@ pub(crate) mod avx2 {
                 let rinv3 = _mm256_mul_ps(_mm256_mul_ps(rinv, rinv), rinv);
                 let (g, p) = spline.factors(u, rinv, rinv3);
                 let mg = _mm256_mul_ps(m, g);
-                acc[0][lane] = _mm256_fnmadd_ps(mg, dx, acc[0][lane]);
-                acc[1][lane] = _mm256_fnmadd_ps(mg, dy, acc[1][lane]);
-                acc[2][lane] = _mm256_fnmadd_ps(mg, dz, acc[2][lane]);
-                acc[3][lane] = _mm256_fnmadd_ps(m, p, acc[3][lane]);
+                a[0] = _mm256_fnmadd_ps(mg, dx, a[0]);
+                a[1] = _mm256_fnmadd_ps(mg, dy, a[1]);
+                a[2] = _mm256_fnmadd_ps(mg, dz, a[2]);
+                if POT {
+                    a[3] = _mm256_fnmadd_ps(m, p, a[3]);
+                }
+            }
+            for (acc, a) in acc.iter_mut().zip(a) {
+                acc[part] = a;
             }
         }
         merge(out, &acc);
@@ -1019,20 +1066,19 @@ pub(crate) mod avx2 {
         (qx, qy, qz, rqr)
     }
 
-    /// acc += radial · x + f · (Q x), per component, in accumulator `lane`.
+    /// acc += radial · x + f · (Q x), per component.
     #[target_feature(enable = "avx2,fma")]
     #[inline]
     unsafe fn add_radial_and_quad(
-        acc: &mut [[__m256; 2]; 4],
-        lane: usize,
+        acc: &mut [__m256; 4],
         radial: __m256,
         x: [__m256; 3],
         f: __m256,
         qx: [__m256; 3],
     ) {
         for c in 0..3 {
-            acc[c][lane] = _mm256_add_ps(
-                acc[c][lane],
+            acc[c] = _mm256_add_ps(
+                acc[c],
                 _mm256_fmadd_ps(radial, x[c], _mm256_mul_ps(qx[c], f)),
             );
         }
@@ -1040,12 +1086,19 @@ pub(crate) mod avx2 {
 
     /// Cells: monopole plus quadrupole of eq. 3.10 and its gradient.
     #[target_feature(enable = "avx2,fma")]
-    pub(super) unsafe fn eval_cells(t: [f32; 3], c: &[Vec<f32>; 10], out: &mut [[f32; LANES]; 4]) {
+    pub(super) unsafe fn eval_cells<const POT: bool>(
+        t: [f32; 3],
+        c: &[Vec<f32>; 10],
+        out: &mut [[f32; LANES]; 4],
+    ) {
         let t = splat(t);
         let mut acc = [[_mm256_setzero_ps(); 2]; 4];
         let n = c[0].len();
-        for s in (0..n).step_by(LANES) {
-            for (half, o) in [s, s + 8].into_iter().enumerate() {
+        // One half of the 16 lanes at a time, the same sums in each: four
+        // accumulators live rather than eight, no spills to the stack.
+        for part in 0..2 {
+            let mut a = [_mm256_setzero_ps(); 4];
+            for o in (8 * part..n).step_by(LANES) {
                 let (dx, dy, dz, r2) = separation(&t, c, o);
                 let m = load(&c[3], o);
                 let rinv = rsqrt(r2);
@@ -1059,14 +1112,19 @@ pub(crate) mod avx2 {
                     _mm256_mul_ps(rinv5, rinv2),
                     _mm256_sub_ps(_mm256_setzero_ps(), _mm256_mul_ps(m, rinv3)),
                 );
-                add_radial_and_quad(&mut acc, half, radial, [dx, dy, dz], rinv5, [qx, qy, qz]);
+                add_radial_and_quad(&mut a, radial, [dx, dy, dz], rinv5, [qx, qy, qz]);
                 // φ −= m/r + (r·Q·r)/(2 r⁵)
                 let phi = _mm256_fmadd_ps(
                     _mm256_mul_ps(_mm256_set1_ps(0.5), rqr),
                     rinv5,
                     _mm256_mul_ps(m, rinv),
                 );
-                acc[3][half] = _mm256_sub_ps(acc[3][half], phi);
+                if POT {
+                    a[3] = _mm256_sub_ps(a[3], phi);
+                }
+            }
+            for (acc, a) in acc.iter_mut().zip(a) {
+                acc[part] = a;
             }
         }
         merge(out, &acc);
@@ -1075,7 +1133,7 @@ pub(crate) mod avx2 {
     /// Cells within the softening: the terms of the portable `eval_soft`,
     /// the spline's pieces blended by mask.
     #[target_feature(enable = "avx2,fma")]
-    pub(super) unsafe fn eval_soft(
+    pub(super) unsafe fn eval_soft<const POT: bool>(
         t: [f32; 3],
         c: &[Vec<f32>; 11],
         h: f32,
@@ -1090,8 +1148,11 @@ pub(crate) mod avx2 {
         let (half, one) = (k(0.5), k(1.0));
         let mut acc = [[_mm256_setzero_ps(); 2]; 4];
         let n = c[0].len();
-        for s in (0..n).step_by(LANES) {
-            for (lane, o) in [s, s + 8].into_iter().enumerate() {
+        // One half of the 16 lanes at a time, the same sums in each: four
+        // accumulators live rather than eight, no spills to the stack.
+        for part in 0..2 {
+            let mut a = [_mm256_setzero_ps(); 4];
+            for o in (8 * part..n).step_by(LANES) {
                 let (dx, dy, dz, r2) = separation(&t, c, o);
                 let m = load(&c[3], o);
                 let rinv = rsqrt(r2);
@@ -1140,12 +1201,17 @@ pub(crate) mod avx2 {
                 let radial =
                     _mm256_fmsub_ps(_mm256_fmadd_ps(p3, rqr, s_r), sixth, _mm256_mul_ps(m, g));
                 let qf = _mm256_mul_ps(p2, k(1.0 / 3.0));
-                add_radial_and_quad(&mut acc, lane, radial, [dx, dy, dz], qf, [qx, qy, qz]);
+                add_radial_and_quad(&mut a, radial, [dx, dy, dz], qf, [qx, qy, qz]);
                 // φ −= m p + (p2 rqr + S (r² p2 − 3 g)) / 6
                 let s_p = _mm256_mul_ps(sp, _mm256_fmsub_ps(r2, p2, _mm256_mul_ps(k(3.0), g)));
                 let phi =
                     _mm256_fmadd_ps(_mm256_fmadd_ps(p2, rqr, s_p), sixth, _mm256_mul_ps(m, p));
-                acc[3][lane] = _mm256_sub_ps(acc[3][lane], phi);
+                if POT {
+                    a[3] = _mm256_sub_ps(a[3], phi);
+                }
+            }
+            for (acc, a) in acc.iter_mut().zip(a) {
+                acc[part] = a;
             }
         }
         merge(out, &acc);
@@ -1338,7 +1404,7 @@ pub fn profile_split(tree: &Tree, opening: Opening, support_h: f64) -> (f64, f64
             w.lists.pad();
             let _ftz = FlushDenormals::new();
             for &k in targets {
-                out[k as usize % 4096] = w.eval(tree.pos[k as usize] - centre, support_h);
+                out[k as usize % 4096] = w.eval(tree.pos[k as usize] - centre, support_h, true);
             }
             te += t1.elapsed().as_secs_f64();
             let l = &w.lists;
@@ -1468,7 +1534,7 @@ mod tests {
             lists.pad();
             let portable = eval_target_generic(t, &[&lists], h);
             // SAFETY: the features were detected above.
-            let fast = unsafe { eval_target_avx2(t, &[&lists], h) };
+            let fast = unsafe { eval_target_avx2::<true>(t, &[&lists], h) };
             let scale: f64 = portable[..3].iter().map(|a| a * a).sum::<f64>().sqrt();
             for k in 0..3 {
                 assert!(
@@ -1480,6 +1546,10 @@ mod tests {
                 (fast[3] - portable[3]).abs() < 1e-5 * portable[3].abs(),
                 "{fast:?} {portable:?}"
             );
+            // Without the potential: the same accelerations, bit for bit, and φ = 0.
+            // SAFETY: as above.
+            let no_phi = unsafe { eval_target_avx2::<false>(t, &[&lists], h) };
+            assert_eq!(no_phi, [fast[0], fast[1], fast[2], 0.0]);
             // Each list alone, so that one kernel's error cannot hide behind another's sum.
             for which in 0..3 {
                 let mut one = Lists::default();
@@ -1490,7 +1560,7 @@ mod tests {
                 }
                 let a = eval_target_generic(t, &[&one], h);
                 // SAFETY: as above.
-                let b = unsafe { eval_target_avx2(t, &[&one], h) };
+                let b = unsafe { eval_target_avx2::<true>(t, &[&one], h) };
                 let s: f64 = a.iter().map(|x| x * x).sum::<f64>().sqrt();
                 for k in 0..4 {
                     assert!(
@@ -1580,13 +1650,16 @@ mod tests {
                 && std::arch::is_x86_feature_detected!("fma")
             {
                 // SAFETY: the features were detected.
-                let f = unsafe { eval_target_avx2([0.0; 3], &[&soft], h as f32) };
+                let f = unsafe { eval_target_avx2::<true>([0.0; 3], &[&soft], h as f32) };
                 for c in 0..4 {
                     assert!(
                         (f[c] - a[c]).abs() < 1e-5 * norm.max(a[3].abs()),
                         "r {r} {c}: {f:?} {a:?}"
                     );
                 }
+                // SAFETY: as above.
+                let g = unsafe { eval_target_avx2::<false>([0.0; 3], &[&soft], h as f32) };
+                assert_eq!(g, [f[0], f[1], f[2], 0.0], "without φ, r {r}");
             }
         }
         assert!(
