@@ -1055,6 +1055,9 @@ impl Simulation {
             }
         }
         if !spawns.is_empty() {
+            // The gravity tree takes the new stars beside their parents
+            // (same position, the mass shared): no rebuild for a few births.
+            let mut beside = Vec::with_capacity(spawns.len());
             for (parent, m) in spawns {
                 // Kept gas keeps its order: the parent moved down by the
                 // conversions before it (`converted` is ascending).
@@ -1067,6 +1070,7 @@ impl Simulation {
                 self.next_id += 1;
                 p.push_new_star(id, m, x, v, t, feh);
                 let s = p.len() - 1;
+                beside.push((s, i));
                 p.time_bin[s] = 0;
                 p.ti_begin[s] = ti;
                 p.ti_end[s] = ti;
@@ -1082,6 +1086,7 @@ impl Simulation {
                 });
                 mass_formed += m;
             }
+            self.gravity.kept.insert_beside(&beside);
         }
         self.star_totals.stars_formed += births.len() as u64;
         self.star_totals.mass_formed += mass_formed;

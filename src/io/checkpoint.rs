@@ -9,7 +9,7 @@ use std::io::Write;
 use std::path::Path;
 
 /// Format version written in every checkpoint.
-pub const VERSION: u32 = 5;
+pub const VERSION: u32 = 6;
 
 /// What a checkpoint holds.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -119,6 +119,14 @@ impl KeptTree {
         self.tree = None;
     }
 
+    /// Places new particles beside their parents in the kept tree (see
+    /// [`Tree::insert_beside`]): star formation need not rebuild it.
+    pub fn insert_beside(&mut self, births: &[(usize, usize)]) {
+        if let Some(t) = &mut self.tree {
+            t.insert_beside(births);
+        }
+    }
+
     /// Renumbers the kept tree's particles after a permutation of their arrays
     /// (`new_of_old[i]`: the new index of old particle i).
     pub fn renumber(&mut self, new_of_old: &[usize]) {
@@ -217,6 +225,10 @@ pub struct TreeLayout {
     pub order: Vec<u32>,
     /// Morton keys of the build, in tree order.
     pub keys: Vec<u64>,
+    /// Tree positions (ascending) of the particles placed beside their
+    /// parents since the build ([`Tree::insert_beside`]): the cells were cut
+    /// without them.
+    pub inserted: Vec<u32>,
 }
 
 /// The tree over one set of particle positions and masses.
@@ -238,10 +250,12 @@ pub struct Tree {
     /// particles, parent above): each holds whole groups, and their ranges tile
     /// 0..N too. A walk decides the far cells once per super-group.
     pub supers: Vec<u32>,
-    /// Morton keys in tree order.
+    /// Morton keys in tree order (an inserted particle has its parent's).
     pub keys: Vec<u64>,
     /// The walk's view of `nodes`, same indices.
     pub walk: Vec<WalkNode>,
+    /// Tree positions (ascending) of the particles inserted since the build.
+    pub inserted: Vec<u32>,
 }
 
 impl Tree {
@@ -289,9 +303,90 @@ impl Tree {
         if n == 0 {
             return tree;
         }
-        tree.cut(shape, PARALLEL_SPLIT);
+        // The cells were cut from the build's keys; the particles inserted
+        // since then join the cells of the entries they follow, as
+        // `insert_beside` placed them.
+        let ins = &layout.inserted;
+        if ins.is_empty() {
+            tree.cut(shape, PARALLEL_SPLIT);
+        } else {
+            let mut skip = ins.iter().peekable();
+            tree.keys = (0..n)
+                .filter(|&k| {
+                    let inserted = skip.peek() == Some(&&(k as u32));
+                    if inserted {
+                        skip.next();
+                    }
+                    !inserted
+                })
+                .map(|k| layout.keys[k])
+                .collect();
+            tree.cut(shape, PARALLEL_SPLIT);
+            // Entry j of `ins` follows ins[j] − j entries of the build.
+            let after: Vec<u32> = ins.iter().enumerate().map(|(j, &q)| q - j as u32).collect();
+            tree.shift_cells(&after);
+            tree.keys = layout.keys.clone();
+            tree.inserted = ins.clone();
+        }
         tree.refit(pos, mass);
         tree
+    }
+
+    /// Places new particles in the cells of other ones without a rebuild:
+    /// `births` holds (new particle, parent particle) indices, the new ones
+    /// numbered after every particle the tree holds. Each goes right after
+    /// its parent in tree order, into every cell holding the parent, with
+    /// the parent's key (a star born where its gas is). The moments follow
+    /// at the next [`Tree::refit`]; the cells are those of the build with a
+    /// few more particles, and [`Tree::layout`] records where they went.
+    pub fn insert_beside(&mut self, births: &[(usize, usize)]) {
+        if births.is_empty() {
+            return;
+        }
+        // (parent's tree position, new particle), in tree order.
+        let mut at: Vec<(u32, u32)> = births
+            .iter()
+            .map(|&(new, parent)| (self.slot[parent], new as u32))
+            .collect();
+        at.sort_unstable();
+        let n = self.order.len();
+        let (mut order, mut keys) = (
+            Vec::with_capacity(n + at.len()),
+            Vec::with_capacity(n + at.len()),
+        );
+        let mut next = at.iter().peekable();
+        for k in 0..n {
+            order.push(self.order[k]);
+            keys.push(self.keys[k]);
+            while let Some(&&(_, new)) = next.peek().filter(|(ps, _)| *ps as usize == k) {
+                order.push(new);
+                keys.push(self.keys[k]);
+                next.next();
+            }
+        }
+        // Each new one follows parent position + 1 entries of the old order.
+        let after: Vec<u32> = at.iter().map(|&(ps, _)| ps + 1).collect();
+        let shift = |k: u32| after.partition_point(|&a| a <= k) as u32;
+        let mut inserted: Vec<u32> = self.inserted.iter().map(|&q| q + shift(q)).collect();
+        inserted.extend(at.iter().enumerate().map(|(j, &(ps, _))| ps + 1 + j as u32));
+        inserted.sort_unstable();
+        self.shift_cells(&after);
+        self.order = order;
+        self.keys = keys;
+        self.inserted = inserted;
+        self.fill_slots();
+    }
+
+    /// Widens the cells for entries inserted among theirs: an entry that
+    /// follows `a` of the current ones (`after`, ascending) joins every cell
+    /// holding entry a − 1, and the cells after it move up.
+    fn shift_cells(&mut self, after: &[u32]) {
+        let shift = |k: u32| after.partition_point(|&a| a <= k) as u32;
+        for node in &mut self.nodes {
+            let (first, end) = (node.first, node.first + node.count);
+            node.first = first + shift(first);
+            node.count = end + shift(end) - node.first;
+        }
     }
 
     /// Moves the tree to new positions and masses of the same particles (same
@@ -318,12 +413,14 @@ impl Tree {
         self.compute_moments();
     }
 
-    /// What rebuilds these cells: the particle order and the Morton keys of
-    /// the build (the cells are a function of the keys alone).
+    /// What rebuilds these cells: the particle order, the Morton keys of the
+    /// build (its cells are a function of the keys alone) and the positions
+    /// of the particles inserted since.
     pub fn layout(&self) -> TreeLayout {
         TreeLayout {
             order: self.order.clone(),
             keys: self.keys.clone(),
+            inserted: self.inserted.clone(),
         }
     }
 
@@ -828,6 +925,73 @@ mod tests {
                 (b.first, b.count, b.child, b.next)
             );
         }
+    }
+
+    /// Particles inserted beside their parents (a star born where its gas
+    /// is, the mass shared), in two rounds with moves between and a parent
+    /// born to twice: the refitted tree is exact over its cells (moments,
+    /// boxes, groups tiling the order), each child sits in its parent's leaf,
+    /// every particle is held once, and the tree restored from the layout
+    /// (as a checkpoint restores it) is the same tree.
+    #[test]
+    fn births_join_their_parents_cells_and_restore_from_the_layout() {
+        let (mut pos, mut mass) = cloud(3000, 5);
+        let shape = TreeShape::default();
+        let mut tree = Tree::build(&pos, &mass, shape);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(6);
+        for (round, parents) in [
+            (0..3000).step_by(97).collect::<Vec<_>>(),
+            vec![5, 97, 97, 1200, 2999],
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            for x in pos.iter_mut() {
+                *x += 0.01 * DVec3::new(rng.random(), rng.random(), rng.random());
+            }
+            let births: Vec<(usize, usize)> = parents
+                .iter()
+                .map(|&parent| {
+                    pos.push(pos[parent]);
+                    mass.push(0.25 * mass[parent]);
+                    mass[parent] *= 0.75;
+                    (pos.len() - 1, parent)
+                })
+                .collect();
+            tree.insert_beside(&births);
+            tree.refit(&pos, &mass);
+            assert_exact(&tree);
+            let mut seen = tree.order.clone();
+            seen.sort_unstable();
+            assert!(
+                seen.iter().enumerate().all(|(k, &i)| k == i as usize),
+                "round {round}"
+            );
+            let leaf_of = |k: u32| {
+                tree.nodes
+                    .iter()
+                    .position(|n| n.child == NONE && n.first <= k && k < n.first + n.count)
+            };
+            for &(new, parent) in &births {
+                let (a, b) = (tree.slot[new], tree.slot[parent]);
+                assert_eq!(
+                    leaf_of(a),
+                    leaf_of(b),
+                    "round {round}: {new} beside {parent}"
+                );
+            }
+            let restored = Tree::from_layout(&tree.layout(), &pos, &mass, shape);
+            assert_eq!(restored.groups, tree.groups);
+            assert_eq!(restored.supers, tree.supers);
+            assert_eq!(restored.order, tree.order);
+            for (a, b) in restored.nodes.iter().zip(&tree.nodes) {
+                assert_eq!(
+                    (a.first, a.count, a.child, a.next, a.com, a.mass, a.quad),
+                    (b.first, b.count, b.child, b.next, b.com, b.mass, b.quad)
+                );
+            }
+        }
+        assert_eq!(tree.inserted.len(), 31 + 5);
     }
 
     /// A kept tree is rebuilt when the particle count changes or the forces
