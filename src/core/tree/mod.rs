@@ -336,9 +336,11 @@ impl Tree {
     /// `births` holds (new particle, parent particle) indices, the new ones
     /// numbered after every particle the tree holds. Each goes right after
     /// its parent in tree order, into every cell holding the parent, with
-    /// the parent's key (a star born where its gas is). The moments follow
-    /// at the next [`Tree::refit`]; the cells are those of the build with a
-    /// few more particles, and [`Tree::layout`] records where they went.
+    /// the parent's key (a star born where its gas is). The positions,
+    /// masses and moments come with the [`Tree::refit`] that must follow
+    /// before a walk (`KeptTree::update` refits it); the cells are those of
+    /// the build with a few more particles, and [`Tree::layout`] records
+    /// where they went.
     pub fn insert_beside(&mut self, births: &[(usize, usize)]) {
         if births.is_empty() {
             return;
@@ -354,16 +356,19 @@ impl Tree {
             Vec::with_capacity(n + at.len()),
             Vec::with_capacity(n + at.len()),
         );
-        let mut next = at.iter().peekable();
-        for k in 0..n {
-            order.push(self.order[k]);
-            keys.push(self.keys[k]);
-            while let Some(&&(_, new)) = next.peek().filter(|(ps, _)| *ps as usize == k) {
-                order.push(new);
-                keys.push(self.keys[k]);
-                next.next();
-            }
+        // The runs between parents copied whole (a birth costs no pass over
+        // the particles but these copies).
+        let mut copied = 0;
+        for &(ps, new) in &at {
+            let end = ps as usize + 1;
+            order.extend_from_slice(&self.order[copied..end]);
+            keys.extend_from_slice(&self.keys[copied..end]);
+            order.push(new);
+            keys.push(self.keys[ps as usize]);
+            copied = end;
         }
+        order.extend_from_slice(&self.order[copied..]);
+        keys.extend_from_slice(&self.keys[copied..]);
         // Each new one follows parent position + 1 entries of the old order.
         let after: Vec<u32> = at.iter().map(|&(ps, _)| ps + 1).collect();
         let shift = |k: u32| after.partition_point(|&a| a <= k) as u32;
@@ -371,10 +376,19 @@ impl Tree {
         inserted.extend(at.iter().enumerate().map(|(j, &(ps, _))| ps + 1 + j as u32));
         inserted.sort_unstable();
         self.shift_cells(&after);
+        // Only the positions after the first parent moved.
+        let moved = at[0].0 as usize + 1;
         self.order = order;
         self.keys = keys;
         self.inserted = inserted;
-        self.fill_slots();
+        self.slot.resize(self.order.len(), 0);
+        for (k, &i) in self.order.iter().enumerate().skip(moved) {
+            self.slot[i as usize] = k as u32;
+        }
+        // The tree now holds the new particles; their positions and masses
+        // (and every moment) come with the refit that must follow.
+        self.pos.resize(self.order.len(), DVec3::ZERO);
+        self.mass.resize(self.order.len(), 0.0);
     }
 
     /// Widens the cells for entries inserted among theirs: an entry that
@@ -936,8 +950,12 @@ mod tests {
     #[test]
     fn births_join_their_parents_cells_and_restore_from_the_layout() {
         let (mut pos, mut mass) = cloud(3000, 5);
-        let shape = TreeShape::default();
-        let mut tree = Tree::build(&pos, &mass, shape);
+        let shape = TreeShape {
+            rebuild_fraction: 1.0,
+            ..TreeShape::default()
+        };
+        let mut kept = KeptTree::default();
+        kept.update(&pos, &mass, shape, 0);
         let mut rng = rand_pcg::Pcg64::seed_from_u64(6);
         for (round, parents) in [
             (0..3000).step_by(97).collect::<Vec<_>>(),
@@ -958,9 +976,15 @@ mod tests {
                     (pos.len() - 1, parent)
                 })
                 .collect();
-            tree.insert_beside(&births);
-            tree.refit(&pos, &mass);
-            assert_exact(&tree);
+            kept.insert_beside(&births);
+            kept.update(&pos, &mass, shape, 10);
+            assert_eq!(
+                (kept.builds, kept.refits),
+                (1, round as u64 + 1),
+                "refitted, not rebuilt"
+            );
+            let tree = kept.tree.as_ref().unwrap();
+            assert_exact(tree);
             let mut seen = tree.order.clone();
             seen.sort_unstable();
             assert!(
@@ -991,7 +1015,7 @@ mod tests {
                 );
             }
         }
-        assert_eq!(tree.inserted.len(), 31 + 5);
+        assert_eq!(kept.tree.unwrap().inserted.len(), 31 + 5);
     }
 
     /// A kept tree is rebuilt when the particle count changes or the forces
