@@ -382,8 +382,8 @@ pub struct Simulation {
     /// Times the domains were cut again since the start.
     pub rebalances: u64,
     /// Whether the next step computes the potentials of its active particles
-    /// (true unless set otherwise; [`crate::runner::Runner`] asks only on the
-    /// steps that report energies). A step where every particle is active
+    /// (true unless set otherwise; the runner asks only on the steps that
+    /// report energies). A step where every particle is active
     /// computes them regardless.
     pub want_potentials: bool,
     /// Whether the last step computed the potentials of its active particles.
@@ -1071,6 +1071,9 @@ impl Simulation {
                 p.push_new_star(id, m, x, v, t, feh);
                 let s = p.len() - 1;
                 beside.push((s, i));
+                // Born where its parent is: the parent's potential until its
+                // own is computed (a step without potentials may follow).
+                p.pot[s] = p.pot[i];
                 p.time_bin[s] = 0;
                 p.ti_begin[s] = ti;
                 p.ti_end[s] = ti;

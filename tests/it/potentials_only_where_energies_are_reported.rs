@@ -10,15 +10,7 @@ use baryon::config::Config;
 use baryon::runner::Runner;
 
 fn galaxy() -> Config {
-    let sets: Vec<String> = [
-        "ic.n_per_type=3000",
-        "ic.relax_myr=0",
-        "gravity.softening_kpc=0.5",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    Config::load(std::path::Path::new("config/sb_galaxy.toml"), &sets).unwrap()
+    crate::common::galaxy_3000()
 }
 
 fn bits(v: &[glam::DVec3]) -> Vec<[u64; 3]> {

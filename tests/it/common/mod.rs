@@ -2,6 +2,20 @@
 
 use glam::DVec3;
 
+/// The Sb galaxy with every module at 3 × 3000 particles, unrelaxed, with a
+/// 0.5 kpc softening: stars form within a few dozen steps.
+pub fn galaxy_3000() -> baryon::config::Config {
+    let sets: Vec<String> = [
+        "ic.n_per_type=3000",
+        "ic.relax_myr=0",
+        "gravity.softening_kpc=0.5",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    baryon::config::Config::load(std::path::Path::new("config/sb_galaxy.toml"), &sets).unwrap()
+}
+
 /// The points of a `side`³ cubic lattice of spacing `dx` starting at the origin.
 pub fn cubic_lattice(side: usize, dx: f64) -> Vec<DVec3> {
     let mut pos = Vec::with_capacity(side * side * side);
