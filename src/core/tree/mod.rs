@@ -159,6 +159,12 @@ impl KeptTree {
     }
 }
 
+/// How many of the entries inserted after `after[j]` current ones
+/// (ascending) come before current entry k.
+fn inserted_before(after: &[u32], k: u32) -> u32 {
+    after.partition_point(|&a| a <= k) as u32
+}
+
 /// One tree cell.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Node {
@@ -371,8 +377,11 @@ impl Tree {
         keys.extend_from_slice(&self.keys[copied..]);
         // Each new one follows parent position + 1 entries of the old order.
         let after: Vec<u32> = at.iter().map(|&(ps, _)| ps + 1).collect();
-        let shift = |k: u32| after.partition_point(|&a| a <= k) as u32;
-        let mut inserted: Vec<u32> = self.inserted.iter().map(|&q| q + shift(q)).collect();
+        let mut inserted: Vec<u32> = self
+            .inserted
+            .iter()
+            .map(|&q| q + inserted_before(&after, q))
+            .collect();
         inserted.extend(at.iter().enumerate().map(|(j, &(ps, _))| ps + 1 + j as u32));
         inserted.sort_unstable();
         self.shift_cells(&after);
@@ -395,11 +404,10 @@ impl Tree {
     /// follows `a` of the current ones (`after`, ascending) joins every cell
     /// holding entry a − 1, and the cells after it move up.
     fn shift_cells(&mut self, after: &[u32]) {
-        let shift = |k: u32| after.partition_point(|&a| a <= k) as u32;
         for node in &mut self.nodes {
             let (first, end) = (node.first, node.first + node.count);
-            node.first = first + shift(first);
-            node.count = end + shift(end) - node.first;
+            node.first = first + inserted_before(after, first);
+            node.count = end + inserted_before(after, end) - node.first;
         }
     }
 

@@ -749,21 +749,16 @@ pub(super) fn eval_target(t: [f32; 3], lists: &[&Lists], h: f32, potential: bool
         }
     }
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: as above.
-        let r = unsafe { eval_target_avx2_portable(t, lists, h) };
-        return if potential {
-            r
-        } else {
-            [r[0], r[1], r[2], 0.0]
-        };
-    }
-    let r = eval_target_generic(t, lists, h);
-    if potential {
-        r
+    // SAFETY: as above.
+    let r = if std::arch::is_x86_feature_detected!("avx2") {
+        unsafe { eval_target_avx2_portable(t, lists, h) }
     } else {
-        [r[0], r[1], r[2], 0.0]
-    }
+        eval_target_generic(t, lists, h)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let r = eval_target_generic(t, lists, h);
+    // The portable kernels always sum φ.
+    [r[0], r[1], r[2], if potential { r[3] } else { 0.0 }]
 }
 
 /// The portable kernels compiled for AVX2 (the compiler vectorises the lanes).
