@@ -13,7 +13,7 @@ use crate::core::integrator::{allowed_bin, gravity_dt, ticks, TimeLine, MAX_BIN}
 use crate::core::particles::{GasFields, Particles, Species};
 use crate::core::space::Boundary;
 use crate::core::star_formation::{GasState, Outcome, SfParams};
-use crate::core::tree::{morton, KeptTree, TreeLayout};
+use crate::core::tree::{morton, KeptTree, Moments, TreeLayout};
 use crate::core::units::{GAMMA_MONATOMIC, MASS_UNIT_MSUN};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -670,6 +670,7 @@ impl Simulation {
                 &p.pos[..ng],
                 &p.mass[..ng],
                 hs.params.shape,
+                Moments::Boxes,
             );
             h
         });
@@ -680,6 +681,7 @@ impl Simulation {
                 &p.pos,
                 &p.mass,
                 s.gravity.params.shape,
+                Moments::Multipoles,
             );
         }
         Self {

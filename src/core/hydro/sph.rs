@@ -14,7 +14,7 @@ use crate::core::integrator::{TimeLine, MAX_BIN};
 use crate::core::particles::{Particles, Species};
 use crate::core::space::Boundary;
 use crate::core::tree::neighbours::{for_each_pair, for_each_pair_among, Pool};
-use crate::core::tree::{KeptTree, Tree, TreeShape};
+use crate::core::tree::{KeptTree, Moments, Tree, TreeShape};
 use crate::core::units::GAMMA_MONATOMIC;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -127,10 +127,10 @@ impl Hydro {
             boundary,
             kernel_mass: params.n_ngb * mean,
             stats: HydroStats::default(),
-            kept: KeptTree::default(),
+            kept: KeptTree::of(Moments::Boxes),
             cells: (Vec::new(), Vec::new()),
             met: Default::default(),
-            local: KeptTree::default(),
+            local: KeptTree::of(Moments::Boxes),
             halo: None,
         }
     }

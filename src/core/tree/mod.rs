@@ -20,6 +20,18 @@ use rayon::prelude::*;
 /// Marks "no node" in `child`.
 pub const NONE: u32 = u32::MAX;
 
+/// What a tree's cells hold beyond their particle ranges.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Moments {
+    /// Mass, centre of mass, quadrupole, spread and bounding box (gravity).
+    #[default]
+    Multipoles,
+    /// Mass and bounding box only, the centre of mass left at the box's
+    /// centre: what neighbour searches read (the gas tree), at a third of
+    /// the refit's cost.
+    Boxes,
+}
+
 /// Shape parameters of the tree.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TreeShape {
@@ -82,6 +94,8 @@ pub struct KeptTree {
     pub builds: u64,
     /// Refits so far.
     pub refits: u64,
+    /// What its cells hold.
+    pub moments: Moments,
 }
 
 impl KeptTree {
@@ -103,7 +117,7 @@ impl KeptTree {
             Some(t) => t.len() != n || (self.since_build + n_active as u64) as f64 > limit,
         };
         if rebuild {
-            self.tree = Some(Tree::build(pos, mass, shape));
+            self.tree = Some(Tree::build_as(pos, mass, shape, self.moments));
             self.since_build = 0;
             self.builds += 1;
         } else {
@@ -147,14 +161,27 @@ impl KeptTree {
         pos: &[DVec3],
         mass: &[f64],
         shape: TreeShape,
+        moments: Moments,
     ) -> Self {
-        match saved {
-            Some((layout, since)) if layout.order.len() == pos.len() => Self {
-                tree: Some(Tree::from_layout(layout, pos, mass, shape)),
-                since_build: *since,
-                ..Self::default()
-            },
-            _ => Self::default(),
+        let tree = match saved {
+            Some((layout, since)) if layout.order.len() == pos.len() => {
+                Some((Tree::from_layout(layout, pos, mass, shape, moments), *since))
+            }
+            _ => None,
+        };
+        Self {
+            since_build: tree.as_ref().map_or(0, |t| t.1),
+            tree: tree.map(|t| t.0),
+            moments,
+            ..Self::default()
+        }
+    }
+
+    /// An empty kept tree whose cells will hold `moments`.
+    pub fn of(moments: Moments) -> Self {
+        Self {
+            moments,
+            ..Self::default()
         }
     }
 }
@@ -262,14 +289,24 @@ pub struct Tree {
     pub walk: Vec<WalkNode>,
     /// Tree positions (ascending) of the particles inserted since the build.
     pub inserted: Vec<u32>,
+    /// What the cells hold (with [`Moments::Boxes`], `walk` is empty).
+    pub moments: Moments,
 }
 
 impl Tree {
-    /// Builds the tree of the given particles.
+    /// Builds the tree of the given particles, its cells with multipoles.
     pub fn build(pos: &[DVec3], mass: &[f64], shape: TreeShape) -> Tree {
+        Self::build_as(pos, mass, shape, Moments::Multipoles)
+    }
+
+    /// Builds the tree of the given particles, its cells holding `moments`.
+    pub fn build_as(pos: &[DVec3], mass: &[f64], shape: TreeShape, moments: Moments) -> Tree {
         assert_eq!(pos.len(), mass.len());
         let n = pos.len();
-        let mut tree = Tree::default();
+        let mut tree = Tree {
+            moments,
+            ..Tree::default()
+        };
         if n == 0 {
             return tree;
         }
@@ -297,12 +334,19 @@ impl Tree {
     /// The cells of a tree built earlier (its [`TreeLayout`]) over the current
     /// positions and masses: the same nodes and groups as the tree the layout
     /// came from, with moments and boxes from `pos` and `mass` (see [`Tree::refit`]).
-    pub fn from_layout(layout: &TreeLayout, pos: &[DVec3], mass: &[f64], shape: TreeShape) -> Tree {
+    pub fn from_layout(
+        layout: &TreeLayout,
+        pos: &[DVec3],
+        mass: &[f64],
+        shape: TreeShape,
+        moments: Moments,
+    ) -> Tree {
         assert_eq!(layout.order.len(), layout.keys.len());
         let n = layout.order.len();
         let mut tree = Tree {
             order: layout.order.clone(),
             keys: layout.keys.clone(),
+            moments,
             ..Tree::default()
         };
         tree.fill_slots();
@@ -498,6 +542,10 @@ impl Tree {
     /// (leaves from their particles, parents from children): each
     /// super-group's subtree in parallel, then the cells above them.
     fn compute_moments(&mut self) {
+        if self.moments == Moments::Boxes {
+            self.compute_boxes();
+            return;
+        }
         let (pos, mass) = (&self.pos, &self.mass);
         // Bottom-up within each super-group's subtree in parallel (the subtrees
         // are disjoint ranges of the depth-first array), then the few cells
@@ -528,6 +576,23 @@ impl Tree {
                 next: n.next,
             })
             .collect();
+    }
+
+    /// [`Moments::Boxes`]: masses and bounding boxes bottom-up, as
+    /// `compute_moments` orders the work.
+    fn compute_boxes(&mut self) {
+        let (pos, mass) = (&self.pos, &self.mass);
+        let ends = self.super_ends();
+        let (parts, above) = super_parts(&self.supers, &ends, &mut self.nodes);
+        parts.into_par_iter().for_each(|(base, nodes)| {
+            for i in (0..nodes.len()).rev() {
+                combine_boxes(nodes, base, i, pos, mass);
+            }
+        });
+        for &i in above.iter().rev() {
+            combine_boxes(&mut self.nodes, 0, i, pos, mass);
+        }
+        self.walk = Vec::new();
     }
 
     /// The end (skip pointer) of each super-group's subtree.
@@ -837,6 +902,40 @@ fn combine_children(nodes: &mut [Node], base: usize, i: usize) {
     node.rmax = far.length();
 }
 
+/// Mass and bounding box of cell i (nodes from `base` on) from its particles
+/// or its children (which follow it in depth-first order), the centre of
+/// mass at the box's centre: [`Moments::Boxes`].
+fn combine_boxes(nodes: &mut [Node], base: usize, i: usize, pos: &[DVec3], mass: &[f64]) {
+    let mut m = 0.0;
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    if nodes[i].child == NONE {
+        let r = nodes[i].first as usize..(nodes[i].first + nodes[i].count) as usize;
+        for (x, mk) in pos[r.clone()].iter().zip(&mass[r]) {
+            m += mk;
+            lo = lo.min(*x);
+            hi = hi.max(*x);
+        }
+    } else {
+        let end = nodes[i].next as usize - base;
+        let mut c = nodes[i].child as usize - base;
+        while c < end {
+            let ch = &nodes[c];
+            m += ch.mass;
+            lo = lo.min(ch.lo);
+            hi = hi.max(ch.hi);
+            c = ch.next as usize - base;
+        }
+    }
+    let node = &mut nodes[i];
+    node.mass = m;
+    node.com = 0.5 * (lo + hi);
+    node.lo = lo;
+    node.hi = hi;
+    node.size = (hi - lo).max_element();
+    node.rmax = 0.5 * (hi - lo).length();
+}
+
 /// Adds the quadrupole m (3 d dᵀ − |d|² I) of a point mass at offset `d` (eq. 3.11).
 #[inline]
 pub fn add_point_quadrupole(q: &mut [f64; 6], d: DVec3, m: f64) {
@@ -934,7 +1033,13 @@ mod tests {
         for (k, &i) in tree.order.iter().enumerate() {
             assert_eq!(tree.pos[k], moved[i as usize]);
         }
-        let restored = Tree::from_layout(&tree.layout(), &moved, &mass2, TreeShape::default());
+        let restored = Tree::from_layout(
+            &tree.layout(),
+            &moved,
+            &mass2,
+            TreeShape::default(),
+            Moments::Multipoles,
+        );
         assert_eq!(restored.groups, tree.groups);
         assert_eq!(restored.supers, tree.supers);
         for (a, b) in restored.nodes.iter().zip(&tree.nodes) {
@@ -947,6 +1052,53 @@ mod tests {
                 (b.first, b.count, b.child, b.next)
             );
         }
+    }
+
+    /// A boxes-only tree (the gas tree's) has the multipole tree's cells,
+    /// masses and bounding boxes, each box the tight box of its particles
+    /// (a direct min/max), built, refitted to moved particles and restored
+    /// from its layout.
+    #[test]
+    fn boxes_only_tree_has_the_multipole_trees_cells_and_boxes() {
+        let (pos, mass) = cloud(3000, 8);
+        let shape = TreeShape::GAS;
+        let same = |a: &Tree, b: &Tree| {
+            assert_eq!(a.nodes.len(), b.nodes.len());
+            assert_eq!((&a.groups, &a.supers), (&b.groups, &b.supers));
+            for (x, y) in a.nodes.iter().zip(&b.nodes) {
+                assert_eq!(
+                    (x.first, x.count, x.child, x.next, x.lo, x.hi),
+                    (y.first, y.count, y.child, y.next, y.lo, y.hi)
+                );
+                assert!((x.mass - y.mass).abs() <= 1e-12 * y.mass);
+            }
+        };
+        let tight = |t: &Tree| {
+            for n in &t.nodes {
+                let r = n.first as usize..(n.first + n.count) as usize;
+                let lo = t.pos[r.clone()].iter().fold(DVec3::INFINITY, |a, &x| a.min(x));
+                let hi = t.pos[r].iter().fold(DVec3::NEG_INFINITY, |a, &x| a.max(x));
+                assert_eq!((n.lo, n.hi), (lo, hi));
+                assert_eq!(n.com, 0.5 * (lo + hi));
+            }
+            assert!(t.walk.is_empty());
+        };
+        let mut boxes = Tree::build_as(&pos, &mass, shape, Moments::Boxes);
+        let mut full = Tree::build(&pos, &mass, shape);
+        same(&boxes, &full);
+        tight(&boxes);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+        let moved: Vec<DVec3> = pos
+            .iter()
+            .map(|&x| x + 0.05 * DVec3::new(rng.random(), rng.random(), rng.random()))
+            .collect();
+        boxes.refit(&moved, &mass);
+        full.refit(&moved, &mass);
+        same(&boxes, &full);
+        tight(&boxes);
+        let restored = Tree::from_layout(&boxes.layout(), &moved, &mass, shape, Moments::Boxes);
+        same(&restored, &full);
+        tight(&restored);
     }
 
     /// Particles inserted beside their parents (a star born where its gas
@@ -1012,7 +1164,7 @@ mod tests {
                     "round {round}: {new} beside {parent}"
                 );
             }
-            let restored = Tree::from_layout(&tree.layout(), &pos, &mass, shape);
+            let restored = Tree::from_layout(&tree.layout(), &pos, &mass, shape, tree.moments);
             assert_eq!(restored.groups, tree.groups);
             assert_eq!(restored.supers, tree.supers);
             assert_eq!(restored.order, tree.order);
