@@ -59,4 +59,9 @@ fn main() {
             1e3 * sph[2]
         );
     }
+    // SAVE=PATH writes the state reached (to compare builds bit for bit).
+    if let Ok(out) = std::env::var("SAVE") {
+        let bytes = bincode::serialize(&sim.state()).expect("state");
+        std::fs::write(out, bytes).expect("write the state");
+    }
 }

@@ -95,7 +95,13 @@ pub fn density_at_excluding(
     vel: Option<(&[DVec3], DVec3)>,
     exclude: Option<usize>,
 ) -> DensityResult {
-    density_with_pool(tree, boundary, x, h0, p, vel, exclude, None)
+    match vel {
+        Some((v, vi)) => {
+            let v = |k: usize| v[k];
+            density_with_pool(tree, boundary, x, h0, p, Some((&v, vi)), exclude, None)
+        }
+        None => density_with_pool::<fn(usize) -> DVec3>(tree, boundary, x, h0, p, None, exclude, None),
+    }
 }
 
 /// The radius [kpc] within which candidates are gathered for smoothing length
@@ -122,13 +128,13 @@ fn first_reach(h0: f64, p: &DensityParams) -> f64 {
 /// shared by a box holding `x` that a search of radius `pool.1` from any point
 /// of the box would find ([`Pool::fill`] with that radius).
 #[allow(clippy::too_many_arguments)]
-fn density_with_pool(
+fn density_with_pool<V: Fn(usize) -> DVec3>(
     tree: &Tree,
     boundary: &Boundary,
     x: DVec3,
     h0: f64,
     p: &DensityParams,
-    vel: Option<(&[DVec3], DVec3)>,
+    vel: Option<(&V, DVec3)>,
     exclude: Option<usize>,
     pool: Option<(&Pool, f64)>,
 ) -> DensityResult {
@@ -238,12 +244,12 @@ fn kernel_sums_in(r2: &[f64], r: &[f64], m: &[f64], h: f64) -> (f64, f64, u32) {
 
 /// The body of [`density_with_pool`] on a scratch.
 #[allow(clippy::too_many_arguments)]
-fn density_in(
+fn density_in<V: Fn(usize) -> DVec3>(
     tree: &Tree,
     boundary: &Boundary,
     (x, h0): (DVec3, f64),
     p: &DensityParams,
-    vel: Option<(&[DVec3], DVec3)>,
+    vel: Option<(&V, DVec3)>,
     exclude: Option<usize>,
     pool: Option<(&Pool, f64)>,
     sc: &mut Scratch,
@@ -330,7 +336,7 @@ fn density_in(
                     let r = sc.r[j];
                     let f = kernel::dw_dr_over_r(r, 1.0 / r, inv_h);
                     let grad = sc.d[j] * (sc.m[j] * f);
-                    let dv = v[sc.k[j] as usize] - vi;
+                    let dv = v(sc.k[j] as usize) - vi;
                     out.div_v += dv.dot(grad);
                     out.curl_v += grad.cross(dv);
                 }
@@ -375,14 +381,30 @@ pub fn density_all(
     p: &DensityParams,
     vel: Option<&[DVec3]>,
 ) -> Vec<DensityResult> {
+    match vel {
+        Some(v) => density_all_with(tree, boundary, targets, guesses, p, Some(&|k: usize| v[k])),
+        None => density_all_with::<fn(usize) -> DVec3>(tree, boundary, targets, guesses, p, None),
+    }
+}
+
+/// [`density_all`] with `vel` giving the velocity at a tree position (the
+/// step's prediction as the loop meets each neighbour).
+pub fn density_all_with<V: Fn(usize) -> DVec3 + Sync>(
+    tree: &Tree,
+    boundary: &Boundary,
+    targets: &[usize],
+    guesses: &[f64],
+    p: &DensityParams,
+    vel: Option<&V>,
+) -> Vec<DensityResult> {
     // Without ascending targets: a walk per target.
     let per_target = || {
         targets
             .par_iter()
             .zip(guesses)
             .map(|(&k, &h0)| {
-                let v = vel.map(|v| (v, v[k]));
-                density_at(tree, boundary, tree.pos[k], h0, p, v)
+                let v = vel.map(|v| (v, v(k)));
+                density_with_pool(tree, boundary, tree.pos[k], h0, p, v, None, None)
             })
             .collect()
     };
@@ -401,7 +423,7 @@ pub fn density_all(
             mine.iter()
                 .zip(h0s)
                 .map(|(&k, &h0)| {
-                    let v = vel.map(|v| (v, v[k]));
+                    let v = vel.map(|v| (v, v(k)));
                     let x = tree.pos[k];
                     density_with_pool(tree, boundary, x, h0, p, v, None, Some((&*pool, r)))
                 })

@@ -70,7 +70,7 @@ pub struct Viscosity {
 /// Below one target per this many gas particles the force loop takes each
 /// neighbour's [`Side`] as it meets it rather than all of them first (a
 /// target meets ~60 neighbours: beyond ~1/60 of the gas the table is cheaper).
-const FEW_TARGETS: usize = 64;
+pub(super) const FEW_TARGETS: usize = 64;
 
 /// The largest smoothing length in each cell of `tree` (tree-order `h`).
 pub fn cell_h_max(tree: &Tree, h: &[f64]) -> Vec<f64> {

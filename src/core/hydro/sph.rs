@@ -8,8 +8,10 @@
 //! and [`super::forces`]. The gas block of [`Particles`] is indexed by particle
 //! index (gas comes first); the tree holds the gas only.
 
-use super::density::{density_all, DensityParams};
-use super::forces::{balsara, cell_h_max, hydro_forces_with, GasView, Neighbours, Viscosity};
+use super::density::{density_all_with, DensityParams};
+use super::forces::{
+    balsara, cell_h_max, hydro_forces_with, GasView, Neighbours, Viscosity, FEW_TARGETS,
+};
 use crate::core::integrator::{TimeLine, MAX_BIN};
 use crate::core::particles::{Particles, Species};
 use crate::core::space::Boundary;
@@ -18,6 +20,7 @@ use crate::core::tree::{KeptTree, Moments, Tree, TreeShape};
 use crate::core::units::GAMMA_MONATOMIC;
 use glam::DVec3;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Allowed Courant factor C (dimensionless; below 0.01 steps are wastefully short).
 pub const COURANT_RANGE: crate::core::range::Range = crate::core::range::Range::new(0.01, 1.0);
@@ -109,6 +112,53 @@ pub struct Hydro {
     pub(super) local: KeptTree,
     /// Over ranks: the ghosts of the last force computation.
     pub(super) halo: Option<super::halo::Halo>,
+    /// The gas predicted to the force time, in tree order, kept between
+    /// steps so that a step writes into memory it already has.
+    predicted: Predicted,
+}
+
+/// Every gas particle predicted to the force time, in tree order: what the
+/// density and force loops read of their neighbours.
+#[derive(Clone, Debug, Default)]
+struct Predicted {
+    /// Velocity [km/s].
+    vel: Vec<DVec3>,
+    /// Entropy A [internal units].
+    entropy: Vec<f64>,
+    /// Density [1e10 M☉/kpc³].
+    rho: Vec<f64>,
+    /// grad-h term f (eq. 3.40).
+    f_grad: Vec<f64>,
+    /// Pressure [1e10 M☉/kpc³ (km/s)²].
+    pressure: Vec<f64>,
+    /// Sound speed [km/s].
+    sound_speed: Vec<f64>,
+    /// Balsara switch (of the particle's last force computation).
+    balsara: Vec<f64>,
+    /// Time bin.
+    bins: Vec<u8>,
+}
+
+/// Particles per task of the prediction passes (a multiple of 64: the
+/// sparse pass takes the marks 64 to a word).
+const PREDICT_CHUNK: usize = 2048;
+
+impl Predicted {
+    /// Sized for `n` particles (the entries are overwritten before they are read).
+    fn resize(&mut self, n: usize) {
+        self.vel.resize(n, DVec3::ZERO);
+        for v in [
+            &mut self.entropy,
+            &mut self.rho,
+            &mut self.f_grad,
+            &mut self.pressure,
+            &mut self.sound_speed,
+            &mut self.balsara,
+        ] {
+            v.resize(n, 0.0);
+        }
+        self.bins.resize(n, 0);
+    }
 }
 
 impl Hydro {
@@ -132,6 +182,7 @@ impl Hydro {
             met: Default::default(),
             local: KeptTree::of(Moments::Boxes),
             halo: None,
+            predicted: Predicted::default(),
         }
     }
 
@@ -234,67 +285,185 @@ impl Hydro {
         self.kept
             .update(&p.pos[..ng], &p.mass[..ng], self.params.shape, n_active);
         let tree = self.kept.tree.as_ref().expect("gas tree");
-        // The prediction and the gathers into tree order in one parallel pass
-        // over every gas particle (element-wise, so the result is the same).
-        let order: Vec<usize> = tree.order.par_iter().map(|&i| i as usize).collect();
-        let targets: Vec<usize> = (0..ng).filter(|&k| active[order[k]]).collect();
-        let t_now = tl.time(ti);
-        #[allow(clippy::type_complexity)]
-        let ((vel, entropy), (mut rho, (mut h, mut f_grad))): (
-            (Vec<DVec3>, Vec<f64>),
-            (Vec<f64>, (Vec<f64>, Vec<f64>)),
-        ) = order
+        let targets: Vec<usize> = tree
+            .order
             .par_iter()
-            .map(|&i| {
-                let (v, a, r, hh) = predicted(p, tl, t_now, i);
-                ((v, a), (r, (hh, p.gas.f_grad[i])))
-            })
-            .unzip();
+            .enumerate()
+            .filter(|&(_, &i)| active[i as usize])
+            .map(|(k, _)| k)
+            .collect();
+        let t_now = tl.time(ti);
+        // With few targets (most steps) only what their loops read is
+        // predicted: every smoothing length (the cells' largest h decides
+        // which neighbours a search meets), each velocity as the density
+        // loop meets it, and the rest at the candidates of the force loop's
+        // pools. Otherwise everything, in passes over every gas particle.
+        // The same expressions either way, so the same bits.
+        let sparse = targets.len() * FEW_TARGETS < ng;
+        let mut pr = std::mem::take(&mut self.predicted);
+        let mut h = std::mem::take(&mut self.cells.1);
+        pr.resize(ng);
+        h.resize(ng, 0.0);
+        let c = PREDICT_CHUNK;
+        if sparse {
+            (h.par_chunks_mut(c), tree.order.par_chunks(c))
+                .into_par_iter()
+                .for_each(|(h, order)| {
+                    for (h, &i) in h.iter_mut().zip(order) {
+                        *h = predicted_h(p, tl, t_now, i as usize);
+                    }
+                });
+        } else {
+            (
+                pr.vel.par_chunks_mut(c),
+                pr.entropy.par_chunks_mut(c),
+                pr.rho.par_chunks_mut(c),
+                h.par_chunks_mut(c),
+                tree.order.par_chunks(c),
+            )
+                .into_par_iter()
+                .for_each(|(vel, ent, rho, h, order)| {
+                    for (j, &i) in order.iter().enumerate() {
+                        (vel[j], ent[j], rho[j], h[j]) = predicted(p, tl, t_now, i as usize);
+                    }
+                });
+            (
+                pr.f_grad.par_chunks_mut(c),
+                pr.balsara.par_chunks_mut(c),
+                pr.bins.par_chunks_mut(c),
+                tree.order.par_chunks(c),
+            )
+                .into_par_iter()
+                .for_each(|(f, bal, bin, order)| {
+                    for (j, &i) in order.iter().enumerate() {
+                        (f[j], bal[j], bin[j]) = gathered(p, i as usize);
+                    }
+                });
+        }
         let dp = self.density_params();
         let guesses: Vec<f64> = targets.iter().map(|&k| h[k]).collect();
         let t_tree = clock.elapsed().as_secs_f64();
-        let dens = density_all(tree, &self.boundary, &targets, &guesses, &dp, Some(&vel));
+        let dens = if sparse {
+            let vel = |k: usize| predicted_vel(p, tl, t_now, tree.order[k] as usize);
+            density_all_with(tree, &self.boundary, &targets, &guesses, &dp, Some(&vel))
+        } else {
+            let vel = |k: usize| pr.vel[k];
+            density_all_with(tree, &self.boundary, &targets, &guesses, &dp, Some(&vel))
+        };
         let t_density = clock.elapsed().as_secs_f64();
-        let mut h_iterations = 0u64;
+        let h_iterations = dens.iter().map(|d| d.iterations as u64).sum();
         for (&k, d) in targets.iter().zip(&dens) {
             h[k] = d.h;
-            rho[k] = d.rho;
-            f_grad[k] = d.f_grad;
-            h_iterations += d.iterations as u64;
         }
         let ghosts = refresh.map_or_else(Vec::new, |f| f(tree, &targets, &dens));
         for &(k, v) in &ghosts {
             h[k] = v[0];
+        }
+        let hmax = cell_h_max(tree, &h);
+        if sparse {
+            // The candidates of every pool the force loop fills, then the
+            // prediction of those.
+            let needed: Vec<AtomicU64> = (0..ng.div_ceil(64)).map(|_| AtomicU64::new(0)).collect();
+            let mark = |k: usize| needed[k / 64].fetch_or(1 << (k % 64), Ordering::Relaxed);
+            let jobs = tree
+                .split_by_cells(&tree.groups, &targets, |t| t)
+                .expect("targets ascending in tree order");
+            jobs.into_par_iter()
+                .for_each_init(Pool::default, |pool: &mut Pool, (_, range)| {
+                    pool.fill_pairs(tree, &self.boundary, &targets[range], (&hmax, &h));
+                    for &k in pool.members() {
+                        mark(k as usize);
+                    }
+                });
+            for &k in &targets {
+                mark(k);
+            }
+            (
+                pr.vel.par_chunks_mut(c),
+                pr.entropy.par_chunks_mut(c),
+                pr.rho.par_chunks_mut(c),
+                pr.f_grad.par_chunks_mut(c),
+                pr.balsara.par_chunks_mut(c),
+                pr.bins.par_chunks_mut(c),
+                pr.pressure.par_chunks_mut(c),
+                pr.sound_speed.par_chunks_mut(c),
+                tree.order.par_chunks(c),
+                needed.par_chunks(c / 64),
+            )
+                .into_par_iter()
+                .for_each(|(vel, ent, rho, f, bal, bin, pres, cs, order, words)| {
+                    for (w, word) in words.iter().enumerate() {
+                        let mut bits = word.load(Ordering::Relaxed);
+                        while bits != 0 {
+                            let j = 64 * w + bits.trailing_zeros() as usize;
+                            bits &= bits - 1;
+                            let i = order[j] as usize;
+                            let (v, a, r, _) = predicted(p, tl, t_now, i);
+                            (vel[j], ent[j], rho[j]) = (v, a, r);
+                            (f[j], bal[j], bin[j]) = gathered(p, i);
+                            (pres[j], cs[j]) = self.pressure_and_sound_speed(a, r);
+                        }
+                    }
+                });
+        }
+        let Predicted {
+            vel,
+            entropy,
+            rho,
+            f_grad,
+            pressure,
+            sound_speed,
+            balsara: bal,
+            bins,
+        } = &mut pr;
+        for (&k, d) in targets.iter().zip(&dens) {
+            rho[k] = d.rho;
+            f_grad[k] = d.f_grad;
+        }
+        for &(k, v) in &ghosts {
             rho[k] = v[1];
             f_grad[k] = v[2];
         }
-        let hmax = cell_h_max(tree, &h);
-        let (pressure, sound_speed): (Vec<f64>, Vec<f64>) = entropy
-            .par_iter()
-            .zip(&rho)
-            .map(|(&a, &r)| self.pressure_and_sound_speed(a, r))
-            .unzip();
-        let bins: Vec<u8> = order.par_iter().map(|&i| p.time_bin[i]).collect();
+        // The equation of state: at the new densities (and, without the
+        // sparse pass, at every predicted one).
+        if sparse {
+            let renewed = targets.iter().copied().chain(ghosts.iter().map(|g| g.0));
+            for k in renewed {
+                (pressure[k], sound_speed[k]) = self.pressure_and_sound_speed(entropy[k], rho[k]);
+            }
+        } else {
+            (
+                pressure.par_chunks_mut(c),
+                sound_speed.par_chunks_mut(c),
+                entropy.par_chunks(c),
+                rho.par_chunks(c),
+            )
+                .into_par_iter()
+                .for_each(|(pres, cs, ent, rho)| {
+                    for j in 0..pres.len() {
+                        (pres[j], cs[j]) = self.pressure_and_sound_speed(ent[j], rho[j]);
+                    }
+                });
+        }
         let decoupled: Vec<bool> = if p.gas.decoupled_until.iter().any(|&u| u > t_now) {
-            order
+            tree.order
                 .iter()
-                .map(|&i| p.gas.decoupled_until[i] > t_now)
+                .map(|&i| p.gas.decoupled_until[i as usize] > t_now)
                 .collect()
         } else {
             Vec::new()
         };
         let view = GasView {
-            vel: &vel,
+            vel,
             h: &h,
-            rho: &rho,
-            f_grad: &f_grad,
-            pressure: &pressure,
-            sound_speed: &sound_speed,
-            time_bin: &bins,
+            rho,
+            f_grad,
+            pressure,
+            sound_speed,
+            time_bin: bins,
             decoupled: &decoupled,
             boundary: self.boundary,
         };
-        let mut bal: Vec<f64> = order.par_iter().map(|&i| p.gas.balsara[i]).collect();
         for (&k, d) in targets.iter().zip(&dens) {
             bal[k] = balsara(d.div_v, d.curl_v.length(), sound_speed[k], h[k]);
         }
@@ -309,10 +478,10 @@ impl Hydro {
             balsara: self.params.balsara,
         };
         let record = self.params.limiter_bins.is_some();
-        let (forces, met) = hydro_forces_with(tree, &hmax, &view, &bal, &visc, &targets, record);
+        let (forces, met) = hydro_forces_with(tree, &hmax, &view, bal, &visc, &targets, record);
         let g = &mut p.gas;
         for ((&k, d), f) in targets.iter().zip(&dens).zip(&forces) {
-            let i = order[k];
+            let i = tree.order[k] as usize;
             g.rho[i] = d.rho;
             g.h[i] = d.h;
             g.f_grad[i] = d.f_grad;
@@ -334,6 +503,7 @@ impl Hydro {
             seconds: [t_tree, t_density - t_tree, t_forces - t_density],
         };
         self.cells = (hmax, h);
+        self.predicted = pr;
         self.met = (targets, met);
         (acc, min_bin)
     }
@@ -477,15 +647,46 @@ pub(super) fn earliest(asks: Vec<(usize, u64)>) -> Vec<(usize, u64)> {
 #[inline]
 pub(crate) fn predicted(p: &Particles, tl: &TimeLine, t: f64, i: usize) -> (DVec3, f64, f64, f64) {
     let g = &p.gas;
-    let t_beg = tl.time(p.ti_begin[i]);
-    let t_mid = 0.5 * (t_beg + tl.time(p.ti_end[i]));
-    let vel = p.vel[i] + p.acc[i] * (t - t_mid);
+    let t_mid = mid_step(p, tl, i);
+    let vel = predicted_vel(p, tl, t, i);
     // Strong cooling extrapolated past its kick would drive A below
     // zero; as GADGET-2 does, the prediction keeps at least half of A.
     let a = (g.entropy[i] + g.da_dt[i] * (t - t_mid)).max(0.5 * g.entropy[i]);
-    // One exponential: e^(−x) = (e^(x/3))^(−3).
-    let e = (g.div_v[i] * (t - t_beg) / 3.0).exp();
+    let e = expansion(p, tl, t, i);
     (vel, a, g.rho[i] / (e * e * e), g.h[i] * e)
+}
+
+/// The middle of particle i's step [internal time].
+#[inline]
+fn mid_step(p: &Particles, tl: &TimeLine, i: usize) -> f64 {
+    0.5 * (tl.time(p.ti_begin[i]) + tl.time(p.ti_end[i]))
+}
+
+/// Particle i's velocity predicted to `t` [km/s] (that of [`predicted`]).
+#[inline]
+fn predicted_vel(p: &Particles, tl: &TimeLine, t: f64, i: usize) -> DVec3 {
+    p.vel[i] + p.acc[i] * (t - mid_step(p, tl, i))
+}
+
+/// Gas particle i's smoothing length predicted to `t` [kpc] (that of [`predicted`]).
+#[inline]
+fn predicted_h(p: &Particles, tl: &TimeLine, t: f64, i: usize) -> f64 {
+    p.gas.h[i] * expansion(p, tl, t, i)
+}
+
+/// The factor e^(∇·v (t − t_begin) / 3) by which gas particle i's smoothing
+/// length grew since the start of its step: one exponential serves ρ too,
+/// e^(−x) = (e^(x/3))^(−3).
+#[inline]
+fn expansion(p: &Particles, tl: &TimeLine, t: f64, i: usize) -> f64 {
+    (p.gas.div_v[i] * (t - tl.time(p.ti_begin[i])) / 3.0).exp()
+}
+
+/// What the loops read of gas particle i as it is: f (eq. 3.40), the Balsara
+/// switch and the time bin.
+#[inline]
+fn gathered(p: &Particles, i: usize) -> (f64, f64, u8) {
+    (p.gas.f_grad[i], p.gas.balsara[i], p.time_bin[i])
 }
 
 /// x^(1/3) to within 2 ulp for x in [1e-290, 1e290] (else `f64::cbrt`): an

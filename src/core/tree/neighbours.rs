@@ -164,6 +164,11 @@ impl Pool {
         }
     }
 
+    /// The candidates' tree positions, image after image (with pads at 0).
+    pub fn members(&self) -> &[u32] {
+        &self.list
+    }
+
     /// Calls `f(k, y)` for every candidate k of the images a search from `x`
     /// (a point of the box) within `image_reach` takes whose squared distance
     /// to `x` in f32 is below `limit2(h_k)` (a squared radius in f32) with a
