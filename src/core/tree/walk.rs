@@ -922,26 +922,22 @@ pub(crate) mod avx2 {
         unsafe fn factors(&self, u: __m256, rinv: __m256, rinv3: __m256) -> (__m256, __m256) {
             let c = |v: f32| _mm256_set1_ps(v);
             let u2 = _mm256_mul_ps(u, u);
+            // The two inner pieces share their factors 1/h³ and 1/h, applied
+            // once after the blend (the same products, so the same bits).
             // u < 1/2
-            let g_in = _mm256_mul_ps(
-                self.h3inv,
+            let g_in = _mm256_fmadd_ps(
+                u2,
+                _mm256_fmsub_ps(c(32.0), u, c(192.0 / 5.0)),
+                c(32.0 / 3.0),
+            );
+            let p_in = _mm256_fnmadd_ps(
+                u2,
                 _mm256_fmadd_ps(
                     u2,
-                    _mm256_fmsub_ps(c(32.0), u, c(192.0 / 5.0)),
-                    c(32.0 / 3.0),
+                    _mm256_fmsub_ps(c(32.0 / 5.0), u, c(48.0 / 5.0)),
+                    c(16.0 / 3.0),
                 ),
-            );
-            let p_in = _mm256_mul_ps(
-                self.hinv,
-                _mm256_fnmadd_ps(
-                    u2,
-                    _mm256_fmadd_ps(
-                        u2,
-                        _mm256_fmsub_ps(c(32.0 / 5.0), u, c(48.0 / 5.0)),
-                        c(16.0 / 3.0),
-                    ),
-                    c(14.0 / 5.0),
-                ),
+                c(14.0 / 5.0),
             );
             // 1/2 <= u < 1
             let poly_g = _mm256_fmadd_ps(
@@ -953,11 +949,11 @@ pub(crate) mod avx2 {
                 ),
                 c(64.0 / 3.0),
             );
-            let g_mid = _mm256_mul_ps(
-                self.h3inv,
-                _mm256_fnmadd_ps(c(1.0 / 15.0), _mm256_mul_ps(rinv3, self.h3), poly_g),
-            );
-            let poly_p = _mm256_fmadd_ps(
+            let g_mid = _mm256_fnmadd_ps(c(1.0 / 15.0), _mm256_mul_ps(rinv3, self.h3), poly_g);
+            // −(u² (…) + (r⁻¹h/15 − 16/5)), negated exactly by the signs of
+            // the fused operations (round to nearest is symmetric): times
+            // 1/h it is the −1/h × (…) of the piece.
+            let minus_poly_p = _mm256_fnmadd_ps(
                 u2,
                 _mm256_fmadd_ps(
                     u,
@@ -968,13 +964,14 @@ pub(crate) mod avx2 {
                     ),
                     c(32.0 / 3.0),
                 ),
-                _mm256_fmadd_ps(c(1.0 / 15.0), _mm256_mul_ps(rinv, self.h), c(-16.0 / 5.0)),
+                _mm256_fnmadd_ps(c(1.0 / 15.0), _mm256_mul_ps(rinv, self.h), c(16.0 / 5.0)),
             );
-            let p_mid = _mm256_mul_ps(_mm256_sub_ps(_mm256_setzero_ps(), self.hinv), poly_p);
             let inner = _mm256_cmp_ps::<_CMP_LT_OQ>(u, c(0.5));
             let within = _mm256_cmp_ps::<_CMP_LT_OQ>(u, c(1.0));
-            let g = _mm256_blendv_ps(rinv3, _mm256_blendv_ps(g_mid, g_in, inner), within);
-            let p = _mm256_blendv_ps(rinv, _mm256_blendv_ps(p_mid, p_in, inner), within);
+            let g_soft = _mm256_mul_ps(self.h3inv, _mm256_blendv_ps(g_mid, g_in, inner));
+            let p_soft = _mm256_mul_ps(self.hinv, _mm256_blendv_ps(minus_poly_p, p_in, inner));
+            let g = _mm256_blendv_ps(rinv3, g_soft, within);
+            let p = _mm256_blendv_ps(rinv, p_soft, within);
             (g, p)
         }
     }
@@ -998,6 +995,7 @@ pub(crate) mod avx2 {
         // error < 1e-6) is ≥ 1, so the blend below would pick the Newtonian
         // factors: eight such sources take them directly, with the same bits.
         let outside2 = c(h * h * (1.0 + 1.0e-5));
+        let tiny = c(f32::MIN_POSITIVE);
         let mut acc = [[_mm256_setzero_ps(); 2]; 4];
         let n = l[0].len();
         // One half of the 16 lanes at a time, the same sums in each: four
@@ -1019,9 +1017,20 @@ pub(crate) mod avx2 {
                     }
                     continue;
                 }
-                let valid = _mm256_cmp_ps::<_CMP_GT_OQ>(r2, zero);
-                let r2 = _mm256_blendv_ps(one, r2, valid);
-                let m = _mm256_and_ps(load(&l[3], o), valid);
+                // A source at zero distance has zero separation: without φ
+                // a finite factor times it adds +0 to sums that start at +0
+                // and never become −0, so a floor on r² skips it (the inner
+                // piece's factor is finite there; the others, infinite, are
+                // blended away). With φ its mass is masked.
+                let (r2, m) = if POT {
+                    let valid = _mm256_cmp_ps::<_CMP_GT_OQ>(r2, zero);
+                    (
+                        _mm256_blendv_ps(one, r2, valid),
+                        _mm256_and_ps(load(&l[3], o), valid),
+                    )
+                } else {
+                    (_mm256_max_ps(r2, tiny), load(&l[3], o))
+                };
                 let rinv = rsqrt(r2);
                 let u = _mm256_mul_ps(_mm256_mul_ps(r2, rinv), hinv);
                 let rinv3 = _mm256_mul_ps(_mm256_mul_ps(rinv, rinv), rinv);
