@@ -20,6 +20,10 @@ fn main() {
     {
         state.gravity.params.shape.group_size = g;
     }
+    // REBUILD=F tries another gravity tree rebuild fraction.
+    if let Some(f) = std::env::var("REBUILD").ok().and_then(|v| v.parse().ok()) {
+        state.gravity.params.shape.rebuild_fraction = f;
+    }
     // GAS_GROUP=N tries another gas tree group size (targets sharing a pool).
     if let Some(g) = std::env::var("GAS_GROUP").ok().and_then(|v| v.parse().ok()) {
         if let Some(h) = state.hydro.as_mut() {
