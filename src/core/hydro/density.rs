@@ -100,7 +100,9 @@ pub fn density_at_excluding(
             let v = |k: usize| v[k];
             density_with_pool(tree, boundary, x, h0, p, Some((&v, vi)), exclude, None)
         }
-        None => density_with_pool::<fn(usize) -> DVec3>(tree, boundary, x, h0, p, None, exclude, None),
+        None => {
+            density_with_pool::<fn(usize) -> DVec3>(tree, boundary, x, h0, p, None, exclude, None)
+        }
     }
 }
 

@@ -1076,7 +1076,9 @@ mod tests {
         let tight = |t: &Tree| {
             for n in &t.nodes {
                 let r = n.first as usize..(n.first + n.count) as usize;
-                let lo = t.pos[r.clone()].iter().fold(DVec3::INFINITY, |a, &x| a.min(x));
+                let lo = t.pos[r.clone()]
+                    .iter()
+                    .fold(DVec3::INFINITY, |a, &x| a.min(x));
                 let hi = t.pos[r].iter().fold(DVec3::NEG_INFINITY, |a, &x| a.max(x));
                 assert_eq!((n.lo, n.hi), (lo, hi));
                 assert_eq!(n.com, 0.5 * (lo + hi));
