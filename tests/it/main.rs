@@ -47,6 +47,7 @@ mod semi_implicit_cooling_matches_reference_integration;
 mod smoothing_length_encloses_target_mass;
 mod sod_shock_matches_riemann_solution;
 mod softening_kernel_matches_spline_potential;
+mod sparse_prediction_matches_the_full_pass;
 mod sph_pressure_force_matches_gradient;
 mod star_formation_is_independent_of_thread_count;
 mod star_formation_rate_follows_schmidt_law;

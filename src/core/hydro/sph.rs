@@ -115,6 +115,10 @@ pub struct Hydro {
     /// The gas predicted to the force time, in tree order, kept between
     /// steps so that a step writes into memory it already has.
     predicted: Predicted,
+    /// Predict every gas particle at every step, even with few targets (a
+    /// check of the sparse prediction, which gives the same bits; default
+    /// false).
+    pub predict_all: bool,
 }
 
 /// Every gas particle predicted to the force time, in tree order: what the
@@ -183,6 +187,7 @@ impl Hydro {
             local: KeptTree::of(Moments::Boxes),
             halo: None,
             predicted: Predicted::default(),
+            predict_all: false,
         }
     }
 
@@ -299,7 +304,7 @@ impl Hydro {
         // loop meets it, and the rest at the candidates of the force loop's
         // pools. Otherwise everything, in passes over every gas particle.
         // The same expressions either way, so the same bits.
-        let sparse = targets.len() * FEW_TARGETS < ng;
+        let sparse = targets.len() * FEW_TARGETS < ng && !self.predict_all;
         let mut pr = std::mem::take(&mut self.predicted);
         let mut h = std::mem::take(&mut self.cells.1);
         pr.resize(ng);
