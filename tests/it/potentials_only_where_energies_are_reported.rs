@@ -13,10 +13,6 @@ fn galaxy() -> Config {
     crate::common::galaxy_3000()
 }
 
-fn bits(v: &[glam::DVec3]) -> Vec<[u64; 3]> {
-    v.iter().map(|x| x.to_array().map(f64::to_bits)).collect()
-}
-
 #[test]
 fn potentials_only_where_energies_are_reported() {
     let cfg = galaxy();
@@ -29,19 +25,7 @@ fn potentials_only_where_energies_are_reported() {
         let b = rows.tick().unwrap().expect("running");
         assert_eq!(a.step, b.step);
         let (pa, pb) = (&every.sim.particles, &rows.sim.particles);
-        assert_eq!(bits(&pa.pos), bits(&pb.pos), "positions at step {}", a.step);
-        assert_eq!(
-            bits(&pa.vel),
-            bits(&pb.vel),
-            "velocities at step {}",
-            a.step
-        );
-        assert_eq!(
-            bits(&pa.acc),
-            bits(&pb.acc),
-            "accelerations at step {}",
-            a.step
-        );
+        crate::common::assert_same_motion(pa, pb, a.step);
         let active = every.sim.active().to_vec();
         let same_pot = (0..pa.len())
             .filter(|&i| active[i])

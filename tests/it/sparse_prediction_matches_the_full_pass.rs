@@ -8,10 +8,6 @@ fn bits(v: &[f64]) -> Vec<u64> {
     v.iter().map(|x| x.to_bits()).collect()
 }
 
-fn bits3(v: &[glam::DVec3]) -> Vec<[u64; 3]> {
-    v.iter().map(|x| x.to_array().map(f64::to_bits)).collect()
-}
-
 #[test]
 fn sparse_prediction_matches_the_full_pass() {
     let cfg = crate::common::galaxy_3000();
@@ -31,14 +27,7 @@ fn sparse_prediction_matches_the_full_pass() {
             few += 1;
         }
         let (p, q) = (&sparse.particles, &full.particles);
-        assert_eq!(bits3(&p.pos), bits3(&q.pos), "positions, step {}", a.step);
-        assert_eq!(bits3(&p.vel), bits3(&q.vel), "velocities, step {}", a.step);
-        assert_eq!(
-            bits3(&p.acc),
-            bits3(&q.acc),
-            "accelerations, step {}",
-            a.step
-        );
+        crate::common::assert_same_motion(p, q, a.step);
         let (g, h) = (&p.gas, &q.gas);
         for (name, x, y) in [
             ("entropy", &g.entropy, &h.entropy),

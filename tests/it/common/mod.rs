@@ -2,6 +2,23 @@
 
 use glam::DVec3;
 
+/// The bits of each vector's components.
+pub fn bits3(v: &[DVec3]) -> Vec<[u64; 3]> {
+    v.iter().map(|x| x.to_array().map(f64::to_bits)).collect()
+}
+
+/// Asserts that two runs' particles have the same positions, velocities and
+/// accelerations, bit for bit, at step `step`.
+pub fn assert_same_motion(
+    p: &baryon::core::particles::Particles,
+    q: &baryon::core::particles::Particles,
+    step: u64,
+) {
+    assert_eq!(bits3(&p.pos), bits3(&q.pos), "positions at step {step}");
+    assert_eq!(bits3(&p.vel), bits3(&q.vel), "velocities at step {step}");
+    assert_eq!(bits3(&p.acc), bits3(&q.acc), "accelerations at step {step}");
+}
+
 /// The Sb galaxy with every module at 3 × 3000 particles, unrelaxed, with a
 /// 0.5 kpc softening: stars form within a few dozen steps.
 pub fn galaxy_3000() -> baryon::config::Config {
