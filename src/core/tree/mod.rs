@@ -163,17 +163,13 @@ impl KeptTree {
         shape: TreeShape,
         moments: Moments,
     ) -> Self {
-        let tree = match saved {
-            Some((layout, since)) if layout.order.len() == pos.len() => {
-                Some((Tree::from_layout(layout, pos, mass, shape, moments), *since))
-            }
-            _ => None,
-        };
-        Self {
-            since_build: tree.as_ref().map_or(0, |t| t.1),
-            tree: tree.map(|t| t.0),
-            moments,
-            ..Self::default()
+        match saved {
+            Some((layout, since)) if layout.order.len() == pos.len() => Self {
+                tree: Some(Tree::from_layout(layout, pos, mass, shape, moments)),
+                since_build: *since,
+                ..Self::of(moments)
+            },
+            _ => Self::of(moments),
         }
     }
 
@@ -542,57 +538,51 @@ impl Tree {
     /// (leaves from their particles, parents from children): each
     /// super-group's subtree in parallel, then the cells above them.
     fn compute_moments(&mut self) {
-        if self.moments == Moments::Boxes {
-            self.compute_boxes();
-            return;
-        }
-        let (pos, mass) = (&self.pos, &self.mass);
-        // Bottom-up within each super-group's subtree in parallel (the subtrees
-        // are disjoint ranges of the depth-first array), then the few cells
-        // above them.
-        let ends = self.super_ends();
-        let (parts, above) = super_parts(&self.supers, &ends, &mut self.nodes);
-        // Every leaf lies in a super-group: its moments come from its particles.
-        parts.into_par_iter().for_each(|(base, nodes)| {
-            for i in (0..nodes.len()).rev() {
-                if nodes[i].child == NONE {
-                    leaf_moments(&mut nodes[i], pos, mass);
-                }
-                combine_children(nodes, base, i);
+        self.walk = match self.moments {
+            Moments::Boxes => {
+                self.bottom_up(combine_boxes);
+                Vec::new()
             }
-        });
-        for &i in above.iter().rev() {
-            combine_children(&mut self.nodes, 0, i);
-        }
-        self.walk = self
-            .nodes
-            .par_iter()
-            .map(|n| WalkNode {
-                com: n.com,
-                mass: n.mass,
-                size: n.size,
-                rmax: n.rmax,
-                child: n.child,
-                next: n.next,
-            })
-            .collect();
+            Moments::Multipoles => {
+                // Every leaf lies in a super-group: its moments come from its
+                // particles.
+                self.bottom_up(|nodes, base, i, pos, mass| {
+                    if nodes[i].child == NONE {
+                        leaf_moments(&mut nodes[i], pos, mass);
+                    }
+                    combine_children(nodes, base, i);
+                });
+                self.nodes
+                    .par_iter()
+                    .map(|n| WalkNode {
+                        com: n.com,
+                        mass: n.mass,
+                        size: n.size,
+                        rmax: n.rmax,
+                        child: n.child,
+                        next: n.next,
+                    })
+                    .collect()
+            }
+        };
     }
 
-    /// [`Moments::Boxes`]: masses and bounding boxes bottom-up, as
-    /// `compute_moments` orders the work.
-    fn compute_boxes(&mut self) {
+    /// Calls `one(nodes, base, i, pos, mass)` for every cell i, children
+    /// before parents: within each super-group's subtree in parallel (the
+    /// subtrees are disjoint ranges of the depth-first array, `nodes` the
+    /// part from cell `base` on), then for the few cells above them.
+    fn bottom_up(&mut self, one: impl Fn(&mut [Node], usize, usize, &[DVec3], &[f64]) + Sync) {
         let (pos, mass) = (&self.pos, &self.mass);
         let ends = self.super_ends();
         let (parts, above) = super_parts(&self.supers, &ends, &mut self.nodes);
         parts.into_par_iter().for_each(|(base, nodes)| {
             for i in (0..nodes.len()).rev() {
-                combine_boxes(nodes, base, i, pos, mass);
+                one(nodes, base, i, pos, mass);
             }
         });
         for &i in above.iter().rev() {
-            combine_boxes(&mut self.nodes, 0, i, pos, mass);
+            one(&mut self.nodes, 0, i, pos, mass);
         }
-        self.walk = Vec::new();
     }
 
     /// The end (skip pointer) of each super-group's subtree.
