@@ -1258,8 +1258,17 @@ impl Simulation {
     /// The global numbers every output reports (masses, SFR, H2 and cold fractions).
     pub fn census(&self) -> crate::core::diagnostics::Census {
         let p = &self.particles;
+        // In parallel over fixed chunks (the census is taken every step).
         let mass_of = |ss: &[Species]| -> f64 {
-            p.indices_of(ss).map(|i| p.mass[i]).sum::<f64>() * MASS_UNIT_MSUN
+            ss.iter()
+                .map(|&s| {
+                    let r = p.range(s);
+                    let [m] =
+                        crate::core::diagnostics::chunked_sum(r.len(), |i| [p.mass[r.start + i]]);
+                    m
+                })
+                .sum::<f64>()
+                * MASS_UNIT_MSUN
         };
         let gas = mass_of(&[Species::Gas]);
         // The fractions are mass-weighted over the gas: summed over ranks
@@ -1495,8 +1504,9 @@ impl Simulation {
 
     /// Energies and momentum at the current time with the potentials `pot`.
     fn energies_with(&self, pot: &[f64]) -> Energies {
-        let vel = self.synchronous_velocities();
-        let mut e = Energies::of(&self.particles.mass, &vel, pot);
+        let (p, tl, t) = (&self.particles, &self.timeline, self.time());
+        // Each velocity as the sum meets it: no array of them.
+        let mut e = Energies::of(&p.mass, |i| synchronous_velocity(p, tl, t, i), pot);
         if self.has_thermal_gas() {
             e.thermal = crate::core::hydro::sph::thermal_energy(
                 &self.particles,
@@ -1592,11 +1602,15 @@ fn timed<T>(slot: &mut f64, f: impl FnOnce() -> T) -> T {
 fn synchronous_velocities(p: &Particles, tl: &TimeLine, t: f64) -> Vec<DVec3> {
     (0..p.len())
         .into_par_iter()
-        .map(|i| {
-            let t_mid = tl.time(p.ti_begin[i] + (p.ti_end[i] - p.ti_begin[i]) / 2);
-            p.vel[i] - p.acc[i] * (t_mid - t)
-        })
+        .map(|i| synchronous_velocity(p, tl, t, i))
         .collect()
+}
+
+/// Particle i's velocity at time `t` [internal] from its mid-step one.
+#[inline]
+fn synchronous_velocity(p: &Particles, tl: &TimeLine, t: f64, i: usize) -> DVec3 {
+    let t_mid = tl.time(p.ti_begin[i] + (p.ti_end[i] - p.ti_begin[i]) / 2);
+    p.vel[i] - p.acc[i] * (t_mid - t)
 }
 
 /// The limiter's wake-ups and feedback's, each particle once at the earliest

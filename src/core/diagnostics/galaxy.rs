@@ -45,17 +45,40 @@ pub fn fourier_modes(
     r_edges: &[f64],
     m: u32,
 ) -> Vec<Mode> {
+    use rayon::prelude::*;
     let n = r_edges.len().saturating_sub(1);
+    // Fixed chunks summed in order: the same bits whatever the thread count.
+    const CHUNK: usize = 8192;
+    let chunk_sums = |c: usize| {
+        let mut sums = vec![(0.0f64, 0.0f64, 0.0f64); n];
+        let to = (c * CHUNK + CHUNK).min(pos.len());
+        for (x, &mi) in pos[c * CHUNK..to].iter().zip(&mass[c * CHUNK..to]) {
+            let d = (*x - centre).truncate();
+            let r = d.length();
+            let k = r_edges.partition_point(|&e| e <= r);
+            if k >= 1 && k <= n {
+                // (cos mθ, sin mθ) as the m-th power of the unit vector (cos θ, sin θ).
+                let u = if r > 0.0 { d / r } else { glam::DVec2::X };
+                let mut w = glam::DVec2::X;
+                for _ in 0..m {
+                    w = glam::DVec2::new(w.x * u.x - w.y * u.y, w.x * u.y + w.y * u.x);
+                }
+                let s = &mut sums[k - 1];
+                s.0 += mi * w.x;
+                s.1 += mi * w.y;
+                s.2 += mi;
+            }
+        }
+        sums
+    };
+    let parts: Vec<Vec<(f64, f64, f64)>> = (0..pos.len().div_ceil(CHUNK))
+        .into_par_iter()
+        .map(chunk_sums)
+        .collect();
     let mut sums = vec![(0.0f64, 0.0f64, 0.0f64); n];
-    for (x, &mi) in pos.iter().zip(mass) {
-        let d = (*x - centre).truncate();
-        let k = r_edges.partition_point(|&e| e <= d.length());
-        if k >= 1 && k <= n {
-            let th = m as f64 * d.y.atan2(d.x);
-            let s = &mut sums[k - 1];
-            s.0 += mi * th.cos();
-            s.1 += mi * th.sin();
-            s.2 += mi;
+    for part in parts {
+        for (s, q) in sums.iter_mut().zip(part) {
+            *s = (s.0 + q.0, s.1 + q.1, s.2 + q.2);
         }
     }
     sums.into_iter()
@@ -147,10 +170,14 @@ pub fn kennicutt_1998(sigma_gas_msun_pc2: f64) -> f64 {
 pub fn centre(p: &Particles) -> DVec3 {
     let (mut m, mut x) = (0.0, DVec3::ZERO);
     for s in [Species::Disc, Species::Bulge] {
-        for i in p.range(s) {
-            m += p.mass[i];
-            x += p.mass[i] * p.pos[i];
-        }
+        let r = p.range(s);
+        let [ms, mx, my, mz] = super::chunked_sum(r.len(), |k| {
+            let i = r.start + k;
+            let q = p.mass[i] * p.pos[i];
+            [p.mass[i], q.x, q.y, q.z]
+        });
+        m += ms;
+        x += DVec3::new(mx, my, mz);
     }
     if m > 0.0 {
         x / m

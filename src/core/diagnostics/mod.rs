@@ -43,13 +43,15 @@ pub struct Energies {
 }
 
 impl Energies {
-    /// Sums over particles with masses, velocities and potentials (sequentially, in
-    /// index order, so the result does not depend on thread count).
-    pub fn of(mass: &[f64], vel: &[DVec3], pot: &[f64]) -> Self {
+    /// Sums over particles with masses, velocities (`vel(i)` [km/s]) and
+    /// potentials, in fixed chunks added in order (the same bits whatever
+    /// the thread count).
+    pub fn of(mass: &[f64], vel: impl Fn(usize) -> DVec3 + Sync, pot: &[f64]) -> Self {
         let [kinetic, potential, px, py, pz] = chunked_sum(mass.len(), |i| {
-            let p = vel[i] * mass[i];
+            let v = vel(i);
+            let p = v * mass[i];
             [
-                0.5 * mass[i] * vel[i].length_squared(),
+                0.5 * mass[i] * v.length_squared(),
                 0.5 * mass[i] * pot[i],
                 p.x,
                 p.y,
@@ -124,22 +126,27 @@ pub fn cold_gas_fraction(p: &crate::core::particles::Particles, gamma: f64, t_co
     // temperature T = μ(f) m_p ε A ρ^(γ−1) / k is below t_cold; at γ = 5/3
     // that is (μ m_p ε A / k)³ ρ² < t_cold³, with no root per particle (the
     // census takes it every step).
-    // (cold mass, all mass) for a test of coldness per particle.
-    let split = |is_cold: &(dyn Fn(usize) -> bool + Sync)| {
+    // (cold mass, all mass) for a test of coldness per particle, inlined
+    // into the sum (the census takes it every step).
+    fn split(
+        p: &crate::core::particles::Particles,
+        ng: usize,
+        is_cold: impl Fn(usize) -> bool + Sync,
+    ) -> [f64; 2] {
         chunked_sum(ng, |i| {
             let m = p.mass[i];
             [if is_cold(i) { m } else { 0.0 }, m]
         })
-    };
+    }
     let [cold, all] = if gamma == 5.0 / 3.0 && t_cold <= 1e4 {
         let k = PROTON_MASS_G * ENERGY_PER_MASS_UNIT_CGS / BOLTZMANN_CGS;
         let t3 = t_cold * t_cold * t_cold;
-        split(&|i| {
+        split(p, ng, |i| {
             let a = mu_neutral(g.h2_fraction[i]) * k * g.entropy[i];
             a * a * a * g.rho[i] * g.rho[i] < t3
         })
     } else {
-        split(&|i| {
+        split(p, ng, |i| {
             let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
             crate::core::units::temperature_k_h2(u, gamma, g.h2_fraction[i]) < t_cold
         })

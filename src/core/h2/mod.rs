@@ -282,14 +282,11 @@ impl H2 {
 /// Mass-weighted H2 fraction of the hydrogen of the gas (0 without gas).
 pub fn global_fraction(p: &Particles) -> f64 {
     let ng = p.count(Species::Gas);
-    let m: f64 = p.mass[..ng].iter().sum();
+    let [m, m_h2] = crate::core::diagnostics::chunked_sum(ng, |i| {
+        [p.mass[i], p.mass[i] * p.gas.h2_fraction[i]]
+    });
     if m <= 0.0 {
         return 0.0;
     }
-    p.mass[..ng]
-        .iter()
-        .zip(&p.gas.h2_fraction)
-        .map(|(m, f)| m * f)
-        .sum::<f64>()
-        / m
+    m_h2 / m
 }
