@@ -34,20 +34,26 @@ const LANES: usize = 4;
 
 /// A target's pairs, gathered: separations x_i − x_j [kpc], distances [kpc]
 /// and the neighbours' sides, padded to a multiple of [`LANES`] with pairs
-/// that add nothing.
+/// that add nothing. Held in blocks of [`LANES`] pairs, each block a
+/// [`COLS`] × [`LANES`] array (dx, dy, dz, r, then the neighbour's vx, vy,
+/// vz, ρ, term, 1/h, c, Balsara, m, on, each for the block's four pairs):
+/// a pair's values are written at fixed offsets from one place, and the
+/// sums load each quantity of four pairs as one vector.
 #[derive(Default)]
 pub struct Gathered {
-    /// Columns of `cap` values each: dx, dy, dz, r, then the neighbour's vx,
-    /// vy, vz, ρ, term, 1/h, c, Balsara, m, on.
+    /// The blocks, one after the other.
     cols: Vec<f64>,
     /// Pairs held.
     len: usize,
-    /// Pairs the columns have room for.
+    /// Pairs the blocks have room for (a multiple of [`LANES`]).
     cap: usize,
 }
 
-/// Columns of [`Gathered`].
+/// Quantities per pair in [`Gathered`].
 const COLS: usize = 14;
+
+/// Values per block of [`Gathered`].
+const BLOCK: usize = COLS * LANES;
 
 /// What a target's pairs sum to.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -69,21 +75,17 @@ impl Gathered {
         self.len = 0;
     }
 
-    /// Room for twice as many pairs, the columns moved to their new places.
+    /// Room for twice as many pairs (the blocks keep their places).
     #[cold]
     fn grow(&mut self) {
-        let cap = (2 * self.cap).max(64);
-        let mut cols = vec![0.0; COLS * cap];
-        for c in 0..COLS {
-            cols[c * cap..c * cap + self.len]
-                .copy_from_slice(&self.cols[c * self.cap..c * self.cap + self.len]);
-        }
-        (self.cols, self.cap) = (cols, cap);
+        self.cap = (2 * self.cap).max(64);
+        self.cols.resize(self.cap / LANES * BLOCK, 0.0);
     }
 
-    /// Column `c` of the pairs held.
-    fn col(&self, c: usize) -> &[f64] {
-        &self.cols[c * self.cap..c * self.cap + self.len]
+    /// Value `c` (0..[`COLS`]) of pair `k`.
+    #[inline(always)]
+    fn at(&self, c: usize, k: usize) -> f64 {
+        self.cols[k / LANES * BLOCK + c * LANES + k % LANES]
     }
 
     /// Adds the pair with separation `d` [kpc] at distance `r` [kpc] from neighbour `s`.
@@ -96,12 +98,17 @@ impl Gathered {
             d[0], d[1], d[2], r, s.v[0], s.v[1], s.v[2], s.rho, s.term, s.inv_h, s.c, s.bal, s.m,
             s.on,
         ];
-        let (n, cap) = (self.len, self.cap);
-        debug_assert!(n < cap && self.cols.len() == COLS * cap);
-        for (c, v) in row.into_iter().enumerate() {
-            // SAFETY: n < cap (grown above) and the columns hold COLS × cap
-            // values, so c cap + n < COLS cap: no bounds check per column.
-            unsafe { *self.cols.get_unchecked_mut(c * cap + n) = v };
+        let n = self.len;
+        let at = n / LANES * BLOCK + n % LANES;
+        debug_assert!(n < self.cap && at + (COLS - 1) * LANES < self.cols.len());
+        // SAFETY: n < cap (grown above) and the blocks hold cap / LANES ×
+        // BLOCK values, so the pair's last value, at + (COLS − 1) LANES, is
+        // inside them: no bounds check per value.
+        unsafe {
+            let p = self.cols.as_mut_ptr().add(at);
+            for (c, v) in row.into_iter().enumerate() {
+                *p.add(c * LANES) = v;
+            }
         }
         self.len += 1;
     }
@@ -125,14 +132,9 @@ impl Gathered {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2.
-            return unsafe { sums_avx2(&self.columns(), me, alpha, balsara) };
+            return unsafe { sums_avx2(self, me, alpha, balsara) };
         }
-        sums_portable(&self.columns(), me, alpha, balsara)
-    }
-
-    /// The columns of the pairs held.
-    fn columns(&self) -> [&[f64]; COLS] {
-        std::array::from_fn(|c| self.col(c))
+        sums_portable(self, me, alpha, balsara)
     }
 }
 
@@ -149,41 +151,38 @@ fn join(lanes: &[[f64; LANES]; 8]) -> PairSums {
 }
 
 /// The sums lane by lane: the operations of [`sums_avx2`], in its order.
-fn sums_portable(cols: &[&[f64]; COLS], me: &Side, alpha: f64, balsara: bool) -> PairSums {
+fn sums_portable(pairs: &Gathered, me: &Side, alpha: f64, balsara: bool) -> PairSums {
     let mut lanes = [[0.0; LANES]; 8];
-    let [dx, dy, dz, r, vx, vy, vz, rho, term, inv_h, c, bal, m, on] = cols;
     // ∂W/∂r / r; its select max(1 − u, 0) is the AVX2 path's blend.
     let dw = super::kernel::dw_dr_over_r;
-    for k in 0..dx.len() {
+    for k in 0..pairs.len {
+        let [dx, dy, dz, r, vx, vy, vz, rho, term, inv_h, c, bal, m, on]: [f64; COLS] =
+            std::array::from_fn(|q| pairs.at(q, k));
         let l = k % LANES;
-        let inv_r = 1.0 / r[k];
-        let dwi = dw(r[k], inv_r, me.inv_h);
-        let g = m[k] * (rho[k] - me.rho) * dwi;
-        lanes[3][l] += dx[k] * g;
-        lanes[4][l] += dy[k] * g;
-        lanes[5][l] += dz[k] * g;
-        let dwj = dw(r[k], inv_r, inv_h[k]);
-        let vr = (me.v[0] - vx[k]) * dx[k] + (me.v[1] - vy[k]) * dy[k] + (me.v[2] - vz[k]) * dz[k];
+        let inv_r = 1.0 / r;
+        let dwi = dw(r, inv_r, me.inv_h);
+        let g = m * (rho - me.rho) * dwi;
+        lanes[3][l] += dx * g;
+        lanes[4][l] += dy * g;
+        lanes[5][l] += dz * g;
+        let dwj = dw(r, inv_r, inv_h);
+        let vr = (me.v[0] - vx) * dx + (me.v[1] - vy) * dy + (me.v[2] - vz) * dz;
         // Zero for receding pairs, by a select: in a shock front
         // approaching and receding pairs mix, which a branch mispredicts.
         let w = vr * inv_r;
         let w = if w < 0.0 { w } else { 0.0 };
-        let v_sig = me.c + c[k] - 3.0 * w;
-        let on_ij = me.on * on[k];
+        let v_sig = me.c + c - 3.0 * w;
+        let on_ij = me.on * on;
         let s = v_sig * on_ij;
         lanes[7][l] = if lanes[7][l] > s { lanes[7][l] } else { s };
-        let f = if balsara {
-            0.5 * (me.bal + bal[k])
-        } else {
-            1.0
-        };
-        let pi = -alpha * v_sig * w / (me.rho + rho[k]) * f;
+        let f = if balsara { 0.5 * (me.bal + bal) } else { 1.0 };
+        let pi = -alpha * v_sig * w / (me.rho + rho) * f;
         let dw_mean = 0.5 * (dwi + dwj);
-        let mm = m[k] * on_ij;
-        let a = mm * (me.term * dwi + term[k] * dwj + pi * dw_mean);
-        lanes[0][l] += dx[k] * a;
-        lanes[1][l] += dy[k] * a;
-        lanes[2][l] += dz[k] * a;
+        let mm = m * on_ij;
+        let a = mm * (me.term * dwi + term * dwj + pi * dw_mean);
+        lanes[0][l] += dx * a;
+        lanes[1][l] += dy * a;
+        lanes[2][l] += dz * a;
         lanes[6][l] += mm * pi * vr * dw_mean;
     }
     join(&lanes)
@@ -192,9 +191,11 @@ fn sums_portable(cols: &[&[f64]; COLS], me: &Side, alpha: f64, balsara: bool) ->
 /// The sums in AVX2 registers, four pairs at a time.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn sums_avx2(cols: &[&[f64]; COLS], me: &Side, alpha: f64, balsara: bool) -> PairSums {
+unsafe fn sums_avx2(pairs: &Gathered, me: &Side, alpha: f64, balsara: bool) -> PairSums {
     use std::arch::x86_64::*;
-    let [dx, dy, dz, r, vx, vy, vz, rho, term, inv_h, c, bal, m, on] = cols;
+    // The quantities' places in a block.
+    let [dx, dy, dz, r, vx, vy, vz, rho, term, inv_h, c, bal, m, on]: [usize; COLS] =
+        std::array::from_fn(|q| q * LANES);
     let set = |x: f64| _mm256_set1_pd(x);
     let (zero, half) = (_mm256_setzero_pd(), set(0.5));
     let (norm, m12, c18, m6) = (set(NORM), set(-12.0), set(18.0), set(-6.0));
@@ -223,9 +224,11 @@ unsafe fn sums_avx2(cols: &[&[f64]; COLS], me: &Side, alpha: f64, balsara: bool)
     let (ci, oni, bali) = (set(me.c), set(me.on), set(me.bal));
     let (m_alpha, three) = (set(-alpha), set(3.0));
     let mut acc = [zero; 8];
-    // Every column holds a multiple of LANES values (padded).
-    let ld = |v: &[f64], k: usize| _mm256_loadu_pd(v.as_ptr().add(k));
-    for k in (0..dx.len()).step_by(LANES) {
+    // The pairs fill whole blocks (padded).
+    let (n, cols) = (pairs.len, &pairs.cols);
+    debug_assert!(n.is_multiple_of(LANES) && n / LANES * BLOCK <= cols.len());
+    let ld = |q: usize, b: usize| _mm256_loadu_pd(cols.as_ptr().add(b + q));
+    for k in (0..n / LANES).map(|b| b * BLOCK) {
         let (dxk, dyk, dzk, rk) = (ld(dx, k), ld(dy, k), ld(dz, k), ld(r, k));
         let (mk, rhok) = (ld(m, k), ld(rho, k));
         let inv_r = _mm256_div_pd(one, rk);
@@ -330,7 +333,7 @@ mod tests {
             }
             let balsara = case % 2 == 0;
             let simd = g.sums(&me, 0.8, balsara);
-            let portable = sums_portable(&g.columns(), &me, 0.8, balsara);
+            let portable = sums_portable(&g, &me, 0.8, balsara);
             assert_eq!(format!("{simd:?}"), format!("{portable:?}"));
             let mut want = PairSums::default();
             for (d, r, s) in pairs {
