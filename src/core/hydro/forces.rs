@@ -67,6 +67,11 @@ pub struct Viscosity {
     pub balsara: bool,
 }
 
+/// Targets of a group that scan one narrowed part of its pool
+/// ([`Pool::narrow_to`]); 8, 16 and 32 measured, within the noise of each
+/// other, 3–10% off the full step's force loop.
+const NARROW: usize = 32;
+
 /// Below one target per this many gas particles the force loop takes each
 /// neighbour's [`Side`] as it meets it rather than all of them first (a
 /// target meets ~60 neighbours: beyond ~1/60 of the gas the table is cheaper).
@@ -251,23 +256,31 @@ pub fn hydro_forces_with(
     let per_group: Vec<(Vec<HydroForce>, Vec<usize>, Vec<u32>)> = jobs
         .into_par_iter()
         .map_init(
-            || (Pool::default(), Gathered::default()),
-            |(candidates, pairs), (_, range)| {
+            || (Pool::default(), Pool::default(), Gathered::default()),
+            |(candidates, narrow, pairs), (_, range)| {
                 let mine = &targets[range];
                 candidates.fill_pairs(tree, &g.boundary, mine, (hmax, g.h));
                 let mut met = Vec::new();
                 let mut lens = Vec::with_capacity(if record { mine.len() } else { 0 });
-                let forces = mine
-                    .iter()
-                    .map(|&i| {
+                let mut forces = Vec::with_capacity(mine.len());
+                // Consecutive targets (close in tree order) scan the part of
+                // the group's pool their own box may meet.
+                for part in mine.chunks(NARROW) {
+                    let among = if part.len() < NARROW {
+                        &*candidates
+                    } else {
+                        let h_box = part.iter().map(|&i| g.h[i]).fold(0.0, f64::max);
+                        candidates.narrow_to(tree.bounds_of(part.iter().copied()), h_box, narrow);
+                        &*narrow
+                    };
+                    for &i in part {
                         let before = met.len();
-                        let f = pair_force(i, candidates, &mut met, pairs);
+                        forces.push(pair_force(i, among, &mut met, pairs));
                         if record {
                             lens.push(met.len() - before);
                         }
-                        f
-                    })
-                    .collect();
+                    }
+                }
                 (forces, lens, met)
             },
         )

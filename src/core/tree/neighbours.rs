@@ -169,6 +169,57 @@ impl Pool {
         &self.list
     }
 
+    /// Into `out`, the candidates of this pool that a pair search from a
+    /// point of the box [lo, hi] inside this pool's box, with radius
+    /// max(h, h_k) for an h ≤ `h_box`, may meet, in their order, with the
+    /// same images, centre and f32 values: [`Pool::each_within`] then
+    /// yields from `out` exactly what it yields from this pool for such a
+    /// search (a candidate left out lies farther from the box than its
+    /// radius by more than the scan's margins), and scans fewer.
+    pub fn narrow_to(&self, (lo, hi): (DVec3, DVec3), h_box: f64, out: &mut Pool) {
+        out.list.clear();
+        out.ends.clear();
+        out.h.clear();
+        for r in &mut out.rel {
+            r.clear();
+        }
+        out.shifts.clear();
+        out.shifts.extend_from_slice(&self.shifts);
+        (out.centre, out.scale2) = (self.centre, self.scale2);
+        let (lo, hi) = (lo - self.centre, hi - self.centre);
+        // Ten times the scan's margins (1e-4 relative, 1e-5 d²): whatever
+        // passes a point's f32 test passes this one.
+        let slack = 1e-4 * self.scale2;
+        let mut start = 0;
+        for &end in &self.ends {
+            for k in start..end {
+                let q = DVec3::new(
+                    self.rel[0][k] as f64,
+                    self.rel[1][k] as f64,
+                    self.rel[2][k] as f64,
+                );
+                let d = (lo - q).max(DVec3::ZERO).max(q - hi);
+                let lim = h_box.max(self.h[k] as f64);
+                if d.length_squared() < lim * lim * 1.001 + slack {
+                    out.list.push(self.list[k]);
+                    for (r, s) in out.rel.iter_mut().zip(&self.rel) {
+                        r.push(s[k]);
+                    }
+                    out.h.push(self.h[k]);
+                }
+            }
+            while !out.list.len().is_multiple_of(LANES) {
+                out.list.push(0);
+                for r in &mut out.rel {
+                    r.push(FAR);
+                }
+                out.h.push(0.0);
+            }
+            out.ends.push(out.list.len());
+            start = end;
+        }
+    }
+
     /// Calls `f(k, y)` for every candidate k of the images a search from `x`
     /// (a point of the box) within `image_reach` takes whose squared distance
     /// to `x` in f32 is below `limit2(h_k)` (a squared radius in f32) with a
@@ -372,7 +423,8 @@ mod tests {
     /// points) give every target of the group the same pairs, in the same order, as its own walk (so the SPH sums stay
     /// bit-identical), and the same neighbours within a radius, in an open
     /// volume and through the images of a periodic box; there, the pairs are
-    /// also those of a direct search over nearest-image separations.
+    /// also those of a direct search over nearest-image separations. A
+    /// pool narrowed to a few points' box gives them the same pairs again.
     #[test]
     fn shared_candidates_equal_per_target_walks() {
         let size = DVec3::new(1.0, 1.0, 0.5);
@@ -396,7 +448,7 @@ mod tests {
                 })
                 .collect();
             let mut pool = Pool::default();
-            let (mut checked, mut through_images) = (0, 0);
+            let (mut checked, mut through_images, mut narrowed) = (0, 0, 0);
             for (n_g, &g) in tree.groups.iter().step_by(5).enumerate() {
                 let node = &tree.nodes[g as usize];
                 // Every point of the group, or (every other group) a few of
@@ -432,6 +484,24 @@ mod tests {
                     }
                     checked += 1;
                 }
+                // A few of them at a time scan the pool narrowed to their
+                // own box: the same pairs in the same order, from fewer.
+                let mut narrow = Pool::default();
+                for part in mine.chunks(5) {
+                    let h_box = part.iter().map(|&i| h[i]).fold(0.0, f64::max);
+                    pool.narrow_to(tree.bounds_of(part.iter().copied()), h_box, &mut narrow);
+                    narrowed += usize::from(narrow.members().len() < pool.members().len());
+                    for &i in part {
+                        let (mut a, mut b) = (Vec::new(), Vec::new());
+                        for_each_pair_among(&tree, &pool, &boundary, &hmax, &h, i, |j, d, r| {
+                            a.push((j, d, r))
+                        });
+                        for_each_pair_among(&tree, &narrow, &boundary, &hmax, &h, i, |j, d, r| {
+                            b.push((j, d, r))
+                        });
+                        assert_eq!(a, b);
+                    }
+                }
                 let radius = 0.1;
                 let bounds = tree.bounds_of(mine.iter().copied());
                 pool.fill(&tree, &boundary, bounds, radius, |_| radius, None);
@@ -457,6 +527,7 @@ mod tests {
                 }
             }
             assert!(checked > 100);
+            assert!(narrowed > 20, "{narrowed}");
             assert!(
                 boundary == Boundary::Open || through_images > 100,
                 "{through_images}"
