@@ -11,7 +11,7 @@
 
 use super::pairs::{Gathered, Side};
 use crate::core::space::Boundary;
-use crate::core::tree::neighbours::{for_each_pair_among, Pool};
+use crate::core::tree::neighbours::{for_each_pair_among, Pool, NARROW};
 use crate::core::tree::{Tree, NONE};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -66,11 +66,6 @@ pub struct Viscosity {
     /// Apply the Balsara switch.
     pub balsara: bool,
 }
-
-/// Targets of a group that scan one narrowed part of its pool
-/// ([`Pool::narrow_to`]); 8, 16 and 32 measured, within the noise of each
-/// other, 3–10% off the full step's force loop.
-const NARROW: usize = 32;
 
 /// Below one target per this many gas particles the force loop takes each
 /// neighbour's [`Side`] as it meets it rather than all of them first (a

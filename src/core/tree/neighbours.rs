@@ -112,6 +112,12 @@ pub struct Pool {
 /// Candidates the pool's scan tests at a time.
 pub const LANES: usize = 8;
 
+/// Consecutive points of a group (close in tree order) that scan one part of
+/// its pool narrowed to their own box ([`Pool::narrow_to`]) in the SPH
+/// loops: 8, 16 and 32 were within the noise of each other, 3–10% off the
+/// full step's force loop at 3 × 160 000.
+pub const NARROW: usize = 32;
+
 /// Blocks of [`LANES`] candidates whose masks a scan takes at a time.
 const MASK_BLOCKS: usize = 64;
 
