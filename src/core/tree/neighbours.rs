@@ -140,16 +140,12 @@ impl Pool {
         reach: impl Fn(usize) -> f64 + Copy,
         h: Option<&[f64]>,
     ) {
-        self.list.clear();
-        self.ends.clear();
-        self.h.clear();
-        for r in &mut self.rel {
-            r.clear();
-        }
+        self.clear();
         self.centre = 0.5 * (lo + hi);
         self.scale2 = 0.25 * (hi - lo).length_squared();
         boundary.box_shifts(lo, hi, image_reach, &mut self.shifts);
-        for &s in &self.shifts {
+        for i in 0..self.shifts.len() {
+            let s = self.shifts[i];
             let start = self.list.len();
             walk(tree, lo + s, hi + s, reach, |k| self.list.push(k as u32));
             for &k in &self.list[start..] {
@@ -159,15 +155,31 @@ impl Pool {
                 self.rel[2].push(q.z as f32);
                 self.h.push(h.map_or(0.0, |h| h[k as usize] as f32));
             }
-            while !self.list.len().is_multiple_of(LANES) {
-                self.list.push(0);
-                for r in &mut self.rel {
-                    r.push(FAR);
-                }
-                self.h.push(0.0);
-            }
-            self.ends.push(self.list.len());
+            self.end_image();
         }
+    }
+
+    /// Forgets every candidate and image's end.
+    fn clear(&mut self) {
+        self.list.clear();
+        self.ends.clear();
+        self.h.clear();
+        for r in &mut self.rel {
+            r.clear();
+        }
+    }
+
+    /// Ends the current image's candidates: pads them to a multiple of
+    /// [`LANES`] (far away, never passing a test) and records the end.
+    fn end_image(&mut self) {
+        while !self.list.len().is_multiple_of(LANES) {
+            self.list.push(0);
+            for r in &mut self.rel {
+                r.push(FAR);
+            }
+            self.h.push(0.0);
+        }
+        self.ends.push(self.list.len());
     }
 
     /// The candidates' tree positions, image after image (with pads at 0).
@@ -183,12 +195,7 @@ impl Pool {
     /// search (a candidate left out lies farther from the box than its
     /// radius by more than the scan's margins), and scans fewer.
     pub fn narrow_to(&self, (lo, hi): (DVec3, DVec3), h_box: f64, out: &mut Pool) {
-        out.list.clear();
-        out.ends.clear();
-        out.h.clear();
-        for r in &mut out.rel {
-            r.clear();
-        }
+        out.clear();
         out.shifts.clear();
         out.shifts.extend_from_slice(&self.shifts);
         (out.centre, out.scale2) = (self.centre, self.scale2);
@@ -214,14 +221,7 @@ impl Pool {
                     out.h.push(self.h[k]);
                 }
             }
-            while !out.list.len().is_multiple_of(LANES) {
-                out.list.push(0);
-                for r in &mut out.rel {
-                    r.push(FAR);
-                }
-                out.h.push(0.0);
-            }
-            out.ends.push(out.list.len());
+            out.end_image();
             start = end;
         }
     }
