@@ -45,14 +45,11 @@ pub fn fourier_modes(
     r_edges: &[f64],
     m: u32,
 ) -> Vec<Mode> {
-    use rayon::prelude::*;
     let n = r_edges.len().saturating_sub(1);
     // Fixed chunks summed in order: the same bits whatever the thread count.
-    const CHUNK: usize = 8192;
-    let chunk_sums = |c: usize| {
+    let parts = super::chunked(pos.len(), |range| {
         let mut sums = vec![(0.0f64, 0.0f64, 0.0f64); n];
-        let to = (c * CHUNK + CHUNK).min(pos.len());
-        for (x, &mi) in pos[c * CHUNK..to].iter().zip(&mass[c * CHUNK..to]) {
+        for (x, &mi) in pos[range.clone()].iter().zip(&mass[range]) {
             let d = (*x - centre).truncate();
             let r = d.length();
             let k = r_edges.partition_point(|&e| e <= r);
@@ -70,11 +67,7 @@ pub fn fourier_modes(
             }
         }
         sums
-    };
-    let parts: Vec<Vec<(f64, f64, f64)>> = (0..pos.len().div_ceil(CHUNK))
-        .into_par_iter()
-        .map(chunk_sums)
-        .collect();
+    });
     let mut sums = vec![(0.0f64, 0.0f64, 0.0f64); n];
     for part in parts {
         for (s, q) in sums.iter_mut().zip(part) {

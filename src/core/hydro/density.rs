@@ -163,11 +163,8 @@ struct Scratch {
     m: Vec<f64>,
     /// Indices of the candidates inside the solved h.
     inside: Vec<u32>,
-    /// Candidates pushed since [`Scratch::clear`]: the columns' lengths
-    /// are set to it by [`Scratch::finish`] (until then they stay at 0
-    /// and the candidates sit in their spare capacity).
-    n: usize,
-    /// Candidates every column has room for (pads of the sums included).
+    /// Candidates all four pushed columns (k, d, r², m) have room for: the
+    /// smallest of their capacities (kept as they are cleared).
     cap: usize,
 }
 
@@ -179,70 +176,48 @@ impl Scratch {
         self.r2.clear();
         self.r.clear();
         self.m.clear();
-        self.n = 0;
     }
 
-    /// Room for `n` candidates (and the pads) in every column.
+    /// Room for twice as many candidates in the four pushed columns.
     #[cold]
-    fn grow(&mut self, n: usize) {
-        let cap = n.max(2 * self.cap).max(64) + SUM_LANES;
-        let held = self.n;
-        // SAFETY: the first `held` values of these columns were written by
-        // push; as their lengths they move with the columns, then the
-        // columns are empty again (the values in their spare capacity).
-        unsafe {
-            self.k.set_len(held);
-            self.d.set_len(held);
-            self.r2.set_len(held);
-            self.m.set_len(held);
-        }
-        self.k.reserve(cap - held);
-        self.d.reserve(cap - held);
-        self.r2.reserve(cap - held);
-        self.m.reserve(cap - held);
-        self.r.reserve(cap);
-        unsafe {
-            self.k.set_len(0);
-            self.d.set_len(0);
-            self.r2.set_len(0);
-            self.m.set_len(0);
-        }
-        self.cap = cap - SUM_LANES;
+    fn grow(&mut self) {
+        let more = self.cap.max(64);
+        self.k.reserve(more);
+        self.d.reserve(more);
+        self.r2.reserve(more);
+        self.m.reserve(more);
+        self.cap = self
+            .k
+            .capacity()
+            .min(self.d.capacity())
+            .min(self.r2.capacity())
+            .min(self.m.capacity());
     }
 
-    /// Adds candidate k at separation d, r² = |d|², of mass m: one count
-    /// and one room check for the four columns.
+    /// Adds candidate k at separation d, r² = |d|², of mass m: one room
+    /// check for the four columns (they always hold as many).
     #[inline(always)]
     fn push(&mut self, k: usize, d: DVec3, r2: f64, m: f64) {
-        let n = self.n;
+        let n = self.k.len();
         if n == self.cap {
-            self.grow(n + 1);
+            self.grow();
         }
-        debug_assert!(self.k.is_empty() && n < self.cap);
-        // SAFETY: n < cap, and every column (empty until `finish`) has
-        // room for cap + SUM_LANES values: the writes go to its spare
-        // capacity, which `finish` then takes as its length.
+        debug_assert!(n < self.cap && [self.d.len(), self.r2.len(), self.m.len()] == [n; 3]);
+        // SAFETY: every column holds n values and has room for cap > n.
         unsafe {
             self.k.as_mut_ptr().add(n).write(k as u32);
             self.d.as_mut_ptr().add(n).write(d);
             self.r2.as_mut_ptr().add(n).write(r2);
             self.m.as_mut_ptr().add(n).write(m);
+            self.k.set_len(n + 1);
+            self.d.set_len(n + 1);
+            self.r2.set_len(n + 1);
+            self.m.set_len(n + 1);
         }
-        self.n = n + 1;
     }
 
-    /// The columns take the pushed candidates, then the distances and the
-    /// pads of the sums' columns.
+    /// The distances, and the pads of the sums' columns.
     fn finish(&mut self) {
-        debug_assert!(self.k.is_empty() && self.n <= self.cap);
-        // SAFETY: the first n values of these columns were written by push
-        // (within their capacity, see there).
-        unsafe {
-            self.k.set_len(self.n);
-            self.d.set_len(self.n);
-            self.r2.set_len(self.n);
-            self.m.set_len(self.n);
-        }
         self.r.extend(self.r2.iter().map(|&r2| r2.sqrt()));
         while !self.r2.len().is_multiple_of(SUM_LANES) {
             self.r2.push(f64::INFINITY);

@@ -259,7 +259,9 @@ pub fn hydro_forces_with(
                 let mut lens = Vec::with_capacity(if record { mine.len() } else { 0 });
                 let mut forces = Vec::with_capacity(mine.len());
                 // Consecutive targets (close in tree order) scan the part of
-                // the group's pool their own box may meet.
+                // the group's pool their own box may meet; a part of fewer
+                // (a small group, or the last part) scans the whole pool,
+                // which its narrowing would cost as much as it saves.
                 for part in mine.chunks(NARROW) {
                     let among = if part.len() < NARROW {
                         &*candidates

@@ -196,8 +196,7 @@ impl Pool {
     /// radius by more than the scan's margins), and scans fewer.
     pub fn narrow_to(&self, (lo, hi): (DVec3, DVec3), h_box: f64, out: &mut Pool) {
         out.clear();
-        out.shifts.clear();
-        out.shifts.extend_from_slice(&self.shifts);
+        out.shifts.clone_from(&self.shifts);
         (out.centre, out.scale2) = (self.centre, self.scale2);
         let (lo, hi) = (lo - self.centre, hi - self.centre);
         // Ten times the scan's margins (1e-4 relative, 1e-5 d²): whatever
