@@ -30,6 +30,15 @@ fn main() {
             h.params.shape.group_size = g;
         }
     }
+    // GAS_REBUILD=F tries another gas tree rebuild fraction.
+    if let Some(f) = std::env::var("GAS_REBUILD")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        if let Some(h) = state.hydro.as_mut() {
+            h.params.shape.rebuild_fraction = f;
+        }
+    }
     let mut sim = baryon::core::sim::Simulation::from_state(state);
     println!("step,n_active,n_active_gas,total_ms,gravity_ms,hydro_ms,h2_cooling_kick_ms,sf_fb_ms,sph_prepare_ms,sph_density_ms,sph_forces_ms");
     // Potentials on the steps a run reports energies, as the runner asks
@@ -42,9 +51,17 @@ fn main() {
         sim.want_potentials = (sim.step + 1).is_multiple_of(stats_every.max(1));
         let r = sim.step();
         let gas = sim.hydro.as_ref().map_or(0, |h| h.kept.builds);
+        let (h_its, gas_active) = sim
+            .hydro
+            .as_ref()
+            .map_or((0, 0), |h| (h.stats.h_iterations, h.stats.active));
         eprintln!(
-            "step {} builds gravity {} gas {} stars formed {}",
-            r.step, sim.gravity.kept.builds, gas, r.stars_formed
+            "step {} builds gravity {} gas {} stars formed {} h iterations per active gas {:.2}",
+            r.step,
+            sim.gravity.kept.builds,
+            gas,
+            r.stars_formed,
+            h_its as f64 / gas_active.max(1) as f64
         );
         let t = r.timings;
         let sph = sim.hydro.as_ref().map_or([0.0; 3], |h| h.stats.seconds);
