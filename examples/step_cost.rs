@@ -1,7 +1,10 @@
 //! Time per step against its number of active particles, from a checkpoint:
 //! `cargo run --release --example step_cost -- out/sb_galaxy/checkpoint.bin 200`
 //! prints step, n_active, wall [ms] and the timed parts, for the steps alone
-//! (no outputs, no energies).
+//! (no outputs, no energies), and on stderr each step's tree builds so far,
+//! stars formed and smoothing-length iterations per active gas particle.
+//! The environment tries other settings: `GROUP_SIZE`, `REBUILD`,
+//! `GAS_GROUP`, `GAS_REBUILD`, `STATS_EVERY`; `SAVE=PATH` writes the state.
 fn main() {
     let mut args = std::env::args().skip(1);
     let path = std::path::PathBuf::from(args.next().expect("checkpoint path"));
