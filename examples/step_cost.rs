@@ -16,29 +16,21 @@ fn main() {
     baryon::heap::keep_freed_memory();
     let cp = baryon::io::checkpoint::load(&path).expect("checkpoint");
     let mut state = cp.state;
-    // GROUP_SIZE=N tries another tree group size (particles sharing a walk).
-    if let Some(g) = std::env::var("GROUP_SIZE")
-        .ok()
-        .and_then(|v| v.parse().ok())
-    {
+    // GROUP_SIZE=N tries another tree group size (particles sharing a walk),
+    // REBUILD=F another gravity tree rebuild fraction.
+    if let Some(g) = env("GROUP_SIZE") {
         state.gravity.params.shape.group_size = g;
     }
-    // REBUILD=F tries another gravity tree rebuild fraction.
-    if let Some(f) = std::env::var("REBUILD").ok().and_then(|v| v.parse().ok()) {
+    if let Some(f) = env("REBUILD") {
         state.gravity.params.shape.rebuild_fraction = f;
     }
-    // GAS_GROUP=N tries another gas tree group size (targets sharing a pool).
-    if let Some(g) = std::env::var("GAS_GROUP").ok().and_then(|v| v.parse().ok()) {
-        if let Some(h) = state.hydro.as_mut() {
+    // GAS_GROUP=N and GAS_REBUILD=F: the same for the gas tree (targets
+    // sharing a pool).
+    if let Some(h) = state.hydro.as_mut() {
+        if let Some(g) = env("GAS_GROUP") {
             h.params.shape.group_size = g;
         }
-    }
-    // GAS_REBUILD=F tries another gas tree rebuild fraction.
-    if let Some(f) = std::env::var("GAS_REBUILD")
-        .ok()
-        .and_then(|v| v.parse().ok())
-    {
-        if let Some(h) = state.hydro.as_mut() {
+        if let Some(f) = env("GAS_REBUILD") {
             h.params.shape.rebuild_fraction = f;
         }
     }
@@ -46,10 +38,7 @@ fn main() {
     println!("step,n_active,n_active_gas,total_ms,gravity_ms,hydro_ms,h2_cooling_kick_ms,sf_fb_ms,sph_prepare_ms,sph_density_ms,sph_forces_ms");
     // Potentials on the steps a run reports energies, as the runner asks
     // (STATS_EVERY=N, default 16, the galaxy's `output.stats_every`).
-    let stats_every: u64 = std::env::var("STATS_EVERY")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(16);
+    let stats_every: u64 = env("STATS_EVERY").unwrap_or(16);
     for _ in 0..steps {
         sim.want_potentials = (sim.step + 1).is_multiple_of(stats_every.max(1));
         let r = sim.step();
@@ -88,4 +77,9 @@ fn main() {
         let bytes = bincode::serialize(&sim.state()).expect("state");
         std::fs::write(out, bytes).expect("write the state");
     }
+}
+
+/// The environment variable `name` parsed, when set and valid.
+fn env<T: std::str::FromStr>(name: &str) -> Option<T> {
+    std::env::var(name).ok().and_then(|v| v.parse().ok())
 }
