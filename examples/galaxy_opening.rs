@@ -3,7 +3,7 @@
 //! `cargo run --release --example galaxy_opening -- out/bench-state/.../checkpoint.bin`.
 //! The relative criterion reads the particles' accelerations of the
 //! checkpoint (the old |a|, as a run has them).
-use baryon::core::tree::walk::{tree_gravity, Opening};
+use baryon::core::gravity::{tree_gravity, Opening};
 
 fn main() {
     let path = std::path::PathBuf::from(std::env::args().nth(1).expect("checkpoint path"));

@@ -2,7 +2,7 @@
 //! time with each opening criterion, in alternating windows (A, B, B, A, …)
 //! from the same state: `cargo run --release --example galaxy_opening_steps
 //! -- CHECKPOINT MYR`.
-use baryon::core::tree::walk::Opening;
+use baryon::core::gravity::Opening;
 
 fn main() {
     let mut args = std::env::args().skip(1);

@@ -21,7 +21,7 @@ fn main() {
     });
     let refit = time_min(|| t2.refit(&p.pos, &p.mass));
     println!("build {:.2} ms, refit {:.2} ms", 1e3 * build, 1e3 * refit);
-    let (c, nn, f) = baryon::core::tree::walk::list_composition(&tree, g.opening, h);
+    let (c, nn, f) = baryon::core::gravity::list_composition(&tree, g.opening, h);
     let n = p.len() as f64;
     println!(
         "{} particles, {} groups: per target {:.0} cells, {:.0} near, {:.0} far",
@@ -34,7 +34,7 @@ fn main() {
     // The minimum of five passes: these machines are noisy.
     let (mut tw, mut te, mut ni) = (f64::INFINITY, f64::INFINITY, 0);
     for _ in 0..5 {
-        let (w, e, n) = baryon::core::tree::walk::profile_split(&tree, g.opening, h);
+        let (w, e, n) = baryon::core::gravity::profile_split(&tree, g.opening, h);
         (tw, te, ni) = (tw.min(w), te.min(e), n);
     }
     println!(

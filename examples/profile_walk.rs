@@ -3,7 +3,7 @@
 //! `cargo run --release --example profile_walk [N] [theta]`.
 
 use baryon::core::scene::plummer::{plummer, PlummerParams};
-use baryon::core::tree::walk::{profile_split, Opening};
+use baryon::core::gravity::{profile_split, Opening};
 use baryon::core::tree::{Tree, TreeShape};
 
 fn main() {

@@ -26,6 +26,7 @@ pub mod interfaces;
 pub mod io;
 pub mod observe;
 pub mod outputs;
+pub mod over_ranks;
 pub mod params;
 #[cfg(feature = "mpi")]
 pub mod ranks;

@@ -207,13 +207,45 @@ pub fn attach_run(
     runner: &mut Runner,
     opts: &Options,
 ) -> std::io::Result<(Shared, Vec<String>)> {
+    let start = (opts.recordings && (cfg.output.mcap || cfg.output.rerun))
+        .then(|| recorded_snapshot(cfg, runner));
+    attach_run_with(cfg, dir, runner, opts, start.as_ref())
+}
+
+/// [`attach_run`] with the recordings' size estimated from `start` (a
+/// snapshot of the run's clouds; over ranks every rank's, taken together
+/// before rank 0 builds the outputs): the one builder of a run's outputs
+/// for any number of processes.
+pub fn attach_run_with(
+    cfg: &Config,
+    dir: &Path,
+    runner: &mut Runner,
+    opts: &Options,
+    start: Option<&crate::snapshot::Snapshot>,
+) -> std::io::Result<(Shared, Vec<String>)> {
     let (shared, mut notes) = attach_shared(cfg, dir, runner, opts)?;
     attach_folder(cfg, dir, runner, opts.resume, opts.checkpoints)?;
-    if opts.recordings && (cfg.output.mcap || cfg.output.rerun) {
-        let start = recorded_snapshot(cfg, runner);
-        notes.push(recording_estimate(cfg, &start, free_bytes(dir)));
+    if let Some(s) = start {
+        notes.push(recording_estimate(cfg, s, free_bytes(dir)));
     }
     Ok((shared, notes))
+}
+
+/// Where and how often the run of `cfg` in `dir` writes its checkpoint
+/// (`checkpoint.bin` every `output.checkpoint_every_minutes` of wall time and
+/// at the end; `None` without `checkpoints`): the one policy, for every rank.
+pub fn checkpoint_policy(
+    cfg: &Config,
+    dir: &Path,
+    checkpoints: bool,
+) -> Option<(std::path::PathBuf, Option<std::time::Duration>)> {
+    checkpoints.then(|| {
+        let every = cfg.output.checkpoint_every_minutes;
+        (
+            dir.join("checkpoint.bin"),
+            (every > 0.0).then(|| std::time::Duration::from_secs_f64(every * 60.0)),
+        )
+    })
 }
 
 /// The outputs of the run as a whole, for `runner` as the run itself (or a
@@ -270,13 +302,7 @@ pub fn attach_folder(
         guard.check()?;
         runner.observers.push(Box::new(guard));
     }
-    runner.checkpoint = checkpoints.then(|| {
-        let every = cfg.output.checkpoint_every_minutes;
-        (
-            dir.join("checkpoint.bin"),
-            (every > 0.0).then(|| std::time::Duration::from_secs_f64(every * 60.0)),
-        )
-    });
+    runner.checkpoint = checkpoint_policy(cfg, dir, checkpoints);
     Ok(())
 }
 

@@ -4,9 +4,8 @@
 //! physics and time parameters. The configuration itself holds data and
 //! validation only.
 
-use crate::config::{Config, ConfigError, FeedbackConfig, IcConfig, ListedParticle};
-use crate::config::{FeedbackKind, GravitySolver, OpeningCriterion};
-use crate::core::feedback::{FeedbackModel, FeedbackParams};
+use crate::config::{Config, ConfigError, IcConfig, ListedParticle};
+use crate::config::{GravitySolver, OpeningCriterion};
 use crate::core::gravity::{GravityModel, GravityParams};
 use crate::core::hydro::sph::HydroParams;
 use crate::core::particles::{Particles, Species};
@@ -22,7 +21,7 @@ use crate::core::scene::star_forming::{feedback_blast, sf_box, UniformGas};
 use crate::core::scene::Module;
 use crate::core::sim::{Physics, Simulation, TimeParams};
 use crate::core::star_formation::SfParams;
-use crate::core::tree::walk::Opening;
+use crate::core::gravity::Opening;
 use crate::core::tree::TreeShape;
 use crate::core::units::myr_to_internal;
 use glam::DVec3;
@@ -391,7 +390,7 @@ pub fn physics(cfg: &Config) -> Physics {
         }),
         feedback: cfg
             .has(Module::Feedback)
-            .then(|| feedback_params(&cfg.feedback, cfg.scene.seed)),
+            .then(|| cfg.feedback.params(cfg.scene.seed)),
     }
 }
 
@@ -437,23 +436,3 @@ fn cached_ic(path: &Path, make: impl FnOnce() -> Particles) -> Particles {
     p
 }
 
-/// The core's parameters (the model name already validated).
-pub fn feedback_params(c: &FeedbackConfig, seed: u64) -> FeedbackParams {
-    let model = match c.model {
-        FeedbackKind::Thermal => FeedbackModel::Thermal {
-            cooling_off: myr_to_internal(c.cooling_off_myr),
-        },
-        FeedbackKind::KineticDecoupled => FeedbackModel::KineticDecoupled {
-            max_time: myr_to_internal(c.decoupled_max_myr),
-            recouple_nh_cm3: c.recouple_nh_cm3,
-        },
-        FeedbackKind::KineticMomentum => FeedbackModel::KineticMomentum,
-    };
-    FeedbackParams {
-        model,
-        efficiency: c.efficiency,
-        neighbours: (c.neighbours > 0).then_some(c.neighbours),
-        dense_boost_nh_cm3: (c.dense_boost_nh_cm3 > 0.0).then_some(c.dense_boost_nh_cm3),
-        seed,
-    }
-}

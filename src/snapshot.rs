@@ -211,7 +211,7 @@ fn gas_cloud(p: &Particles, sim: &Simulation, max: usize) -> Cloud {
     ];
     cloud_with(p, &[Species::Gas], max, &extra, |i, v| {
         let (_, a, rho, h) = crate::core::hydro::sph::predicted(p, &sim.timeline, t, i);
-        let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, a, rho);
+        let u = crate::core::hydro::eos::u_from_entropy(gamma, a, rho);
         v.extend_from_slice(&[
             n_h_cm3(rho) as f32,
             temperature_k_h2(u, gamma, p.gas.h2_fraction[i]) as f32,

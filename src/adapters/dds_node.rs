@@ -4,10 +4,13 @@
 //! interface. Writers are RELIABLE, volatile, keep last 10 — a stock rclpy
 //! subscription is reliable and refuses a best-effort writer.
 
+use super::param_server::{Middleware, Serve};
+use ros2_client::parameters::raw;
+use ros2_client::{Message, RmwRequestId, ServiceTypeName};
 use super::live::{node_options, LiveError, LiveNode, Transport};
-use super::param_server::{Dds, ParamServices, Params};
+use super::param_server::{ParamServices, Params};
 use crate::config::Config;
-use crate::interfaces::messages::{Clock, Float64, GalaxyStats, Header, PointCloud2};
+use crate::interfaces::messages::CDR_LE_HEADER;
 use crate::params::Change;
 use crate::snapshot::{topic_name, Snapshot, TOPICS};
 use ros2_client::dds::{Context, ContextOptions, Node, Publisher};
@@ -27,14 +30,30 @@ struct DdsSender {
     _node: Node,
     /// The node's parameter services (answered between sends).
     params: ParamServices<Dds>,
-    /// `/clock` (the run's node only; a variant's has none).
-    clock: Option<Publisher<Clock>>,
-    stats: Publisher<GalaxyStats>,
-    sfr: Publisher<Float64>,
-    h2: Publisher<Float64>,
-    clouds: [Publisher<PointCloud2>; 3],
+    /// A writer per topic of [`TOPICS`], in order (`None`: not published by
+    /// this node, `/clock` on a variant's).
+    topics: Vec<Option<Publisher<Encoded>>>,
     frame_id: String,
     clock_myr_per_second: f64,
+}
+
+/// A message already encoded in CDR by [`Snapshot::encode`] (the one topic
+/// table Zenoh and MCAP publish from), written byte for byte after its
+/// encapsulation header: RustDDS's little-endian CDR writer adds the same
+/// header, and octets take no alignment, so the samples are the bytes the
+/// typed messages would give.
+struct Encoded(Vec<u8>);
+
+impl serde::Serialize for Encoded {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeTuple;
+        let body = self.0.get(CDR_LE_HEADER.len()..).unwrap_or_default();
+        let mut t = s.serialize_tuple(body.len())?;
+        for b in body {
+            t.serialize_element(b)?;
+        }
+        t.end()
+    }
 }
 
 fn err(what: &str, e: impl std::fmt::Display) -> LiveError {
@@ -45,11 +64,7 @@ fn err(what: &str, e: impl std::fmt::Display) -> LiveError {
 }
 
 /// The writer of topic `k` of [`TOPICS`] under `prefix`.
-fn publisher<M: serde::Serialize>(
-    node: &mut Node,
-    prefix: &str,
-    k: usize,
-) -> Result<Publisher<M>, LiveError> {
+fn publisher(node: &mut Node, prefix: &str, k: usize) -> Result<Publisher<Encoded>, LiveError> {
     let (_, rel, ty) = TOPICS[k];
     let topic = topic_name(prefix, rel);
     let (pkg, ty) = ty.split_once("/msg/").expect("a pkg/msg/Name type");
@@ -58,7 +73,7 @@ fn publisher<M: serde::Serialize>(
     let t = node
         .create_topic(&name, MessageTypeName::new(pkg, ty), &qos())
         .map_err(|e| err(&topic, e))?;
-    node.create_publisher::<M>(&t, None)
+    node.create_publisher::<Encoded>(&t, None)
         .map_err(|e| err(&topic, e))
 }
 
@@ -99,20 +114,13 @@ fn start_here(
             }
         })
         .expect("spawn the DDS spinner thread");
-    let p = &prefix;
+    let mut topics = Vec::new();
+    for (k, (key, _, _)) in TOPICS.iter().enumerate() {
+        let mine = !(variant.is_some() && *key == "clock");
+        topics.push(if mine { Some(publisher(&mut node, &prefix, k)?) } else { None });
+    }
     let sender = DdsSender {
-        clock: match variant {
-            None => Some(publisher(&mut node, p, 0)?),
-            Some(_) => None,
-        },
-        stats: publisher(&mut node, p, 1)?,
-        sfr: publisher(&mut node, p, 2)?,
-        h2: publisher(&mut node, p, 3)?,
-        clouds: [
-            publisher(&mut node, p, 4)?,
-            publisher(&mut node, p, 5)?,
-            publisher(&mut node, p, 6)?,
-        ],
+        topics,
         _node: node,
         params,
         frame_id: cfg.frame_id.clone(),
@@ -129,38 +137,74 @@ impl Transport for DdsSender {
     fn send(&self, s: &Snapshot) {
         let stamp = s.stamp(self.clock_myr_per_second);
         self.params.set_stamp(stamp);
-        let warn = |what: &str, ok: bool| {
-            if !ok {
-                tracing::warn!("DDS publish of {what} failed");
+        let encoded = s.encode(stamp, &self.frame_id);
+        for (((key, _, _), topic), bytes) in TOPICS.iter().zip(&self.topics).zip(encoded) {
+            // Empty bytes: nothing to publish (the clouds of a stats-only snapshot).
+            if let (Some(t), false) = (topic, bytes.is_empty()) {
+                if t.publish(Encoded(bytes)).is_err() {
+                    tracing::warn!("DDS publish of {key} failed");
+                }
             }
-        };
-        if let Some(clock) = &self.clock {
-            warn("clock", clock.publish(Clock { clock: stamp }).is_ok());
         }
-        warn("stats", self.stats.publish(s.stats.clone()).is_ok());
-        warn(
-            "sfr",
-            self.sfr
-                .publish(Float64 {
-                    data: s.stats.sfr_msun_per_yr,
-                })
-                .is_ok(),
-        );
-        warn(
-            "h2",
-            self.h2
-                .publish(Float64 {
-                    data: s.stats.h2_fraction,
-                })
-                .is_ok(),
-        );
-        let header = Header {
-            stamp,
-            frame_id: self.frame_id.clone(),
-        };
-        for (p, c) in self.clouds.iter().zip([&s.gas, &s.stars, &s.dark_matter]) {
-            let msg = PointCloud2::from_f32(header.clone(), &c.names, &c.values);
-            warn("cloud", p.publish(msg).is_ok());
+    }
+}
+
+/// DDS (ros2-client on RustDDS).
+pub struct Dds;
+
+impl<Req: Message + Clone + 'static, Resp: Message + 'static> Serve<Req, Resp>
+    for ros2_client::dds::Server<Req, Resp>
+{
+    fn take(&self) -> Option<(RmwRequestId, Req)> {
+        self.receive_request().ok().flatten()
+    }
+
+    fn answer(&self, id: RmwRequestId, resp: Resp) {
+        if let Err(e) = self.send_response(id, resp) {
+            tracing::warn!("DDS parameter service response: {e:?}");
+        }
+    }
+}
+
+impl Middleware for Dds {
+    type Node = ros2_client::dds::Node;
+    type Server<Req: Message + Clone + 'static, Resp: Message + 'static> =
+        ros2_client::dds::Server<Req, Resp>;
+    type Events = ros2_client::dds::Publisher<raw::ParameterEvent>;
+
+    fn server<Req: Message + Clone + 'static, Resp: Message + 'static>(
+        node: &mut Self::Node,
+        name: &Name,
+        ty: &ServiceTypeName,
+    ) -> Result<Self::Server<Req, Resp>, String> {
+        // rclcpp's service QoS: reliable, volatile, keep last.
+        let qos = ros2_client::QosProfile::publisher_default()
+            .history(ros2_client::qos::History::KeepLast { depth: 10 });
+        node.create_server(
+            ros2_client::dds::ServiceMapping::Enhanced,
+            name,
+            ty,
+            qos.clone(),
+            qos,
+        )
+        .map_err(|e| format!("{e:?}"))
+    }
+
+    fn events(node: &mut Self::Node) -> Result<Self::Events, String> {
+        let topic = node
+            .create_topic(
+                &Name::new("/", "parameter_events").map_err(|e| e.to_string())?,
+                ros2_client::MessageTypeName::new("rcl_interfaces", "ParameterEvent"),
+                &qos(),
+            )
+            .map_err(|e| format!("{e:?}"))?;
+        node.create_publisher(&topic, None)
+            .map_err(|e| format!("{e:?}"))
+    }
+
+    fn publish(events: &Self::Events, e: raw::ParameterEvent) {
+        if events.publish(e).is_err() {
+            tracing::warn!("DDS publish of a parameter event failed");
         }
     }
 }

@@ -13,8 +13,11 @@
 //! a queue of two snapshots: a slow network or subscriber drops old
 //! frames and never stalls a step.
 
+use super::param_server::{Middleware, Serve};
+use ros2_client::parameters::raw;
+use ros2_client::{Message, Name, RmwRequestId, ServiceTypeName};
 use super::live::{LiveError, LiveNode, Transport};
-use super::param_server::{ParamServices, Params, Zenoh};
+use super::param_server::{ParamServices, Params};
 use crate::config::{Config, LiveConfig};
 use crate::interfaces::messages::{BranchRequest, BranchResponse, RosMessage};
 use crate::interfaces::{dds_type_name, type_hash};
@@ -622,7 +625,8 @@ impl Transport for Sender {
         let stamp = s.stamp(self.cfg.clock_myr_per_second);
         self.params.set_stamp(stamp);
         for (topic, bytes) in self.topics.iter().zip(s.encode(stamp, &self.cfg.frame_id)) {
-            if let Some(t) = topic {
+            // Empty bytes: nothing to publish (the clouds of a stats-only snapshot).
+            if let (Some(t), false) = (topic, bytes.is_empty()) {
                 t.put(bytes);
             }
         }
@@ -636,4 +640,50 @@ impl Transport for Sender {
 /// ([`super::priority`]).
 pub fn start(scene: &Config, commands: mpsc::Sender<Change>) -> Result<LiveNode, LiveError> {
     ZenohHub::open(scene)?.node(None, scene, commands)
+}
+
+/// Zenoh (ros2-client's rmw_zenoh-compatible backend).
+pub struct Zenoh;
+
+impl<Req: Message, Resp: Message> Serve<Req, Resp> for ros2_client::zenoh::Server<Req, Resp> {
+    fn take(&self) -> Option<(RmwRequestId, Req)> {
+        self.try_receive_request().ok().flatten()
+    }
+
+    fn answer(&self, id: RmwRequestId, resp: Resp) {
+        if let Err(e) = self.send_response(id, resp) {
+            tracing::warn!("Zenoh parameter service response: {e:?}");
+        }
+    }
+}
+
+impl Middleware for Zenoh {
+    type Node = ros2_client::zenoh::Node;
+    type Server<Req: Message + Clone + 'static, Resp: Message + 'static> =
+        ros2_client::zenoh::Server<Req, Resp>;
+    type Events = ros2_client::zenoh::Publisher<raw::ParameterEvent>;
+
+    fn server<Req: Message + Clone + 'static, Resp: Message + 'static>(
+        node: &mut Self::Node,
+        name: &Name,
+        ty: &ServiceTypeName,
+    ) -> Result<Self::Server<Req, Resp>, String> {
+        node.create_server(name, ty).map_err(|e| format!("{e:?}"))
+    }
+
+    fn events(node: &mut Self::Node) -> Result<Self::Events, String> {
+        let topic = node.create_topic(
+            &Name::new("/", "parameter_events").map_err(|e| e.to_string())?,
+            ros2_client::MessageTypeName::new("rcl_interfaces", "ParameterEvent"),
+            &ros2_client::QosProfile::default(),
+        );
+        node.create_publisher(&topic, None)
+            .map_err(|e| format!("{e:?}"))
+    }
+
+    fn publish(events: &Self::Events, e: raw::ParameterEvent) {
+        if events.publish(e).is_err() {
+            tracing::warn!("Zenoh publish of a parameter event failed");
+        }
+    }
 }

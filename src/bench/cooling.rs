@@ -8,7 +8,6 @@ use crate::core::cooling::seed::SeedCooling;
 use crate::core::cooling::Cooling;
 use crate::core::gravity::{GravityModel, GravityParams};
 use crate::core::h2::H2Params;
-use crate::core::hydro::sph::Hydro;
 use crate::core::scene::slab::{h2_slab, SlabParams};
 use crate::core::sim::{Physics, Simulation, TimeParams};
 use crate::core::units::{
@@ -124,14 +123,14 @@ pub fn box_row(
     let clock = Instant::now();
     for (g, &t_ref) in grid.iter().zip(reference) {
         let rho = rho_of_n_h(g.n_h);
-        let mut a = Hydro::entropy_from_u(GAMMA, u_of_temperature(g.t0, GAMMA), rho);
+        let mut a = crate::core::hydro::eos::entropy_from_u(GAMMA, u_of_temperature(g.t0, GAMMA), rho);
         for _ in 0..steps {
             let (next, rep) = cooling.cool_entropy_report(a, rho, 0.0, dt, g.feh, g.f_h2);
             a = next;
             substeps += rep.substeps as u64;
             evals += rep.evaluations as u64;
         }
-        let t = temperature_k_h2(Hydro::u_from_entropy(GAMMA, a, rho), GAMMA, g.f_h2);
+        let t = temperature_k_h2(crate::core::hydro::eos::u_from_entropy(GAMMA, a, rho), GAMMA, g.f_h2);
         errors.push((t / t_ref - 1.0).abs());
     }
     let wall = clock.elapsed().as_secs_f64();

@@ -3,7 +3,7 @@
 use crate::core::gravity::direct::direct_sum;
 use crate::core::gravity::softening::support_for_epsilon;
 use crate::core::scene::plummer::{plummer, PlummerParams};
-use crate::core::tree::walk::{tree_gravity, Opening};
+use crate::core::gravity::{tree_gravity, Opening};
 use crate::core::tree::{Tree, TreeShape};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
@@ -171,7 +171,7 @@ pub fn kernel_comparison(n: usize, rounds: usize, shape: TreeShape) -> ([f64; 2]
     let mut interactions = 0;
     for _ in 0..rounds {
         for (k, portable) in [true, false].into_iter().enumerate() {
-            crate::core::tree::walk::use_portable_kernels(portable);
+            crate::core::gravity::use_portable_kernels(portable);
             let t0 = Instant::now();
             let stats = tree_gravity(&tree, opening, h, None, Some(&old), &mut acc, &mut pot);
             times[k].push(t0.elapsed().as_secs_f64());
@@ -184,7 +184,7 @@ pub fn kernel_comparison(n: usize, rounds: usize, shape: TreeShape) -> ([f64; 2]
             errs[k] = percentiles(e)[2];
         }
     }
-    crate::core::tree::walk::use_portable_kernels(false);
+    crate::core::gravity::use_portable_kernels(false);
     let median = |v: &mut Vec<f64>| {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
@@ -243,7 +243,7 @@ unsafe fn direct_plain_avx2(t: [f32; 3], chunks: &[Chunk], eps2: f32) -> [f32; 4
         let dy = _mm256_sub_ps(_mm256_loadu_ps(c[1].as_ptr()), ty);
         let dz = _mm256_sub_ps(_mm256_loadu_ps(c[2].as_ptr()), tz);
         let r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dy, dy, _mm256_fmadd_ps(dx, dx, e2)));
-        let rinv = crate::core::tree::walk::avx2::rsqrt(r2);
+        let rinv = crate::core::gravity::kernels::avx2::rsqrt(r2);
         let mr = _mm256_mul_ps(_mm256_loadu_ps(c[3].as_ptr()), rinv);
         let mr3 = _mm256_mul_ps(_mm256_mul_ps(mr, rinv), rinv);
         acc[0] = _mm256_fmadd_ps(mr3, dx, acc[0]);

@@ -178,18 +178,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let comm = baryon::ranks::MpiComm::init().context("starting MPI under mpirun")?;
         if comm.size() > 1 {
             let branching = branch_at_myr.is_some() || !variants.is_empty();
-            if let Some(why) = crate::ranks::refused(branching, comm.size()) {
+            if let Some(why) = baryon::over_ranks::refused(branching, comm.size()) {
                 anyhow::bail!(why);
             }
-            let comm = std::sync::Arc::new(comm);
-            let scene = crate::ranks::Scene {
-                config: path,
+            let config = config_path(path.as_deref(), resume.as_deref())?;
+            let (cfg, out) = scene_of(&config, &set, only.as_deref(), out)?;
+            let scene = baryon::over_ranks::Scene {
+                path: config,
+                cfg,
+                options: baryon::outputs::Options {
+                    resume: resume.is_some(),
+                    rerun_viewer,
+                    ..baryon::outputs::Options::run()
+                },
                 resume,
-                set,
                 out,
-                only,
             };
-            return crate::ranks::run(comm, scene, quiet, rerun_viewer);
+            return crate::ranks::run(std::sync::Arc::new(comm), scene, quiet);
         }
         Some(comm)
     } else {
@@ -380,36 +385,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 /// The scene file of a run: `path`, or the `config.toml` of the folder it
 /// resumes.
-pub fn config_path(
+fn config_path(
     path: Option<&std::path::Path>,
     resume: Option<&std::path::Path>,
 ) -> anyhow::Result<PathBuf> {
-    match (path, resume) {
-        (Some(p), _) => Ok(p.to_path_buf()),
-        (None, Some(d)) => Ok(d.join("config.toml")),
-        (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
-    }
+    baryon::config::scene_path(path, resume)
+        .ok_or_else(|| anyhow::anyhow!("a scene file or --resume DIR is needed"))
 }
 
-/// The scene file `path` with the `set` overrides, and the output folder:
-/// with `only`, that variant of the scene's fork at the start, in
-/// OUT/NAME (OUT: `out`, else the scene's folder).
-pub fn scene_of(
+/// The scene file `path` with the `set` overrides, and the output folder
+/// ([`baryon::branch::scene_of`]).
+fn scene_of(
     path: &std::path::Path,
     set: &[String],
     only: Option<&str>,
     out: Option<PathBuf>,
 ) -> anyhow::Result<(Config, Option<PathBuf>)> {
-    let cfg = Config::load(path, set)?;
-    match only {
-        Some(name) => {
-            let dir = out.unwrap_or_else(|| cfg.output_dir()).join(name);
-            let v = baryon::branch::alone(&cfg, name)
-                .map_err(|e| anyhow::anyhow!("--only {name}: {}: {e}", path.display()))?;
-            Ok((v, Some(dir)))
-        }
-        None => Ok((cfg, out)),
-    }
+    baryon::branch::scene_of(path, set, only, out).map_err(|e| anyhow::anyhow!("{e}"))
 }
 
 /// Says what a fork made and refused.

@@ -9,6 +9,7 @@ pub mod h2;
 pub mod hydro;
 pub mod integrator;
 pub mod mix;
+pub mod par;
 pub mod particles;
 pub mod range;
 pub mod scene;

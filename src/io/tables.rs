@@ -311,7 +311,7 @@ impl GalaxyTables {
         if total > 0.0 && f.sim.has_thermal_gas() {
             let mut cells = std::collections::BTreeMap::<(i32, i32), f64>::new();
             for i in 0..gm.len() {
-                let u = crate::core::hydro::sph::Hydro::u_from_entropy(
+                let u = crate::core::hydro::eos::u_from_entropy(
                     gamma,
                     p.gas.entropy[i],
                     p.gas.rho[i],

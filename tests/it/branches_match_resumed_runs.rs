@@ -326,7 +326,7 @@ fn failing_variant_stops_alone() {
         let theta = [0.5, 0.9, 0.3][i];
         assert_eq!(
             branches[i].runner.sim.gravity.params.opening,
-            baryon::core::tree::walk::Opening::Geometric { theta }
+            baryon::core::gravity::Opening::Geometric { theta }
         );
     }
 }

@@ -11,7 +11,6 @@
 use baryon::core::cooling::integrate::CoolingSolver;
 use baryon::core::cooling::sd93::Sd93;
 use baryon::core::cooling::Cooling;
-use baryon::core::hydro::sph::Hydro;
 use baryon::core::units::{temperature_k, HYDROGEN_MASS_FRACTION, PROTON_MASS_G};
 
 const GAMMA: f64 = 5.0 / 3.0;
@@ -87,12 +86,12 @@ fn stiff_full_cooling_is_finite_and_monotonic() {
                 for f_h2 in [0.0, 0.3, 0.9, 1.0] {
                     for t0 in [10.0, 1e2, 3e3, 1e4, 1e6, 1e9] {
                         let u0 = u_of_temperature(t0, GAMMA);
-                        let a0 = Hydro::entropy_from_u(GAMMA, u0, rho);
+                        let a0 = baryon::core::hydro::eos::entropy_from_u(GAMMA, u0, rho);
                         for dt_myr in [0.0, 1e-6, 1e-2, 1.0, 1e3] {
                             let dt = myr_to_internal(dt_myr);
                             for heat in [0.0, 1e-3 * a0, 1e3 * a0] {
                                 let (a, rep) = c.cool_entropy_report(a0, rho, heat, dt, feh, f_h2);
-                                let u = Hydro::u_from_entropy(GAMMA, a, rho);
+                                let u = baryon::core::hydro::eos::u_from_entropy(GAMMA, a, rho);
                                 let what = format!("n_H {n_h} [Fe/H] {feh} f {f_h2} T {t0} dt {dt_myr} Myr heat {heat}");
                                 assert!(u.is_finite(), "{what}: {u}");
                                 assert!(u >= floor * (1.0 - 1e-12), "{what}: below the floor");

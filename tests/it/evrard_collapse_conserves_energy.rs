@@ -12,7 +12,7 @@ use baryon::core::hydro::sph::HydroParams;
 use baryon::core::scene::gas::{evrard, EvrardParams};
 use baryon::core::sim::{Physics, Simulation, TimeParams};
 use baryon::core::space::Boundary;
-use baryon::core::tree::walk::Opening;
+use baryon::core::gravity::Opening;
 
 #[test]
 fn evrard_collapse_conserves_energy() {

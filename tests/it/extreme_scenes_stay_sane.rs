@@ -16,7 +16,6 @@
 //!   and stay finite.
 
 use baryon::config::Config;
-use baryon::core::hydro::sph::Hydro;
 use baryon::core::particles::{Particles, Species};
 use baryon::core::sim::Simulation;
 use baryon::core::units::{internal_to_myr, myr_to_internal, temperature_k_h2};
@@ -59,7 +58,7 @@ fn temperatures(sim: &Simulation) -> Vec<f64> {
     (0..p.count(Species::Gas))
         .map(|i| {
             temperature_k_h2(
-                Hydro::u_from_entropy(g, p.gas.entropy[i], p.gas.rho[i]),
+                baryon::core::hydro::eos::u_from_entropy(g, p.gas.entropy[i], p.gas.rho[i]),
                 g,
                 p.gas.h2_fraction[i],
             )
@@ -113,7 +112,7 @@ fn mach_100_sedov_conserves_energy_and_heats_everything_inside_the_shock() {
         let p = &sim.particles;
         let g = sim.gamma();
         let mut u: Vec<f64> = (0..p.count(Species::Gas))
-            .map(|i| Hydro::u_from_entropy(g, p.gas.entropy[i], p.gas.rho[i]))
+            .map(|i| baryon::core::hydro::eos::u_from_entropy(g, p.gas.entropy[i], p.gas.rho[i]))
             .collect();
         u.sort_by(f64::total_cmp);
         (e0.kinetic + e0.thermal, u[u.len() / 2])
@@ -132,7 +131,7 @@ fn mach_100_sedov_conserves_energy_and_heats_everything_inside_the_shock() {
         v_max = v_max.max(p.vel[i].length());
         if (p.pos[i] - centre).length() < 0.7 * 0.35 {
             inside += 1;
-            if Hydro::u_from_entropy(g, p.gas.entropy[i], p.gas.rho[i]) < 1e3 * u_ambient {
+            if baryon::core::hydro::eos::u_from_entropy(g, p.gas.entropy[i], p.gas.rho[i]) < 1e3 * u_ambient {
                 cold_inside += 1;
             }
         }

@@ -14,7 +14,6 @@
 
 use baryon::config::Config;
 use baryon::core::h2::Prior;
-use baryon::core::hydro::sph::Hydro;
 use baryon::core::particles::Species;
 use baryon::core::units::{n_h_cm3, temperature_k_h2, G, MASS_UNIT_MSUN, TIME_UNIT_MYR};
 
@@ -57,7 +56,7 @@ fn h2_starts_under_the_prior_star_formation() {
     let mut rate = 0.0;
     for i in 0..p.count(Species::Gas) {
         let g = &p.gas;
-        let u = Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
+        let u = baryon::core::hydro::eos::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
         if n_h_cm3(g.rho[i]) > sf.threshold_nh_cm3
             && temperature_k_h2(u, gamma, g.h2_fraction[i]) < sf.t_max_k
             && g.div_v[i] < 0.0

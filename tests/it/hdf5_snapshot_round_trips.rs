@@ -11,7 +11,6 @@
 #![cfg(feature = "hdf5")]
 
 use baryon::config::Config;
-use baryon::core::hydro::sph::Hydro;
 use baryon::core::particles::{Particles, Species};
 use baryon::io::hdf5::{read, write_simulation, Hdf5Error};
 use std::collections::HashMap;
@@ -34,7 +33,7 @@ fn rows(p: &Particles, gamma: f64) -> HashMap<u64, Row> {
         for (k, i) in p.range(s).enumerate() {
             let (a, b, c) = match s {
                 Species::Gas => (
-                    Hydro::u_from_entropy(gamma, p.gas.entropy[k], p.gas.rho[k]),
+                    baryon::core::hydro::eos::u_from_entropy(gamma, p.gas.entropy[k], p.gas.rho[k]),
                     p.gas.metallicity[k],
                     p.gas.h2_fraction[k],
                 ),

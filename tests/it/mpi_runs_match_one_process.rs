@@ -705,3 +705,52 @@ fn a_variant_of_the_grid_runs_alone_over_ranks() {
     assert!(((two[8] - one[8]) / one[8]).abs() < 1e-3, "e_tot");
     assert_eq!(one[12], 0.0, "no H2 without the module");
 }
+
+/// The run over ranks is the library's (`baryon::over_ranks::run`; the
+/// binary only parses the command line and calls it): driven over K = 2
+/// thread ranks in this process (`core::domain::testing`), it writes the
+/// stats.csv of `mpirun -np 2` bit for bit but the wall clock, and a
+/// ranks.csv whose particle counts are the MPI run's. Reference: the MPI
+/// run of the same scene; any difference in what the two orchestrate
+/// (initial conditions, decomposition, checkpoint policy, outputs) shows in
+/// the energies.
+#[test]
+fn over_ranks_in_threads_is_the_mpirun_run() {
+    let _turn = crate::common::children();
+    let mpi_out = scratch("lib-mpi");
+    let mpi = baryon_run(2, &["config/plummer.toml"], &SETS, &mpi_out);
+    let lib_out = scratch("lib-threads");
+    let path = PathBuf::from("config/plummer.toml");
+    let sets: Vec<String> = SETS.iter().map(|s| s.to_string()).collect();
+    let cfg = baryon::config::Config::load(&path, &sets).expect("the scene");
+    let ended = baryon::core::domain::testing::on_ranks(2, |comm| {
+        let scene = baryon::over_ranks::Scene {
+            path: path.clone(),
+            cfg: cfg.clone(),
+            resume: None,
+            out: Some(lib_out.clone()),
+            options: baryon::outputs::Options::run(),
+        };
+        let stop = std::sync::atomic::AtomicBool::new(false);
+        baryon::over_ranks::run(comm, scene, &stop, &mut |_| {}, &mut |_| {})
+            .map(|e| (e.held, e.step))
+            .map_err(|e| e.to_string())
+    });
+    let (held, step) = ended[0].clone().expect("rank 0's run");
+    assert_eq!(ended[1].clone().expect("rank 1's run").1, step);
+    assert_eq!(held.iter().sum::<u64>(), 4096, "every particle on a rank");
+    let lib = std::fs::read_to_string(lib_out.join("stats.csv")).expect("stats.csv");
+    assert_eq!(without_wall(&lib), without_wall(&mpi));
+    let counts = |dir: &std::path::Path| -> Vec<String> {
+        std::fs::read_to_string(dir.join("ranks.csv"))
+            .expect("ranks.csv")
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').take(2).collect::<Vec<_>>().join(","))
+            .collect()
+    };
+    assert_eq!(counts(&lib_out), counts(&mpi_out));
+    assert!(lib_out.join("checkpoint.bin").exists(), "the checkpoint at the end");
+    std::fs::remove_dir_all(&mpi_out).ok();
+    std::fs::remove_dir_all(&lib_out).ok();
+}

@@ -18,7 +18,7 @@ use baryon::core::domain::Comm;
 use baryon::core::gravity::{GravityModel, GravityParams};
 use baryon::core::scene::plummer::{plummer, PlummerParams};
 use baryon::core::sim::{Physics, Simulation, TimeParams};
-use baryon::core::tree::walk::Opening;
+use baryon::core::gravity::Opening;
 use std::sync::Arc;
 
 struct Outcome {

@@ -19,7 +19,7 @@ use baryon::core::diagnostics::lagrangian_radii;
 use baryon::core::gravity::{GravityModel, GravityParams};
 use baryon::core::scene::plummer::{plummer, PlummerParams};
 use baryon::core::sim::{Simulation, TimeParams};
-use baryon::core::tree::walk::Opening;
+use baryon::core::gravity::Opening;
 use std::sync::OnceLock;
 
 struct Run {

@@ -10,7 +10,6 @@
 //! agree to 1e-15 relative (each spawn rounds m_g − m_* once).
 
 use baryon::config::Config;
-use baryon::core::hydro::sph::Hydro;
 use baryon::core::particles::Species;
 use baryon::core::units::{n_h_cm3, temperature_k_h2, G};
 use std::collections::HashMap;
@@ -70,7 +69,7 @@ fn run(n_h: f64, stars_per_gas: u32, steps: usize) -> Outcome {
         let mut before: HashMap<u64, (f64, bool)> = HashMap::new();
         for i in 0..p.count(Species::Gas) {
             let g = &p.gas;
-            let u = Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
+            let u = baryon::core::hydro::eos::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
             let ok = n_h_cm3(g.rho[i]) > sf.threshold_nh_cm3
                 && temperature_k_h2(u, gamma, g.h2_fraction[i]) < sf.t_max_k
                 && g.div_v[i] < 0.0;

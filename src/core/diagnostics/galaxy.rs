@@ -47,7 +47,7 @@ pub fn fourier_modes(
 ) -> Vec<Mode> {
     let n = r_edges.len().saturating_sub(1);
     // Fixed chunks summed in order: the same bits whatever the thread count.
-    let parts = super::chunked(pos.len(), |range| {
+    let parts = crate::core::par::chunked(pos.len(), |range| {
         let mut sums = vec![(0.0f64, 0.0f64, 0.0f64); n];
         for (x, &mi) in pos[range.clone()].iter().zip(&mass[range]) {
             let d = (*x - centre).truncate();
@@ -164,7 +164,7 @@ pub fn centre(p: &Particles) -> DVec3 {
     let (mut m, mut x) = (0.0, DVec3::ZERO);
     for s in [Species::Disc, Species::Bulge] {
         let r = p.range(s);
-        let [ms, mx, my, mz] = super::chunked_sum(r.len(), |k| {
+        let [ms, mx, my, mz] = crate::core::par::chunked_sum(r.len(), |k| {
             let i = r.start + k;
             let q = p.mass[i] * p.pos[i];
             [p.mass[i], q.x, q.y, q.z]

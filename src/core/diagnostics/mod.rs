@@ -2,6 +2,7 @@
 
 pub mod galaxy;
 
+use crate::core::par::chunked_sum;
 use glam::DVec3;
 
 /// The global numbers of a state that every output reports (stats.csv, the
@@ -72,32 +73,6 @@ impl Energies {
     }
 }
 
-/// Σ over i in 0..n of `term(i)` (K components), in parallel over fixed
-/// chunks added in chunk order: the same bits whatever the thread count.
-pub fn chunked_sum<const K: usize>(n: usize, term: impl Fn(usize) -> [f64; K] + Sync) -> [f64; K] {
-    let add = |mut a: [f64; K], b: [f64; K]| {
-        for k in 0..K {
-            a[k] += b[k];
-        }
-        a
-    };
-    chunked(n, |r| r.fold([0.0; K], |a, i| add(a, term(i))))
-        .into_iter()
-        .fold([0.0; K], add)
-}
-
-/// `part` of each fixed chunk of 0..n, computed in parallel and returned in
-/// chunk order (for sums added in that order: the same bits whatever the
-/// thread count).
-pub fn chunked<T: Send>(n: usize, part: impl Fn(std::ops::Range<usize>) -> T + Sync) -> Vec<T> {
-    use rayon::prelude::*;
-    const CHUNK: usize = 4096;
-    (0..n.div_ceil(CHUNK))
-        .into_par_iter()
-        .map(|c| part(c * CHUNK..(c * CHUNK + CHUNK).min(n)))
-        .collect()
-}
-
 /// Radii [kpc] about `centre` enclosing the given mass fractions (each in (0, 1]).
 pub fn lagrangian_radii(pos: &[DVec3], mass: &[f64], centre: DVec3, fractions: &[f64]) -> Vec<f64> {
     let mut rm: Vec<(f64, f64)> = pos
@@ -155,7 +130,7 @@ pub fn cold_gas_fraction(p: &crate::core::particles::Particles, gamma: f64, t_co
         })
     } else {
         split(p, ng, |i| {
-            let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
+            let u = crate::core::hydro::eos::u_from_entropy(gamma, g.entropy[i], g.rho[i]);
             crate::core::units::temperature_k_h2(u, gamma, g.h2_fraction[i]) < t_cold
         })
     };
@@ -201,8 +176,8 @@ mod tests {
             // The entropy of neutral gas at t_want (the ionised branch above
             // 10⁴ K: either way the temperature is read back below).
             let u = t_want / temperature_k_h2(1.0, gamma, f);
-            p.gas.entropy[i] = crate::core::hydro::sph::Hydro::entropy_from_u(gamma, u, rho);
-            let u = crate::core::hydro::sph::Hydro::u_from_entropy(gamma, p.gas.entropy[i], rho);
+            p.gas.entropy[i] = crate::core::hydro::eos::entropy_from_u(gamma, u, rho);
+            let u = crate::core::hydro::eos::u_from_entropy(gamma, p.gas.entropy[i], rho);
             let t = temperature_k_h2(u, gamma, f);
             all += p.mass[i];
             if t < 1000.0 {

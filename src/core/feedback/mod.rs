@@ -5,15 +5,17 @@
 //! kernel weights W(r_i0, h_0) / Σ_k W(r_k0, h_0) that sum to one; and the
 //! seed's variants: kinetic (momentum, fiducial), thermal with cooling switched
 //! off, kinetic with hydrodynamic decoupling, a fixed number of neighbours, a
-//! boost in dense gas. The engine (`sim.rs`) plans each star's shares with
-//! [`FeedbackParams::plan`] and gives each with [`FeedbackParams::inject`].
+//! boost in dense gas. The feedback phase of a step (`apply.rs`) plans each star's shares
+//! with [`FeedbackParams::plan`] (`plan.rs`) and gives each with
+//! [`FeedbackParams::inject`], which hands it to its model's file
+//! (`kinetic.rs`, `thermal.rs`, `decoupled.rs`).
 
-use crate::core::hydro::density::{density_at_excluding, DensityParams};
-use crate::core::hydro::kernel;
-use crate::core::space::Boundary;
-use crate::core::star_formation::uniform;
-use crate::core::tree::neighbours::for_each_within_in;
-use crate::core::tree::Tree;
+mod apply;
+mod decoupled;
+mod kinetic;
+mod plan;
+mod thermal;
+
 use crate::core::units::ENERGY_UNIT_ERG;
 use glam::DVec3;
 
@@ -117,27 +119,12 @@ impl FeedbackParams {
         t: f64,
         kicks: &mut std::collections::BTreeMap<usize, DVec3>,
     ) {
-        use crate::core::hydro::sph::Hydro;
-        let m = p.mass[j];
         match self.model {
-            FeedbackModel::Thermal { cooling_off } => {
-                let g = &mut p.gas;
-                let du = s.energy / m;
-                g.entropy[j] += Hydro::entropy_from_u(gamma, du, g.rho[j]);
-                g.cooling_off_until[j] = g.cooling_off_until[j].max(t + cooling_off);
-                let u = Hydro::u_from_entropy(gamma, g.entropy[j], g.rho[j]);
-                let c = (gamma * (gamma - 1.0) * u).sqrt();
-                g.v_sig_max[j] = g.v_sig_max[j].max(2.0 * c);
-            }
-            FeedbackModel::KineticMomentum | FeedbackModel::KineticDecoupled { .. } => {
-                let dv = s.dir * (2.0 * s.energy / m).sqrt();
-                p.vel[j] += dv;
-                let total = kicks.entry(j).or_insert(DVec3::ZERO);
-                *total += dv;
-                p.gas.v_sig_max[j] = p.gas.v_sig_max[j].max(total.length());
-                if let FeedbackModel::KineticDecoupled { max_time, .. } = self.model {
-                    p.gas.decoupled_until[j] = t + max_time;
-                }
+            FeedbackModel::Thermal { cooling_off } => thermal::heat(s, j, p, gamma, t, cooling_off),
+            FeedbackModel::KineticMomentum => kinetic::kick(s, j, p, kicks),
+            FeedbackModel::KineticDecoupled { max_time, .. } => {
+                kinetic::kick(s, j, p, kicks);
+                decoupled::decouple(j, p, t, max_time);
             }
         }
     }
@@ -151,64 +138,4 @@ impl FeedbackParams {
         alpha * EPSILON_SN_ERG_PER_MSUN * mass * crate::core::units::MASS_UNIT_MSUN
             / ENERGY_UNIT_ERG
     }
-
-    /// The shares of one birth: the star's smoothing sphere over the gas tree
-    /// (`kernel_mass` as for gas), its neighbours and their weights. The star's
-    /// solved smoothing length is returned with them.
-    pub fn plan(
-        &self,
-        b: &Birth,
-        tree: &Tree,
-        boundary: &Boundary,
-        dp: &DensityParams,
-    ) -> (f64, Vec<Share>) {
-        let h0 = density_at_excluding(tree, boundary, b.pos, b.h, dp, None, b.remnant).h;
-        let mut ngb: Vec<(usize, DVec3, f64)> = Vec::new();
-        for_each_within_in(tree, boundary, b.pos, h0, |k, d, r2| {
-            if Some(k) != b.remnant {
-                // d = star − neighbour: the outward direction is −d.
-                let r = r2.sqrt();
-                let dir = if r > 0.0 {
-                    -d / r
-                } else {
-                    fallback_direction(self.seed, b.id, tree.order[k] as u64)
-                };
-                ngb.push((k, dir, kernel::w(r, h0)));
-            }
-        });
-        if let Some(n_fb) = self.neighbours {
-            let n = ngb.len();
-            if n > n_fb as usize {
-                let p = n_fb as f64 / n as f64;
-                let chosen: Vec<_> = ngb
-                    .iter()
-                    .copied()
-                    .filter(|&(k, _, _)| uniform(self.seed, b.id, tree.order[k] as u64, 1) < p)
-                    .collect();
-                if !chosen.is_empty() {
-                    ngb = chosen;
-                }
-            }
-        }
-        let total: f64 = ngb.iter().map(|n| n.2).sum();
-        let e = self.energy(b.mass, b.n_h);
-        let shares = ngb
-            .into_iter()
-            .map(|(k, dir, w)| Share {
-                k,
-                dir,
-                energy: e * w / total,
-                weight: w / total,
-            })
-            .collect();
-        (h0, shares)
-    }
-}
-
-/// A reproducible random unit vector (for a neighbour exactly on the star).
-fn fallback_direction(seed: u64, star: u64, gas: u64) -> DVec3 {
-    let z = 2.0 * uniform(seed, star, gas, 2) - 1.0;
-    let phi = std::f64::consts::TAU * uniform(seed, star, gas, 3);
-    let s = (1.0 - z * z).sqrt();
-    DVec3::new(s * phi.cos(), s * phi.sin(), z)
 }

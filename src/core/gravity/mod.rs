@@ -4,12 +4,27 @@
 //! Plummer-equivalent ε, so the tree and the direct sum differ only by the
 //! multipole truncation.
 
+pub mod criterion;
 pub mod direct;
+pub mod kernels;
+pub mod lists;
+pub mod local;
+pub mod profile;
+pub mod remote;
 pub mod softening;
+pub mod summary;
+pub mod types;
+pub mod walk;
+
+pub use criterion::Opening;
+pub use kernels::use_portable_kernels;
+pub use profile::{list_composition, profile_split};
+pub use types::{OldAcc, WalkStats};
+pub use walk::{gravity_at, tree_gravity};
 
 use crate::core::particles::Particles;
-use crate::core::tree::walk::{gravity_at_with, OldAcc, Opening, WalkStats};
 use crate::core::tree::{KeptTree, TreeShape};
+use walk::gravity_at_with;
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -65,11 +80,11 @@ pub struct Gravity {
     /// its own targets' and those walked for other ranks).
     pub last_walk: WalkStats,
     /// The ranks of a multi-process run (`None`: one process): the tree
-    /// model then takes its sources from every rank ([`crate::core::tree::remote`]).
+    /// model then takes its sources from every rank ([`remote`]).
     pub comm: Option<std::sync::Arc<dyn crate::core::domain::Comm>>,
     /// What the force computations exchanged with the other ranks, summed
     /// since the start.
-    pub exchange: crate::core::tree::remote::ExchangeStats,
+    pub exchange: remote::ExchangeStats,
     /// Interactions of each force the last tree computation returned, in
     /// its order (empty for the other models).
     pub last_costs: Vec<u32>,
@@ -188,7 +203,7 @@ impl Gravity {
                 let tree = self.kept.tree.as_ref().expect("tree prepared");
                 let (res, stats) = match &self.comm {
                     Some(c) => {
-                        let (res, stats, xs) = crate::core::tree::remote::gravity_over_ranks(
+                        let (res, stats, xs) = remote::gravity_over_ranks(
                             &**c,
                             tree,
                             self.params.opening,

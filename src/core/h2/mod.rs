@@ -6,7 +6,6 @@
 pub mod kmt;
 pub mod uv;
 
-use crate::core::hydro::sph::Hydro;
 use crate::core::particles::{Particles, Species};
 use crate::core::star_formation::{free_fall_time, GasState, SfParams};
 use crate::core::units::{n_h_cm3, temperature_k_h2, KPC_CM, MASS_UNIT_G, TIME_UNIT_MYR};
@@ -266,7 +265,7 @@ impl H2 {
             .enumerate()
             .filter(|(i, _)| active[*i])
             .for_each(|(i, f)| {
-                let u = Hydro::u_from_entropy(gamma, a[i], rho[i]);
+                let u = crate::core::hydro::eos::u_from_entropy(gamma, a[i], rho[i]);
                 let t_k = temperature_k_h2(u, gamma, *f);
                 *f = this.fraction(rho[i], grad[i].length(), feh[i], t_k, flux[i]);
             });
@@ -282,7 +281,7 @@ impl H2 {
 /// Mass-weighted H2 fraction of the hydrogen of the gas (0 without gas).
 pub fn global_fraction(p: &Particles) -> f64 {
     let ng = p.count(Species::Gas);
-    let [m, m_h2] = crate::core::diagnostics::chunked_sum(ng, |i| {
+    let [m, m_h2] = crate::core::par::chunked_sum(ng, |i| {
         [p.mass[i], p.mass[i] * p.gas.h2_fraction[i]]
     });
     if m <= 0.0 {

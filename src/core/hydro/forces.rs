@@ -12,7 +12,7 @@
 use super::pairs::{Gathered, Side};
 use crate::core::space::Boundary;
 use crate::core::tree::neighbours::{for_each_pair_among, Pool, NARROW};
-use crate::core::tree::{Tree, NONE};
+use crate::core::tree::Tree;
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -72,42 +72,6 @@ pub struct Viscosity {
 /// target meets ~60 neighbours: beyond ~1/60 of the gas the table is cheaper).
 pub(super) const FEW_TARGETS: usize = 64;
 
-/// The largest smoothing length in each cell of `tree` (tree-order `h`).
-pub fn cell_h_max(tree: &Tree, h: &[f64]) -> Vec<f64> {
-    let mut out = vec![0.0; tree.nodes.len()];
-    let nodes = &tree.nodes;
-    // One cell from its particles or its children (already done: they
-    // follow it in depth-first order); `part` holds cells from `base` on.
-    let one = |part: &mut [f64], base: usize, i: usize| {
-        let node = &nodes[i];
-        part[i - base] = if node.child == NONE {
-            h[node.first as usize..(node.first + node.count) as usize]
-                .iter()
-                .copied()
-                .fold(0.0, f64::max)
-        } else {
-            let mut m: f64 = 0.0;
-            let mut c = node.child as usize;
-            while c < node.next as usize {
-                m = m.max(part[c - base]);
-                c = nodes[c].next as usize;
-            }
-            m
-        };
-    };
-    // Each super-group's subtree in parallel, then the cells above them.
-    let ends = tree.super_ends();
-    let (parts, above) = crate::core::tree::super_parts(&tree.supers, &ends, &mut out);
-    parts.into_par_iter().for_each(|(base, part)| {
-        for i in (base..base + part.len()).rev() {
-            one(part, base, i);
-        }
-    });
-    for &i in above.iter().rev() {
-        one(&mut out, 0, i);
-    }
-    out
-}
 
 /// The Balsara factor |∇·v| / (|∇·v| + |∇×v| + 1e-4 c/h) (1 in pure compression,
 /// 0 in pure shear).
@@ -235,7 +199,7 @@ pub fn hydro_forces_with(
         HydroForce {
             acc: -DVec3::from_array(s.acc),
             da_dt: 0.5 * (visc.gamma - 1.0)
-                / super::sph::Hydro::rho_gamma_minus_one(visc.gamma, rhoi)
+                / crate::core::hydro::eos::rho_gamma_minus_one(visc.gamma, rhoi)
                 * s.heat,
             v_sig_max: s.v_sig_max.max(2.0 * g.sound_speed[i]),
             min_ngb_bin,

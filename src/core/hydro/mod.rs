@@ -3,8 +3,10 @@
 //! them on the active gas of a step.
 
 pub mod density;
+pub mod eos;
 pub mod forces;
 pub mod halo;
 pub mod kernel;
 pub mod pairs;
+pub mod ranks;
 pub mod sph;

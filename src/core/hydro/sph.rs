@@ -10,13 +10,13 @@
 
 use super::density::{density_all_with, DensityParams};
 use super::forces::{
-    balsara, cell_h_max, hydro_forces_with, GasView, Neighbours, Viscosity, FEW_TARGETS,
+    balsara, hydro_forces_with, GasView, Neighbours, Viscosity, FEW_TARGETS,
 };
 use crate::core::integrator::{TimeLine, MAX_BIN};
 use crate::core::particles::{Particles, Species};
 use crate::core::space::Boundary;
 use crate::core::tree::neighbours::{for_each_pair, for_each_pair_among, Pool};
-use crate::core::tree::{KeptTree, Moments, Tree, TreeShape};
+use crate::core::tree::{cell_h_max, KeptTree, Moments, Tree, TreeShape};
 use crate::core::units::GAMMA_MONATOMIC;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -217,35 +217,10 @@ impl Hydro {
     #[inline]
     pub fn pressure_and_sound_speed(&self, entropy: f64, rho: f64) -> (f64, f64) {
         let g = self.params.gamma;
-        let a_r = entropy * Self::rho_gamma_minus_one(g, rho);
+        let a_r = entropy * super::eos::rho_gamma_minus_one(g, rho);
         let p = a_r * rho;
         let c = if rho > 0.0 { (g * a_r).sqrt() } else { 0.0 };
         (p, c)
-    }
-
-    /// ρ^(γ−1) (ρ in any unit): for γ = 5/3 the square of a cube root
-    /// ([`cube_root`], 2.4× faster than `powf` here: every gas particle's
-    /// pressure needs one each step), else `powf`.
-    #[inline]
-    pub fn rho_gamma_minus_one(gamma: f64, rho: f64) -> f64 {
-        if gamma == 5.0 / 3.0 {
-            let c = cube_root(rho);
-            c * c
-        } else {
-            rho.powf(gamma - 1.0)
-        }
-    }
-
-    /// Specific internal energy u = A ρ^(γ−1) / (γ − 1) of gas of entropy A at density ρ.
-    #[inline]
-    pub fn u_from_entropy(gamma: f64, entropy: f64, rho: f64) -> f64 {
-        entropy * Self::rho_gamma_minus_one(gamma, rho) / (gamma - 1.0)
-    }
-
-    /// Entropy of gas at density ρ with specific internal energy u.
-    #[inline]
-    pub fn entropy_from_u(gamma: f64, u: f64, rho: f64) -> f64 {
-        (gamma - 1.0) * u / Self::rho_gamma_minus_one(gamma, rho)
     }
 
     /// Computes density, gradients and forces of the active gas at integer time
@@ -694,64 +669,13 @@ fn gathered(p: &Particles, i: usize) -> (f64, f64, u8) {
     (p.gas.f_grad[i], p.gas.balsara[i], p.time_bin[i])
 }
 
-/// x^(1/3) to within 2 ulp for x in [1e-290, 1e290] (else `f64::cbrt`): an
-/// exponent-thirding first guess and three Halley steps, each tripling the
-/// correct digits; the same bits on every thread and machine.
-#[inline]
-pub fn cube_root(x: f64) -> f64 {
-    if !(x > 1e-290 && x < 1e290) {
-        return x.cbrt();
-    }
-    let mut y = f64::from_bits(x.to_bits() / 3 + 0x2A9F_7893_782D_A1CE);
-    for _ in 0..3 {
-        let y3 = y * y * y;
-        y *= (y3 + 2.0 * x) / (2.0 * y3 + x);
-    }
-    y
-}
-
 /// Thermal energy of the gas at integer time `ti` [1e10 M☉ (km/s)²] for
 /// adiabatic index γ, from the entropies and densities predicted to then.
 pub fn thermal_energy(p: &Particles, tl: &TimeLine, ti: u64, gamma: f64) -> f64 {
     let t = tl.time(ti);
-    let [e] = crate::core::diagnostics::chunked_sum(p.count(Species::Gas), |i| {
+    let [e] = crate::core::par::chunked_sum(p.count(Species::Gas), |i| {
         let (_, a, rho, _) = predicted(p, tl, t, i);
-        [p.mass[i] * Hydro::u_from_entropy(gamma, a, rho)]
+        [p.mass[i] * super::eos::u_from_entropy(gamma, a, rho)]
     });
     e
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The hand cube root against libm's over the whole range it serves
-    /// (log-uniform samples), at the edges (libm's own result there), and
-    /// ρ^(γ−1) against libm's cube root squared for γ = 5/3 (`powf` with the
-    /// exponent 5/3 − 1 rounded to f64 is itself 2e-15 off at ρ = 1e-12) and
-    /// `powf` for another γ.
-    #[test]
-    fn cube_root_matches_libm() {
-        let mut worst: f64 = 0.0;
-        for k in 0..200_001 {
-            let x =
-                10f64.powf(-290.0 + 580.0 * k as f64 / 200_000.0) * (1.0 + 0.37 * (k % 7) as f64);
-            let (a, b) = (cube_root(x), x.cbrt());
-            worst = worst.max(((a - b) / b).abs());
-        }
-        assert!(worst <= 4.5e-16, "worst relative difference {worst:e}");
-        for x in [0.0, 1e-300, 5e-324, 1e300, f64::INFINITY] {
-            assert_eq!(cube_root(x), x.cbrt());
-        }
-        assert!(cube_root(f64::NAN).is_nan());
-        for rho in [1e-12, 3.7e-5, 0.02, 1.0, 41.0, 6e7] {
-            let fast = Hydro::rho_gamma_minus_one(5.0 / 3.0, rho);
-            let slow = rho.cbrt() * rho.cbrt();
-            assert!(
-                ((fast - slow) / slow).abs() < 1e-15,
-                "{rho}: {fast} vs {slow}"
-            );
-            assert_eq!(Hydro::rho_gamma_minus_one(1.4, rho), rho.powf(1.4 - 1.0));
-        }
-    }
 }

@@ -9,7 +9,6 @@
 use super::plummer::random_direction;
 use super::slab::metallicity_gradient;
 use crate::core::gravity::{Gravity, GravityModel, GravityParams};
-use crate::core::hydro::sph::Hydro;
 use crate::core::particles::{Particles, Species};
 use crate::core::units::GAMMA_MONATOMIC;
 use crate::core::units::{u_of_temperature, G};
@@ -395,7 +394,7 @@ pub fn sb_galaxy(gp: &GalaxyParams) -> Particles {
     for x in &gas_pos {
         // Entropy set for the local analytic density (refined by the first density loop).
         let rho = m.gas.density(x.truncate().length(), x.z).max(1e-12);
-        let a = Hydro::entropy_from_u(gp.gamma, u, rho);
+        let a = crate::core::hydro::eos::entropy_from_u(gp.gamma, u, rho);
         let h = (3.0 * 50.0 * m_gas / (4.0 * PI * rho)).cbrt();
         p.push_gas(id, m_gas, *x, DVec3::ZERO, a, h.min(10.0));
         id += 1;

@@ -5,7 +5,6 @@
 //! with gravity off the equations are scale-free, so unit densities and
 //! pressures reproduce the dimensionless problems.
 
-use crate::core::hydro::sph::Hydro;
 use crate::core::particles::Particles;
 use crate::core::space::Boundary;
 use crate::core::units::G;
@@ -93,7 +92,7 @@ pub fn entropy_for_energy(p: &mut Particles, boundary: &Boundary, gamma: f64, u:
 /// the SPH density it will have at the first step (N_ngb = 50).
 pub fn entropy_for_energies(p: &mut Particles, boundary: &Boundary, gamma: f64, u: &[f64]) {
     for (i, rho, h) in sph_densities(p, boundary) {
-        p.gas.entropy[i] = Hydro::entropy_from_u(gamma, u[i], rho);
+        p.gas.entropy[i] = crate::core::hydro::eos::entropy_from_u(gamma, u[i], rho);
         p.gas.rho[i] = rho;
         p.gas.h[i] = h;
     }
@@ -298,7 +297,7 @@ pub fn sedov(p: &SedovParams) -> (Particles, Boundary) {
     let mut out = Particles::new();
     for (k, x) in pos.into_iter().enumerate() {
         let u = if hot(&x) { u_hot } else { u_ambient };
-        let a = Hydro::entropy_from_u(p.gamma, u, p.density);
+        let a = crate::core::hydro::eos::entropy_from_u(p.gamma, u, p.density);
         out.push_gas(k as u64, m, x, DVec3::ZERO, a, h_guess(m, p.density, 50.0));
     }
     (
@@ -348,7 +347,7 @@ pub fn evrard(p: &EvrardParams) -> Particles {
         let stretched = x * r.sqrt() * p.radius;
         let rr = (r.powf(1.5) * p.radius).max(1e-3 * p.radius);
         let rho = p.mass / (2.0 * std::f64::consts::PI * p.radius * p.radius * rr);
-        let a = Hydro::entropy_from_u(p.gamma, u, rho);
+        let a = crate::core::hydro::eos::entropy_from_u(p.gamma, u, rho);
         out.push_gas(
             k as u64,
             m,
@@ -389,7 +388,7 @@ pub fn cooling_box(p: &CoolingBoxParams) -> Particles {
             for &feh in &p.metallicity_feh {
                 for &f in &p.h2_fraction {
                     let rho = rho_of_n_h(n_h);
-                    let a = Hydro::entropy_from_u(p.gamma, u_of_temperature(t, p.gamma), rho);
+                    let a = crate::core::hydro::eos::entropy_from_u(p.gamma, u_of_temperature(t, p.gamma), rho);
                     let x = DVec3::new(id as f64, 0.0, 0.0);
                     out.push_gas(id, 1e-10, x, DVec3::ZERO, a, 0.1);
                     let i = out.count(crate::core::particles::Species::Gas) - 1;

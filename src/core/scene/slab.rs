@@ -7,7 +7,6 @@
 //! The clusters were born up to `age_spread_myr` ago, so they stop radiating one
 //! after another and the gas turns molecular around them as they age.
 
-use crate::core::hydro::sph::Hydro;
 use crate::core::particles::{Particles, Species};
 use crate::core::units::{rho_of_n_h, u_of_temperature, TIME_UNIT_MYR};
 use glam::DVec3;
@@ -80,7 +79,7 @@ pub fn h2_slab(s: &SlabParams) -> Particles {
                     (iy as f64 + 0.5) * dx - 0.5 * s.size_kpc,
                     z,
                 );
-                let a = Hydro::entropy_from_u(s.gamma, u, rho);
+                let a = crate::core::hydro::eos::entropy_from_u(s.gamma, u, rho);
                 p.push_gas(id, mass, x, DVec3::ZERO, a, h);
                 let i = p.count(Species::Gas) - 1;
                 p.gas.rho[i] = rho;

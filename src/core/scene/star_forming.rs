@@ -4,7 +4,6 @@
 //! placed by hand in a uniform box, whose feedback is given at the start.
 
 use super::gas::{h_guess, lattice};
-use crate::core::hydro::sph::Hydro;
 use crate::core::particles::Particles;
 use crate::core::space::Boundary;
 use crate::core::units::{rho_of_n_h, u_of_temperature};
@@ -31,7 +30,7 @@ impl UniformGas {
         let dx = self.size_kpc / self.n_side as f64;
         let rho = rho_of_n_h(self.n_h_cm3);
         let m = rho * dx * dx * dx;
-        let a = Hydro::entropy_from_u(
+        let a = crate::core::hydro::eos::entropy_from_u(
             self.gamma,
             u_of_temperature(self.temperature_k, self.gamma),
             rho,

@@ -6,6 +6,8 @@
 //! from a generator seeded by (run seed, particle id, step), so the result does
 //! not depend on threads or order.
 
+mod births;
+
 use crate::core::units::{n_h_cm3, temperature_k_h2, G};
 use rand::{Rng, SeedableRng};
 
@@ -102,7 +104,7 @@ impl GasState {
             mass: p.mass[i],
             initial_mass: g.initial_mass[i],
             rho: g.rho[i],
-            u: crate::core::hydro::sph::Hydro::u_from_entropy(gamma, g.entropy[i], g.rho[i]),
+            u: crate::core::hydro::eos::u_from_entropy(gamma, g.entropy[i], g.rho[i]),
             f_h2: g.h2_fraction[i],
             div_v: g.div_v[i],
         }

@@ -10,194 +10,28 @@
 //! forces are added in rank order, so a given number of ranks gives the same
 //! bits whatever the thread count.
 
-use super::walk::{
-    eval_target, gravity_at_with, push_multipole, walk_cells, Criterion, FlushDenormals, Forces,
-    Lists, OldAcc, Opening, WalkStats,
-};
-use super::{Tree, WalkNode, NONE};
+use super::criterion::{Criterion, Opening};
+use super::kernels::{eval_target, FlushDenormals};
+use super::lists::{walk_cells, Lists};
+use super::summary::Summary;
+use super::types::{Export, Forces, OldAcc, WalkStats};
+use super::walk::gravity_at_with;
 use crate::core::domain::{self, Comm};
+use crate::core::tree::Tree;
 use crate::core::units::G;
 use glam::DVec3;
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
-/// A summary cell holds at most `max(SUMMARY_MIN, N / SUMMARY_CELLS)`
-/// particles: a few hundred cells per rank, some tens of kB to all-gather.
-const SUMMARY_CELLS: usize = 64;
-/// See [`SUMMARY_CELLS`].
-const SUMMARY_MIN: usize = 64;
 
-/// One cell of a rank's summary.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
-pub struct SummaryNode {
-    /// Centre of mass [kpc].
-    pub com: [f64; 3],
-    /// Mass [1e10 M☉].
-    pub mass: f64,
-    /// Largest side of the particles' box [kpc].
-    pub size: f64,
-    /// Largest distance from the centre of mass to a box corner [kpc].
-    pub rmax: f64,
-    /// Quadrupole about the centre of mass, xx yy zz xy xz yz [1e10 M☉ kpc²].
-    pub quad: [f64; 6],
-    /// First child in the summary, or [`NONE`]: a cell only its owner can open.
-    pub child: u32,
-    /// Skip pointer in the summary.
-    pub next: u32,
-    /// The cell's index in its owner's tree.
-    pub local: u32,
-}
-
-/// The top cells of one rank's tree, depth-first with skip pointers.
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub struct Summary {
-    /// The owning rank.
-    pub rank: usize,
-    /// Its cells (empty when the rank has no particles).
-    pub nodes: Vec<SummaryNode>,
-}
-
-impl Summary {
-    /// The summary of `tree`, owned by `rank`: every cell with more than the
-    /// summary limit of particles is opened, down to cells at or below it.
-    pub fn of(tree: &Tree, rank: usize) -> Summary {
-        let mut s = Summary {
-            rank,
-            nodes: Vec::new(),
-        };
-        if tree.nodes.is_empty() {
-            return s;
-        }
-        let limit = SUMMARY_MIN.max(tree.len() / SUMMARY_CELLS);
-        s.add(tree, 0, limit as u32);
-        s
-    }
-
-    fn add(&mut self, tree: &Tree, n: usize, limit: u32) {
-        let node = &tree.nodes[n];
-        let at = self.nodes.len();
-        self.nodes.push(SummaryNode {
-            com: node.com.to_array(),
-            mass: node.mass,
-            size: node.size,
-            rmax: node.rmax,
-            quad: node.quad,
-            child: NONE,
-            next: 0,
-            local: n as u32,
-        });
-        if !node.is_leaf() && node.count > limit {
-            self.nodes[at].child = self.nodes.len() as u32;
-            let mut c = node.child as usize;
-            while c < node.next as usize {
-                self.add(tree, c, limit);
-                c = tree.nodes[c].next as usize;
-            }
-        }
-        self.nodes[at].next = self.nodes.len() as u32;
-    }
-
-    /// Walks the summary for a group box [lo, hi]: the cells `crit` accepts go
-    /// to the cell list (relative to `centre`); returns the owner's cells the
-    /// group must open.
-    pub(super) fn walk(
-        &self,
-        crit: &Criterion,
-        lo: DVec3,
-        hi: DVec3,
-        centre: DVec3,
-        lists: &mut Lists,
-    ) -> Vec<u32> {
-        let mut roots = Vec::new();
-        let mut n = 0usize;
-        while n < self.nodes.len() {
-            let s = &self.nodes[n];
-            let w = WalkNode {
-                com: DVec3::from_array(s.com),
-                mass: s.mass,
-                size: s.size,
-                rmax: s.rmax,
-                child: s.child,
-                next: s.next,
-            };
-            if s.mass == 0.0 {
-                n = s.next as usize;
-            } else if crit.accepts(&w, lo, hi) {
-                push_multipole(lists, w.com, s.mass, &s.quad, centre);
-                n = s.next as usize;
-            } else if s.child != NONE {
-                n = s.child as usize;
-            } else {
-                roots.push(s.local);
-                n = s.next as usize;
-            }
-        }
-        roots
-    }
-}
-
-/// A group's request to another rank, as sent.
-#[derive(Clone, Debug, Default, Serialize, Deserialize)]
-pub struct Export {
-    /// Centre the coordinates of the lists are taken from [kpc].
-    pub centre: [f64; 3],
-    /// The group's box [kpc].
-    pub lo: [f64; 3],
-    /// See `lo`.
-    pub hi: [f64; 3],
-    /// The group's smallest old acceleration (the relative criterion's scale).
-    pub amin: f64,
-    /// The owner's cells to open.
-    pub roots: Vec<u32>,
-    /// Target positions [kpc].
-    pub targets: Vec<[f64; 3]>,
-}
-
-/// An export and where its results go.
-#[derive(Clone, Debug)]
-pub struct PendingExport {
-    /// The rank it goes to.
-    pub rank: usize,
-    /// What is sent.
-    pub export: Export,
-    /// Index in the walk's results of its first target (the others follow).
-    pub first: u32,
-}
-
-impl PendingExport {
-    /// An export to `rank` of the group (centre, box lo, box hi, amin), the
-    /// owner's cells `roots`, and its targets' positions, whose results start
-    /// at `first`.
-    pub(super) fn new(
-        rank: usize,
-        (centre, lo, hi, amin): (DVec3, DVec3, DVec3, f64),
-        roots: Vec<u32>,
-        targets: impl Iterator<Item = DVec3>,
-        first: u32,
-    ) -> Self {
-        Self {
-            rank,
-            export: Export {
-                centre: centre.to_array(),
-                lo: lo.to_array(),
-                hi: hi.to_array(),
-                amin,
-                roots,
-                targets: targets.map(|t| t.to_array()).collect(),
-            },
-            first,
-        }
-    }
-}
 
 /// What an owner sends back for one export: the partial force on each
 /// target, and the interactions per target it took.
-type Answer = (Vec<[f64; 4]>, u32);
+pub(crate) type Answer = (Vec<[f64; 4]>, u32);
 
 /// The partial forces of this rank's particles on the targets of `imports`
 /// ([a_x, a_y, a_z, φ] per target, in order), each walked from its roots with
 /// the criterion of its group.
-fn serve(
+pub(crate) fn serve(
     tree: &Tree,
     (opening, h, potential): (Opening, f64, bool),
     imports: &[Export],
@@ -365,7 +199,8 @@ mod tests {
     use crate::core::gravity::direct::direct_at;
     use crate::core::particles::Particles;
     use crate::core::scene::plummer::{plummer, PlummerParams};
-    use crate::core::tree::{walk::gravity_at, TreeShape};
+    use crate::core::gravity::walk::gravity_at;
+    use crate::core::tree::TreeShape;
 
     /// Relative force errors against the direct sum, sorted, for forces by id.
     fn errors(whole: &Particles, forces: &[(u64, [f64; 4])], h: f64) -> Vec<f64> {
