@@ -2,8 +2,8 @@
 //! evaluation, to see which half to optimise:
 //! `cargo run --release --example profile_walk [N] [theta]`.
 
-use baryon::core::scene::plummer::{plummer, PlummerParams};
 use baryon::core::gravity::{profile_split, Opening};
+use baryon::core::scene::plummer::{plummer, PlummerParams};
 use baryon::core::tree::{Tree, TreeShape};
 
 fn main() {

@@ -6,6 +6,7 @@
 
 use crate::config::{Config, ConfigError, IcConfig, ListedParticle};
 use crate::config::{GravitySolver, OpeningCriterion};
+use crate::core::gravity::Opening;
 use crate::core::gravity::{GravityModel, GravityParams};
 use crate::core::hydro::sph::HydroParams;
 use crate::core::particles::{Particles, Species};
@@ -21,7 +22,6 @@ use crate::core::scene::star_forming::{feedback_blast, sf_box, UniformGas};
 use crate::core::scene::Module;
 use crate::core::sim::{Physics, Simulation, TimeParams};
 use crate::core::star_formation::SfParams;
-use crate::core::gravity::Opening;
 use crate::core::tree::TreeShape;
 use crate::core::units::myr_to_internal;
 use glam::DVec3;
@@ -435,4 +435,3 @@ fn cached_ic(path: &Path, make: impl FnOnce() -> Particles) -> Particles {
     }
     p
 }
-

@@ -4,17 +4,17 @@
 //! interface. Writers are RELIABLE, volatile, keep last 10 — a stock rclpy
 //! subscription is reliable and refuses a best-effort writer.
 
-use super::param_server::{Middleware, Serve};
-use ros2_client::parameters::raw;
-use ros2_client::{Message, RmwRequestId, ServiceTypeName};
 use super::live::{node_options, LiveError, LiveNode, Transport};
+use super::param_server::{Middleware, Serve};
 use super::param_server::{ParamServices, Params};
 use crate::config::Config;
 use crate::interfaces::messages::CDR_LE_HEADER;
 use crate::params::Change;
 use crate::snapshot::{topic_name, Snapshot, TOPICS};
 use ros2_client::dds::{Context, ContextOptions, Node, Publisher};
+use ros2_client::parameters::raw;
 use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{Message, RmwRequestId, ServiceTypeName};
 use ros2_client::{MessageTypeName, Name, NodeName, QosProfile};
 use std::sync::mpsc;
 
@@ -117,7 +117,11 @@ fn start_here(
     let mut topics = Vec::new();
     for (k, (key, _, _)) in TOPICS.iter().enumerate() {
         let mine = !(variant.is_some() && *key == "clock");
-        topics.push(if mine { Some(publisher(&mut node, &prefix, k)?) } else { None });
+        topics.push(if mine {
+            Some(publisher(&mut node, &prefix, k)?)
+        } else {
+            None
+        });
     }
     let sender = DdsSender {
         topics,

@@ -13,17 +13,17 @@
 //! a queue of two snapshots: a slow network or subscriber drops old
 //! frames and never stalls a step.
 
-use super::param_server::{Middleware, Serve};
-use ros2_client::parameters::raw;
-use ros2_client::{Message, Name, RmwRequestId, ServiceTypeName};
 use super::live::{LiveError, LiveNode, Transport};
+use super::param_server::{Middleware, Serve};
 use super::param_server::{ParamServices, Params};
 use crate::config::{Config, LiveConfig};
 use crate::interfaces::messages::{BranchRequest, BranchResponse, RosMessage};
 use crate::interfaces::{dds_type_name, type_hash};
 use crate::params::Change;
 use crate::snapshot::{topic_name, Snapshot, TOPICS};
+use ros2_client::parameters::raw;
 use ros2_client::zenoh::{Context, ContextOptions, Node};
+use ros2_client::{Message, Name, RmwRequestId, ServiceTypeName};
 use ros2_client::{NodeName, NodeOptions};
 use sha2::{Digest, Sha256};
 use std::sync::atomic::{AtomicU64, Ordering};

@@ -123,14 +123,19 @@ pub fn box_row(
     let clock = Instant::now();
     for (g, &t_ref) in grid.iter().zip(reference) {
         let rho = rho_of_n_h(g.n_h);
-        let mut a = crate::core::hydro::eos::entropy_from_u(GAMMA, u_of_temperature(g.t0, GAMMA), rho);
+        let mut a =
+            crate::core::hydro::eos::entropy_from_u(GAMMA, u_of_temperature(g.t0, GAMMA), rho);
         for _ in 0..steps {
             let (next, rep) = cooling.cool_entropy_report(a, rho, 0.0, dt, g.feh, g.f_h2);
             a = next;
             substeps += rep.substeps as u64;
             evals += rep.evaluations as u64;
         }
-        let t = temperature_k_h2(crate::core::hydro::eos::u_from_entropy(GAMMA, a, rho), GAMMA, g.f_h2);
+        let t = temperature_k_h2(
+            crate::core::hydro::eos::u_from_entropy(GAMMA, a, rho),
+            GAMMA,
+            g.f_h2,
+        );
         errors.push((t / t_ref - 1.0).abs());
     }
     let wall = clock.elapsed().as_secs_f64();

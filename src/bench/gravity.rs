@@ -2,8 +2,8 @@
 
 use crate::core::gravity::direct::direct_sum;
 use crate::core::gravity::softening::support_for_epsilon;
-use crate::core::scene::plummer::{plummer, PlummerParams};
 use crate::core::gravity::{tree_gravity, Opening};
+use crate::core::scene::plummer::{plummer, PlummerParams};
 use crate::core::tree::{Tree, TreeShape};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};

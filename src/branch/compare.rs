@@ -3,8 +3,8 @@
 
 use super::*;
 use crate::config::Config;
-use std::path::Path;
 use crate::outputs::Shared;
+use std::path::Path;
 
 /// The variants side by side every `branch.compare_every_myr`: each
 /// branch's row (SFR, gas mass, H2 and cold fractions) at its first step at
@@ -29,7 +29,11 @@ pub(crate) const COMPARISON_HEADER: &str =
 impl Compare {
     /// `dir/comparison.csv` anew, or (`resumed_at`, the earliest time the
     /// branches resume from [internal]) continued with the rows up to then.
-    pub(crate) fn open(dir: &Path, every_myr: f64, resumed_at: Option<f64>) -> std::io::Result<Self> {
+    pub(crate) fn open(
+        dir: &Path,
+        every_myr: f64,
+        resumed_at: Option<f64>,
+    ) -> std::io::Result<Self> {
         let path = dir.join("comparison.csv");
         let csv = match resumed_at {
             None => crate::io::create_csv(&path, COMPARISON_HEADER),

@@ -1,14 +1,14 @@
 //! A run and its variants: the fork between two steps, the fork at the
 //! start, the resume, and the run in lockstep with scheduled and live forks.
 
-use super::*;
 use super::folder::seed_folder;
+use super::*;
 use crate::config::Config;
 use crate::core::sim::{Simulation, StepReport};
 use crate::outputs::Options;
+use crate::outputs::Shared;
 use crate::runner::Runner;
 use std::path::{Path, PathBuf};
-use crate::outputs::Shared;
 
 /// A run and, once it is forked, its variants side by side: `base` (the
 /// run as it was, which keeps its live node `/baryon` and its place in the

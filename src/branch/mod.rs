@@ -19,15 +19,9 @@ pub use family::{Family, Forked};
 pub use folder::{Branch, Manifest, ManifestEntry};
 pub use lockstep::run_lockstep;
 use lockstep::step_furthest_behind;
-pub use variant::{alone, scene_of, unbranched, variant_names, Override, Values, Variant, SWITCHABLE};
-
-
-
-
-
-
-
-
+pub use variant::{
+    alone, scene_of, unbranched, variant_names, Override, Values, Variant, SWITCHABLE,
+};
 
 /// The variant that continues the run as it was (no overrides).
 pub const BASE: &str = crate::config::BASE_VARIANT;
@@ -36,7 +30,6 @@ pub const BASE: &str = crate::config::BASE_VARIANT;
 pub const MANIFEST: &str = "branches.toml";
 
 pub use crate::outputs::BranchRequests;
-
 
 #[cfg(test)]
 mod tests {

@@ -341,7 +341,8 @@ pub fn scene_of(
     match only {
         Some(name) => {
             let dir = out.unwrap_or_else(|| cfg.output_dir()).join(name);
-            let v = alone(&cfg, name).map_err(|e| format!("--only {name}: {}: {e}", path.display()))?;
+            let v =
+                alone(&cfg, name).map_err(|e| format!("--only {name}: {}: {e}", path.display()))?;
             Ok((v, Some(dir)))
         }
         None => Ok((cfg, out)),

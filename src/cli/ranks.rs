@@ -19,23 +19,17 @@ pub fn run(comm: Arc<dyn Comm>, scene: Scene, quiet: bool) -> anyhow::Result<()>
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
         .context("installing the SIGINT/SIGTERM handler")?;
     let mut last = std::time::Instant::now();
-    let ended = baryon::over_ranks::run(
-        comm,
-        scene,
-        &stop,
-        &mut |n| eprintln!("{n}"),
-        &mut |r| {
-            if lead && !quiet && last.elapsed().as_secs_f64() >= 10.0 {
-                eprintln!(
-                    "progress: t = {:.3} / {end_myr} Myr, step {}, {} active",
-                    baryon::core::units::internal_to_myr(r.time),
-                    r.step,
-                    r.n_active
-                );
-                last = std::time::Instant::now();
-            }
-        },
-    )
+    let ended = baryon::over_ranks::run(comm, scene, &stop, &mut |n| eprintln!("{n}"), &mut |r| {
+        if lead && !quiet && last.elapsed().as_secs_f64() >= 10.0 {
+            eprintln!(
+                "progress: t = {:.3} / {end_myr} Myr, step {}, {} active",
+                baryon::core::units::internal_to_myr(r.time),
+                r.step,
+                r.n_active
+            );
+            last = std::time::Instant::now();
+        }
+    })
     .map_err(|e| anyhow::anyhow!("{e}"))?;
     if lead && ended.interrupted {
         eprintln!(

@@ -24,6 +24,7 @@ pub(crate) use check::{check, int_in, invalid, number_in, positive};
 pub use cooling::CoolingConfig;
 pub use feedback::{FeedbackConfig, FeedbackKind};
 pub use gravity::{GravityConfig, GravitySolver, OpeningCriterion};
+use h2::validate_h2;
 pub use hydro::HydroConfig;
 pub use ic::{IcConfig, ListedParticle};
 pub use live::{LiveConfig, ZenohMode, CLOUD_MAX_POINTS_RANGE, PUBLISH_EVERY_RANGE};
@@ -31,14 +32,12 @@ pub use output::OutputConfig;
 pub use scene::SceneConfig;
 pub use star_formation::StarFormationConfig;
 pub use time::TimeConfig;
-use h2::validate_h2;
 
 use crate::core::h2::H2Params;
 use crate::core::scene::Module;
 use crate::core::space::Boundary;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-
 
 /// A configuration problem, naming the key, the value and what is allowed.
 #[derive(Debug, thiserror::Error)]

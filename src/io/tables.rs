@@ -311,11 +311,8 @@ impl GalaxyTables {
         if total > 0.0 && f.sim.has_thermal_gas() {
             let mut cells = std::collections::BTreeMap::<(i32, i32), f64>::new();
             for i in 0..gm.len() {
-                let u = crate::core::hydro::eos::u_from_entropy(
-                    gamma,
-                    p.gas.entropy[i],
-                    p.gas.rho[i],
-                );
+                let u =
+                    crate::core::hydro::eos::u_from_entropy(gamma, p.gas.entropy[i], p.gas.rho[i]);
                 let tk = temperature_k_h2(u, gamma, f2[i]);
                 let nh = n_h_cm3(p.gas.rho[i]);
                 if tk > 0.0 && nh > 0.0 {

@@ -7,12 +7,12 @@
 //! energy peaks before t = 1.15. Measured at N = 8217, ε = 0.01 R, θ = 0.5:
 //! |ΔE|/|E₀| = 1.65e-3, U_max/U₀ = 30.3, kinetic peak at t = 0.88.
 
+use baryon::core::gravity::Opening;
 use baryon::core::gravity::{GravityModel, GravityParams};
 use baryon::core::hydro::sph::HydroParams;
 use baryon::core::scene::gas::{evrard, EvrardParams};
 use baryon::core::sim::{Physics, Simulation, TimeParams};
 use baryon::core::space::Boundary;
-use baryon::core::gravity::Opening;
 
 #[test]
 fn evrard_collapse_conserves_energy() {

@@ -131,7 +131,9 @@ fn mach_100_sedov_conserves_energy_and_heats_everything_inside_the_shock() {
         v_max = v_max.max(p.vel[i].length());
         if (p.pos[i] - centre).length() < 0.7 * 0.35 {
             inside += 1;
-            if baryon::core::hydro::eos::u_from_entropy(g, p.gas.entropy[i], p.gas.rho[i]) < 1e3 * u_ambient {
+            if baryon::core::hydro::eos::u_from_entropy(g, p.gas.entropy[i], p.gas.rho[i])
+                < 1e3 * u_ambient
+            {
                 cold_inside += 1;
             }
         }

@@ -9,8 +9,8 @@
 
 use baryon::core::gravity::direct::direct_sum;
 use baryon::core::gravity::softening::support_for_epsilon;
-use baryon::core::scene::plummer::{plummer, PlummerParams};
 use baryon::core::gravity::{tree_gravity, Opening};
+use baryon::core::scene::plummer::{plummer, PlummerParams};
 use baryon::core::tree::{Tree, TreeShape};
 use glam::DVec3;
 

@@ -10,8 +10,8 @@
 
 use baryon::core::hydro::density::{density_all, DensityParams, DensityResult};
 use baryon::core::hydro::forces::{balsara, hydro_forces, GasView, Viscosity};
-use baryon::core::tree::cell_h_max;
 use baryon::core::space::Boundary;
+use baryon::core::tree::cell_h_max;
 use baryon::core::tree::{Tree, TreeShape};
 use glam::DVec3;
 

@@ -750,7 +750,10 @@ fn over_ranks_in_threads_is_the_mpirun_run() {
             .collect()
     };
     assert_eq!(counts(&lib_out), counts(&mpi_out));
-    assert!(lib_out.join("checkpoint.bin").exists(), "the checkpoint at the end");
+    assert!(
+        lib_out.join("checkpoint.bin").exists(),
+        "the checkpoint at the end"
+    );
     std::fs::remove_dir_all(&mpi_out).ok();
     std::fs::remove_dir_all(&lib_out).ok();
 }

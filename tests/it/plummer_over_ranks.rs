@@ -15,10 +15,10 @@
 
 use baryon::core::domain::testing::on_ranks;
 use baryon::core::domain::Comm;
+use baryon::core::gravity::Opening;
 use baryon::core::gravity::{GravityModel, GravityParams};
 use baryon::core::scene::plummer::{plummer, PlummerParams};
 use baryon::core::sim::{Physics, Simulation, TimeParams};
-use baryon::core::gravity::Opening;
 use std::sync::Arc;
 
 struct Outcome {

@@ -16,10 +16,10 @@
 //!   antisymmetric: quadrupole-truncation errors of ~3e-3 average out over particles).
 
 use baryon::core::diagnostics::lagrangian_radii;
+use baryon::core::gravity::Opening;
 use baryon::core::gravity::{GravityModel, GravityParams};
 use baryon::core::scene::plummer::{plummer, PlummerParams};
 use baryon::core::sim::{Simulation, TimeParams};
-use baryon::core::gravity::Opening;
 use std::sync::OnceLock;
 
 struct Run {

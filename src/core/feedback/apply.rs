@@ -3,10 +3,10 @@
 //! their owners, the injection, the wake-ups of the gas it reached; and the
 //! recoupling of decoupled gas.
 
-use crate::core::sim::Simulation;
 use crate::core::domain;
 use crate::core::feedback::Birth;
 use crate::core::hydro::halo::GROWTH;
+use crate::core::sim::Simulation;
 use glam::DVec3;
 use rayon::prelude::*;
 

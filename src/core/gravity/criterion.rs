@@ -45,7 +45,7 @@ impl Opening {
 /// `rmax` (squared here). At 2 rmax the relaxed 3 × 40 000 galaxy keeps its
 /// err_p99 (1.72e-3 against 1.69e-3) with 12% fewer interactions and a 3–9%
 /// faster gravity pass; at 1 rmax p99 grows to 2.4e-3
-/// (`reports/bench/throughput.md`, session 22).
+/// (`reports/bench/history/throughput-sessions-7-29.md`, session 22).
 pub(crate) const SOFT_REACH2: f64 = 4.0;
 
 /// Squared distance from point `p` to the box [lo, hi] (zero inside).

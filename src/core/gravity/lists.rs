@@ -83,7 +83,13 @@ pub(crate) fn push_multipole(
 /// Appends a multipole's first ten columns (x, y, z relative to `centre`, m,
 /// the quadrupole) to the columns `c` of a cell list.
 #[inline]
-pub(crate) fn push_columns(c: &mut [Vec<f32>], com: DVec3, mass: f64, quad: &[f64; 6], centre: DVec3) {
+pub(crate) fn push_columns(
+    c: &mut [Vec<f32>],
+    com: DVec3,
+    mass: f64,
+    quad: &[f64; 6],
+    centre: DVec3,
+) {
     let rel = com - centre;
     c[0].push(rel.x as f32);
     c[1].push(rel.y as f32);

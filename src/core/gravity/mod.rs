@@ -24,9 +24,9 @@ pub use walk::{gravity_at, tree_gravity};
 
 use crate::core::particles::Particles;
 use crate::core::tree::{KeptTree, TreeShape};
-use walk::gravity_at_with;
 use glam::DVec3;
 use rayon::prelude::*;
+use walk::gravity_at_with;
 
 /// Allowed opening angle θ of the geometric criterion (dimensionless; below
 /// 0.05 the walk is a slow direct sum).

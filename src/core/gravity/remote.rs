@@ -22,8 +22,6 @@ use crate::core::units::G;
 use glam::DVec3;
 use rayon::prelude::*;
 
-
-
 /// What an owner sends back for one export: the partial force on each
 /// target, and the interactions per target it took.
 pub(crate) type Answer = (Vec<[f64; 4]>, u32);
@@ -197,9 +195,9 @@ mod tests {
     use super::*;
     use crate::core::domain::{redistribute, testing::on_ranks, OneRank};
     use crate::core::gravity::direct::direct_at;
+    use crate::core::gravity::walk::gravity_at;
     use crate::core::particles::Particles;
     use crate::core::scene::plummer::{plummer, PlummerParams};
-    use crate::core::gravity::walk::gravity_at;
     use crate::core::tree::TreeShape;
 
     /// Relative force errors against the direct sum, sorted, for forces by id.

@@ -172,10 +172,7 @@ impl Walker {
         groups: &[u32],
         targets: &[u32],
         (opening, h, old_acc, potential): (Opening, f64, Option<&OldAcc<'_>>, bool),
-        (remote, exports): (
-            &[Summary],
-            &mut Vec<PendingExport>,
-        ),
+        (remote, exports): (&[Summary], &mut Vec<PendingExport>),
         out: &mut Forces,
     ) -> WalkStats {
         let sn = &tree.nodes[s as usize];

@@ -281,9 +281,8 @@ impl H2 {
 /// Mass-weighted H2 fraction of the hydrogen of the gas (0 without gas).
 pub fn global_fraction(p: &Particles) -> f64 {
     let ng = p.count(Species::Gas);
-    let [m, m_h2] = crate::core::par::chunked_sum(ng, |i| {
-        [p.mass[i], p.mass[i] * p.gas.h2_fraction[i]]
-    });
+    let [m, m_h2] =
+        crate::core::par::chunked_sum(ng, |i| [p.mass[i], p.mass[i] * p.gas.h2_fraction[i]]);
     if m <= 0.0 {
         return 0.0;
     }

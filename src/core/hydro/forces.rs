@@ -72,7 +72,6 @@ pub struct Viscosity {
 /// target meets ~60 neighbours: beyond ~1/60 of the gas the table is cheaper).
 pub(super) const FEW_TARGETS: usize = 64;
 
-
 /// The Balsara factor |∇·v| / (|∇·v| + |∇×v| + 1e-4 c/h) (1 in pure compression,
 /// 0 in pure shear).
 pub fn balsara(div_v: f64, curl_v: f64, c: f64, h: f64) -> f64 {

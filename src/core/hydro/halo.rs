@@ -11,7 +11,6 @@ use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-
 /// The hook of [`Hydro::forces_with`] over ranks: given the tree, the
 /// targets (tree positions) and their density results, the new
 /// (h, ρ, f, ∇·v, |∇×v|) of the ghosts their owners updated, by tree position.
@@ -112,4 +111,3 @@ pub(super) fn query(
     }
     (0..mark.len()).filter(|&i| mark[i]).collect()
 }
-

@@ -9,9 +9,7 @@
 //! index (gas comes first); the tree holds the gas only.
 
 use super::density::{density_all_with, DensityParams};
-use super::forces::{
-    balsara, hydro_forces_with, GasView, Neighbours, Viscosity, FEW_TARGETS,
-};
+use super::forces::{balsara, hydro_forces_with, GasView, Neighbours, Viscosity, FEW_TARGETS};
 use crate::core::integrator::{TimeLine, MAX_BIN};
 use crate::core::particles::{Particles, Species};
 use crate::core::space::Boundary;

@@ -388,7 +388,11 @@ pub fn cooling_box(p: &CoolingBoxParams) -> Particles {
             for &feh in &p.metallicity_feh {
                 for &f in &p.h2_fraction {
                     let rho = rho_of_n_h(n_h);
-                    let a = crate::core::hydro::eos::entropy_from_u(p.gamma, u_of_temperature(t, p.gamma), rho);
+                    let a = crate::core::hydro::eos::entropy_from_u(
+                        p.gamma,
+                        u_of_temperature(t, p.gamma),
+                        rho,
+                    );
                     let x = DVec3::new(id as f64, 0.0, 0.0);
                     out.push_gas(id, 1e-10, x, DVec3::ZERO, a, 0.1);
                     let i = out.count(crate::core::particles::Species::Gas) - 1;

@@ -30,8 +30,7 @@ impl Simulation {
             ss.iter()
                 .map(|&s| {
                     let r = p.range(s);
-                    let [m] =
-                        crate::core::par::chunked_sum(r.len(), |i| [p.mass[r.start + i]]);
+                    let [m] = crate::core::par::chunked_sum(r.len(), |i| [p.mass[r.start + i]]);
                     m
                 })
                 .sum::<f64>()

@@ -3,10 +3,10 @@
 //! the new stars' ids over ranks, and the stars of the initial conditions
 //! born at the start.
 
-use crate::core::sim::Simulation;
 use crate::core::domain;
 use crate::core::feedback::Birth;
 use crate::core::particles::{Particles, Species};
+use crate::core::sim::Simulation;
 use crate::core::star_formation::{GasState, Outcome};
 use glam::DVec3;
 use rayon::prelude::*;

@@ -7,7 +7,6 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 impl Tree {
-
     /// Builds the tree of the given particles, its cells with multipoles.
     pub fn build(pos: &[DVec3], mass: &[f64], shape: TreeShape) -> Tree {
         Self::build_as(pos, mass, shape, Moments::Multipoles)

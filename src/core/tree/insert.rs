@@ -5,7 +5,6 @@ use super::{Tree, TreeLayout};
 use glam::DVec3;
 
 impl Tree {
-
     /// Places new particles in the cells of other ones without a rebuild:
     /// `births` holds (new particle, parent particle) indices, the new ones
     /// numbered after every particle the tree holds. Each goes right after

@@ -64,7 +64,7 @@ impl TreeShape {
     /// Against 8 / 64, the relaxed 3 × 40 000 galaxy's gravity takes 0.8× the
     /// time at a smaller force error (the vectorised lists amortise the walk
     /// over more targets, and a leaf's particles are exact);
-    /// `reports/bench/throughput.md`, session 20.
+    /// `reports/bench/history/throughput-sessions-7-29.md`, session 20.
     pub const GRAVITY: TreeShape = TreeShape {
         leaf_size: 32,
         group_size: 256,

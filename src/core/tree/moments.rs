@@ -8,7 +8,6 @@ use glam::DVec3;
 use rayon::prelude::*;
 
 impl Tree {
-
     /// Moves the tree to new positions and masses of the same particles (same
     /// indices) without rebuilding it: the cells keep their particles, and
     /// every moment and bounding box is recomputed exactly from `pos` and
@@ -70,7 +69,10 @@ impl Tree {
     /// before parents: within each super-group's subtree in parallel (the
     /// subtrees are disjoint ranges of the depth-first array, `nodes` the
     /// part from cell `base` on), then for the few cells above them.
-    pub(super) fn bottom_up(&mut self, one: impl Fn(&mut [Node], usize, usize, &[DVec3], &[f64]) + Sync) {
+    pub(super) fn bottom_up(
+        &mut self,
+        one: impl Fn(&mut [Node], usize, usize, &[DVec3], &[f64]) + Sync,
+    ) {
         let (pos, mass) = (&self.pos, &self.mass);
         let ends = self.super_ends();
         let (parts, above) = super_parts(&self.supers, &ends, &mut self.nodes);
@@ -165,7 +167,13 @@ pub(super) fn combine_children(nodes: &mut [Node], base: usize, i: usize) {
 /// Mass and bounding box of cell i (nodes from `base` on) from its particles
 /// or its children (which follow it in depth-first order), the centre of
 /// mass at the box's centre: [`Moments::Boxes`].
-pub(super) fn combine_boxes(nodes: &mut [Node], base: usize, i: usize, pos: &[DVec3], mass: &[f64]) {
+pub(super) fn combine_boxes(
+    nodes: &mut [Node],
+    base: usize,
+    i: usize,
+    pos: &[DVec3],
+    mass: &[f64],
+) {
     let mut m = 0.0;
     let mut lo = DVec3::splat(f64::INFINITY);
     let mut hi = DVec3::splat(f64::NEG_INFINITY);

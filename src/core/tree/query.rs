@@ -6,7 +6,6 @@ use super::Tree;
 use glam::DVec3;
 
 impl Tree {
-
     /// The end (skip pointer) of each super-group's subtree.
     pub fn super_ends(&self) -> Vec<usize> {
         self.supers

@@ -20,10 +20,6 @@ pub use writer::{write_simulation, SnapshotWriter};
 
 use crate::core::particles::Species;
 
-
-
-
-
 use std::path::{Path, PathBuf};
 
 /// Solar metal mass fraction used to turn [Fe/H] into GADGET's `Metallicity`

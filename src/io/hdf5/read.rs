@@ -1,13 +1,11 @@
 //! Reading a snapshot or IC file of any unit system declared in a `Units`
 //! group (SWIFT's names), converted to internal units, every dataset checked.
 
-use super::*;
 use super::write::number;
+use super::*;
 use crate::core::particles::{Particles, Species};
 use crate::core::space::Boundary;
-use crate::core::units::{
-    KMS_CM_S, KPC_CM, MASS_UNIT_G, TIME_UNIT_S,
-};
+use crate::core::units::{KMS_CM_S, KPC_CM, MASS_UNIT_G, TIME_UNIT_S};
 use glam::DVec3;
 use std::path::Path;
 
@@ -261,7 +259,13 @@ pub(super) struct Reader<'a> {
 }
 
 impl Reader<'_> {
-    pub(crate) fn shape_err(&self, group: &str, name: &str, got: Vec<usize>, expected: String) -> Hdf5Error {
+    pub(crate) fn shape_err(
+        &self,
+        group: &str,
+        name: &str,
+        got: Vec<usize>,
+        expected: String,
+    ) -> Hdf5Error {
         Hdf5Error::Shape {
             path: self.path.into(),
             dataset: format!("{group}/{name}"),
@@ -270,7 +274,13 @@ impl Reader<'_> {
         }
     }
 
-    pub(crate) fn rows(&self, group: &str, name: &str, got: usize, n: usize) -> Result<(), Hdf5Error> {
+    pub(crate) fn rows(
+        &self,
+        group: &str,
+        name: &str,
+        got: usize,
+        n: usize,
+    ) -> Result<(), Hdf5Error> {
         if got != n {
             return Err(self.shape_err(
                 group,

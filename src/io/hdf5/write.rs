@@ -407,7 +407,11 @@ pub(super) fn write_new_stars(
     Ok(())
 }
 
-pub(super) fn attr_slice<T: hdf5::H5Type>(g: &hdf5::Location, name: &str, v: &[T]) -> hdf5::Result<()> {
+pub(super) fn attr_slice<T: hdf5::H5Type>(
+    g: &hdf5::Location,
+    name: &str,
+    v: &[T],
+) -> hdf5::Result<()> {
     g.new_attr::<T>().shape(v.len()).create(name)?.write_raw(v)
 }
 

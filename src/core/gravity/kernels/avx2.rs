@@ -9,7 +9,11 @@ use std::arch::x86_64::*;
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-pub(crate) unsafe fn eval_target_avx2<const POT: bool>(t: [f32; 3], lists: &[&Lists], h: f32) -> [f64; 4] {
+pub(crate) unsafe fn eval_target_avx2<const POT: bool>(
+    t: [f32; 3],
+    lists: &[&Lists],
+    h: f32,
+) -> [f64; 4] {
     let mut acc = [[0.0f32; LANES]; 4];
     // The lists are padded to a multiple of LANES, as the kernels read them.
     // Empty lists skipped (the shared list has cells only): no zero lanes merged.
@@ -148,7 +152,12 @@ impl Spline {
     /// blended by mask (Newtonian from u = 1).
     #[target_feature(enable = "avx2,fma")]
     #[inline]
-    pub(crate) unsafe fn factors(&self, u: __m256, rinv: __m256, rinv3: __m256) -> (__m256, __m256) {
+    pub(crate) unsafe fn factors(
+        &self,
+        u: __m256,
+        rinv: __m256,
+        rinv3: __m256,
+    ) -> (__m256, __m256) {
         let c = |v: f32| _mm256_set1_ps(v);
         let u2 = _mm256_mul_ps(u, u);
         // The two inner pieces share their factors 1/h³ and 1/h, applied
@@ -431,14 +440,12 @@ pub(crate) unsafe fn eval_soft<const POT: bool>(
             let sixth = k(1.0 / 6.0);
             // radial = −m g + (p3 rqr + S (5 p2 + r² p3)) / 6
             let s_r = _mm256_mul_ps(sp, _mm256_fmadd_ps(r2, p3, _mm256_mul_ps(k(5.0), p2)));
-            let radial =
-                _mm256_fmsub_ps(_mm256_fmadd_ps(p3, rqr, s_r), sixth, _mm256_mul_ps(m, g));
+            let radial = _mm256_fmsub_ps(_mm256_fmadd_ps(p3, rqr, s_r), sixth, _mm256_mul_ps(m, g));
             let qf = _mm256_mul_ps(p2, k(1.0 / 3.0));
             add_radial_and_quad(&mut a, radial, [dx, dy, dz], qf, [qx, qy, qz]);
             // φ −= m p + (p2 rqr + S (r² p2 − 3 g)) / 6
             let s_p = _mm256_mul_ps(sp, _mm256_fmsub_ps(r2, p2, _mm256_mul_ps(k(3.0), g)));
-            let phi =
-                _mm256_fmadd_ps(_mm256_fmadd_ps(p2, rqr, s_p), sixth, _mm256_mul_ps(m, p));
+            let phi = _mm256_fmadd_ps(_mm256_fmadd_ps(p2, rqr, s_p), sixth, _mm256_mul_ps(m, p));
             if POT {
                 a[3] = _mm256_sub_ps(a[3], phi);
             }

@@ -59,7 +59,8 @@ impl Drop for FlushDenormals {
 }
 
 /// Forces the portable kernels (for the bench's side-by-side of the two).
-pub(crate) static PORTABLE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+pub(crate) static PORTABLE: std::sync::atomic::AtomicBool =
+    std::sync::atomic::AtomicBool::new(false);
 
 /// Uses the portable kernels (1/√ by square root and division, vectorised by
 /// the compiler for AVX2 where the CPU has it) instead of the AVX2 + FMA ones

@@ -32,8 +32,7 @@ fn avx2_kernels_match_portable_ones() {
         for _ in 0..200 {
             let r = rng.random_range(0.0..1.5 * h);
             let d = DVec3::new(rng.random(), rng.random(), rng.random()) - 0.5;
-            let x =
-                DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64) + d.normalize() * r as f64;
+            let x = DVec3::new(t[0] as f64, t[1] as f64, t[2] as f64) + d.normalize() * r as f64;
             push(
                 &mut lists.near,
                 [x.x as f32, x.y as f32, x.z as f32],
@@ -173,8 +172,7 @@ fn softened_cells_match_the_direct_sum_within_the_softening() {
             exact[3]
         );
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("fma")
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
         {
             // SAFETY: the features were detected.
             let f = unsafe { eval_target_avx2::<true>([0.0; 3], &[&soft], h as f32) };
