@@ -8,7 +8,6 @@
 mod branch;
 mod check;
 mod cooling;
-mod feedback;
 mod gravity;
 mod h2;
 mod hydro;
@@ -19,10 +18,10 @@ mod scene;
 mod star_formation;
 mod time;
 
+pub use crate::core::feedback::section::{FeedbackConfig, FeedbackKind};
 pub use branch::{BranchConfig, BASE_VARIANT};
 pub(crate) use check::{check, int_in, invalid, number_in, positive};
 pub use cooling::CoolingConfig;
-pub use feedback::{FeedbackConfig, FeedbackKind};
 pub use gravity::{GravityConfig, GravitySolver, OpeningCriterion};
 use h2::validate_h2;
 pub use hydro::HydroConfig;

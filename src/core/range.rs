@@ -28,3 +28,59 @@ impl std::fmt::Display for Range {
         write!(f, "[{}, {}]", self.min, self.max)
     }
 }
+
+/// A value outside its allowed range, as a scene-file check reports it: the
+/// key, the value given and what is allowed (the config layer's
+/// `ConfigError::Invalid`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Invalid {
+    /// Dotted key path (`feedback.efficiency`).
+    pub key: String,
+    /// The value given.
+    pub value: String,
+    /// The allowed values.
+    pub allowed: String,
+}
+
+/// `Ok` when `ok`, else the [`Invalid`] of `key` = `value` with what is `allowed`.
+pub fn check(
+    ok: bool,
+    key: &str,
+    value: impl std::fmt::Display,
+    allowed: &str,
+) -> Result<(), Invalid> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Invalid {
+            key: key.into(),
+            value: value.to_string(),
+            allowed: allowed.into(),
+        })
+    }
+}
+
+/// An integer key in [lo, hi].
+pub fn int_in(key: &str, v: usize, lo: usize, hi: usize) -> Result<(), Invalid> {
+    check(
+        (lo..=hi).contains(&v),
+        key,
+        v,
+        &format!("an integer in [{lo}, {hi}]"),
+    )
+}
+
+/// A number key in the closed interval [lo, hi].
+pub fn number_in(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), Invalid> {
+    check(
+        (lo..=hi).contains(&v),
+        key,
+        v,
+        &format!("a number in [{lo}, {hi}]"),
+    )
+}
+
+/// A number key in a parameter's [`Range`].
+pub fn in_range(key: &str, v: f64, r: Range) -> Result<(), Invalid> {
+    check(r.contains(v), key, v, &format!("a number in {r}"))
+}

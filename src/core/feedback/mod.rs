@@ -14,6 +14,7 @@ mod apply;
 mod decoupled;
 mod kinetic;
 mod plan;
+pub mod section;
 mod thermal;
 
 use crate::core::units::ENERGY_UNIT_ERG;

@@ -1,9 +1,10 @@
-//! `[feedback]`: the supernova feedback model and its parameters.
+//! `[feedback]` of a scene file: the model and its keys (units in their
+//! names), their checks and the conversion to [`FeedbackParams`]. Kept in
+//! the family's folder so that a new model is added here, beside its
+//! injection; the config layer re-exports the section.
 
-use super::check::*;
-use super::ConfigError;
-use crate::core::feedback;
-use crate::core::feedback::{FeedbackModel, FeedbackParams};
+use super::{FeedbackModel, FeedbackParams};
+use crate::core::range::{in_range, int_in, number_in, Invalid};
 use crate::core::units::myr_to_internal;
 use serde::{Deserialize, Serialize};
 
@@ -56,13 +57,9 @@ impl Default for FeedbackConfig {
 
 impl FeedbackConfig {
     /// Checks `[feedback]`.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), Invalid> {
         let f = self;
-        in_range(
-            "feedback.efficiency",
-            f.efficiency,
-            feedback::EFFICIENCY_RANGE,
-        )?;
+        in_range("feedback.efficiency", f.efficiency, super::EFFICIENCY_RANGE)?;
         number_in("feedback.cooling_off_myr", f.cooling_off_myr, 0.0, 1e4)?;
         number_in("feedback.decoupled_max_myr", f.decoupled_max_myr, 0.0, 1e4)?;
         number_in("feedback.recouple_nh_cm3", f.recouple_nh_cm3, 0.0, 1e6)?;
