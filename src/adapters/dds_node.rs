@@ -212,3 +212,56 @@ impl Middleware for Dds {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Encoded;
+    use crate::interfaces::messages::{
+        Clock, Float64, GalaxyStats, Header, PointCloud2, RosMessage, Time,
+    };
+    use ros2_client::dds::rustdds::no_key::SerializerAdapter;
+    use ros2_client::dds::rustdds::CDRSerializerAdapter;
+
+    /// RustDDS's own CDR writer (the one the DDS writers use) gives for a
+    /// message as [`Encoded`] CDR — what the one topic table publishes — the
+    /// bytes it gives for the typed message, for each message type of the
+    /// table, with strings of odd and even lengths before aligned fields
+    /// (padding is relative to the body's start in both).
+    #[test]
+    fn encoded_samples_are_the_typed_messages_bytes() {
+        fn same<M: RosMessage>(m: &M) {
+            let typed = CDRSerializerAdapter::<M>::to_bytes(m).expect("typed");
+            let raw = CDRSerializerAdapter::<Encoded>::to_bytes(&Encoded(m.to_cdr())).expect("raw");
+            assert_eq!(typed.as_ref(), raw.as_ref(), "{}", M::TYPE);
+            assert!(!typed.is_empty());
+        }
+        let stamp = Time {
+            sec: 12,
+            nanosec: 345_678_901,
+        };
+        same(&Clock { clock: stamp });
+        same(&Float64 { data: 2.5e-3 });
+        same(&GalaxyStats {
+            t_myr: 101.25,
+            step: 4242,
+            n_particles: 126_691,
+            sfr_msun_per_yr: 1.7,
+            e_pot: -3.4e6,
+            parameter_names: vec!["feedback.efficiency".into(), "run.paused".into()],
+            parameter_values: vec![0.01, 0.0],
+            ..Default::default()
+        });
+        for frame in ["galaxy", "galaxy_", "a"] {
+            let header = Header {
+                stamp,
+                frame_id: frame.into(),
+            };
+            let values: Vec<f32> = (0..4 * 5).map(|i| i as f32 * 0.5 - 3.0).collect();
+            same(&PointCloud2::from_f32(
+                header,
+                &["x", "y", "z", "rho"],
+                &values,
+            ));
+        }
+    }
+}
