@@ -89,7 +89,8 @@ pub struct Ended {
 /// of that folder from its checkpoint (written on any number of processes).
 /// `stop` ends the run cleanly (recordings closed, checkpoint written) once
 /// any rank has it set; `notes` (rank 0) receives what the user should be
-/// told, `progress` each step's report.
+/// told (what runs where, an interruption, the closing line), `progress`
+/// each step's report.
 pub fn run(
     comm: Arc<dyn Comm>,
     scene: Scene,
@@ -206,7 +207,7 @@ pub fn run(
     }
     let interrupted = domain::count_all(&*comm, stop.load(Ordering::Relaxed) as u64) > 0;
     result?;
-    Ok(Ended {
+    let ended = Ended {
         dir,
         held: all.iter().map(|a| a.0).collect(),
         interrupted,
@@ -214,7 +215,25 @@ pub fn run(
         step: runner.sim.step,
         rebalances: runner.sim.rebalances,
         wall_s: started.elapsed().as_secs_f64(),
-    })
+    };
+    // Said before the run's outputs are dropped: after a Ctrl-C, mpirun
+    // stops forwarding the ranks' output soon.
+    if lead && interrupted {
+        notes(format!(
+            "interrupted at t = {:.3} Myr (step {}): {} written; `mpirun -np K baryon run --resume {}` continues it (any K)",
+            ended.t_myr,
+            ended.step,
+            ended.dir.join("checkpoint.bin").display(),
+            ended.dir.display()
+        ));
+    }
+    if lead {
+        notes(format!(
+            "done: t = {:.3} Myr, step {}, in {:.1} s over {k} processes (particles per rank {:?}, {} rebalances)",
+            ended.t_myr, ended.step, ended.wall_s, ended.held, ended.rebalances
+        ));
+    }
+    Ok(ended)
 }
 
 /// Answers the live service's branch calls (on rank 0) with every variant

@@ -19,9 +19,7 @@ pub use family::{Family, Forked};
 pub use folder::{Branch, Manifest, ManifestEntry};
 pub use lockstep::run_lockstep;
 use lockstep::step_furthest_behind;
-pub use variant::{
-    alone, scene_of, unbranched, variant_names, Override, Values, Variant, SWITCHABLE,
-};
+pub use variant::{alone, unbranched, variant_names, Override, Values, Variant, SWITCHABLE};
 
 /// The variant that continues the run as it was (no overrides).
 pub const BASE: &str = crate::config::BASE_VARIANT;

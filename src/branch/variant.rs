@@ -8,7 +8,6 @@ use crate::core::particles::Species;
 use crate::core::scene::Module;
 use crate::core::sim::{CoolingState, SimState, Simulation};
 use crate::params::{Apply, Value};
-use std::path::{Path, PathBuf};
 
 /// Modules a branch may switch on or off (gravity and SPH shape the state
 /// itself: the forces, bins and smoothing lengths the branch inherits).
@@ -326,25 +325,4 @@ pub fn unbranched(cfg: &Config) -> Config {
         ..Default::default()
     };
     c
-}
-
-/// The scene file `path` with the `set` overrides, and the output folder:
-/// with `only`, that variant of the scene's fork at the start ([`alone`]),
-/// in OUT/NAME (OUT: `out`, else the scene's folder).
-pub fn scene_of(
-    path: &Path,
-    set: &[String],
-    only: Option<&str>,
-    out: Option<PathBuf>,
-) -> Result<(Config, Option<PathBuf>), String> {
-    let cfg = Config::load(path, set).map_err(|e| e.to_string())?;
-    match only {
-        Some(name) => {
-            let dir = out.unwrap_or_else(|| cfg.output_dir()).join(name);
-            let v =
-                alone(&cfg, name).map_err(|e| format!("--only {name}: {}: {e}", path.display()))?;
-            Ok((v, Some(dir)))
-        }
-        None => Ok((cfg, out)),
-    }
 }

@@ -1,6 +1,6 @@
 //! `mpirun -np K baryon run SCENE.toml`: the run over K processes
-//! ([`baryon::over_ranks::run`]) with a progress line every 10 s on rank 0,
-//! Ctrl-C (SIGINT/SIGTERM) as a clean stop, and the closing lines.
+//! ([`baryon::over_ranks::run`]) with its notes and a progress line every
+//! 10 s on rank 0, and Ctrl-C (SIGINT/SIGTERM) as a clean stop.
 
 use anyhow::Context;
 use baryon::core::domain::Comm;
@@ -12,14 +12,13 @@ use std::sync::Arc;
 /// (without `quiet`, a progress line every 10 s of wall time).
 pub fn run(comm: Arc<dyn Comm>, scene: Scene, quiet: bool) -> anyhow::Result<()> {
     let lead = comm.rank() == 0;
-    let k = comm.size();
     let end_myr = scene.cfg.time.end_myr;
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed))
         .context("installing the SIGINT/SIGTERM handler")?;
     let mut last = std::time::Instant::now();
-    let ended = baryon::over_ranks::run(comm, scene, &stop, &mut |n| eprintln!("{n}"), &mut |r| {
+    baryon::over_ranks::run(comm, scene, &stop, &mut |n| eprintln!("{n}"), &mut |r| {
         if lead && !quiet && last.elapsed().as_secs_f64() >= 10.0 {
             eprintln!(
                 "progress: t = {:.3} / {end_myr} Myr, step {}, {} active",
@@ -30,21 +29,10 @@ pub fn run(comm: Arc<dyn Comm>, scene: Scene, quiet: bool) -> anyhow::Result<()>
             last = std::time::Instant::now();
         }
     })
-    .map_err(|e| anyhow::anyhow!("{e}"))?;
-    if lead && ended.interrupted {
-        eprintln!(
-            "interrupted at t = {:.3} Myr (step {}): {} written; `mpirun -np K baryon run --resume {}` continues it (any K)",
-            ended.t_myr,
-            ended.step,
-            ended.dir.join("checkpoint.bin").display(),
-            ended.dir.display()
-        );
-    }
-    if lead {
-        eprintln!(
-            "done: t = {:.3} Myr, step {}, in {:.1} s over {k} processes (particles per rank {:?}, {} rebalances)",
-            ended.t_myr, ended.step, ended.wall_s, ended.held, ended.rebalances
-        );
-    }
+    .map_err(|e| match e.downcast::<baryon::config::ConfigError>() {
+        // A refused configuration stays one (exit code 2).
+        Ok(ce) => anyhow::Error::from(*ce),
+        Err(e) => anyhow::anyhow!("{e}"),
+    })?;
     Ok(())
 }

@@ -393,15 +393,26 @@ fn config_path(
         .ok_or_else(|| anyhow::anyhow!("a scene file or --resume DIR is needed"))
 }
 
-/// The scene file `path` with the `set` overrides, and the output folder
-/// ([`baryon::branch::scene_of`]).
-fn scene_of(
+/// The scene file `path` with the `set` overrides (a refused value stays a
+/// `ConfigError`, exit code 2), and the output folder: with `only`, that
+/// variant of the scene's fork at the start, in OUT/NAME (OUT: `out`, else
+/// the scene's folder).
+pub(crate) fn scene_of(
     path: &std::path::Path,
     set: &[String],
     only: Option<&str>,
     out: Option<PathBuf>,
 ) -> anyhow::Result<(Config, Option<PathBuf>)> {
-    baryon::branch::scene_of(path, set, only, out).map_err(|e| anyhow::anyhow!("{e}"))
+    let cfg = Config::load(path, set)?;
+    match only {
+        Some(name) => {
+            let dir = out.unwrap_or_else(|| cfg.output_dir()).join(name);
+            let v = baryon::branch::alone(&cfg, name)
+                .map_err(|e| anyhow::anyhow!("--only {name}: {}: {e}", path.display()))?;
+            Ok((v, Some(dir)))
+        }
+        None => Ok((cfg, out)),
+    }
 }
 
 /// Says what a fork made and refused.
