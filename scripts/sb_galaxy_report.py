@@ -13,6 +13,8 @@ checked with numbers:
 One command (runs that already reached their end are not redone):
   .venv/bin/python scripts/sb_galaxy_report.py [--n 10000] [--end 500] [--jobs 2]
   .venv/bin/python scripts/sb_galaxy_report.py --report-only   # just the report
+  ... --keep-data reports/sb_galaxy/data    # each finished run's small outputs kept
+  ... --from-data reports/sb_galaxy/data    # the report from them, nothing run
 
 Or the report of a branched run of the grid (`baryon run
 config/sb_galaxy_grid.toml`: the eight runs as variants of one run, each
@@ -164,6 +166,59 @@ def run_one(spec, args):
     with open(args.out / "runs" / f"{name}.log", "a") as log:
         subprocess.run(cmd, cwd=ROOT, env=env, stderr=log, check=True)
     return name, f"ran in {time.time() - t0:.0f} s"
+
+
+# What a run keeps for the report to be rebuilt without it (`--keep-data`,
+# `--from-data`): its small outputs, not the snapshots, recordings or
+# checkpoint.
+KEPT = ("config.toml", "stats.csv", "births.csv")
+
+
+def kept_files(d):
+    """The run folder `d`'s files a data archive holds, sorted: `KEPT` and
+    every diagnostics table."""
+    files = [d / f for f in KEPT if (d / f).is_file()]
+    if (d / "diagnostics").is_dir():
+        files += sorted(p for p in (d / "diagnostics").rglob("*.csv") if p.is_file())
+    return files
+
+
+def keep_data(d, dest):
+    """Writes the small outputs of run folder `d` to `dest` (NAME.tar.xz),
+    reproducibly: sorted entries, no owner, time 0, so the same data give
+    the same bytes (git stores one copy)."""
+    import io
+    import lzma
+    import tarfile
+
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w", format=tarfile.GNU_FORMAT) as tar:
+        for f in kept_files(d):
+            info = tarfile.TarInfo(f.relative_to(d).as_posix())
+            data = f.read_bytes()
+            info.size, info.mtime, info.mode = len(data), 0, 0o644
+            tar.addfile(info, io.BytesIO(data))
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    packed = lzma.compress(buf.getvalue(), preset=9)
+    if not dest.exists() or dest.read_bytes() != packed:
+        dest.write_bytes(packed)
+    return dest
+
+
+def unpack_data(archive, d):
+    """Extracts a `keep_data` archive into run folder `d` (its files replaced)."""
+    import io
+    import lzma
+    import tarfile
+
+    d.mkdir(parents=True, exist_ok=True)
+    with tarfile.open(fileobj=io.BytesIO(lzma.decompress(archive.read_bytes()))) as tar:
+        for m in tar.getmembers():
+            if not m.isfile() or m.name.startswith("/") or ".." in Path(m.name).parts:
+                raise ValueError(f"{archive}: unexpected member {m.name}")
+            out = d / m.name
+            out.parent.mkdir(parents=True, exist_ok=True)
+            out.write_bytes(tar.extractfile(m).read())
 
 
 def mean_between(t, y, t0, t1):
@@ -996,16 +1051,32 @@ def main():
     ap.add_argument("--uv-scan", action="store_true", help="also the scan of h2.uv_scale (fig. 5.9)")
     ap.add_argument("--publish", type=Path, help="also copy the report and its figures here (e.g. reports/sb_galaxy)")
     ap.add_argument("--grid", type=Path, help="report on this branched run of config/sb_galaxy_grid.toml")
+    ap.add_argument("--keep-data", type=Path,
+                    help="write each finished run's small outputs (stats.csv, births.csv, the diagnostics "
+                         "tables, config.toml) to DIR/NAME.tar.xz, e.g. reports/sb_galaxy/data")
+    ap.add_argument("--from-data", type=Path,
+                    help="the report from the archives of --keep-data in DIR alone (nothing runs)")
     args = ap.parse_args()
     if args.grid:
         n = {n for _, _, n in grid_runs(args.grid).values()}
         args.n = n.pop() if len(n) == 1 and None not in n else args.n
         args.report_only = True
     (args.out / "runs").mkdir(parents=True, exist_ok=True)
+    if args.from_data:
+        # The runs' small outputs as committed: the report from them alone.
+        for archive in sorted(args.from_data.glob("*.tar.xz")):
+            unpack_data(archive, args.out / "runs" / archive.name[: -len(".tar.xz")])
+        args.report_only = True
     if not args.report_only:
         with ThreadPoolExecutor(args.jobs) as ex:
             for name, what in ex.map(lambda s: run_one(s, args), runs(args)):
                 print(f"{name}: {what}", flush=True)
+    if args.keep_data:
+        # Every run that reached its end, as it is now.
+        for name, _, _, end, _ in runs(args):
+            d = args.out / "runs" / name
+            if t_reached(d) >= end * (1 - 1e-9):
+                print(f"{name}: kept in {keep_data(d, args.keep_data / f'{name}.tar.xz')}", flush=True)
     print(report(args))
 
 
