@@ -1051,6 +1051,8 @@ def main():
     ap.add_argument("--uv-scan", action="store_true", help="also the scan of h2.uv_scale (fig. 5.9)")
     ap.add_argument("--publish", type=Path, help="also copy the report and its figures here (e.g. reports/sb_galaxy)")
     ap.add_argument("--grid", type=Path, help="report on this branched run of config/sb_galaxy_grid.toml")
+    ap.add_argument("--only", type=lambda v: v.split(","),
+                    help="run only these runs, comma-separated names (e.g. noh2_afb0.01 with --end 3000)")
     ap.add_argument("--keep-data", type=Path,
                     help="write each finished run's small outputs (stats.csv, births.csv, the diagnostics "
                          "tables, config.toml) to DIR/NAME.tar.xz, e.g. reports/sb_galaxy/data")
@@ -1068,8 +1070,12 @@ def main():
             unpack_data(archive, args.out / "runs" / archive.name[: -len(".tar.xz")])
         args.report_only = True
     if not args.report_only:
+        todo = [r for r in runs(args) if not args.only or r[0] in args.only]
+        unknown = set(args.only or []) - {r[0] for r in runs(args)}
+        if unknown:
+            sys.exit(f"--only: no run named {', '.join(sorted(unknown))} (names as in the report, e.g. noh2_afb0.01)")
         with ThreadPoolExecutor(args.jobs) as ex:
-            for name, what in ex.map(lambda s: run_one(s, args), runs(args)):
+            for name, what in ex.map(lambda s: run_one(s, args), todo):
                 print(f"{name}: {what}", flush=True)
     if args.keep_data:
         # Every run that reached its end, as it is now.
