@@ -254,7 +254,7 @@ pub(super) fn state_dir(cfg: &Config, n: usize, from_myr: f64) -> std::path::Pat
 }
 
 /// `baryon bench galaxy`: for each N of `ns` (default 3 × 10 000, 40 000,
-/// 160 000) the relaxed galaxy at `from_myr`, timed over `myr`, into
+/// 160 000 and the seed's own 400 000) the relaxed galaxy at `from_myr`, timed over `myr`, into
 /// `out/galaxy.csv` and the summary `out/galaxy.txt`. The state at `from_myr`
 /// is kept in `out/bench-state/galaxy-N-from-T/` for the next bench.
 pub fn run(
@@ -265,7 +265,7 @@ pub fn run(
     out: &Path,
 ) -> std::io::Result<()> {
     let ns = if ns.is_empty() {
-        vec![10_000, 40_000, 160_000]
+        vec![10_000, 40_000, 160_000, 400_000]
     } else {
         ns
     };

@@ -79,7 +79,7 @@ pub enum BenchCommand {
     /// star-forming stretch with all the physics and the default outputs (s/Myr,
     /// Myr per wall minute, steps, active fraction, shares, memory).
     Galaxy {
-        /// Particles per type (repeatable; default 10 000, 40 000, 160 000).
+        /// Particles per type (repeatable; default 10 000, 40 000, 160 000, 400 000).
         #[arg(long = "n")]
         n: Vec<usize>,
         /// Simulated time timed per configuration [Myr].
