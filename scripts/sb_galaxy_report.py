@@ -89,6 +89,15 @@ VARIANTS = [
 ]
 
 
+# The resolution ladder of the alpha_fb = 1% pair (issue 46: "as fine as the
+# findings need"), with --ladder: (name, config, --set values, factor on the
+# particle number), the softening from eq. 5.14 as for every run.
+LADDER = [
+    ("h2_afb0.01_x4", "config/sb_galaxy.toml", ["feedback.efficiency=0.01"], 4.0),
+    ("noh2_afb0.01_x4", "config/sb_galaxy_no_h2.toml", ["feedback.efficiency=0.01"], 4.0),
+]
+
+
 def runs(args):
     """(name, config, extra --set values, end time, particles per type) of
     every run, in the order they run: the first seed's grid, the variants,
@@ -109,6 +118,9 @@ def runs(args):
     if args.variants:
         for name, sets, f in VARIANTS:
             out.append((name, "config/sb_galaxy.toml", sets, args.end, int(round(args.n * f))))
+    if getattr(args, "ladder", False):
+        for name, cfg, sets, f in LADDER:
+            out.append((name, cfg, sets, args.end, int(round(args.n * f))))
     for k, seed in enumerate(args.seeds[1:], 1):
         grid(k, seed)
     if args.uv_scan:
@@ -1051,6 +1063,8 @@ def main():
     ap.add_argument("--uv-scan", action="store_true", help="also the scan of h2.uv_scale (fig. 5.9)")
     ap.add_argument("--publish", type=Path, help="also copy the report and its figures here (e.g. reports/sb_galaxy)")
     ap.add_argument("--grid", type=Path, help="report on this branched run of config/sb_galaxy_grid.toml")
+    ap.add_argument("--ladder", action="store_true",
+                    help="also the alpha_fb = 1%% pair at 4 x the particles (3 x 160 000 at the fiducial --n)")
     ap.add_argument("--only", type=lambda v: v.split(","),
                     help="run only these runs, comma-separated names (e.g. noh2_afb0.01 with --end 3000)")
     ap.add_argument("--keep-data", type=Path,
