@@ -1083,9 +1083,10 @@ def main():
         for archive in sorted(args.from_data.glob("*.tar.xz")):
             unpack_data(archive, args.out / "runs" / archive.name[: -len(".tar.xz")])
         args.report_only = True
+    planned = runs(args)
     if not args.report_only:
-        todo = [r for r in runs(args) if not args.only or r[0] in args.only]
-        unknown = set(args.only or []) - {r[0] for r in runs(args)}
+        todo = [r for r in planned if not args.only or r[0] in args.only]
+        unknown = set(args.only or []) - {r[0] for r in planned}
         if unknown:
             sys.exit(f"--only: no run named {', '.join(sorted(unknown))} (names as in the report, e.g. noh2_afb0.01)")
         with ThreadPoolExecutor(args.jobs) as ex:
@@ -1093,7 +1094,7 @@ def main():
                 print(f"{name}: {what}", flush=True)
     if args.keep_data:
         # Every run that reached its end, as it is now.
-        for name, _, _, end, _ in runs(args):
+        for name, _, _, end, _ in planned:
             d = args.out / "runs" / name
             if t_reached(d) >= end * (1 - 1e-9):
                 print(f"{name}: kept in {keep_data(d, args.keep_data / f'{name}.tar.xz')}", flush=True)

@@ -389,8 +389,11 @@ fn config_path(
     path: Option<&std::path::Path>,
     resume: Option<&std::path::Path>,
 ) -> anyhow::Result<PathBuf> {
-    baryon::config::scene_path(path, resume)
-        .ok_or_else(|| anyhow::anyhow!("a scene file or --resume DIR is needed"))
+    match (path, resume) {
+        (Some(p), _) => Ok(p.to_path_buf()),
+        (None, Some(d)) => Ok(d.join("config.toml")),
+        (None, None) => anyhow::bail!("a scene file or --resume DIR is needed"),
+    }
 }
 
 /// The scene file `path` with the `set` overrides (a refused value stays a

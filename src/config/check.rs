@@ -17,11 +17,7 @@ impl From<Invalid> for ConfigError {
 
 /// The error of `key` = `value` with what is `allowed`.
 pub(crate) fn invalid(key: &str, value: impl std::fmt::Display, allowed: &str) -> ConfigError {
-    ConfigError::Invalid {
-        key: key.into(),
-        value: value.to_string(),
-        allowed: allowed.into(),
-    }
+    Invalid::new(key, value, allowed).into()
 }
 
 /// `Ok` when `ok`, else the error of `key` = `value` with what is `allowed`.

@@ -287,16 +287,6 @@ impl Config {
     }
 }
 
-/// The scene file of a run: `path`, or the `config.toml` of the folder
-/// `resume` continues (`None`: neither given).
-pub fn scene_path(path: Option<&Path>, resume: Option<&Path>) -> Option<PathBuf> {
-    match (path, resume) {
-        (Some(p), _) => Some(p.to_path_buf()),
-        (None, Some(d)) => Some(d.join("config.toml")),
-        (None, None) => None,
-    }
-}
-
 /// Sets `a.b.c = value` in a TOML table; the value is parsed as TOML, or taken
 /// as a string when it does not parse.
 fn apply_override(table: &mut toml::Table, spec: &str) -> Result<(), ConfigError> {

@@ -42,6 +42,17 @@ pub struct Invalid {
     pub allowed: String,
 }
 
+impl Invalid {
+    /// `key` = `value` refused, with what is `allowed`.
+    pub fn new(key: &str, value: impl std::fmt::Display, allowed: &str) -> Self {
+        Self {
+            key: key.into(),
+            value: value.to_string(),
+            allowed: allowed.into(),
+        }
+    }
+}
+
 /// `Ok` when `ok`, else the [`Invalid`] of `key` = `value` with what is `allowed`.
 pub fn check(
     ok: bool,
@@ -52,11 +63,7 @@ pub fn check(
     if ok {
         Ok(())
     } else {
-        Err(Invalid {
-            key: key.into(),
-            value: value.to_string(),
-            allowed: allowed.into(),
-        })
+        Err(Invalid::new(key, value, allowed))
     }
 }
 
